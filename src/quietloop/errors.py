@@ -1,0 +1,62 @@
+"""Exception hierarchy of quietloop.
+
+Every error raised at a boundary (constructors, configuration loading, the
+command line) is a subclass of :class:`QuietloopError` and of a standard
+exception, so callers may catch either.  Messages name the parameter, the
+offending value and how to fix it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+class QuietloopError(Exception):
+    """Base class of every error raised by quietloop."""
+
+
+class ParameterError(QuietloopError, ValueError):
+    """A parameter has an invalid value."""
+
+
+class ShapeError(ParameterError):
+    """An array has the wrong shape or length."""
+
+
+class DelayStructureError(QuietloopError, ValueError):
+    """A system has the wrong delay structure for the requested operation.
+
+    Raised when delays would be dropped (conversion to a delay-free model), or
+    when an engine that needs a retarded loop (``D22 = 0``) is given a neutral
+    or algebraic delay loop.
+    """
+
+
+class GridAlignmentError(ParameterError):
+    """A time step cannot be aligned with the delays of a system."""
+
+
+class ScenarioError(ParameterError):
+    """A scenario file or dictionary is invalid (unknown, missing or bad key)."""
+
+
+def invalid(name: str, value: Any, problem: str, fix: str) -> str:
+    """Format a uniform error message.
+
+    Parameters
+    ----------
+    name : str
+        Name of the offending parameter, as the user spells it.
+    value : Any
+        The value that was given.
+    problem : str
+        What is wrong with it.
+    fix : str
+        What to do instead.
+
+    Returns
+    -------
+    str
+        ``"<name>=<value>: <problem>. Fix: <fix>."``
+    """
+    return f"{name}={value!r}: {problem}. Fix: {fix}."
