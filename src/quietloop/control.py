@@ -1,0 +1,167 @@
+"""The static control law (20)/(23) and the closed loop it makes with a plant.
+
+``u = -alpha sum_i d_i ybar^(i)`` with ``D(lambda) = sum_i d_i lambda^i``
+Hurwitz.  With the delayed differences (22) the loop becomes the linear delay
+system (32); with an observer it is an ordinary LTI system.  Either way
+:func:`closed_loop` returns one :class:`~quietloop.systems.DelaySystem` with
+inputs ``w`` (measurement noise) and ``f`` (disturbance) and outputs
+
+* ``z0 .. z{g-1}``: the plant output and its derivatives (g = relative degree),
+* ``ybar0 .. ybar{g-1}``: their estimates,
+* ``e0 .. e{g-1}``: the errors ``e_i = z_i - ybar_i`` of Table 1,
+* ``u``, ``y`` (measured) and, with a filter, ``yhat``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ParameterError, invalid
+from .estimators import Estimator, estimate_names
+from .filters import LowPassCascade
+from .plant import Plant
+from .systems import DelaySystem, interconnect
+from .validation import positive, real_vector, require_hurwitz
+
+__all__ = ["OutputFeedback", "closed_loop", "closed_loop_state", "ideal_polynomial"]
+
+
+@dataclass(frozen=True)
+class OutputFeedback:
+    """Control law (20): ``u = -alpha sum_{i<g} d_i ybar^(i)``.
+
+    Parameters
+    ----------
+    alpha : float
+        Gain, > 0.
+    d : sequence of float
+        ``d_0 .. d_{g-1}`` (ascending powers of ``D(lambda)``), ``D`` Hurwitz.
+    estimator : Estimator
+        Source of ``ybar^(i)``; its ``order`` must equal ``len(d)``.
+    filter : LowPassCascade, optional
+        Filter (3) between the measurement and the estimator; ``None`` feeds
+        ``y`` to the estimator directly (as (43) and (44) do in the paper).
+
+    Raises
+    ------
+    ParameterError
+        If ``alpha <= 0``, ``D`` is not Hurwitz, or the estimator order differs
+        from ``len(d)``.
+    """
+
+    alpha: float
+    d: tuple[float, ...]
+    estimator: Estimator
+    filter: LowPassCascade | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "alpha", positive("alpha", self.alpha, "use a gain > 0, e.g. 7"))
+        d = real_vector("d", self.d)
+        if d.size < 1:
+            raise ParameterError(invalid("d", list(self.d), "is empty",
+                                         "give d_0..d_{gamma-1}, one per derivative"))
+        require_hurwitz("d", d[::-1].tolist(), "D(lambda) = d_{g-1} lambda^{g-1} + ... + d_0")
+        object.__setattr__(self, "d", tuple(float(x) for x in d))
+        if not isinstance(self.estimator, Estimator):
+            raise ParameterError(invalid("estimator", type(self.estimator).__name__,
+                                         "is not an Estimator",
+                                         "pass DelayedDifferences, HighGainObserver, ..."))
+        if self.estimator.order != d.size:
+            raise ParameterError(
+                f"estimator order {self.estimator.order} does not match len(d) = {d.size}: the "
+                "law needs one estimate per coefficient of D. Fix: build the estimator with "
+                f"order={d.size} (the plant's relative degree)."
+            )
+        if self.filter is not None and not isinstance(self.filter, LowPassCascade):
+            raise ParameterError(invalid("filter", type(self.filter).__name__,
+                                         "is not a LowPassCascade", "pass LowPassCascade or None"))
+
+    @property
+    def order(self) -> int:
+        """Number of derivatives used, the relative degree it is designed for."""
+        return len(self.d)
+
+    def gain_block(self) -> DelaySystem:
+        """The static map ``ybar -> u``."""
+        return DelaySystem.gain(-self.alpha * np.asarray(self.d)[None, :],
+                                inputs=estimate_names(self.order), outputs=["u"], name="law")
+
+
+def ideal_polynomial(plant: Plant, law: OutputFeedback) -> np.ndarray:
+    """Coefficients (descending) of ``F(lambda) = Q + alpha k R D``, the loop with exact derivatives."""
+    D = np.asarray(law.d)[::-1]
+    return np.polyadd(np.asarray(plant.Q), law.alpha * plant.k * np.polymul(plant.R, D))
+
+
+def closed_loop(plant: Plant, law: OutputFeedback, name: str = "loop") -> DelaySystem:
+    """Join plant, sensor, filter, estimator and law into one delay system.
+
+    Parameters
+    ----------
+    plant : Plant
+    law : OutputFeedback
+    name : str, optional
+
+    Returns
+    -------
+    DelaySystem
+        Inputs ``["w", "f"]``; outputs as listed in the module docstring;
+        states prefixed ``plant.``, ``filter.``, ``estimator.``.
+
+    Raises
+    ------
+    ParameterError
+        If the law's order differs from the plant's relative degree.
+    """
+    g = plant.gamma
+    if law.order != g:
+        raise ParameterError(
+            f"the control law uses {law.order} derivative(s) (estimator order {law.order}) but "
+            f"the plant's relative degree is gamma = {g}. Fix: build d and the estimator with "
+            f"{g} entries/order {g}."
+        )
+    z = [f"z{i}" for i in range(g)]
+    ybar = estimate_names(g)
+    blocks = [
+        plant.realization("plant").select(outputs=z),
+        DelaySystem.gain([[1.0, 1.0]], inputs=["z0", "w"], outputs=["y"], name="sensor"),
+        law.gain_block(),
+        DelaySystem.gain(np.hstack([np.eye(g), -np.eye(g)]), inputs=z + ybar,
+                         outputs=[f"e{i}" for i in range(g)], name="error"),
+    ]
+    est = law.estimator.system("estimator")
+    if law.filter is not None:
+        blocks.append(law.filter.system("filter"))
+    else:
+        est = est.with_names(inputs={"yhat": "y"})
+    blocks.append(est)
+    outputs = z + ybar + [f"e{i}" for i in range(g)] + ["u", "y"]
+    if law.filter is not None:
+        outputs.append("yhat")
+    return interconnect(blocks, inputs=["w", "f"], outputs=outputs, name=name)
+
+
+def closed_loop_state(loop: DelaySystem, plant: Plant, z_derivatives: list[float]) -> np.ndarray:
+    """Initial state of :func:`closed_loop` with the plant at given ``z, z', ...`` and all
+    filter/estimator states at zero.
+
+    Parameters
+    ----------
+    loop : DelaySystem
+        Result of :func:`closed_loop`.
+    plant : Plant
+    z_derivatives : list of float
+        ``z(0), z'(0), ...`` (at most ``n`` values, the rest zero).
+
+    Returns
+    -------
+    ndarray
+    """
+    x = np.zeros(loop.n_states)
+    x_plant = plant.initial_state(z_derivatives)
+    names = plant.realization("plant").states
+    for i, st in enumerate(names):
+        x[loop.states.index(f"plant.{st}")] = x_plant[i]
+    return x

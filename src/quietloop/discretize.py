@@ -1,0 +1,107 @@
+"""Exact discretisation helpers built on the matrix exponential.
+
+For ``x' = A x + B g(t)`` over one step of length ``dt`` with ``g`` a
+polynomial in the normalised time ``theta = (t - t_k) / dt``,
+
+.. math::
+
+    x_{k+1} = e^{A dt} x_k + \\sum_p \\Psi_p g_p, \\qquad
+    \\Psi_p = \\int_0^1 e^{A dt (1 - \\theta)} B\\, dt\\, \\theta^p\\, d\\theta,
+
+where ``g(theta) = sum_p g_p theta^p``.  All ``Psi_p`` come from one matrix
+exponential of the augmented matrix (Van Loan's construction, as in
+``scipy.signal.cont2discrete`` for ZOH/FOH)::
+
+        [ A dt   B dt   0  ...  0 ]
+        [  0      0     I  ...  0 ]
+    M = [  :             .      : ]      expm(M)[0, 1 + p] = Psi_p / p!
+        [  0      0     0  ...  I ]
+        [  0      0     0  ...  0 ]
+
+because the lower block chain generates ``theta^p / p!`` exactly.  Working in
+normalised time keeps ``M`` well scaled whatever ``dt`` is, and the
+exponential is exact for stiff ``A`` (eigenvalues far in the left half-plane).
+
+A polynomial given by its values at nodes ``theta_j`` (Lagrange
+interpolation) turns into weights ``Gamma_j = sum_p Psi_p V^{-1}[p, j]``
+with the Vandermonde matrix ``V[j, p] = theta_j^p``.
+"""
+
+from __future__ import annotations
+
+from math import factorial
+
+import numpy as np
+from scipy.linalg import expm
+
+__all__ = ["lagrange_step_weights", "polynomial_input_integrals", "step_matrices"]
+
+
+def polynomial_input_integrals(
+    A: np.ndarray, B: np.ndarray, dt: float, degree: int
+) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Propagator and input integrals over one step.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+    B : ndarray, shape (n, m)
+    dt : float
+        Step in seconds.
+    degree : int
+        Highest power ``p`` of the normalised time (0 = zero-order hold).
+
+    Returns
+    -------
+    Phi : ndarray, shape (n, n)
+        ``expm(A dt)``.
+    Psi : list of ndarray, each (n, m)
+        ``Psi_p`` for ``p = 0..degree`` as defined in the module docstring.
+    """
+    n, m = B.shape
+    blocks = degree + 1
+    size = n + blocks * m
+    M = np.zeros((size, size))
+    M[:n, :n] = A * dt
+    M[:n, n: n + m] = B * dt
+    for p in range(degree):
+        r = n + p * m
+        M[r: r + m, r + m: r + 2 * m] = np.eye(m)
+    E = expm(M)
+    Phi = E[:n, :n]
+    Psi = [E[:n, n + p * m: n + (p + 1) * m] * factorial(p) for p in range(blocks)]
+    return Phi, Psi
+
+
+def lagrange_step_weights(
+    A: np.ndarray, B: np.ndarray, dt: float, nodes: np.ndarray
+) -> np.ndarray:
+    """Weights of nodal values for an input interpolated over one step.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+    B : ndarray, shape (n, m)
+    dt : float
+        Step in seconds.
+    nodes : ndarray, shape (r,)
+        Interpolation nodes in units of ``dt`` relative to the step start
+        (e.g. ``[-1, 0, 1, 2]`` for a centred cubic).
+
+    Returns
+    -------
+    ndarray, shape (r, n, m)
+        ``Gamma_j`` such that the input's contribution to ``x_{k+1}`` is
+        ``sum_j Gamma_j g(t_k + nodes_j dt)``.
+    """
+    nodes = np.asarray(nodes, dtype=float)
+    r = nodes.size
+    _, Psi = polynomial_input_integrals(A, B, dt, r - 1)
+    V = np.vander(nodes, r, increasing=True)  # V[j, p] = nodes_j ** p
+    Vinv = np.linalg.inv(V)  # coefficients a_p = sum_j Vinv[p, j] g_j
+    return np.stack([sum(Psi[p] * Vinv[p, j] for p in range(r)) for j in range(r)])
+
+
+def step_matrices(A: np.ndarray, dt: float) -> np.ndarray:
+    """``expm(A dt)``, the exact state propagator over one step."""
+    return expm(np.asarray(A, dtype=float) * dt)

@@ -1,0 +1,18 @@
+"""Derivative estimators: each returns its dynamics as a DelaySystem."""
+
+from .base import Estimator, estimate_names
+from .delayed_differences import DelayedDifferences
+from .high_gain import PAPER_HGO_COEFFICIENTS, PAPER_HGO_ELL, HighGainObserver
+from .low_power import PAPER_LPHGO_ELL, PAPER_LPHGO_GAINS, LowPowerHighGainObserver
+
+__all__ = [
+    "PAPER_HGO_COEFFICIENTS",
+    "PAPER_HGO_ELL",
+    "PAPER_LPHGO_ELL",
+    "PAPER_LPHGO_GAINS",
+    "DelayedDifferences",
+    "Estimator",
+    "HighGainObserver",
+    "LowPowerHighGainObserver",
+    "estimate_names",
+]

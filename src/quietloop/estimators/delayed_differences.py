@@ -1,0 +1,75 @@
+"""Derivatives by delayed finite differences, eq. (22)/(23).
+
+``ybar^(0) = yhat`` and ``ybar^(j)(t) = (ybar^(j-1)(t) - ybar^(j-1)(t-h)) / h``.
+Unrolled, this is (23):
+
+.. math::  \\bar y^{(i)}(t) = h^{-i} \\sum_{j=0}^{i} (-1)^j \\binom{i}{j} \\hat y(t - jh),
+
+realised here with one delay channel per lag ``j h`` (j = 1..order-1) so that
+the result is a *retarded* system (``D22 = 0``); the chained form (22) would
+feed a delayed signal into another delay.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from math import comb
+
+import numpy as np
+
+from ..errors import ParameterError, invalid
+from ..systems import DelaySystem
+from ..validation import positive
+from .base import Estimator, estimate_names
+
+__all__ = ["DelayedDifferences"]
+
+
+@dataclass(frozen=True)
+class DelayedDifferences(Estimator):
+    """Backward differences of step ``h`` of the filtered output.
+
+    Parameters
+    ----------
+    h : float
+        Difference step in seconds (> 0).
+    order : int
+        Number of estimates ``ybar0..ybar{order-1}`` (the relative degree).
+
+    Notes
+    -----
+    The history of ``yhat`` before t = 0 is zero unless the simulation is
+    given another one (``simulate(..., history=...)``), which matches the
+    filter's ``xi(0) = 0``.
+    """
+
+    h: float
+    order: int
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "h", positive("h", self.h, "use a small positive step, e.g. 0.05"))
+        if int(self.order) != self.order or self.order < 1:
+            raise ParameterError(invalid("order", self.order, "must be an integer >= 1",
+                                         "use the relative degree of the plant"))
+        object.__setattr__(self, "order", int(self.order))
+
+    def weights(self) -> np.ndarray:
+        """Matrix ``W[i, j] = h^-i (-1)^j C(i, j)`` so that ``ybar_i = sum_j W[i, j] yhat(t - jh)``."""
+        W = np.zeros((self.order, self.order))
+        for i in range(self.order):
+            for j in range(i + 1):
+                W[i, j] = (-1) ** j * comb(i, j) / self.h**i
+        return W
+
+    def system(self, name: str = "estimator") -> DelaySystem:
+        """Static system with delay channels ``yhat(t - j h)``, j = 1..order-1."""
+        W = self.weights()
+        q = self.order - 1
+        return DelaySystem(
+            np.zeros((0, 0)), None, None, W[:, :1],
+            D12=W[:, 1:], D21=np.ones((q, 1)), tau=self.h * np.arange(1, q + 1),
+            inputs=["yhat"], outputs=estimate_names(self.order), name=name,
+        )
+
+    def describe(self) -> dict:
+        return {"type": "delayed_differences", "h": self.h, "order": self.order}

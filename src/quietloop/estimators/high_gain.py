@@ -1,0 +1,93 @@
+"""The classical high-gain observer, eq. (43), for any order.
+
+``xi' = A_c xi + diag(ell, ell^2, ..., ell^n) a (y - xi_1)`` with ``A_c`` the
+chain of integrators.  Its error dynamics have the characteristic polynomial
+``ell^n p(lambda / ell)``, ``p(lambda) = lambda^n + a_1 lambda^{n-1} + ... + a_n``,
+so their eigenvalues are ``ell`` times the roots of ``p``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from math import comb
+
+import numpy as np
+
+from ..errors import ParameterError, invalid
+from ..systems import DelaySystem
+from ..validation import positive, real_vector, require_hurwitz
+from .base import Estimator, estimate_names
+
+__all__ = ["PAPER_HGO_COEFFICIENTS", "PAPER_HGO_ELL", "HighGainObserver"]
+
+#: gains printed in (43): 110 * [1, 110 * 0.35, 110^2 * 0.05, 110^3 * 0.0024]
+PAPER_HGO_ELL = 110.0
+PAPER_HGO_COEFFICIENTS = (1.0, 0.35, 0.05, 0.0024)
+
+
+@dataclass(frozen=True)
+class HighGainObserver(Estimator):
+    """High-gain observer of order ``n``.
+
+    Parameters
+    ----------
+    ell : float
+        High-gain parameter (> 0); the paper uses 110.
+    coefficients : sequence of float, optional
+        ``a_1..a_n``; ``lambda^n + a_1 lambda^{n-1} + ... + a_n`` must be
+        Hurwitz.  Default: the paper's ``(1, 0.35, 0.05, 0.0024)`` when
+        ``order == 4``, else the binomial coefficients of ``(lambda + 1)^n``.
+    order : int, optional
+        Needed only when ``coefficients`` is omitted (default 4).
+    """
+
+    ell: float = PAPER_HGO_ELL
+    coefficients: tuple[float, ...] | None = None
+    order: int = 4
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "ell", positive("ell", self.ell, "use a positive gain, e.g. 110"))
+        if self.coefficients is None:
+            if int(self.order) != self.order or self.order < 1:
+                raise ParameterError(invalid("order", self.order, "must be an integer >= 1",
+                                             "use the relative degree"))
+            n = int(self.order)
+            coeffs: Sequence[float] = (
+                PAPER_HGO_COEFFICIENTS if n == 4 else [comb(n, i) for i in range(1, n + 1)]
+            )
+        else:
+            coeffs = self.coefficients
+        a = real_vector("coefficients", coeffs)
+        if a.size < 1:
+            raise ParameterError(invalid("coefficients", list(coeffs), "is empty",
+                                         "give a_1..a_n, one per estimated derivative"))
+        require_hurwitz("coefficients", [1.0, *a.tolist()],
+                        "lambda^n + a_1 lambda^(n-1) + ... + a_n")
+        object.__setattr__(self, "coefficients", tuple(float(x) for x in a))
+        object.__setattr__(self, "order", a.size)
+
+    @property
+    def gains(self) -> np.ndarray:
+        """Output-injection vector ``ell^i a_i``, i = 1..n."""
+        i = np.arange(1, self.order + 1)
+        return self.ell**i * np.asarray(self.coefficients)
+
+    def error_matrix(self) -> np.ndarray:
+        """Error dynamics ``A_c - gains e_1^T``."""
+        n = self.order
+        A = np.eye(n, k=1)
+        A[:, 0] -= self.gains
+        return A
+
+    def system(self, name: str = "estimator") -> DelaySystem:
+        """Observer with input ``yhat`` and outputs ``ybar_i = xi_{i+1}``."""
+        n = self.order
+        return DelaySystem(
+            self.error_matrix(), self.gains.reshape(n, 1), np.eye(n),
+            inputs=["yhat"], outputs=estimate_names(n),
+            states=[f"xi{i + 1}" for i in range(n)], name=name,
+        )
+
+    def describe(self) -> dict:
+        return {"type": "high_gain", "ell": self.ell, "coefficients": list(self.coefficients)}

@@ -1,0 +1,331 @@
+"""``simulate``: fixed-step integration of a retarded delay system.
+
+Method
+------
+The grid ``t_k = k dt`` is aligned with every delay (``tau_c = m_c dt``).
+Over each step the LTI part is integrated exactly with the matrix
+exponential; what is approximated is only how the signals entering the step
+are represented between grid points:
+
+* inputs with an exact linear generator (sinusoid sums, constants: see
+  :meth:`quietloop.signals.Signal.exosystem`) are integrated *exactly* by
+  augmenting the state with the generator;
+* other inputs are interpolated by cubic Lagrange polynomials through their
+  grid samples;
+* delayed signals ``v_c(t) = s_c(t - tau_c)`` are interpolated by cubic
+  polynomials through stored values of ``s`` that never straddle a point where
+  ``s`` may lose smoothness (t = 0 and sums of up to three delays).
+
+The error is therefore O(dt^4) in the smooth parts, and zero for delay-free
+systems driven by sinusoids.  The exponential handles stiff loops
+(observer gains ~1e8) without any step restriction.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+
+from ..discretize import lagrange_step_weights, polynomial_input_integrals
+from ..errors import ParameterError, ShapeError, invalid
+from ..signals import Signal, as_signal
+from ..systems import DelaySystem
+from .grid import aligned_step, breakpoint_mask, delay_steps
+from .kernel import CUBIC_OFFSETS, STATUS_DIVERGED, STATUS_NONFINITE, run_kernel
+from .result import SimulationResult
+
+__all__ = ["default_step", "simulate"]
+
+_MAX_EXO_STATES = 256
+_EXO_CHUNK = 16384
+
+
+def default_step(system: DelaySystem, t_final: float) -> float:
+    """Step the library picks when ``dt`` is not given.
+
+    Only the delayed signals (and inputs without a generator) are
+    interpolated, so the step is set by how fast they move: it is
+    ``min(1e-3 s, t_final / 1000, tau_min / 200, 0.025 / rho)``, with ``rho``
+    the spectral radius of ``A`` (a proxy for the bandwidth of the delayed
+    signals, used only when there are delays and never below
+    ``tau_min / 1000``), rounded down to divide every delay.  On the paper's
+    Fig. 1 loop this gives dt = 2.5e-4 s and a measured max |z - z_ref| of
+    about 3e-8 (``tests/test_simulate.py`` checks it against an independent
+    solver), with the interpolation error falling as O(dt^4).
+
+    Parameters
+    ----------
+    system : DelaySystem
+    t_final : float
+        Horizon in seconds.
+
+    Returns
+    -------
+    float
+        Step in seconds.
+    """
+    target = min(1e-3, t_final / 1000.0)
+    if system.n_delays:
+        tau_min = float(system.tau.min())
+        rho = float(np.max(np.abs(np.linalg.eigvals(system.A)))) if system.n_states else 0.0
+        bandwidth_step = 0.025 / rho if rho > 0 else np.inf
+        target = min(target, tau_min / 200.0, max(bandwidth_step, tau_min / 1000.0))
+    return aligned_step(system.tau, target)
+
+
+def _state_vector(system: DelaySystem, x0: Any) -> np.ndarray:
+    n = system.n_states
+    if x0 is None:
+        return np.zeros(n)
+    if isinstance(x0, Mapping):
+        out = np.zeros(n)
+        for key, val in x0.items():
+            if key not in system.states:
+                raise ParameterError(
+                    invalid("x0", key, "is not a state of the system",
+                            f"use names among {list(system.states)}")
+                )
+            out[system.states.index(key)] = float(val)
+        return out
+    arr = np.asarray(x0, dtype=float).reshape(-1)
+    if arr.size != n:
+        raise ShapeError(
+            f"x0 has {arr.size} value(s) but the system has {n} state(s) {list(system.states)}. "
+            "Fix: pass a vector of that length or a {state name: value} dict."
+        )
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError(invalid("x0", arr.tolist(), "is not finite", "use finite values"))
+    return arr
+
+
+def _history_buffer(history: Any, q: int, L: int, dt: float) -> np.ndarray:
+    times = -dt * np.arange(L, -1, -1)  # -L dt .. 0
+    if history is None:
+        return np.zeros((L + 1, q))
+    if callable(history):
+        vals = np.asarray(history(times), dtype=float)
+        if vals.shape == (L + 1,) and q == 1:
+            vals = vals.reshape(L + 1, 1)
+        if vals.shape != (L + 1, q):
+            raise ShapeError(
+                f"history(t) returned shape {vals.shape} for {L + 1} times; expected "
+                f"({L + 1}, {q}) (one column per delay channel). Fix: return s(t) per channel."
+            )
+    else:
+        arr = np.asarray(history, dtype=float).reshape(-1)
+        if arr.size == 1:
+            arr = np.full(q, arr[0])
+        if arr.size != q:
+            raise ShapeError(
+                f"history has {arr.size} value(s) but the system has {q} delay channel(s). "
+                "Fix: give one constant per channel, a scalar, or a callable."
+            )
+        vals = np.tile(arr, (L + 1, 1))
+    if not np.all(np.isfinite(vals)):
+        raise ParameterError(invalid("history", "non-finite values", "must be finite",
+                                     "give a finite history"))
+    return vals
+
+
+def _signals(system: DelaySystem, inputs: Mapping[str, Any] | None) -> list[Signal]:
+    inputs = dict(inputs or {})
+    unknown = [k for k in inputs if k not in system.inputs]
+    if unknown:
+        raise ParameterError(
+            invalid("inputs", unknown, f"are not inputs of {system.name!r}",
+                    f"use names among {list(system.inputs)}")
+        )
+    return [as_signal(inputs.get(name)) for name in system.inputs]
+
+
+def _input_forcing(
+    system: DelaySystem,
+    signals: list[Signal],
+    t: np.ndarray,
+    U: np.ndarray,
+    dt: float,
+    exact_inputs: bool | None,
+) -> tuple[np.ndarray, np.ndarray, dict[str, str]]:
+    """Propagator Phi and per-step input contribution F (N, n)."""
+    n, N = system.n_states, t.size - 1
+    A, B1 = system.A, system.B1
+    exos = [s.exosystem() for s in signals]
+    n_exo = sum(e.A.shape[0] for e in exos if e is not None)
+    use_exact = exact_inputs if exact_inputs is not None else n_exo <= _MAX_EXO_STATES
+    how: dict[str, str] = {}
+    exact_idx = [i for i, e in enumerate(exos) if use_exact and e is not None]
+    sampled_idx = [i for i in range(len(signals)) if i not in exact_idx and np.any(U[:, i])]
+    for i, name in enumerate(system.inputs):
+        how[name] = "exact (generator)" if i in exact_idx else (
+            "cubic interpolation" if i in sampled_idx else "zero")
+    F = np.zeros((N, n))
+    if exact_idx:
+        blocks = [exos[i] for i in exact_idx]
+        ne = sum(b.A.shape[0] for b in blocks)
+        Ae = np.zeros((ne, ne))
+        Cu = np.zeros((len(exact_idx), ne))
+        r = 0
+        for row, b in enumerate(blocks):
+            d = b.A.shape[0]
+            Ae[r: r + d, r: r + d] = b.A
+            Cu[row, r: r + d] = b.C
+            r += d
+        Aaug = np.zeros((n + ne, n + ne))
+        Aaug[:n, :n] = A
+        Aaug[:n, n:] = B1[:, exact_idx] @ Cu
+        Aaug[n:, n:] = Ae
+        Phi_aug, _ = polynomial_input_integrals(Aaug, np.zeros((n + ne, 1)), dt, 0)
+        Phi, Phi_xe = Phi_aug[:n, :n], Phi_aug[:n, n:]
+        for start in range(0, N, _EXO_CHUNK):
+            stop = min(N, start + _EXO_CHUNK)
+            E = np.hstack([b.states(t[start:stop]) for b in blocks])
+            F[start:stop] += E @ Phi_xe.T
+    else:
+        Phi, _ = polynomial_input_integrals(A, np.zeros((n, 1)), dt, 0)
+    if sampled_idx:
+        if N < 3:
+            raise ParameterError(invalid("t_final", float(t[-1]), "gives fewer than 3 steps",
+                                         "lengthen the run or reduce dt"))
+        Bs = B1[:, sampled_idx]
+        Us = U[:, sampled_idx]
+        k = np.arange(N)
+        offset = np.where(k == 0, 0, np.where(k == N - 1, -2, -1))
+        for off in (0, -1, -2):
+            sel = k[offset == off]
+            W = lagrange_step_weights(A, Bs, dt, np.arange(off, off + 4))
+            for j in range(4):
+                F[sel] += Us[sel + off + j] @ W[j].T
+    return Phi, F, how
+
+
+def _delay_weights(system: DelaySystem, dt: float) -> np.ndarray:
+    """Weights (4 variants, q, 4 nodes, n) of the delayed-signal stencils."""
+    n, q = system.n_states, system.n_delays
+    Gam = np.zeros((4, q, 4, n))
+    for var, off in enumerate(CUBIC_OFFSETS):
+        W = lagrange_step_weights(system.A, system.B2, dt, np.arange(off, off + 4))
+        Gam[var] = np.transpose(W, (2, 0, 1))
+    W = lagrange_step_weights(system.A, system.B2, dt, np.array([0.0, 1.0]))
+    Gam[3, :, :2] = np.transpose(W, (2, 0, 1))
+    return Gam
+
+
+def _piece_bounds(mask: np.ndarray, big: int) -> tuple[np.ndarray, np.ndarray]:
+    idx = np.arange(mask.size)
+    lb = np.maximum.accumulate(np.where(mask, idx, 0))
+    nxt = np.where(mask, idx, big)
+    rb_incl = np.minimum.accumulate(nxt[::-1])[::-1]  # first break >= i
+    rb = np.append(rb_incl[1:], big)  # first break >= i + 1
+    return lb.astype(np.int64), rb.astype(np.int64)
+
+
+def simulate(
+    system: DelaySystem,
+    t_final: float,
+    inputs: Mapping[str, Signal | float | Callable[[np.ndarray], np.ndarray] | None]
+    | None = None,
+    x0: Any = None,
+    history: Any = None,
+    dt: float | None = None,
+    save_every: int = 1,
+    threshold: float = 1e8,
+    exact_inputs: bool | None = None,
+) -> SimulationResult:
+    """Simulate a retarded delay system on a fixed grid aligned with its delays.
+
+    Parameters
+    ----------
+    system : DelaySystem
+        Must have ``D22 = 0``.
+    t_final : float
+        Horizon in seconds (> 0); the grid ends at the first point >= t_final.
+    inputs : mapping, optional
+        ``{input name: signal}``; a signal is a :class:`~quietloop.signals.Signal`,
+        a number (constant) or a callable of a time array.  Missing inputs are 0.
+    x0 : array_like or mapping, optional
+        Initial state, a vector or ``{state name: value}`` (others 0).
+    history : None, float, array_like (q,), or callable, optional
+        Values of the delay-channel signals ``s(t)`` for ``t < 0`` (default 0).
+        A callable takes a time array (t <= 0) and returns shape (len(t), q).
+    dt : float, optional
+        Step in seconds; default :func:`default_step`.  A step that does not
+        divide every delay is replaced by the nearest smaller one that does,
+        with a ``UserWarning``.
+    save_every : int, optional
+        Keep every ``save_every``-th grid point.
+    threshold : float, optional
+        The run stops with status ``"diverged"`` when max |x_i| exceeds it.
+    exact_inputs : bool, optional
+        Integrate inputs that have a generator exactly (default: yes when the
+        generators have at most 256 states in all).
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    DelayStructureError
+        If ``D22 != 0``.
+    ParameterError
+        For a bad horizon, input name, initial state, history or step.
+    """
+    if not isinstance(system, DelaySystem):
+        raise ParameterError(invalid("system", type(system).__name__, "is not a DelaySystem",
+                                     "build one with quietloop.DelaySystem or closed_loop()"))
+    system.require_retarded("simulate()")
+    if not np.isfinite(t_final) or t_final <= 0:
+        raise ParameterError(invalid("t_final", t_final, "must be a positive finite time",
+                                     "pass the horizon in seconds, e.g. 20.0"))
+    if int(save_every) != save_every or save_every < 1:
+        raise ParameterError(invalid("save_every", save_every, "must be an integer >= 1",
+                                     "pass e.g. 1 or 10"))
+    if not threshold > 0:
+        raise ParameterError(invalid("threshold", threshold, "must be > 0", "pass e.g. 1e8"))
+    save_every = int(save_every)
+    step = default_step(system, t_final) if dt is None else aligned_step(system.tau, dt, dt)
+    m = delay_steps(system.tau, step) if system.n_delays else np.zeros(0, dtype=np.int64)
+    N = int(np.ceil(t_final / step - 1e-9))
+    t = step * np.arange(N + 1)
+    signals = _signals(system, inputs)
+    U = np.column_stack([s(t) for s in signals]) if signals else np.zeros((N + 1, 0))
+    Phi, F, how = _input_forcing(system, signals, t, U, step, exact_inputs)
+    x_init = _state_vector(system, x0)
+    q = system.n_delays
+    L = max(int(m.max()) + 1 if q else 0, 3)
+    hist = _history_buffer(history, q, L, step)
+    Gam = _delay_weights(system, step)
+    lb, rb = _piece_bounds(breakpoint_mask(m, N + 1), N + 10)
+    S_in = U @ system.D21.T
+    X = np.zeros((N // save_every + 1, system.n_states))
+    S = np.zeros((N + 1, q))
+    status, k_end = run_kernel(
+        np.ascontiguousarray(Phi), F, Gam, m, np.ascontiguousarray(system.C2),
+        np.ascontiguousarray(S_in), hist, lb, rb, x_init, float(threshold), save_every, X, S,
+    )
+    n_saved = k_end // save_every + 1
+    idx = save_every * np.arange(n_saved)
+    X = X[:n_saved]
+    V = np.zeros((n_saved, q))
+    for c in range(q):
+        j = idx - m[c]
+        V[:, c] = np.where(j >= 0, S[np.maximum(j, 0), c], hist[np.clip(L + j, 0, L), c])
+    Y = X @ system.C1.T + U[idx] @ system.D11.T + V @ system.D12.T
+    status_name = {STATUS_DIVERGED: "diverged", STATUS_NONFINITE: "nonfinite"}.get(status, "ok")
+    if status == STATUS_NONFINITE:
+        keep = np.all(np.isfinite(X), axis=1)
+        X, Y, idx = X[keep], Y[keep], idx[keep]
+    return SimulationResult(
+        time=t[idx],
+        outputs={name: Y[:, i] for i, name in enumerate(system.outputs)},
+        states=X,
+        state_names=system.states,
+        status=status_name,
+        t_end=float(t[k_end]),
+        t_final=float(t_final),
+        dt=float(step),
+        threshold=float(threshold),
+        meta={"inputs": how, "steps": N, "delay_steps": m.tolist(), "save_every": save_every},
+    )

@@ -1,0 +1,125 @@
+"""Compiled inner loop of the fixed-step delay-system integrator.
+
+The step is the linear recurrence
+
+.. math::
+
+    x_{k+1} = \\Phi x_k + F_k + \\sum_c \\sum_j \\Gamma^{(c)}_{j} s_c[a_{c,k} + j],
+
+where ``Phi = expm(A dt)``, ``F_k`` is the exact contribution of the external
+inputs over the step (precomputed), and the last term integrates the delayed
+signals ``v_c(t) = s_c(t - tau_c)`` exactly *given* their piecewise-cubic
+interpolation through stored grid values of ``s`` (the grid is aligned with
+every delay, so these values are known).  Stencils never straddle a
+breakpoint where ``s`` loses smoothness (t = 0 and sums of delays); where a
+smooth piece is too short for four nodes, linear interpolation is used.
+
+``variant`` indexes the weight sets: 0, 1, 2 = cubic with the first node at
+offset -2, -1, 0 from the interval start; 3 = linear on the interval itself.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["CUBIC_OFFSETS", "run_kernel"]
+
+#: first-node offsets of the cubic stencils, in the order of the weight sets
+CUBIC_OFFSETS = (-2, -1, 0)
+
+STATUS_OK = 0
+STATUS_DIVERGED = 1
+STATUS_NONFINITE = 2
+
+
+@njit(cache=True, nogil=True)
+def run_kernel(
+    Phi: np.ndarray,  # (n, n)
+    F: np.ndarray,  # (N, n) input contribution of each step
+    Gam: np.ndarray,  # (4, q, 4, n) delay weights per variant, channel, node
+    m: np.ndarray,  # (q,) delays in steps, each >= 3
+    C2: np.ndarray,  # (q, n)
+    S_in: np.ndarray,  # (N + 1, q) D21 u at the grid points
+    hist: np.ndarray,  # (L + 1, q) history of s at indices -L..0 (0 = left limit)
+    lb: np.ndarray,  # (N + 1,) last breakpoint <= i
+    rb: np.ndarray,  # (N + 1,) first breakpoint >= i + 1
+    x0: np.ndarray,  # (n,)
+    threshold: float,
+    stride: int,
+    X_out: np.ndarray,  # (N // stride + 1, n) saved states
+    S: np.ndarray,  # (N + 1, q) delay-channel signal s at every grid point
+) -> tuple[int, int]:
+    """Integrate; return (status, last index reached)."""
+    n = Phi.shape[0]
+    q = m.shape[0]
+    N = F.shape[0]
+    L = hist.shape[0] - 1
+    x = x0.copy()
+    xn = np.empty(n)
+    for c in range(q):
+        acc = S_in[0, c]
+        for i in range(n):
+            acc += C2[c, i] * x[i]
+        S[0, c] = acc
+    X_out[0, :] = x
+    for k in range(N):
+        for i in range(n):
+            acc = F[k, i]
+            for j in range(n):
+                acc += Phi[i, j] * x[j]
+            xn[i] = acc
+        for c in range(q):
+            i0 = k - m[c]
+            if i0 + 1 <= 0:
+                # interval entirely in the history (t <= 0): smooth by assumption
+                a = i0 - 1
+                if a > -3:
+                    a = -3
+                var = a - i0 + 2
+                for jn in range(4):
+                    val = hist[L + a + jn, c]
+                    for i in range(n):
+                        xn[i] += Gam[var, c, jn, i] * val
+            else:
+                lo = lb[i0]
+                up = rb[i0]
+                if up > k:
+                    up = k
+                up -= 3
+                if lo <= up:
+                    a = i0 - 1
+                    if a < lo:
+                        a = lo
+                    if a > up:
+                        a = up
+                    var = a - i0 + 2
+                    for jn in range(4):
+                        val = S[a + jn, c]
+                        for i in range(n):
+                            xn[i] += Gam[var, c, jn, i] * val
+                else:
+                    for jn in range(2):
+                        val = S[i0 + jn, c]
+                        for i in range(n):
+                            xn[i] += Gam[3, c, jn, i] * val
+        big = 0.0
+        for i in range(n):
+            x[i] = xn[i]
+            ax = abs(xn[i])
+            if not ax < np.inf:
+                if (k + 1) % stride == 0:
+                    X_out[(k + 1) // stride, :] = x
+                return STATUS_NONFINITE, k + 1
+            if ax > big:
+                big = ax
+        for c in range(q):
+            acc = S_in[k + 1, c]
+            for i in range(n):
+                acc += C2[c, i] * x[i]
+            S[k + 1, c] = acc
+        if (k + 1) % stride == 0:
+            X_out[(k + 1) // stride, :] = x
+        if big > threshold:
+            return STATUS_DIVERGED, k + 1
+    return STATUS_OK, N
