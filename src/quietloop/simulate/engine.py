@@ -47,13 +47,14 @@ def default_step(system: DelaySystem, t_final: float) -> float:
 
     Only the delayed signals (and inputs without a generator) are
     interpolated, so the step is set by how fast they move: it is
-    ``min(1e-3 s, t_final / 1000, tau_min / 200, 0.025 / rho)``, with ``rho``
+    ``min(1e-3 s, t_final / 1000, tau_min / 400, 0.0125 / rho)``, with ``rho``
     the spectral radius of ``A`` (a proxy for the bandwidth of the delayed
     signals, used only when there are delays and never below
-    ``tau_min / 1000``), rounded down to divide every delay.  On the paper's
-    Fig. 1 loop this gives dt = 2.5e-4 s and a measured max |z - z_ref| of
-    about 3e-8 (``tests/test_simulate.py`` checks it against an independent
-    solver), with the interpolation error falling as O(dt^4).
+    ``tau_min / 2000``), rounded down to divide every delay.  On the paper's
+    Fig. 1 loop this gives dt = 1.06e-4 s and a measured max |z - z_ref| of
+    1.3e-9 over [0, 20] s; on Table 1's r = 2 loop, dt = 1.25e-4 s and 4.5e-8
+    (``tests/test_simulate.py`` checks both against an independent solver).
+    The interpolation error falls as O(dt^4).
 
     Parameters
     ----------
@@ -70,8 +71,8 @@ def default_step(system: DelaySystem, t_final: float) -> float:
     if system.n_delays:
         tau_min = float(system.tau.min())
         rho = float(np.max(np.abs(np.linalg.eigvals(system.A)))) if system.n_states else 0.0
-        bandwidth_step = 0.025 / rho if rho > 0 else np.inf
-        target = min(target, tau_min / 200.0, max(bandwidth_step, tau_min / 1000.0))
+        bandwidth_step = 0.0125 / rho if rho > 0 else np.inf
+        target = min(target, tau_min / 400.0, max(bandwidth_step, tau_min / 2000.0))
     return aligned_step(system.tau, target)
 
 

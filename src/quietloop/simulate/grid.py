@@ -11,7 +11,7 @@ import numpy as np
 
 from ..errors import GridAlignmentError, ParameterError, invalid
 
-__all__ = ["aligned_step", "delay_steps", "breakpoint_mask"]
+__all__ = ["aligned_step", "breakpoint_mask", "delay_steps"]
 
 _ALIGN_RTOL = 1e-9
 

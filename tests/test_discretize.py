@@ -1,0 +1,60 @@
+"""Matrix-exponential discretisation: ZOH/FOH/cubic invariants against independent references."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.signal import cont2discrete
+
+from quietloop.discretize import lagrange_step_weights, polynomial_input_integrals
+
+A = np.array([[0.0, 1.0], [-4.0, -0.7]])
+B = np.array([[0.0], [1.0]])
+DT = 0.3
+
+
+def ivp_step(x0, g):
+    """One step by an adaptive Runge-Kutta at tight tolerance (an independent method)."""
+    sol = solve_ivp(lambda t, x: A @ x + B[:, 0] * g(t), (0.0, DT), x0, method="DOP853",
+                    rtol=1e-13, atol=1e-15)
+    return sol.y[:, -1]
+
+
+def test_zoh_matches_scipy_cont2discrete():
+    Phi, Psi = polynomial_input_integrals(A, B, DT, 0)
+    Ad, Bd, *_ = cont2discrete((A, B, np.eye(2), np.zeros((2, 1))), DT, method="zoh")
+    np.testing.assert_allclose(Phi, Ad, rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(Psi[0], Bd, rtol=1e-13, atol=1e-15)
+
+
+def test_foh_is_exact_for_a_ramp():
+    # linear interpolation between the two end values reproduces a ramp input exactly
+    x0 = np.array([0.3, -1.2])
+    g = lambda t: 2.0 - 5.0 * t  # noqa: E731
+    Phi, _ = polynomial_input_integrals(A, B, DT, 0)
+    W = lagrange_step_weights(A, B, DT, np.array([0.0, 1.0]))
+    ours = Phi @ x0 + W[0][:, 0] * g(0.0) + W[1][:, 0] * g(DT)
+    # tolerance: the reference RK at rtol 1e-13 is the limit
+    np.testing.assert_allclose(ours, ivp_step(x0, g), rtol=1e-11, atol=1e-13)
+
+
+@pytest.mark.parametrize("first", [-2, -1, 0])
+def test_cubic_stencils_are_exact_for_cubics(first):
+    x0 = np.array([1.0, 0.5])
+    g = lambda t: 1.0 - 2.0 * t + 3.0 * t**2 - 7.0 * t**3  # noqa: E731
+    nodes = np.arange(first, first + 4)
+    Phi, _ = polynomial_input_integrals(A, B, DT, 0)
+    W = lagrange_step_weights(A, B, DT, nodes)
+    ours = Phi @ x0 + sum(W[j][:, 0] * g(nodes[j] * DT) for j in range(4))
+    np.testing.assert_allclose(ours, ivp_step(x0, g), rtol=1e-11, atol=1e-13)
+
+
+def test_stiff_matrix_stays_exact():
+    # eigenvalue -1.5e8: the exponential is exact where an explicit method would explode
+    a = np.array([[-1.5e8]])
+    b = np.array([[1.5e8]])
+    Phi, Psi = polynomial_input_integrals(a, b, 1e-3, 1)
+    assert Phi[0, 0] == pytest.approx(0.0, abs=1e-300)
+    # constant input 1: x -> 1 exactly (steady state of x' = -k x + k)
+    assert Psi[0][0, 0] == pytest.approx(1.0, rel=1e-12)

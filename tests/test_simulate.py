@@ -1,0 +1,158 @@
+"""simulate(): closed forms, convergence order, an independent solver, failure modes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import symengine
+
+from quietloop import DelayStructureError, DelaySystem, ParameterError
+from quietloop.signals import FunctionSignal, Sinusoids
+from quietloop.simulate import default_step, simulate
+from reference import jitcdde_solve
+
+
+def delayed_decay(history=1.0):
+    """x' = -x(t - 1) as a DelaySystem (B2 = -1, C2 = 1, tau = 1)."""
+    return DelaySystem([[0.0]], np.zeros((1, 0)), [[1.0]], B2=[[-1.0]], C2=[[1.0]], tau=[1.0],
+                       outputs=["x"], name="dde")
+
+
+def test_method_of_steps_closed_form_constant_history():
+    res = simulate(delayed_decay(), 3.0, x0=[1.0], history=1.0, dt=0.01)
+    t, x = res.time, res["x"]
+    exact = np.where(t <= 1, 1 - t, np.where(t <= 2, 1 - t + (t - 1) ** 2 / 2,
+                                             1 - t + (t - 1) ** 2 / 2 - (t - 2) ** 3 / 6))
+    # the solution is a polynomial of degree <= 3 on each unit piece and the stencils never
+    # straddle the breakpoints t = 1, 2, so only round-off remains
+    np.testing.assert_allclose(x, exact, atol=1e-12)
+
+
+def test_history_jump_at_zero():
+    # x(0) = 1 but s = 0 before 0: x = 1 on [0,1], 2 - t on [1,2], t^2/2 - 3t + 4 on [2,3]
+    res = simulate(delayed_decay(), 3.0, x0=[1.0], history=0.0, dt=0.02)
+    t, x = res.time, res["x"]
+    exact = np.where(t <= 1, 1.0, np.where(t <= 2, 2 - t, t**2 / 2 - 3 * t + 4))
+    np.testing.assert_allclose(x, exact, atol=1e-12)
+
+
+def test_delay_free_sinusoid_input_is_exact():
+    A = np.array([[0.0, 1.0], [-9.0, -0.4]])
+    sys = DelaySystem(A, [[0.0], [1.0]], np.eye(2), inputs=["u"], outputs=["p", "v"])
+    w = 5.0
+    x0 = np.array([1.0, 0.0])
+    res = simulate(sys, 4.0, inputs={"u": Sinusoids([1.0], [w])}, x0=x0, dt=0.05)
+    # analytic: x = e^{At}(x0 - xp(0)) + xp(t), xp = Im((jwI - A)^{-1} B e^{jwt})
+    X = np.linalg.solve(1j * w * np.eye(2) - A, np.array([0.0, 1.0]))
+    xp = lambda t: np.imag(np.outer(np.exp(1j * w * t), X))  # noqa: E731
+    from scipy.linalg import expm
+
+    exact = np.array([expm(A * tk) @ (x0 - xp(np.array([0.0]))[0]) for tk in res.time])
+    exact += xp(res.time)
+    np.testing.assert_allclose(res.states, exact, atol=1e-12)
+
+
+def test_sampled_input_converges_at_fourth_order():
+    sys = DelaySystem([[-1.0]], [[1.0]], [[1.0]], inputs=["u"], outputs=["y"])
+    u = FunctionSignal(lambda t: np.cos(3 * np.asarray(t)))
+    exact = lambda t: (np.exp(-t) * (-0.1) + 0.1 * np.cos(3 * t) + 0.3 * np.sin(3 * t))  # noqa: E731
+    errs = []
+    for dt in (0.04, 0.02, 0.01):
+        r = simulate(sys, 2.0, inputs={"u": u}, dt=dt)
+        errs.append(np.max(np.abs(r["y"] - exact(r.time))))
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(orders > 3.5), (errs, orders)
+
+
+def test_delay_loop_converges_at_fourth_order():
+    # x' = -2 x(t - 0.5) + sin t, from a constant history: compare against a very fine run
+    sys = DelaySystem([[0.0]], [[1.0]], [[1.0]], B2=[[-2.0]], C2=[[1.0]], tau=[0.5],
+                      inputs=["u"], outputs=["x"])
+    args = dict(inputs={"u": Sinusoids([1.0], [1.0])}, x0=[0.5], history=0.5)
+    fine = simulate(sys, 5.0, dt=0.5 / 1024, **args)
+    errs = []
+    for k in (16, 32, 64):
+        r = simulate(sys, 5.0, dt=0.5 / k, **args)
+        errs.append(np.max(np.abs(r["x"] - np.interp(r.time, fine.time, fine["x"]))))
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(orders > 3.5), (errs, orders)
+
+
+def _sym(signal):
+    """symengine expression of a Sinusoids signal, for the reference solver."""
+    def expr(t):
+        return sum(a * symengine.sin(w * t + p) for a, w, p in
+                   zip(signal.amplitudes, signal.frequencies, signal.phases, strict=True))
+    return expr
+
+
+def _against_reference(scn, t_final, rtol=1e-10):
+    loop = scn.loop()
+    x0 = scn.initial_state(loop)
+    res = scn.simulate(t_final=t_final)
+    assert res.ok
+    inputs = {name: _sym(sig) for name, sig in (("w", scn.w), ("f", scn.f))
+              if isinstance(sig, Sinusoids)}
+    times = res.time[::20]
+    ref = jitcdde_solve(loop, x0, times, inputs=inputs, rtol=rtol, atol=rtol / 100,
+                        max_step=2 * np.pi / 1e4 / 4)
+    iz = loop.states.index("plant.z0")
+    return np.max(np.abs(res.states[::20, iz] - ref[:, iz])), res.dt, loop
+
+
+@pytest.mark.slow
+def test_fig1_matches_independent_solver_with_default_step(fig1):
+    """Issue requirement: max |z - z_ref| <= 1e-6 on [0, 20] s with the default step.
+
+    The reference is JiTCDDE (adaptive RK, Hermite past) at rtol 1e-9, whose own error is
+    about 5 x rtol (measured in test_reference.py), three orders below the bound.
+    """
+    err, dt, loop = _against_reference(fig1, 20.0, rtol=1e-9)
+    print(f"fig1: default dt = {dt:.4g} s, max |z - z_ref| = {err:.3g}")
+    assert dt == default_step(loop, 20.0)
+    assert err <= 1e-6, err
+
+
+@pytest.mark.slow
+def test_table1_r2_matches_independent_solver(table1):
+    err, dt, _ = _against_reference(table1["proposed_r2"].with_(t_final=5.0), 5.0)
+    print(f"table1 r2: default dt = {dt:.4g} s, max |z - z_ref| = {err:.3g}")
+    assert err <= 1e-6, err
+
+
+def test_divergence_is_reported_not_nan():
+    sys = DelaySystem([[1.0]], np.zeros((1, 0)), [[1.0]], outputs=["x"])
+    res = simulate(sys, 100.0, x0=[1.0], threshold=1e6, dt=0.01)
+    assert res.status == "diverged" and not res.ok
+    assert res.t_end == pytest.approx(np.log(1e6), abs=0.02)
+    assert np.all(np.isfinite(res.states))
+    assert res.growth_rate() == pytest.approx(1.0, rel=1e-3)
+    assert "exceeded" in res.message
+
+
+def test_unaligned_step_is_adjusted_with_warning():
+    with pytest.warns(UserWarning, match="does not divide"):
+        res = simulate(delayed_decay(), 1.0, x0=[1.0], dt=0.003)
+    assert (1.0 / res.dt) == pytest.approx(round(1.0 / res.dt))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        (dict(t_final=-1.0), "t_final"),
+        (dict(t_final=1.0, dt=0.0), "dt"),
+        (dict(t_final=1.0, inputs={"nope": 1.0}), "inputs"),
+        (dict(t_final=1.0, x0=[1.0, 2.0]), "x0"),
+        (dict(t_final=1.0, history=[1.0, 2.0]), "history"),
+        (dict(t_final=1.0, save_every=0), "save_every"),
+    ],
+)
+def test_bad_arguments(kwargs, match):
+    with pytest.raises(ParameterError, match=match):
+        simulate(delayed_decay(), **kwargs)
+
+
+def test_neutral_loop_refused():
+    sys = DelaySystem([[-1.0]], [[1.0]], [[1.0]], B2=[[1.0]], C2=[[1.0]], D22=[[0.5]], tau=[0.1])
+    with pytest.raises(DelayStructureError, match="retarded"):
+        simulate(sys, 1.0)
