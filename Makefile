@@ -17,11 +17,11 @@ demo: $(STAMP)
 	$(VENV)/bin/quietloop reproduce --json out/reproduce.json --out out
 
 test: $(STAMP)
-	$(VENV)/bin/ruff check src tests benchmarks examples
+	$(VENV)/bin/ruff check .
 	$(PY) -m pytest -q
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check src tests benchmarks examples
+	$(VENV)/bin/ruff check .
 
 clean:
 	rm -rf $(VENV) out .pytest_cache
