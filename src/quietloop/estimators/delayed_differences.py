@@ -17,9 +17,8 @@ from math import comb
 
 import numpy as np
 
-from ..errors import ParameterError, invalid
 from ..systems import DelaySystem
-from ..validation import positive
+from ..validation import positive, positive_int
 from .base import Estimator, estimate_names
 
 __all__ = ["DelayedDifferences"]
@@ -48,10 +47,8 @@ class DelayedDifferences(Estimator):
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "h", positive("h", self.h, "use a small positive step, e.g. 0.05"))
-        if int(self.order) != self.order or self.order < 1:
-            raise ParameterError(invalid("order", self.order, "must be an integer >= 1",
-                                         "use the relative degree of the plant"))
-        object.__setattr__(self, "order", int(self.order))
+        object.__setattr__(self, "order", positive_int("order", self.order,
+                                                       "use the relative degree of the plant"))
 
     def weights(self) -> np.ndarray:
         """Matrix ``W[i, j] = h^-i (-1)^j C(i, j)`` so that ``ybar_i = sum_j W[i, j] yhat(t - jh)``."""

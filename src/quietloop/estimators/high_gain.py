@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import ParameterError, invalid
 from ..systems import DelaySystem
-from ..validation import positive, real_vector, require_hurwitz
+from ..validation import positive, positive_int, real_vector, require_hurwitz
 from .base import Estimator, estimate_names
 
 __all__ = ["PAPER_HGO_COEFFICIENTS", "PAPER_HGO_ELL", "HighGainObserver"]
@@ -49,10 +49,7 @@ class HighGainObserver(Estimator):
     def __post_init__(self) -> None:
         object.__setattr__(self, "ell", positive("ell", self.ell, "use a positive gain, e.g. 110"))
         if self.coefficients is None:
-            if int(self.order) != self.order or self.order < 1:
-                raise ParameterError(invalid("order", self.order, "must be an integer >= 1",
-                                             "use the relative degree"))
-            n = int(self.order)
+            n = positive_int("order", self.order, "use the relative degree")
             coeffs: Sequence[float] = (
                 PAPER_HGO_COEFFICIENTS if n == 4 else [comb(n, i) for i in range(1, n + 1)]
             )
@@ -63,7 +60,7 @@ class HighGainObserver(Estimator):
             raise ParameterError(invalid("coefficients", list(coeffs), "is empty",
                                          "give a_1..a_n, one per estimated derivative"))
         require_hurwitz("coefficients", [1.0, *a.tolist()],
-                        "lambda^n + a_1 lambda^(n-1) + ... + a_n")
+                        "lambda^n + a_1 lambda^(n-1) + ... + a_n", shown=a.tolist())
         object.__setattr__(self, "coefficients", tuple(float(x) for x in a))
         object.__setattr__(self, "order", a.size)
 
