@@ -73,7 +73,8 @@ def require_hurwitz(
         worst = float(np.max(roots.real)) if roots.size else float("nan")
         raise ParameterError(
             f"{name}={(c.tolist() if shown is None else shown)!r}: the polynomial {label} is not "
-            f"Hurwitz (leading coefficient {lead:g}, roots {np.round(roots, 6).tolist()}, rightmost real part {worst:.6g}). "
+            f"Hurwitz (leading coefficient {lead:g}, roots {np.round(roots, 6).tolist()}, "
+            f"rightmost real part {worst:.6g}). "
             "Fix: choose coefficients whose polynomial has a positive leading coefficient and "
             "all roots with negative real part (e.g. the coefficients of (lambda + 1)^n)."
         )
