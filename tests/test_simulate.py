@@ -64,18 +64,22 @@ def test_sampled_input_converges_at_fourth_order():
     assert np.all(orders > 3.5), (errs, orders)
 
 
-def test_delay_loop_converges_at_fourth_order():
-    # x' = -2 x(t - 0.5) + sin t, from a constant history: compare against a very fine run
-    sys = DelaySystem([[0.0]], [[1.0]], [[1.0]], B2=[[-2.0]], C2=[[1.0]], tau=[0.5],
-                      inputs=["u"], outputs=["x"])
-    args = dict(inputs={"u": Sinusoids([1.0], [1.0])}, x0=[0.5], history=0.5)
-    fine = simulate(sys, 5.0, dt=0.5 / 1024, **args)
+@pytest.mark.parametrize(("interpolation", "order", "ks"),
+                         [("cubic", 4, (5, 10, 20)), ("quintic", 6, (2, 4, 8))])
+def test_delay_loop_converges_at_the_stencil_order(interpolation, order, ks):
+    # x' = -2 x(t - 0.5) + 3 x(t - 0.8) - x + sin t from a constant history (jump at 0):
+    # compare against a very fine run; the observed order must be the stencil's
+    sys = DelaySystem([[-1.0]], [[1.0]], [[1.0]], B2=[[-2.0, 3.0]], C2=[[1.0], [1.0]],
+                      tau=[0.5, 0.8], inputs=["u"], outputs=["x"])
+    args = dict(inputs={"u": Sinusoids([1.0], [1.0])}, x0=[0.5], history=0.2,
+                interpolation=interpolation)
+    fine = simulate(sys, 5.0, dt=0.1 / 320, **args)
     errs = []
-    for k in (16, 32, 64):
-        r = simulate(sys, 5.0, dt=0.5 / k, **args)
+    for k in ks:  # coarse enough to stay above round-off (~1e-13)
+        r = simulate(sys, 5.0, dt=0.1 / k, **args)
         errs.append(np.max(np.abs(r["x"] - np.interp(r.time, fine.time, fine["x"]))))
     orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
-    assert np.all(orders > 3.5), (errs, orders)
+    assert np.all(orders > order - 0.5), (errs, orders)
 
 
 def _sym(signal):

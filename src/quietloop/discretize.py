@@ -34,7 +34,7 @@ from math import factorial
 import numpy as np
 from scipy.linalg import expm
 
-__all__ = ["lagrange_step_weights", "polynomial_input_integrals", "step_matrices"]
+__all__ = ["lagrange_step_weights", "polynomial_input_integrals", "stencil_weights", "step_matrices"]
 
 
 def polynomial_input_integrals(
@@ -94,12 +94,31 @@ def lagrange_step_weights(
         ``Gamma_j`` such that the input's contribution to ``x_{k+1}`` is
         ``sum_j Gamma_j g(t_k + nodes_j dt)``.
     """
-    nodes = np.asarray(nodes, dtype=float)
-    r = nodes.size
-    _, Psi = polynomial_input_integrals(A, B, dt, r - 1)
-    V = np.vander(nodes, r, increasing=True)  # V[j, p] = nodes_j ** p
-    Vinv = np.linalg.inv(V)  # coefficients a_p = sum_j Vinv[p, j] g_j
-    return np.stack([sum(Psi[p] * Vinv[p, j] for p in range(r)) for j in range(r)])
+    return stencil_weights(A, B, dt, [np.asarray(nodes, dtype=float)])[1][0]
+
+
+def stencil_weights(
+    A: np.ndarray, B: np.ndarray, dt: float, node_sets: list[np.ndarray]
+) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Propagator and Lagrange weights for several node sets from ONE exponential.
+
+    The integrals ``Psi_p`` do not depend on the nodes, so every stencil's
+    weights follow from the same ``Psi_0..Psi_{r-1}`` (``r`` = largest set).
+
+    Returns
+    -------
+    Phi : ndarray, shape (n, n)
+    weights : list of ndarray, each (len(nodes), n, m)
+    """
+    sets = [np.asarray(ns, dtype=float) for ns in node_sets]
+    degree = max(ns.size for ns in sets) - 1
+    Phi, Psi = polynomial_input_integrals(A, B, dt, degree)
+    out = []
+    for ns in sets:
+        r = ns.size
+        Vinv = np.linalg.inv(np.vander(ns, r, increasing=True))  # a_p = sum_j Vinv[p, j] g_j
+        out.append(np.stack([sum(Psi[p] * Vinv[p, j] for p in range(r)) for j in range(r)]))
+    return Phi, out
 
 
 def step_matrices(A: np.ndarray, dt: float) -> np.ndarray:

@@ -12,12 +12,12 @@ are represented between grid points:
   augmenting the state with the generator;
 * other inputs are interpolated by cubic Lagrange polynomials through their
   grid samples;
-* delayed signals ``v_c(t) = s_c(t - tau_c)`` are interpolated by cubic
-  polynomials through stored values of ``s`` that never straddle a point where
-  ``s`` may lose smoothness (t = 0 and sums of up to three delays).
+* delayed signals ``v_c(t) = s_c(t - tau_c)`` are interpolated by quintic
+  (or cubic) polynomials through stored values of ``s`` that never straddle a
+  point where ``s`` may lose smoothness (t = 0 and sums of delays).
 
-The error is therefore O(dt^4) in the smooth parts, and zero for delay-free
-systems driven by sinusoids.  The exponential handles stiff loops
+The error is therefore O(dt^6) (O(dt^4)) in the smooth parts, and zero for
+delay-free systems driven by sinusoids.  The exponential handles stiff loops
 (observer gains ~1e8) without any step restriction.
 """
 
@@ -28,17 +28,18 @@ from typing import Any
 
 import numpy as np
 
-from ..discretize import lagrange_step_weights, polynomial_input_integrals
+from ..discretize import polynomial_input_integrals, stencil_weights
 from ..errors import ParameterError, ShapeError, invalid
 from ..signals import Signal, as_signal
 from ..systems import DelaySystem
 from .grid import aligned_step, breakpoint_mask, delay_steps
-from .kernel import CUBIC_OFFSETS, STATUS_DIVERGED, STATUS_NONFINITE, run_kernel
+from .kernel import STATUS_DIVERGED, STATUS_NONFINITE, run_kernel, stencil_offsets, stencil_widths
 from .result import SimulationResult
 
 __all__ = ["default_step", "simulate"]
 
 _MAX_EXO_STATES = 256
+_NODES = {"cubic": 4, "quintic": 6}
 _EXO_CHUNK = 16384
 
 
@@ -47,14 +48,15 @@ def default_step(system: DelaySystem, t_final: float) -> float:
 
     Only the delayed signals (and inputs without a generator) are
     interpolated, so the step is set by how fast they move: it is
-    ``min(1e-3 s, t_final / 1000, tau_min / 400, 0.0125 / rho)``, with ``rho``
+    ``min(1e-3 s, t_final / 1000, tau_min / 200, 0.025 / rho)``, with ``rho``
     the spectral radius of ``A`` (a proxy for the bandwidth of the delayed
     signals, used only when there are delays and never below
-    ``tau_min / 2000``), rounded down to divide every delay.  On the paper's
-    Fig. 1 loop this gives dt = 1.06e-4 s and a measured max |z - z_ref| of
-    1.3e-9 over [0, 20] s; on Table 1's r = 2 loop, dt = 1.25e-4 s and 4.5e-8
-    (``tests/test_simulate.py`` checks both against an independent solver).
-    The interpolation error falls as O(dt^4).
+    ``tau_min / 1000``), rounded down to divide every delay.  It is chosen
+    for the default quintic interpolation: on the paper's Fig. 1 loop it
+    gives dt = 2.1e-4 s and a measured max |z - z_ref| of 9e-10 over
+    [0, 20] s (the reference's own accuracy), on Table 1's r = 2 loop 2.9e-9 (``tests/test_simulate.py``
+    checks both against an independent solver).  The interpolation error
+    falls as O(dt^6) (O(dt^4) with ``interpolation="cubic"``).
 
     Parameters
     ----------
@@ -71,8 +73,8 @@ def default_step(system: DelaySystem, t_final: float) -> float:
     if system.n_delays:
         tau_min = float(system.tau.min())
         rho = float(np.max(np.abs(np.linalg.eigvals(system.A)))) if system.n_states else 0.0
-        bandwidth_step = 0.0125 / rho if rho > 0 else np.inf
-        target = min(target, tau_min / 400.0, max(bandwidth_step, tau_min / 2000.0))
+        bandwidth_step = 0.025 / rho if rho > 0 else np.inf
+        target = min(target, tau_min / 200.0, max(bandwidth_step, tau_min / 1000.0))
     return aligned_step(system.tau, target)
 
 
@@ -148,8 +150,8 @@ def _input_forcing(
     U: np.ndarray,
     dt: float,
     exact_inputs: bool | None,
-) -> tuple[np.ndarray, np.ndarray, dict[str, str]]:
-    """Propagator Phi and per-step input contribution F (N, n)."""
+) -> tuple[np.ndarray | None, np.ndarray, dict[str, str]]:
+    """Propagator Phi (None when no generator input needs its own) and input contribution F (N, n)."""
     n, N = system.n_states, t.size - 1
     A, B1 = system.A, system.B1
     exos = [s.exosystem() for s in signals]
@@ -184,7 +186,7 @@ def _input_forcing(
             E = np.hstack([b.states(t[start:stop]) for b in blocks])
             F[start:stop] += E @ Phi_xe.T
     else:
-        Phi, _ = polynomial_input_integrals(A, np.zeros((n, 1)), dt, 0)
+        Phi = None  # the caller takes it from the delay stencils' exponential
     if sampled_idx:
         if N < 3:
             raise ParameterError(invalid("t_final", float(t[-1]), "gives fewer than 3 steps",
@@ -193,24 +195,30 @@ def _input_forcing(
         Us = U[:, sampled_idx]
         k = np.arange(N)
         offset = np.where(k == 0, 0, np.where(k == N - 1, -2, -1))
-        for off in (0, -1, -2):
+        offsets = (0, -1, -2)
+        _, weights = stencil_weights(A, Bs, dt, [np.arange(o, o + 4) for o in offsets])
+        for off, W in zip(offsets, weights, strict=True):
             sel = k[offset == off]
-            W = lagrange_step_weights(A, Bs, dt, np.arange(off, off + 4))
             for j in range(4):
                 F[sel] += Us[sel + off + j] @ W[j].T
     return Phi, F, how
 
 
-def _delay_weights(system: DelaySystem, dt: float) -> np.ndarray:
-    """Weights (4 variants, q, 4 nodes, n) of the delayed-signal stencils."""
+def _delay_weights(
+    system: DelaySystem, dt: float, nodes: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Propagator, stencil weights (variants, q, nodes, n), widths and their first variant."""
     n, q = system.n_states, system.n_delays
-    Gam = np.zeros((4, q, 4, n))
-    for var, off in enumerate(CUBIC_OFFSETS):
-        W = lagrange_step_weights(system.A, system.B2, dt, np.arange(off, off + 4))
-        Gam[var] = np.transpose(W, (2, 0, 1))
-    W = lagrange_step_weights(system.A, system.B2, dt, np.array([0.0, 1.0]))
-    Gam[3, :, :2] = np.transpose(W, (2, 0, 1))
-    return Gam
+    widths = stencil_widths(nodes)
+    sets, bases = [], []
+    for w in widths:
+        bases.append(len(sets))
+        sets += [np.arange(off, off + w) for off in stencil_offsets(w)]
+    Phi, weights = stencil_weights(system.A, system.B2, dt, sets)
+    Gam = np.zeros((len(sets), q, nodes, n))
+    for var, W in enumerate(weights):
+        Gam[var, :, : W.shape[0]] = np.transpose(W, (2, 0, 1))
+    return Phi, Gam, np.array(widths, dtype=np.int64), np.array(bases, dtype=np.int64)
 
 
 def _piece_bounds(mask: np.ndarray, big: int) -> tuple[np.ndarray, np.ndarray]:
@@ -233,6 +241,7 @@ def simulate(
     save_every: int = 1,
     threshold: float = 1e8,
     exact_inputs: bool | None = None,
+    interpolation: str = "quintic",
 ) -> SimulationResult:
     """Simulate a retarded delay system on a fixed grid aligned with its delays.
 
@@ -261,6 +270,10 @@ def simulate(
     exact_inputs : bool, optional
         Integrate inputs that have a generator exactly (default: yes when the
         generators have at most 256 states in all).
+    interpolation : {"cubic", "quintic"}, optional
+        Polynomial through which delayed signals are interpolated (4 or 6
+        nodes): O(dt^4) or O(dt^6) accuracy; the default step
+        :func:`default_step` is chosen for "quintic" (the default).
 
     Returns
     -------
@@ -286,6 +299,10 @@ def simulate(
     if not threshold > 0:
         raise ParameterError(invalid("threshold", threshold, "must be > 0", "pass e.g. 1e8"))
     save_every = int(save_every)
+    if interpolation not in _NODES:
+        raise ParameterError(invalid("interpolation", interpolation, "is not a known scheme",
+                                     f"use one of {sorted(_NODES)}"))
+    nodes = _NODES[interpolation]
     step = default_step(system, t_final) if dt is None else aligned_step(system.tau, dt, dt)
     m = delay_steps(system.tau, step) if system.n_delays else np.zeros(0, dtype=np.int64)
     N = int(np.ceil(t_final / step - 1e-9))
@@ -295,15 +312,16 @@ def simulate(
     Phi, F, how = _input_forcing(system, signals, t, U, step, exact_inputs)
     x_init = _state_vector(system, x0)
     q = system.n_delays
-    L = max(int(m.max()) + 1 if q else 0, 3)
+    L = max(int(m.max()) + nodes // 2 if q else 0, nodes - 1)
     hist = _history_buffer(history, q, L, step)
-    Gam = _delay_weights(system, step)
-    lb, rb = _piece_bounds(breakpoint_mask(m, N + 1), N + 10)
+    Phi_d, Gam, widths, bases = _delay_weights(system, step, nodes)
+    Phi = Phi_d if Phi is None else Phi
+    lb, rb = _piece_bounds(breakpoint_mask(m, N + 1, nodes - 1), N + 10)
     S_in = U @ system.D21.T
     X = np.zeros((N // save_every + 1, system.n_states))
     S = np.zeros((N + 1, q))
     status, k_end = run_kernel(
-        np.ascontiguousarray(Phi), F, Gam, m, np.ascontiguousarray(system.C2),
+        np.ascontiguousarray(Phi), F, Gam, widths, bases, m, np.ascontiguousarray(system.C2),
         np.ascontiguousarray(S_in), hist, lb, rb, x_init, float(threshold), save_every, X, S,
     )
     n_saved = k_end // save_every + 1
@@ -328,5 +346,6 @@ def simulate(
         t_final=float(t_final),
         dt=float(step),
         threshold=float(threshold),
-        meta={"inputs": how, "steps": N, "delay_steps": m.tolist(), "save_every": save_every},
+        meta={"inputs": how, "steps": N, "delay_steps": m.tolist(), "save_every": save_every,
+              "interpolation": interpolation},
     )

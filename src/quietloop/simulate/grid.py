@@ -112,7 +112,8 @@ def breakpoint_mask(tau_steps: np.ndarray, n_points: int, order: int = 3) -> np.
     n_points : int
         Number of grid points (indices 0..n_points-1).
     order : int
-        Largest number of delays summed (3 suffices for cubic stencils).
+        Largest number of delays summed: ``r - 1`` for ``r``-node stencils
+        (a jump of order 0 at t = 0 is smoothed once per delay).
 
     Returns
     -------
@@ -120,9 +121,10 @@ def breakpoint_mask(tau_steps: np.ndarray, n_points: int, order: int = 3) -> np.
     """
     mask = np.zeros(n_points, dtype=bool)
     mask[0] = True
-    level = {0}
+    level = np.zeros(1, dtype=np.int64)
+    steps = np.unique(np.asarray(tau_steps, dtype=np.int64))
     for _ in range(order):
-        level = {a + int(b) for a in level for b in tau_steps if a + int(b) < n_points}
-        for idx in level:
-            mask[idx] = True
+        level = np.unique((level[:, None] + steps[None, :]).ravel())
+        level = level[level < n_points]
+        mask[level] = True
     return mask

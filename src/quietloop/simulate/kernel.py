@@ -8,14 +8,17 @@ The step is the linear recurrence
 
 where ``Phi = expm(A dt)``, ``F_k`` is the exact contribution of the external
 inputs over the step (precomputed), and the last term integrates the delayed
-signals ``v_c(t) = s_c(t - tau_c)`` exactly *given* their piecewise-cubic
-interpolation through stored grid values of ``s`` (the grid is aligned with
-every delay, so these values are known).  Stencils never straddle a
-breakpoint where ``s`` loses smoothness (t = 0 and sums of delays); where a
-smooth piece is too short for four nodes, linear interpolation is used.
+signals ``v_c(t) = s_c(t - tau_c)`` exactly *given* their piecewise-polynomial
+interpolation through ``r`` stored grid values of ``s`` (the grid is aligned
+with every delay, so these values are known): ``r = 4`` is cubic, ``r = 6``
+quintic.  Stencils never straddle a breakpoint where ``s`` loses smoothness
+(t = 0 and sums of delays); where a smooth piece is too short for ``r`` nodes,
+the widest stencil that fits is used (``widths``, e.g. 6, then 4, then 2 =
+linear on the interval itself).
 
-``variant`` indexes the weight sets: 0, 1, 2 = cubic with the first node at
-offset -2, -1, 0 from the interval start; 3 = linear on the interval itself.
+For width ``w`` the weight set ``bases[w_index] + o + w - 2`` holds the
+stencil whose first node is at offset ``o`` (``2 - w <= o <= 0``) from the
+interval start.
 """
 
 from __future__ import annotations
@@ -23,10 +26,17 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["CUBIC_OFFSETS", "run_kernel"]
+__all__ = ["run_kernel", "stencil_offsets", "stencil_widths"]
 
-#: first-node offsets of the cubic stencils, in the order of the weight sets
-CUBIC_OFFSETS = (-2, -1, 0)
+
+def stencil_offsets(r: int) -> tuple[int, ...]:
+    """First-node offsets of the r-node stencils, in the order of the weight sets."""
+    return tuple(range(2 - r, 1))
+
+
+def stencil_widths(r: int) -> tuple[int, ...]:
+    """Stencil widths tried in turn near breakpoints: r, then cubic, then linear."""
+    return tuple(dict.fromkeys(w for w in (r, 4, 2) if w <= r))
 
 STATUS_OK = 0
 STATUS_DIVERGED = 1
@@ -37,7 +47,9 @@ STATUS_NONFINITE = 2
 def run_kernel(
     Phi: np.ndarray,  # (n, n)
     F: np.ndarray,  # (N, n) input contribution of each step
-    Gam: np.ndarray,  # (4, q, 4, n) delay weights per variant, channel, node
+    Gam: np.ndarray,  # (variants, q, r, n) delay weights per variant, channel, node
+    widths: np.ndarray,  # (nw,) stencil widths, widest first, last = 2
+    bases: np.ndarray,  # (nw,) first weight set of each width
     m: np.ndarray,  # (q,) delays in steps, each >= 3
     C2: np.ndarray,  # (q, n)
     S_in: np.ndarray,  # (N + 1, q) D21 u at the grid points
@@ -55,6 +67,7 @@ def run_kernel(
     q = m.shape[0]
     N = F.shape[0]
     L = hist.shape[0] - 1
+    r = Gam.shape[2]
     x = x0.copy()
     xn = np.empty(n)
     for c in range(q):
@@ -73,36 +86,34 @@ def run_kernel(
             i0 = k - m[c]
             if i0 + 1 <= 0:
                 # interval entirely in the history (t <= 0): smooth by assumption
-                a = i0 - 1
-                if a > -3:
-                    a = -3
-                var = a - i0 + 2
-                for jn in range(4):
+                a = i0 - (r // 2 - 1)
+                if a > 1 - r:
+                    a = 1 - r
+                var = a - i0 + r - 2
+                for jn in range(r):
                     val = hist[L + a + jn, c]
                     for i in range(n):
                         xn[i] += Gam[var, c, jn, i] * val
             else:
                 lo = lb[i0]
-                up = rb[i0]
-                if up > k:
-                    up = k
-                up -= 3
-                if lo <= up:
-                    a = i0 - 1
-                    if a < lo:
-                        a = lo
-                    if a > up:
-                        a = up
-                    var = a - i0 + 2
-                    for jn in range(4):
-                        val = S[a + jn, c]
-                        for i in range(n):
-                            xn[i] += Gam[var, c, jn, i] * val
-                else:
-                    for jn in range(2):
-                        val = S[i0 + jn, c]
-                        for i in range(n):
-                            xn[i] += Gam[3, c, jn, i] * val
+                top = rb[i0]
+                if top > k:
+                    top = k
+                for iw in range(widths.shape[0]):
+                    w = widths[iw]
+                    up = top - (w - 1)
+                    if lo <= up or w == 2:
+                        a = i0 - (w // 2 - 1)
+                        if a < lo:
+                            a = lo
+                        if a > up:
+                            a = up
+                        var = bases[iw] + a - i0 + w - 2
+                        for jn in range(w):
+                            val = S[a + jn, c]
+                            for i in range(n):
+                                xn[i] += Gam[var, c, jn, i] * val
+                        break
         big = 0.0
         for i in range(n):
             x[i] = xn[i]
