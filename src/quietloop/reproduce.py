@@ -22,6 +22,7 @@ from . import paper
 from .scenario import Scenario
 from .signals import Sinusoids
 from .simulate import SimulationResult
+from .simulate.result import late_growth
 
 __all__ = ["Fig1Result", "Reproduction", "Table1Row", "reproduce", "run_fig1", "run_table1_row"]
 
@@ -102,10 +103,7 @@ def _is_stable(res: SimulationResult) -> tuple[bool, float | None]:
     if not res.ok:
         return False, res.growth_rate()
     late = res.window(STEADY[0])
-    mag = np.max(np.abs(res.states[late]), axis=1)
-    halves = np.array_split(mag, 2)
-    grow = float(np.log(halves[1].max() / halves[0].max()) / ((STEADY[1] - STEADY[0]) / 2))
-    if grow > 0.05:
+    if late_growth(res.time[late], res.states[late]) > 0.05:
         return False, res.growth_rate(STEADY[0])
     return True, None
 

@@ -30,6 +30,8 @@ from .errors import DelayStructureError, ParameterError, ShapeError, invalid
 
 __all__ = ["DelaySystem", "feedback", "interconnect", "series"]
 
+_FREQ_CHUNK = 4096
+
 
 def _matrix(value: Any, rows: int, cols: int, label: str) -> np.ndarray:
     """Return ``value`` as a read-only float (rows, cols) array, or zeros if None."""
@@ -420,6 +422,11 @@ class DelaySystem:
     def frequency_response(self, omega: Any) -> np.ndarray:
         """Complex frequency response with exact delays ``e^{-j omega tau}``.
 
+        Evaluated for all frequencies at once (stacked linear solves, in chunks
+        of 4096): ``P(jw) = [C1; C2] (jwI - A)^{-1} [B1 B2] + D`` and then the
+        delay loop is closed, ``H = P11 + P12 Delta (I - P22 Delta)^{-1} P21``
+        with ``Delta = diag(e^{-j w tau})``.
+
         Parameters
         ----------
         omega : array_like
@@ -429,27 +436,39 @@ class DelaySystem:
         -------
         numpy.ndarray, shape (len(omega), p, m)
             ``H(j omega)`` from every input to every output.
+
+        Raises
+        ------
+        ParameterError
+            If some ``omega`` is a pole on the imaginary axis.
         """
-        w = np.atleast_1d(np.asarray(omega, dtype=float))
-        n, q = self.n_states, self.n_delays
-        out = np.empty((w.size, self.n_outputs, self.n_inputs), dtype=complex)
-        eye_n = np.eye(n)
-        for k, wk in enumerate(w):
-            if n:
-                R = np.linalg.solve(1j * wk * eye_n - self.A, np.hstack([self.B1, self.B2]))
-                P11 = self.C1 @ R[:, : self.n_inputs] + self.D11
-                P12 = self.C1 @ R[:, self.n_inputs:] + self.D12
-                P21 = self.C2 @ R[:, : self.n_inputs] + self.D21
-                P22 = self.C2 @ R[:, self.n_inputs:] + self.D22
-            else:
-                P11, P12, P21, P22 = self.D11, self.D12, self.D21, self.D22
-            if q:
-                delta = np.exp(-1j * wk * self.tau)
-                M = np.eye(q) - P22 * delta[None, :]
-                out[k] = P11 + (P12 * delta[None, :]) @ np.linalg.solve(M, P21)
-            else:
-                out[k] = P11
-        return out
+        w = np.atleast_1d(np.asarray(omega, dtype=float)).reshape(-1)
+        chunks = [self._response_block(w[k: k + _FREQ_CHUNK]) for k in range(0, w.size, _FREQ_CHUNK)]
+        if not chunks:
+            return np.zeros((0, self.n_outputs, self.n_inputs), dtype=complex)
+        return np.concatenate(chunks)
+
+    def _response_block(self, w: np.ndarray) -> np.ndarray:
+        n, m, p, q = self.n_states, self.n_inputs, self.n_outputs, self.n_delays
+        D = np.block([[self.D11, self.D12], [self.D21, self.D22]])
+        if n:
+            B = np.hstack([self.B1, self.B2])
+            M = (1j * w)[:, None, None] * np.eye(n) - self.A
+            try:
+                R = np.linalg.solve(M, np.broadcast_to(B, (w.size, *B.shape)))
+            except np.linalg.LinAlgError as exc:
+                eig = np.linalg.eigvals(self.A)
+                near = w[np.argmin(np.abs(1j * w[:, None] - eig[None, :]).min(axis=1))]
+                raise ParameterError(invalid("omega", float(near), f"is a pole of {self.name!r} on "
+                                             "the imaginary axis", "avoid that frequency")) from exc
+            P = np.vstack([self.C1, self.C2]) @ R + D
+        else:
+            P = np.broadcast_to(D.astype(complex), (w.size, *D.shape))
+        P11, P12, P21, P22 = P[:, :p, :m], P[:, :p, m:], P[:, p:, :m], P[:, p:, m:]
+        if not q:
+            return np.array(P11)
+        delta = np.exp(-1j * w[:, None] * self.tau[None, :])[:, None, :]  # (N, 1, q)
+        return P11 + (P12 * delta) @ np.linalg.solve(np.eye(q) - P22 * delta, P21)
 
     # ----------------------------------------------------- python-control
     def to_statespace(self) -> Any:

@@ -24,6 +24,7 @@ delay-free systems driven by sinusoids.  The exponential handles stiff loops
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -39,6 +40,7 @@ from .result import SimulationResult
 __all__ = ["default_step", "simulate"]
 
 _MAX_EXO_STATES = 256
+_CACHE_EXO_VALUES = 8_000_000
 _NODES = {"cubic": 4, "quintic": 6}
 _EXO_CHUNK = 16384
 
@@ -143,56 +145,102 @@ def _signals(system: DelaySystem, inputs: Mapping[str, Any] | None) -> list[Sign
     return [as_signal(inputs.get(name)) for name in system.inputs]
 
 
-def _input_forcing(
-    system: DelaySystem,
-    signals: list[Signal],
-    t: np.ndarray,
-    U: np.ndarray,
-    dt: float,
-    exact_inputs: bool | None,
-) -> tuple[np.ndarray | None, np.ndarray, dict[str, str]]:
-    """Propagator Phi (None when no generator input needs its own) and input contribution F (N, n)."""
-    n, N = system.n_states, t.size - 1
-    A, B1 = system.A, system.B1
+@dataclass(frozen=True)
+class InputPlan:
+    """How the external inputs enter the steps; shared by every system with the same inputs.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N + 1,)
+        Grid.
+    U : ndarray, shape (N + 1, m)
+        Input values at the grid points.
+    exact_idx : list of int
+        Inputs integrated exactly through their generators.
+    sampled_idx : list of int
+        Nonzero inputs interpolated (cubic) through their samples.
+    Ae : ndarray, shape (ne, ne)
+        Block-diagonal generator of the exact inputs.
+    Cu : ndarray, shape (len(exact_idx), ne)
+        Their output maps.
+    blocks : list
+        The generators, for evaluating their states on the grid.
+    how : dict of str to str
+        What each input got, for the result's metadata.
+    """
+
+    t: np.ndarray
+    U: np.ndarray
+    exact_idx: list[int]
+    sampled_idx: list[int]
+    Ae: np.ndarray
+    Cu: np.ndarray
+    blocks: list[Any]
+    how: dict[str, str]
+    cached_states: np.ndarray | None = None
+
+    def exo_states(self, start: int, stop: int) -> np.ndarray:
+        """Generator states at grid points ``start..stop-1``."""
+        if self.cached_states is not None:
+            return self.cached_states[start:stop]
+        return np.hstack([b.states(self.t[start:stop]) for b in self.blocks])
+
+
+def plan_inputs(
+    system: DelaySystem, signals: list[Signal], t: np.ndarray, exact_inputs: bool | None,
+    cache: bool = False,
+) -> InputPlan:
+    """Decide, once, how each input is integrated and sample it on the grid."""
+    U = np.column_stack([s(t) for s in signals]) if signals else np.zeros((t.size, 0))
     exos = [s.exosystem() for s in signals]
     n_exo = sum(e.A.shape[0] for e in exos if e is not None)
     use_exact = exact_inputs if exact_inputs is not None else n_exo <= _MAX_EXO_STATES
-    how: dict[str, str] = {}
-    exact_idx = [i for i, e in enumerate(exos) if use_exact and e is not None]
+    exact_idx = [i for i, e in enumerate(exos) if use_exact and e is not None and e.A.shape[0]]
     sampled_idx = [i for i in range(len(signals)) if i not in exact_idx and np.any(U[:, i])]
-    for i, name in enumerate(system.inputs):
-        how[name] = "exact (generator)" if i in exact_idx else (
-            "cubic interpolation" if i in sampled_idx else "zero")
+    how = {name: "exact (generator)" if i in exact_idx else (
+        "cubic interpolation" if i in sampled_idx else "zero")
+        for i, name in enumerate(system.inputs)}
+    blocks = [exos[i] for i in exact_idx]
+    ne = sum(b.A.shape[0] for b in blocks)
+    Ae = np.zeros((ne, ne))
+    Cu = np.zeros((len(exact_idx), ne))
+    r = 0
+    for row, b in enumerate(blocks):
+        d = b.A.shape[0]
+        Ae[r: r + d, r: r + d] = b.A
+        Cu[row, r: r + d] = b.C
+        r += d
+    if sampled_idx and t.size < 4:
+        raise ParameterError(invalid("t_final", float(t[-1]), "gives fewer than 3 steps",
+                                     "lengthen the run or reduce dt"))
+    plan = InputPlan(t, U, exact_idx, sampled_idx, Ae, Cu, blocks, how)
+    if cache and blocks and t.size * ne <= _CACHE_EXO_VALUES:
+        plan = replace(plan, cached_states=plan.exo_states(0, t.size))
+    return plan
+
+
+def _input_forcing(
+    system: DelaySystem, plan: InputPlan, dt: float
+) -> tuple[np.ndarray | None, np.ndarray]:
+    """Propagator Phi (None when no generator input needs its own) and input contribution F (N, n)."""
+    n, N = system.n_states, plan.t.size - 1
+    A, B1 = system.A, system.B1
     F = np.zeros((N, n))
-    if exact_idx:
-        blocks = [exos[i] for i in exact_idx]
-        ne = sum(b.A.shape[0] for b in blocks)
-        Ae = np.zeros((ne, ne))
-        Cu = np.zeros((len(exact_idx), ne))
-        r = 0
-        for row, b in enumerate(blocks):
-            d = b.A.shape[0]
-            Ae[r: r + d, r: r + d] = b.A
-            Cu[row, r: r + d] = b.C
-            r += d
+    Phi = None  # unless generators augment A, the caller takes it from the delay stencils
+    if plan.exact_idx:
+        ne = plan.Ae.shape[0]
         Aaug = np.zeros((n + ne, n + ne))
         Aaug[:n, :n] = A
-        Aaug[:n, n:] = B1[:, exact_idx] @ Cu
-        Aaug[n:, n:] = Ae
+        Aaug[:n, n:] = B1[:, plan.exact_idx] @ plan.Cu
+        Aaug[n:, n:] = plan.Ae
         Phi_aug, _ = polynomial_input_integrals(Aaug, np.zeros((n + ne, 1)), dt, 0)
         Phi, Phi_xe = Phi_aug[:n, :n], Phi_aug[:n, n:]
         for start in range(0, N, _EXO_CHUNK):
             stop = min(N, start + _EXO_CHUNK)
-            E = np.hstack([b.states(t[start:stop]) for b in blocks])
-            F[start:stop] += E @ Phi_xe.T
-    else:
-        Phi = None  # the caller takes it from the delay stencils' exponential
-    if sampled_idx:
-        if N < 3:
-            raise ParameterError(invalid("t_final", float(t[-1]), "gives fewer than 3 steps",
-                                         "lengthen the run or reduce dt"))
-        Bs = B1[:, sampled_idx]
-        Us = U[:, sampled_idx]
+            F[start:stop] += plan.exo_states(start, stop) @ Phi_xe.T
+    if plan.sampled_idx:
+        Bs = B1[:, plan.sampled_idx]
+        Us = plan.U[:, plan.sampled_idx]
         k = np.arange(N)
         offset = np.where(k == 0, 0, np.where(k == N - 1, -2, -1))
         offsets = (0, -1, -2)
@@ -201,7 +249,7 @@ def _input_forcing(
             sel = k[offset == off]
             for j in range(4):
                 F[sel] += Us[sel + off + j] @ W[j].T
-    return Phi, F, how
+    return Phi, F
 
 
 def _delay_weights(
@@ -228,6 +276,70 @@ def _piece_bounds(mask: np.ndarray, big: int) -> tuple[np.ndarray, np.ndarray]:
     rb_incl = np.minimum.accumulate(nxt[::-1])[::-1]  # first break >= i
     rb = np.append(rb_incl[1:], big)  # first break >= i + 1
     return lb.astype(np.int64), rb.astype(np.int64)
+
+
+@dataclass(frozen=True)
+class Grid:
+    """Time grid, delay steps, breakpoints and history: shared by systems with equal delays."""
+
+    step: float
+    N: int
+    t: np.ndarray
+    m: np.ndarray
+    nodes: int
+    L: int
+    hist: np.ndarray
+    lb: np.ndarray
+    rb: np.ndarray
+
+
+def prepare_grid(system: DelaySystem, t_final: float, step: float, nodes: int, history: Any) -> Grid:
+    """Grid aligned with the delays of ``system``, with history buffer and stencil bounds."""
+    m = delay_steps(system.tau, step) if system.n_delays else np.zeros(0, dtype=np.int64)
+    N = int(np.ceil(t_final / step - 1e-9))
+    q = system.n_delays
+    L = max(int(m.max()) + nodes // 2 if q else 0, nodes - 1)
+    hist = _history_buffer(history, q, L, step)
+    lb, rb = _piece_bounds(breakpoint_mask(m, N + 1, nodes - 1), N + 10)
+    return Grid(step, N, step * np.arange(N + 1), m, nodes, L, hist, lb, rb)
+
+
+@dataclass(frozen=True)
+class RawRun:
+    """What the kernel returns, before outputs are formed."""
+
+    status: int
+    k_end: int
+    X: np.ndarray  # saved states
+    idx: np.ndarray  # grid indices of the saved states
+    V: np.ndarray  # delayed signals at the saved points
+
+
+def integrate(
+    system: DelaySystem, grid: Grid, plan: InputPlan, x_init: np.ndarray, threshold: float,
+    save_every: int,
+) -> RawRun:
+    """Discretise ``system`` on ``grid`` and run the compiled kernel (no validation here)."""
+    Phi, F = _input_forcing(system, plan, grid.step)
+    Phi_d, Gam, widths, bases = _delay_weights(system, grid.step, grid.nodes)
+    Phi = Phi_d if Phi is None else Phi
+    q, m, N = system.n_delays, grid.m, grid.N
+    S_in = plan.U @ system.D21.T
+    X = np.zeros((N // save_every + 1, system.n_states))
+    S = np.zeros((N + 1, q))
+    status, k_end = run_kernel(
+        np.ascontiguousarray(Phi), F, Gam, widths, bases, m, np.ascontiguousarray(system.C2),
+        np.ascontiguousarray(S_in), grid.hist, grid.lb, grid.rb, x_init, float(threshold),
+        save_every, X, S,
+    )
+    n_saved = k_end // save_every + 1
+    idx = save_every * np.arange(n_saved)
+    V = np.zeros((n_saved, q))
+    L = grid.L
+    for c in range(q):
+        j = idx - m[c]
+        V[:, c] = np.where(j >= 0, S[np.maximum(j, 0), c], grid.hist[np.clip(L + j, 0, L), c])
+    return RawRun(status, k_end, X[:n_saved], idx, V)
 
 
 def simulate(
@@ -304,34 +416,12 @@ def simulate(
                                      f"use one of {sorted(_NODES)}"))
     nodes = _NODES[interpolation]
     step = default_step(system, t_final) if dt is None else aligned_step(system.tau, dt, dt)
-    m = delay_steps(system.tau, step) if system.n_delays else np.zeros(0, dtype=np.int64)
-    N = int(np.ceil(t_final / step - 1e-9))
-    t = step * np.arange(N + 1)
-    signals = _signals(system, inputs)
-    U = np.column_stack([s(t) for s in signals]) if signals else np.zeros((N + 1, 0))
-    Phi, F, how = _input_forcing(system, signals, t, U, step, exact_inputs)
-    x_init = _state_vector(system, x0)
-    q = system.n_delays
-    L = max(int(m.max()) + nodes // 2 if q else 0, nodes - 1)
-    hist = _history_buffer(history, q, L, step)
-    Phi_d, Gam, widths, bases = _delay_weights(system, step, nodes)
-    Phi = Phi_d if Phi is None else Phi
-    lb, rb = _piece_bounds(breakpoint_mask(m, N + 1, nodes - 1), N + 10)
-    S_in = U @ system.D21.T
-    X = np.zeros((N // save_every + 1, system.n_states))
-    S = np.zeros((N + 1, q))
-    status, k_end = run_kernel(
-        np.ascontiguousarray(Phi), F, Gam, widths, bases, m, np.ascontiguousarray(system.C2),
-        np.ascontiguousarray(S_in), hist, lb, rb, x_init, float(threshold), save_every, X, S,
-    )
-    n_saved = k_end // save_every + 1
-    idx = save_every * np.arange(n_saved)
-    X = X[:n_saved]
-    V = np.zeros((n_saved, q))
-    for c in range(q):
-        j = idx - m[c]
-        V[:, c] = np.where(j >= 0, S[np.maximum(j, 0), c], hist[np.clip(L + j, 0, L), c])
-    Y = X @ system.C1.T + U[idx] @ system.D11.T + V @ system.D12.T
+    grid = prepare_grid(system, t_final, step, nodes, history)
+    plan = plan_inputs(system, _signals(system, inputs), grid.t, exact_inputs)
+    run = integrate(system, grid, plan, _state_vector(system, x0), threshold, save_every)
+    t, U, k_end, status = grid.t, plan.U, run.k_end, run.status
+    X, idx = run.X, run.idx
+    Y = X @ system.C1.T + U[idx] @ system.D11.T + run.V @ system.D12.T
     status_name = {STATUS_DIVERGED: "diverged", STATUS_NONFINITE: "nonfinite"}.get(status, "ok")
     if status == STATUS_NONFINITE:
         keep = np.all(np.isfinite(X), axis=1)
@@ -346,6 +436,6 @@ def simulate(
         t_final=float(t_final),
         dt=float(step),
         threshold=float(threshold),
-        meta={"inputs": how, "steps": N, "delay_steps": m.tolist(), "save_every": save_every,
-              "interpolation": interpolation},
+        meta={"inputs": plan.how, "steps": grid.N, "delay_steps": grid.m.tolist(),
+              "save_every": save_every, "interpolation": interpolation},
     )

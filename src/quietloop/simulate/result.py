@@ -11,7 +11,33 @@ import numpy as np
 
 from ..errors import ParameterError, invalid
 
-__all__ = ["SimulationResult"]
+__all__ = ["SimulationResult", "envelope_growth", "late_growth"]
+
+
+def envelope_growth(time: np.ndarray, states: np.ndarray, t_start: float) -> float:
+    """Exponential growth rate (1/s) of max_i |x_i|: least-squares slope of its log from ``t_start``."""
+    mask = time >= t_start
+    mag = np.max(np.abs(states[mask]), axis=1) if states.shape[1] else np.zeros(0)
+    good = mag > 0
+    if good.sum() < 3:
+        return float("nan")
+    return float(np.polyfit(time[mask][good], np.log(mag[good]), 1)[0])
+
+
+def late_growth(time: np.ndarray, states: np.ndarray) -> float:
+    """Growth rate (1/s) between the peaks of max_i |x_i| in the two halves of a window.
+
+    A bounded (stable, noise-driven) response gives about 0; a growing one the
+    rate of growth.  Used to call a finished run stable or not.
+    """
+    if time.size < 4 or states.shape[1] == 0:
+        return 0.0
+    mag = np.max(np.abs(states), axis=1)
+    first, second = np.array_split(mag, 2)
+    span = (time[-1] - time[0]) / 2
+    if first.max() == 0 or span <= 0:
+        return 0.0
+    return float(np.log(max(second.max(), 1e-300) / first.max()) / span)
 
 
 @dataclass(frozen=True)
@@ -119,13 +145,7 @@ class SimulationResult:
             Positive for a growing solution.
         """
         t0 = self.time[-1] / 2 if t_start is None else t_start
-        mask = self.time >= t0
-        mag = np.max(np.abs(self.states[mask]), axis=1)
-        good = mag > 0
-        if good.sum() < 3:
-            return float("nan")
-        slope = np.polyfit(self.time[mask][good], np.log(mag[good]), 1)[0]
-        return float(slope)
+        return envelope_growth(self.time, self.states, t0)
 
     def to_csv(self, path: str | Path, signals: list[str] | None = None) -> Path:
         """Write time and signals as CSV (header row of names).

@@ -1,0 +1,247 @@
+"""Many plants from the box, one design: shared grid, per-plant summaries, all cores.
+
+The grid, the input samples and the generator states of the signals are the
+same for every plant of a scenario, so they are computed once per worker;
+each plant costs its closed loop, two matrix exponentials and one run of the
+compiled kernel.  Only summaries are kept (stable or not, sup |z^(i)| and
+sup |e^(i)| over the late window, growth rate when unstable) unless
+``keep_states`` asks for the saved states too.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from multiprocessing import get_context
+from typing import Any
+
+import numpy as np
+
+from ..control import closed_loop, closed_loop_state
+from ..errors import ParameterError, invalid
+from ..plant import ParameterBox
+from .engine import _NODES, _signals, default_step, integrate, plan_inputs, prepare_grid
+from .grid import aligned_step
+from .kernel import STATUS_DIVERGED, STATUS_NONFINITE
+from .result import envelope_growth, late_growth
+
+__all__ = ["BatchResult", "simulate_batch"]
+
+_STATUS = {0: "ok", STATUS_DIVERGED: "diverged", STATUS_NONFINITE: "nonfinite"}
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Per-plant summaries of a batch.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Box parameter names (columns of ``points``).
+    points : ndarray, shape (P, p)
+    status : ndarray of str, shape (P,)
+        ``"ok"``, ``"diverged"`` or ``"nonfinite"``.
+    stable : ndarray of bool, shape (P,)
+        Finished and the envelope does not grow over the late window.
+    sup_z, sup_e : ndarray, shape (P, g)
+        sup |z^(i)| and sup |e^(i)| over ``late_window`` (NaN when unstable).
+    growth_rate : ndarray, shape (P,)
+        Growth rate of max |x| (1/s) for unstable plants, NaN otherwise.
+    t_end : ndarray, shape (P,)
+    late_window : tuple of float
+    dt : float
+    states : list of ndarray or None
+        Saved states per plant when asked for.
+    """
+
+    names: tuple[str, ...]
+    points: np.ndarray
+    status: np.ndarray
+    stable: np.ndarray
+    sup_z: np.ndarray
+    sup_e: np.ndarray
+    growth_rate: np.ndarray
+    t_end: np.ndarray
+    late_window: tuple[float, float]
+    dt: float
+    states: list[np.ndarray] | None = field(default=None, repr=False)
+
+    @property
+    def fraction_unstable(self) -> float:
+        """Share of plants found unstable."""
+        return float(np.mean(~self.stable)) if self.stable.size else float("nan")
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able summary statistics (not the per-plant arrays)."""
+        ok = self.stable
+        return {
+            "plants": int(self.points.shape[0]), "fraction_unstable": self.fraction_unstable,
+            "late_window": list(self.late_window), "dt": self.dt,
+            "max_sup_z": np.nanmax(self.sup_z[ok], axis=0).tolist() if ok.any() else None,
+            "max_sup_e": np.nanmax(self.sup_e[ok], axis=0).tolist() if ok.any() else None,
+        }
+
+    def plot(self, ax: Any = None) -> Any:
+        """Histograms of log10 sup |e^(i)| over the stable plants."""
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            _, ax = plt.subplots(figsize=(7, 4))
+        for i in range(self.sup_e.shape[1]):
+            vals = self.sup_e[self.stable, i]
+            ax.hist(np.log10(vals[vals > 0]), bins=40, alpha=0.5, label=f"e{i}")
+        ax.set_xlabel("log10 sup |e^(i)| over the late window")
+        ax.set_ylabel("plants")
+        ax.legend()
+        return ax
+
+
+def _run_chunk(args: tuple) -> dict[str, Any]:
+    """Worker: simulate a chunk of box points (top level, so it pickles)."""
+    scenario, names, intervals, pts, dt, nodes, late, threshold, save_every, keep = args
+    if isinstance(scenario, dict):  # sent to a worker process as plain data
+        from ..config import scenario_from_dict
+
+        scenario = scenario_from_dict(scenario)
+    box = ParameterBox(scenario.plant, dict(zip(names, intervals, strict=True)))
+    first = closed_loop(box.plant_at(pts[0]), scenario.law)
+    grid = prepare_grid(first, late[1], dt, nodes, None)
+    plan = plan_inputs(first, _signals(first, {"w": scenario.w, "f": scenario.f}), grid.t, None,
+                       cache=True)
+    g = scenario.plant.gamma
+    out: dict[str, list] = {k: [] for k in ("status", "stable", "sup_z", "sup_e", "growth", "t_end",
+                                            "states")}
+    for p in pts:
+        plant = box.plant_at(p)
+        loop = closed_loop(plant, scenario.law)
+        x0 = closed_loop_state(loop, plant, list(scenario.z0))
+        run = integrate(loop, grid, plan, x0, threshold, save_every)
+        t = grid.t[run.idx]
+        rows = [loop.outputs.index(f"z{i}") for i in range(g)] + [
+            loop.outputs.index(f"e{i}") for i in range(g)]
+        C1, D11, D12 = loop.C1[rows], loop.D11[rows], loop.D12[rows]
+        ok = run.status == 0
+        late_mask = t >= late[0] - 1e-12
+        stable = ok and late_growth(t[late_mask], run.X[late_mask]) <= 0.05
+        if stable:
+            Y = run.X[late_mask] @ C1.T + plan.U[run.idx[late_mask]] @ D11.T + run.V[late_mask] @ D12.T
+            sup = np.max(np.abs(Y), axis=0)
+            out["sup_z"].append(sup[:g])
+            out["sup_e"].append(sup[g:])
+            out["growth"].append(np.nan)
+        else:
+            out["sup_z"].append(np.full(g, np.nan))
+            out["sup_e"].append(np.full(g, np.nan))
+            out["growth"].append(envelope_growth(t, run.X, t[-1] / 2))
+        out["status"].append(_STATUS.get(run.status, "ok"))
+        out["stable"].append(stable)
+        out["t_end"].append(float(grid.t[run.k_end]))
+        out["states"].append(run.X if keep else None)
+    return out
+
+
+def simulate_batch(
+    scenario: Any,
+    box: ParameterBox | None = None,
+    *,
+    points: np.ndarray | None = None,
+    samples: int | None = None,
+    seed: int = 0,
+    late_window: tuple[float, float] | None = None,
+    dt: float | None = None,
+    interpolation: str = "quintic",
+    workers: int | None = None,
+    chunk: int = 50,
+    threshold: float = 1e8,
+    save_every: int = 10,
+    keep_states: bool = False,
+) -> BatchResult:
+    """Simulate one design on many plants of the box.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Design, signals, initial condition; its ``t_final`` is the horizon
+        unless ``late_window`` ends elsewhere.
+    box : ParameterBox, optional
+        Default: the scenario's box.
+    points : ndarray, shape (P, p), optional
+        Parameter points in ``box.names`` order; or give ``samples``.
+    samples : int, optional
+        Number of seeded uniform samples of the box.
+    seed : int
+        Seed of the samples.
+    late_window : (float, float), optional
+        Window of the summaries (default: the last half of the horizon).
+    dt : float, optional
+        Step (default :func:`default_step` of the first plant's loop).
+    interpolation : {"cubic", "quintic"}
+    workers : int, optional
+        Processes (default: every core); 1 runs in this process.
+    chunk : int
+        Plants per task.
+    threshold : float
+        Divergence threshold on max |x_i|.
+    save_every : int
+        Stride of the saved states used for the summaries.
+    keep_states : bool
+        Also return the saved states of every plant.
+
+    Returns
+    -------
+    BatchResult
+    """
+    box = box or scenario.box
+    if box is None:
+        raise ParameterError(invalid("box", None, "is missing", "give a ParameterBox or a scenario with one"))
+    if points is None:
+        if samples is None or int(samples) != samples or samples <= 0:
+            raise ParameterError(invalid("samples", samples, "must be an integer > 0",
+                                         "pass e.g. samples=10000, or explicit points"))
+        points = box.sample(int(samples), seed)
+    points = np.atleast_2d(np.asarray(points, dtype=float))
+    if points.shape[1] != box.dimension:
+        raise ParameterError(invalid("points", points.shape, f"need {box.dimension} columns "
+                                     f"{list(box.names)}", "pass points in box.names order"))
+    if interpolation not in _NODES:
+        raise ParameterError(invalid("interpolation", interpolation, "is not known",
+                                     f"use one of {sorted(_NODES)}"))
+    t_final = scenario.t_final if late_window is None else late_window[1]
+    late = (t_final / 2, t_final) if late_window is None else (float(late_window[0]),
+                                                               float(late_window[1]))
+    first = closed_loop(box.plant_at(points[0]), scenario.law)
+    step = default_step(first, t_final) if dt is None else aligned_step(first.tau, dt, dt)
+    intervals = list(zip(box.lower.tolist(), box.upper.tolist(), strict=True))
+    tasks = [(scenario, tuple(box.names), intervals, points[i: i + chunk], step,
+              _NODES[interpolation], late, threshold, save_every, keep_states)
+             for i in range(0, len(points), chunk)]
+    workers = os.cpu_count() or 1 if workers is None else int(workers)
+    if workers <= 1 or len(tasks) == 1:
+        parts = [_run_chunk(t) for t in tasks]
+    else:
+        from ..config import scenario_to_dict
+
+        data = scenario_to_dict(scenario)
+        tasks = [(data, *t[1:]) for t in tasks]
+        saved = {k: os.environ.get(k) for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
+        os.environ.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+        try:
+            with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+                parts = list(pool.map(_run_chunk, tasks))
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+
+    def cat(key: str) -> np.ndarray:
+        return np.array([v for part in parts for v in part[key]])
+
+    return BatchResult(
+        names=tuple(box.names), points=points, status=cat("status"), stable=cat("stable").astype(bool),
+        sup_z=cat("sup_z"), sup_e=cat("sup_e"), growth_rate=cat("growth"), t_end=cat("t_end"),
+        late_window=late, dt=step,
+        states=[s for part in parts for s in part["states"]] if keep_states else None,
+    )
