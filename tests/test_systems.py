@@ -154,3 +154,15 @@ def test_singular_algebraic_loop_refused():
     b = DelaySystem.gain([[1.0]], "y2", "y", name="b")
     with pytest.raises(ParameterError, match="algebraic loop"):
         interconnect([a, b])
+
+
+def test_large_feedthrough_gains_are_not_mistaken_for_a_singular_loop():
+    # h = 0.01 puts 1/h^3 = 1e6 into D11; the loop is triangular and perfectly solvable
+    from quietloop.control import OutputFeedback, closed_loop
+    from quietloop.estimators import DelayedDifferences
+    from quietloop.filters import LowPassCascade
+    from quietloop.plant import Plant
+
+    law = OutputFeedback(7.0, (0.9, 1.5, 2.0, 0.5), DelayedDifferences(0.001, 4), LowPassCascade(5, 0.01))
+    loop = closed_loop(Plant(Q=(1.0, 0.0, 1.0, 1.0, 0.0)), law)
+    assert loop.n_states == 9

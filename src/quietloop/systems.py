@@ -585,6 +585,25 @@ def _block_diag(mats: Iterable[np.ndarray]) -> np.ndarray:
     return out
 
 
+def _equilibrated_condition(M: np.ndarray) -> float:
+    """Condition number after scaling rows and columns to unit max-norm.
+
+    Large feedthrough gains (e.g. h^-3 of a delayed difference) make a
+    perfectly solvable, triangular loop look ill-conditioned; scaling first
+    leaves only genuine near-singularity.
+    """
+    if not M.size:
+        return 1.0
+    r = np.max(np.abs(M), axis=1)
+    if np.any(r == 0):
+        return np.inf
+    Ms = M / r[:, None]
+    c = np.max(np.abs(Ms), axis=0)
+    if np.any(c == 0):
+        return np.inf
+    return float(np.linalg.cond(Ms / c[None, :]))
+
+
 def interconnect(
     systems: Sequence[DelaySystem],
     inputs: Sequence[str] | None = None,
@@ -667,7 +686,7 @@ def interconnect(
         else:
             P[row, ext.index(nm)] = 1.0
     loop = np.eye(len(all_out)) - D11 @ E
-    cond = np.linalg.cond(loop) if loop.size else 1.0
+    cond = _equilibrated_condition(loop)
     if not np.isfinite(cond) or cond > 1e12:
         raise ParameterError(
             f"interconnection {name!r} has a singular algebraic loop (I - D11 E, condition "
