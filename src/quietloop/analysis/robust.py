@@ -1,0 +1,263 @@
+"""Robust stability of the real loop (filter, delays, observer) over the whole box Xi.
+
+The paper's Theorem 3 only says that suitable alpha, h, mu *exist*.  Here the
+spectral abscissa of the closed loop (rightmost characteristic root, delays
+exact) is evaluated
+
+1. at every vertex of the box,
+2. at seeded uniform samples,
+3. then by a local worst-case search (bounded Nelder-Mead on the abscissa)
+   started from the worst points found,
+
+and the verdict claims no more than that: either *unstable at q = ...* with
+the witness, or *no instability found in N vertices + M samples + search*.
+A sampled search cannot prove stability over a continuum; for the ideal loop
+the exact verdict is :func:`quietloop.analysis.polynomial.ideal_loop_robustness`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+from scipy.optimize import minimize
+
+from ..control import OutputFeedback, closed_loop
+from ..errors import ParameterError, invalid
+from ..plant import ParameterBox
+from .progress import progress_bar
+from .roots import spectral_abscissa
+
+__all__ = ["RobustnessReport", "loop_abscissa", "robust_stability"]
+
+#: abscissa above which a point counts as unstable (1/s); below -this it is stable
+STABILITY_TOL = 1e-9
+
+
+def loop_abscissa(box: ParameterBox, law: OutputFeedback, point: np.ndarray) -> float:
+    """Spectral abscissa (1/s) of the closed loop at one point of the box.
+
+    Parameters
+    ----------
+    box : ParameterBox
+    law : OutputFeedback
+    point : ndarray
+        Parameter values in ``box.names`` order.
+
+    Returns
+    -------
+    float
+        ``inf`` when the plant itself is invalid there (e.g. R not Hurwitz).
+    """
+    loop = closed_loop(box.plant_at(np.asarray(point, dtype=float)), law)
+    if loop.is_delay_free:
+        return float(np.max(np.linalg.eigvals(loop.A).real)) if loop.n_states else -np.inf
+    return float(spectral_abscissa(loop))
+
+
+@dataclass(frozen=True)
+class RobustnessReport:
+    """Outcome of :func:`robust_stability`.
+
+    Attributes
+    ----------
+    verdict : str
+        ``"unstable"`` or ``"no instability found"``.
+    worst_params : dict of str to float
+        Parameter point with the largest abscissa found (the witness when unstable).
+    worst_abscissa : float
+        Its spectral abscissa in 1/s.
+    vertices, samples, search_evaluations : int
+        How many points each stage evaluated.
+    points : ndarray, shape (N, p)
+        Every point evaluated, in ``names`` order.
+    abscissae : ndarray, shape (N,)
+        Their abscissae.
+    names : tuple of str
+        Parameter names.
+    """
+
+    verdict: str
+    worst_params: dict[str, float]
+    worst_abscissa: float
+    vertices: int
+    samples: int
+    search_evaluations: int
+    points: np.ndarray = field(repr=False)
+    abscissae: np.ndarray = field(repr=False)
+    names: tuple[str, ...] = ()
+
+    @property
+    def unstable(self) -> bool:
+        """True when an unstable point was found."""
+        return self.verdict == "unstable"
+
+    @property
+    def message(self) -> str:
+        """The verdict in words, claiming no more than was checked."""
+        where = ", ".join(f"{k} = {v:.6g}" for k, v in self.worst_params.items())
+        if self.unstable:
+            return f"unstable at {where} (abscissa {self.worst_abscissa:.4g} 1/s)"
+        return (f"no instability found in {self.vertices} vertices + {self.samples} samples + "
+                f"{self.search_evaluations} search evaluations (worst abscissa "
+                f"{self.worst_abscissa:.4g} 1/s at {where})")
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able summary (without the cloud of points)."""
+        return {"verdict": self.verdict, "worst_params": self.worst_params,
+                "worst_abscissa": self.worst_abscissa, "vertices": self.vertices,
+                "samples": self.samples, "search_evaluations": self.search_evaluations,
+                "message": self.message}
+
+    def plot(self, ax: Any = None, x: str | None = None, y: str | None = None) -> Any:
+        """Scatter of the evaluated points over two parameters, coloured by abscissa."""
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            _, ax = plt.subplots(figsize=(6, 5))
+        x = x or self.names[0]
+        y = y or self.names[min(1, len(self.names) - 1)]
+        ix, iy = self.names.index(x), self.names.index(y)
+        sc = ax.scatter(self.points[:, ix], self.points[:, iy], c=self.abscissae, cmap="coolwarm",
+                        s=12)
+        plt.colorbar(sc, ax=ax, label="spectral abscissa [1/s]")
+        wx, wy = self.worst_params[x], self.worst_params[y]
+        ax.plot(wx, wy, "k*", ms=14, label="worst point")
+        ax.set_xlabel(x)
+        ax.set_ylabel(y)
+        ax.legend(loc="best")
+        ax.set_title(self.verdict)
+        return ax
+
+
+def robust_stability(
+    box: ParameterBox,
+    law: OutputFeedback,
+    *,
+    samples: int = 64,
+    seed: int = 0,
+    search_starts: int = 3,
+    search_budget: int = 40,
+    progress: bool | Callable[[int], None] = False,
+    evaluate: Callable[[np.ndarray], float] | None = None,
+) -> RobustnessReport:
+    """Search the box for the least stable closed loop.
+
+    Parameters
+    ----------
+    box : ParameterBox
+        The uncertainty set; needs at least one interval of positive width.
+    law : OutputFeedback
+        The design (estimator, filter, alpha, d) — fixed over the box.
+    samples : int, optional
+        Number of seeded uniform samples (>= 0).
+    seed : int, optional
+        Seed of the samples.
+    search_starts : int, optional
+        Local searches started from the worst points found (0 = none).
+    search_budget : int, optional
+        Abscissa evaluations per local search.
+    progress : bool, optional
+        Show a progress bar on stderr.
+    evaluate : callable, optional
+        Replaces :func:`loop_abscissa` (point -> abscissa), e.g. for another design.
+
+    Returns
+    -------
+    RobustnessReport
+
+    Raises
+    ------
+    ParameterError
+        For a negative sample count or a box with no width.
+    """
+    if int(samples) != samples or samples < 0:
+        raise ParameterError(invalid("samples", samples, "must be an integer >= 0", "pass e.g. 64"))
+    width = box.upper - box.lower
+    if box.dimension == 0 or not np.any(width > 0):
+        raise ParameterError(invalid("box", dict(zip(box.names, box.lower.tolist(), strict=True)),
+                                     "has no width (every interval is a point)",
+                                     "check the single plant with rightmost_roots, or widen an interval"))
+    f = evaluate or (lambda p: loop_abscissa(box, law, p))
+    verts = box.vertices()
+    pts = [verts]
+    if samples:
+        pts.append(box.sample(int(samples), seed))
+    cloud = np.vstack(pts)
+    total = len(cloud) + search_starts * search_budget
+    bar = progress_bar(total, "robust stability", enabled=bool(progress))
+    values = []
+    for p in cloud:
+        values.append(f(p))
+        bar.update(1)
+    values_arr = np.array(values)
+    evaluated_pts, evaluated_vals = [cloud], [values_arr]
+    n_search = 0
+    lo, hi = box.lower, box.upper
+    free = width > 0
+    order = np.argsort(-values_arr)
+    for start in cloud[order[:search_starts]]:
+        seen_p, seen_v = _local_search(f, start, free, lo, hi, search_budget, bar)
+        n_search += len(seen_v)
+        if seen_v:
+            evaluated_pts.append(np.array(seen_p))
+            evaluated_vals.append(np.array(seen_v))
+    bar.close()
+    P = np.vstack(evaluated_pts)
+    V = np.concatenate(evaluated_vals)
+    k = int(np.argmax(V))
+    worst = {n: float(v) for n, v in zip(box.names, P[k], strict=True)}
+    verdict = "unstable" if V[k] > STABILITY_TOL else "no instability found"
+    return RobustnessReport(verdict, worst, float(V[k]), len(verts), int(samples), n_search, P, V,
+                            tuple(box.names))
+
+
+def _local_search(
+    f: Callable[[np.ndarray], float], start: np.ndarray, free: np.ndarray, lo: np.ndarray,
+    hi: np.ndarray, budget: int, bar: Any,
+) -> tuple[list[np.ndarray], list[float]]:
+    """Bounded Nelder-Mead maximising the abscissa from ``start``; every evaluation is kept."""
+    seen_p: list[np.ndarray] = []
+    seen_v: list[float] = []
+
+    def objective(z: np.ndarray) -> float:
+        if len(seen_v) >= budget:
+            return 0.0
+        p = start.copy()
+        p[free] = z
+        p = np.clip(p, lo, hi)
+        v = f(p)
+        seen_p.append(p)
+        seen_v.append(v)
+        bar.update(1)
+        return -v if np.isfinite(v) else 1e6
+
+    minimize(objective, start[free], method="Nelder-Mead",
+             bounds=list(zip(lo[free], hi[free], strict=True)),
+             options={"maxfev": budget, "xatol": 1e-6, "fatol": 1e-9,
+                      "initial_simplex": _simplex(start[free], lo[free], hi[free])})
+    bar.update(budget - len(seen_v))
+    return seen_p, seen_v
+
+
+def _simplex(x0: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Initial simplex spanning a tenth of each interval, pointing into the box."""
+    step = 0.1 * (hi - lo)
+    simplex = [x0]
+    for i in range(x0.size):
+        p = x0.copy()
+        p[i] = p[i] + step[i] if p[i] + step[i] <= hi[i] else p[i] - step[i]
+        simplex.append(p)
+    return np.array(simplex)
+
+
+def with_design(law: OutputFeedback, h: float | None = None, mu: float | None = None) -> OutputFeedback:
+    """The same law with another difference step ``h`` and/or filter ``mu``."""
+    est, flt = law.estimator, law.filter
+    if h is not None:
+        est = replace(est, h=h)
+    if mu is not None and flt is not None:
+        flt = replace(flt, mu=mu)
+    return replace(law, estimator=est, filter=flt)
