@@ -1,0 +1,59 @@
+"""Deployment: the design as a streaming sampled controller, its sampled-data loop, C export.
+
+* :class:`DiscreteController` — ``u = ctrl.step(y)``, O(1) per sample, exact
+  ZOH discretisation, ring buffer for the delayed samples, bad-sample policy
+  (:class:`SamplePolicy`), ``reset()``, JSON state export/import;
+* :func:`simulate_sampled`, :func:`sampled_loop`, :func:`largest_stable_ts` —
+  the continuous plant in closed loop with it (exactly), and its stability;
+* :func:`export_c` — C99 header and source with the same coefficients and
+  policy; :class:`NativeController` runs the compiled code from Python.
+"""
+
+from .codegen import CExport, export_c, validate_c_name
+from .controller import (
+    FLAG_CLAMPED,
+    FLAG_NONFINITE,
+    FLAG_OUT_OF_RANGE,
+    FLAG_OUTPUT_INVALID,
+    FLAG_SENSOR_FAULT,
+    DiscreteController,
+    SamplePolicy,
+)
+from .design import HOLD_CONVENTION, ControllerCoefficients, DiscretisationWarning, discretise_law
+from .native import CompileError, NativeController, compile_c, compile_driver, run_driver
+from .sampled import (
+    SampledLoop,
+    SampledResult,
+    StableTs,
+    largest_stable_ts,
+    sampled_loop,
+    simulate_sampled,
+)
+
+__all__ = [
+    "FLAG_CLAMPED",
+    "FLAG_NONFINITE",
+    "FLAG_OUTPUT_INVALID",
+    "FLAG_OUT_OF_RANGE",
+    "FLAG_SENSOR_FAULT",
+    "HOLD_CONVENTION",
+    "CExport",
+    "CompileError",
+    "ControllerCoefficients",
+    "DiscreteController",
+    "DiscretisationWarning",
+    "NativeController",
+    "SamplePolicy",
+    "SampledLoop",
+    "SampledResult",
+    "StableTs",
+    "compile_c",
+    "compile_driver",
+    "discretise_law",
+    "export_c",
+    "largest_stable_ts",
+    "run_driver",
+    "sampled_loop",
+    "simulate_sampled",
+    "validate_c_name",
+]

@@ -1,0 +1,231 @@
+"""C export: strict C99 compile, same outputs as the Python controller, CLI and bad input."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import shutil
+
+import numpy as np
+import pytest
+
+from quietloop import paper
+from quietloop.config import PACKAGED_SCENARIOS
+from quietloop.deploy import (
+    DiscreteController,
+    NativeController,
+    SamplePolicy,
+    compile_driver,
+    export_c,
+    run_driver,
+    validate_c_name,
+)
+from quietloop.deploy.cli import add_export_c_parser, export_c_command, main
+from quietloop.deploy.codegen import c_sources
+from quietloop.errors import ParameterError
+
+needs_cc = pytest.mark.skipif(shutil.which("cc") is None,
+                              reason="no system C compiler 'cc' on PATH: the C export cannot be "
+                                     "compiled here")
+
+N_SAMPLES = 100_000
+TS = 1e-4
+#: float32 bound, relative to the size of the terms of the output sum (see test_float_export)
+FLOAT_BOUND = 1e-6
+
+
+def _samples(n: int, seed: int = 3) -> np.ndarray:
+    """Noisy samples with bursts of NaN, +-inf and out-of-range values (range [-10, 10])."""
+    rng = np.random.default_rng(seed)
+    t = TS * np.arange(n)
+    y = np.sin(500 * t) + 0.5 * np.sin(3 * t) + 0.2 * rng.standard_normal(n)
+    y[n // 5: n // 5 + 50] = np.nan
+    y[3 * n // 10: 3 * n // 10 + 10] = np.inf
+    y[2 * n // 5: 2 * n // 5 + 100] = -np.inf
+    y[n // 2: n // 2 + 200] = 25.0
+    y[::997] = np.nan  # isolated bad samples too
+    return y
+
+
+def _controller(row: str, **policy) -> DiscreteController:
+    defaults = dict(y_min=-10.0, y_max=10.0, u_min=-1e4, u_max=1e4, max_consecutive_bad=40)
+    return DiscreteController(paper.table1_scenario(row).law, TS, SamplePolicy(**{**defaults,
+                                                                                  **policy}))
+
+
+@pytest.fixture(scope="module")
+def r5_reference():
+    ctrl = _controller("proposed_r5")
+    y = _samples(N_SAMPLES)
+    u, flags = ctrl.run(y)
+    return ctrl, y, u, flags
+
+
+def _compiled(ctrl, tmp_path, precision, name="ql"):
+    exp = export_c(ctrl, tmp_path / f"c_{precision}", name=name, precision=precision)
+    return exp, compile_driver(exp, tmp_path / f"build_{precision}")
+
+
+@needs_cc
+def test_double_export_reproduces_python(r5_reference, tmp_path):
+    ctrl, y, u, flags = r5_reference
+    _, driver = _compiled(ctrl, tmp_path, "double")
+    uc, fc, summary = run_driver(driver, y, tmp_path)
+    assert np.all(np.isfinite(uc))
+    np.testing.assert_allclose(uc, u, rtol=1e-12, atol=0)
+    np.testing.assert_array_equal(fc, flags)
+    assert summary["bad_count"] == ctrl.bad_count == int(np.sum(~np.isfinite(y) | (np.abs(y) > 10)))
+    assert np.any(flags & 16)  # the long bursts raised SENSOR_FAULT
+    assert summary["state_size"] >= 8 * ctrl.state_size
+
+
+@needs_cc
+@pytest.mark.parametrize("row, policy", [
+    ("hgo", dict(on_bad="hold", out_of_range="clip")),
+    ("lphgo_injected", dict(u_min=-50.0, u_max=50.0)),
+    ("proposed_r2", dict(on_bad="hold", y_min=None, y_max=None)),
+])
+def test_double_export_other_designs(row, policy, tmp_path):
+    ctrl = _controller(row, **policy)
+    y = _samples(20_000, seed=5)
+    u, flags = ctrl.run(y)
+    _, driver = _compiled(ctrl, tmp_path, "double", name=f"c_{row}")
+    uc, fc, summary = run_driver(driver, y, tmp_path)
+    np.testing.assert_allclose(uc, u, rtol=1e-12, atol=0)
+    np.testing.assert_array_equal(fc, flags)
+    assert summary["bad_count"] == ctrl.bad_count
+
+
+@needs_cc
+def test_float_export(r5_reference, tmp_path):
+    """float32 state: |u_f - u_d| <= 1e-6 S, S = (|D11| + |C1|_1 + |D12|_1) max|y|.
+
+    u is a weighted sum whose weights (~1e5, from 1/h^3) cancel to alpha d_0 = 6.3, so float
+    rounding of the filter state and of the terms is amplified by the size S of the terms, not
+    by |u|: measured 2e-7 S (about 3 float epsilons) on these samples.
+    """
+    ctrl, y, u, flags = r5_reference
+    _, driver = _compiled(ctrl, tmp_path, "float")
+    uc, fc, summary = run_driver(driver, y, tmp_path)
+    c = ctrl.coefficients
+    valid = np.isfinite(y) & (np.abs(y) <= 10)
+    scale = (abs(c.D11) + np.abs(c.C1).sum() + np.abs(c.D12).sum()) * np.max(np.abs(y[valid]))
+    err = np.max(np.abs(uc - u))
+    assert 0 < err <= FLOAT_BOUND * scale, (err, err / scale)
+    np.testing.assert_array_equal(fc & 3, flags & 3)
+    assert summary["bad_count"] == ctrl.bad_count
+    assert summary["state_size"] < 0.6 * (8 * ctrl.state_size)
+
+
+@needs_cc
+def test_native_controller_steps_like_python(tmp_path):
+    ctrl = _controller("lphgo_injected")
+    exp = export_c(ctrl, tmp_path / "src", name="nat")
+    native = NativeController(exp, tmp_path / "lib")
+    y = _samples(3000, seed=9)
+    u, flags = ctrl.run(y)
+    out = []
+    for k, yk in enumerate(y):
+        out.append(native.step(yk))
+        assert native.flags == flags[k]
+    np.testing.assert_array_equal(out, u)
+    assert native.bad_count == ctrl.bad_count and native.ts == TS
+    native.reset()
+    assert native.bad_count == 0 and native.step(y[0]) == u[0]
+
+
+def test_generated_code_shape():
+    ctrl = _controller("proposed_r5")
+    header, source = c_sources(ctrl, "ql", "float")
+    both = header + source
+    for fn in ("void ql_init(ql_state *s)", "void ql_reset(ql_state *s)",
+               "ql_real ql_step(ql_state *s, ql_real y)"):
+        assert fn in both
+    assert "typedef float ql_real;" in header and "#define QL_BUFFER_LEN 1500" in header
+    assert not re.search(r"\b(malloc|calloc|realloc|free)\b", both)
+    assert "static const ql_real QL_PHI[QL_N_STATES][QL_N_STATES]" in source
+    assert re.search(r"static const ql_real QL_D12\[QL_N_DELAYS\] = \{\n    95410\.0f, -89600\.0f", source)
+    assert not re.search(r"^static (?!const)[^(\n]*[=;]", source, re.M)  # no hidden mutable state
+    _, dsrc = c_sources(ctrl, "ql", "double")
+    assert "-33816.29999" in dsrc and "95410.0f" not in dsrc
+
+
+@pytest.mark.parametrize("name", ["2ctrl", "my-ctrl", "", "int", "_ql", "a" * 22, None, "ctrl x"])
+def test_bad_c_name(name, tmp_path):
+    with pytest.raises(ParameterError, match=r"name=.*Fix: use"):
+        validate_c_name(name)
+    with pytest.raises(ParameterError, match="name="):
+        export_c(_controller("hgo"), tmp_path / "out", name=name)
+    assert not (tmp_path / "out").exists()
+
+
+def test_bad_precision(tmp_path):
+    with pytest.raises(ParameterError, match="precision='half'"):
+        export_c(_controller("hgo"), tmp_path, precision="half")
+
+
+def test_output_directory_rules(tmp_path):
+    ctrl = _controller("hgo")
+    out = tmp_path / "out"
+    export_c(ctrl, out, name="ql")
+    export_c(ctrl, out, name="ql")  # our own earlier output: overwritten
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(ParameterError, match=r"already holds other files \(notes.txt\).*--force"):
+        export_c(ctrl, out, name="ql")
+    exp = export_c(ctrl, out, name="ql", force=True)
+    assert (out / "notes.txt").read_text() == "mine" and exp.header.exists()
+    other = tmp_path / "hand"
+    other.mkdir()
+    (other / "ql.c").write_text("/* hand-written */")
+    with pytest.raises(ParameterError, match=r"ql\.c"):
+        export_c(ctrl, other, name="ql")
+    afile = tmp_path / "file"
+    afile.write_text("x")
+    with pytest.raises(ParameterError, match="not a directory"):
+        export_c(ctrl, afile, name="ql", force=True)
+
+
+# ------------------------------------------------------------------------ CLI
+def _args(*argv: str) -> argparse.Namespace:
+    parser = argparse.ArgumentParser()
+    add_export_c_parser(parser.add_subparsers(dest="command"))
+    return parser.parse_args(["export-c", *argv])
+
+
+def test_cli_writes_the_files(tmp_path, capsys):
+    out = tmp_path / "c"
+    args = _args(str(PACKAGED_SCENARIOS["table1_proposed_r5"]), "--ts", "1e-3", "-o", str(out),
+                 "--float", "--name", "r5", "--y-range", "-10", "10", "--u-range", "-100", "100",
+                 "--max-bad", "20")
+    assert export_c_command(args) == 0
+    text = capsys.readouterr().out
+    assert "Ts = 0.001 s (float)" in text and "zero-order hold" in text
+    header = (out / "r5.h").read_text()
+    assert "typedef float r5_real;" in header and "From scenario 'table1_proposed_r5'" in header
+    assert "R5_Y_MAX = 10.0f" in (out / "r5.c").read_text()
+
+
+def test_cli_errors(tmp_path, capsys):
+    src = str(PACKAGED_SCENARIOS["table1_proposed_r5"])
+    with pytest.raises(ParameterError, match=r"nearest valid sample time is 0\.000299401"):
+        export_c_command(_args(src, "--ts", "3e-4", "-o", str(tmp_path / "a")))
+    assert main(["export-c", src, "--ts", "0", "-o", str(tmp_path / "b")]) == 2
+    assert "ts=0.0: must be a finite sample time > 0 s" in capsys.readouterr().err
+    assert main(["export-c", src, "--ts", "1e-3", "-o", str(tmp_path / "c"),
+                 "--name", "bad-name"]) == 2
+    assert "is not a valid C identifier" in capsys.readouterr().err
+    (tmp_path / "d").mkdir()
+    (tmp_path / "d" / "keep.me").write_text("")
+    assert main(["export-c", src, "--ts", "1e-3", "-o", str(tmp_path / "d")]) == 2
+    assert "--force" in capsys.readouterr().err
+    assert main(["export-c", src, "--ts", "1e-3", "-o", str(tmp_path / "d"), "--force"]) == 0
+
+
+def test_cli_warns_on_an_unstable_sampled_loop(tmp_path, capsys):
+    code = main(["export-c", str(PACKAGED_SCENARIOS["table1_hgo"]), "--ts", "0.05", "-o",
+                 str(tmp_path / "hgo")])
+    err = capsys.readouterr().err
+    assert code == 0 and "warning: the sampled closed loop is unstable at ts=0.05 s" in err
+    assert re.search(r"rightmost discrete pole is z = \S+ \(\|z\| = 1\.3\d*", err)
+    assert math.isfinite(float(re.search(r"\|z\| = ([0-9.]+)", err).group(1)))
