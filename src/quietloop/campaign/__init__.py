@@ -1,0 +1,52 @@
+"""Campaigns: Monte Carlo and grid sweeps of a scenario, resumable, local or on Dask.
+
+A campaign (:class:`Campaign`, from a TOML file with :func:`load_campaign`;
+format in :mod:`quietloop.campaign.files`) samples the box Xi with a seed and
+sweeps any scenario entry on a grid.  :func:`run_campaign` computes its
+points chunk by chunk on an executor (:class:`LocalExecutor`,
+:class:`DaskExecutor`, :class:`SerialExecutor`) into a SQLite store
+(:mod:`quietloop.campaign.store`) that a rerun resumes, and returns a
+:class:`CampaignSummary` (fraction unstable, worst points, error quantiles,
+``.plot(dir)``).
+
+Example
+-------
+>>> from quietloop.campaign import Campaign, SerialExecutor, run_campaign
+>>> from quietloop.config import packaged_scenario
+>>> c = Campaign.build(packaged_scenario("fig1"), samples=4, seed=1, chunk_size=2,
+...                    t_final=2.0, dt=1e-3)                       # doctest: +SKIP
+>>> run_campaign(c, "out/c.sqlite", SerialExecutor()).fraction_unstable  # doctest: +SKIP
+"""
+
+from .executors import DaskExecutor, Executor, LocalExecutor, SerialExecutor
+from .files import PACKAGED_CAMPAIGNS, campaign_from_dict, load_campaign
+from .point import result_fields, run_chunk, run_point
+from .runner import run_campaign
+from .spec import Campaign, Chunk, Point, PointOptions, apply_overrides
+from .store import CampaignStore, StoreContents, check_store, load_trajectory, read_store
+from .summary import CampaignSummary
+
+__all__ = [
+    "PACKAGED_CAMPAIGNS",
+    "Campaign",
+    "CampaignStore",
+    "CampaignSummary",
+    "Chunk",
+    "DaskExecutor",
+    "Executor",
+    "LocalExecutor",
+    "Point",
+    "PointOptions",
+    "SerialExecutor",
+    "StoreContents",
+    "apply_overrides",
+    "campaign_from_dict",
+    "check_store",
+    "load_campaign",
+    "load_trajectory",
+    "read_store",
+    "result_fields",
+    "run_campaign",
+    "run_chunk",
+    "run_point",
+]
