@@ -1,4 +1,5 @@
-"""Command line: ``quietloop reproduce`` and ``quietloop simulate FILE``."""
+"""Command line: ``quietloop reproduce``, ``simulate FILE``, ``analyze [FILE]``,
+``campaign FILE`` and ``export-c FILE``."""
 
 from __future__ import annotations
 
@@ -77,6 +78,30 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0 if res.ok else 1
 
 
+def _cmd_analyze(args: argparse.Namespace) -> int:
+    from .analysis.report import analyze, paper_designs
+
+    lo, hi = args.band
+    if args.file:
+        from .config import load_scenario
+
+        scn = load_scenario(args.file)
+        designs = {scn.name: scn}
+    else:
+        designs = paper_designs()
+    start = time.perf_counter()
+    rep = analyze(designs, band=(lo, hi), samples=args.samples, seed=args.seed,
+                  margins=not args.no_margins, progress=not args.quiet)
+    print(rep.format())
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    print(f"figure: {rep.plot_frequency(out / 'analysis_frequency.png')}")
+    if args.json:
+        print(f"numbers written to {rep.write_json(args.json)}")
+    print(f"done in {time.perf_counter() - start:.1f} s")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for documentation and tests)."""
     p = argparse.ArgumentParser(prog="quietloop", description=__doc__)
@@ -95,14 +120,34 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--png", metavar="PATH", help="save a figure of z^(i), e^(i), u")
     s.add_argument("--csv", metavar="PATH", help="write every output as CSV")
     s.set_defaults(func=_cmd_simulate)
+    a = sub.add_parser("analyze", help="stability over the box, margins, roots, noise gains")
+    a.add_argument("file", nargs="?", help="scenario file (.toml); default: the paper's designs")
+    a.add_argument("--band", nargs=2, type=float, default=(400.0, 600.0), metavar=("LO", "HI"),
+                   help="noise band in rad/s for the worst case (default 400 600)")
+    a.add_argument("--samples", type=int, default=32, help="box samples of the robust search")
+    a.add_argument("--seed", type=int, default=0, help="seed of the box samples")
+    a.add_argument("--no-margins", action="store_true", help="skip the h and mu margins")
+    a.add_argument("--json", metavar="PATH", help="write every number as JSON")
+    a.add_argument("--out", default="out", metavar="DIR", help="folder for figures (default out)")
+    a.add_argument("--quiet", action="store_true", help="no progress bars")
+    a.set_defaults(func=_cmd_analyze)
+    from .campaign.cli import add_campaign_parser
+    from .deploy.cli import add_export_c_parser
+
+    add_campaign_parser(sub)
+    add_export_c_parser(sub)
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status (2 on a usage or input error)."""
+    from threadpoolctl import threadpool_limits
+
     args = build_parser().parse_args(argv)
     try:
-        return args.func(args)
+        # the matrices here are small: one BLAS thread is fastest and avoids oversubscription
+        with threadpool_limits(1):
+            return args.func(args)
     except QuietloopError as exc:
         print(f"quietloop {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -585,6 +585,39 @@ def _block_diag(mats: Iterable[np.ndarray]) -> np.ndarray:
     return out
 
 
+def _loop_solve(N: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """``(I - N)^{-1} rhs``.
+
+    Without an algebraic loop ``N`` is nilpotent and the Neumann series
+    ``I + N + N^2 + ...`` ends after at most ``len(N)`` terms: computed with
+    products only, structural zeros stay exactly zero (an LU solve would leave
+    round-off there, and a ~1e-16 in ``D22`` would make a retarded loop look
+    neutral).  A genuine algebraic loop falls back to a linear solve.
+    """
+    if not N.size:
+        return np.zeros((0, rhs.shape[1]))
+    total = rhs.copy()
+    term = rhs
+    for _ in range(N.shape[0]):
+        term = N @ term
+        if not np.any(term):
+            return total
+        total = total + term
+    return np.linalg.solve(np.eye(N.shape[0]) - N, rhs)
+
+
+def _chop(value: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """Zero the entries that are round-off of their own computation (|v| <= 1e-12 scale).
+
+    Solving the algebraic loop leaves ~1e-16 residues where a product is
+    structurally zero; for ``D22`` that would turn a retarded loop into a
+    neutral one.
+    """
+    out = np.array(value, dtype=float)
+    out[np.abs(out) <= 1e-12 * scale] = 0.0
+    return out
+
+
 def _equilibrated_condition(M: np.ndarray) -> float:
     """Condition number after scaling rows and columns to unit max-norm.
 
@@ -692,8 +725,8 @@ def interconnect(
             f"interconnection {name!r} has a singular algebraic loop (I - D11 E, condition "
             f"{cond:.3g}) through direct feedthroughs. Fix: break the loop with a state or a delay."
         )
-    M = np.linalg.solve(loop, np.hstack([C1, D11 @ P, D12])) if loop.size else np.zeros(
-        (0, C1.shape[1] + P.shape[1] + D12.shape[1]))
+    rhs = np.hstack([C1, D11 @ P, D12])
+    M = _loop_solve(D11 @ E, rhs)
     n, r = A.shape[0], P.shape[1]
     My_x, My_r, My_v = M[:, :n], M[:, n: n + r], M[:, n + r:]
     Mu_x, Mu_r, Mu_v = E @ My_x, E @ My_r + P, E @ My_v
@@ -702,7 +735,8 @@ def interconnect(
     return DelaySystem(
         A + B1 @ Mu_x, B1 @ Mu_r, My_x[out_idx], My_r[out_idx],
         B2=B2 + B1 @ Mu_v, C2=C2 + D21 @ Mu_x, D12=My_v[out_idx], D21=D21 @ Mu_r,
-        D22=D22 + D21 @ Mu_v, tau=tau, inputs=ext, outputs=[all_out[i] for i in out_idx],
+        D22=_chop(D22 + D21 @ Mu_v, np.abs(D22) + np.abs(D21) @ np.abs(Mu_v)),
+        tau=tau, inputs=ext, outputs=[all_out[i] for i in out_idx],
         states=states, name=name,
     )
 
