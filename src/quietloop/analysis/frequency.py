@@ -443,7 +443,7 @@ class BandWorstCase:
         return "\n".join(lines)
 
 
-def _band(band: Any) -> tuple[float, float]:
+def check_band(band: Any) -> tuple[float, float]:
     fix = "give band=(lo, hi) in rad/s with 0 < lo < hi, both finite"
     try:
         lo, hi = (float(b) for b in band)
@@ -554,7 +554,7 @@ def worst_case_band(
     bracket could still be missed (the eigenvalue points guard the resonances of A).
     """
     system = _system(system)
-    lo, hi = _band(band)
+    lo, hi = check_band(band)
     input = _names("input", input, system.inputs, single=True)[0]
     outs = _names("outputs", outputs, system.outputs)
     if not _real(tol) or not 0 < tol < 0.1:

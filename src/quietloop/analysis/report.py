@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..scenario import Scenario
-from .frequency import frequency_response, worst_case_band
+from .frequency import check_band, frequency_response, worst_case_band
 from .margins import Margin, design_margin, has_parameter
 from .polynomial import PolynomialVerdict, ideal_loop_robustness
 from .robust import RobustnessReport, loop_abscissa, robust_stability
@@ -189,6 +189,7 @@ def analyze(
     -------
     AnalysisReport
     """
+    band = check_band(band)  # before any costly step
     designs = designs or paper_designs()
     out, responses = {}, {}
     omega = np.geomspace(*PLOT_BAND, plot_points)
