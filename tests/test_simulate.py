@@ -160,3 +160,33 @@ def test_neutral_loop_refused():
     sys = DelaySystem([[-1.0]], [[1.0]], [[1.0]], B2=[[1.0]], C2=[[1.0]], D22=[[0.5]], tau=[0.1])
     with pytest.raises(DelayStructureError, match="retarded"):
         simulate(sys, 1.0)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_fast_kernel_matches_the_slow_reference_on_random_systems(seed):
+    """Random order (1-5), delays (1-3, on a 0.01 s grid), stiffness (eigenvalues to -300),
+    sinusoid + constant inputs, constant history with a jump at t = 0.
+
+    The reference (method of steps, DOP853 at rtol 1e-11) shares nothing with the fast path;
+    1e-7 leaves room for its own error and for the fast path's O(dt^6) at the default step.
+    """
+    from quietloop.signals import Constant
+    from quietloop.simulate.reference import simulate_reference
+
+    rng = np.random.default_rng(seed)
+    n, q = int(rng.integers(1, 6)), int(rng.integers(1, 4))
+    Q, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    A = Q @ np.diag(-np.geomspace(0.5, rng.choice([5.0, 50.0, 300.0]), n)) @ Q.T
+    tau = np.round(rng.uniform(0.1, 0.6, q), 2)
+    sys = DelaySystem(A, rng.normal(size=(n, 2)), np.eye(n), B2=0.5 * rng.normal(size=(n, q)),
+                      C2=rng.normal(size=(q, n)), D21=0.3 * rng.normal(size=(q, 2)), tau=tau,
+                      inputs=["a", "b"])
+    inputs = {"a": Sinusoids([1.0, 0.2], [3.0, 17.0], [0.1, 0.7]), "b": Constant(0.4)}
+    x0 = rng.normal(size=n)
+    hist = rng.normal(size=q)
+    fast = simulate(sys, 3.0, inputs=inputs, x0=x0, history=hist)
+    times = fast.time[:: max(1, fast.time.size // 200)]
+    ref = simulate_reference(sys, 3.0, times, inputs=inputs, x0=x0, history=hist)
+    idx = np.searchsorted(fast.time, times)
+    err = np.max(np.abs(fast.states[idx] - ref))
+    assert err <= 1e-7 * max(1.0, np.abs(ref).max()), (n, q, tau, err)
