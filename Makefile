@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 PYTHON ?= python3
 
-.PHONY: demo test lint clean
+.PHONY: demo test lint bench analyze clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -19,6 +19,13 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(PY) -m pytest -q
+
+bench: $(STAMP)
+	$(PY) benchmarks/bench_simulate.py
+	$(PY) benchmarks/bench_deploy.py
+
+analyze: $(STAMP)
+	$(VENV)/bin/quietloop analyze --json out/analyze.json --out out
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

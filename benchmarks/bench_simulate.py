@@ -4,7 +4,8 @@ Run with ``make bench`` (or ``.venv/bin/python benchmarks/bench_simulate.py``).
 Every figure is the median of ``REPEATS`` runs in this process, with the peer
 run side by side.  Writes ``benchmarks/results.json``.
 
-Single runs: the reference z_ref is JiTCDDE at rtol 1e-11 (its own error is
+Single runs: the reference z_ref is JiTCDDE at rtol 1e-11 (computed once per
+scenario, then cached in ``benchmarks/.cache/`` keyed by the scenario's hash) (its own error is
 about 5 x rtol, see tests/test_reference.py).  Ours is timed at several steps,
 JiTCDDE at several tolerances; the ratio compares the cheapest setting of
 each whose max |z - z_ref| over [0, 20] s is <= 1e-6.
@@ -12,6 +13,7 @@ each whose max |z - z_ref| over [0, 20] s is <= 1e-6.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import platform
@@ -62,10 +64,19 @@ def single(name, scn):
     wmax = max([max(getattr(scn, k).frequencies) for k in ("w", "f")
                 if isinstance(getattr(scn, k), Sinusoids)] + [1.0])
     max_step = 2 * np.pi / wmax / 4
-    print(f"[{name}] reference: JiTCDDE rtol 1e-11 ...", flush=True)
-    t0 = time.perf_counter()
-    ref = jitcdde_solve(loop, x0, times, inputs=inputs, rtol=1e-11, atol=1e-13, max_step=max_step)[:, iz]
-    print(f"[{name}]   took {time.perf_counter() - t0:.1f} s", flush=True)
+    key = hashlib.sha256(json.dumps(scn.describe(), sort_keys=True).encode()).hexdigest()[:16]
+    cache = HERE / ".cache" / f"ref_{name}_{key}.npy"
+    if cache.exists():
+        ref = np.load(cache)
+        print(f"[{name}] reference: JiTCDDE rtol 1e-11, cached in {cache.name}", flush=True)
+    else:
+        print(f"[{name}] reference: JiTCDDE rtol 1e-11 ...", flush=True)
+        t0 = time.perf_counter()
+        ref = jitcdde_solve(loop, x0, times, inputs=inputs, rtol=1e-11, atol=1e-13,
+                            max_step=max_step)[:, iz]
+        print(f"[{name}]   took {time.perf_counter() - t0:.1f} s", flush=True)
+        cache.parent.mkdir(exist_ok=True)
+        np.save(cache, ref)
     ours = []
     h = 0.05
     for div in (10, 25, 50, 100, 200):

@@ -21,7 +21,15 @@ import numpy as np
 from ..control import closed_loop, closed_loop_state
 from ..errors import ParameterError, invalid
 from ..plant import ParameterBox
-from .engine import _NODES, _signals, default_step, integrate, plan_inputs, prepare_grid
+from .engine import (
+    _NODES,
+    _signals,
+    default_step,
+    integrate,
+    plan_inputs,
+    prepare_grid,
+    single_threaded_blas,
+)
 from .grid import aligned_step
 from .kernel import STATUS_DIVERGED, STATUS_NONFINITE
 from .result import envelope_growth, late_growth
@@ -99,6 +107,11 @@ class BatchResult:
 
 def _run_chunk(args: tuple) -> dict[str, Any]:
     """Worker: simulate a chunk of box points (top level, so it pickles)."""
+    with single_threaded_blas():
+        return _chunk(args)
+
+
+def _chunk(args: tuple) -> dict[str, Any]:
     scenario, names, intervals, pts, dt, nodes, late, threshold, save_every, keep = args
     if isinstance(scenario, dict):  # sent to a worker process as plain data
         from ..config import scenario_from_dict

@@ -342,6 +342,19 @@ def integrate(
     return RawRun(status, k_end, X[:n_saved], idx, V)
 
 
+_BLAS: list[Any] = []
+
+
+def single_threaded_blas() -> Any:
+    """Context limiting BLAS to one thread: the matrices here are small, and several BLAS
+    threads on them only contend (3x slower measured on 2 cores)."""
+    if not _BLAS:
+        from threadpoolctl import ThreadpoolController
+
+        _BLAS.append(ThreadpoolController())
+    return _BLAS[0].limit(limits=1, user_api="blas")
+
+
 def simulate(
     system: DelaySystem,
     t_final: float,
@@ -416,12 +429,13 @@ def simulate(
                                      f"use one of {sorted(_NODES)}"))
     nodes = _NODES[interpolation]
     step = default_step(system, t_final) if dt is None else aligned_step(system.tau, dt, dt)
-    grid = prepare_grid(system, t_final, step, nodes, history)
-    plan = plan_inputs(system, _signals(system, inputs), grid.t, exact_inputs)
-    run = integrate(system, grid, plan, _state_vector(system, x0), threshold, save_every)
-    t, U, k_end, status = grid.t, plan.U, run.k_end, run.status
-    X, idx = run.X, run.idx
-    Y = X @ system.C1.T + U[idx] @ system.D11.T + run.V @ system.D12.T
+    with single_threaded_blas():
+        grid = prepare_grid(system, t_final, step, nodes, history)
+        plan = plan_inputs(system, _signals(system, inputs), grid.t, exact_inputs)
+        run = integrate(system, grid, plan, _state_vector(system, x0), threshold, save_every)
+        t, U, k_end, status = grid.t, plan.U, run.k_end, run.status
+        X, idx = run.X, run.idx
+        Y = X @ system.C1.T + U[idx] @ system.D11.T + run.V @ system.D12.T
     status_name = {STATUS_DIVERGED: "diverged", STATUS_NONFINITE: "nonfinite"}.get(status, "ok")
     if status == STATUS_NONFINITE:
         keep = np.all(np.isfinite(X), axis=1)
