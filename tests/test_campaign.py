@@ -26,11 +26,16 @@ from quietloop.campaign import (
     run_campaign,
     run_point,
 )
-from quietloop.campaign.cli_main import main as campaign_main
+from quietloop.cli import main as quietloop_main
 from quietloop.config import dump_scenario_toml, packaged_scenario, scenario_to_dict
 from quietloop.errors import ParameterError, QuietloopError, ScenarioError
 
 TINY = Path(__file__).with_name("campaign_tiny.toml")
+
+
+def campaign_main(argv):
+    """``quietloop campaign ARGS`` through the real command line."""
+    return quietloop_main(["campaign", *argv])
 
 
 def same_columns(a, b, skip=()):

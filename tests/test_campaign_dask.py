@@ -19,13 +19,18 @@ from quietloop.campaign import (
     run_campaign,
     run_point,
 )
-from quietloop.campaign.cli_main import main as campaign_main
+from quietloop.cli import main as quietloop_main
 from quietloop.errors import ParameterError
 
 distributed = pytest.importorskip("distributed")
 cloudpickle = pytest.importorskip("cloudpickle")
 
 TINY = Path(__file__).with_name("campaign_tiny.toml")
+
+
+def campaign_main(argv):
+    """``quietloop campaign ARGS`` through the real command line."""
+    return quietloop_main(["campaign", *argv])
 
 
 def same_columns(a, b):

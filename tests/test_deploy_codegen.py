@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from quietloop import paper
+from quietloop.cli import main
 from quietloop.config import PACKAGED_SCENARIOS
 from quietloop.deploy import (
     DiscreteController,
@@ -21,7 +22,7 @@ from quietloop.deploy import (
     run_driver,
     validate_c_name,
 )
-from quietloop.deploy.cli import add_export_c_parser, export_c_command, main
+from quietloop.deploy.cli import add_export_c_parser, export_c_command
 from quietloop.deploy.codegen import c_sources
 from quietloop.errors import ParameterError
 

@@ -11,12 +11,9 @@ from __future__ import annotations
 import argparse
 import sys
 import warnings
-from collections.abc import Sequence
 from typing import Any
 
-from ..errors import QuietloopError
-
-__all__ = ["add_export_c_parser", "export_c_command", "main"]
+__all__ = ["add_export_c_parser", "export_c_command"]
 
 
 def add_export_c_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -96,19 +93,3 @@ def export_c_command(args: argparse.Namespace) -> int:
           f"{c.lags.size} delayed tap(s)")
     print(f"  wrote {out.header} and {out.source}")
     return 0
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Standalone entry point (``python -m quietloop.deploy.cli export-c ...``)."""
-    parser = argparse.ArgumentParser(prog="quietloop")
-    add_export_c_parser(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    try:
-        return args.func(args)
-    except QuietloopError as exc:
-        print(f"quietloop {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
