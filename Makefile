@@ -22,6 +22,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_simulate.py
+	$(PY) benchmarks/plot_results.py
 	$(PY) benchmarks/bench_deploy.py
 
 analyze: $(STAMP)

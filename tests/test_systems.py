@@ -21,7 +21,7 @@ def random_ss(rng, n, m, p, name, inputs=None, outputs=None):
 def freq(sys_ctrl, omega):
     """python-control frequency response as (len(omega), p, m)."""
     resp = sys_ctrl.frequency_response(omega)
-    fr = np.asarray(resp.fresp)
+    fr = np.asarray(resp.frdata if hasattr(resp, "frdata") else resp.fresp)
     if fr.ndim == 1:
         fr = fr.reshape(1, 1, -1)
     return np.moveaxis(fr, -1, 0)
