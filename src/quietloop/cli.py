@@ -79,7 +79,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
-    from .analysis.report import analyze, paper_designs
+    from .analysis.report import analyze, paper_designs, plot_margins
 
     lo, hi = args.band
     if args.file:
@@ -96,6 +96,9 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     print(f"figure: {rep.plot_frequency(out / 'analysis_frequency.png')}")
+    margins_png = plot_margins(rep, out / "analysis_margins.png")
+    if margins_png:
+        print(f"figure: {margins_png}")
     if args.json:
         print(f"numbers written to {rep.write_json(args.json)}")
     print(f"done in {time.perf_counter() - start:.1f} s")

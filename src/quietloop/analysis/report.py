@@ -16,7 +16,7 @@ r = 5, observer (43), (44) as printed and with input injection):
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -24,12 +24,12 @@ import numpy as np
 
 from ..scenario import Scenario
 from .frequency import check_band, frequency_response, worst_case_band
-from .margins import Margin, design_margin, has_parameter
+from .margins import Margin, abscissa_curve, design_margin, has_parameter
 from .polynomial import PolynomialVerdict, ideal_loop_robustness
 from .robust import RobustnessReport, loop_abscissa, robust_stability
 from .roots import rightmost_roots
 
-__all__ = ["AnalysisReport", "DesignAnalysis", "analyze", "paper_designs"]
+__all__ = ["AnalysisReport", "DesignAnalysis", "analyze", "paper_designs", "plot_margins"]
 
 PLOT_BAND = (1e2, 2e4)
 PAPER_NOISE = (500.0, 1000.0, 1e4)
@@ -145,6 +145,31 @@ class AnalysisReport:
         return path
 
 
+def plot_margins(report: AnalysisReport, path: str | Path) -> Path | None:
+    """Worst spectral abscissa against h and against mu for each design that has them.
+
+    Returns None when no design had margins computed.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    margins = [(d.id, m) for d in report.designs.values() for m in (d.h_margin, d.mu_margin) if m]
+    if not margins:
+        return None
+    fig, axes = plt.subplots(1, len(margins), figsize=(4.5 * len(margins), 3.8),
+                             constrained_layout=True, squeeze=False)
+    for ax, (key, m) in zip(axes[0], margins, strict=True):
+        m.plot(ax)
+        ax.set_title(f"{key}: worst case over the points followed", fontsize="small")
+    fig.suptitle("How small is small? Worst abscissa over the box against h and mu")
+    path = Path(path)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
 def paper_designs() -> dict[str, Scenario]:
     """The paper's designs (Table 1 rows) with the box Xi, keyed by the reproduce row ids."""
     from .. import paper
@@ -212,9 +237,9 @@ def analyze(
             order = np.argsort(-robust.abscissae)[:margin_points]
             pts = robust.points[order]
             if has_parameter(scn.law, "h"):
-                h_m = design_margin(scn.box, scn.law, "h", points=pts)
+                h_m = _with_sweep(design_margin(scn.box, scn.law, "h", points=pts), scn, pts)
             if has_parameter(scn.law, "mu"):
-                mu_m = design_margin(scn.box, scn.law, "mu", points=pts)
+                mu_m = _with_sweep(design_margin(scn.box, scn.law, "mu", points=pts), scn, pts)
         bw = worst_case_band(loop, band, "w", errs)
         fr = frequency_response(loop, omega, "w", errs)
         responses[key] = (omega, np.abs(fr.response[:, :, 0]))
@@ -227,6 +252,13 @@ def analyze(
             band_worst_omega=[float(bw.omega_worst[e]) for e in errs],
         )
     return AnalysisReport(out, responses)
+
+
+def _with_sweep(m: Margin, scn: Scenario, pts: np.ndarray) -> Margin:
+    """Add a sweep from a quarter to twice the design value to the margin's curve."""
+    values = np.geomspace(m.design_value / 4, 2 * m.design_value, 7)
+    extra = abscissa_curve(scn.box, scn.law, m.parameter, values, pts)
+    return replace(m, curve=sorted(m.curve + extra))
 
 
 def _nominal_point(scn: Scenario) -> np.ndarray:
