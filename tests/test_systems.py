@@ -166,3 +166,19 @@ def test_large_feedthrough_gains_are_not_mistaken_for_a_singular_loop():
     law = OutputFeedback(7.0, (0.9, 1.5, 2.0, 0.5), DelayedDifferences(0.001, 4), LowPassCascade(5, 0.01))
     loop = closed_loop(Plant(Q=(1.0, 0.0, 1.0, 1.0, 0.0)), law)
     assert loop.n_states == 9
+
+
+def test_pickle_round_trip_keeps_everything_and_immutability():
+    import pickle
+
+    from quietloop import paper
+
+    scn = paper.fig1_scenario()
+    loop = scn.loop()
+    back = pickle.loads(pickle.dumps(scn))
+    np.testing.assert_array_equal(back.loop().A, loop.A)
+    sys2 = pickle.loads(pickle.dumps(loop))
+    assert sys2.states == loop.states and np.array_equal(sys2.tau, loop.tau)
+    with pytest.raises(AttributeError):
+        sys2.name = "x"
+    assert not sys2.A.flags.writeable

@@ -442,6 +442,10 @@ class ParameterBox:
         clean = {str(name): _as_interval(name, v) for name, v in self.intervals.items()}
         object.__setattr__(self, "intervals", MappingProxyType(clean))
 
+    def __reduce__(self) -> tuple:
+        """Pickle as (plant, plain dict of intervals); a mapping proxy does not pickle."""
+        return (ParameterBox, (self.plant, dict(self.intervals)))
+
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, ParameterBox):
             return NotImplemented

@@ -85,8 +85,12 @@ class Scenario:
             )
 
     def loop(self) -> DelaySystem:
-        """The closed loop as a DelaySystem (inputs ``w``, ``f``)."""
-        return closed_loop(self.plant, self.law, name=self.name)
+        """The closed loop as a DelaySystem (inputs ``w``, ``f``); built once per scenario."""
+        cached = self.__dict__.get("_loop")
+        if cached is None:
+            cached = closed_loop(self.plant, self.law, name=self.name)
+            object.__setattr__(self, "_loop", cached)  # immutable result of immutable fields
+        return cached
 
     def initial_state(self, loop: DelaySystem | None = None) -> np.ndarray:
         """Initial state of :meth:`loop`."""

@@ -201,6 +201,10 @@ class DelaySystem:
     def __setattr__(self, key: str, value: Any) -> None:
         raise AttributeError(f"DelaySystem is immutable; cannot set {key!r}. Build a new system.")
 
+    def __reduce__(self) -> tuple:
+        """Pickle by value (the immutable ``__setattr__`` would refuse the default restore)."""
+        return (_restore, (tuple(getattr(self, k) for k in self.__slots__),))
+
     # ------------------------------------------------------------------ sizes
     @property
     def n_states(self) -> int:
@@ -556,6 +560,15 @@ class DelaySystem:
             states=ss_names.get("states", [f"x{i}" for i in range(ss.nstates)]),
             inputs=ss_names["inputs"], outputs=ss_names["outputs"],
         )
+
+
+def _restore(values: tuple) -> DelaySystem:
+    obj = object.__new__(DelaySystem)
+    for key, val in zip(DelaySystem.__slots__, values, strict=True):
+        if isinstance(val, np.ndarray):
+            val.setflags(write=False)
+        object.__setattr__(obj, key, val)
+    return obj
 
 
 def _indices(names: tuple[str, ...], wanted: Sequence[str] | None, label: str) -> list[int]:
