@@ -55,6 +55,14 @@ def sym(signal):
     return expr
 
 
+def _max_err_on_common_grid(res, times, ref):
+    """max |z - z_ref| at the reference times that lie on the run's grid (every 0.01 s here),
+    so no interpolation error enters the comparison."""
+    k = np.rint(times / res.dt).astype(int)
+    on_grid = (np.abs(k * res.dt - times) < 1e-9) & (k < res.time.size)
+    return float(np.max(np.abs(res["z0"][k[on_grid]] - ref[on_grid])))
+
+
 def single(name, scn):
     loop = scn.loop()
     x0 = scn.initial_state(loop)
@@ -87,7 +95,7 @@ def single(name, scn):
 
         scn.simulate(dt=dt)  # warm (numba cache, first-call costs)
         secs, res = median_time(run)
-        err = float(np.max(np.abs(np.interp(times, res.time, res["z0"]) - ref)))
+        err = _max_err_on_common_grid(res, times, ref)
         ours.append({"dt": dt, "seconds": secs, "err": err})
         print(f"[{name}]   ours dt={dt:.2e}: {secs * 1e3:8.2f} ms  err {err:.2e}", flush=True)
     peer = []
@@ -97,7 +105,7 @@ def single(name, scn):
                                  max_step=max_step)[:, iz]
         runj()  # compile once
         secs, z = median_time(runj)
-        err = float(np.max(np.abs(z - ref)))
+        err = float(np.max(np.abs(z - ref)[::2]))  # the same 0.01 s points as ours
         peer.append({"rtol": rtol, "seconds": secs, "err": err})
         print(f"[{name}]   JiTCDDE rtol={rtol:.0e}: {secs * 1e3:8.1f} ms  err {err:.2e}", flush=True)
     ok_ours = [o for o in ours if o["err"] <= TARGET]
