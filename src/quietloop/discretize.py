@@ -34,7 +34,7 @@ from math import factorial
 import numpy as np
 from scipy.linalg import expm
 
-__all__ = ["lagrange_step_weights", "polynomial_input_integrals", "stencil_weights", "step_matrices"]
+__all__ = ["lagrange_step_weights", "polynomial_input_integrals", "stencil_weights"]
 
 
 def polynomial_input_integrals(
@@ -119,8 +119,3 @@ def stencil_weights(
         Vinv = np.linalg.inv(np.vander(ns, r, increasing=True))  # a_p = sum_j Vinv[p, j] g_j
         out.append(np.stack([sum(Psi[p] * Vinv[p, j] for p in range(r)) for j in range(r)]))
     return Phi, out
-
-
-def step_matrices(A: np.ndarray, dt: float) -> np.ndarray:
-    """``expm(A dt)``, the exact state propagator over one step."""
-    return expm(np.asarray(A, dtype=float) * dt)
