@@ -51,12 +51,15 @@ class BatchResult:
     status : ndarray of str, shape (P,)
         ``"ok"``, ``"diverged"`` or ``"nonfinite"``.
     stable : ndarray of bool, shape (P,)
-        Finished and the envelope does not grow over the late window.
+        Finished and the envelope does not grow over the late window (or, with
+        ``certify``, the spectral abscissa is negative).
     sup_z, sup_e : ndarray, shape (P, g)
         sup |z^(i)| and sup |e^(i)| over ``late_window`` (NaN when unstable).
     growth_rate : ndarray, shape (P,)
         Growth rate of max |x| (1/s) for unstable plants, NaN otherwise.
     t_end : ndarray, shape (P,)
+    abscissa : ndarray, shape (P,)
+        Spectral abscissa (1/s) of each loop when ``certify`` was asked, else NaN.
     late_window : tuple of float
     dt : float
     states : list of ndarray or None
@@ -71,6 +74,7 @@ class BatchResult:
     sup_e: np.ndarray
     growth_rate: np.ndarray
     t_end: np.ndarray
+    abscissa: np.ndarray
     late_window: tuple[float, float]
     dt: float
     states: list[np.ndarray] | None = field(default=None, repr=False)
@@ -112,19 +116,18 @@ def _run_chunk(args: tuple) -> dict[str, Any]:
 
 
 def _chunk(args: tuple) -> dict[str, Any]:
-    scenario, names, intervals, pts, dt, nodes, late, threshold, save_every, keep = args
+    scenario, box, pts, dt, nodes, late, threshold, save_every, keep, certify = args
     if isinstance(scenario, dict):  # sent to a worker process as plain data
         from ..config import scenario_from_dict
 
         scenario = scenario_from_dict(scenario)
-    box = ParameterBox(scenario.plant, dict(zip(names, intervals, strict=True)))
     first = closed_loop(box.plant_at(pts[0]), scenario.law)
     grid = prepare_grid(first, late[1], dt, nodes, None)
     plan = plan_inputs(first, _signals(first, {"w": scenario.w, "f": scenario.f}), grid.t, None,
                        cache=True)
     g = scenario.plant.gamma
     out: dict[str, list] = {k: [] for k in ("status", "stable", "sup_z", "sup_e", "growth", "t_end",
-                                            "states")}
+                                            "states", "abscissa")}
     for p in pts:
         plant = box.plant_at(p)
         loop = closed_loop(plant, scenario.law)
@@ -137,6 +140,13 @@ def _chunk(args: tuple) -> dict[str, Any]:
         ok = run.status == 0
         late_mask = t >= late[0] - 1e-12
         stable = ok and late_growth(t[late_mask], run.X[late_mask]) <= 0.05
+        abscissa = np.nan
+        if certify:
+            from ..analysis.robust import loop_abscissa
+
+            abscissa = loop_abscissa(box, scenario.law, p)
+            stable = ok and abscissa < 0
+        out["abscissa"].append(abscissa)
         if stable:
             Y = run.X[late_mask] @ C1.T + plan.U[run.idx[late_mask]] @ D11.T + run.V[late_mask] @ D12.T
             sup = np.max(np.abs(Y), axis=0)
@@ -169,6 +179,7 @@ def simulate_batch(
     threshold: float = 1e8,
     save_every: int = 10,
     keep_states: bool = False,
+    certify: bool = False,
 ) -> BatchResult:
     """Simulate one design on many plants of the box.
 
@@ -200,6 +211,12 @@ def simulate_batch(
         Stride of the saved states used for the summaries.
     keep_states : bool
         Also return the saved states of every plant.
+    certify : bool
+        Decide stability by the rightmost characteristic root of each loop
+        (:func:`quietloop.analysis.robust.loop_abscissa`, about 0.1 s a plant)
+        instead of by the simulated envelope.  A slowly growing mode (abscissa
+        ~1e-3 1/s) is invisible in a 20 s run under the forced response; the
+        roots see it.
 
     Returns
     -------
@@ -225,9 +242,8 @@ def simulate_batch(
                                                                float(late_window[1]))
     first = closed_loop(box.plant_at(points[0]), scenario.law)
     step = default_step(first, t_final) if dt is None else aligned_step(first.tau, dt, dt)
-    intervals = list(zip(box.lower.tolist(), box.upper.tolist(), strict=True))
-    tasks = [(scenario, tuple(box.names), intervals, points[i: i + chunk], step,
-              _NODES[interpolation], late, threshold, save_every, keep_states)
+    tasks = [(scenario, box, points[i: i + chunk], step,
+              _NODES[interpolation], late, threshold, save_every, keep_states, certify)
              for i in range(0, len(points), chunk)]
     workers = os.cpu_count() or 1 if workers is None else int(workers)
     if workers <= 1 or len(tasks) == 1:
@@ -255,6 +271,7 @@ def simulate_batch(
     return BatchResult(
         names=tuple(box.names), points=points, status=cat("status"), stable=cat("stable").astype(bool),
         sup_z=cat("sup_z"), sup_e=cat("sup_e"), growth_rate=cat("growth"), t_end=cat("t_end"),
+        abscissa=cat("abscissa").astype(float),
         late_window=late, dt=step,
         states=[s for part in parts for s in part["states"]] if keep_states else None,
     )
