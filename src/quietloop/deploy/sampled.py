@@ -23,9 +23,11 @@ from typing import Any
 
 import numpy as np
 
-from ..discretize import lagrange_step_weights, polynomial_input_integrals
+from ..discretize import polynomial_input_integrals
 from ..errors import ParameterError, invalid
 from ..plant import Plant
+from ..signals import as_signal
+from ..simulate.engine import input_forcing, plan_inputs
 from .controller import DiscreteController, SamplePolicy
 from .design import check_discrete_poles, controller_system, discretise_law, rightmost_pole
 
@@ -86,29 +88,11 @@ def _plant_step(plant: Plant, f: Any, ts: float, t: np.ndarray) -> tuple[np.ndar
     samples ``f(t_{k-1}) .. f(t_{k+2})``.
     """
     real = plant.realization("plant")
-    A, B = real.A, real.B1
-    n, steps = plant.n, t.size - 1
-    exo = f.exosystem()
-    if exo is not None and exo.dimension:
-        ne = exo.dimension
-        Aaug = np.zeros((n + ne, n + ne))
-        Aaug[:n, :n] = A
-        Aaug[:n, n:] = B[:, 1:2] @ exo.C[None, :]
-        Aaug[n:, n:] = exo.A
-        Baug = np.zeros((n + ne, 1))
-        Baug[:n] = B[:, :1]
-        Phi_aug, (Gam,) = polynomial_input_integrals(Aaug, Baug, ts, 0)
-        F = exo.states(t[:-1]) @ Phi_aug[:n, n:].T
-        return Phi_aug[:n, :n], Gam[:n, 0], F, "exact (generator)"
-    Phi, (Gam,) = polynomial_input_integrals(A, B[:, :1], ts, 0)
-    F = np.zeros((steps, n))
-    if exo is not None:
-        return Phi, Gam[:, 0], F, "zero"
-    fs = np.asarray(f(ts * np.arange(-1, steps + 3)), dtype=float)  # f(t_{-1}) .. f(t_{N+1})
-    W = lagrange_step_weights(A, B[:, 1:2], ts, np.arange(-1.0, 3.0))
-    for j in range(4):
-        F += np.outer(fs[j: j + steps], W[j][:, 0])
-    return Phi, Gam[:, 0], F, "cubic interpolation"
+    with_f = real.select(inputs=["f"])
+    plan = plan_inputs(with_f, [as_signal(f)], t, None)
+    Phi, F = input_forcing(with_f, plan, ts)  # the simulator's exact/cubic handling of f
+    Phi_u, (Gam,) = polynomial_input_integrals(real.A, real.B1[:, :1], ts, 0)
+    return (Phi_u if Phi is None else Phi), Gam[:, 0], F, plan.how["f"]
 
 
 def simulate_sampled(

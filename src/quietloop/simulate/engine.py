@@ -219,7 +219,7 @@ def plan_inputs(
     return plan
 
 
-def _input_forcing(
+def input_forcing(
     system: DelaySystem, plan: InputPlan, dt: float
 ) -> tuple[np.ndarray | None, np.ndarray]:
     """Propagator Phi (None when no generator input needs its own) and input contribution F (N, n)."""
@@ -320,7 +320,7 @@ def integrate(
     save_every: int,
 ) -> RawRun:
     """Discretise ``system`` on ``grid`` and run the compiled kernel (no validation here)."""
-    Phi, F = _input_forcing(system, plan, grid.step)
+    Phi, F = input_forcing(system, plan, grid.step)
     Phi_d, Gam, widths, bases = _delay_weights(system, grid.step, grid.nodes)
     Phi = Phi_d if Phi is None else Phi
     q, m, N = system.n_delays, grid.m, grid.N
