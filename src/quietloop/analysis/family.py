@@ -312,3 +312,100 @@ def ball_values(rows: list[list[list[arb]]], tau: list[float], s: acb,
             total += val * exps[k]
         out.append(total)
     return out
+
+
+def _qp(terms: object, label: str) -> QuasiPolynomial:
+    """``{tau: [c0, c1, ...]}`` (ascending powers) as an exact QuasiPolynomial."""
+    if not isinstance(terms, dict) or not terms:
+        raise ParameterError(invalid(label, terms, "is not a non-empty mapping {delay: coefficients}",
+                                     "give e.g. {0.0: [0, 1]} for lambda"))
+    out = {}
+    for tau, coeffs in terms.items():
+        if isinstance(tau, bool):
+            raise ParameterError(invalid(f"{label} delay", tau, "is a bool", "give delays in s"))
+        t = float(tau)
+        if not (np.isfinite(t) and t >= 0):
+            raise ParameterError(invalid(f"{label} delay", tau, "must be finite and >= 0",
+                                         "give delays in seconds"))
+        arr = np.asarray(coeffs, dtype=float).reshape(-1)
+        if not np.all(np.isfinite(arr)):
+            raise ParameterError(invalid(f"{label}[{tau!r}]", list(coeffs), "is not finite",
+                                         "give finite coefficients"))
+        out[t] = out.get(t, fmpq_poly([])) + fmpq_poly([exact(c) for c in arr])
+    return QuasiPolynomial.from_terms(out)
+
+
+def quasi_polynomial_family(nominal: dict, parameters: dict) -> CharacteristicFamily:
+    """An affine family ``chi = c + sum_i (p_i - p_i^0) g_i`` given by its coefficients.
+
+    For loops built by :func:`~quietloop.control.closed_loop` use
+    :func:`characteristic_family`; this is for any other retarded
+    quasi-polynomial family, e.g. ``lambda + a e^{-lambda tau}`` with ``a`` in
+    an interval.
+
+    Parameters
+    ----------
+    nominal : dict
+        ``{tau: [c_0, c_1, ..., c_N]}``, ascending powers, at the reference point.
+        The largest power ``N`` must appear only at ``tau = 0`` with coefficient 1.
+    parameters : dict
+        ``{name: {"value": p0, "interval": (lo, hi), "terms": {tau: [...]}}}``:
+        ``chi`` changes by ``(p - p0) * terms``.
+
+    Returns
+    -------
+    CharacteristicFamily
+
+    Raises
+    ------
+    ParameterError
+        For an empty parameter set, a reference value outside its interval,
+        non-finite data, an uncertain leading coefficient (a generator of degree
+        ``N``), a neutral family (a delayed term of degree ``N``) or a principal
+        coefficient other than 1.
+    """
+    c = _qp(nominal, "nominal")
+    N = c.degree
+    if N < 1 or c.degree_at(0.0) != N:
+        raise ParameterError(invalid("nominal", nominal, "has no principal term lambda^N at "
+                                     "delay 0", "give the delay-free part the highest power"))
+    lead = c.terms()[0.0].coeffs()[N]
+    if lead != 1:
+        raise ParameterError(invalid("nominal", nominal, f"has principal coefficient {lead}, "
+                                     "not 1", "divide the family by its leading coefficient"))
+    for t in c.delays:
+        if t and c.degree_at(t) >= N:
+            raise ParameterError(invalid("nominal", nominal, f"has a delayed term of degree "
+                                         f"{c.degree_at(t)} >= N = {N} at tau = {t:g}: the family "
+                                         "is neutral", "the certificate covers retarded "
+                                         "families only (delays on lower powers)"))
+    if not isinstance(parameters, dict) or not parameters:
+        raise ParameterError(invalid("parameters", parameters, "is empty",
+                                     "give at least one uncertain parameter"))
+    gens, names, wm, wp, ref = [], [], [], [], {}
+    for name, spec in parameters.items():
+        try:
+            p0 = float(spec["value"])
+            lo, hi = (float(v) for v in spec["interval"])
+            g = _qp(spec["terms"], f"parameters[{name!r}].terms")
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ParameterError(invalid(f"parameters[{name!r}]", spec, "is not "
+                                         "{'value': p0, 'interval': (lo, hi), 'terms': {...}}",
+                                         "give those three keys")) from exc
+        if not (np.isfinite([p0, lo, hi]).all() and lo <= p0 <= hi):
+            raise ParameterError(invalid(f"parameters[{name!r}]", spec, "needs finite "
+                                         "lo <= value <= hi", "put the reference value inside "
+                                         "its interval"))
+        if g.degree >= N:
+            raise ParameterError(invalid(f"parameters[{name!r}].terms", spec["terms"],
+                                         f"reaches the principal power lambda^{N}: the leading "
+                                         "coefficient would be uncertain", "keep the principal "
+                                         "term fixed (normalise the family by it)"))
+        gens.append(g)
+        names.append(str(name))
+        wm.append(p0 - lo)
+        wp.append(hi - p0)
+        ref[str(name)] = p0
+    return CharacteristicFamily(
+        nominal=c, generators=tuple(gens), names=tuple(names), w_minus=np.array(wm),
+        w_plus=np.array(wp), bilinear=(), bilinear_names=(), reference=ref, order=N)

@@ -19,6 +19,7 @@ excludes 0 iff some unit direction ``n`` gives
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -54,8 +55,12 @@ def _affine_margin(vals: dict, fam: CharacteristicFamily) -> tuple[np.ndarray, n
     num = -_proj(n, c[:, None])
     pr = _proj(n[:, :, None], g[:, None, :])
     h = np.maximum(fam.w_plus * pr, -fam.w_minus * pr).sum(axis=2)
+    # a direction along which the set has no extent separates only with a real gap: at the
+    # frequency where a segment-like set passes through 0, such an edge normal gives 0/0
+    size = (np.abs(c) + np.abs(g) @ np.maximum(fam.w_plus, fam.w_minus))[:, None]
+    flat = h <= 1e-13 * size
     with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(h > 0, num / h, np.where(num > 0, np.inf, -np.inf))
+        ratio = np.where(~flat, num / h, np.where(num > 1e-12 * size, np.inf, -np.inf))
     best = np.argmax(ratio, axis=1)
     m = np.maximum(ratio[np.arange(len(c)), best], 0.0)
     m = np.where(np.abs(c) == 0, 0.0, m)
@@ -218,7 +223,7 @@ def certify_line(fam: CharacteristicFamily, m: float, beta: float, omega_top: fl
     edges = np.unique(np.concatenate([
         [0.0], np.geomspace(omega_top * 1e-6, omega_top, start // 2),
         np.linspace(0.0, omega_top, start // 2 + 1)]))
-    stack = [(float(a), float(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)][::-1]
+    stack = [(float(a), float(b)) for a, b in itertools.pairwise(edges)][::-1]
     accepted: list[tuple[float, float]] = []
     tried = 0
     while stack:
