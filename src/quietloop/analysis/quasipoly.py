@@ -143,10 +143,11 @@ def _horner(p: fmpq_poly, s: acb) -> acb:
     return out
 
 
-def controller_system(law: OutputFeedback) -> DelaySystem:
+def controller_system(law: OutputFeedback, outputs: Sequence[str] = ("u",)) -> DelaySystem:
     """The controller ``y -> u`` (filter, estimator, law) as one DelaySystem.
 
     An estimator that reads ``u`` (input injection) has that loop closed here.
+    ``outputs`` may also name the estimates ``ybar0..``.
     """
     blocks = [law.gain_block()]
     est = law.estimator.system("estimator")
@@ -155,7 +156,7 @@ def controller_system(law: OutputFeedback) -> DelaySystem:
     else:
         est = est.with_names(inputs={"yhat": "y"})
     blocks.append(est)
-    return interconnect(blocks, inputs=["y"], outputs=["u"], name="controller")
+    return interconnect(blocks, inputs=["y"], outputs=list(outputs), name="controller")
 
 
 def _adjugate_terms(A: fmpq_mat, r: int) -> list[fmpq_mat]:

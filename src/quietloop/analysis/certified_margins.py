@@ -1,0 +1,315 @@
+"""Certified design margins: the largest h, mu, alpha, sigma_j, ... keeping m* >= 1.
+
+The search follows the float estimate of the stability margin ``m*`` as the
+parameter moves from its design value (geometric steps, then bisection), and
+then proves the result:
+
+* ``lower`` is a value at which the certificate (ball arithmetic, see
+  :mod:`~quietloop.analysis.certificate`) proves ``m* > 1``: the family is
+  robustly stable over the whole box there;
+* ``upper`` is a value at which a witness in the box has a root at or right
+  of the axis.
+
+Between them lies the crossing.  The margin assumes one crossing between the
+design value and ``upper``; :func:`margin_sweep` gives ``m*`` and ``beta*``
+over a range so a second crossing can be seen.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from ..control import OutputFeedback
+from ..errors import ParameterError, invalid
+from ..estimators import DelayedDifferences, HighGainObserver, LowPowerHighGainObserver
+from ..plant import ParameterBox
+from .exclusion import decay_bounds, margin_bounds, prove
+from .family import CharacteristicFamily, characteristic_family
+
+__all__ = ["ParameterMargin", "certified_margin", "largest_certified", "law_with",
+           "margin_sweep", "tunable_parameters"]
+
+
+def tunable_parameters(law: OutputFeedback) -> list[str]:
+    """Names :func:`law_with` accepts for this law (``sigma1..`` are 1-based, as in (3))."""
+    names = ["alpha"]
+    if isinstance(law.estimator, DelayedDifferences):
+        names.append("h")
+    if isinstance(law.estimator, HighGainObserver | LowPowerHighGainObserver):
+        names.append("ell")
+    if law.filter is not None:
+        names += ["mu"] + [f"sigma{j + 1}" for j in range(law.filter.r)]
+    return names
+
+
+def law_with(law: OutputFeedback, parameter: str, value: float) -> OutputFeedback:
+    """The same law with one design parameter changed.
+
+    Parameters
+    ----------
+    law : OutputFeedback
+    parameter : str
+        One of :func:`tunable_parameters` (``alpha``, ``h``, ``ell``, ``mu``, ``sigma<j>``).
+    value : float
+
+    Returns
+    -------
+    OutputFeedback
+
+    Raises
+    ------
+    ParameterError
+        If the law has no such parameter.
+    """
+    names = tunable_parameters(law)
+    if parameter not in names:
+        raise ParameterError(invalid("parameter", parameter, "is not a parameter of this design",
+                                     f"use one of {names}"))
+    v = float(value)
+    if parameter == "alpha":
+        return replace(law, alpha=v)
+    if parameter in ("h", "ell"):
+        return replace(law, estimator=replace(law.estimator, **{parameter: v}))
+    if parameter == "mu":
+        return replace(law, filter=replace(law.filter, mu=v))
+    j = int(parameter[5:]) - 1
+    sigma = list(law.filter.sigma)
+    sigma[j] = v
+    return replace(law, filter=replace(law.filter, sigma=tuple(sigma)))
+
+
+@dataclass(frozen=True)
+class ParameterMargin:
+    """Largest value of a design parameter for which the whole box stays stable.
+
+    Attributes
+    ----------
+    parameter : str
+    design_value : float
+    lower : float or None
+        Proved robustly stable at this value (None: not even at the design value's
+        lower scan limit).
+    upper : float
+        A witness in the box is unstable at this value (``inf``: none up to ``limit``).
+    certified : bool
+        True when ``lower`` carries a proof (False for ``rigorous=False``).
+    limit : float
+        Largest value tried.
+    curve : list of (float, float)
+        (value, float estimate of m*) for every value evaluated.
+    witness : dict or None
+        The witness at ``upper``.
+    seconds : float
+    """
+
+    parameter: str
+    design_value: float
+    lower: float | None
+    upper: float
+    certified: bool
+    limit: float
+    curve: list[tuple[float, float]] = field(default_factory=list)
+    witness: dict | None = None
+    seconds: float = 0.0
+
+    @property
+    def value(self) -> float | None:
+        """The certified margin (``lower``)."""
+        return self.lower
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able form."""
+        return {"parameter": self.parameter, "design_value": self.design_value,
+                "lower": self.lower, "upper": self.upper, "certified": self.certified,
+                "limit": self.limit, "curve": [list(c) for c in sorted(self.curve)],
+                "witness": self.witness, "seconds": self.seconds}
+
+    def plot(self, ax: Any = None) -> Any:
+        """Estimate of ``m*`` against the parameter, the level 1 and the bounds; returns the axes."""
+        import matplotlib.figure
+
+        if ax is None:
+            ax = matplotlib.figure.Figure(figsize=(6, 4)).subplots()
+        c = np.array(sorted(self.curve))
+        ax.semilogx(c[:, 0], c[:, 1], "o-", ms=3, label="m* (float estimate)")
+        ax.axhline(1.0, color="k", lw=0.8)
+        ax.axvline(self.design_value, color="C2", ls="--", label=f"design {self.design_value:g}")
+        if self.lower is not None:
+            ax.axvline(self.lower, color="C3", ls=":",
+                       label=f"certified {self.parameter} <= {self.lower:.4g}")
+        ax.set_xlabel(self.parameter)
+        ax.set_ylabel("stability margin m*")
+        ax.legend(loc="best", fontsize="small")
+        ax.grid(True, alpha=0.3)
+        return ax
+
+
+def _estimate(fam: CharacteristicFamily) -> tuple[float, dict]:
+    core = margin_bounds(fam, 0.0, rigorous=False, slack=1e-9)
+    return core["estimate"], core
+
+
+def largest_certified(build: Callable[[float], CharacteristicFamily], design: float, *,
+                      parameter: str = "value", limit: float | None = None,
+                      floor: float | None = None, growth: float = 1.5, rtol: float = 1e-4,
+                      slack: float = 1e-3, rigorous: bool = True) -> ParameterMargin:
+    """Largest parameter value with a certified ``m* > 1``, for any family builder.
+
+    Parameters
+    ----------
+    build : callable
+        ``value -> CharacteristicFamily``.
+    design : float
+        Starting value (> 0).
+    parameter : str
+        Name used in the result.
+    limit, floor : float, optional
+        Scan range; default ``design * 1e3`` and ``design * 1e-3``.
+    growth : float
+        Factor of the geometric scan.
+    rtol : float
+        Relative width of the final brackets.
+    slack : float
+        The proof is made where the estimate of m* is at least ``1 + 2 slack``.
+    rigorous : bool
+        Prove the lower bound.
+
+    Returns
+    -------
+    ParameterMargin
+    """
+    start = time.perf_counter()
+    limit = design * 1e3 if limit is None else limit
+    floor = design * 1e-3 if floor is None else floor
+    curve: dict[float, float] = {}
+
+    def m_of(v: float) -> float:
+        if v not in curve:
+            curve[v] = _estimate(build(v))[0]
+        return curve[v]
+
+    def crossing(level: float) -> tuple[float | None, float]:
+        """(value with m* > level, value with m* <= level) around the first crossing."""
+        v = design
+        if m_of(v) > level:
+            good, bad = v, math.inf
+            while v < limit:
+                v = min(v * growth, limit)
+                if m_of(v) <= level:
+                    bad = v
+                    break
+                good = v
+        else:
+            good, bad = None, v
+            while v > floor:
+                v = max(v / growth, floor)
+                if m_of(v) > level:
+                    good = v
+                    break
+                bad = v
+            if good is None:
+                return None, bad
+        if math.isfinite(bad):
+            while bad - good > rtol * good:
+                mid = 0.5 * (good + bad)
+                good, bad = (mid, bad) if m_of(mid) > level else (good, mid)
+        return good, bad
+
+    lower, _ = crossing(1.0 + 2 * slack)
+    _, upper = crossing(1.0)
+    certified = False
+    if lower is not None and rigorous:
+        fam = build(lower)
+        est = m_of(lower)
+        certified = prove(fam, est * (1 - slack), 0.0)["ok"] and est * (1 - slack) > 1
+        if not certified:
+            lower = None
+    witness = None
+    if math.isfinite(upper):
+        core = margin_bounds(build(upper), 0.0, rigorous=False, slack=slack)
+        witness = core["witness"]
+    return ParameterMargin(parameter=parameter, design_value=design, lower=lower, upper=upper,
+                           certified=certified, limit=limit, curve=sorted(curve.items()),
+                           witness=witness, seconds=time.perf_counter() - start)
+
+
+def certified_margin(box: ParameterBox, law: OutputFeedback, parameter: str, *,
+                     limit: float | None = None, rtol: float = 1e-4, slack: float = 1e-3,
+                     rigorous: bool = True, scaling: str = "nominal") -> ParameterMargin:
+    """Largest value of ``parameter`` (from the design value up) with a certified ``m* > 1``.
+
+    Parameters
+    ----------
+    box : ParameterBox
+    law : OutputFeedback
+    parameter : str
+        One of :func:`tunable_parameters`, e.g. ``"h"`` or ``"mu"``.
+    limit : float, optional
+        Largest value tried (default 1000 times the design value).
+    rtol, slack, rigorous
+        As in :func:`largest_certified`.
+    scaling : {"nominal", "center"}
+
+    Returns
+    -------
+    ParameterMargin
+
+    Raises
+    ------
+    ParameterError
+        If the law has no such parameter.
+    """
+    names = tunable_parameters(law)
+    if parameter not in names:
+        raise ParameterError(invalid("parameter", parameter, "is not a parameter of this design",
+                                     f"use one of {names}"))
+    design = _current(law, parameter)
+    return largest_certified(lambda v: characteristic_family(box, law_with(law, parameter, v),
+                                                             scaling),
+                             design, parameter=parameter, limit=limit, rtol=rtol, slack=slack,
+                             rigorous=rigorous)
+
+
+def _current(law: OutputFeedback, parameter: str) -> float:
+    if parameter == "alpha":
+        return law.alpha
+    if parameter in ("h", "ell"):
+        return float(getattr(law.estimator, parameter))
+    if parameter == "mu":
+        return law.filter.mu
+    return law.filter.sigma[int(parameter[5:]) - 1]
+
+
+def margin_sweep(box: ParameterBox, law: OutputFeedback, parameter: str,
+                 values: Sequence[float], *, decay: bool = True) -> list[dict[str, float]]:
+    """Float estimates of ``m*`` and ``beta*`` over values of one design parameter.
+
+    Parameters
+    ----------
+    box : ParameterBox
+    law : OutputFeedback
+    parameter : str
+    values : sequence of float
+    decay : bool
+        Also estimate the robust decay rate.
+
+    Returns
+    -------
+    list of dict
+        ``{"value", "margin", "decay_rate"}`` per value (floats, not proofs).
+    """
+    out = []
+    for v in values:
+        fam = characteristic_family(box, law_with(law, parameter, float(v)))
+        row = {"value": float(v), "margin": _estimate(fam)[0]}
+        if decay:
+            d = decay_bounds(fam, rigorous=False, tol=1e-3)
+            row["decay_rate"] = float(d["lower"])
+        out.append(row)
+    return out
