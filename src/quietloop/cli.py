@@ -1,5 +1,5 @@
 """Command line: ``quietloop reproduce``, ``simulate FILE``, ``analyze [FILE]``,
-``campaign FILE`` and ``export-c FILE``."""
+``certify [FILE ...]``, ``campaign FILE`` and ``export-c FILE``."""
 
 from __future__ import annotations
 
@@ -78,27 +78,56 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0 if res.ok else 1
 
 
+def _designs(files: Sequence[str]) -> dict:
+    from .report import paper_designs
+
+    if not files:
+        return paper_designs()
+    from .config import load_scenario
+
+    out = {}
+    for f in files:
+        scn = load_scenario(f)
+        out[scn.name] = scn
+    return out
+
+
+def _save(fig, path: Path) -> Path:
+    fig.savefig(path, dpi=110)
+    return path
+
+
 def _cmd_analyze(args: argparse.Namespace) -> int:
-    from .analysis.report import analyze, paper_designs, plot_margins
+    from .report import analyze
 
     lo, hi = args.band
-    if args.file:
-        from .config import load_scenario
-
-        scn = load_scenario(args.file)
-        designs = {scn.name: scn}
-    else:
-        designs = paper_designs()
+    designs = _designs([args.file] if args.file else [])
     start = time.perf_counter()
     rep = analyze(designs, band=(lo, hi), samples=args.samples, seed=args.seed,
                   margins=not args.no_margins, progress=not args.quiet)
     print(rep.format())
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    print(f"figure: {rep.plot_frequency(out / 'analysis_frequency.png')}")
-    margins_png = plot_margins(rep, out / "analysis_margins.png")
-    if margins_png:
-        print(f"figure: {margins_png}")
+    print(f"figure: {_save(rep.frequency_figure(), out / 'analysis_frequency.png')}")
+    fig = rep.margins_figure()
+    if fig is not None:
+        print(f"figure: {_save(fig, out / 'analysis_margins.png')}")
+    if args.json:
+        print(f"numbers written to {rep.write_json(args.json)}")
+    print(f"done in {time.perf_counter() - start:.1f} s")
+    return 0
+
+
+def _cmd_certify(args: argparse.Namespace) -> int:
+    from .report import certify
+
+    designs = _designs(args.files)
+    start = time.perf_counter()
+    rep = certify(designs)
+    print(rep.format())
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    print(f"figure: {_save(rep.figure(), out / 'certificate.png')}")
     if args.json:
         print(f"numbers written to {rep.write_json(args.json)}")
     print(f"done in {time.perf_counter() - start:.1f} s")
@@ -127,13 +156,21 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("file", nargs="?", help="scenario file (.toml); default: the paper's designs")
     a.add_argument("--band", nargs=2, type=float, default=(400.0, 600.0), metavar=("LO", "HI"),
                    help="noise band in rad/s for the worst case (default 400 600)")
-    a.add_argument("--samples", type=int, default=32, help="box samples of the robust search")
+    a.add_argument("--samples", type=int, default=32,
+                   help="box samples of the fallback search (used only where the certificate "
+                        "cannot decide)")
     a.add_argument("--seed", type=int, default=0, help="seed of the box samples")
-    a.add_argument("--no-margins", action="store_true", help="skip the h and mu margins")
+    a.add_argument("--no-margins", action="store_true", help="skip the certified h and mu margins")
     a.add_argument("--json", metavar="PATH", help="write every number as JSON")
     a.add_argument("--out", default="out", metavar="DIR", help="folder for figures (default out)")
     a.add_argument("--quiet", action="store_true", help="no progress bars")
     a.set_defaults(func=_cmd_analyze)
+    c = sub.add_parser("certify", help="certified robust stability margin and decay rate over "
+                                       "the box (a proof or a witness)")
+    c.add_argument("files", nargs="*", help="scenario files (.toml); default: the paper's designs")
+    c.add_argument("--json", metavar="PATH", help="write every number as JSON")
+    c.add_argument("--out", default="out", metavar="DIR", help="folder for certificate.png")
+    c.set_defaults(func=_cmd_certify)
     from .campaign.cli import add_campaign_parser
     from .deploy.cli import add_export_c_parser
 

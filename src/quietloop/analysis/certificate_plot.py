@@ -1,0 +1,118 @@
+"""Figures of a certificate: m*(omega) and the value sets around the critical frequency.
+
+The library draws on matplotlib Figure objects and never selects a backend;
+saving to a file is left to the caller (the CLI).
+"""
+
+from __future__ import annotations
+
+import itertools
+from typing import Any
+
+import numpy as np
+
+from .exclusion import family_cutoff
+from .valueset import margin_curve
+
+__all__ = ["plot_certificate", "plot_margin_curve", "value_set"]
+
+
+def value_set(fam: Any, omega: float, m: float = 1.0, beta: float = 0.0) -> np.ndarray:
+    """Vertices (complex, counter-clockwise) of the zonotope at ``-beta + j omega``, scale ``m``.
+
+    The affine part only (the bilinear part of a k-and-r family is not drawn).
+    """
+    from scipy.spatial import ConvexHull
+
+    vals = fam.evaluate(np.array([complex(-beta, omega)]))
+    c, g = vals["c"][0], vals["g"][0]
+    corners = []
+    for signs in itertools.product(*[(-wm, wp) for wm, wp in zip(fam.w_minus, fam.w_plus,
+                                                                   strict=True)]):
+        corners.append(c + m * np.dot(signs, g))
+    pts = np.array(corners)
+    xy = np.column_stack([pts.real, pts.imag])
+    if len(pts) < 3 or np.linalg.matrix_rank(xy - xy.mean(axis=0)) < 2:
+        order = np.argsort(pts.real + 1e-9 * pts.imag)
+        return pts[order]
+    hull = ConvexHull(xy)
+    return pts[hull.vertices]
+
+
+def plot_margin_curve(cert: Any, ax: Any = None, omega: np.ndarray | None = None) -> Any:
+    """``m*(omega)`` of a certificate's family, the level 1 and the critical frequency."""
+    import matplotlib.figure
+
+    if ax is None:
+        ax = matplotlib.figure.Figure(figsize=(7, 4)).subplots()
+    fam = cert.family
+    if omega is None:
+        top = family_cutoff(fam, max(min(cert.margin[0], 10.0), 1.0), cert.beta)
+        omega = np.geomspace(top * 1e-4, top, 3000)
+        if np.isfinite(cert.critical_omega):
+            omega = np.union1d(omega, [cert.critical_omega])
+    m = margin_curve(fam, omega, cert.beta, m_max=1e3)
+    if cert.margin[1] <= 0:  # the reference member itself is unstable: the value sets do not matter
+        ax.loglog(omega, m, lw=1.0, color="0.6", ls="--",
+                  label="value-set exclusion per frequency (capped at 1e3)")
+        ax.text(0.5, 0.15, "the nominal member already has a root right of the line: m* = 0",
+                transform=ax.transAxes, ha="center", color="C3", fontsize="small")
+    else:
+        ax.loglog(omega, m, lw=1.0, label="m*(omega): largest excluded scale (capped at 1e3)")
+    ax.axhline(1.0, color="k", lw=0.8, label="the box as given (m = 1)")
+    if np.isfinite(cert.critical_omega):
+        ax.axvline(cert.critical_omega, color="C3", ls="--",
+                   label=f"critical {cert.critical_omega:.4g} rad/s, m* in "
+                         f"[{cert.margin[0]:.4g}, {cert.margin[1]:.4g}]")
+    ax.set_xlabel("omega [rad/s]")
+    ax.set_ylabel("stability margin m*(omega)")
+    ax.set_title(f"{cert.verdict} ({cert.method})", fontsize="small")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(loc="best", fontsize="x-small")
+    return ax
+
+
+def plot_certificate(cert: Any, title: str = "", fig: Any = None) -> Any:
+    """The whole figure: ``m*(omega)`` on top, value sets at four frequencies below.
+
+    Parameters
+    ----------
+    cert : Certificate
+    title : str
+    fig : matplotlib Figure, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.figure
+
+    fig = fig or matplotlib.figure.Figure(figsize=(11, 7.5), constrained_layout=True)
+    grid = fig.add_gridspec(2, 4, height_ratios=[1.2, 1])
+    plot_margin_curve(cert, ax=fig.add_subplot(grid[0, :]))
+    fam = cert.family
+    wc = cert.critical_omega if np.isfinite(cert.critical_omega) else 1.0
+    for k, factor in enumerate((0.7, 0.9, 1.0, 1.15)):
+        ax = fig.add_subplot(grid[1, k])
+        w = wc * factor
+        scale = abs(fam.evaluate(np.array([complex(-cert.beta, w)]))["c"][0]) or 1.0
+        for m, style in ((1.0, "C0"), (min(cert.margin[0], 50.0), "C2")):
+            if m <= 0:
+                continue
+            pts = value_set(fam, w, m, cert.beta) / scale
+            closed = np.append(pts, pts[:1])
+            ax.fill(closed.real, closed.imag, color=style, alpha=0.25 if m == 1.0 else 0.1,
+                    label="box (m = 1)" if m == 1.0 else f"m = {m:.3g}")
+            ax.plot(closed.real, closed.imag, color=style, lw=0.8)
+        c = fam.evaluate(np.array([complex(-cert.beta, w)]))["c"][0] / scale
+        ax.plot([c.real], [c.imag], "k.", ms=4)
+        ax.plot([0], [0], "r+", ms=12, mew=2, label="origin")
+        ax.set_title(f"value set at {w:.4g} rad/s", fontsize="small")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(True, alpha=0.3)
+        if k == 0:
+            ax.legend(loc="best", fontsize="x-small")
+        ax.set_xlabel("Re chi / |chi_ref|")
+    fig.suptitle(title or "Zero exclusion: the design holds while the origin stays outside "
+                 "every value set", fontsize="medium")
+    return fig
