@@ -45,3 +45,19 @@ def test_bad_file_names_the_key(tmp_path):
     assert proc.returncode == 2
     assert "controller.filter.mu" in proc.stderr and "-0.01" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_certify_paper_designs_json_and_figure(tmp_path, capsys):
+    out = tmp_path / "out"
+    files = [str(PACKAGED_SCENARIOS[n]) for n in ("table1_proposed_r2", "table1_proposed_r5")]
+    assert main(["certify", *files, "--json", str(tmp_path / "c.json"), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "robustly stable" in text and "unstable" in text
+    data = json.loads((tmp_path / "c.json").read_text())["designs"]
+    verdicts = {k: v["certificate"]["verdict"] for k, v in data.items()}
+    assert sorted(verdicts.values()) == ["robustly stable", "unstable"]
+    for v in data.values():
+        c = v["certificate"]
+        assert c["margin"][0] <= c["margin"][1]
+        assert c["method"] == "zero exclusion (exact)" and c["intervals"] > 0
+    assert (out / "certificate.png").stat().st_size > 30_000

@@ -14,11 +14,11 @@ import pytest
 
 from quietloop import ParameterError, paper
 from quietloop.analysis.margins import design_margin
-from quietloop.analysis.report import analyze
 from quietloop.analysis.robust import loop_abscissa, robust_stability, with_design
 from quietloop.cli import main
 from quietloop.config import dump_scenario_toml
 from quietloop.plant import ParameterBox
+from quietloop.report import analyze
 
 WITNESS = {"q3": -1.0, "q2": -2.0, "q1": 3.0, "q0": 1.0}
 
@@ -92,25 +92,37 @@ def test_box_without_width_and_bad_samples(r5):
 def test_analyze_report_schema_and_figure(r5, small_box, tmp_path):
     designs = {"proposed_r5": r5.with_(box=small_box), "hgo": paper.table1_scenario("hgo").with_(
         box=ParameterBox(paper.table1_scenario("hgo").plant, {"q3": (-0.05, 0.05)}))}
-    rep = analyze(designs, samples=0, search_starts=0, margins=False, plot_points=400)
+    rep = analyze(designs, samples=0, margins=False, plot_points=400)
     data = json.loads(rep.write_json(tmp_path / "a.json").read_text())
     for d in data["designs"].values():
-        assert set(d) >= {"nominal_rightmost", "robust", "kharitonov_hurwitz", "h_margin",
-                          "mu_margin", "band", "band_worst"}
-        assert set(d["robust"]) >= {"verdict", "worst_params", "worst_abscissa", "vertices", "samples"}
+        assert set(d) >= {"nominal_rightmost", "certificate", "verdict", "kharitonov_hurwitz",
+                          "h_margin", "mu_margin", "band", "band_worst", "band_worst_box"}
+        assert set(d["certificate"]) >= {"verdict", "margin", "critical_omega", "witness",
+                                         "decay_rate", "omega_cutoff", "intervals", "seconds",
+                                         "method"}
         assert len(d["band_worst"]) == 4 and d["band"] == [400.0, 600.0]
     # the nominal rightmost root of the delay-free loop is an eigenvalue of A
     hgo_loop = designs["hgo"].loop()
     assert data["designs"]["hgo"]["nominal_rightmost"][0][0] == pytest.approx(
         np.max(np.linalg.eigvals(hgo_loop.A).real), rel=1e-9)
-    assert data["designs"]["proposed_r5"]["robust"]["verdict"] == "unstable"
-    png = rep.plot_frequency(tmp_path / "f.png")
+    # the thin box's nominal point is the unstable corner: the witness is the nominal plant
+    cert = data["designs"]["proposed_r5"]["certificate"]
+    assert cert["verdict"] == "unstable" and cert["margin"] == [0.0, 0.0]
+    assert cert["witness"]["abscissa"] == pytest.approx(0.0677, abs=5e-4)
+    hgo = data["designs"]["hgo"]
+    assert hgo["verdict"] == "robustly stable" and hgo["certificate"]["margin"][0] > 1
+    # over a stable box the worst gain is at least the nominal one
+    assert all(b >= n * (1 - 1e-9) for b, n in zip(hgo["band_worst_box"], hgo["band_worst"],
+                                                    strict=True))
+    fig = rep.frequency_figure()
+    png = tmp_path / "f.png"
+    fig.savefig(png)
     assert png.stat().st_size > 20_000
 
 
 def test_analyze_cli_on_a_scenario_file(r5, small_box, tmp_path, capsys):
     f = tmp_path / "thin.toml"
-    f.write_text(dump_scenario_toml(r5.with_(box=small_box, name="thin")))
+    f.write_text(dump_scenario_toml(r5.with_(plant=small_box.plant, box=small_box, name="thin")))
     out = tmp_path / "out"
     code = main(["analyze", str(f), "--samples", "0", "--no-margins", "--quiet",
                  "--json", str(tmp_path / "a.json"), "--out", str(out), "--band", "450", "550"])
@@ -118,7 +130,7 @@ def test_analyze_cli_on_a_scenario_file(r5, small_box, tmp_path, capsys):
     data = json.loads((tmp_path / "a.json").read_text())
     assert data["designs"]["thin"]["band"] == [450.0, 550.0]
     assert (out / "analysis_frequency.png").exists()
-    assert "unstable at" in capsys.readouterr().out
+    assert "unstable: stability margin m* in [0, 0]" in capsys.readouterr().out
 
 
 def test_analyze_cli_rejects_an_inverted_band(capsys):
