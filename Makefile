@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 PYTHON ?= python3
 
-.PHONY: demo test lint bench analyze clean
+.PHONY: demo test lint bench analyze certify clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -24,6 +24,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_simulate.py
 	$(PY) benchmarks/plot_results.py
 	$(PY) benchmarks/bench_deploy.py
+	$(PY) benchmarks/bench_certify.py
 
 analyze: $(STAMP)
 	$(VENV)/bin/quietloop analyze --json out/analyze.json --out out
@@ -33,3 +34,6 @@ lint: $(STAMP)
 
 clean:
 	rm -rf $(VENV) out .pytest_cache
+
+certify: $(STAMP)
+	$(VENV)/bin/quietloop certify --json out/certify.json --out out

@@ -113,17 +113,18 @@ class CharacteristicFamily:
     def rows(self, s: np.ndarray, derivative: bool = False) -> np.ndarray:
         """Float values (or d/dlambda) of every row at complex points ``s``, shape (len(s), rows)."""
         tau, P = self.coefficients()
+        R, K, n1 = P.shape
+        flat = P.transpose(2, 0, 1).reshape(n1, R * K)
         s = np.asarray(s, dtype=complex).reshape(-1)
-        powers = s[:, None] ** np.arange(self.order + 1)[None, :]
-        ex = np.exp(-s[:, None] * tau[None, :])
-        vals = np.einsum("si,rki,sk->sr", powers, P, ex, optimize=True)
+        powers = s[:, None] ** np.arange(n1)[None, :]
+        ex = np.exp(-s[:, None] * tau[None, :])[:, None, :]
+        poly = (powers @ flat).reshape(-1, R, K)
         if not derivative:
-            return vals
-        i = np.arange(self.order + 1)
+            return np.sum(poly * ex, axis=2)
         dpow = np.zeros_like(powers)
-        dpow[:, 1:] = i[1:] * powers[:, :-1]
-        dvals = np.einsum("si,rki,sk->sr", dpow, P, ex, optimize=True)
-        return dvals - np.einsum("si,rki,sk,k->sr", powers, P, ex, tau, optimize=True)
+        dpow[:, 1:] = np.arange(1, n1) * powers[:, :-1]
+        dpoly = (dpow @ flat).reshape(-1, R, K)
+        return np.sum((dpoly - poly * tau[None, None, :]) * ex, axis=2)
 
     def member(self, offsets: np.ndarray, s: np.ndarray, derivative: bool = False) -> np.ndarray:
         """``chi`` (or d/dlambda) of the affine member ``c + sum_i offsets_i g_i`` at ``s``."""
