@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +30,12 @@ import numpy as np
 
 from .analysis.certificate import Certificate, robust_stability_margin
 from .analysis.certificate_plot import plot_margin_curve, value_set
-from .analysis.certified_margins import ParameterMargin, certified_margin, tunable_parameters
+from .analysis.certified_margins import (
+    ParameterMargin,
+    certified_margin,
+    margin_sweep,
+    tunable_parameters,
+)
 from .analysis.frequency import check_band, frequency_response, worst_case_band
 from .analysis.polynomial import PolynomialVerdict, ideal_loop_robustness
 from .analysis.robust import RobustnessReport, robust_stability
@@ -318,6 +323,13 @@ class AnalysisReport:
         return fig
 
 
+def _with_sweep(m: ParameterMargin, scn: Scenario, progress: bool) -> ParameterMargin:
+    """Add m* and beta* from a quarter to twice the design value (for the figure)."""
+    values = np.geomspace(m.design_value / 4, 2 * m.design_value, 7)
+    return replace(m, sweep=margin_sweep(scn.box, scn.law, m.parameter, values,
+                                         progress=progress))
+
+
 def _nominal_abscissa(spec: Any, loop: Any) -> float:
     if len(spec):
         return float(spec.abscissa)
@@ -382,9 +394,9 @@ def analyze(
         if margins and cert is not None:
             names = tunable_parameters(scn.law)
             if "h" in names:
-                h_m = certified_margin(scn.box, scn.law, "h")
+                h_m = _with_sweep(certified_margin(scn.box, scn.law, "h"), scn, progress)
             if "mu" in names:
-                mu_m = certified_margin(scn.box, scn.law, "mu")
+                mu_m = _with_sweep(certified_margin(scn.box, scn.law, "mu"), scn, progress)
         bw = worst_case_band(loop, band, "w", errs)
         box_worst = None  # a gain over the box means something only if every member is stable
         if cert is not None and cert.robust and all(nm.startswith("q") for nm in scn.box.names):

@@ -106,6 +106,8 @@ class ParameterMargin:
     witness : dict or None
         The witness at ``upper``.
     seconds : float
+    sweep : list of dict
+        Optional :func:`margin_sweep` rows (m* and beta* over a range), for the figure.
     """
 
     parameter: str
@@ -117,6 +119,7 @@ class ParameterMargin:
     curve: list[tuple[float, float]] = field(default_factory=list)
     witness: dict | None = None
     seconds: float = 0.0
+    sweep: list[dict[str, float]] = field(default_factory=list)
 
     @property
     def value(self) -> float | None:
@@ -128,7 +131,7 @@ class ParameterMargin:
         return {"parameter": self.parameter, "design_value": self.design_value,
                 "lower": self.lower, "upper": self.upper, "certified": self.certified,
                 "limit": self.limit, "curve": [list(c) for c in sorted(self.curve)],
-                "witness": self.witness, "seconds": self.seconds}
+                "witness": self.witness, "seconds": self.seconds, "sweep": self.sweep}
 
     def plot(self, ax: Any = None) -> Any:
         """Estimate of ``m*`` against the parameter, the level 1 and the bounds; returns the axes."""
@@ -137,12 +140,25 @@ class ParameterMargin:
         if ax is None:
             ax = matplotlib.figure.Figure(figsize=(6, 4)).subplots()
         c = np.array(sorted(self.curve))
-        ax.semilogx(c[:, 0], c[:, 1], "o-", ms=3, label="m* (float estimate)")
+        ax.semilogx(c[:, 0], c[:, 1], "o", ms=3, label="m* (float estimate)")
+        if self.sweep:
+            sw = sorted(self.sweep, key=lambda r: r["value"])
+            ax.semilogx([r["value"] for r in sw], [r["margin"] for r in sw], "-", color="C0",
+                        lw=0.8)
+            if all("decay_rate" in r for r in sw):
+                ax2 = ax.twinx()
+                ax2.semilogx([r["value"] for r in sw], [r["decay_rate"] for r in sw], "s--",
+                             color="C1", ms=3, lw=0.8, label="beta* [1/s]")
+                ax2.axhline(0.0, color="C1", lw=0.5, ls=":")
+                ax2.set_ylabel("robust decay rate beta* [1/s]", color="C1")
         ax.axhline(1.0, color="k", lw=0.8)
         ax.axvline(self.design_value, color="C2", ls="--", label=f"design {self.design_value:g}")
         if self.lower is not None:
             ax.axvline(self.lower, color="C3", ls=":",
                        label=f"certified {self.parameter} <= {self.lower:.4g}")
+        from matplotlib.ticker import NullFormatter
+
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel(self.parameter)
         ax.set_ylabel("stability margin m*")
         ax.legend(loc="best", fontsize="small")
@@ -287,7 +303,8 @@ def _current(law: OutputFeedback, parameter: str) -> float:
 
 
 def margin_sweep(box: ParameterBox, law: OutputFeedback, parameter: str,
-                 values: Sequence[float], *, decay: bool = True) -> list[dict[str, float]]:
+                 values: Sequence[float], *, decay: bool = True,
+                 progress: bool = False) -> list[dict[str, float]]:
     """Float estimates of ``m*`` and ``beta*`` over values of one design parameter.
 
     Parameters
@@ -298,18 +315,25 @@ def margin_sweep(box: ParameterBox, law: OutputFeedback, parameter: str,
     values : sequence of float
     decay : bool
         Also estimate the robust decay rate.
+    progress : bool
+        Show a progress bar.
 
     Returns
     -------
     list of dict
         ``{"value", "margin", "decay_rate"}`` per value (floats, not proofs).
     """
+    from .progress import progress_bar
+
     out = []
+    bar = progress_bar(len(values), f"m*, beta* against {parameter}", progress)
     for v in values:
+        bar.update(1)
         fam = characteristic_family(box, law_with(law, parameter, float(v)))
         row = {"value": float(v), "margin": _estimate(fam)[0]}
         if decay:
             d = decay_bounds(fam, rigorous=False, tol=1e-3)
             row["decay_rate"] = float(d["lower"])
         out.append(row)
+    bar.close()
     return out
