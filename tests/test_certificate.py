@@ -280,3 +280,25 @@ def test_center_scaling_scales_about_the_middle():
     scn = paper.table1_scenario("proposed_r2")
     about_centre = robust_stability_margin(scn.box, scn.law, scaling="center", decay_rate=False)
     assert about_centre.scaling == "center" and about_centre.family.reference["q3"] == -0.45
+
+
+def test_uncertain_gain_k_alone_is_exact_and_agrees_with_roots():
+    """k enters chi = Q a + k R b affinely; compare m* with a root scan along the k segment."""
+    plant = Plant(Q=(1.0, 1.0, 2.0, 1.0), R=(1.0, 1.5), k=1.0)
+    law = OutputFeedback(alpha=6.0, d=(1.0, 1.0), estimator=DelayedDifferences(h=0.1, order=2),
+                         filter=LowPassCascade(r=2, mu=0.02))
+    box = ParameterBox(plant, {"k": (0.9, 1.5)})  # k = 0 only at scale 10 on the lower side
+    cert = robust_stability_margin(box, law, decay_rate=False, slack=1e-6)
+    assert cert.method == "zero exclusion (exact)"
+
+    def absc(k: float) -> float:
+        return spectral_abscissa(closed_loop(plant.with_coefficients(k=k), law))
+
+    # the witness's k is where a root crosses: stable just before, unstable just after, and no
+    # earlier crossing on the way from the nominal k = 1 (coarse scan of both sides)
+    k_c = cert.witness["params"]["k"]
+    m = cert.margin[0]
+    assert k_c == pytest.approx(1.0 + 0.5 * m, rel=1e-5)
+    assert absc(k_c * (1 - 1e-4)) < 0 < absc(k_c * (1 + 1e-4))
+    for t in np.linspace(0.0, 1.0, 7)[1:-1]:
+        assert absc(1.0 + t * 0.5 * m) < 0 and absc(1.0 - t * 0.1 * m) < 0

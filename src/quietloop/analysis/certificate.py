@@ -100,7 +100,10 @@ def loop_abscissa_at(box: ParameterBox, law: OutputFeedback):
     def abscissa(params: dict[str, float]) -> float:
         from threadpoolctl import threadpool_limits
 
-        loop = closed_loop(box.plant.with_coefficients(**dict(params)), law)
+        try:
+            loop = closed_loop(box.plant.with_coefficients(**dict(params)), law)
+        except ParameterError:  # e.g. a scaled box reaching k <= 0: no plant to check there
+            return math.nan
         with threadpool_limits(1):  # small dense eigenproblems: threads only add overhead
             if loop.is_delay_free:
                 return float(np.max(np.linalg.eigvals(loop.A).real))
