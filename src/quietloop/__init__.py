@@ -10,6 +10,7 @@ control law, compared with classical and low-power high-gain observers.
 from .errors import (
     DelayStructureError,
     GridAlignmentError,
+    GridMemoryError,
     ParameterError,
     QuietloopError,
     ScenarioError,
@@ -23,6 +24,7 @@ __all__ = [
     "DelayStructureError",
     "DelaySystem",
     "GridAlignmentError",
+    "GridMemoryError",
     "ParameterError",
     "QuietloopError",
     "ScenarioError",

@@ -62,7 +62,8 @@ class OutputFeedback:
         if d.size < 1:
             raise ParameterError(invalid("d", list(self.d), "is empty",
                                          "give d_0..d_{gamma-1}, one per derivative"))
-        require_hurwitz("d", d[::-1].tolist(), "D(lambda) = d_{g-1} lambda^{g-1} + ... + d_0")
+        require_hurwitz("d", d[::-1].tolist(), "D(lambda) = d_{g-1} lambda^{g-1} + ... + d_0",
+                        shown=self.d)
         object.__setattr__(self, "d", tuple(float(x) for x in d))
         if not isinstance(self.estimator, Estimator):
             raise ParameterError(invalid("estimator", type(self.estimator).__name__,
@@ -74,6 +75,15 @@ class OutputFeedback:
                 "law needs one estimate per coefficient of D. Fix: build the estimator with "
                 f"order={d.size} (the plant's relative degree)."
             )
+        est = self.estimator.system()
+        weight = max([1.0, *(float(np.max(np.abs(M))) for M in (est.D11, est.D12, est.B1, est.C1)
+                             if M.size)])
+        if not np.isfinite(self.alpha * float(np.max(np.abs(d))) * weight * 2.0**d.size):
+            raise ParameterError(invalid(
+                "d", self.d, f"with alpha={self.alpha:g} gives loop gains alpha d_i (times the "
+                f"estimator's weights, up to {weight:.3g}) that overflow double precision",
+                "scale alpha and d down (only alpha d matters; the paper uses alpha = 7 with "
+                "d = (0.9, 1.5, 2, 0.5))"))
         if self.filter is not None and not isinstance(self.filter, LowPassCascade):
             raise ParameterError(invalid("filter", type(self.filter).__name__,
                                          "is not a LowPassCascade", "pass LowPassCascade or None"))

@@ -36,6 +36,10 @@ class GridAlignmentError(ParameterError):
     """A time step cannot be aligned with the delays of a system."""
 
 
+class GridMemoryError(ParameterError):
+    """A time step and horizon need a grid (history buffer, trajectory) too large for memory."""
+
+
 class ScenarioError(ParameterError):
     """A scenario file or dictionary is invalid (unknown, missing or bad key)."""
 

@@ -16,7 +16,7 @@ import numpy as np
 from .errors import ParameterError, invalid
 from .signals import Signal, Sinusoids
 from .systems import DelaySystem
-from .validation import positive, positive_int, real_vector
+from .validation import MAX_ORDER, positive, positive_int, real_vector
 
 __all__ = ["LowPassCascade"]
 
@@ -45,9 +45,10 @@ class LowPassCascade:
     sigma: tuple[float, ...] = field(default=(1.0,))
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "r", positive_int("r", self.r, "use e.g. r=2 or r=5 as in Table 1"))
+        object.__setattr__(self, "r", positive_int("r", self.r, "use e.g. r=2 or r=5 as in Table 1",
+                                                       maximum=MAX_ORDER))
         object.__setattr__(self, "mu", positive("mu", self.mu, "use a small positive mu, e.g. 0.01"))
-        sig = np.atleast_1d(np.asarray(self.sigma, dtype=float))
+        sig = real_vector("sigma", self.sigma)
         if sig.size == 1:
             sig = np.full(self.r, sig[0])
         sig = real_vector("sigma", sig, self.r, f"(one per filter, r={self.r})")

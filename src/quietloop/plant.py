@@ -29,6 +29,7 @@ import numpy as np
 
 from .errors import ParameterError, ShapeError, invalid
 from .systems import DelaySystem
+from .validation import real_number, reject_bool
 
 __all__ = ["ParameterBox", "Plant"]
 
@@ -43,6 +44,10 @@ def _bad(label: str, value: Any, problem: str, fix: str,
 
 def _coefficients(value: Any, label: str) -> tuple[float, ...]:
     """Return ``value`` as a non-empty tuple of finite floats."""
+    reject_bool(label, value, "give the coefficients as floats, highest power first")
+    if value is None or isinstance(value, str | bytes):
+        raise _bad(label, value, "is not a sequence of real numbers",
+                   "give the coefficients as floats, highest power first")
     try:
         arr = np.atleast_1d(np.asarray(value, dtype=float))
     except (TypeError, ValueError) as exc:
@@ -54,7 +59,7 @@ def _coefficients(value: Any, label: str) -> tuple[float, ...]:
     if arr.size == 0:
         raise _bad(label, value, "is empty", "give at least the leading coefficient 1.0")
     if not np.all(np.isfinite(arr)):
-        raise _bad(label, arr.tolist(), "contains NaN or infinity", "use finite coefficients")
+        raise _bad(label, value, "contains NaN or infinity", "use finite coefficients")
     if abs(arr[0] - 1.0) > _MONIC_TOL:
         raise _bad(label, arr.tolist(), f"is not monic (leading coefficient {arr[0]:g})",
                    f"divide every coefficient by {arr[0]:g} and multiply the gain k by the "
@@ -119,10 +124,7 @@ class Plant:
         if len(Q) < 2:
             raise _bad("Q", list(Q), "has degree 0 (n = 0): there is no dynamics",
                        "give n + 1 >= 2 coefficients, e.g. Q=(1, q0) for a first-order plant")
-        try:
-            k = float(self.k)
-        except (TypeError, ValueError) as exc:
-            raise _bad("k", self.k, "is not a real number", "give a positive float") from exc
+        k = real_number("k", self.k, "give a positive float", allow_inf=True)
         if not math.isfinite(k) or k <= 0:
             raise _bad("k", self.k, "must be finite and > 0 (the paper assumes k > 0)",
                        "give a positive gain; for a negative gain, control -u instead")
@@ -374,6 +376,9 @@ class Plant:
 
 def _as_interval(name: str, value: Any) -> tuple[float, float]:
     label = f"intervals[{name!r}]"
+    reject_bool(label, value, "give (lower, upper) as numbers")
+    if value is None or isinstance(value, str | bytes):
+        raise _bad(label, value, "is not a pair of numbers", "give (lower, upper)")
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:

@@ -26,6 +26,7 @@ from scipy.interpolate import CubicSpline
 from scipy.linalg import block_diag
 
 from .errors import ParameterError, ShapeError, invalid
+from .validation import reject_bool
 
 __all__ = ["BandLimitedNoise", "Constant", "Exosystem", "FunctionSignal", "SampledSignal",
            "Signal", "Sinusoids", "SumSignal", "Zero", "as_signal"]
@@ -38,6 +39,9 @@ def _bad(label: str, value: Any, problem: str, fix: str,
 
 
 def _times(t: Any, label: str = "t") -> np.ndarray:
+    reject_bool(label, t, "give times in seconds")
+    if t is None or isinstance(t, str | bytes):
+        raise _bad(label, t, "is not an array of real times", "give times in s")
     try:
         arr = np.asarray(t, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -48,6 +52,9 @@ def _times(t: Any, label: str = "t") -> np.ndarray:
 
 
 def _floats(value: Any, label: str) -> tuple[float, ...]:
+    reject_bool(label, value, "give floats")
+    if value is None or isinstance(value, str | bytes):
+        raise _bad(label, value, "is not a sequence of real numbers", "give floats")
     try:
         arr = np.atleast_1d(np.asarray(value, dtype=float))
     except (TypeError, ValueError) as exc:
@@ -56,12 +63,12 @@ def _floats(value: Any, label: str) -> tuple[float, ...]:
         raise _bad(label, value, f"has shape {arr.shape}, not a flat sequence",
                    "give a 1-D list", ShapeError)
     if not np.all(np.isfinite(arr)):
-        raise _bad(label, arr.tolist(), "contains NaN or infinity", "use finite values")
+        raise _bad(label, value, "contains NaN or infinity", "use finite values")
     return tuple(float(x) for x in arr)
 
 
 def _real(value: Any, label: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
         raise _bad(label, value, "is not a real number", "give a float")
     if not math.isfinite(float(value)):
         raise _bad(label, value, "is not finite", "give a finite float")

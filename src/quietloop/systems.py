@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from .errors import DelayStructureError, ParameterError, ShapeError, invalid
+from .validation import reject_bool
 
 __all__ = ["DelaySystem", "feedback", "interconnect", "series"]
 
@@ -61,6 +62,9 @@ def _matrix(value: Any, rows: int, cols: int, label: str) -> np.ndarray:
 def _raw(value: Any, label: str) -> np.ndarray | None:
     if value is None:
         return None
+    reject_bool(label, value, "pass real numbers")
+    if isinstance(value, str | bytes):
+        raise ShapeError(invalid(label, value, "is not a real numeric matrix", "pass numbers only"))
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -174,7 +178,7 @@ class DelaySystem:
         p = _first_size([(C1_arr, 0) if n else (None, 0), (D11_arr, 0)], outputs)
         if n == 0:
             B1_arr = C1_arr = None
-        tau_arr = np.array(tau, dtype=float).reshape(-1)
+        tau_arr = _raw(() if tau is None else tau, "tau").reshape(-1)
         q = tau_arr.size
         if q and (not np.all(np.isfinite(tau_arr)) or np.any(tau_arr <= 0)):
             raise ParameterError(

@@ -29,6 +29,7 @@ from scipy.optimize import minimize_scalar
 from ..errors import ParameterError, ShapeError, invalid
 from ..signals import BandLimitedNoise, Sinusoids
 from ..systems import DelaySystem
+from ..validation import reject_bool
 
 __all__ = [
     "BandWorstCase",
@@ -72,6 +73,10 @@ def _real(value: Any) -> bool:  # a real number, not a bool
 
 
 def _omega(omega: Any) -> np.ndarray:
+    reject_bool("omega", omega, "pass frequencies in rad/s")
+    if isinstance(omega, str | bytes):
+        raise ParameterError(invalid("omega", omega, "is not an array of real numbers",
+                                     "pass frequencies in rad/s"))
     try:
         w = np.asarray(omega, dtype=float)
     except (TypeError, ValueError) as exc:

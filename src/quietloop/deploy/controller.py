@@ -44,6 +44,7 @@ import numpy as np
 
 from ..control import OutputFeedback
 from ..errors import ParameterError, ShapeError, invalid
+from ..validation import positive_int, real_number, reject_bool
 from .design import HOLD_CONVENTION, ControllerCoefficients, discretise_law
 
 __all__ = [
@@ -74,10 +75,7 @@ STATE_FORMAT = "quietloop.deploy.state/1"
 def _limit(name: str, value: Any, default: float) -> float:
     if value is None:
         return default
-    try:
-        out = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ParameterError(invalid(name, value, "is not a number", "give a float or None")) from exc
+    out = real_number(name, value, "give a float, or None for no limit", allow_inf=True)
     if math.isnan(out):
         raise ParameterError(invalid(name, value, "is NaN", "give a number, or None for no limit"))
     return out
@@ -134,10 +132,9 @@ class SamplePolicy:
             raise ParameterError(invalid("out_of_range", self.out_of_range, "is not a known mode",
                                          'use "bad" or "clip"'))
         m = self.max_consecutive_bad
-        if m is not None and (isinstance(m, bool) or int(m) != m or m < 1):
-            raise ParameterError(invalid("max_consecutive_bad", m, "must be an integer >= 1",
-                                         "give e.g. 100, or None"))
-        object.__setattr__(self, "max_consecutive_bad", None if m is None else int(m))
+        if m is not None:
+            m = positive_int("max_consecutive_bad", m, "give e.g. 100, or None")
+        object.__setattr__(self, "max_consecutive_bad", m)
 
     @property
     def has_range(self) -> bool:
@@ -330,6 +327,9 @@ class DiscreteController:
         float
             Always finite.
         """
+        if isinstance(y, bool | np.bool_) or isinstance(y, str | bytes):
+            raise ParameterError(invalid("y", y, "is not a number (a bool or a string)",
+                                         "pass a float sample"))
         try:
             y = float(y)
         except (TypeError, ValueError) as exc:
@@ -396,7 +396,12 @@ class DiscreteController:
         u : ndarray (N,)
         flags : ndarray of int (N,)
         """
-        ys = np.asarray(y, dtype=float).reshape(-1)
+        reject_bool("y", y, "pass float samples")
+        try:
+            ys = np.asarray(y, dtype=float).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise ParameterError(invalid("y", y, "is not a sequence of numbers",
+                                         "pass float samples")) from exc
         u = np.empty(ys.size)
         fl = np.empty(ys.size, dtype=np.int64)
         step = self.step

@@ -44,6 +44,7 @@ from ..discretize import polynomial_input_integrals
 from ..errors import ParameterError, invalid
 from ..estimators import estimate_names
 from ..systems import DelaySystem, interconnect
+from ..validation import real_number
 
 __all__ = [
     "HOLD_CONVENTION",
@@ -144,11 +145,7 @@ def validate_ts(ts: Any, tau: np.ndarray) -> tuple[float, np.ndarray]:
         message gives the nearest valid sample times), or the buffer would
         exceed :data:`MAX_BUFFER` entries.
     """
-    try:
-        value = float(ts)
-    except (TypeError, ValueError) as exc:
-        raise ParameterError(invalid("ts", ts, "is not a number", "give the sample time in s, "
-                                     "e.g. 1e-4")) from exc
+    value = real_number("ts", ts, "give the sample time in s, e.g. 1e-4", allow_inf=True)
     if not np.isfinite(value) or value <= 0:
         raise ParameterError(invalid("ts", ts, "must be a finite sample time > 0 s",
                                      "give e.g. ts=1e-4"))

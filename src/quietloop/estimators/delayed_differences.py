@@ -12,16 +12,58 @@ feed a delayed signal into another delay.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from math import comb
 
 import numpy as np
 
+from ..errors import ParameterError, invalid
 from ..systems import DelaySystem
-from ..validation import positive, positive_int
+from ..validation import MAX_ORDER, positive, positive_int
 from .base import Estimator, estimate_names
 
-__all__ = ["DelayedDifferences"]
+__all__ = ["DelayedDifferences", "largest_step", "smallest_step"]
+
+
+def smallest_step(order: int) -> float:
+    """Smallest ``h`` for which the highest difference keeps a correct digit.
+
+    ``ybar^(g) = h^-g sum_j (-1)^j C(g, j) yhat(t - jh)`` with ``g = order - 1``: rounding
+    each sample by a relative ``eps`` (2^-52) leaves an error up to ``2^g eps |yhat| / h^g``.
+    For a signal whose g-th derivative is as large as itself (unit time scale) nothing is
+    left of the estimate once that reaches 1, i.e. below ``h = 2 eps^(1/g)`` (1.2e-5 s for
+    order 4).
+
+    Parameters
+    ----------
+    order : int
+        Number of estimates (the relative degree).
+
+    Returns
+    -------
+    float
+        The bound in seconds (0 for order 1, which has no difference).
+    """
+    g = order - 1
+    return 2.0 * math.pow(np.finfo(float).eps, 1.0 / g) if g > 0 else 0.0
+
+
+def largest_step(order: int) -> float:
+    """Largest ``h`` for which ``h^(order-1)`` and the delays stay far from overflow.
+
+    Parameters
+    ----------
+    order : int
+        Number of estimates (the relative degree).
+
+    Returns
+    -------
+    float
+        ``(largest double / 2^order)^(1/(order-1))`` seconds (infinite for order 1).
+    """
+    g = order - 1
+    return math.pow(np.finfo(float).max / 2.0**order, 1.0 / g) if g > 0 else math.inf
 
 
 @dataclass(frozen=True)
@@ -34,6 +76,14 @@ class DelayedDifferences(Estimator):
         Difference step in seconds (> 0).
     order : int
         Number of estimates ``ybar0..ybar{order-1}`` (the relative degree).
+
+    Raises
+    ------
+    ParameterError
+        If ``h`` is not a finite number > 0, if ``order`` is not an integer in
+        [1, 64], or if ``h`` is so small (or large) that the weights ``1/h^i``
+        overflow or that rounding alone swamps the highest difference
+        (see :func:`smallest_step`).
 
     Notes
     -----
@@ -48,7 +98,20 @@ class DelayedDifferences(Estimator):
     def __post_init__(self) -> None:
         object.__setattr__(self, "h", positive("h", self.h, "use a small positive step, e.g. 0.05"))
         object.__setattr__(self, "order", positive_int("order", self.order,
-                                                       "use the relative degree of the plant"))
+                                                       "use the relative degree of the plant",
+                                                       maximum=MAX_ORDER))
+        g = self.order - 1
+        if g and self.h < smallest_step(self.order):
+            raise ParameterError(invalid(
+                "h", self.h, f"is so small that the weights 1/h^{g} of the highest difference "
+                f"amplify the rounding of yhat (relative 2^-52) by 2^{g}/h^{g}, beyond the size "
+                f"of the estimate: ybar{g} would carry no correct digit (or the weights overflow)",
+                f"use h >= {smallest_step(self.order):.3g} s for order={self.order} (the paper "
+                "uses h = 0.05)"))
+        if g and self.h > largest_step(self.order):
+            raise ParameterError(invalid(
+                "h", self.h, f"is so large that h^{g} overflows (and the delays up to "
+                f"{g}h are beyond any horizon)", f"use h <= {largest_step(self.order):.3g} s"))
 
     def weights(self) -> np.ndarray:
         """Matrix ``W[i, j] = h^-i (-1)^j C(i, j)`` so that ``ybar_i = sum_j W[i, j] yhat(t - jh)``."""

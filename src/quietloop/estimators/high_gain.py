@@ -14,9 +14,9 @@ from math import comb
 
 import numpy as np
 
-from ..errors import ParameterError, invalid
+from ..errors import ParameterError, ShapeError, invalid
 from ..systems import DelaySystem
-from ..validation import positive, positive_int, real_vector, require_hurwitz
+from ..validation import MAX_ORDER, gain_powers_fit, positive, positive_int, real_vector, require_hurwitz
 from .base import Estimator, estimate_names
 
 __all__ = ["PAPER_HGO_COEFFICIENTS", "PAPER_HGO_ELL", "HighGainObserver"]
@@ -48,8 +48,8 @@ class HighGainObserver(Estimator):
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "ell", positive("ell", self.ell, "use a positive gain, e.g. 110"))
+        n = positive_int("order", self.order, "use the relative degree", maximum=MAX_ORDER)
         if self.coefficients is None:
-            n = positive_int("order", self.order, "use the relative degree")
             coeffs: Sequence[float] = (
                 PAPER_HGO_COEFFICIENTS if n == 4 else [comb(n, i) for i in range(1, n + 1)]
             )
@@ -62,7 +62,13 @@ class HighGainObserver(Estimator):
         require_hurwitz("coefficients", [1.0, *a.tolist()],
                         "lambda^n + a_1 lambda^(n-1) + ... + a_n", shown=a.tolist())
         object.__setattr__(self, "coefficients", tuple(float(x) for x in a))
+        if self.coefficients is not None and n not in (4, a.size):
+            raise ShapeError(
+                f"coefficients has {a.size} value(s), i.e. order {a.size}, but order={self.order!r}. "
+                "Fix: give one coefficient per estimated derivative, or omit order."
+            )
         object.__setattr__(self, "order", a.size)
+        gain_powers_fit("ell", self.ell, a.size, float(np.max(np.abs(a))))
 
     @property
     def gains(self) -> np.ndarray:

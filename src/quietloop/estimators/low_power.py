@@ -27,7 +27,7 @@ import numpy as np
 
 from ..errors import ParameterError, ShapeError, invalid
 from ..systems import DelaySystem
-from ..validation import positive, real_vector
+from ..validation import MAX_ORDER, gain_powers_fit, positive, positive_int, real_vector
 from .base import Estimator, estimate_names
 
 __all__ = ["PAPER_LPHGO_ELL", "PAPER_LPHGO_GAINS", "LowPowerHighGainObserver"]
@@ -71,6 +71,8 @@ class LowPowerHighGainObserver(Estimator):
     def __post_init__(self) -> None:
         object.__setattr__(self, "ell", positive("ell", self.ell, "use a positive gain, e.g. 110"))
         object.__setattr__(self, "k", positive("k", self.k, "use the plant's nominal k > 0"))
+        positive_int("order", self.order, "use the relative degree (>= 2)", minimum=2,
+                     maximum=MAX_ORDER)
         if self.gains is None:
             if self.order != 4:
                 raise ParameterError(invalid(
@@ -95,6 +97,7 @@ class LowPowerHighGainObserver(Estimator):
         object.__setattr__(self, "gains", tuple((float(a), float(b)) for a, b in K))
         object.__setattr__(self, "order", order)
         object.__setattr__(self, "inject_input", bool(self.inject_input))
+        gain_powers_fit("ell", self.ell, 2, float(np.max(np.abs(K))))
         eig = np.linalg.eigvals(self.system().A)
         if np.max(eig.real) >= 0:
             raise ParameterError(

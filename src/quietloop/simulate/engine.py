@@ -33,7 +33,8 @@ from ..discretize import polynomial_input_integrals, stencil_weights
 from ..errors import ParameterError, ShapeError, invalid
 from ..signals import Signal, as_signal
 from ..systems import DelaySystem
-from .grid import aligned_step, breakpoint_mask, delay_steps
+from .arguments import check_run_arguments
+from .grid import aligned_step, breakpoint_mask, delay_steps, require_grid_fits
 from .kernel import STATUS_DIVERGED, STATUS_NONFINITE, run_kernel, stencil_offsets, stencil_widths
 from .result import SimulationResult
 
@@ -295,6 +296,7 @@ class Grid:
 
 def prepare_grid(system: DelaySystem, t_final: float, step: float, nodes: int, history: Any) -> Grid:
     """Grid aligned with the delays of ``system``, with history buffer and stencil bounds."""
+    require_grid_fits(system, t_final, step, nodes)  # before any array is sized by the step
     m = delay_steps(system.tau, step) if system.n_delays else np.zeros(0, dtype=np.int64)
     N = int(np.ceil(t_final / step - 1e-9))
     q = system.n_delays
@@ -415,6 +417,8 @@ def simulate(
         raise ParameterError(invalid("system", type(system).__name__, "is not a DelaySystem",
                                      "build one with quietloop.DelaySystem or closed_loop()"))
     system.require_retarded("simulate()")
+    t_final, dt, save_every, threshold = check_run_arguments(t_final, dt, save_every, threshold,
+                                                             x0, history)
     if not np.isfinite(t_final) or t_final <= 0:
         raise ParameterError(invalid("t_final", t_final, "must be a positive finite time",
                                      "pass the horizon in seconds, e.g. 20.0"))

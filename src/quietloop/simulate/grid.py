@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import warnings
 from fractions import Fraction
 from functools import reduce
@@ -9,11 +10,108 @@ from math import ceil, gcd
 
 import numpy as np
 
-from ..errors import GridAlignmentError, ParameterError, invalid
+from ..errors import GridAlignmentError, GridMemoryError, ParameterError, invalid
 
-__all__ = ["aligned_step", "breakpoint_mask", "delay_steps"]
+__all__ = ["MAX_DELAY_STEPS", "MEMORY_LIMIT", "aligned_step", "breakpoint_mask", "delay_steps", "grid_bytes",
+           "memory_limit", "require_grid_fits"]
 
 _ALIGN_RTOL = 1e-9
+
+#: Largest grid (history buffer plus trajectory arrays) a simulation may allocate, in bytes;
+#: the limit used is the smaller of this and half the machine's physical memory.  Raise it for
+#: long runs on a machine with the memory for them.
+MEMORY_LIMIT = 4 * 2**30
+#: Largest delay in steps: the history buffer holds this many points per delay channel, however
+#: short the run (a 1e-6 s run of a loop with 0.15 s delays at its default step 1e-9 s would
+#: fill 1.5e8 of them to take 1000 steps).
+MAX_DELAY_STEPS = 10**7
+
+
+def memory_limit() -> float:
+    """Bytes a simulation grid may take: ``min(MEMORY_LIMIT, physical memory / 2)``."""
+    try:
+        physical = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):  # not a POSIX system: the fixed limit only
+        physical = 2 * MEMORY_LIMIT
+    return float(min(MEMORY_LIMIT, physical / 2))
+
+
+def grid_bytes(t_final: float, step: float, tau_max: float, n: int, m: int, q: int, p: int,
+               nodes: int = 6) -> float:
+    """Bytes the arrays of one fixed-step run take, in floating point so nothing overflows.
+
+    Parameters
+    ----------
+    t_final : float
+        Horizon in seconds.
+    step : float
+        Time step in seconds.
+    tau_max : float
+        Largest delay in seconds (0 without delays).
+    n, m, q, p : int
+        Numbers of states, inputs, delay channels and outputs.
+    nodes : int, optional
+        Interpolation stencil width (the history reaches ``nodes // 2`` steps further back).
+
+    Returns
+    -------
+    float
+        An estimate from above: per grid point the time, inputs, input forcing, states
+        (every point saved), delayed and delay-channel signals, outputs and the piece bounds,
+        with room for the copies made while forming the result; per history point the time,
+        the values and one temporary copy.  ``tests/test_grid.py`` checks it against the
+        measured peak.
+    """
+    points = t_final / step + 2.0
+    history = (tau_max / step + nodes) if q else float(nodes)
+    return 8.0 * (points * (8 + m + 3 * n + 4 * q + 2 * p) + history * (1 + 2 * q))
+
+
+def require_grid_fits(system, t_final: float, step: float, nodes: int) -> None:
+    """Raise :class:`GridMemoryError` unless the grid of ``step`` over ``[0, t_final]`` fits.
+
+    Parameters
+    ----------
+    system : DelaySystem
+        The system to simulate (its sizes and delays set the arrays' widths and the history
+        length).
+    t_final : float
+        Horizon in seconds.
+    step : float
+        The step chosen for the run.
+    nodes : int
+        Interpolation stencil width.
+
+    Raises
+    ------
+    GridMemoryError
+        When the grid would take more than :func:`memory_limit`, or the largest delay is more
+        than :data:`MAX_DELAY_STEPS` steps; the message gives the memory it would need, the
+        number of steps per delay and per horizon, and what to change.
+    """
+    tau_max = float(np.max(system.tau)) if system.n_delays else 0.0
+    need = grid_bytes(t_final, step, tau_max, system.n_states, system.n_inputs,
+                      system.n_delays, system.n_outputs, nodes)
+    limit = memory_limit()
+    if np.isfinite(need) and need <= limit and tau_max / step <= MAX_DELAY_STEPS:
+        return
+    if np.isfinite(need) and need <= limit:
+        raise GridMemoryError(
+            f"dt={step!r} with t_final={t_final!r}: the delay of {tau_max:g} s is "
+            f"{tau_max / step:.3g} steps, more than the {MAX_DELAY_STEPS:.0e} a history buffer "
+            f"may hold (the grid would need {need / 2**30:.3g} GiB). Fix: use a larger dt (the "
+            "default step is at most t_final/1000, so for a horizon shorter than the delays "
+            "pass dt explicitly, e.g. dt=1e-4)."
+        )
+    per_delay = f"{tau_max / step:.3g} steps per delay of {tau_max:g} s and " if tau_max else ""
+    raise GridMemoryError(
+        f"dt={step!r} with t_final={t_final!r}: the grid needs {need / 2**30:.3g} GiB "
+        f"({per_delay}{t_final / step:.3g} steps to t_final), more than the "
+        f"{limit / 2**30:.3g} GiB a simulation may take. Fix: use a larger dt (the default "
+        "step is at most t_final/1000, so for a horizon shorter than the delays pass dt "
+        "explicitly), a shorter run, or, on a machine with the memory, raise "
+        "quietloop.simulate.grid.MEMORY_LIMIT."
+    )
 
 
 def delay_steps(tau: np.ndarray, dt: float) -> np.ndarray | None:
