@@ -74,7 +74,9 @@ def test_double_export_reproduces_python(r5_reference, tmp_path):
     _, driver = _compiled(ctrl, tmp_path, "double")
     uc, fc, summary = run_driver(driver, y, tmp_path)
     assert np.all(np.isfinite(uc))
-    np.testing.assert_allclose(uc, u, rtol=1e-12, atol=0)
+    # bit for bit (what the README claims): same operations in the same order, and C99 mode
+    # keeps gcc from contracting a*b + c into an FMA
+    np.testing.assert_array_equal(uc, u)
     np.testing.assert_array_equal(fc, flags)
     assert summary["bad_count"] == ctrl.bad_count == int(np.sum(~np.isfinite(y) | (np.abs(y) > 10)))
     assert np.any(flags & 16)  # the long bursts raised SENSOR_FAULT
@@ -93,7 +95,7 @@ def test_double_export_other_designs(row, policy, tmp_path):
     u, flags = ctrl.run(y)
     _, driver = _compiled(ctrl, tmp_path, "double", name=f"c_{row}")
     uc, fc, summary = run_driver(driver, y, tmp_path)
-    np.testing.assert_allclose(uc, u, rtol=1e-12, atol=0)
+    np.testing.assert_array_equal(uc, u)  # bit for bit, as for r = 5
     np.testing.assert_array_equal(fc, flags)
     assert summary["bad_count"] == ctrl.bad_count
 

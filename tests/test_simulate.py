@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import symengine
 
+import make_jitcdde_refs as REFS
 from quietloop import DelayStructureError, DelaySystem, ParameterError
 from quietloop.signals import FunctionSignal, Sinusoids
 from quietloop.simulate import default_step, simulate
-from reference import jitcdde_solve
 
 
 def delayed_decay(history=1.0):
@@ -82,46 +81,56 @@ def test_delay_loop_converges_at_the_stencil_order(interpolation, order, ks):
     assert np.all(orders > order - 0.5), (errs, orders)
 
 
-def _sym(signal):
-    """symengine expression of a Sinusoids signal, for the reference solver."""
-    def expr(t):
-        return sum(a * symengine.sin(w * t + p) for a, w, p in
-                   zip(signal.amplitudes, signal.frequencies, signal.phases, strict=True))
-    return expr
+#: README figures (section "How the simulator works"): max |z - z_ref| over [0, 20] s at the
+#: default step, against JiTCDDE at rtol 1e-11.
+README_ERROR = {"fig1": 4.2e-10, "table1_r2": 1.7e-9}
 
 
-def _against_reference(scn, t_final, rtol=1e-10):
-    loop = scn.loop()
-    x0 = scn.initial_state(loop)
-    res = scn.simulate(t_final=t_final)
-    assert res.ok
-    inputs = {name: _sym(sig) for name, sig in (("w", scn.w), ("f", scn.f))
-              if isinstance(sig, Sinusoids)}
-    times = res.time[::20]
-    ref = jitcdde_solve(loop, x0, times, inputs=inputs, rtol=rtol, atol=rtol / 100,
-                        max_step=2 * np.pi / 1e4 / 4)
-    iz = loop.states.index("plant.z0")
-    return np.max(np.abs(res.states[::20, iz] - ref[:, iz])), res.dt, loop
+@pytest.fixture(scope="module")
+def stored_references():
+    """JiTCDDE solutions at rtol 1e-9 and 1e-11 on [0, 20] s, from tests/data/jitcdde_refs.npz.
 
-
-@pytest.mark.slow
-def test_fig1_matches_independent_solver_with_default_step(fig1):
-    """Issue requirement: max |z - z_ref| <= 1e-6 on [0, 20] s with the default step.
-
-    The reference is JiTCDDE (adaptive RK, Hermite past) at rtol 1e-9, whose own error is
-    about 5 x rtol (measured in test_reference.py), three orders below the bound.
+    Computing them takes about 13 minutes (Fig. 1 at rtol 1e-11 alone 10), so they are
+    shipped; regenerate with ``python tests/make_jitcdde_refs.py``.
     """
-    err, dt, loop = _against_reference(fig1, 20.0, rtol=1e-9)
-    print(f"fig1: default dt = {dt:.4g} s, max |z - z_ref| = {err:.3g}")
-    assert dt == default_step(loop, 20.0)
-    assert err <= 1e-6, err
+    return dict(np.load(REFS.OUT))
 
 
-@pytest.mark.slow
-def test_table1_r2_matches_independent_solver(table1):
-    err, dt, _ = _against_reference(table1["proposed_r2"].with_(t_final=5.0), 5.0)
-    print(f"table1 r2: default dt = {dt:.4g} s, max |z - z_ref| = {err:.3g}")
-    assert err <= 1e-6, err
+@pytest.mark.parametrize("name", list(README_ERROR))
+def test_default_step_accuracy_pins_the_readme(name, stored_references):
+    """Our max |z - z_ref| over [0, 20] s at the default step, as the README states it.
+
+    The tolerance is the README figure plus the error of the reference itself. That is
+    estimated from the file: the rtol-1e-9 solution is off the rtol-1e-11 one by E9 (8.7e-10 on
+    Fig. 1, 1.4e-8 on r = 2); the global error of the adaptive solver scales about like its
+    tolerance, so the rtol-1e-11 reference is off by about E9 / 100, counted 10x for safety.
+    That gives 5.1e-10 (Fig. 1) and 3.2e-9 (r = 2): a regression by 1.2x (Fig. 1) or 1.8x (r = 2)
+    fails, and a 10x one fails by far.  The bound 1e-6 of the issue that introduced the
+    default step is far above both.
+    """
+    scn = REFS.cases()[name]
+    ref = {k.removeprefix(f"{name}_"): v for k, v in stored_references.items()
+           if k.startswith(f"{name}_")}
+    assert str(ref["scenario"]) == REFS.fingerprint(scn), (
+        "the scenario changed since tests/data/jitcdde_refs.npz was made: regenerate it with "
+        "`python tests/make_jitcdde_refs.py`")
+    loop = scn.loop()
+    res = scn.simulate(t_final=20.0)
+    assert res.ok and res.dt == default_step(loop, 20.0)
+    assert res.dt == float(ref["dt"]), (
+        f"default_step changed ({res.dt:.6g} s, the file has {float(ref['dt']):.6g} s): "
+        "regenerate tests/data/jitcdde_refs.npz with `python tests/make_jitcdde_refs.py`")
+    z = res.states[::REFS.EVERY, loop.states.index("plant.z0")]
+    np.testing.assert_allclose(res.time[::REFS.EVERY], ref["times"], rtol=0, atol=1e-12)
+    assert res.time[-1] >= 20.0  # the claimed interval, all of it
+    r9, r11 = ref["z0_rtol1e-09"], ref["z0_rtol1e-11"]
+    e9 = float(np.max(np.abs(r9 - r11)))  # the rtol-1e-9 reference's own error
+    ref_err = 10 * e9 * (1e-11 / 1e-9)
+    err = float(np.max(np.abs(z - r11)))
+    print(f"{name}: dt = {res.dt:.4g} s, max |z - z_ref(1e-11)| = {err:.3g}, "
+          f"max |z - z_ref(1e-9)| = {np.max(np.abs(z - r9)):.3g}, rtol-1e-9 reference off by "
+          f"{e9:.3g}; bound {README_ERROR[name] + ref_err:.3g}")
+    assert err <= README_ERROR[name] + ref_err, (err, README_ERROR[name], ref_err)
 
 
 def test_divergence_is_reported_not_nan():

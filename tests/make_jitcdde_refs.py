@@ -1,0 +1,94 @@
+"""Regenerate ``tests/data/jitcdde_refs.npz``: JiTCDDE references for the README's accuracy claims.
+
+Run from the repository root (takes several minutes, most of it Fig. 1 at rtol 1e-11)::
+
+    python tests/make_jitcdde_refs.py
+
+For the Fig. 1 loop and the Table 1 r = 2 loop, on [0, 20] s, the file holds the plant state
+z0 of the JiTCDDE solution (``tests/reference.py``) at every 20th point of the simulator's
+default grid, at two tolerances:
+
+* ``rtol 1e-9``: the reference the README's figures are quoted against;
+* ``rtol 1e-11``: a tighter one, so that the tests can measure the rtol-1e-9 reference's own
+  error instead of assuming it.
+
+Regenerate it whenever ``default_step`` or a scenario in ``quietloop.paper`` changes
+(``tests/test_simulate_accuracy.py`` refuses a stale file and says so).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import symengine
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+from quietloop import paper  # noqa: E402
+from quietloop.signals import Sinusoids  # noqa: E402
+from quietloop.simulate import default_step  # noqa: E402
+from reference import jitcdde_solve  # noqa: E402
+
+OUT = HERE / "data" / "jitcdde_refs.npz"
+T_FINAL = 20.0
+EVERY = 20
+RTOLS = (1e-9, 1e-11)
+
+
+def cases():
+    """Name and scenario of each README accuracy claim."""
+    return {"fig1": paper.fig1_scenario(),
+            "table1_r2": paper.table1_scenario("proposed_r2").with_(t_final=T_FINAL)}
+
+
+def symbolic(signal):
+    """SymEngine expression of a Sinusoids signal (the reference solver's input form)."""
+    def expr(t):
+        return sum(a * symengine.sin(w * t + p) for a, w, p in
+                   zip(signal.amplitudes, signal.frequencies, signal.phases, strict=True))
+    return expr
+
+
+def fingerprint(scn) -> str:
+    """Hash of the scenario's description: a changed scenario makes the stored file stale."""
+    return hashlib.sha256(json.dumps(scn.describe(), sort_keys=True).encode()).hexdigest()[:16]
+
+
+def reference_times(loop) -> tuple[float, np.ndarray]:
+    """Default step on [0, T_FINAL] and every EVERY-th point of its grid."""
+    dt = default_step(loop, T_FINAL)
+    n = int(np.ceil(T_FINAL / dt - 1e-9))
+    return dt, dt * np.arange(0, n + 1, EVERY)
+
+
+def main() -> None:
+    data = {}
+    for name, scn in cases().items():
+        loop = scn.loop()
+        x0 = scn.initial_state(loop)
+        iz = loop.states.index("plant.z0")
+        dt, times = reference_times(loop)
+        inputs = {k: symbolic(getattr(scn, k)) for k in ("w", "f")
+                  if isinstance(getattr(scn, k), Sinusoids)}
+        data[f"{name}_dt"] = np.array(dt)
+        data[f"{name}_scenario"] = np.array(fingerprint(scn))
+        data[f"{name}_times"] = times
+        for rtol in RTOLS:
+            tic = time.perf_counter()
+            ref = jitcdde_solve(loop, x0, times, inputs=inputs, rtol=rtol, atol=rtol / 100,
+                                max_step=2 * np.pi / 1e4 / 4)
+            data[f"{name}_z0_rtol{rtol:.0e}"] = ref[:, iz]
+            print(f"{name}: rtol {rtol:.0e} took {time.perf_counter() - tic:.1f} s", flush=True)
+    OUT.parent.mkdir(exist_ok=True)
+    np.savez_compressed(OUT, **data)
+    print(f"written {OUT}")
+
+
+if __name__ == "__main__":
+    main()
