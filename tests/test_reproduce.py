@@ -20,16 +20,31 @@ def rows(rep):
     return {r.row: r for r in rep.table1}
 
 
-def test_json_has_the_promised_shape(rep, tmp_path):
+def test_json_holds_the_values_checked_independently(rep, tmp_path):
+    """The JSON carries numbers, not just the promised keys: its values are compared with
+    references computed here by other means (eigenvalues, a hand-derived polynomial)."""
     data = json.loads(rep.write_json(tmp_path / "r.json").read_text())
-    ids = [r["row"] for r in data["table1"]]
-    assert ids == ["hgo", "lphgo", "lphgo_injected", "proposed_r2", "proposed_r5"]
+    by_row = {r["row"]: r for r in data["table1"]}
+    assert list(by_row) == ["hgo", "lphgo", "lphgo_injected", "proposed_r2", "proposed_r5"]
     for r in data["table1"]:
         assert set(r) >= {"row", "paper", "window", "steady", "stable"}
-        for key in ("paper", "window", "steady"):
-            assert r[key] is None or len(r[key]) == 4
+        assert r["paper"] == (list(paper.TABLE1_PRINTED[r["row"]])
+                              if paper.TABLE1_PRINTED.get(r["row"]) else None)
+    # the unstable row: its eigenvalue abscissa and its simulated growth rate, two methods,
+    # agree (fit of max|x| over the last half of the run: measured 0.3 % apart); README: 0.889
+    lp = by_row["lphgo"]
+    assert lp["stable"] is False and lp["steady"] is None
+    assert lp["growth_rate"] == pytest.approx(lp["abscissa"], rel=1e-2)
+    assert lp["abscissa"] == pytest.approx(0.889, abs=5e-4)
+    # the written steady values are the simulated ones, which the test below checks against
+    # the frequency response
+    assert by_row["hgo"]["steady"] == pytest.approx(rows(rep)["hgo"].steady, rel=1e-12)
+    # Fig. 1: |1/F(j)| with F = Q + alpha D by hand: lambda^4 + 3.6 lambda^3 + 16 lambda^2
+    # + 13.5 lambda + 7.3, so F(j) = (1 - 16 + 7.3) + j(13.5 - 3.6) = -7.7 + 9.9j
+    assert data["fig1"]["ideal_amplitude"] == pytest.approx(1 / abs(-7.7 + 9.9j), rel=1e-12)
     assert len(data["fig1"]["max_abs_signal_after_10s"]) == 4
-    assert len(data["fig1"]["max_abs_error_after_10s"]) == 4
+    np.testing.assert_allclose(data["fig1"]["max_abs_signal_after_10s"],
+                               rep.fig1.max_abs_signal_after_10s, rtol=1e-12)
 
 
 def test_steady_state_agrees_with_frequency_response(rep):
@@ -58,13 +73,32 @@ def test_high_gain_row_reproduces_the_paper(rep):
     np.testing.assert_allclose(r.steady, paper.TABLE1_PRINTED["hgo"], rtol=0.02)
 
 
+#: Flags expected from the README's table, read off by hand: (window, derivative) where ours is
+#: more than 10 % away from the printed value.  hgo matches within 3 %; r = 2 has e1..e3 far
+#: below the paper in both windows; r = 5 is off in every derivative over [8, 20] s (the
+#: transient) but only in e0 over [30, 40] s.
+EXPECTED_FLAGS = {
+    "hgo": set(),
+    "lphgo_injected": set(),  # the paper prints no row for it
+    "proposed_r2": {(w, i) for w in ("8, 20", "30, 40") for i in (1, 2, 3)},
+    "proposed_r5": {("8, 20", i) for i in range(4)} | {("30, 40", 0)},
+}
+
+
 def test_large_differences_are_flagged(rep):
-    r = rows(rep)["proposed_r2"]
-    assert any(f.startswith("e3 over [30, 40] s") for f in r.flags)
-    for row in rep.table1:
-        if row.stable and row.paper:
-            off = np.abs(np.array(row.steady) / np.array(row.paper) - 1) > 0.10
-            assert sum("[30, 40]" in f for f in row.flags) == int(off.sum())
+    import re
+
+    for row, expected in EXPECTED_FLAGS.items():
+        got = set()
+        for f in rows(rep)[row].flags:
+            m = re.match(r"e(\d) over \[(\d+, \d+)\] s: ours (\S+) is (\S+)x the paper's (\S+)", f)
+            assert m, f
+            i, window, ours, ratio, printed = m.groups()
+            got.add((window, int(i)))
+            # the printed ratio is ours / paper; both are rounded to 3 significant digits
+            # (up to 0.5 % each way)
+            assert float(ratio) == pytest.approx(float(ours) / float(printed), rel=1e-2)
+        assert got == expected, (row, sorted(got ^ expected))
 
 
 def test_fig1_settles_where_the_frequency_response_says(rep):

@@ -18,6 +18,7 @@ from scipy.special import lambertw
 from quietloop import DelayStructureError, DelaySystem, ParameterError, QuietloopError, paper
 from quietloop.analysis import RootSearchError, Spectrum, rightmost_roots, spectral_abscissa
 from quietloop.analysis.roots import _refine_all, delay_matrices, generator_matrix
+from quietloop.simulate import simulate
 
 
 def scalar_dde(a: float, tau: float) -> DelaySystem:
@@ -146,16 +147,24 @@ def test_two_delay_roots_are_roots():
 
 
 # ------------------------------------------------------------- delay-free
-def test_delay_free_equals_eig():
+def test_delay_free_roots_are_the_known_spectrum():
+    """A = V T V^T with V orthogonal and T block diagonal: its eigenvalues are known exactly
+    (a +- jb for each 2x2 block [[a, b], [-b, a]], c for each 1x1), not recomputed by eigvals."""
     rng = np.random.default_rng(3)
-    A = rng.normal(size=(6, 6))
+    known = [complex(0.7, 2.5), complex(0.7, -2.5), complex(-1.2, 0.4), complex(-1.2, -0.4),
+             -3.0, 0.25]
+    T = np.zeros((6, 6))
+    T[:2, :2] = [[0.7, 2.5], [-2.5, 0.7]]
+    T[2:4, 2:4] = [[-1.2, 0.4], [-0.4, -1.2]]
+    T[4, 4], T[5, 5] = -3.0, 0.25
+    V, _ = np.linalg.qr(rng.normal(size=(6, 6)))
+    A = V @ T @ V.T
     sys = DelaySystem(A, np.zeros((6, 1)), np.zeros((1, 6)))
     spec = rightmost_roots(sys, k=6)
-    ev = np.linalg.eigvals(A)
-    # same LAPACK call on the same matrix: the values agree to rounding
-    np.testing.assert_allclose(np.sort_complex(spec.roots), np.sort_complex(ev), rtol=1e-12)
+    # A is normal, so each eigenvalue moves by at most |rounding of A| ~ 6 eps |A| < 1e-14
+    np.testing.assert_allclose(np.sort_complex(spec.roots), np.sort_complex(known), atol=1e-13)
     assert spec.degree == 0 and spec.complete
-    assert np.isclose(spectral_abscissa(sys), ev.real.max(), rtol=1e-12)
+    assert spectral_abscissa(sys) == pytest.approx(0.7, abs=1e-13)
 
 
 def test_no_states_gives_empty_spectrum():
@@ -175,8 +184,16 @@ def test_paper_proposed_loop_is_stable():
     for z in spec.roots:
         # the brief's criterion; observed values are ~1e-17 (the loop's scales span 1 to 1e4)
         assert relative_sigma_min(loop, z) <= 1e-10
-    assert -1.0 < spec.abscissa < 0.0  # the simulated transient decays like exp(-0.41 t)
+    # pinned: -0.4123379 at the time of writing; 1e-6 covers a change of collocation degree
+    # (the Newton-refined roots do not depend on it beyond ~1e-12)
+    assert spec.abscissa == pytest.approx(-0.4123379, rel=1e-6)
     assert np.isclose(spectral_abscissa(loop), spec.abscissa, rtol=1e-9, atol=0.0)
+    # independent: the unforced loop's envelope decays at the abscissa. Fitted over [20, 60] s
+    # (4 periods of the rightmost pair, the next pair at -0.84 faded by e^-8.6); the fit's bias
+    # from the oscillation is 0.25 %, so 1 % separates it from the next root by far
+    scn = paper.table1_scenario("proposed_r5")
+    res = simulate(loop, 60.0, x0=scn.initial_state(loop))
+    assert res.growth_rate(t_start=20.0) == pytest.approx(spec.abscissa, rel=1e-2)
 
 
 def test_paper_lphgo_loop_is_unstable():

@@ -170,7 +170,15 @@ def test_band_limited_noise_deterministic_and_seeded():
     sin = a.as_sinusoids()
     assert isinstance(sin, Sinusoids) and len(sin.frequencies) == 64
     assert all(100.0 <= w <= 1000.0 for w in sin.frequencies)
-    np.testing.assert_array_equal(sin(T), a(T))
+    # the documented recipe, evaluated here by hand: frequencies then phases from
+    # default_rng(seed), each term rms sqrt(2/components) sin(w t + phase)
+    rng = np.random.default_rng(7)
+    w = rng.uniform(100.0, 1000.0, 64)
+    ph = rng.uniform(0.0, 2 * np.pi, 64)
+    by_hand = 0.3 * np.sqrt(2 / 64) * np.sin(np.outer(T, w) + ph).sum(axis=1)
+    # 64 terms of size 0.053 at arguments up to 1e3 * max(T): rounding of the sum ~1e-14
+    np.testing.assert_allclose(a(T), by_hand, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sin(T), by_hand, rtol=0, atol=1e-12)
 
 
 def test_band_limited_noise_rms_and_band():

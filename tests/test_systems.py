@@ -163,9 +163,21 @@ def test_large_feedthrough_gains_are_not_mistaken_for_a_singular_loop():
     from quietloop.filters import LowPassCascade
     from quietloop.plant import Plant
 
-    law = OutputFeedback(7.0, (0.9, 1.5, 2.0, 0.5), DelayedDifferences(0.001, 4), LowPassCascade(5, 0.01))
-    loop = closed_loop(Plant(Q=(1.0, 0.0, 1.0, 1.0, 0.0)), law)
+    alpha, d, h, mu = 7.0, (0.9, 1.5, 2.0, 0.5), 0.001, 0.01
+    Q = (1.0, 0.0, 1.0, 1.0, 0.0)
+    law = OutputFeedback(alpha, d, DelayedDifferences(h, 4), LowPassCascade(5, mu))
+    loop = closed_loop(Plant(Q=Q), law)
     assert loop.n_states == 9
+    # the loop is right, not merely built: H_{f -> z0} = 1 / (Q + alpha S Fh), assembled by
+    # hand with S = sum_i d_i ((1 - e^{-lambda h}) / h)^i and Fh = (mu lambda + 1)^-5 (k R = 1)
+    w = np.array([0.3, 2.0, 40.0, 700.0])
+    lam = 1j * w
+    S = sum(di * (-np.expm1(-lam * h) / h) ** i for i, di in enumerate(d))
+    expected = 1 / (np.polyval(Q, lam) + alpha * S / (mu * lam + 1) ** 5)
+    got = loop.frequency_response(w)[:, loop.outputs.index("z0"), loop.inputs.index("f")]
+    # inside the loop the weights reach 8/h^3 = 8e9 and cancel to O(1): rounding 1e-16 x 8e9
+    # leaves ~1e-6 (measured 1.2e-6 at 0.3 rad/s); a wrong interconnection is off by O(1)
+    np.testing.assert_allclose(got, expected, rtol=1e-5)
 
 
 def test_pickle_round_trip_keeps_everything_and_immutability():
