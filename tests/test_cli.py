@@ -6,8 +6,12 @@ import json
 import subprocess
 import sys
 
+import numpy as np
+import pytest
+
+from quietloop.analysis.frequency import frequency_response
 from quietloop.cli import main
-from quietloop.config import PACKAGED_SCENARIOS
+from quietloop.config import PACKAGED_SCENARIOS, load_scenario
 
 
 def test_reproduce_writes_json_and_figure(tmp_path, capsys):
@@ -16,19 +20,33 @@ def test_reproduce_writes_json_and_figure(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "Table 1" in text and "unstable" in text and "Fig. 1" in text
     data = json.loads((tmp_path / "r.json").read_text())
-    assert {r["row"] for r in data["table1"]} >= {"hgo", "lphgo", "proposed_r5"}
+    rows = {r["row"]: r for r in data["table1"]}
+    assert set(rows) >= {"hgo", "lphgo", "proposed_r5"}
+    # the unstable row: its printed abscissa is the rightmost eigenvalue of the delay-free loop,
+    # and its simulated growth rate agrees (0.3 % apart measured)
+    assert rows["lphgo"]["abscissa"] == pytest.approx(0.8886, abs=1e-4)
+    assert rows["lphgo"]["growth_rate"] == pytest.approx(rows["lphgo"]["abscissa"], rel=1e-2)
     assert (out / "fig1.png").stat().st_size > 20_000
 
 
 def test_simulate_packaged_file(tmp_path, capsys):
     js, png, csv = tmp_path / "s.json", tmp_path / "s.png", tmp_path / "s.csv"
-    code = main(["simulate", str(PACKAGED_SCENARIOS["table1_proposed_r5"]), "--t-final", "4",
-                 "--json", str(js), "--png", str(png), "--csv", str(csv)])
+    code = main(["simulate", str(PACKAGED_SCENARIOS["table1_hgo"]), "--t-final", "40",
+                 "--window-start", "30", "--json", str(js), "--png", str(png), "--csv", str(csv)])
     assert code == 0
     data = json.loads(js.read_text())
-    assert data["status"] == "ok" and len(data["sup_e"]) == 4
+    assert data["status"] == "ok" and data["window"][0] == 30.0
+    # the reported sup |e_i| over [30, 40] s is the steady sinusoid w = sin(500 t) through the
+    # loop: |H_{w -> e_i}(j 500)| from the frequency response, exact delays, a different method.
+    # 1 % covers sampling the peak on the grid and the decayed transient (as in test_reproduce)
+    loop = load_scenario(PACKAGED_SCENARIOS["table1_hgo"]).loop()
+    H = frequency_response(loop, [500.0], "w", [f"e{i}" for i in range(4)]).response[0, :, 0]
+    np.testing.assert_allclose(data["sup_e"], np.abs(H), rtol=1e-2)
     assert png.stat().st_size > 10_000
-    assert csv.read_text().splitlines()[0].startswith("t,z0")
+    rows = csv.read_text().splitlines()
+    assert rows[0].startswith("t,z0")
+    t_last = float(rows[-1].split(",")[0])
+    assert t_last >= 40.0  # the whole horizon is written
 
 
 def test_unstable_scenario_exits_1(capsys):

@@ -10,6 +10,7 @@ and exact derivatives of polynomials and sinusoids.
 
 from __future__ import annotations
 
+import math
 import re
 from math import comb, factorial
 
@@ -486,3 +487,29 @@ def test_lphgo_nonpositive_k():
     with pytest.raises(ParameterError) as exc:
         LowPowerHighGainObserver(inject_input=True, k=0.0)
     _assert_message(exc, "k=0.0")
+
+
+# ============================================================== README figures
+def test_readme_comb_gain_at_500_rad_s():
+    """README: |(1 - e^{-j w h}) / h| at w = 500 rad/s, h = 0.05 is 2 |sin(12.5)| / 0.05 = 2.653,
+    and the i-th difference has that gain to the i-th power."""
+    comb_gain = 2 * abs(math.sin(12.5)) / 0.05
+    assert round(comb_gain, 3) == 2.653
+    H = DelayedDifferences(0.05, 4).system().frequency_response([500.0])[0, :, 0]
+    # exact delays e^{-j w k h}; the weights (up to 3/h^3 = 2.4e4) cancel to 18.7, so rounding
+    # leaves ~eps x 2.4e4 x 8 / 18.7 ~ 1e-12 relative (measured 6e-12)
+    np.testing.assert_allclose(np.abs(H), comb_gain ** np.arange(4), rtol=1e-10)
+
+
+def test_readme_lphgo_error_eigenvalues_range():
+    """README: the paper's (44) observer has error eigenvalues between -10.7 and -44.3.
+
+    Independent of the observer's own matrix assembly: the eigenvalues of the hand-built
+    error matrix of the chain of integrators (_lphgo_by_hand), quoted to the README's 3 digits.
+    """
+    lp = LowPowerHighGainObserver()
+    ev = np.linalg.eigvals(_lphgo_by_hand(lp.ell, lp.gains))
+    assert np.all(ev.real < 0)
+    assert round(float(ev.real.max()), 1) == -10.7 and round(float(ev.real.min()), 1) == -44.3
+    np.testing.assert_allclose(np.sort(np.linalg.eigvals(lp.system().A).real), np.sort(ev.real),
+                               rtol=1e-10)  # a non-normal 6x6: eigenvalues to ~1e-12

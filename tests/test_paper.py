@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from quietloop import paper
@@ -35,3 +36,19 @@ def test_printed_values():
     assert fig1.box.contains(point)
     assert any(all(v == point[n] for n, v in zip(fig1.box.names, vert, strict=True))
                for vert in fig1.box.vertices())
+
+
+def test_fig1_ideal_loop_by_hand():
+    """F = Q + alpha k R D for the Fig. 1 plant, derived by hand: Q = l^4 + 0.1 l^3 + 2 l^2 + 3 l
+    + 1 and alpha D = 7 (0.5 l^3 + 2 l^2 + 1.5 l + 0.9) give l^4 + 3.6 l^3 + 16 l^2 + 13.5 l + 7.3.
+    Hurwitz by the quartic's Routh conditions (a3 a2 > a1 and a3 a2 a1 > a1^2 + a3^2 a0), and
+    the README's |1/F(j)| = 0.0797: F(j) = 1 - 16 + 7.3 + j (13.5 - 3.6) = -7.7 + 9.9j."""
+    from quietloop.control import ideal_polynomial
+
+    fig1 = paper.fig1_scenario()
+    F = ideal_polynomial(fig1.plant, fig1.law)
+    np.testing.assert_allclose(F, [1.0, 3.6, 16.0, 13.5, 7.3], rtol=1e-15, atol=1e-15)
+    a3, a2, a1, a0 = 3.6, 16.0, 13.5, 7.3
+    assert a3 * a2 > a1 and a3 * a2 * a1 > a1**2 + a3**2 * a0
+    assert round(1 / abs(-7.7 + 9.9j), 4) == 0.0797
+    assert 1 / abs(np.polyval(F, 1j)) == pytest.approx(1 / abs(-7.7 + 9.9j), rel=1e-14)

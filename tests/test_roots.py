@@ -202,6 +202,9 @@ def test_paper_lphgo_loop_is_unstable():
     a = spectral_abscissa(loop)
     assert np.isclose(a, np.linalg.eigvals(loop.A).real.max(), rtol=1e-12)
     assert abs(a - 0.8886) < 1e-4  # the value quoted in the brief, to its 4 digits
+    # README: "the loop has eigenvalues 0.889 ± 5.51j", to its 3 digits
+    pair = rightmost_roots(loop, k=2).roots
+    np.testing.assert_allclose(np.sort_complex(pair), [0.889 - 5.51j, 0.889 + 5.51j], atol=5e-3)
 
 
 def test_ten_roots_of_paper_loop_cannot_be_certified():
