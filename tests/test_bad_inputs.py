@@ -22,7 +22,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from quietloop import DelaySystem, QuietloopError
+from quietloop import DelaySystem, ParameterError, QuietloopError
 from quietloop.analysis.frequency import frequency_response
 from quietloop.control import OutputFeedback, closed_loop
 from quietloop.deploy import DiscreteController, SamplePolicy
@@ -165,3 +165,43 @@ def test_the_base_arguments_are_valid():
     """Each case succeeds with its base arguments, so a refusal above is due to the bad value."""
     for fn, base, _, _ in CASES.values():
         fn(**base)
+
+
+# ------------------------------------------------ the inputs the audit named, message by message
+@pytest.mark.parametrize("h", [1e-120, 1e-100, 1e-6])
+def test_delayed_differences_refuses_an_h_without_precision(h):
+    """1e-120 raised a raw ZeroDivisionError, 1e-100 a misleading 'singular algebraic loop'."""
+    with pytest.raises(ParameterError) as exc:
+        DelayedDifferences(h=h, order=4)
+    msg = str(exc.value)
+    assert msg.startswith(f"h={h!r}:") and "no correct digit" in msg and "h >= 1.21e-05" in msg
+    DelayedDifferences(h=1.3e-5, order=4)  # just above the bound 2 eps^(1/3): accepted
+    DelayedDifferences(h=1e-120, order=1)  # no difference at all: any h is fine
+
+
+@pytest.mark.parametrize(("call", "shown"), [
+    (lambda: frequency_response(LOOP, [True], "w", "e0"), "omega=[True]"),
+    (lambda: _controller_step(True), "y=True"),
+    (lambda: DelayedDifferences(h=True, order=4), "h=True"),
+    (lambda: simulate(SMALL, True, inputs={"u": 1.0}), "t_final=True"),
+    (lambda: Plant(Q=(1, 0.1, 2, 3, 1), k=np.True_), f"k={np.True_!r}"),
+])
+def test_bools_are_not_taken_for_numbers(call, shown):
+    """frequency_response(loop, [True]) ran at 1 rad/s and step(True) read y = 1.0."""
+    with pytest.raises(ParameterError, match=r"bool|not a number") as exc:
+        call()
+    assert str(exc.value).startswith(shown), str(exc.value)
+
+
+def test_messages_show_the_value_as_given():
+    with pytest.raises(ParameterError) as exc:
+        Plant(Q=None)
+    assert str(exc.value).startswith("Q=None:") and "nan" not in str(exc.value)
+    with pytest.raises(ParameterError) as exc:  # was reported as the loop's internal D11
+        OutputFeedback(alpha=7, d=(1e307, 3e307, 3e307, 1e307),
+                       estimator=DelayedDifferences(h=0.05, order=4))
+    assert str(exc.value).startswith("d=(1e+307, 3e+307, 3e+307, 1e+307):")
+    assert "D11" not in str(exc.value) and "overflow" in str(exc.value)
+    with pytest.raises(ParameterError) as exc:  # was printed reversed, as D's coefficients
+        OutputFeedback(alpha=7, d=(0.9, -1.5, 2, 0.5), estimator=DelayedDifferences(h=0.05, order=4))
+    assert str(exc.value).startswith("d=(0.9, -1.5, 2, 0.5):") and "not Hurwitz" in str(exc.value)
