@@ -327,13 +327,15 @@ class DiscreteController:
         float
             Always finite.
         """
-        if isinstance(y, bool | np.bool_) or isinstance(y, str | bytes):
-            raise ParameterError(invalid("y", y, "is not a number (a bool or a string)",
-                                         "pass a float sample"))
-        try:
-            y = float(y)
-        except (TypeError, ValueError) as exc:
-            raise ParameterError(invalid("y", y, "is not a number", "pass a float sample")) from exc
+        if type(y) is not float:  # the per-sample fast path: a float needs no check
+            if isinstance(y, bool | np.bool_ | str | bytes):
+                raise ParameterError(invalid("y", y, "is not a number (a bool or a string)",
+                                             "pass a float sample"))
+            try:
+                y = float(y)
+            except (TypeError, ValueError) as exc:
+                raise ParameterError(invalid("y", y, "is not a number",
+                                             "pass a float sample")) from exc
         v, flags = self._sanitise(y)
         p = self.policy
         if flags:
