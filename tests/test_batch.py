@@ -57,3 +57,19 @@ def test_bad_arguments(fig1):
         simulate_batch(fig1, samples=0)
     with pytest.raises(ParameterError, match="points"):
         simulate_batch(fig1, points=np.zeros((2, 3)))
+
+
+def test_envelope_verdict_passes_the_two_slowly_growing_samples():
+    """README: of 300 samples of the box (``box.sample(300, seed=0)``), the rightmost roots find
+    2 unstable, numbers 23 and 49, with abscissa 0.0017 and 0.0094 1/s; both pass the 20 s
+    envelope test.  (The count over all 300 is the README's command
+    ``simulate_batch(paper.fig1_scenario(), samples=300, seed=0, certify=True)``, about 0.1 s
+    a plant: too slow here.)"""
+    scn = paper.fig1_scenario()
+    pts = scn.box.sample(300, seed=0)[[23, 49]]
+    env = simulate_batch(scn, points=pts, dt=1e-3, late_window=(10, 20), workers=1)
+    assert env.stable.all()  # the simulation verdict is fooled: growth e^{0.0094 t} is too slow
+    sure = simulate_batch(scn, points=pts, dt=1e-3, late_window=(10, 20), workers=1, certify=True)
+    assert not sure.stable.any()
+    # the README's two digits; the certified roots are far more accurate than that
+    np.testing.assert_allclose(sure.abscissa, [0.0017, 0.0094], atol=5e-5)
