@@ -1,19 +1,26 @@
-"""Speed and accuracy of the simulator against JiTCDDE, and the 10,000-plant batch.
+"""Speed and accuracy of the simulator against its best-configured peers, and the batch.
 
 Run with ``make bench`` (or ``.venv/bin/python benchmarks/bench_simulate.py``).
-Every figure is the median of ``REPEATS`` runs in this process, with the peer
-run side by side.  Writes ``benchmarks/results.json``.
+Every time is the median of ``REPEATS`` runs in this process, every peer run
+side by side with ours.  Writes ``benchmarks/results.json``.
 
-Single runs: the reference z_ref is JiTCDDE at rtol 1e-11 (computed once per
-scenario, then cached in ``benchmarks/.cache/`` keyed by the scenario's hash) (its own error is
-about 5 x rtol, see tests/test_reference.py).  Ours is timed at several steps,
-JiTCDDE at several tolerances; the ratio compares the cheapest setting of
-each whose max |z - z_ref| over [0, 20] s is <= 1e-6.
+Single runs, [0, 20] s, compared at every multiple of h = 0.05 s (on our grid
+for every step swept; JiTCDDE lands a step on each; the scipy method of steps
+ends a piece on each):
+
+* the peers and their settings are described in ``benchmarks/peers.py``; each
+  is swept over its settings and the cheapest setting with
+  max |z - z_ref| <= 1e-6 is taken (within one family of settings the sweep
+  goes from loose to tight tolerances and stops at the first that meets it,
+  since tighter ones only cost more);
+* z_ref is independent of the solver judged: JiTCDDE is judged against the
+  DOP853 method of steps at rtol 1e-12, the scipy peer against JiTCDDE on the
+  full model at rtol 1e-11 with every breakpoint landed on, ours against both
+  (the larger error counts).  Both are cached in ``benchmarks/.cache/``.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import platform
@@ -23,18 +30,23 @@ import time
 from pathlib import Path
 
 import numpy as np
-import symengine
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from peers import LeanJitcdde, cached_references, scipy_method_of_steps
+
 import quietloop
 from quietloop import paper
-from quietloop.signals import Sinusoids
 from quietloop.simulate import simulate_batch
-from reference import jitcdde_solve
+
+HERE = Path(__file__).resolve().parent
 
 REPEATS = 3
 TARGET = 1e-6
-HERE = Path(__file__).resolve().parent
+#: a scipy setting whose first run takes longer than this is timed once (noted as repeats = 1)
+SLOW_RUN_S = 10.0
+H = 0.05
+TIMES = np.round(np.arange(401) * H, 12)  # every multiple of h on [0, 20] s
 
 
 def median_time(fn, repeats=REPEATS):
@@ -46,84 +58,131 @@ def median_time(fn, repeats=REPEATS):
     return float(np.median(times)), out
 
 
-def sym(signal):
-    def expr(t):
-        if not isinstance(signal, Sinusoids):
-            return 0
-        return sum(a * symengine.sin(w * t + p) for a, w, p in
-                   zip(signal.amplitudes, signal.frequencies, signal.phases, strict=True))
-    return expr
+def _err(z, ref):
+    return float(np.max(np.abs(np.asarray(z) - ref)))
 
 
-def _max_err_on_common_grid(res, times, ref):
-    """max |z - z_ref| at the reference times that lie on the run's grid (every 0.01 s here),
-    so no interpolation error enters the comparison."""
-    k = np.rint(times / res.dt).astype(int)
-    on_grid = (np.abs(k * res.dt - times) < 1e-9) & (k < res.time.size)
-    return float(np.max(np.abs(res["z0"][k[on_grid]] - ref[on_grid])))
+def _ours_at(res):
+    """z0 of a run at TIMES, which lie on its grid (no interpolation enters)."""
+    k = np.rint(TIMES / res.dt).astype(int)
+    if np.any(np.abs(k * res.dt - TIMES) > 1e-9) or k[-1] >= res.time.size:
+        raise RuntimeError(f"comparison points are not on the grid of dt = {res.dt}")
+    return res["z0"][k]
 
 
-def single(name, scn):
-    loop = scn.loop()
-    x0 = scn.initial_state(loop)
-    iz = loop.states.index("plant.z0")
-    times = np.linspace(0.0, 20.0, 4001)
-    inputs = {k: sym(getattr(scn, k)) for k in ("w", "f") if isinstance(getattr(scn, k), Sinusoids)}
-    wmax = max([max(getattr(scn, k).frequencies) for k in ("w", "f")
-                if isinstance(getattr(scn, k), Sinusoids)] + [1.0])
-    max_step = 2 * np.pi / wmax / 4
-    key = hashlib.sha256(json.dumps(scn.describe(), sort_keys=True).encode()).hexdigest()[:16]
-    cache = HERE / ".cache" / f"ref_{name}_{key}.npy"
-    if cache.exists():
-        ref = np.load(cache)
-        print(f"[{name}] reference: JiTCDDE rtol 1e-11, cached in {cache.name}", flush=True)
-    else:
-        print(f"[{name}] reference: JiTCDDE rtol 1e-11 ...", flush=True)
-        t0 = time.perf_counter()
-        ref = jitcdde_solve(loop, x0, times, inputs=inputs, rtol=1e-11, atol=1e-13,
-                            max_step=max_step)[:, iz]
-        print(f"[{name}]   took {time.perf_counter() - t0:.1f} s", flush=True)
-        cache.parent.mkdir(exist_ok=True)
-        np.save(cache, ref)
-    ours = []
-    h = 0.05
+def _best(curve):
+    ok = [c for c in curve if c["err"] <= TARGET]
+    return min(ok, key=lambda c: c["seconds"]) if ok else None
+
+
+def sweep_ours(name, scn, refs):
+    curve = []
     for div in (10, 25, 50, 100, 200):
-        dt = h / div
+        dt = H / div
 
         def run(dt=dt):
             return scn.simulate(dt=dt, save_every=1)
 
-        scn.simulate(dt=dt)  # warm (numba cache, first-call costs)
+        res = run()  # warm (numba cache, first-call costs)
         secs, res = median_time(run)
-        err = _max_err_on_common_grid(res, times, ref)
-        ours.append({"dt": dt, "seconds": secs, "err": err})
-        print(f"[{name}]   ours dt={dt:.2e}: {secs * 1e3:8.2f} ms  err {err:.2e}", flush=True)
-    peer = []
-    for rtol in (1e-4, 1e-5, 1e-6, 1e-7, 1e-8):
-        def runj(rtol=rtol):
-            return jitcdde_solve(loop, x0, times, inputs=inputs, rtol=rtol, atol=rtol * 1e-2,
-                                 max_step=max_step)[:, iz]
-        runj()  # compile once
-        secs, z = median_time(runj)
-        err = float(np.max(np.abs(z - ref)[::2]))  # the same 0.01 s points as ours
-        peer.append({"rtol": rtol, "seconds": secs, "err": err})
-        print(f"[{name}]   JiTCDDE rtol={rtol:.0e}: {secs * 1e3:8.1f} ms  err {err:.2e}", flush=True)
-    ok_ours = [o for o in ours if o["err"] <= TARGET]
-    ok_peer = [p for p in peer if p["err"] <= TARGET]
-    best_o = min(ok_ours, key=lambda o: o["seconds"]) if ok_ours else None
-    best_p = min(ok_peer, key=lambda p: p["seconds"]) if ok_peer else None
+        z = _ours_at(res)
+        err = max(_err(z, refs["lft"][:, 0]), _err(z, refs["dop853"][:, 0]))
+        path = res.meta.get("path", "direct")
+        curve.append({"dt": dt, "seconds": secs, "err": err, "path": path})
+        print(f"[{name}]   ours dt={dt:.2e} ({path}): {secs * 1e3:8.2f} ms  err {err:.2e}", flush=True)
+    return curve
+
+
+def sweep_jitcdde(name, scn, loop, x0, signals, ref):
+    lean = LeanJitcdde(loop, signals)  # compiled here, outside every timing
+    wmax = max([max(s.frequencies) for s in signals if hasattr(s, "frequencies")] + [1.0])
+    curve = []
+    starts = ("adjust_diff", "step_on_discontinuities") if loop.n_delays else ("adjust_diff",)
+    for start in starts:
+        for max_step in (None, 2 * np.pi / wmax / 4):
+            for rtol in (1e-5, 1e-6, 1e-7, 1e-8, 1e-9):
+                def run(rtol=rtol, start=start, max_step=max_step):
+                    return lean.run(x0, TIMES, rtol, max_step=max_step, start=start)[:, 0]
+                secs, z = median_time(run)
+                err = _err(z, ref)
+                curve.append({"rtol": rtol, "atol": rtol, "start": start, "max_step": max_step,
+                              "seconds": secs, "err": err})
+                print(f"[{name}]   JiTCDDE rtol=atol={rtol:.0e} {start} max_step={max_step}: "
+                      f"{secs * 1e3:8.1f} ms  err {err:.2e}", flush=True)
+                if err <= TARGET:
+                    break
+    return curve
+
+
+def sweep_scipy(name, scn, loop, x0, signals, ref):
+    curve = []
+    methods = ("RK45", "DOP853") if loop.n_delays else ("RK45", "DOP853", "LSODA", "Radau")
+    for method in methods:
+        for rtol in (1e-6, 1e-7, 1e-8, 1e-9):
+            def run(method=method, rtol=rtol):
+                return scipy_method_of_steps(loop, signals, x0, 20.0, TIMES, method, rtol)[:, 0]
+            t0 = time.perf_counter()
+            z = run()
+            first = time.perf_counter() - t0
+            if first > SLOW_RUN_S:
+                secs, reps = first, 1
+            else:
+                secs, z = median_time(run)
+                reps = REPEATS
+            err = _err(z, ref)
+            curve.append({"method": method, "rtol": rtol, "atol": rtol * 1e-2, "seconds": secs,
+                          "repeats": reps, "err": err})
+            print(f"[{name}]   scipy {method} rtol={rtol:.0e}: {secs * 1e3:8.1f} ms ({reps} runs) "
+                  f"err {err:.2e}", flush=True)
+            if err <= TARGET:
+                break
+    return curve
+
+
+JITCDDE_MODEL = ("lean model: plant and filter/observer states only, literal coefficients, only the "
+                 "states read by a delay channel taken in the past (y(i, t - tau)), noise as "
+                 "symengine sin, constant_past(x0), atol = rtol, compiled once (compile time "
+                 "excluded), a step landed on each comparison point")
+SCIPY_MODEL = ("method of steps: one solve_ivp per piece between multiples of the shortest delay "
+               "(and sums of delays, and comparison points), delayed values from the dense output "
+               "of earlier pieces, atol = rtol/100")
+
+
+def single(name, scn, with_scipy=True):
+    loop = scn.loop()
+    x0 = scn.initial_state(loop)
+    signals = [scn.w if n == "w" else scn.f for n in loop.inputs]
+    refs = cached_references(name, scn, TIMES, HERE / ".cache")
+    ref_gap = _err(refs["lft"][:, 0], refs["dop853"][:, 0])
+    print(f"[{name}] max |z_ref(JiTCDDE full, 1e-11) - z_ref(DOP853, 1e-12)| = {ref_gap:.1e}")
+    ours = sweep_ours(name, scn, refs)
+    peer = sweep_jitcdde(name, scn, loop, x0, signals, refs["dop853"][:, 0])
+    spy = sweep_scipy(name, scn, loop, x0, signals, refs["lft"][:, 0]) if with_scipy else []
+    best_o, best_p, best_s = _best(ours), _best(peer), _best(spy)
     ratio = best_p["seconds"] / best_o["seconds"] if best_o and best_p else None
+    ratio_s = best_s["seconds"] / best_o["seconds"] if best_o and best_s else None
     summary = {
         "ours_s": best_o["seconds"] if best_o else None, "ours_err": best_o["err"] if best_o else None,
-        "ours_dt": best_o["dt"] if best_o else None,
+        "ours_dt": best_o["dt"] if best_o else None, "ours_path": best_o["path"] if best_o else None,
         "jitcdde_s": best_p["seconds"] if best_p else None,
         "jitcdde_err": best_p["err"] if best_p else None,
         "jitcdde_rtol": best_p["rtol"] if best_p else None,
-        "ratio": ratio, "curve_ours": ours, "curve_jitcdde": peer,
+        "ratio": ratio,
+        "scipy_s": best_s["seconds"] if best_s else None,
+        "scipy_err": best_s["err"] if best_s else None,
+        "ratio_scipy": ratio_s,
+        "reference_gap": ref_gap,
+        "peer_config": {
+            "jitcdde": {"model": JITCDDE_MODEL, **(best_p or {})},
+            "scipy": {"model": SCIPY_MODEL, **(best_s or {})} if with_scipy else
+            {"model": SCIPY_MODEL, "skipped": "not run (--no-scipy)"},
+        },
+        "curve_ours": ours, "curve_jitcdde": peer, "curve_scipy": spy,
     }
     print(f"[{name}] at max|z - z_ref| <= {TARGET:g}: ours {summary['ours_s']} s, JiTCDDE "
-          f"{summary['jitcdde_s']} s -> JiTCDDE/ours = {ratio if ratio is None else round(ratio, 1)}",
-          flush=True)
+          f"{summary['jitcdde_s']} s, scipy {summary['scipy_s']} s -> JiTCDDE/ours = "
+          f"{ratio if ratio is None else round(ratio, 1)}, scipy/ours = "
+          f"{ratio_s if ratio_s is None else round(ratio_s, 1)}", flush=True)
     return summary
 
 
@@ -149,24 +208,35 @@ def batch(plants=10_000, dt=1e-3):
             "fraction_unstable": res.fraction_unstable}
 
 
-def main():
-    import jitcdde
+def main(argv=None):
+    import argparse
 
+    import jitcdde
+    import scipy
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--no-scipy", action="store_true", help="skip the (slow) scipy peer")
+    ap.add_argument("--only", nargs="*", help="parts to run: fig1 table1_r5 table1_hgo batch campaign")
+    args = ap.parse_args(argv)
+    parts = set(args.only or ["fig1", "table1_r5", "table1_hgo", "batch", "campaign"])
     info = {"machine": platform.platform(), "processor": platform.processor(), "cpus": os.cpu_count(),
-            "python": platform.python_version(), "numpy": np.__version__,
+            "python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__,
             "quietloop": quietloop.__version__, "jitcdde": getattr(jitcdde, "__version__", "?")}
     print(json.dumps(info, indent=1))
     out = {"info": info, "single": {}}
     for name, scn in (("fig1", paper.fig1_scenario()),
                       ("table1_r5", paper.table1_scenario("proposed_r5")),
                       ("table1_hgo", paper.table1_scenario("hgo"))):
-        out["single"][name] = single(name, scn)
-    out["batch"] = batch()
+        if name in parts:
+            out["single"][name] = single(name, scn, with_scipy=not args.no_scipy)
+    if "batch" in parts:
+        out["batch"] = batch()
     (HERE / "results.json").write_text(json.dumps(out, indent=2))
-    print("\nratios JiTCDDE/ours at equal accuracy (<= 1e-6):")
+    print("\nratios at equal accuracy (<= 1e-6): JiTCDDE/ours, scipy/ours")
     for name, s in out["single"].items():
-        print(f"  {name:12s} {s['ratio']}")
-    print(f"batch: {out['batch']}")
+        print(f"  {name:12s} {s['ratio']}  {s['ratio_scipy']}")
+    if "batch" in out:
+        print(f"batch: {out['batch']}")
     print(f"written {HERE / 'results.json'}")
 
 
