@@ -71,8 +71,9 @@ def test_delay_loop_converges_at_the_stencil_order(interpolation, order, ks):
     # compare against a very fine run; the observed order must be the stencil's
     sys = DelaySystem([[-1.0]], [[1.0]], [[1.0]], B2=[[-2.0, 3.0]], C2=[[1.0], [1.0]],
                       tau=[0.5, 0.8], inputs=["u"], outputs=["x"])
+    # the direct path: the split one takes the input out and steps coarser after the transient
     args = dict(inputs={"u": Sinusoids([1.0], [1.0])}, x0=[0.5], history=0.2,
-                interpolation=interpolation)
+                interpolation=interpolation, path="direct")
     fine = simulate(sys, 5.0, dt=0.1 / 320, **args)
     errs = []
     for k in ks:  # coarse enough to stay above round-off (~1e-13)

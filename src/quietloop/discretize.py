@@ -117,5 +117,5 @@ def stencil_weights(
     for ns in sets:
         r = ns.size
         Vinv = np.linalg.inv(np.vander(ns, r, increasing=True))  # a_p = sum_j Vinv[p, j] g_j
-        out.append(np.stack([sum(Psi[p] * Vinv[p, j] for p in range(r)) for j in range(r)]))
+        out.append(np.einsum("pj,pnm->jnm", Vinv, np.asarray(Psi[:r])))
     return Phi, out

@@ -36,6 +36,7 @@ from ..systems import DelaySystem
 from .grid import aligned_step, breakpoint_mask, delay_steps
 from .kernel import STATUS_DIVERGED, STATUS_NONFINITE, run_kernel, stencil_offsets, stencil_widths
 from .result import SimulationResult
+from .split import plan_split, split_run
 
 __all__ = ["default_step", "simulate"]
 
@@ -43,6 +44,7 @@ _MAX_EXO_STATES = 256
 _CACHE_EXO_VALUES = 8_000_000
 _NODES = {"cubic": 4, "quintic": 6}
 _EXO_CHUNK = 16384
+_PATHS = ("auto", "split", "direct")
 
 
 def default_step(system: DelaySystem, t_final: float) -> float:
@@ -367,6 +369,7 @@ def simulate(
     threshold: float = 1e8,
     exact_inputs: bool | None = None,
     interpolation: str = "quintic",
+    path: str = "auto",
 ) -> SimulationResult:
     """Simulate a retarded delay system on a fixed grid aligned with its delays.
 
@@ -399,6 +402,16 @@ def simulate(
         Polynomial through which delayed signals are interpolated (4 or 6
         nodes): O(dt^4) or O(dt^6) accuracy; the default step
         :func:`default_step` is chosen for "quintic" (the default).
+    path : {"auto", "split", "direct"}, optional
+        ``"split"`` takes the exact forced response of sinusoid/constant
+        inputs out of the step and integrates only the homogeneous remainder,
+        on ``dt`` for the first delay intervals and on a coarse step set by
+        the remainder's smoothness after them (:mod:`quietloop.simulate.split`);
+        ``"direct"`` integrates the whole solution on ``dt``.  ``"auto"``
+        (default) takes the split path where it applies: a loop with delays,
+        inputs that are sums of tones, a constant history, and no input
+        frequency near a characteristic root.  The result's ``path`` says
+        which ran, ``meta["path_reason"]`` why.
 
     Returns
     -------
@@ -428,14 +441,35 @@ def simulate(
         raise ParameterError(invalid("interpolation", interpolation, "is not a known scheme",
                                      f"use one of {sorted(_NODES)}"))
     nodes = _NODES[interpolation]
+    if path not in _PATHS:
+        raise ParameterError(invalid("path", path, "is not a known path", f"use one of {list(_PATHS)}"))
     step = default_step(system, t_final) if dt is None else aligned_step(system.tau, dt, dt)
+    signals = _signals(system, inputs)
+    x_init = _state_vector(system, x0)
+    coarse: dict[str, Any] = {}
     with single_threaded_blas():
-        grid = prepare_grid(system, t_final, step, nodes, history)
-        plan = plan_inputs(system, _signals(system, inputs), grid.t, exact_inputs)
-        run = integrate(system, grid, plan, _state_vector(system, x0), threshold, save_every)
-        t, U, k_end, status = grid.t, plan.U, run.k_end, run.status
-        X, idx = run.X, run.idx
-        Y = X @ system.C1.T + U[idx] @ system.D11.T + run.V @ system.D12.T
+        grid = prepare_grid(system, t_final, step, nodes, history)  # validates the history
+        forced, reason = None, "path='direct' asked for"
+        if path != "direct":
+            if exact_inputs is False:
+                reason = "exact_inputs=False asked for interpolated inputs"
+            else:
+                forced, hist_c, reason = plan_split(system, signals, history)
+            if forced is None and path == "split":
+                raise ParameterError(invalid("path", path, f"cannot run here: {reason}",
+                                             'use path="auto" or "direct"'))
+        if forced is not None:
+            run = _run_split(system, grid, forced, hist_c, x_init, threshold, save_every)
+            t, k_end, status, idx, X, V, U_idx, coarse = grid.t, *run
+            how = {name: "exact (forced response)" for name in system.inputs}
+        else:
+            plan = plan_inputs(system, signals, grid.t, exact_inputs)
+            run = integrate(system, grid, plan, x_init, threshold, save_every)
+            t, k_end, status = grid.t, run.k_end, run.status
+            X, idx, V = run.X, run.idx, run.V
+            U_idx = plan.U[idx]
+            how = plan.how
+        Y = X @ system.C1.T + U_idx @ system.D11.T + V @ system.D12.T
     status_name = {STATUS_DIVERGED: "diverged", STATUS_NONFINITE: "nonfinite"}.get(status, "ok")
     if status == STATUS_NONFINITE:
         keep = np.all(np.isfinite(X), axis=1)
@@ -450,6 +484,32 @@ def simulate(
         t_final=float(t_final),
         dt=float(step),
         threshold=float(threshold),
-        meta={"inputs": plan.how, "steps": grid.N, "delay_steps": grid.m.tolist(),
-              "save_every": save_every, "interpolation": interpolation},
+        meta={"inputs": how, "steps": grid.N, "delay_steps": grid.m.tolist(),
+              "save_every": save_every, "interpolation": interpolation,
+              "path": "split" if forced is not None else "direct", "path_reason": reason, **coarse},
+        path="split" if forced is not None else "direct",
     )
+
+
+def _run_split(system, grid, forced, hist_c, x_init, threshold, save_every):
+    """The split path on ``grid``: (k_end, status, saved indices, states, delayed signals, meta)."""
+    cache: dict[float, Any] = {}
+
+    def weights(h: float) -> Any:
+        if h not in cache:
+            cache[h] = _delay_weights(system, h, grid.nodes)
+        return cache[h]
+
+    run = split_run(system, grid, forced, hist_c, x_init, threshold, save_every, weights)
+    idx = save_every * np.arange(run.k_end // save_every + 1)
+    t = grid.t
+    Xp, U, Vp = forced.at(t[idx], system.tau)
+    X = Xp + run.Xh
+    V = np.empty((idx.size, system.n_delays))
+    for c in range(system.n_delays):
+        j = idx - grid.m[c]
+        past = j >= 0
+        V[~past, c] = hist_c[c]
+        V[past, c] = Vp[past, c] + run.Sh[j[past], c]
+    meta = {"coarse_step": float(grid.step * run.coarse), "t_switch": run.t_switch}
+    return run.k_end, run.status, idx, X, V, U, meta

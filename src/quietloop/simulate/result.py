@@ -68,6 +68,9 @@ class SimulationResult:
         Divergence threshold on max |x_i|.
     meta : dict
         Free-form details (inputs, step choice).
+    path : str
+        ``"split"`` (forced response taken out of the step) or ``"direct"``; see
+        :func:`quietloop.simulate.simulate`.
     """
 
     time: np.ndarray
@@ -80,6 +83,7 @@ class SimulationResult:
     dt: float
     threshold: float
     meta: dict[str, Any] = field(default_factory=dict)
+    path: str = "direct"
 
     @property
     def ok(self) -> bool:
