@@ -37,7 +37,7 @@ from peers import LeanJitcdde, cached_references, scipy_method_of_steps
 
 import quietloop
 from quietloop import paper
-from quietloop.simulate import simulate_batch
+from quietloop.campaign import simulate_batch
 
 HERE = Path(__file__).resolve().parent
 

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from quietloop import ParameterError, paper
+from quietloop.campaign import batch as batch_module
+from quietloop.campaign import simulate_batch
 from quietloop.plant import ParameterBox
-from quietloop.simulate import simulate_batch
 
 
 @pytest.fixture(scope="module")
@@ -24,6 +25,7 @@ def test_batch_equals_single_runs(fig1):
         np.testing.assert_allclose(sup_e, [single.sup(f"e{i}", 2.0) for i in range(4)], rtol=1e-9)
         np.testing.assert_allclose(sup_z, [single.sup(f"z{i}", 2.0) for i in range(4)], rtol=1e-9)
     assert res.stable.all() and np.isnan(res.abscissa).all()
+    assert set(res.path) == {"split"}
 
 
 def test_two_workers_give_the_same_numbers(fig1):
@@ -57,3 +59,25 @@ def test_bad_arguments(fig1):
         simulate_batch(fig1, samples=0)
     with pytest.raises(ParameterError, match="points"):
         simulate_batch(fig1, points=np.zeros((2, 3)))
+
+
+def test_the_verdict_is_one_swappable_function(fig1, monkeypatch):
+    pts = fig1.box.sample(3, seed=7)
+    env = simulate_batch(fig1, points=pts, dt=1e-3, workers=1, verdict="envelope")
+    assert env.verdict == "envelope" and env.stable.all()
+    # a stand-in for the certified test (same contract as point_stability): it decides alone,
+    # the envelope verdict is kept beside it
+    calls = []
+
+    def stand_in(box, law, points):
+        calls.append(np.array(points))
+        return np.array([False, True, True])
+
+    monkeypatch.setattr(batch_module, "_certified_test", lambda: stand_in)
+    cert = simulate_batch(fig1, points=pts, dt=1e-3, workers=1)
+    assert cert.verdict == "certificate" and cert.stable.tolist() == [False, True, True]
+    assert cert.envelope_stable.all()
+    np.testing.assert_array_equal(calls[0], pts)
+    monkeypatch.setattr(batch_module, "_certified_test", lambda: None)
+    with pytest.raises(ParameterError, match="verdict"):
+        simulate_batch(fig1, points=pts, dt=1e-3, workers=1, verdict="certificate")

@@ -29,6 +29,7 @@ with the Vandermonde matrix ``V[j, p] = theta_j^p``.
 
 from __future__ import annotations
 
+from functools import lru_cache
 from math import factorial
 
 import numpy as np
@@ -110,12 +111,20 @@ def stencil_weights(
     Phi : ndarray, shape (n, n)
     weights : list of ndarray, each (len(nodes), n, m)
     """
-    sets = [np.asarray(ns, dtype=float) for ns in node_sets]
-    degree = max(ns.size for ns in sets) - 1
+    sets = [tuple(float(v) for v in np.asarray(ns, dtype=float)) for ns in node_sets]
+    degree = max(len(ns) for ns in sets) - 1
     Phi, Psi = polynomial_input_integrals(A, B, dt, degree)
+    P = np.asarray(Psi)
     out = []
     for ns in sets:
-        r = ns.size
-        Vinv = np.linalg.inv(np.vander(ns, r, increasing=True))  # a_p = sum_j Vinv[p, j] g_j
-        out.append(np.einsum("pj,pnm->jnm", Vinv, np.asarray(Psi[:r])))
+        Vinv = _vandermonde_inverse(ns)  # a_p = sum_j Vinv[p, j] g_j
+        out.append(np.einsum("pj,pnm->jnm", Vinv, P[: len(ns)]))
     return Phi, out
+
+
+@lru_cache(maxsize=256)
+def _vandermonde_inverse(nodes: tuple[float, ...]) -> np.ndarray:
+    """Inverse of the increasing Vandermonde matrix of ``nodes`` (cached: it depends on them only)."""
+    inv = np.linalg.inv(np.vander(np.array(nodes), len(nodes), increasing=True))
+    inv.flags.writeable = False
+    return inv

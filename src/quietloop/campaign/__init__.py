@@ -1,5 +1,8 @@
 """Campaigns: Monte Carlo and grid sweeps of a scenario, resumable, local or on Dask.
 
+:func:`simulate_batch` runs one design on many plants of the box on a shared
+grid (the fast path every campaign point goes through).
+
 A campaign (:class:`Campaign`, from a TOML file with :func:`load_campaign`;
 format in :mod:`quietloop.campaign.files`) samples the box Xi with a seed and
 sweeps any scenario entry on a grid.  :func:`run_campaign` computes its
@@ -18,6 +21,7 @@ Example
 >>> run_campaign(c, "out/c.sqlite", SerialExecutor()).fraction_unstable  # doctest: +SKIP
 """
 
+from .batch import BatchResult, simulate_batch, stability_verdict
 from .executors import DaskExecutor, Executor, LocalExecutor, SerialExecutor
 from .files import PACKAGED_CAMPAIGNS, campaign_from_dict, load_campaign
 from .point import result_fields, run_chunk, run_point
@@ -28,6 +32,7 @@ from .summary import CampaignSummary
 
 __all__ = [
     "PACKAGED_CAMPAIGNS",
+    "BatchResult",
     "Campaign",
     "CampaignStore",
     "CampaignSummary",
@@ -49,4 +54,6 @@ __all__ = [
     "run_campaign",
     "run_chunk",
     "run_point",
+    "simulate_batch",
+    "stability_verdict",
 ]

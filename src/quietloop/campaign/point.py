@@ -19,7 +19,7 @@ from ..config import scenario_from_dict
 from ..errors import ParameterError
 from .spec import Point, PointOptions, apply_overrides
 
-__all__ = ["PointFunction", "result_fields", "run_chunk", "run_point"]
+__all__ = ["PointFunction", "result_fields", "run_chunk", "run_point", "run_points"]
 
 #: signature of a point function: (scenario dict, point, options) -> result row
 PointFunction = Callable[[Mapping[str, Any], Point, PointOptions], dict[str, Any]]
@@ -50,6 +50,110 @@ def _trajectory(res: Any, order: int) -> bytes:
     buf = io.BytesIO()
     np.savez_compressed(buf, t=res.time, **{n: res[n] for n in names})
     return buf.getvalue()
+
+
+def _trajectory_arrays(t: np.ndarray, Y: np.ndarray, order: int) -> bytes:
+    names = [f"z{i}" for i in range(order)] + [f"e{i}" for i in range(order)] + ["u"]
+    buf = io.BytesIO()
+    np.savez_compressed(buf, t=t, **{n: Y[:, i] for i, n in enumerate(names)})
+    return buf.getvalue()
+
+
+def run_points(scenario: Mapping[str, Any], points: Sequence[Point],
+               options: PointOptions | None = None) -> list[dict[str, Any]]:
+    """Rows of :func:`run_point` for many points at once, on the batch path.
+
+    Points with the same grid values share one scenario, one grid and one
+    worker loop (:mod:`quietloop.campaign.batch`): the per-point cost is that
+    of ``simulate_batch`` per plant.  The step is the scenario's ``dt`` or the
+    library's default for the group's first plant; the verdict is
+    :func:`quietloop.campaign.batch.stability_verdict` (the certified test
+    where installed, else the envelope with ``options.growth_tol``).
+
+    Parameters
+    ----------
+    scenario : mapping
+        The campaign's scenario dict.
+    points : sequence of Point
+    options : PointOptions, optional
+
+    Returns
+    -------
+    list of dict
+        One row per point, in order, with the fields of :func:`run_point`.
+    """
+    from ..simulate.engine import _NODES, default_step
+    from ..simulate.grid import aligned_step
+    from .batch import _chunk
+
+    options = PointOptions() if options is None else options
+    groups: dict[str, list[int]] = {}
+    for i, p in enumerate(points):
+        groups.setdefault(json.dumps(p.grid_overrides(), sort_keys=True, default=str), []).append(i)
+    rows: list[dict[str, Any] | None] = [None] * len(points)
+    nan = float("nan")
+    for members in groups.values():
+        overrides = points[members[0]].grid_overrides()
+        scn = scenario_from_dict(apply_overrides(scenario, overrides),
+                                 source=f"point {points[members[0]].index}")
+        order = scn.plant.gamma
+        valid, coords = [], []
+        for i in members:
+            p = points[i]
+            row: dict[str, Any] = {"index": p.index, "grid_index": p.grid_index}
+            row.update({name: float(v) for name, v in p.box})
+            row.update(overrides)
+            rows[i] = row
+            try:
+                if p.box:
+                    scn.box.plant_at(dict(p.box))
+            except ParameterError as exc:
+                row.update({k: nan for k in result_fields(order)})
+                row.update(status="invalid", stable=False, message=str(exc))
+                continue
+            valid.append(i)
+            coords.append([dict(p.box)[n] for n in scn.box.names] if p.box else [scn.plant.k])
+        if not valid:
+            continue
+        box = scn.box if points[valid[0]].box else _point_box(scn)
+        pts = np.array(coords, dtype=float).reshape(len(valid), box.dimension)
+        first = closed_loop_of(scn, box, pts[0])
+        step = (default_step(first, scn.t_final) if scn.dt is None else
+                aligned_step(first.tau, scn.dt, scn.dt))
+        t0, t1 = options.late_window or (scn.t_final / 2, scn.t_final)
+        out = _chunk((scn, box, pts, step, _NODES["quintic"], (t0, t1), scn.t_final, 1e8,
+                      options.save_every, False, "auto", options.growth_tol,
+                      options.keep_trajectories, "auto"))
+        for j, i in enumerate(valid):
+            row = rows[i]
+            for k in range(order):
+                row[f"sup_z{k}"] = float(out["sup_z"][j][k])
+            for k in range(order):
+                row[f"sup_e{k}"] = float(out["sup_e"][j][k])
+            ok = out["finished"][j]
+            row["sup_u"] = float(out["sup_u"][j])
+            row.update(growth_rate=float(out["growth"][j]), t_end=float(out["t_end"][j]),
+                       status=out["status"][j], stable=bool(out["stable"][j]),
+                       message="" if ok else f"{out['status'][j]}: max |x| exceeded 1e+08 at t = "
+                       f"{out['t_end'][j]:.6g} s (of {scn.t_final:g} s requested)")
+            if options.keep_trajectories:
+                t, Y = out["outputs"][j]
+                row["trajectory"] = _trajectory_arrays(t, Y, order)
+    return rows  # type: ignore[return-value]
+
+
+def _point_box(scn: Any) -> Any:
+    """A one-point box at the scenario's own plant, for points without box coordinates."""
+    from ..plant import ParameterBox
+
+    return ParameterBox(scn.plant, {"k": (scn.plant.k, scn.plant.k)})
+
+
+def closed_loop_of(scn: Any, box: Any, point: np.ndarray) -> Any:
+    """The closed loop at a box point."""
+    from ..control import closed_loop
+
+    return closed_loop(box.plant_at(point), scn.law)
 
 
 def run_point(scenario: Mapping[str, Any], point: Point,
@@ -136,7 +240,10 @@ def run_chunk(function: PointFunction, scenario: Mapping[str, Any] | str, points
         ``{"rows": [...], "worker": "host:pid"}``.
     """
     data = json.loads(scenario) if isinstance(scenario, str) else scenario
-    rows = [function(data, p, options) for p in points]
+    if function is run_point:  # the batch path: one grid per chunk and design
+        rows = run_points(data, points, options)
+    else:
+        rows = [function(data, p, options) for p in points]
     for row in rows:  # plain floats travel and store best
         for k, v in row.items():
             if isinstance(v, np.floating):

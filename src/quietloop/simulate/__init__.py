@@ -1,7 +1,6 @@
-"""Time-domain simulation of retarded delay systems."""
+"""Time-domain simulation of retarded delay systems (many plants at once: :mod:`quietloop.campaign.batch`)."""
 
-from .batch import BatchResult, simulate_batch
 from .engine import default_step, simulate
 from .result import SimulationResult
 
-__all__ = ["BatchResult", "SimulationResult", "default_step", "simulate", "simulate_batch"]
+__all__ = ["SimulationResult", "default_step", "simulate"]

@@ -491,25 +491,27 @@ def simulate(
     )
 
 
-def _run_split(system, grid, forced, hist_c, x_init, threshold, save_every):
-    """The split path on ``grid``: (k_end, status, saved indices, states, delayed signals, meta)."""
-    cache: dict[float, Any] = {}
+def _run_split(system, grid, forced, hist_c, x_init, threshold, save_every, weights=None):
+    """The split path on ``grid``: (k_end, status, saved indices, states, delayed signals,
+    inputs, meta)."""
+    if weights is None:
+        cache: dict[float, Any] = {}
 
-    def weights(h: float) -> Any:
-        if h not in cache:
-            cache[h] = _delay_weights(system, h, grid.nodes)
-        return cache[h]
+        def weights(h: float) -> Any:
+            if h not in cache:
+                cache[h] = _delay_weights(system, h, grid.nodes)
+            return cache[h]
 
-    run = split_run(system, grid, forced, hist_c, x_init, threshold, save_every, weights)
+    run = split_run(system, grid, forced, hist_c, x_init, threshold, weights)
     idx = save_every * np.arange(run.k_end // save_every + 1)
     t = grid.t
     Xp, U, Vp = forced.at(t[idx], system.tau)
-    X = Xp + run.Xh
+    X = Xp + run.states(idx)
     V = np.empty((idx.size, system.n_delays))
     for c in range(system.n_delays):
         j = idx - grid.m[c]
         past = j >= 0
         V[~past, c] = hist_c[c]
-        V[past, c] = Vp[past, c] + run.Sh[j[past], c]
-    meta = {"coarse_step": float(grid.step * run.coarse), "t_switch": run.t_switch}
+        V[past, c] = Vp[past, c] + run.channels(j[past], c)
+    meta = {"coarse_step": float(grid.step * run.M), "t_switch": run.t_switch}
     return run.k_end, run.status, idx, X, V, U, meta

@@ -40,13 +40,15 @@ Fallbacks (``plan_split`` returns the reason, the result says ``path="direct"``)
 an input without a closed-form sum of tones (band-limited with many tones,
 sampled, function signals), a history given as a function, a loop without
 delays (the direct path is already exact for these inputs), and a frequency
-close to a characteristic root, judged by ``sigma_min(M(jw)) < _RESONANCE (w +
-||A|| + sum_c ||B2_c|| ||C2_c||)``: there ``x_p`` and ``x_h`` would be large and cancel.
+close to a characteristic root that the input excites, judged by the amplification
+``||rhs_w|| / ||X_w|| < _RESONANCE (w + ||A|| + sum_c ||B2_c|| ||C2_c||)``: there ``x_p``
+and ``x_h`` would be large and cancel.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -59,7 +61,7 @@ from .kernel import run_kernel
 
 __all__ = ["ForcedResponse", "plan_split", "signal_tones", "split_run"]
 
-#: sigma_min(M(j w)) relative to the size of its terms below which w counts as resonant.
+#: ||rhs|| / ||X_w|| relative to the size of M(j w)'s terms below which w counts as resonant.
 _RESONANCE = 1e-7
 #: More distinct input frequencies than this: the direct path (the exact generator) runs.
 _MAX_TONES = 64
@@ -113,7 +115,7 @@ class ForcedResponse:
     U : ndarray, shape (k, m), complex
         Input phasors.
     conditioning : float
-        Smallest ``sigma_min(M(j w))`` over the frequencies, relative to the size of its terms.
+        Smallest ``||rhs_w|| / ||X_w||`` over the frequencies, relative to the size of M's terms.
     """
 
     omegas: np.ndarray
@@ -175,20 +177,27 @@ def plan_split(
     X = np.zeros((omegas.size, n), dtype=complex)
     U = np.array([tones[w] for w in omegas]).reshape(omegas.size, system.n_inputs)
     worst = np.inf
-    # M(jw) = jw I - A - B2 E C2 is judged against the size of its terms: a small
-    # sigma_min relative to them means jw is close to a root (and x_p, x_h would cancel)
-    terms = np.linalg.norm(A, 2) + sum(np.linalg.norm(B2[:, c]) * np.linalg.norm(C2[c])
-                                       for c in range(system.n_delays))
+    # The forced response is judged by its amplification against the size of M's terms:
+    # ||rhs|| / ((w + ||A|| + sum_c ||B2_c|| ||C2_c||) ||X||) small means jw is close to a root
+    # that the input excites, and x_p and x_h would be large and cancel.
+    terms = np.linalg.norm(A) + float(np.sum(np.linalg.norm(B2, axis=0) * np.linalg.norm(C2, axis=1)))
     for k, w in enumerate(omegas):
         E = np.exp(-1j * w * system.tau)
         M = 1j * w * np.eye(n) - A - (B2 * E[None, :]) @ C2
-        ratio = np.linalg.svd(M, compute_uv=False)[-1] / (w + terms)
+        rhs = (B1 + (B2 * E[None, :]) @ D21) @ U[k]
+        try:
+            X[k] = np.linalg.solve(M, rhs)
+        except np.linalg.LinAlgError:
+            X[k] = np.inf
+        size = float(np.linalg.norm(X[k]))
+        ratio = float(np.linalg.norm(rhs)) / ((w + terms) * size) if size > 0 else np.inf
+        if not np.isfinite(size):
+            ratio = 0.0
         worst = min(worst, ratio)
         if not ratio >= _RESONANCE:
             return None, None, (f"input frequency {w:g} rad/s is near a characteristic root "
-                                f"(sigma_min(M(jw)) = {ratio:.1e} of its terms' size, below "
-                                f"{_RESONANCE:g})")
-        X[k] = np.linalg.solve(M, (B1 + (B2 * E[None, :]) @ D21) @ U[k])
+                                f"(amplification: ||rhs|| / ||x_p|| = {ratio:.1e} of the size of "
+                                f"M(jw)'s terms, below {_RESONANCE:g})")
     S = X @ C2.T + U @ D21.T
     return ForcedResponse(omegas, X, S, U, float(worst)), hist, "split"
 
@@ -211,18 +220,23 @@ def history_forcing(
         _, Psi = polynomial_input_integrals(system.A, B2, dt, 0)
         for c in range(q):
             F[: min(m[c], N)] += Psi[0][:, c] * hist[c]
-    for w, Sw in zip(forced.omegas, forced.S, strict=True):
-        # int_0^dt e^{A(dt-s)} B2 e^{j w s} ds from one complex exponential of [[A, B2], [0, jw I]]
-        big = np.zeros((n + q, n + q), dtype=complex)
-        big[:n, :n] = system.A * dt
-        big[:n, n:] = B2 * dt
-        big[n:, n:] = 1j * w * dt * np.eye(q)
-        W = expm(big)[:n, n:]  # (n, q)
-        phase = np.exp(1j * w * ks)  # e^{j w t_k}
-        for c in range(q):
-            coef = W[:, c] * (-Sw[c] * np.exp(-1j * w * system.tau[c]))  # phi_h = -s_p shifted
-            kc = min(int(m[c]), N)
-            F[:kc] += np.real(np.outer(phase[:kc], coef))
+    k = forced.omegas.size
+    if k == 0:
+        return F
+    # int_0^dt e^{A(dt-s)} B2 e^{j w s} ds for every tone from ONE complex exponential of
+    # [[A, B2, B2, ...], [0, j w_1 I, 0, ...], [0, 0, j w_2 I, ...], ...]
+    big = np.zeros((n + k * q, n + k * q), dtype=complex)
+    big[:n, :n] = system.A * dt
+    for i, w in enumerate(forced.omegas):
+        big[:n, n + i * q: n + (i + 1) * q] = B2 * dt
+        big[n + i * q: n + (i + 1) * q, n + i * q: n + (i + 1) * q] = 1j * w * dt * np.eye(q)
+    Wall = expm(big)[:n, n:]
+    for c in range(q):
+        kc = min(int(m[c]), N)
+        # phi_h,c(t - tau_c) = -Re sum_w S_wc e^{-j w tau_c} e^{j w t} on the first m_c steps
+        coef = np.stack([Wall[:, i * q + c] * (-forced.S[i, c] * np.exp(-1j * w * system.tau[c]))
+                         for i, w in enumerate(forced.omegas)])  # (k, n)
+        F[:kc] += np.real(np.exp(1j * np.outer(ks[:kc], forced.omegas)) @ coef)
     return F
 
 
@@ -237,6 +251,7 @@ def _kernel(system, Phi, F, Gam, widths, bases, m, hist, mask_lb, mask_rb, x_ini
     return status, k_end, X, S
 
 
+@lru_cache(maxsize=64)
 def _lagrange_table(nodes: int, M: int) -> np.ndarray:
     """``T[d, r, i]``: weight of node i at x = d + r/M for nodes at 0..nodes-1."""
     x = np.arange(nodes)[:, None] + np.arange(M)[None, :] / M
@@ -245,6 +260,7 @@ def _lagrange_table(nodes: int, M: int) -> np.ndarray:
         for ll in range(nodes):
             if ll != i:
                 table[:, :, i] *= (x - ll) / (i - ll)
+    table.flags.writeable = False
     return table
 
 
@@ -254,6 +270,14 @@ def _interpolate(Y: np.ndarray, offsets: np.ndarray, M: int, nodes: int) -> np.n
     nodes = min(nodes, count)
     half = nodes // 2 - 1
     table = _lagrange_table(nodes, M)
+    if offsets.size * 4 < count * M:  # few points: gather their stencils
+        j0, r = np.divmod(offsets, M)
+        a = np.clip(j0 - half, 0, count - nodes)
+        W = table[np.minimum(j0 - a, nodes - 1), r]
+        out = W[:, :1] * Y[a]
+        for i in range(1, nodes):
+            out += W[:, i: i + 1] * Y[a + i]
+        return out
     full = np.empty((count * M, cols))
     inner = count - nodes + 1  # coarse intervals whose centred stencil fits
     win = np.lib.stride_tricks.sliding_window_view(Y, nodes, axis=0)  # (inner, cols, nodes)
@@ -267,19 +291,44 @@ def _interpolate(Y: np.ndarray, offsets: np.ndarray, M: int, nodes: int) -> np.n
 
 @dataclass(frozen=True)
 class SplitRun:
-    """Remainder on the fine grid's saved points, with how it was stepped."""
+    """The remainder: fine samples up to ``K1``, coarse ones (every ``M`` fine steps) after."""
 
     status: int
-    k_end: int
-    Xh: np.ndarray  # x_h at the saved fine indices
-    Sh: np.ndarray  # s_h at every fine index up to k_end (for the delayed outputs)
-    coarse: int  # M: coarse step = M dt (1: fine throughout)
+    k_end: int  # last fine index reached
+    K1: int
+    M: int  # coarse step = M dt (1: no coarse phase)
+    X1: np.ndarray  # x_h at fine indices 0..K1 (0..k_end without a coarse phase)
+    S1: np.ndarray
+    X2: np.ndarray | None  # x_h at fine indices K1 + M j
+    S2: np.ndarray | None
     t_switch: float
+
+    def _at(self, fine: np.ndarray, Y1: np.ndarray, Y2: np.ndarray | None) -> np.ndarray:
+        # fine indices <= K1 are fine samples, later ones interpolate the coarse samples
+        fine = np.asarray(fine, dtype=np.int64)
+        if Y2 is None:
+            return Y1[fine]
+        out = np.empty((fine.size, Y1.shape[1]))
+        early = fine <= self.K1
+        out[early] = Y1[fine[early]]
+        out[~early] = _interpolate(Y2, fine[~early] - self.K1, self.M, _OUT_NODES)
+        return out
+
+    def states(self, fine: np.ndarray) -> np.ndarray:
+        """``x_h`` at fine grid indices (<= k_end)."""
+        return self._at(fine, self.X1, self.X2)
+
+    def channels(self, fine: np.ndarray, c: int | None = None) -> np.ndarray:
+        """``s_h`` at fine grid indices (<= k_end): every channel, or channel ``c`` (1-D)."""
+        if c is None:
+            return self._at(fine, self.S1, self.S2)
+        sl = slice(c, c + 1)
+        return self._at(fine, self.S1[:, sl], None if self.S2 is None else self.S2[:, sl])[:, 0]
 
 
 def split_run(
     system: DelaySystem, grid: Any, forced: ForcedResponse, hist: np.ndarray, x0: np.ndarray,
-    threshold: float, save_every: int, delay_weights: Any,
+    threshold: float, delay_weights: Any,
 ) -> SplitRun:
     """Integrate the remainder on ``grid`` (fine) and, after the breakpoints, on a coarse step."""
     from .engine import _piece_bounds
@@ -303,8 +352,7 @@ def split_run(
     status, k_end, X1, S1 = _kernel(system, Phi, F1, Gam, widths, bases, m, zeros_hist, lb, rb,
                                     xh0, threshold)
     if status != 0 or K1 == N:
-        idx = save_every * np.arange(k_end // save_every + 1)
-        return SplitRun(status, k_end, X1[idx], S1[: k_end + 1], 1, float(grid.t[K1]))
+        return SplitRun(status, k_end, K1, 1, X1, S1, None, None, float(grid.t[K1]))
     scale = max(float(np.max(np.abs(S1))), float(np.max(np.abs(forced.S))) if forced.S.size else 0.0,
                 1e-300)
     chosen = None
@@ -333,18 +381,10 @@ def split_run(
         F[:K1] = F1
         status, k_end, X, S = _kernel(system, Phi, F, Gam, widths, bases, m, zeros_hist, lb, rb,
                                       xh0, threshold)
-        idx = save_every * np.arange(k_end // save_every + 1)
-        return SplitRun(status, k_end, X[idx], S[: k_end + 1], 1, float(grid.t[N]))
+        return SplitRun(status, k_end, N, 1, X, S, None, None, float(grid.t[N]))
     M, N2, st2, k2, X2, S2 = chosen
     # the coarse points are fine points K1 + M j; the fine end is the last coarse point reached
     # (or N when phase 2 finished: the fine grid may end between coarse points)
     k_end = K1 + M * k2 if st2 != 0 else N
-    idx = save_every * np.arange(k_end // save_every + 1)
-    Xh = np.empty((idx.size, n))
-    early = idx <= K1
-    Xh[early] = X1[idx[early]]
-    Xh[~early] = _interpolate(X2[: k2 + 1], idx[~early] - K1, M, _OUT_NODES)
-    Sh = np.empty((k_end + 1, q))
-    Sh[: K1 + 1] = S1[: K1 + 1]
-    Sh[K1 + 1:] = _interpolate(S2[: k2 + 1], np.arange(1, k_end - K1 + 1), M, _OUT_NODES)
-    return SplitRun(st2, k_end, Xh, Sh, M, float(grid.t[K1]))
+    return SplitRun(st2, k_end, K1, M, X1[: K1 + 1], S1[: K1 + 1], X2[: k2 + 1], S2[: k2 + 1],
+                    float(grid.t[K1]))

@@ -1,0 +1,390 @@
+"""Many plants from the box, one design: shared grid, per-plant summaries, all cores.
+
+The grid is the same for every plant of a scenario, so it is built once per
+worker.  Each plant runs on the simulator's split path where it applies (the
+forced response of the tone inputs taken out exactly, the remainder on a
+coarse step after the first delay intervals; see
+:mod:`quietloop.simulate.split`), else on the direct path with the inputs'
+samples shared.  Only summaries are kept (stable or not, sup |z^(i)|,
+sup |e^(i)| and sup |u| over the late window, growth rate when unstable)
+unless ``keep_states`` asks for the saved states too.
+
+The stability verdict per plant comes from one function,
+:func:`stability_verdict`: the certified spectral test
+``quietloop.analysis.certificate.point_stability`` where it is installed,
+else (or with ``verdict="envelope"``) the simulated envelope, which is a
+search result and misses slowly growing modes.  ``BatchResult.verdict`` says
+which decided.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from multiprocessing import get_context
+from typing import Any
+
+import numpy as np
+
+from ..control import closed_loop, closed_loop_state
+from ..errors import ParameterError, invalid
+from ..plant import ParameterBox
+from ..simulate.engine import (
+    _NODES,
+    _run_split,
+    _signals,
+    default_step,
+    integrate,
+    plan_inputs,
+    prepare_grid,
+    single_threaded_blas,
+)
+from ..simulate.grid import aligned_step
+from ..simulate.kernel import STATUS_DIVERGED, STATUS_NONFINITE
+from ..simulate.result import envelope_growth, late_growth
+from ..simulate.split import plan_split
+
+__all__ = ["BatchResult", "simulate_batch", "stability_verdict"]
+
+_VERDICTS = ("auto", "certificate", "roots", "envelope")
+
+_STATUS = {0: "ok", STATUS_DIVERGED: "diverged", STATUS_NONFINITE: "nonfinite"}
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Per-plant summaries of a batch.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Box parameter names (columns of ``points``).
+    points : ndarray, shape (P, p)
+    status : ndarray of str, shape (P,)
+        ``"ok"``, ``"diverged"`` or ``"nonfinite"``.
+    stable : ndarray of bool, shape (P,)
+        The verdict named by ``verdict`` (and the run finished).
+    sup_z, sup_e : ndarray, shape (P, g)
+        sup |z^(i)| and sup |e^(i)| over ``late_window`` (NaN when unstable).
+    growth_rate : ndarray, shape (P,)
+        Growth rate of max |x| (1/s) for unstable plants, NaN otherwise.
+    t_end : ndarray, shape (P,)
+    abscissa : ndarray, shape (P,)
+        Spectral abscissa (1/s) of each loop with ``verdict="roots"``, else NaN.
+    late_window : tuple of float
+    dt : float
+    states : list of ndarray or None
+        Saved states per plant when asked for.
+    verdict : str
+        What decided ``stable``: ``"certificate"`` (certified argument-principle test),
+        ``"roots"`` (rightmost roots) or ``"envelope"`` (a simulation search result).
+    path : ndarray of str, shape (P,)
+        ``"split"`` or ``"direct"`` per plant.
+    sup_u : ndarray, shape (P,)
+        sup |u| over the late window (NaN when unstable).
+    envelope_stable : ndarray of bool, shape (P,)
+        The envelope test's own verdict, kept beside a certified one.
+    """
+
+    names: tuple[str, ...]
+    points: np.ndarray
+    status: np.ndarray
+    stable: np.ndarray
+    sup_z: np.ndarray
+    sup_e: np.ndarray
+    growth_rate: np.ndarray
+    t_end: np.ndarray
+    abscissa: np.ndarray
+    late_window: tuple[float, float]
+    dt: float
+    states: list[np.ndarray] | None = field(default=None, repr=False)
+    verdict: str = "envelope"
+    path: np.ndarray | None = None
+    sup_u: np.ndarray | None = None
+    envelope_stable: np.ndarray | None = None
+
+    @property
+    def fraction_unstable(self) -> float:
+        """Share of plants found unstable."""
+        return float(np.mean(~self.stable)) if self.stable.size else float("nan")
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able summary statistics (not the per-plant arrays)."""
+        ok = self.stable
+        return {
+            "plants": int(self.points.shape[0]), "fraction_unstable": self.fraction_unstable,
+            "late_window": list(self.late_window), "dt": self.dt, "verdict": self.verdict,
+            "max_sup_z": np.nanmax(self.sup_z[ok], axis=0).tolist() if ok.any() else None,
+            "max_sup_e": np.nanmax(self.sup_e[ok], axis=0).tolist() if ok.any() else None,
+        }
+
+    def plot(self, ax: Any = None) -> Any:
+        """Histograms of log10 sup |e^(i)| over the stable plants."""
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            _, ax = plt.subplots(figsize=(7, 4))
+        for i in range(self.sup_e.shape[1]):
+            vals = self.sup_e[self.stable, i]
+            ax.hist(np.log10(vals[vals > 0]), bins=40, alpha=0.5, label=f"e{i}")
+        ax.set_xlabel("log10 sup |e^(i)| over the late window")
+        ax.set_ylabel("plants")
+        ax.legend()
+        return ax
+
+
+def _certified_test() -> Any:
+    """``point_stability`` of the certificate module, or None where it is not installed."""
+    try:
+        from ..analysis.certificate import point_stability
+    except ImportError:
+        return None
+    return point_stability
+
+
+def stability_verdict(box: ParameterBox, law: Any, points: np.ndarray, finished: np.ndarray,
+                      envelope: np.ndarray, verdict: str) -> tuple[np.ndarray, np.ndarray, str]:
+    """Stability of each plant: ``(stable, abscissa, what decided)``.
+
+    Parameters
+    ----------
+    box : ParameterBox
+    law : OutputFeedback
+    points : ndarray, shape (P, p)
+    finished : ndarray of bool
+        The run reached the horizon (a diverged run is unstable whatever the test).
+    envelope : ndarray of bool
+        The envelope test: no growth over the late window.
+    verdict : {"auto", "certificate", "roots", "envelope"}
+        ``"certificate"``: certified argument-principle test
+        (``quietloop.analysis.certificate.point_stability``); ``"roots"``: the
+        rightmost characteristic root of each loop (about 0.1 s a plant);
+        ``"envelope"``: the simulation only; ``"auto"``: the certificate where
+        it is installed, else the envelope.
+
+    Returns
+    -------
+    stable : ndarray of bool
+    abscissa : ndarray of float
+        Rightmost root per plant with ``"roots"``, else NaN.
+    decided : str
+        The test that decided.
+    """
+    abscissa = np.full(len(points), np.nan)
+    if verdict in ("auto", "certificate"):
+        test = _certified_test()
+        if test is not None:
+            return finished & np.asarray(test(box, law, points), dtype=bool), abscissa, "certificate"
+        if verdict == "certificate":
+            raise ParameterError(invalid("verdict", verdict, "needs quietloop.analysis.certificate."
+                                         "point_stability, which is not installed",
+                                         'use verdict="roots" or "envelope"'))
+    if verdict == "roots":
+        from ..analysis.robust import loop_abscissa
+
+        abscissa = np.array([loop_abscissa(box, law, p) for p in points])
+        return finished & (abscissa < 0), abscissa, "roots"
+    return finished & envelope, abscissa, "envelope"
+
+
+def _run_chunk(args: tuple) -> dict[str, Any]:
+    """Worker: simulate a chunk of box points (top level, so it pickles)."""
+    with single_threaded_blas():
+        return _chunk(args)
+
+
+def _chunk(args: tuple) -> dict[str, Any]:
+    scenario, box, pts, dt, nodes, window, t_final, threshold, save_every, keep, verdict, \
+        growth_tol, keep_outputs, path = args
+    if isinstance(scenario, dict):  # sent to a worker process as plain data
+        from ..config import scenario_from_dict
+
+        scenario = scenario_from_dict(scenario)
+    first = closed_loop(box.plant_at(pts[0]), scenario.law)
+    grid = prepare_grid(first, t_final, dt, nodes, None)
+    plan = None
+    by_name = {"w": scenario.w, "f": scenario.f}
+    g = scenario.plant.gamma
+    names = [f"z{i}" for i in range(g)] + [f"e{i}" for i in range(g)] + ["u"]
+    keys = ("status", "envelope", "finished", "sup_z", "sup_e", "sup_u", "growth", "t_end",
+            "states", "path", "outputs")
+    out: dict[str, list] = {k: [] for k in keys}
+    for p in pts:
+        plant = box.plant_at(p)
+        loop = closed_loop(plant, scenario.law)
+        x0 = closed_loop_state(loop, plant, list(scenario.z0))
+        signals = _signals(loop, by_name)
+        forced, hist_c, _ = plan_split(loop, signals, None) if path != "direct" else (None,) * 3
+        if forced is not None:
+            k_end, status, idx, X, V, U, _ = _run_split(loop, grid, forced, hist_c, x0, threshold,
+                                                        save_every)
+        else:
+            if plan is None:  # the inputs' samples, shared by the plants on the direct path
+                plan = plan_inputs(loop, signals, grid.t, None, cache=True)
+            run = integrate(loop, grid, plan, x0, threshold, save_every)
+            k_end, status, idx, X, V, U = run.k_end, run.status, run.idx, run.X, run.V, plan.U[run.idx]
+        t = grid.t[idx]
+        rows = [loop.outputs.index(n) for n in names]
+        ok = status == 0
+        late = (t >= window[0] - 1e-12) & (t <= window[1] + 1e-12)
+        growth = late_growth(t[late], X[late]) if ok else envelope_growth(t, X, t[-1] / 2)
+        out["envelope"].append(ok and growth <= growth_tol)
+        out["finished"].append(ok)
+        Y = None
+        if ok or keep_outputs:
+            Y = X @ loop.C1[rows].T + U @ loop.D11[rows].T + V @ loop.D12[rows].T
+        if ok:
+            sup = np.max(np.abs(Y[late]), axis=0)
+            out["sup_z"].append(sup[:g])
+            out["sup_e"].append(sup[g: 2 * g])
+            out["sup_u"].append(sup[2 * g])
+        else:
+            out["sup_z"].append(np.full(g, np.nan))
+            out["sup_e"].append(np.full(g, np.nan))
+            out["sup_u"].append(np.nan)
+        out["growth"].append(growth)
+        out["status"].append(_STATUS.get(status, "ok"))
+        out["t_end"].append(float(grid.t[k_end]))
+        out["states"].append(X if keep else None)
+        out["path"].append("split" if forced is not None else "direct")
+        out["outputs"].append((t, Y) if keep_outputs else None)
+    stable, abscissa, decided = stability_verdict(
+        box, scenario.law, np.asarray(pts), np.array(out["finished"], dtype=bool),
+        np.array(out["envelope"], dtype=bool), verdict)
+    out["stable"] = stable.tolist()
+    out["abscissa"] = abscissa.tolist()
+    out["verdict"] = [decided]
+    return out
+
+
+def simulate_batch(
+    scenario: Any,
+    box: ParameterBox | None = None,
+    *,
+    points: np.ndarray | None = None,
+    samples: int | None = None,
+    seed: int = 0,
+    late_window: tuple[float, float] | None = None,
+    dt: float | None = None,
+    interpolation: str = "quintic",
+    workers: int | None = None,
+    chunk: int = 50,
+    threshold: float = 1e8,
+    save_every: int = 10,
+    keep_states: bool = False,
+    certify: bool = False,
+    verdict: str = "auto",
+    growth_tol: float = 0.05,
+    path: str = "auto",
+) -> BatchResult:
+    """Simulate one design on many plants of the box.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Design, signals, initial condition; its ``t_final`` is the horizon
+        unless ``late_window`` ends elsewhere.
+    box : ParameterBox, optional
+        Default: the scenario's box.
+    points : ndarray, shape (P, p), optional
+        Parameter points in ``box.names`` order; or give ``samples``.
+    samples : int, optional
+        Number of seeded uniform samples of the box.
+    seed : int
+        Seed of the samples.
+    late_window : (float, float), optional
+        Window of the summaries (default: the last half of the horizon).
+    dt : float, optional
+        Step (default :func:`default_step` of the first plant's loop).
+    interpolation : {"cubic", "quintic"}
+    workers : int, optional
+        Processes (default: every core); 1 runs in this process.
+    chunk : int
+        Plants per task.
+    threshold : float
+        Divergence threshold on max |x_i|.
+    save_every : int
+        Stride of the saved states used for the summaries.
+    keep_states : bool
+        Also return the saved states of every plant.
+    certify : bool
+        Same as ``verdict="roots"``: decide stability by the rightmost
+        characteristic root of each loop
+        (:func:`quietloop.analysis.robust.loop_abscissa`, about 0.1 s a plant).
+    verdict : {"auto", "certificate", "roots", "envelope"}
+        What decides ``stable`` (:func:`stability_verdict`).  A slowly growing
+        mode (abscissa ~1e-3 1/s) is invisible to the envelope of a 20 s run
+        under the forced response; the certificate and the roots see it.
+    growth_tol : float
+        Envelope growth (1/s) over the late window above which the envelope
+        test calls a finished run unstable.
+    path : {"auto", "direct"}
+        ``"auto"``: the split path wherever it applies (as
+        :func:`quietloop.simulate.simulate`); ``"direct"``: every plant on the
+        direct path (for checks and comparisons).
+
+    Returns
+    -------
+    BatchResult
+    """
+    box = box or scenario.box
+    if box is None:
+        raise ParameterError(invalid("box", None, "is missing", "give a ParameterBox or a scenario with one"))
+    if points is None:
+        if samples is None or int(samples) != samples or samples <= 0:
+            raise ParameterError(invalid("samples", samples, "must be an integer > 0",
+                                         "pass e.g. samples=10000, or explicit points"))
+        points = box.sample(int(samples), seed)
+    points = np.atleast_2d(np.asarray(points, dtype=float))
+    if points.shape[1] != box.dimension:
+        raise ParameterError(invalid("points", points.shape, f"need {box.dimension} columns "
+                                     f"{list(box.names)}", "pass points in box.names order"))
+    if interpolation not in _NODES:
+        raise ParameterError(invalid("interpolation", interpolation, "is not known",
+                                     f"use one of {sorted(_NODES)}"))
+    if verdict not in _VERDICTS:
+        raise ParameterError(invalid("verdict", verdict, "is not known", f"use one of {list(_VERDICTS)}"))
+    verdict = "roots" if certify else verdict
+    if path not in ("auto", "direct"):
+        raise ParameterError(invalid("path", path, "is not known", 'use "auto" or "direct"'))
+    t_final = scenario.t_final if late_window is None else late_window[1]
+    late = (t_final / 2, t_final) if late_window is None else (float(late_window[0]),
+                                                               float(late_window[1]))
+    first = closed_loop(box.plant_at(points[0]), scenario.law)
+    step = default_step(first, t_final) if dt is None else aligned_step(first.tau, dt, dt)
+    tasks = [(scenario, box, points[i: i + chunk], step, _NODES[interpolation], late, late[1],
+              threshold, save_every, keep_states, verdict, growth_tol, False, path)
+             for i in range(0, len(points), chunk)]
+    workers = os.cpu_count() or 1 if workers is None else int(workers)
+    if workers <= 1 or len(tasks) == 1:
+        parts = [_run_chunk(t) for t in tasks]
+    else:
+        from ..config import scenario_to_dict
+
+        data = scenario_to_dict(scenario)
+        tasks = [(data, *t[1:]) for t in tasks]
+        saved = {k: os.environ.get(k) for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
+        os.environ.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+        try:
+            with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+                parts = list(pool.map(_run_chunk, tasks))
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+
+    def cat(key: str) -> np.ndarray:
+        return np.array([v for part in parts for v in part[key]])
+
+    return BatchResult(
+        names=tuple(box.names), points=points, status=cat("status"), stable=cat("stable").astype(bool),
+        sup_z=cat("sup_z"), sup_e=cat("sup_e"), growth_rate=cat("growth"), t_end=cat("t_end"),
+        abscissa=cat("abscissa").astype(float),
+        late_window=late, dt=step,
+        states=[s for part in parts for s in part["states"]] if keep_states else None,
+        verdict=parts[0]["verdict"][0], path=cat("path"), sup_u=cat("sup_u").astype(float),
+        envelope_stable=cat("envelope").astype(bool),
+    )
