@@ -47,6 +47,7 @@ TARGET = 1e-6
 SLOW_RUN_S = 10.0
 H = 0.05
 TIMES = np.round(np.arange(401) * H, 12)  # every multiple of h on [0, 20] s
+BATCH_DT = 2e-3  # batch and campaign step (the split path's fine step for the first 0.75 s)
 
 
 def median_time(fn, repeats=REPEATS):
@@ -77,7 +78,7 @@ def _best(curve):
 
 def sweep_ours(name, scn, refs):
     curve = []
-    for div in (10, 25, 50, 100, 200):
+    for div in (10, 20, 25, 40, 50, 100, 200):
         dt = H / div
 
         def run(dt=dt):
@@ -175,7 +176,7 @@ def single(name, scn, with_scipy=True):
         "peer_config": {
             "jitcdde": {"model": JITCDDE_MODEL, **(best_p or {})},
             "scipy": {"model": SCIPY_MODEL, **(best_s or {})} if with_scipy else
-            {"model": SCIPY_MODEL, "skipped": "not run (--no-scipy)"},
+            {"model": SCIPY_MODEL, "skipped": "not run (--no-scipy, or Fig. 1 without --scipy-fig1)"},
         },
         "curve_ours": ours, "curve_jitcdde": peer, "curve_scipy": spy,
     }
@@ -186,26 +187,78 @@ def single(name, scn, with_scipy=True):
     return summary
 
 
-def batch(plants=10_000, dt=1e-3):
+#: per plant-run arithmetic floor of the batch (the issue's estimate: 1 ms), for the ratio
+FLOOR_S_PER_PLANT = 1e-3
+
+
+def _peak_rss_mib():
+    return max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
+               resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024
+
+
+def batch(plants=10_000, dt=BATCH_DT, check=200):
     scn = paper.fig1_scenario()
     simulate_batch(scn, samples=4, seed=99, dt=dt, late_window=(10, 20), workers=1)  # warm
-    t0 = time.perf_counter()
-    res = simulate_batch(scn, samples=plants, seed=0, dt=dt, late_window=(10, 20), workers=2)
-    wall = time.perf_counter() - t0
-    peak = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
-               resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024
-    # accuracy: 20 plants of the batch re-run 8x finer (quintic error ~ dt^6: 2.6e5 x smaller)
-    sub = res.points[:: max(1, plants // 20)][:20]
-    coarse = simulate_batch(scn, points=sub, dt=dt, late_window=(0, 20), workers=1, save_every=1,
-                            keep_states=True)
-    fine = simulate_batch(scn, points=sub, dt=dt / 8, late_window=(0, 20), workers=1, save_every=8,
+    walls = []
+    for rep in range(REPEATS):
+        t0 = time.perf_counter()
+        res = simulate_batch(scn, samples=plants, seed=0, dt=dt, late_window=(10, 20), workers=2)
+        walls.append(time.perf_counter() - t0)
+        print(f"[batch] run {rep + 1}: {walls[-1]:.2f} s", flush=True)
+    wall = float(np.median(walls))
+    peak = _peak_rss_mib()
+    # accuracy on `check` plants of the batch: the same path and step against the direct path
+    # 8x finer (quintic error ~ dt^6: 2.6e5x smaller), compared at the common saved points
+    sub = res.points[:: max(1, plants // check)][:check]
+    ours = simulate_batch(scn, points=sub, dt=dt, late_window=(0, 20), workers=2, save_every=8,
                           keep_states=True)
+    fine = simulate_batch(scn, points=sub, dt=dt / 8, late_window=(0, 20), workers=2,
+                          save_every=64, keep_states=True, path="direct")
     err = max(float(np.max(np.abs(a[:, 0] - b[:, 0]))) for a, b in
-              zip(coarse.states, fine.states, strict=True))
-    print(f"[batch] {plants} plants, dt={dt:g}: {wall:.1f} s wall on 2 workers, peak RSS {peak:.0f} MiB, "
-          f"max err (20-plant check) {err:.2e}, unstable {res.fraction_unstable:.3f}", flush=True)
-    return {"plants": plants, "wall_s": wall, "max_err": err, "peak_rss_mib": peak, "dt": dt,
-            "fraction_unstable": res.fraction_unstable}
+              zip(ours.states, fine.states, strict=True))
+    floor = plants * FLOOR_S_PER_PLANT / 2  # 2 cores
+    print(f"[batch] {plants} plants, dt={dt:g}: median {wall:.1f} s wall on 2 workers "
+          f"({wall / floor:.1f}x the {floor:.0f} s floor), peak RSS {peak:.0f} MiB, max err "
+          f"({len(sub)}-plant check) {err:.2e}, unstable {res.fraction_unstable:.3f} "
+          f"(verdict: {res.verdict}), paths {sorted(set(res.path))}", flush=True)
+    return {"plants": plants, "wall_s": wall, "walls_s": walls, "max_err": err, "checked_plants": len(sub),
+            "peak_rss_mib": peak, "dt": dt, "fraction_unstable": res.fraction_unstable,
+            "verdict": res.verdict, "path": sorted(set(res.path.tolist())),
+            "floor_s": floor, "ratio_to_floor": wall / floor}
+
+
+def campaign(points=400, dt=BATCH_DT):
+    """`quietloop campaign`'s path (run_campaign, local executor, SQLite store) against
+    simulate_batch on the same plants, both on 2 workers."""
+    import tempfile
+
+    from quietloop.campaign import Campaign, LocalExecutor, run_campaign
+
+    scn = paper.fig1_scenario()
+    camp = Campaign.build(scn, samples=points, seed=3, chunk_size=50, t_final=20.0, dt=dt,
+                          late_window=(10.0, 20.0), save_every=10)
+    with tempfile.TemporaryDirectory() as tmp:
+        run_campaign(Campaign.build(scn, samples=4, seed=1, chunk_size=2, t_final=20.0, dt=dt,
+                                    late_window=(10.0, 20.0), save_every=10),
+                     Path(tmp) / "warm.sqlite", LocalExecutor(2), progress=False)
+        walls = []
+        for rep in range(REPEATS):
+            t0 = time.perf_counter()
+            run_campaign(camp, Path(tmp) / f"c{rep}.sqlite", LocalExecutor(2), progress=False)
+            walls.append(time.perf_counter() - t0)
+    wall = float(np.median(walls))
+    bwalls = []
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        simulate_batch(scn, samples=points, seed=3, dt=dt, late_window=(10, 20), workers=2)
+        bwalls.append(time.perf_counter() - t0)
+    bwall = float(np.median(bwalls))
+    out = {"points": points, "wall_s": wall, "per_point_s": wall / points,
+           "batch_per_plant_s": bwall / points, "ratio": (wall / points) / (bwall / points), "dt": dt}
+    print(f"[campaign] {points} points: {wall:.2f} s ({out['per_point_s'] * 1e3:.2f} ms/point) vs "
+          f"simulate_batch {bwall:.2f} s ({out['batch_per_plant_s'] * 1e3:.2f} ms/plant): "
+          f"{out['ratio']:.2f}x", flush=True)
+    return out
 
 
 def main(argv=None):
@@ -216,6 +269,8 @@ def main(argv=None):
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--no-scipy", action="store_true", help="skip the (slow) scipy peer")
+    ap.add_argument("--scipy-fig1", action="store_true",
+                    help="also run the scipy peer on Fig. 1 (10^4 rad/s noise: minutes per run)")
     ap.add_argument("--only", nargs="*", help="parts to run: fig1 table1_r5 table1_hgo batch campaign")
     args = ap.parse_args(argv)
     parts = set(args.only or ["fig1", "table1_r5", "table1_hgo", "batch", "campaign"])
@@ -228,15 +283,19 @@ def main(argv=None):
                       ("table1_r5", paper.table1_scenario("proposed_r5")),
                       ("table1_hgo", paper.table1_scenario("hgo"))):
         if name in parts:
-            out["single"][name] = single(name, scn, with_scipy=not args.no_scipy)
+            with_scipy = not args.no_scipy and (name != "fig1" or args.scipy_fig1)
+            out["single"][name] = single(name, scn, with_scipy=with_scipy)
     if "batch" in parts:
         out["batch"] = batch()
+    if "campaign" in parts:
+        out["campaign"] = campaign()
     (HERE / "results.json").write_text(json.dumps(out, indent=2))
     print("\nratios at equal accuracy (<= 1e-6): JiTCDDE/ours, scipy/ours")
     for name, s in out["single"].items():
         print(f"  {name:12s} {s['ratio']}  {s['ratio_scipy']}")
-    if "batch" in out:
-        print(f"batch: {out['batch']}")
+    for part in ("batch", "campaign"):
+        if part in out:
+            print(f"{part}: {out[part]}")
     print(f"written {HERE / 'results.json'}")
 
 

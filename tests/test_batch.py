@@ -81,3 +81,22 @@ def test_the_verdict_is_one_swappable_function(fig1, monkeypatch):
     monkeypatch.setattr(batch_module, "_certified_test", lambda: None)
     with pytest.raises(ParameterError, match="verdict"):
         simulate_batch(fig1, points=pts, dt=1e-3, workers=1, verdict="certificate")
+
+
+def test_campaign_points_run_on_the_batch_path(fig1):
+    import tempfile
+    from pathlib import Path
+
+    from quietloop.campaign import Campaign, SerialExecutor, read_store, run_campaign
+
+    camp = Campaign.build(fig1, samples=3, seed=4, chunk_size=3, dt=1e-3, late_window=(2.0, 4.0))
+
+    with tempfile.TemporaryDirectory() as tmp:
+        run_campaign(camp, Path(tmp) / "c.sqlite", SerialExecutor(), progress=False)
+        cols = read_store(Path(tmp) / "c.sqlite").columns
+    pts = np.column_stack([cols[n] for n in fig1.box.names])
+    res = simulate_batch(fig1, points=pts, dt=1e-3, late_window=(2.0, 4.0), workers=1, save_every=1)
+    # the same grid, path and kernel: equal to rounding
+    np.testing.assert_allclose(np.column_stack([cols[f"sup_e{i}"] for i in range(4)]), res.sup_e,
+                               rtol=1e-12)
+    assert np.array_equal(cols["stable"].astype(bool), res.stable)

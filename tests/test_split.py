@@ -56,9 +56,12 @@ def test_fig1_split_matches_fine_direct():
     split = scn.simulate(dt=5e-4)
     fine = scn.simulate(dt=2.5e-4, path="direct", save_every=2)
     assert split.path == "split"
-    # the fine direct run is 9e-10 from JiTCDDE on Fig. 1 (README); 1e-7 is 10x below the
-    # bench's accuracy target
-    assert np.max(np.abs(split.states - fine.states)) < 1e-7
+    # the fine direct run is 9e-10 from JiTCDDE on Fig. 1 (README); the split path after its
+    # switch to the coarse step keeps every state within 1e-7 of that state's own scale (z0 to
+    # ~1e-8), 10x below the bench's accuracy target of 1e-6 on z
+    scale = np.max(np.abs(fine.states), axis=0)
+    assert np.all(np.max(np.abs(split.states - fine.states), axis=0) < 1e-7 * scale)
+    assert np.max(np.abs(split["z0"] - fine["z0"])) < 1e-7
 
 
 @pytest.mark.parametrize(("seed", "unstable"), [(1, False), (2, False), (3, True), (4, True)])

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from ..control import closed_loop, closed_loop_state
+from ..control import closed_loop
 from ..errors import ParameterError, invalid
 from ..plant import ParameterBox
 from ..simulate.engine import (
@@ -188,6 +188,102 @@ def stability_verdict(box: ParameterBox, law: Any, points: np.ndarray, finished:
     return finished & envelope, abscissa, "envelope"
 
 
+_MATRICES = ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21")
+
+
+@dataclass(frozen=True)
+class _Loop:
+    """The closed loop's matrices at one box point (what the simulator's inner steps read)."""
+
+    A: np.ndarray
+    B1: np.ndarray
+    B2: np.ndarray
+    C1: np.ndarray
+    C2: np.ndarray
+    D11: np.ndarray
+    D12: np.ndarray
+    D21: np.ndarray
+    tau: np.ndarray
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+
+    @property
+    def n_states(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def n_inputs(self) -> int:
+        return self.B1.shape[1]
+
+    @property
+    def n_delays(self) -> int:
+        return self.tau.size
+
+
+class _LoopFamily:
+    """Closed loops over the box: affine in the box coefficients where they are, built once.
+
+    The loop's matrices at ``p`` are ``M(p0) + sum_i (p_i - p0_i) dM_i`` when the interconnection
+    is affine in the coefficients (the plant's companion rows are); this is verified at a second
+    point to 1e-12 of the matrices' size, else every plant is built by ``closed_loop``.
+    """
+
+    def __init__(self, box: ParameterBox, law: Any, pts: np.ndarray) -> None:
+        self.box, self.law = box, law
+        p0 = np.asarray(pts[0], dtype=float)
+        base = closed_loop(box.plant_at(p0), law)
+        self.base, self.p0 = base, p0
+        M0 = [np.asarray(getattr(base, k), dtype=float) for k in _MATRICES]
+        self.M0 = M0
+        try:
+            self.dirs = self._directions(box, law, p0, base, M0)
+        except ParameterError:  # a probe outside the valid plants: build every plant instead
+            self.dirs = None
+
+    @staticmethod
+    def _directions(box: ParameterBox, law: Any, p0: np.ndarray, base: Any,
+                    M0: list[np.ndarray]) -> list[list[np.ndarray]] | None:
+        dirs: list[list[np.ndarray]] = []
+        lo, hi = (np.array(v) for v in zip(*box.intervals.values(), strict=True)) if box.dimension \
+            else (np.zeros(0), np.zeros(0))
+        for i in range(box.dimension):
+            step = np.zeros(box.dimension)
+            step[i] = 1.0 if hi[i] == lo[i] else (hi[i] - lo[i]) / 2
+            other = closed_loop(box.plant_at(p0 + step), law)
+            if other.states != base.states or other.outputs != base.outputs:
+                return None
+            dirs.append([(np.asarray(getattr(other, k)) - m) / step[i]
+                         for k, m in zip(_MATRICES, M0, strict=True)])
+        if box.dimension:
+            probe = (lo + hi) / 2 + (hi - lo) * 0.3137
+            true = closed_loop(box.plant_at(probe), law)
+            d = probe - p0
+            for j, k in enumerate(_MATRICES):
+                pred = M0[j] + sum(d[i] * dirs[i][j] for i in range(box.dimension))
+                ref = np.asarray(getattr(true, k))
+                if ref.shape != pred.shape or np.max(np.abs(ref - pred), initial=0.0) > 1e-12 * max(
+                        1.0, np.max(np.abs(ref), initial=0.0)):
+                    return None
+        return dirs
+
+    def _matrices(self, p: np.ndarray) -> list[np.ndarray]:
+        d = np.asarray(p, dtype=float) - self.p0
+        out = [m.copy() for m in self.M0]
+        for di, dm in zip(d, self.dirs or [], strict=False):
+            if di:
+                for o, x in zip(out, dm, strict=True):
+                    o += di * x
+        return out
+
+    def at(self, p: np.ndarray) -> Any:
+        """The loop at ``p`` (a light matrix holder on the affine path, else a DelaySystem)."""
+        if self.dirs is None:
+            return closed_loop(self.box.plant_at(p), self.law)
+        mats = self._matrices(p)
+        return _Loop(*mats, tau=np.asarray(self.base.tau), inputs=self.base.inputs,
+                     outputs=self.base.outputs)
+
+
 def _run_chunk(args: tuple) -> dict[str, Any]:
     """Worker: simulate a chunk of box points (top level, so it pickles)."""
     with single_threaded_blas():
@@ -201,20 +297,24 @@ def _chunk(args: tuple) -> dict[str, Any]:
         from ..config import scenario_from_dict
 
         scenario = scenario_from_dict(scenario)
-    first = closed_loop(box.plant_at(pts[0]), scenario.law)
-    grid = prepare_grid(first, t_final, dt, nodes, None)
-    plan = None
-    by_name = {"w": scenario.w, "f": scenario.f}
     g = scenario.plant.gamma
     names = [f"z{i}" for i in range(g)] + [f"e{i}" for i in range(g)] + ["u"]
+    family = _LoopFamily(box, scenario.law, np.asarray(pts))
+    first = family.base
+    grid = prepare_grid(first, t_final, dt, nodes, None)
+    rows = [first.outputs.index(n) for n in names]
+    plant_idx = [first.states.index(f"plant.{st}") for st in box.plant.realization("plant").states]
+    plan = None
+    by_name = {"w": scenario.w, "f": scenario.f}
     keys = ("status", "envelope", "finished", "sup_z", "sup_e", "sup_u", "growth", "t_end",
             "states", "path", "outputs")
     out: dict[str, list] = {k: [] for k in keys}
     for p in pts:
         plant = box.plant_at(p)
-        loop = closed_loop(plant, scenario.law)
-        x0 = closed_loop_state(loop, plant, list(scenario.z0))
-        signals = _signals(loop, by_name)
+        loop = family.at(p)
+        x0 = np.zeros(loop.n_states)  # closed_loop_state: the plant at z0, the rest at zero
+        x0[plant_idx] = plant.initial_state(list(scenario.z0))
+        signals = _signals(first, by_name)
         forced, hist_c, _ = plan_split(loop, signals, None) if path != "direct" else (None,) * 3
         if forced is not None:
             k_end, status, idx, X, V, U, _ = _run_split(loop, grid, forced, hist_c, x0, threshold,
@@ -225,7 +325,6 @@ def _chunk(args: tuple) -> dict[str, Any]:
             run = integrate(loop, grid, plan, x0, threshold, save_every)
             k_end, status, idx, X, V, U = run.k_end, run.status, run.idx, run.X, run.V, plan.U[run.idx]
         t = grid.t[idx]
-        rows = [loop.outputs.index(n) for n in names]
         ok = status == 0
         late = (t >= window[0] - 1e-12) & (t <= window[1] + 1e-12)
         growth = late_growth(t[late], X[late]) if ok else envelope_growth(t, X, t[-1] / 2)

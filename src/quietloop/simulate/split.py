@@ -23,7 +23,7 @@ sinusoids known in closed form.  So:
   still carries the noise frequencies there, decaying on the loop's
   high-frequency root chains;
 * **phase 2**, ``[T1, t_final]``: a coarse step ``M dt`` dividing every delay
-  (at least 3 steps per delay), started from the exact fine samples of
+  (at least ``_MIN_STEPS`` steps per delay), started from the exact fine samples of
   ``s_h`` (the coarse points are fine points, so the history needs no
   resampling).  The coarse step is accepted when the r-th differences of
   ``s_h`` on it (r = 6 quintic, 4 cubic) are below ``_SMOOTH`` times its
@@ -68,6 +68,8 @@ _MAX_TONES = 64
 #: Accept a coarse step when max |r-th difference of s_h| (r = stencil nodes) <= _SMOOTH * scale
 #: of s: the stencil's interpolation error is about 0.005 (quintic) or 0.02 (cubic) of it.
 _SMOOTH = 1e-8
+#: Fewest coarse steps per delay tried (the kernel needs 3; 5 keeps the first try plausible).
+_MIN_STEPS = 5
 #: Nodes of the Lagrange interpolation of x_h at fine points inside phase 2.
 _OUT_NODES = 8
 
@@ -337,12 +339,10 @@ def split_run(
     n, q, N, dt, nodes = system.n_states, system.n_delays, grid.N, grid.step, grid.nodes
     m = grid.m
     xh0 = x0 - forced.states(np.zeros(1))[0]
-    # coarse factors: divisors of gcd(m) leaving >= 3 steps per delay, largest first
+    # coarse factors: divisors of gcd(m) leaving >= _MIN_STEPS steps per delay, largest first
     g = int(np.gcd.reduce(m))
-    cands = [d for d in range(g, 0, -1) if g % d == 0 and m.min() // d >= 3]
-    big_m = cands[0]
-    cands = [d for d in cands if big_m % d == 0]
-    K1 = int(np.ceil((nodes - 1) * m.max() / big_m)) * big_m
+    cands = [d for d in range(g, 0, -1) if g % d == 0 and m.min() // d >= _MIN_STEPS] or [1]
+    K1 = int(np.ceil((nodes - 1) * m.max() / g)) * g  # a coarse point for every candidate
     K1 = min(K1, N)
     Phi, Gam, widths, bases = delay_weights(dt)
     F1 = history_forcing(system, forced, hist, dt, m, K1)
