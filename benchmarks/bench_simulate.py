@@ -16,7 +16,10 @@ ends a piece on each):
 * z_ref is independent of the solver judged: JiTCDDE is judged against the
   DOP853 method of steps at rtol 1e-12, the scipy peer against JiTCDDE on the
   full model at rtol 1e-11 with every breakpoint landed on, ours against both
-  (the larger error counts).  Both are cached in ``benchmarks/.cache/``.
+  (the larger error counts).  Both are cached in ``benchmarks/.cache/``.  On
+  Fig. 1 the DOP853 reference (10^4 rad/s in Python) takes over an hour, so
+  unless ``--dop853-fig1`` is given JiTCDDE is judged there against our direct
+  path at h/400, and ours against the JiTCDDE reference only.
 """
 
 from __future__ import annotations
@@ -87,7 +90,10 @@ def sweep_ours(name, scn, refs):
         res = run()  # warm (numba cache, first-call costs)
         secs, res = median_time(run)
         z = _ours_at(res)
-        err = max(_err(z, refs["lft"][:, 0]), _err(z, refs["dop853"][:, 0]))
+        # judged against both references; where the second is our own direct path (Fig. 1),
+        # only against the one independent of us
+        err = _err(z, refs["lft"][:, 0]) if refs["second_kind"] == "direct_fine" else max(
+            _err(z, refs["lft"][:, 0]), _err(z, refs["second"][:, 0]))
         path = res.meta.get("path", "direct")
         curve.append({"dt": dt, "seconds": secs, "err": err, "path": path})
         print(f"[{name}]   ours dt={dt:.2e} ({path}): {secs * 1e3:8.2f} ms  err {err:.2e}", flush=True)
@@ -149,15 +155,16 @@ SCIPY_MODEL = ("method of steps: one solve_ivp per piece between multiples of th
                "of earlier pieces, atol = rtol/100")
 
 
-def single(name, scn, with_scipy=True):
+def single(name, scn, with_scipy=True, dop853_fig1=False):
     loop = scn.loop()
     x0 = scn.initial_state(loop)
     signals = [scn.w if n == "w" else scn.f for n in loop.inputs]
-    refs = cached_references(name, scn, TIMES, HERE / ".cache")
-    ref_gap = _err(refs["lft"][:, 0], refs["dop853"][:, 0])
-    print(f"[{name}] max |z_ref(JiTCDDE full, 1e-11) - z_ref(DOP853, 1e-12)| = {ref_gap:.1e}")
+    second = "direct_fine" if name == "fig1" and not dop853_fig1 else "dop853"
+    refs = cached_references(name, scn, TIMES, HERE / ".cache", second=second)
+    ref_gap = _err(refs["lft"][:, 0], refs["second"][:, 0])
+    print(f"[{name}] max |z_ref(JiTCDDE full, 1e-11) - z_ref({second})| = {ref_gap:.1e}")
     ours = sweep_ours(name, scn, refs)
-    peer = sweep_jitcdde(name, scn, loop, x0, signals, refs["dop853"][:, 0])
+    peer = sweep_jitcdde(name, scn, loop, x0, signals, refs["second"][:, 0])
     spy = sweep_scipy(name, scn, loop, x0, signals, refs["lft"][:, 0]) if with_scipy else []
     best_o, best_p, best_s = _best(ours), _best(peer), _best(spy)
     ratio = best_p["seconds"] / best_o["seconds"] if best_o and best_p else None
@@ -173,6 +180,9 @@ def single(name, scn, with_scipy=True):
         "scipy_err": best_s["err"] if best_s else None,
         "ratio_scipy": ratio_s,
         "reference_gap": ref_gap,
+        "references": {"scipy and ours": "JiTCDDE, full LFT model, rtol 1e-11, breakpoints landed",
+                       "jitcdde": {"dop853": "method of steps, DOP853, rtol 1e-12",
+                                   "direct_fine": "quietloop direct path at dt = h/400"}[second]},
         "peer_config": {
             "jitcdde": {"model": JITCDDE_MODEL, **(best_p or {})},
             "scipy": {"model": SCIPY_MODEL, **(best_s or {})} if with_scipy else
@@ -269,6 +279,8 @@ def main(argv=None):
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--no-scipy", action="store_true", help="skip the (slow) scipy peer")
+    ap.add_argument("--dop853-fig1", action="store_true",
+                    help="judge JiTCDDE on Fig. 1 against DOP853 (over an hour to compute once)")
     ap.add_argument("--scipy-fig1", action="store_true",
                     help="also run the scipy peer on Fig. 1 (10^4 rad/s noise: minutes per run)")
     ap.add_argument("--only", nargs="*", help="parts to run: fig1 table1_r5 table1_hgo batch campaign")
@@ -284,7 +296,8 @@ def main(argv=None):
                       ("table1_hgo", paper.table1_scenario("hgo"))):
         if name in parts:
             with_scipy = not args.no_scipy and (name != "fig1" or args.scipy_fig1)
-            out["single"][name] = single(name, scn, with_scipy=with_scipy)
+            out["single"][name] = single(name, scn, with_scipy=with_scipy,
+                                         dop853_fig1=args.dop853_fig1)
     if "batch" in parts:
         out["batch"] = batch()
     if "campaign" in parts:

@@ -214,8 +214,20 @@ def reference_lft(loop, signals, x0, times):
                          max_step=2 * np.pi / wmax / 4)
 
 
-def cached_references(name, scn, times, cache_dir):
-    """Both references of a scenario's plant states at ``times``, cached by scenario hash."""
+def reference_direct_fine(scn, times):
+    """quietloop's direct path at dt = h/400 (quintic: ~1e-12 here), independent of JiTCDDE."""
+    res = scn.simulate(dt=scn.law.estimator.h / 400, path="direct")
+    k = np.rint(np.asarray(times) / res.dt).astype(int)
+    return res.states[k]
+
+
+def cached_references(name, scn, times, cache_dir, second="dop853"):
+    """Both references of a scenario's plant states at ``times``, cached by scenario hash.
+
+    ``second`` is the reference independent of JiTCDDE: "dop853" (the method of steps at rtol
+    1e-12; for Fig. 1, whose 10^4 rad/s tone makes it take over an hour in Python, the
+    bench uses) "direct_fine" (our direct path at h/400) instead.
+    """
     import hashlib
     import json
     import time
@@ -226,7 +238,7 @@ def cached_references(name, scn, times, cache_dir):
     key = hashlib.sha256(json.dumps([scn.describe(), np.asarray(times).tolist()],
                                     sort_keys=True).encode()).hexdigest()[:16]
     out = {}
-    for kind in ("lft", "dop853"):
+    for kind in ("lft", second):
         path = cache_dir / f"ref_{kind}_{name}_{key}.npy"
         if path.exists():
             out[kind] = np.load(path)
@@ -236,10 +248,14 @@ def cached_references(name, scn, times, cache_dir):
         tic = time.perf_counter()
         if kind == "lft":
             X = reference_lft(loop, signals, x0, times)
+        elif kind == "direct_fine":
+            X = reference_direct_fine(scn, times)
         else:
             X = reference_dop853(loop, signals, x0, float(times[-1]), times)
         print(f"[{name}]   took {time.perf_counter() - tic:.1f} s", flush=True)
         path.parent.mkdir(exist_ok=True)
         np.save(path, X)
         out[kind] = X
+    out["second"] = out.pop(second)
+    out["second_kind"] = second
     return out
