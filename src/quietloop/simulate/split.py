@@ -29,9 +29,10 @@ sinusoids known in closed form.  So:
   ``s_h`` on it (r = 6 quintic, 4 cubic) are below ``_SMOOTH`` times its
   scale (the stencil's interpolation error is about 0.005-0.02 of them);
   otherwise ``M`` is lowered and phase 2 run again, down to ``M = 1`` (the
-  fine step throughout).  So the split path's error is that of ``dt`` over
-  the first delay intervals, with a floor of about ``1e-9`` of the signals'
-  scale after them; convergence studies of the stencils use ``path="direct"``;
+  fine step throughout).  Below ``dt = _DT_REF`` the test tightens as
+  ``(dt / _DT_REF)^r``, so refining ``dt`` refines both phases; above it the
+  remainder's error has a floor of about ``1e-9`` of the signals' scale.
+  Convergence studies of the stencils themselves use ``path="direct"``;
 * **outputs** on the fine grid: ``x_p`` exactly, ``x_h`` at fine points inside
   phase 2 by degree-7 Lagrange interpolation of the coarse samples (there
   ``x_h`` holds only the loop's slow modes).
@@ -68,6 +69,8 @@ _MAX_TONES = 64
 #: Accept a coarse step when max |r-th difference of s_h| (r = stencil nodes) <= _SMOOTH * scale
 #: of s: the stencil's interpolation error is about 0.005 (quintic) or 0.02 (cubic) of it.
 _SMOOTH = 1e-8
+#: Steps below this tighten the smoothness test as (dt / _DT_REF)^r.
+_DT_REF = 1e-3
 #: Fewest coarse steps per delay tried (the kernel needs 3; 5 keeps the first try plausible).
 _MIN_STEPS = 5
 #: Nodes of the Lagrange interpolation of x_h at fine points inside phase 2.
@@ -355,6 +358,9 @@ def split_run(
         return SplitRun(status, k_end, K1, 1, X1, S1, None, None, float(grid.t[K1]))
     scale = max(float(np.max(np.abs(S1))), float(np.max(np.abs(forced.S))) if forced.S.size else 0.0,
                 1e-300)
+    # finer steps than _DT_REF tighten the test as dt^r (the fine stencils' own order), so the
+    # error keeps falling with dt on both phases
+    tol = _SMOOTH * scale * min(1.0, dt / _DT_REF) ** nodes
     chosen = None
     for M in cands:
         if M == 1:
@@ -371,8 +377,7 @@ def split_run(
         lb2, rb2 = _piece_bounds(mask, N2 + 10)
         st2, k2, X2, S2 = _kernel(system, Phi2, np.zeros((N2, n)), Gam2, widths2, bases2, m2,
                                   hist2, lb2, rb2, X1[K1], threshold)
-        if st2 != 0 or np.max(np.abs(np.diff(S2[: k2 + 1], nodes, axis=0)), initial=0.0) <= \
-                _SMOOTH * scale:
+        if st2 != 0 or np.max(np.abs(np.diff(S2[: k2 + 1], nodes, axis=0)), initial=0.0) <= tol:
             chosen = (M, N2, st2, k2, X2, S2)
             break
     if chosen is None:  # the fine step throughout
