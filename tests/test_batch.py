@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from quietloop import ParameterError, paper
+from quietloop.campaign import batch as batch_module
+from quietloop.campaign import simulate_batch
 from quietloop.plant import ParameterBox
-from quietloop.simulate import simulate_batch
 
 
 @pytest.fixture(scope="module")
@@ -24,6 +25,7 @@ def test_batch_equals_single_runs(fig1):
         np.testing.assert_allclose(sup_e, [single.sup(f"e{i}", 2.0) for i in range(4)], rtol=1e-9)
         np.testing.assert_allclose(sup_z, [single.sup(f"z{i}", 2.0) for i in range(4)], rtol=1e-9)
     assert res.stable.all() and np.isnan(res.abscissa).all()
+    assert set(res.path) == {"split"}
 
 
 def test_two_workers_give_the_same_numbers(fig1):
@@ -73,3 +75,44 @@ def test_envelope_verdict_passes_the_two_slowly_growing_samples():
     assert not sure.stable.any()
     # the README's two digits; the certified roots are far more accurate than that
     np.testing.assert_allclose(sure.abscissa, [0.0017, 0.0094], atol=5e-5)
+
+
+def test_the_verdict_is_one_swappable_function(fig1, monkeypatch):
+    pts = fig1.box.sample(3, seed=7)
+    env = simulate_batch(fig1, points=pts, dt=1e-3, workers=1, verdict="envelope")
+    assert env.verdict == "envelope" and env.stable.all()
+    # a stand-in for the certified test (same contract as point_stability): it decides alone,
+    # the envelope verdict is kept beside it
+    calls = []
+
+    def stand_in(box, law, points):
+        calls.append(np.array(points))
+        return np.array([False, True, True])
+
+    monkeypatch.setattr(batch_module, "_certified_test", lambda: stand_in)
+    cert = simulate_batch(fig1, points=pts, dt=1e-3, workers=1)
+    assert cert.verdict == "certificate" and cert.stable.tolist() == [False, True, True]
+    assert cert.envelope_stable.all()
+    np.testing.assert_array_equal(calls[0], pts)
+    monkeypatch.setattr(batch_module, "_certified_test", lambda: None)
+    with pytest.raises(ParameterError, match="verdict"):
+        simulate_batch(fig1, points=pts, dt=1e-3, workers=1, verdict="certificate")
+
+
+def test_campaign_points_run_on_the_batch_path(fig1):
+    import tempfile
+    from pathlib import Path
+
+    from quietloop.campaign import Campaign, SerialExecutor, read_store, run_campaign
+
+    camp = Campaign.build(fig1, samples=3, seed=4, chunk_size=3, dt=1e-3, late_window=(2.0, 4.0))
+
+    with tempfile.TemporaryDirectory() as tmp:
+        run_campaign(camp, Path(tmp) / "c.sqlite", SerialExecutor(), progress=False)
+        cols = read_store(Path(tmp) / "c.sqlite").columns
+    pts = np.column_stack([cols[n] for n in fig1.box.names])
+    res = simulate_batch(fig1, points=pts, dt=1e-3, late_window=(2.0, 4.0), workers=1, save_every=1)
+    # the same grid, path and kernel: equal to rounding
+    np.testing.assert_allclose(np.column_stack([cols[f"sup_e{i}"] for i in range(4)]), res.sup_e,
+                               rtol=1e-12)
+    assert np.array_equal(cols["stable"].astype(bool), res.stable)
