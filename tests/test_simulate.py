@@ -190,3 +190,31 @@ def test_fast_kernel_matches_the_slow_reference_on_random_systems(seed):
     idx = np.searchsorted(fast.time, times)
     err = np.max(np.abs(fast.states[idx] - ref))
     assert err <= 1e-7 * max(1.0, np.abs(ref).max()), (n, q, tau, err)
+
+
+# ------------------------------------------------------------------ summary and status
+def test_summary_matches_sup_and_status_is_one_enum():
+    from quietloop.simulate import RunSummary, Status
+
+    sys_ = DelaySystem([[-1.0]], [[1.0]], [[1.0]], inputs=["u"], outputs=["y"])
+    # x' = -x + 2 sin 3t from x(0) = -0.6 is exactly 2/sqrt(10) sin(3t - atan 3): no transient
+    res = simulate(sys_, 6.0, inputs={"u": Sinusoids([2.0], [3.0])}, x0=[-0.6], dt=1e-3)
+    s = res.summary((3.0, 6.0))
+    assert isinstance(s, RunSummary) and s.status is Status.OK and s.status == "ok"
+    assert s.sup["y"] == res.sup("y", 3.0, 6.0)
+    # sampled peaks at dt = 1e-3 miss the true peak by at most (3 dt)^2 / 8 ~ 1e-6 relative
+    assert s.sup["y"] == pytest.approx(2 / np.sqrt(10), rel=2e-6)
+    # both half windows hold a full period: equal peaks, zero growth to that sampling error
+    assert abs(s.growth_rate) < 1e-5
+    assert s.to_dict()["status"] == "ok"
+
+
+def test_summary_of_a_growing_run_measures_its_rate():
+    sys_ = DelaySystem([[0.5]], [[0.0]], [[1.0]], inputs=["u"], outputs=["y"])
+    res = simulate(sys_, 10.0, x0=[1.0], dt=1e-3)
+    # x = e^{0.5 t} exactly (delay-free, zero input): the peak-ratio rate is 0.5 to rounding
+    assert res.summary((4.0, 10.0)).growth_rate == pytest.approx(0.5, rel=1e-6)
+    diverged = simulate(sys_, 100.0, x0=[1.0], dt=1e-2, threshold=1e6)
+    s = diverged.summary((50.0, 100.0))
+    assert s.status == "diverged" and not s.ok and np.isnan(s.sup["y"])
+    assert s.growth_rate == pytest.approx(0.5, rel=1e-6)  # least-squares fit of an exact exponential

@@ -2,6 +2,14 @@
 
 from .batch import BatchResult, simulate_batch
 from .engine import default_step, simulate
-from .result import SimulationResult
+from .result import RunSummary, SimulationResult, Status
 
-__all__ = ["BatchResult", "SimulationResult", "default_step", "simulate", "simulate_batch"]
+__all__ = [
+    "BatchResult",
+    "RunSummary",
+    "SimulationResult",
+    "Status",
+    "default_step",
+    "simulate",
+    "simulate_batch",
+]

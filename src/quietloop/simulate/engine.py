@@ -34,8 +34,8 @@ from ..errors import ParameterError, ShapeError, invalid
 from ..signals import Signal, as_signal
 from ..systems import DelaySystem
 from .grid import aligned_step, breakpoint_mask, delay_steps
-from .kernel import STATUS_DIVERGED, STATUS_NONFINITE, run_kernel, stencil_offsets, stencil_widths
-from .result import SimulationResult
+from .kernel import run_kernel, stencil_offsets, stencil_widths
+from .result import SimulationResult, Status
 
 __all__ = ["default_step", "simulate"]
 
@@ -436,8 +436,8 @@ def simulate(
         t, U, k_end, status = grid.t, plan.U, run.k_end, run.status
         X, idx = run.X, run.idx
         Y = X @ system.C1.T + U[idx] @ system.D11.T + run.V @ system.D12.T
-    status_name = {STATUS_DIVERGED: "diverged", STATUS_NONFINITE: "nonfinite"}.get(status, "ok")
-    if status == STATUS_NONFINITE:
+    status_name = Status.from_code(status)
+    if status_name is Status.NONFINITE:
         keep = np.all(np.isfinite(X), axis=1)
         X, Y, idx = X[keep], Y[keep], idx[keep]
     return SimulationResult(

@@ -3,15 +3,59 @@
 from __future__ import annotations
 
 import csv
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from enum import StrEnum
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
 from ..errors import ParameterError, invalid
+from .kernel import STATUS_DIVERGED, STATUS_NONFINITE, STATUS_OK
 
-__all__ = ["SimulationResult", "envelope_growth", "late_growth"]
+__all__ = ["RunSummary", "SimulationResult", "Status", "envelope_growth", "late_growth", "summarize"]
+
+
+class Status(StrEnum):
+    """How a simulation ended.  A ``str`` subclass: ``Status.OK == "ok"``.
+
+    Examples
+    --------
+    >>> Status.from_code(1)
+    <Status.DIVERGED: 'diverged'>
+    >>> Status.OK == "ok"
+    True
+    """
+
+    OK = "ok"  #: reached the final time
+    DIVERGED = "diverged"  #: a state crossed the divergence threshold
+    NONFINITE = "nonfinite"  #: overflow to inf/NaN
+
+    @classmethod
+    def from_code(cls, code: int) -> Status:
+        """The status of the compiled kernel's integer return code.
+
+        Parameters
+        ----------
+        code : int
+            ``STATUS_OK``, ``STATUS_DIVERGED`` or ``STATUS_NONFINITE`` of
+            :mod:`quietloop.simulate.kernel`.
+
+        Returns
+        -------
+        Status
+        """
+        try:
+            return _FROM_CODE[int(code)]
+        except KeyError:
+            raise ParameterError(invalid("code", code, "is not a kernel status code",
+                                         f"use one of {sorted(_FROM_CODE)}")) from None
+
+
+_FROM_CODE = {STATUS_OK: Status.OK, STATUS_DIVERGED: Status.DIVERGED,
+              STATUS_NONFINITE: Status.NONFINITE}
 
 
 def envelope_growth(time: np.ndarray, states: np.ndarray, t_start: float) -> float:
@@ -28,16 +72,134 @@ def late_growth(time: np.ndarray, states: np.ndarray) -> float:
     """Growth rate (1/s) between the peaks of max_i |x_i| in the two halves of a window.
 
     A bounded (stable, noise-driven) response gives about 0; a growing one the
-    rate of growth.  Used to call a finished run stable or not.
+    rate of growth.  This is a measurement of the run, not a stability verdict
+    (that is :func:`quietloop.analysis.stability.loop_stability`).
+
+    Parameters
+    ----------
+    time : ndarray, shape (N,)
+        Times of the window, s.
+    states : ndarray, shape (N, n)
+        States at those times.
+
+    Returns
+    -------
+    float
+        NaN with fewer than 4 points, ``-inf`` for an identically zero
+        response, ``inf`` when it starts from zero and then grows.
     """
-    if time.size < 4 or states.shape[1] == 0:
-        return 0.0
+    if time.size < 4:
+        return float("nan")
+    if states.shape[1] == 0:
+        return float("-inf")
     mag = np.max(np.abs(states), axis=1)
     first, second = np.array_split(mag, 2)
+    a, b = float(first.max()), float(second.max())
     span = (time[-1] - time[0]) / 2
-    if first.max() == 0 or span <= 0:
-        return 0.0
-    return float(np.log(max(second.max(), 1e-300) / first.max()) / span)
+    if a == 0.0 and b == 0.0:
+        return float("-inf")
+    if a == 0.0 or span <= 0:
+        return float("inf")
+    return float(np.log(b / a) / span)
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """What a run did over a window: sup of each signal, growth, status.
+
+    Attributes
+    ----------
+    status : Status
+        How the run ended.
+    window : tuple of float
+        ``(t_start, t_stop)`` in seconds, as asked.
+    sup : mapping of str to float
+        ``max |signal|`` over the window for each summarised signal (NaN when
+        the run did not reach the window).
+    growth_rate : float
+        1/s.  For a finished run, :func:`late_growth` over the window; for a
+        failed one, the fitted growth of max |x| over the last half of what
+        was run (:func:`envelope_growth`).
+    t_end : float
+        Time reached, s.
+    message : str
+        One sentence on how the run ended.
+    """
+
+    status: Status
+    window: tuple[float, float]
+    sup: Mapping[str, float]
+    growth_rate: float
+    t_end: float
+    message: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "sup", MappingProxyType(dict(self.sup)))
+
+    @property
+    def ok(self) -> bool:
+        """True when the run reached its final time."""
+        return self.status is Status.OK
+
+    def sups(self, prefix: str, count: int) -> list[float]:
+        """``[sup[prefix0], ..., sup[prefix{count-1}]]``, e.g. ``sups("e", 4)``.
+
+        Parameters
+        ----------
+        prefix : str
+            Signal name without its index, e.g. ``"z"`` or ``"e"``.
+        count : int
+            Number of indexed signals.
+
+        Returns
+        -------
+        list of float
+        """
+        return [self.sup[f"{prefix}{i}"] for i in range(count)]
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able form (status as its string)."""
+        return {"status": str(self.status), "window": list(self.window), "sup": dict(self.sup),
+                "growth_rate": self.growth_rate, "t_end": self.t_end, "message": self.message}
+
+
+def summarize(time: np.ndarray, states: np.ndarray, signals: Mapping[str, np.ndarray],
+              status: Status, t_end: float, window: tuple[float, float],
+              message: str = "") -> RunSummary:
+    """Summarise raw run arrays over a window (what :meth:`SimulationResult.summary` does).
+
+    Parameters
+    ----------
+    time : ndarray, shape (N,)
+        Saved times, s.
+    states : ndarray, shape (N, n)
+        Saved states.
+    signals : mapping of str to ndarray
+        Signals to take the sup of, each of shape (N,).
+    status : Status
+        How the run ended.
+    t_end : float
+        Time reached, s.
+    window : (float, float)
+        ``(t_start, t_stop)``, s.
+    message : str, optional
+        How the run ended, in words.
+
+    Returns
+    -------
+    RunSummary
+    """
+    t0, t1 = float(window[0]), float(window[1])
+    mask = (time >= t0 - 1e-12) & (time <= t1 + 1e-12)
+    reached = status is Status.OK and bool(np.any(mask))
+    sup = {name: float(np.max(np.abs(np.asarray(v)[mask]))) if reached else float("nan")
+           for name, v in signals.items()}
+    if status is Status.OK:
+        growth = late_growth(time[mask], states[mask])
+    else:
+        growth = envelope_growth(time, states, time[-1] / 2 if time.size else 0.0)
+    return RunSummary(status=Status(status), window=(t0, t1), sup=sup, growth_rate=growth,
+                      t_end=float(t_end), message=message)
 
 
 @dataclass(frozen=True)
@@ -54,9 +216,10 @@ class SimulationResult:
         Saved states.
     state_names : tuple of str
         Names of the state columns.
-    status : str
-        ``"ok"``, ``"diverged"`` (a state crossed ``threshold``) or
-        ``"nonfinite"`` (overflow to inf/NaN).  On failure the arrays stop at
+    status : Status
+        ``Status.OK``, ``Status.DIVERGED`` (a state crossed ``threshold``) or
+        ``Status.NONFINITE`` (overflow to inf/NaN); equal to the strings
+        ``"ok"``, ``"diverged"``, ``"nonfinite"``.  On failure the arrays stop at
         the last saved point before the crossing.
     t_end : float
         Time actually reached (the crossing time when not ``"ok"``).
@@ -74,17 +237,20 @@ class SimulationResult:
     outputs: dict[str, np.ndarray]
     states: np.ndarray
     state_names: tuple[str, ...]
-    status: str
+    status: Status
     t_end: float
     t_final: float
     dt: float
     threshold: float
     meta: dict[str, Any] = field(default_factory=dict)
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "status", Status(self.status))
+
     @property
     def ok(self) -> bool:
         """True when the run reached ``t_final`` without diverging."""
-        return self.status == "ok"
+        return self.status is Status.OK
 
     @property
     def message(self) -> str:
@@ -146,6 +312,27 @@ class SimulationResult:
         """
         t0 = self.time[-1] / 2 if t_start is None else t_start
         return envelope_growth(self.time, self.states, t0)
+
+    def summary(self, window: tuple[float, float] | None = None,
+                signals: Sequence[str] | None = None) -> RunSummary:
+        """Sup of each signal, growth rate and status over a window.
+
+        Parameters
+        ----------
+        window : (float, float), optional
+            ``(t_start, t_stop)`` in seconds (default: the last half of
+            ``t_final``).
+        signals : sequence of str, optional
+            Outputs or states to take the sup of (default: every output).
+
+        Returns
+        -------
+        RunSummary
+        """
+        win = (self.t_final / 2, self.t_final) if window is None else window
+        names = list(self.outputs) if signals is None else list(signals)
+        return summarize(self.time, self.states, {n: self[n] for n in names}, self.status,
+                         self.t_end, (float(win[0]), float(win[1])), self.message)
 
     def to_csv(self, path: str | Path, signals: list[str] | None = None) -> Path:
         """Write time and signals as CSV (header row of names).
