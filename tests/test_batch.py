@@ -23,7 +23,8 @@ def test_batch_equals_single_runs(fig1):
         # same grid, same kernel: only summation order may differ
         np.testing.assert_allclose(sup_e, [single.sup(f"e{i}", 2.0) for i in range(4)], rtol=1e-9)
         np.testing.assert_allclose(sup_z, [single.sup(f"z{i}", 2.0) for i in range(4)], rtol=1e-9)
-    assert res.stable.all() and np.isnan(res.abscissa).all()
+    # the verdict is spectral: every sampled loop has a certified negative abscissa
+    assert res.stable.all() and (res.abscissa < 0).all()
 
 
 def test_two_workers_give_the_same_numbers(fig1):
@@ -41,13 +42,13 @@ def test_diverging_plants_are_reported_and_do_not_stop_the_others():
     assert np.all(np.abs(res.growth_rate - 0.889) < 0.05)
 
 
-def test_certify_decides_by_the_rightmost_root():
+def test_stability_is_decided_by_the_rightmost_root():
     # at this corner the r = 5 loop has abscissa +0.0677 1/s (tests/test_robust.py); a little
     # inside the box it is stable
     scn = paper.table1_scenario("proposed_r5").with_(t_final=6.0)
     corner = scn.box.plant_at({"q3": -1.0, "q2": -2.0, "q1": 3.0, "q0": 1.0})
     box = ParameterBox(corner, {"q3": (-1.0, 0.0)})
-    sure = simulate_batch(scn, box, points=[[-1.0], [0.0]], dt=1e-3, workers=1, certify=True)
+    sure = simulate_batch(scn, box, points=[[-1.0], [0.0]], dt=1e-3, workers=1)
     assert sure.abscissa[0] == pytest.approx(0.0677, abs=1e-3) and not sure.stable[0]
     assert sure.abscissa[1] < 0 and sure.stable[1]
 
@@ -57,3 +58,9 @@ def test_bad_arguments(fig1):
         simulate_batch(fig1, samples=0)
     with pytest.raises(ParameterError, match="points"):
         simulate_batch(fig1, points=np.zeros((2, 3)))
+
+
+def test_certify_argument_is_deprecated(fig1):
+    with pytest.warns(DeprecationWarning, match="certify"):
+        simulate_batch(fig1.with_(t_final=1.0), points=fig1.box.sample(1, seed=0), dt=1e-3,
+                       workers=1, certify=True)

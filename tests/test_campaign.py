@@ -180,6 +180,8 @@ def test_run_point_summarises_stable_and_unstable_runs(tiny):
         assert {"sup_z3", "sup_e3", "sup_u", "growth_rate", "t_end", "status"} <= set(r)
         assert "trajectory" not in r
         # the loop loses stability as q3 goes below about -1 (see the big campaign in the README)
+        # stability is the spectral verdict of the point's loop; here no mode is slow enough
+        # to hide, so the run's measured growth agrees with it (two methods)
         assert r["stable"] == (r["growth_rate"] <= opts.growth_tol)
     assert any(r["stable"] for r in rows) and not all(r["stable"] for r in rows)
     stable = [r for r in rows if r["stable"]]

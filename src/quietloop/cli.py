@@ -28,7 +28,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if not args.no_plot:
-        png = rep.plot_fig1(out / "fig1.png")
+        png = out / "fig1.png"
+        rep.fig1_figure().savefig(png, dpi=110)
         print(f"\nFig. 1 saved to {png}")
     if args.json:
         print(f"numbers written to {rep.write_json(args.json)}")
@@ -37,45 +38,51 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .analysis.stability import loop_stability
     from .config import load_scenario
-    from .plots import plot_simulation
+    from .plots import simulation_figure
 
     scn = load_scenario(args.file)
     t_final = args.t_final or scn.t_final
     _progress(f"simulating {scn.name!r} for {t_final:g} s")
     res = scn.simulate(t_final=t_final)
+    verdict = loop_stability(scn.loop())
     g = scn.plant.gamma
     t_from = args.window_start if args.window_start is not None else t_final / 2
+    names = [f"z{i}" for i in range(g)] + [f"e{i}" for i in range(g)] + ["u"]
+    run = res.summary((t_from, float(res.time[-1])), names)
     summary = {
         "scenario": scn.describe(),
-        "status": res.status,
+        "status": str(run.status),
         "message": res.message,
+        "stability": verdict.to_dict(),
         "t_end": res.t_end,
         "dt": res.dt,
-        "window": [t_from, res.time[-1]],
-        "sup_z": [res.sup(f"z{i}", t_from) for i in range(g)],
-        "sup_e": [res.sup(f"e{i}", t_from) for i in range(g)],
-        "sup_u": res.sup("u", t_from),
+        "window": list(run.window),
+        "sup_z": run.sups("z", g),
+        "sup_e": run.sups("e", g),
+        "sup_u": run.sup["u"],
+        "growth_rate": run.growth_rate,
     }
-    if not res.ok:
-        summary["growth_rate"] = res.growth_rate()
     print(f"{scn.name}: {res.message}")
+    print(f"  {verdict.message}")
     if res.ok:
         print(f"  over [{t_from:g}, {res.time[-1]:g}] s:")
         print("  sup |z^(i)|  " + "  ".join(f"{v:.4g}" for v in summary["sup_z"]))
         print("  sup |e^(i)|  " + "  ".join(f"{v:.4g}" for v in summary["sup_e"]))
         print(f"  sup |u|      {summary['sup_u']:.4g}")
-    else:
-        print(f"  unstable: growth rate {summary['growth_rate']:.3g} 1/s")
+    if not verdict.stable:
+        print(f"  unstable: measured growth rate {run.growth_rate:.3g} 1/s"
+              if verdict.unstable else "  not shown stable")
     if args.png:
-        names = [f"z{i}" for i in range(g)] + [f"e{i}" for i in range(g)] + ["u"]
-        print(f"  figure: {plot_simulation(res, names, args.png, title=scn.name)}")
+        simulation_figure(res, names, title=scn.name).savefig(args.png, dpi=100)
+        print(f"  figure: {args.png}")
     if args.csv:
         print(f"  table: {res.to_csv(args.csv)}")
     if args.json:
         Path(args.json).write_text(json.dumps(summary, indent=2))
         print(f"  numbers: {args.json}")
-    return 0 if res.ok else 1
+    return 0 if res.ok and verdict.stable else 1
 
 
 def _cmd_analyze(args: argparse.Namespace) -> int:

@@ -19,10 +19,10 @@ from typing import Any
 import numpy as np
 
 from . import paper
+from .analysis.stability import loop_stability
 from .scenario import Scenario
 from .signals import Sinusoids
 from .simulate import SimulationResult
-from .simulate.result import late_growth
 
 __all__ = ["Fig1Result", "Reproduction", "Table1Row", "reproduce", "run_fig1", "run_table1_row"]
 
@@ -62,11 +62,11 @@ class Table1Row:
     predicted_steady : list of float or None
         Steady-state amplitudes from the frequency response at the noise frequency.
     stable : bool
-        False when the run diverged or its envelope grows.
+        The spectral verdict (:func:`quietloop.analysis.stability.loop_stability`).
     growth_rate : float or None
-        Growth rate of max |x| (1/s) when unstable.
+        Growth rate of max |x| (1/s) measured from the run, when unstable.
     abscissa : float or None
-        Largest real part of the loop's eigenvalues (delay-free loops only).
+        Certified rightmost real part of the loop's characteristic roots (1/s).
     flags : list of str
         Each value more than 10 % off the paper's, in words.
     dt : float
@@ -98,16 +98,6 @@ def _flags(ours: list[float] | None, printed: list[float] | None, where: str) ->
     return out
 
 
-def _is_stable(res: SimulationResult) -> tuple[bool, float | None]:
-    """Stable when the run finished and the late envelope does not grow."""
-    if not res.ok:
-        return False, res.growth_rate()
-    late = res.window(STEADY[0])
-    if late_growth(res.time[late], res.states[late]) > 0.05:
-        return False, res.growth_rate(STEADY[0])
-    return True, None
-
-
 def run_table1_row(row: str) -> tuple[Table1Row, SimulationResult]:
     """Simulate one Table 1 row for 40 s and summarise it.
 
@@ -122,14 +112,19 @@ def run_table1_row(row: str) -> tuple[Table1Row, SimulationResult]:
     """
     scn = paper.table1_scenario(row, t_final=STEADY_STOP)
     res = scn.simulate()
-    loop = scn.loop()
-    stable, growth = _is_stable(res)
+    verdict = loop_stability(scn.loop())
+    stable = verdict.stable
     names = [f"e{i}" for i in range(4)]
-    window = [res.sup(n, *WINDOW) for n in names] if stable else None
-    steady = [res.sup(n, *STEADY) for n in names] if stable else None
+    paper_window, steady_window = res.summary(WINDOW, names), res.summary(STEADY, names)
+    window = paper_window.sups("e", 4) if stable else None
+    steady = steady_window.sups("e", 4) if stable else None
+    # the measured growth of a run, beside the spectral verdict; for a run that
+    # diverged it is the fit over the last half of what was run
+    growth = None if stable else (steady_window.growth_rate if res.ok
+                                  else res.summary().growth_rate)
     printed = paper.TABLE1_PRINTED[row]
     printed_list = list(printed) if printed is not None else None
-    abscissa = (float(np.max(np.linalg.eigvals(loop.A).real)) if loop.is_delay_free else None)
+    abscissa = verdict.abscissa
     flags = []
     if not stable and printed_list is not None:
         flags.append(f"unstable here (growth rate {growth:.3g} 1/s), the paper prints finite values")
@@ -222,7 +217,7 @@ class Reproduction:
             lines.append(f"  paper            {fmt(r.paper)}")
             if not r.stable:
                 lines.append(f"  ours             unstable: max |x| grows at {r.growth_rate:.3g} 1/s"
-                             + (f" (rightmost eigenvalue real part {r.abscissa:.4g})"
+                             + (f" (certified rightmost root real part {r.abscissa:.4g} 1/s)"
                                 if r.abscissa is not None else ""))
             else:
                 lines.append(f"  ours [8, 20] s   {fmt(r.window)}")
@@ -249,11 +244,31 @@ class Reproduction:
         lines += [f"  ! {flag}" for flag in f.signal_flags + f.error_flags]
         return "\n".join(lines)
 
-    def plot_fig1(self, path: str | Path) -> Path:
-        """Save Fig. 1 (panels a, b as in the paper, plus the errors) as PNG."""
-        from .plots import plot_fig1
+    def fig1_figure(self) -> Any:
+        """Fig. 1 (panels a, b as in the paper, plus the errors) as a matplotlib Figure."""
+        from .paper_figures import fig1_figure
 
-        return plot_fig1(self.runs["fig1"], self.fig1, path)
+        return fig1_figure(self.runs["fig1"], self.fig1)
+
+    def plot(self) -> Any:
+        """Draw Fig. 1; returns its axes (2 x 2 array)."""
+        return np.array(self.fig1_figure().axes).reshape(2, 2)
+
+    def plot_fig1(self, path: str | Path) -> Path:
+        """Save :meth:`fig1_figure` as PNG.
+
+        Parameters
+        ----------
+        path : str or Path
+            The PNG file.
+
+        Returns
+        -------
+        Path
+        """
+        path = Path(path)
+        self.fig1_figure().savefig(path, dpi=110)
+        return path
 
 
 def reproduce(progress: Any = None) -> Reproduction:

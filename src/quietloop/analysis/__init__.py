@@ -4,6 +4,18 @@
 rightmost characteristic roots of retarded delay loops (delays exact).
 """
 
+from .noise import condition4_lhs
 from .roots import RootSearchError, Spectrum, rightmost_roots, spectral_abscissa
+from .stability import STABILITY_TOL, StabilityVerdict, loop_stability, points_stability
 
-__all__ = ["RootSearchError", "Spectrum", "rightmost_roots", "spectral_abscissa"]
+__all__ = [
+    "STABILITY_TOL",
+    "RootSearchError",
+    "Spectrum",
+    "StabilityVerdict",
+    "condition4_lhs",
+    "loop_stability",
+    "points_stability",
+    "rightmost_roots",
+    "spectral_abscissa",
+]

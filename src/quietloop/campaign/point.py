@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from ..analysis.stability import loop_stability
 from ..config import scenario_from_dict
 from ..errors import ParameterError
 from .spec import Point, PointOptions, apply_overrides
@@ -29,20 +30,6 @@ def result_fields(order: int) -> list[str]:
     """Names of the numeric summaries of a point for a loop of relative degree ``order``."""
     return ([f"sup_z{i}" for i in range(order)] + [f"sup_e{i}" for i in range(order)]
             + ["sup_u", "growth_rate", "t_end"])
-
-
-def _envelope_growth(res: Any, t0: float, t1: float) -> float:
-    """log(max |x| over the 2nd half / over the 1st half of [t0, t1]) per second."""
-    mask = res.window(t0, t1)
-    if mask.sum() < 4:
-        return float("nan")
-    mag = np.max(np.abs(res.states[mask]), axis=1)
-    first, second = np.array_split(mag, 2)
-    a, b = float(first.max()), float(second.max())
-    if a == 0.0 and b == 0.0:
-        return float("-inf")
-    with np.errstate(divide="ignore"):
-        return float(np.log(b / a) / ((t1 - t0) / 2)) if a > 0 else float("inf")
 
 
 def _trajectory(res: Any, order: int) -> bytes:
@@ -80,8 +67,12 @@ def run_point(scenario: Mapping[str, Any], point: Point,
 
     Notes
     -----
-    A finished run is stable when its envelope growth over the late window
-    is at most ``options.growth_tol``; a diverged or non-finite one is unstable.
+    ``stable`` is the spectral verdict of the point's loop
+    (:func:`quietloop.analysis.stability.loop_stability`), not a property of
+    the run: a slowly growing mode can hide under the forced response.  The
+    run's ``growth_rate`` is reported beside it as a measurement.
+    ``options.growth_tol`` no longer decides anything (it is kept so that
+    existing campaign files load).
     """
     options = PointOptions() if options is None else options
     overrides = point.grid_overrides()
@@ -100,17 +91,11 @@ def run_point(scenario: Mapping[str, Any], point: Point,
         row.update(status="invalid", stable=False, message=str(exc))
         return row
     t0, t1 = options.late_window or (scn.t_final / 2, scn.t_final)
-    if res.ok:
-        growth = _envelope_growth(res, t0, t1)
-        stable = not growth > options.growth_tol
-    else:
-        growth, stable = res.growth_rate(), False
-    for i in range(order):
-        row[f"sup_z{i}"] = res.sup(f"z{i}", t0, t1)
-    for i in range(order):
-        row[f"sup_e{i}"] = res.sup(f"e{i}", t0, t1)
-    row["sup_u"] = res.sup("u", t0, t1)
-    row.update(growth_rate=float(growth), t_end=float(res.t_end), status=res.status,
+    names = [f"z{i}" for i in range(order)] + [f"e{i}" for i in range(order)] + ["u"]
+    summary = res.summary((t0, t1), names)
+    stable = loop_stability(scn.loop()).stable
+    row.update({f"sup_{n}": summary.sup[n] for n in names})
+    row.update(growth_rate=float(summary.growth_rate), t_end=summary.t_end, status=str(summary.status),
                stable=bool(stable), message="" if res.ok else res.message)
     if options.keep_trajectories:
         row["trajectory"] = _trajectory(res, order)

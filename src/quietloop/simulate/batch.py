@@ -11,6 +11,7 @@ sup |e^(i)| over the late window, growth rate when unstable) unless
 from __future__ import annotations
 
 import os
+import warnings
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from multiprocessing import get_context
@@ -31,12 +32,9 @@ from .engine import (
     single_threaded_blas,
 )
 from .grid import aligned_step
-from .kernel import STATUS_DIVERGED, STATUS_NONFINITE
-from .result import envelope_growth, late_growth
+from .result import Status, envelope_growth, summarize
 
 __all__ = ["BatchResult", "simulate_batch"]
-
-_STATUS = {0: "ok", STATUS_DIVERGED: "diverged", STATUS_NONFINITE: "nonfinite"}
 
 
 @dataclass(frozen=True)
@@ -51,15 +49,16 @@ class BatchResult:
     status : ndarray of str, shape (P,)
         ``"ok"``, ``"diverged"`` or ``"nonfinite"``.
     stable : ndarray of bool, shape (P,)
-        Finished and the envelope does not grow over the late window (or, with
-        ``certify``, the spectral abscissa is negative).
+        The spectral verdict of each loop
+        (:func:`quietloop.analysis.stability.loop_stability`).
     sup_z, sup_e : ndarray, shape (P, g)
         sup |z^(i)| and sup |e^(i)| over ``late_window`` (NaN when unstable).
     growth_rate : ndarray, shape (P,)
-        Growth rate of max |x| (1/s) for unstable plants, NaN otherwise.
+        Measured growth rate of max |x| (1/s, :class:`~quietloop.simulate.RunSummary`)
+        for unstable plants, NaN otherwise.
     t_end : ndarray, shape (P,)
     abscissa : ndarray, shape (P,)
-        Spectral abscissa (1/s) of each loop when ``certify`` was asked, else NaN.
+        Certified spectral abscissa (1/s) of each loop.
     late_window : tuple of float
     dt : float
     states : list of ndarray or None
@@ -116,7 +115,7 @@ def _run_chunk(args: tuple) -> dict[str, Any]:
 
 
 def _chunk(args: tuple) -> dict[str, Any]:
-    scenario, box, pts, dt, nodes, late, threshold, save_every, keep, certify = args
+    scenario, box, pts, dt, nodes, late, threshold, save_every, keep, _certify = args
     if isinstance(scenario, dict):  # sent to a worker process as plain data
         from ..config import scenario_from_dict
 
@@ -128,38 +127,41 @@ def _chunk(args: tuple) -> dict[str, Any]:
     g = scenario.plant.gamma
     out: dict[str, list] = {k: [] for k in ("status", "stable", "sup_z", "sup_e", "growth", "t_end",
                                             "states", "abscissa")}
-    for p in pts:
+    from ..analysis.stability import points_stability
+
+    verdicts = points_stability(box, scenario.law, pts)
+    names = [f"z{i}" for i in range(g)] + [f"e{i}" for i in range(g)]
+    for p, verdict in zip(pts, verdicts, strict=True):
         plant = box.plant_at(p)
         loop = closed_loop(plant, scenario.law)
         x0 = closed_loop_state(loop, plant, list(scenario.z0))
         run = integrate(loop, grid, plan, x0, threshold, save_every)
         t = grid.t[run.idx]
-        rows = [loop.outputs.index(f"z{i}") for i in range(g)] + [
-            loop.outputs.index(f"e{i}") for i in range(g)]
-        C1, D11, D12 = loop.C1[rows], loop.D11[rows], loop.D12[rows]
-        ok = run.status == 0
+        status = Status.from_code(run.status)
         late_mask = t >= late[0] - 1e-12
-        stable = ok and late_growth(t[late_mask], run.X[late_mask]) <= 0.05
-        abscissa = np.nan
-        if certify:
-            from ..analysis.robust import loop_abscissa
-
-            abscissa = loop_abscissa(box, scenario.law, p)
-            stable = ok and abscissa < 0
-        out["abscissa"].append(abscissa)
+        rows = [loop.outputs.index(n) for n in names]
+        signals: dict[str, np.ndarray] = {}
+        if status is Status.OK and verdict.stable:  # only the summarised outputs are formed
+            Y = (run.X[late_mask] @ loop.C1[rows].T + plan.U[run.idx[late_mask]] @ loop.D11[rows].T
+                 + run.V[late_mask] @ loop.D12[rows].T)
+            signals = {n: np.zeros(t.size) for n in names}
+            for j, n in enumerate(names):
+                signals[n][late_mask] = Y[:, j]
+        summary = summarize(t, run.X, signals, status, float(grid.t[run.k_end]), late)
+        stable = status is Status.OK and verdict.stable
+        out["abscissa"].append(verdict.abscissa)
         if stable:
-            Y = run.X[late_mask] @ C1.T + plan.U[run.idx[late_mask]] @ D11.T + run.V[late_mask] @ D12.T
-            sup = np.max(np.abs(Y), axis=0)
-            out["sup_z"].append(sup[:g])
-            out["sup_e"].append(sup[g:])
+            out["sup_z"].append(np.array(summary.sups("z", g)))
+            out["sup_e"].append(np.array(summary.sups("e", g)))
             out["growth"].append(np.nan)
         else:
             out["sup_z"].append(np.full(g, np.nan))
             out["sup_e"].append(np.full(g, np.nan))
+            # fitted over the last half of what was run (finished or not)
             out["growth"].append(envelope_growth(t, run.X, t[-1] / 2))
-        out["status"].append(_STATUS.get(run.status, "ok"))
+        out["status"].append(str(status))
         out["stable"].append(stable)
-        out["t_end"].append(float(grid.t[run.k_end]))
+        out["t_end"].append(summary.t_end)
         out["states"].append(run.X if keep else None)
     return out
 
@@ -179,7 +181,7 @@ def simulate_batch(
     threshold: float = 1e8,
     save_every: int = 10,
     keep_states: bool = False,
-    certify: bool = False,
+    certify: bool | None = None,
 ) -> BatchResult:
     """Simulate one design on many plants of the box.
 
@@ -211,17 +213,19 @@ def simulate_batch(
         Stride of the saved states used for the summaries.
     keep_states : bool
         Also return the saved states of every plant.
-    certify : bool
-        Decide stability by the rightmost characteristic root of each loop
-        (:func:`quietloop.analysis.robust.loop_abscissa`, about 0.1 s a plant)
-        instead of by the simulated envelope.  A slowly growing mode (abscissa
-        ~1e-3 1/s) is invisible in a 20 s run under the forced response; the
-        roots see it.
+    certify : bool, optional
+        Kept for old calls and ignored: stability is always the spectral
+        verdict (:func:`quietloop.analysis.stability.loop_stability`, about
+        0.1 s a plant), because a slowly growing mode (abscissa ~1e-3 1/s) is
+        invisible in a 20 s run under the forced response.
 
     Returns
     -------
     BatchResult
     """
+    if certify is not None:
+        warnings.warn("simulate_batch(certify=...) has no effect: stability is always the "
+                      "spectral verdict; drop the argument", DeprecationWarning, stacklevel=2)
     box = box or scenario.box
     if box is None:
         raise ParameterError(invalid("box", None, "is missing", "give a ParameterBox or a scenario with one"))

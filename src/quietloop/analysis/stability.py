@@ -1,0 +1,165 @@
+"""The one stability verdict of quietloop: certified rightmost roots, one tolerance.
+
+Every decision "is this loop stable" in the package (reproduce, the command
+line, campaigns, the batch) goes through :func:`loop_stability` or its
+vectorised form :func:`points_stability`.  The verdict is spectral: a retarded
+loop is exponentially stable exactly when every characteristic root has a
+negative real part, and :func:`~quietloop.analysis.roots.spectral_abscissa`
+certifies the rightmost one (delays exact; Newton-refined roots with a
+backward error bound and a norm bound excluding roots further right).
+
+A simulated envelope is *not* a verdict: a mode growing at 1e-3 1/s is
+invisible under a forced response in a 20 s run.  Growth rates measured from
+runs stay available as measurements (:class:`~quietloop.simulate.RunSummary`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..control import OutputFeedback, closed_loop
+from ..errors import ParameterError, QuietloopError, invalid
+from ..plant import ParameterBox
+from ..systems import DelaySystem
+from .roots import RootSearchError, spectral_abscissa
+
+__all__ = ["STABILITY_TOL", "StabilityVerdict", "loop_stability", "points_stability"]
+
+#: A loop is called stable only when its certified spectral abscissa is below
+#: ``-STABILITY_TOL`` (1/s).  The roots are refined to a relative step of 1e-10
+#: with backward errors below 1e-12, so an abscissa within 1e-9 of the
+#: imaginary axis cannot be told from zero; such a loop is not called stable.
+STABILITY_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class StabilityVerdict:
+    """Outcome of :func:`loop_stability`.
+
+    Attributes
+    ----------
+    stable : bool
+        True only when the abscissa is certified and below ``-STABILITY_TOL``.
+    abscissa : float
+        Rightmost real part of the characteristic roots, 1/s (``-inf`` for a
+        loop without states, ``inf`` where the plant is invalid, NaN when the
+        search failed).
+    certified : bool
+        False when the root search could not certify the rightmost root; then
+        ``stable`` is False ("not shown stable", not "unstable").
+    method : str
+        ``"spectral"`` (certified rightmost roots).
+    message : str
+        The verdict in one sentence.
+    """
+
+    stable: bool
+    abscissa: float
+    certified: bool
+    method: str = "spectral"
+    message: str = ""
+
+    @property
+    def unstable(self) -> bool:
+        """True when a root is certified to lie right of ``+STABILITY_TOL``."""
+        return self.certified and self.abscissa > STABILITY_TOL
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able form."""
+        return {"stable": self.stable, "abscissa": self.abscissa, "certified": self.certified,
+                "method": self.method, "message": self.message}
+
+
+def _verdict(abscissa: float, certified: bool, why: str = "") -> StabilityVerdict:
+    if not certified:
+        return StabilityVerdict(False, abscissa, False,
+                                message=f"not certified: the root search failed ({why})")
+    if abscissa < -STABILITY_TOL:
+        text = f"stable: certified spectral abscissa {abscissa:.6g} 1/s"
+    elif abscissa > STABILITY_TOL:
+        text = f"unstable: certified spectral abscissa {abscissa:.6g} 1/s"
+    else:
+        text = (f"marginal: spectral abscissa {abscissa:.3g} 1/s is within {STABILITY_TOL:g} "
+                "of the imaginary axis")
+    return StabilityVerdict(abscissa < -STABILITY_TOL, float(abscissa), True, message=text)
+
+
+def loop_stability(loop: DelaySystem) -> StabilityVerdict:
+    """Decide whether a closed loop is exponentially stable (the package's one verdict).
+
+    Parameters
+    ----------
+    loop : DelaySystem
+        A retarded loop (``D22 = 0``), e.g. ``Scenario.loop()`` or
+        :func:`quietloop.control.closed_loop`.
+
+    Returns
+    -------
+    StabilityVerdict
+        ``stable`` is True only for a certified abscissa below
+        ``-STABILITY_TOL``.
+
+    Raises
+    ------
+    ParameterError
+        If ``loop`` is not a DelaySystem.
+    DelayStructureError
+        If ``D22`` is not zero.
+
+    Examples
+    --------
+    >>> import quietloop as ql
+    >>> plant = ql.Plant(Q=(1, 3, 3, 1))                    # (p + 1)^3
+    >>> law = ql.OutputFeedback(alpha=2, d=(1, 2, 1), estimator=ql.DelayedDifferences(h=0.01, order=3))
+    >>> v = loop_stability(ql.closed_loop(plant, law))
+    >>> v.stable, v.certified
+    (True, True)
+    """
+    if not isinstance(loop, DelaySystem):
+        raise ParameterError(invalid("loop", type(loop).__name__, "is not a DelaySystem",
+                                     "pass Scenario.loop() or closed_loop(plant, law)"))
+    try:
+        abscissa = spectral_abscissa(loop)
+    except RootSearchError as exc:
+        spec = exc.spectrum
+        return _verdict(float(spec.abscissa) if spec is not None else float("nan"), False,
+                        str(exc).split(".")[0])
+    return _verdict(abscissa, True)
+
+
+def points_stability(box: ParameterBox, law: OutputFeedback, points: Any,
+                     verdict: Callable[[DelaySystem], StabilityVerdict] = loop_stability
+                     ) -> list[StabilityVerdict]:
+    """:func:`loop_stability` at each point of a box.
+
+    Parameters
+    ----------
+    box : ParameterBox
+        The uncertainty box.
+    law : OutputFeedback
+        The control law.
+    points : array_like, shape (P, p)
+        Parameter points in ``box.names`` order.
+    verdict : callable, optional
+        The verdict applied to each loop (default :func:`loop_stability`).
+
+    Returns
+    -------
+    list of StabilityVerdict
+        One per point; where the plant is invalid (e.g. R not Hurwitz) the
+        verdict is unstable with abscissa ``inf``.
+    """
+    pts = np.atleast_2d(np.asarray(points, dtype=float))
+    out = []
+    for p in pts:
+        try:
+            loop = closed_loop(box.plant_at(p), law)
+        except QuietloopError as exc:
+            out.append(StabilityVerdict(False, float("inf"), True, message=f"invalid plant: {exc}"))
+            continue
+        out.append(verdict(loop))
+    return out
