@@ -27,9 +27,9 @@ import numpy as np
 from quietloop import paper
 from quietloop.deploy import (
     HOLD_CONVENTION,
-    DiscreteController,
     NativeController,
     SamplePolicy,
+    controller_from_scenario,
     export_c,
     largest_stable_ts,
     simulate_sampled,
@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     # sensor range only: no output clamp, because the design's transient needs |u| up to ~4e4
     # (1/h^3 differences) and clamping it there destabilises the loop
     policy = SamplePolicy(y_min=-50.0, y_max=50.0)
-    ctrl = DiscreteController.from_scenario(scn, args.ts, policy)
+    ctrl = controller_from_scenario(scn, args.ts, policy)
     print(f"design: {scn.description}\nsampled at Ts = {ctrl.ts:g} s: {HOLD_CONVENTION}")
     stable = largest_stable_ts(scn, n_max=16)
     print(f"sampled loop stable for every Ts = h/N tried (N <= 16) up to Ts = {stable.ts:g} s")

@@ -12,10 +12,12 @@ from quietloop.deploy import (
     DiscreteController,
     DiscretisationWarning,
     SamplePolicy,
+    controller_from_scenario,
     largest_stable_ts,
     sampled_loop,
     simulate_sampled,
 )
+from quietloop.errors import MovedError
 from quietloop.signals import FunctionSignal, Zero
 
 H = paper.H
@@ -111,7 +113,7 @@ def test_largest_stable_ts_observer_is_bracketed():
 def test_unstable_sampled_loop_warns_with_the_rightmost_pole():
     scn = paper.table1_scenario("hgo")
     with pytest.warns(DiscretisationWarning, match=r"rightmost discrete pole is z = .*\|z\| = 1\.3"):
-        DiscreteController.from_scenario(scn, 0.05)
+        controller_from_scenario(scn, 0.05)
     loop = sampled_loop(scn.plant, scn.law, 0.05)
     assert loop.spectral_radius > 1 and not loop.stable
 
@@ -157,3 +159,10 @@ def test_controller_sample_time_must_match(fig1):
     ctrl = DiscreteController(fig1.law, H / 10)
     with pytest.raises(ParameterError, match=r"controller\.ts"):
         simulate_sampled(fig1, H / 20, controller=ctrl)
+
+
+def test_from_scenario_with_the_loop_check_names_its_new_place():
+    scn = paper.table1_scenario("proposed_r5")
+    with pytest.raises(MovedError, match="controller_from_scenario"):
+        DiscreteController.from_scenario(scn, 0.05)
+    assert DiscreteController.from_scenario(scn, 0.05, check_loop=False).ts == 0.05

@@ -14,6 +14,8 @@ import numpy as np
 import pytest
 
 from quietloop import ParameterError, ShapeError
+from quietloop.analysis.noise import condition4_lhs
+from quietloop.errors import MovedError
 from quietloop.filters import LowPassCascade
 from quietloop.signals import Constant, FunctionSignal, Sinusoids
 from quietloop.simulate import simulate
@@ -164,7 +166,7 @@ def test_condition4_lhs_equals_exact_steady_state_norm():
     V = np.column_stack([Z.real, Z.imag])
     exact = np.sqrt(np.linalg.eigvalsh(V.T @ V).max())
     dt = 1e-4
-    lhs = filt.condition4_lhs(noise, t_final=1.0, dt=dt)
+    lhs = condition4_lhs(filt, noise, t_final=1.0, dt=dt)
     # |zeta(theta)|^2 >= lambda_max cos^2(theta - theta*): a grid of step omega*dt misses the crest
     # by <= omega*dt/2, i.e. a relative (omega dt)^2 / 8 = 5e-5; transient (lag 0.02 s) ~ e^{-37}
     assert exact * (1 - (omega * dt) ** 2 / 8 - 1e-9) <= lhs <= exact * (1 + 1e-9)
@@ -179,7 +181,7 @@ def test_condition4_lhs_default_step_for_a_fast_tone():
     Z = np.linalg.solve(1j * omega * np.eye(2) - sys.A, sys.B1[:, 0]) * amp
     V = np.column_stack([Z.real, Z.imag])
     exact = np.sqrt(np.linalg.eigvalsh(V.T @ V).max())
-    lhs = filt.condition4_lhs(noise, t_final=0.5, window=0.1)
+    lhs = condition4_lhs(filt, noise, t_final=0.5, window=0.1)
     # documented default dt = T/20 here, so the crest is missed by <= pi/20: relative (pi/20)^2/2
     assert exact * (1 - (np.pi / 20) ** 2 / 2 - 1e-9) <= lhs <= exact * (1 + 1e-9)
 
@@ -188,7 +190,7 @@ def test_condition4_lhs_for_one_lag_is_the_filter_gain():
     # r = 1: zeta is yhat itself, so (4) and (15) coincide for one tone
     filt = LowPassCascade(1, 0.02, (1.5,))
     noise = Sinusoids((0.8,), (400.0,), (1.0,))
-    lhs = filt.condition4_lhs(noise, t_final=1.0, dt=2e-5)
+    lhs = condition4_lhs(filt, noise, t_final=1.0, dt=2e-5)
     bound = filt.theorem2_bound(noise)
     # omega dt = 8e-3: sampling misses the crest by a relative <= 8e-6; transient (0.03 s) ~ e^{-25}
     assert bound * (1 - 1e-5) <= lhs <= bound * (1 + 1e-9)
@@ -273,3 +275,8 @@ def test_theorem2_bound_rejects_non_sinusoids():
     with pytest.raises(ParameterError) as exc:
         filt.theorem2_bound(Constant(1.0))
     _assert_message(exc, "noise=", "Constant")
+
+
+def test_condition4_lhs_on_the_filter_names_its_new_place():
+    with pytest.raises(MovedError, match=r"quietloop\.analysis\.condition4_lhs"):
+        LowPassCascade(r=2, mu=0.01).condition4_lhs(Sinusoids([1.0], [100.0]), t_final=1.0)

@@ -10,11 +10,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from .errors import ParameterError, invalid
-from .signals import Signal, Sinusoids
+from .errors import ParameterError, invalid, moved
+from .signals import Sinusoids
 from .systems import DelaySystem
 from .validation import positive, positive_int, real_vector
 
@@ -121,39 +122,18 @@ class LowPassCascade:
         amps = np.abs(np.asarray(noise.amplitudes, dtype=float))
         return float(np.sum(amps * self.magnitude(np.asarray(noise.frequencies))) + delta4)
 
-    def condition4_lhs(
-        self, noise: Signal, t_final: float, window: float | None = None, dt: float | None = None
-    ) -> float:
-        """Left side of (4), ``mu^-1 limsup |int e^{G(t-s)/mu} B w(s) ds|``, by simulation.
-
-        The integral is the state ``zeta`` of (9) driven by ``w`` from
-        ``zeta(0) = 0``; its Euclidean norm is maximised over the late window
-        ``[t_final - window, t_final]`` (default: the last quarter).
+    def condition4_lhs(self, *args: Any, **kwargs: Any) -> float:
+        """Moved: it runs a simulation, so it lives in :func:`quietloop.analysis.condition4_lhs`.
 
         Parameters
         ----------
-        noise : Signal
-            The noise ``w``.
-        t_final : float
-            Horizon in seconds; long against ``mu max(sigma)`` so transients are gone.
-        window : float, optional
-            Length of the late window in seconds.
-        dt : float, optional
-            Step (default: 1/20 of the shortest period of a sinusoid noise, else 1e-4 s).
+        *args, **kwargs
+            Ignored.
 
-        Returns
-        -------
-        float
+        Raises
+        ------
+        MovedError
+            Always, naming the new place.
         """
-        from .simulate import simulate
-
-        sys = self.system()
-        full = DelaySystem(sys.A, sys.B1, np.eye(self.r), inputs=["y"],
-                           outputs=[f"xi{j + 1}" for j in range(self.r)], name="zeta")
-        if dt is None:
-            wmax = float(np.max(noise.frequencies)) if isinstance(noise, Sinusoids) else 0.0
-            dt = min(1e-4, 2 * np.pi / wmax / 20) if wmax > 0 else 1e-4
-        res = simulate(full, t_final, inputs={"y": noise}, dt=dt)
-        mask = res.window(t_final - (t_final / 4 if window is None else window))
-        norms = np.linalg.norm(res.states[mask], axis=1)
-        return float(norms.max())
+        raise moved("LowPassCascade.condition4_lhs", "quietloop.analysis.condition4_lhs",
+                    "call condition4_lhs(filter, noise, t_final, window=None, dt=None)")

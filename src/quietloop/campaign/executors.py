@@ -20,7 +20,7 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 from urllib.parse import urlsplit
 
-from .. import __version__
+from .._version import __version__
 from ..errors import ParameterError, QuietloopError, invalid
 from .point import PointFunction, run_chunk
 from .spec import Chunk, Point, PointOptions
@@ -205,7 +205,7 @@ class LocalExecutor(Executor):
 
 
 def _worker_version() -> str:
-    from quietloop import __version__ as version
+    from quietloop._version import __version__ as version
 
     return version
 

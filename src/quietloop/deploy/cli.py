@@ -68,8 +68,9 @@ def export_c_command(args: argparse.Namespace) -> int:
     """
     from ..config import load_scenario
     from .codegen import export_c
-    from .controller import DiscreteController, SamplePolicy
+    from .controller import SamplePolicy
     from .design import HOLD_CONVENTION, DiscretisationWarning
+    from .sampled import controller_from_scenario
 
     scn = load_scenario(args.file)
     y_lo, y_hi = args.y_range or (None, None)
@@ -79,8 +80,7 @@ def export_c_command(args: argparse.Namespace) -> int:
                           max_consecutive_bad=args.max_bad)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DiscretisationWarning)
-        ctrl = DiscreteController.from_scenario(scn, args.ts, policy,
-                                                check_loop=not args.no_loop_check)
+        ctrl = controller_from_scenario(scn, args.ts, policy, check_loop=not args.no_loop_check)
     for w in caught:
         print(f"quietloop export-c: warning: {w.message}", file=sys.stderr)
     out = export_c(ctrl, args.output, name=args.name,

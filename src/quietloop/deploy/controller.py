@@ -43,7 +43,8 @@ from typing import Any
 import numpy as np
 
 from ..control import OutputFeedback
-from ..errors import ParameterError, ShapeError, invalid
+from ..errors import ParameterError, ShapeError, invalid, moved
+from ..scenario import Scenario
 from .design import HOLD_CONVENTION, ControllerCoefficients, discretise_law
 
 __all__ = [
@@ -226,35 +227,42 @@ class DiscreteController:
         self.reset()
 
     @classmethod
-    def from_scenario(cls, scenario: Any, ts: float, policy: SamplePolicy | None = None,
+    def from_scenario(cls, scenario: Scenario, ts: float, policy: SamplePolicy | None = None,
                       warn: bool = True, check_loop: bool = True) -> DiscreteController:
-        """The controller of a :class:`~quietloop.scenario.Scenario` (its ``law``).
+        """The controller of a :class:`~quietloop.scenario.Scenario` (its ``law``), unchecked.
+
+        Checking the sampled loop needs the plant, which this leaf module does
+        not know about: that is :func:`quietloop.deploy.controller_from_scenario`.
 
         Parameters
         ----------
         scenario : Scenario
+            The scenario whose ``law`` is discretised.
         ts : float
             Sample time in seconds.
         policy : SamplePolicy, optional
+            Bad-sample policy.
         warn : bool, optional
             Warn when the sampled controller alone is unstable.
         check_loop : bool, optional
-            Also build the sampled loop with the scenario's plant and warn
-            (:class:`~quietloop.deploy.DiscretisationWarning`, naming the
-            rightmost discrete pole) when it is unstable.  Costs one dense
-            eigenvalue problem of the plant + controller + buffer size (about
-            1 s for the paper's design at Ts = 1e-4 s, 1500 buffered samples).
+            Must be False here; True (the former default) raises
+            :class:`~quietloop.errors.MovedError` naming the new place.
 
         Returns
         -------
         DiscreteController
-        """
-        ctrl = cls(scenario.law, ts, policy, warn)
-        if check_loop:
-            from .sampled import sampled_loop
 
-            sampled_loop(scenario.plant, scenario.law, ctrl.ts).check()
-        return ctrl
+        Raises
+        ------
+        MovedError
+            When ``check_loop`` is True.
+        """
+        if check_loop:
+            raise moved("DiscreteController.from_scenario(check_loop=True)",
+                        "quietloop.deploy.controller_from_scenario",
+                        "call controller_from_scenario(scenario, ts, policy, warn) to check the "
+                        "sampled loop, or pass check_loop=False")
+        return cls(scenario.law, ts, policy, warn)
 
     # ------------------------------------------------------------------ sizes
     @property

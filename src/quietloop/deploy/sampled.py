@@ -23,15 +23,18 @@ from typing import Any
 
 import numpy as np
 
+from ..control import OutputFeedback
 from ..discretize import polynomial_input_integrals
 from ..errors import ParameterError, invalid
 from ..plant import Plant
+from ..scenario import Scenario
 from ..signals import as_signal
 from ..simulate.engine import input_forcing, plan_inputs
 from .controller import DiscreteController, SamplePolicy
 from .design import check_discrete_poles, controller_system, discretise_law, rightmost_pole
 
-__all__ = ["SampledLoop", "SampledResult", "StableTs", "largest_stable_ts", "sampled_loop",
+__all__ = ["SampledLoop", "SampledResult", "StableTs", "controller_from_scenario", "largest_stable_ts",
+           "sampled_loop",
            "simulate_sampled"]
 
 
@@ -96,7 +99,7 @@ def _plant_step(plant: Plant, f: Any, ts: float, t: np.ndarray) -> tuple[np.ndar
 
 
 def simulate_sampled(
-    scenario: Any,
+    scenario: Scenario,
     ts: float,
     t_final: float | None = None,
     controller: Any = None,
@@ -233,7 +236,7 @@ class SampledLoop:
                           outputs=list(self.outputs), states=list(self.states))
 
 
-def sampled_loop(plant: Plant, law: Any, ts: float, warn: bool = False) -> SampledLoop:
+def sampled_loop(plant: Plant, law: OutputFeedback, ts: float, warn: bool = False) -> SampledLoop:
     """Build the sampled-data loop of a plant and a design as a discrete LTI system.
 
     Parameters
@@ -319,7 +322,7 @@ class StableTs:
                 "curve": [list(c) for c in self.curve]}
 
 
-def largest_stable_ts(scenario: Any, n_max: int = 64, base: float | None = None) -> StableTs:
+def largest_stable_ts(scenario: Scenario, n_max: int = 64, base: float | None = None) -> StableTs:
     """Largest sample time ``Ts = base / N`` (N = 1..n_max) with a stable sampled loop.
 
     Parameters
@@ -359,3 +362,34 @@ def largest_stable_ts(scenario: Any, n_max: int = 64, base: float | None = None)
             mid = 0.5 * (lo + hi)
             lo, hi = (mid, hi) if radius(mid) < 1.0 else (lo, mid)
     return StableTs(lo, first, base, (lo, hi), curve)
+
+
+def controller_from_scenario(scenario: Scenario, ts: float, policy: SamplePolicy | None = None,
+                             warn: bool = True, check_loop: bool = True) -> DiscreteController:
+    """The streaming controller of a scenario's law, with its sampled loop checked.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Plant and law; the law is discretised.
+    ts : float
+        Sample time in seconds.
+    policy : SamplePolicy, optional
+        Bad-sample policy.
+    warn : bool, optional
+        Warn when the sampled controller alone is unstable.
+    check_loop : bool, optional
+        Also build the sampled loop with the scenario's plant and warn
+        (:class:`~quietloop.deploy.DiscretisationWarning`, naming the
+        rightmost discrete pole) when it is unstable.  Costs one dense
+        eigenvalue problem of the plant + controller + buffer size (about
+        1 s for the paper's design at Ts = 1e-4 s, 1500 buffered samples).
+
+    Returns
+    -------
+    DiscreteController
+    """
+    ctrl = DiscreteController(scenario.law, ts, policy, warn)
+    if check_loop:
+        sampled_loop(scenario.plant, scenario.law, ctrl.ts).check()
+    return ctrl
