@@ -112,11 +112,13 @@ def loop_stability(loop: DelaySystem) -> StabilityVerdict:
 
     Examples
     --------
-    >>> import quietloop as ql
-    >>> plant = ql.Plant(Q=(1, 3, 3, 1))                    # (p + 1)^3
-    >>> law = ql.OutputFeedback(alpha=2, d=(1, 2, 1), estimator=ql.DelayedDifferences(h=0.01, order=3))
-    >>> v = loop_stability(ql.closed_loop(plant, law))
-    >>> v.stable, v.certified
+    ``x'(t) = -x(t - 1)`` is stable (Hayes: ``0 < b < pi/2``), ``x'(t) = -2 x(t - 1)`` is not:
+
+    >>> import numpy as np
+    >>> def dde(b):
+    ...     return DelaySystem([[0.0]], np.zeros((1, 0)), np.zeros((0, 1)), B2=[[-b]], C2=[[1.0]],
+    ...                        tau=[1.0])
+    >>> loop_stability(dde(1.0)).stable, loop_stability(dde(2.0)).unstable
     (True, True)
     """
     if not isinstance(loop, DelaySystem):
