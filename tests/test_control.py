@@ -26,7 +26,7 @@ def test_proposed_loop_matches_analytic_transfer_functions():
     Fl = 1.0 / ((mu * s + 1) * (0.5 * mu * s + 1) * (2 * mu * s + 1))
     Dt = sum(d * delta**i for i, d in enumerate(D))
     char = np.polyval(PLANT.Q, s) + alpha * PLANT.k * np.polyval(PLANT.R, s) * Dt * Fl
-    H = loop.frequency_response(OMEGA)
+    H = loop.transfer_matrix(OMEGA)
     z, e2 = loop.outputs.index("z0"), loop.outputs.index("e2")
     w, f = loop.inputs.index("w"), loop.inputs.index("f")
     Hzf = 1.0 / char

@@ -1,4 +1,4 @@
-"""The streaming controller: exact discretisation, ring buffer, bad samples, state I/O."""
+"""The streaming controller: exact discretization, ring buffer, bad samples, state I/O."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from quietloop.deploy import (
     FLAG_SENSOR_FAULT,
     DiscreteController,
     SamplePolicy,
-    discretise_law,
+    discretize_law,
 )
 from quietloop.errors import ParameterError, ShapeError
 from quietloop.estimators import DelayedDifferences
@@ -84,7 +84,7 @@ def test_every_design_builds(row):
 
 
 # -------------------------------------------------------------- exactness
-def test_filter_is_discretised_exactly_under_zoh():
+def test_filter_is_discretized_exactly_under_zoh():
     """A constant y is exactly ZOH: the sampled filter equals the continuous one at every t_k."""
     law = _law("proposed_r5")
     ts = 1e-3
@@ -120,7 +120,7 @@ def test_step_matches_the_discrete_state_space(row, noisy):
     ts = H / 20
     ctrl = DiscreteController(law, ts)
     u, _ = ctrl.run(noisy[:600])
-    A, B, C, D = discretise_law(law, ts).matrices()
+    A, B, C, D = discretize_law(law, ts).matrices()
     X = np.zeros(A.shape[0])
     ref = np.empty(600)
     for k, y in enumerate(noisy[:600]):
@@ -258,9 +258,21 @@ def test_import_refuses_a_foreign_or_damaged_state():
 
 
 def test_coefficients_are_immutable():
-    c = discretise_law(_law("proposed_r5"), 1e-3)
+    c = discretize_law(_law("proposed_r5"), 1e-3)
     with pytest.raises(ValueError, match="read-only"):
         c.Phi[0, 0] = 1.0
     with pytest.raises(AttributeError):
         c.ts = 1.0  # type: ignore[misc]
     assert replace(c).fingerprint() == c.fingerprint()
+
+
+def test_old_spelling_names_the_new_one():
+    import quietloop.deploy as deploy
+    import quietloop.deploy.design as design
+    from quietloop.errors import MovedError
+
+    for mod in (deploy, design):
+        with pytest.raises(MovedError, match="discretize_law"):
+            mod.discretise_law  # noqa: B018
+        with pytest.raises(MovedError, match="DiscretizationWarning"):
+            mod.DiscretisationWarning  # noqa: B018

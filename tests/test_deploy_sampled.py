@@ -10,7 +10,7 @@ import pytest
 from quietloop import paper
 from quietloop.deploy import (
     DiscreteController,
-    DiscretisationWarning,
+    DiscretizationWarning,
     SamplePolicy,
     controller_from_scenario,
     largest_stable_ts,
@@ -112,7 +112,7 @@ def test_largest_stable_ts_observer_is_bracketed():
 
 def test_unstable_sampled_loop_warns_with_the_rightmost_pole():
     scn = paper.table1_scenario("hgo")
-    with pytest.warns(DiscretisationWarning, match=r"rightmost discrete pole is z = .*\|z\| = 1\.3"):
+    with pytest.warns(DiscretizationWarning, match=r"rightmost discrete pole is z = .*\|z\| = 1\.3"):
         controller_from_scenario(scn, 0.05)
     loop = sampled_loop(scn.plant, scn.law, 0.05)
     assert loop.spectral_radius > 1 and not loop.stable

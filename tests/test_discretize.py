@@ -1,4 +1,4 @@
-"""Matrix-exponential discretisation: ZOH/FOH/cubic invariants against independent references."""
+"""Matrix-exponential discretization: ZOH/FOH/cubic invariants against independent references."""
 
 from __future__ import annotations
 

@@ -164,7 +164,7 @@ def test_dd_frequency_response_is_comb():
     h, order = 0.05, 4
     sys = DelayedDifferences(h, order).system()
     omega = np.concatenate([np.logspace(-1, 4, 157), [1.0, 17.0, 333.3]])
-    H = sys.frequency_response(omega)
+    H = sys.transfer_matrix(omega)
     assert H.shape == (omega.size, order, 1)
     for i in range(order):
         ref = ((1 - np.exp(-1j * omega * h)) / h) ** i
@@ -174,14 +174,14 @@ def test_dd_frequency_response_is_comb():
         assert np.all(np.abs(H[:, i, 0] - ref) <= 1e-12 * np.abs(ref) + atol), i
     # notches at omega = 2 pi k / h for every derivative estimate
     notches = 2 * np.pi * np.arange(1, 4) / h
-    Hn = sys.frequency_response(notches)[:, :, 0]
+    Hn = sys.transfer_matrix(notches)[:, :, 0]
     np.testing.assert_allclose(np.abs(Hn[:, 0]), 1.0, rtol=1e-15)  # ybar0 = yhat
     for i in range(1, order):
         # zero up to the same cancellation error as above
         assert np.all(np.abs(Hn[:, i]) <= 10 * EPS * (2 / h) ** i * (1 + notches * i * h)), i
     # and at the comb's peaks omega = pi (2k+1)/h the gain is (2/h)^i
     peaks = np.pi * np.array([1, 3, 5]) / h
-    Hp = np.abs(sys.frequency_response(peaks)[:, :, 0])
+    Hp = np.abs(sys.transfer_matrix(peaks)[:, :, 0])
     np.testing.assert_allclose(Hp, np.tile((2 / h) ** np.arange(order), (3, 1)), rtol=1e-12)
 
 

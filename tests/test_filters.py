@@ -60,7 +60,7 @@ def test_magnitude_is_product_of_first_order_lags(r, mu, sigma):
 def test_magnitude_matches_state_space_frequency_response(r, mu, sigma):
     filt = LowPassCascade(r, mu, sigma)
     sys = filt.system()
-    H_lib = sys.frequency_response(OMEGA)
+    H_lib = sys.transfer_matrix(OMEGA)
     assert H_lib.shape == (OMEGA.size, 1, 1)
     H_solve = _solve_response(sys.A, sys.B1, sys.C1, OMEGA)
     # the product form of the complex gain, phase included: prod_j 1 / (1 + j omega mu sigma_j)

@@ -121,7 +121,7 @@ def test_realization_frequency_response(Q, R, k):
     assert sys.outputs == tuple(f"z{i}" for i in range(p.gamma))
     assert sys.states == tuple(f"z{i}" for i in range(p.n))
     assert sys.is_delay_free and not np.any(sys.D11)
-    H = sys.frequency_response(OMEGA)
+    H = sys.transfer_matrix(OMEGA)
     s = 1j * OMEGA
     Gu = k * np.polyval(R, s) / np.polyval(Q, s)
     Gf = 1.0 / np.polyval(Q, s)
@@ -133,7 +133,7 @@ def test_realization_frequency_response(Q, R, k):
 @pytest.mark.parametrize("Q, R, k", PLANTS)
 def test_realization_matches_python_control(Q, R, k):
     p = Plant(Q=Q, R=R, k=k)
-    H = p.realization().frequency_response(OMEGA)
+    H = p.realization().transfer_matrix(OMEGA)
     s_tf = control.tf("s")
     refs_u = [p.transfer_function() * s_tf**i for i in range(p.gamma)]
     refs_f = [control.tf([1.0], list(Q)) * s_tf**i for i in range(p.gamma)]

@@ -2,7 +2,7 @@
 
 References: the Lambert W function (x' = -x(t - 1)), the exact stability
 boundary a tau = pi/2 of x' = -a x(t - tau), the argument principle on
-det Delta along a contour (no discretisation involved), eig(A) for delay-free
+det Delta along a contour (no discretization involved), eig(A) for delay-free
 systems, and sigma_min(Delta) built here from the raw channel matrices.
 """
 
@@ -227,7 +227,7 @@ def test_unmet_residual_tolerance_is_reported_not_hidden():
 
 
 def test_spurious_eigenvalues_are_not_returned_as_roots():
-    # without the trusted disk, the discretisation's spurious chain near |lambda| tau_max/2 = N
+    # without the trusted disk, the discretization's spurious chain near |lambda| tau_max/2 = N
     # enters the candidates; Newton from there jumps to other roots, which must be flagged
     loop = paper.table1_scenario("proposed_r5").loop()
     A, tau, mats = delay_matrices(loop)

@@ -36,8 +36,8 @@ def test_statespace_round_trip():
     np.testing.assert_allclose(back.D11, g.D11)
     siso = g.select(inputs=["a"], outputs=["d"])  # MIMO ss2tf would need slycot
     tf = siso.to_transfer_function()
-    np.testing.assert_allclose(DelaySystem.from_control(tf).frequency_response(OMEGA),
-                               siso.frequency_response(OMEGA), rtol=1e-9)
+    np.testing.assert_allclose(DelaySystem.from_control(tf).transfer_matrix(OMEGA),
+                               siso.transfer_matrix(OMEGA), rtol=1e-9)
 
 
 def test_series_and_feedback_match_python_control():
@@ -45,12 +45,12 @@ def test_series_and_feedback_match_python_control():
     g1 = random_ss(rng, 3, 1, 1, "g1")
     g2 = random_ss(rng, 2, 1, 1, "g2")
     ser = series(g1, g2)
-    np.testing.assert_allclose(ser.frequency_response(OMEGA),
+    np.testing.assert_allclose(ser.transfer_matrix(OMEGA),
                                freq(control.series(g1.to_statespace(), g2.to_statespace()), OMEGA),
                                rtol=1e-9)
     fb = feedback(g1, g2)
     ref = control.feedback(g1.to_statespace(), g2.to_statespace(), sign=-1)
-    np.testing.assert_allclose(fb.frequency_response(OMEGA), freq(ref, OMEGA), rtol=1e-9)
+    np.testing.assert_allclose(fb.transfer_matrix(OMEGA), freq(ref, OMEGA), rtol=1e-9)
     np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(fb.A)),
                                np.sort_complex(np.linalg.eigvals(ref.A)), rtol=1e-9)
 
@@ -68,7 +68,7 @@ def test_interconnect_by_names_matches_python_control():
     errc = control.summing_junction(inputs=["r", "-y"], output="e")
     actc = control.ss([], [], [], [[0.5]], inputs=["v"], outputs=["u"])
     ref = control.interconnect([Pc, Kc, errc, actc], inplist=["r", "d"], outlist=["y", "u"])
-    np.testing.assert_allclose(ours.frequency_response(OMEGA), freq(ref, OMEGA), rtol=1e-9)
+    np.testing.assert_allclose(ours.transfer_matrix(OMEGA), freq(ref, OMEGA), rtol=1e-9)
     assert ours.inputs == ("r", "d") and ours.outputs == ("y", "u")
     assert "P.x0" in ours.states
 
@@ -79,12 +79,12 @@ def test_frequency_response_with_delay_closed_forms():
     d = DelaySystem.delay(tau, "y", "yd")
     s = 1j * OMEGA
     G = 3.0 / (s + 2.0)
-    np.testing.assert_allclose(series(g, d).frequency_response(OMEGA)[:, 0, 0],
+    np.testing.assert_allclose(series(g, d).transfer_matrix(OMEGA)[:, 0, 0],
                                G * np.exp(-s * tau), rtol=1e-12)
     # negative feedback through the delay: G / (1 + G e^{-s tau})
     loop = feedback(g, DelaySystem.delay(tau, "a", "b"))
     assert loop.is_retarded
-    np.testing.assert_allclose(loop.frequency_response(OMEGA)[:, 0, 0],
+    np.testing.assert_allclose(loop.transfer_matrix(OMEGA)[:, 0, 0],
                                G / (1 + G * np.exp(-s * tau)), rtol=1e-12)
 
 
@@ -94,7 +94,7 @@ def test_chained_delays_are_not_retarded_and_engines_refuse():
     chain = series(DelaySystem.delay(0.1, "a", "b"), DelaySystem.delay(0.2, "b", "c"))
     assert not chain.is_retarded
     s = 1j * OMEGA
-    np.testing.assert_allclose(chain.frequency_response(OMEGA)[:, 0, 0], np.exp(-0.3 * s),
+    np.testing.assert_allclose(chain.transfer_matrix(OMEGA)[:, 0, 0], np.exp(-0.3 * s),
                                rtol=1e-12)
     with pytest.raises(DelayStructureError, match="D22"):
         simulate(chain, 1.0)
@@ -120,7 +120,7 @@ def test_merged_delays_preserves_response():
                     tau=[0.3, 0.3], inputs=["u"], outputs=["y"])
     m = g.merged_delays()
     assert m.n_delays == 1
-    np.testing.assert_allclose(m.frequency_response(OMEGA), g.frequency_response(OMEGA),
+    np.testing.assert_allclose(m.transfer_matrix(OMEGA), g.transfer_matrix(OMEGA),
                                rtol=1e-12)
 
 
@@ -182,3 +182,11 @@ def test_pickle_round_trip_keeps_everything_and_immutability():
     with pytest.raises(AttributeError):
         sys2.name = "x"
     assert not sys2.A.flags.writeable
+
+
+def test_frequency_response_method_names_its_replacements():
+    from quietloop.errors import MovedError
+
+    g = DelaySystem([[-1.0]], [[1.0]], [[1.0]])
+    with pytest.raises(MovedError, match=r"transfer_matrix.*analysis\.frequency\.frequency_response"):
+        g.frequency_response([1.0])

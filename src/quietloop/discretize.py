@@ -1,4 +1,4 @@
-"""Exact discretisation helpers built on the matrix exponential.
+"""Exact discretization helpers built on the matrix exponential.
 
 For ``x' = A x + B g(t)`` over one step of length ``dt`` with ``g`` a
 polynomial in the normalised time ``theta = (t - t_k) / dt``,

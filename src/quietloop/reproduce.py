@@ -38,7 +38,7 @@ def _sinusoid_amplitudes(scn: Scenario, source: str, outputs: list[str]) -> list
     if not isinstance(sig, Sinusoids) or len(sig.frequencies) != 1:
         return None
     loop = scn.loop()
-    H = loop.frequency_response([sig.frequencies[0]])[0]
+    H = loop.transfer_matrix([sig.frequencies[0]])[0]
     col = loop.inputs.index(source)
     return [float(abs(H[loop.outputs.index(o), col]) * abs(sig.amplitudes[0])) for o in outputs]
 

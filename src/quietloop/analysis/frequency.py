@@ -100,7 +100,7 @@ class _Evaluator:
         """Response at ``omega`` (rad/s, >= 0), shape (len(omega), p, m)."""
         w = np.atleast_1d(np.asarray(omega, dtype=float))
         self.calls += w.size
-        return self.system.frequency_response(w)
+        return self.system.transfer_matrix(w)
 
 
 # ----------------------------------------------------------- frequency response

@@ -6,7 +6,7 @@ sums ``B2[:, c] C2[c, :]`` over the channels ``c`` with delay ``tau_k``; its
 characteristic function is ``Delta(l) = l I - A - sum_k A_k exp(-l tau_k)``.
 The roots are found in two stages, as DDE-BIFTOOL and TDS-CONTROL do:
 
-1. the infinitesimal generator of the solution semigroup is discretised by
+1. the infinitesimal generator of the solution semigroup is discretized by
    Chebyshev collocation on ``[-tau_max, 0]`` (Breda, Maset & Vermiglio,
    SIAM J. Sci. Comput. 27 (2005)); the eigenvalues of the ``(N+1) n``
    square matrix approximate the roots in a disk that grows with ``N``
@@ -37,7 +37,7 @@ from ..systems import DelaySystem
 
 __all__ = ["RootSearchError", "Spectrum", "rightmost_roots", "spectral_abscissa"]
 
-#: largest discretisation matrix the default ``max_degree`` allows, rows
+#: largest discretization matrix the default ``max_degree`` allows, rows
 MAX_MATRIX_SIZE = 2000
 _NEWTON_MAXIT = 40
 
@@ -70,7 +70,7 @@ class Spectrum:
         change of the coefficient matrices that makes ``l`` an exact root.
     converged : ndarray of bool, shape (r,)
         True where Newton converged to this root with backward error below the
-        tolerance.  Where False, ``roots`` holds the discretisation's
+        tolerance.  Where False, ``roots`` holds the discretization's
         approximation, which is *not* a verified root.
     degree : int
         Final Chebyshev degree ``N`` (0 for a delay-free system).
@@ -80,7 +80,7 @@ class Spectrum:
         Largest ``|l - m| / max(1, |l|)`` from a root of either of the last two
         degrees' sets to the nearest root of the other (``inf`` after one degree).
     radius : float
-        Radius ``N / tau_max`` of the disk where the discretisation is trusted.
+        Radius ``N / tau_max`` of the disk where the discretization is trusted.
     bound : float
         Every characteristic root with real part ``> bound`` is in ``roots``
         (given ``certified``): the larger of the norm bound for roots outside
@@ -448,7 +448,7 @@ def rightmost_roots(
     Notes
     -----
     Convergence criterion.  For ``N = start_degree, 2 start_degree, ...`` up
-    to ``max_degree``, the eigenvalues of the discretised generator inside the
+    to ``max_degree``, the eigenvalues of the discretized generator inside the
     trusted disk ``|lambda| <= N / tau_max`` are sorted by real part and the
     rightmost ``k + max(4, k // 2)`` are refined by Newton.  A refinement
     counts as converged when its last step was below ``tol max(1, |lambda|)``,
@@ -471,7 +471,7 @@ def rightmost_roots(
     but keep moving by more than ``tol`` (and less than 1e-6) without shrinking
     tenfold per degree: an ill-conditioned (e.g. multiple) root, which needs a
     larger ``tol``.
-    A system without delays needs no discretisation: its roots are ``eig(A)``
+    A system without delays needs no discretization: its roots are ``eig(A)``
     (``degree`` 0); a system without states has an empty spectrum.
     """
     return _search(system, "complete", k=k, max_degree=max_degree, start_degree=start_degree,

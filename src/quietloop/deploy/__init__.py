@@ -1,7 +1,7 @@
 """Deployment: the design as a streaming sampled controller, its sampled-data loop, C export.
 
 * :class:`DiscreteController` — ``u = ctrl.step(y)``, O(1) per sample, exact
-  ZOH discretisation, ring buffer for the delayed samples, bad-sample policy
+  ZOH discretization, ring buffer for the delayed samples, bad-sample policy
   (:class:`SamplePolicy`), ``reset()``, JSON state export/import;
 * :func:`simulate_sampled`, :func:`sampled_loop`, :func:`largest_stable_ts` —
   the continuous plant in closed loop with it (exactly), and its stability;
@@ -9,6 +9,9 @@
   policy; :class:`NativeController` runs the compiled code from Python.
 """
 
+from typing import Any
+
+from ..errors import moved
 from .codegen import CExport, export_c, validate_c_name
 from .controller import (
     FLAG_CLAMPED,
@@ -19,7 +22,7 @@ from .controller import (
     DiscreteController,
     SamplePolicy,
 )
-from .design import HOLD_CONVENTION, ControllerCoefficients, DiscretisationWarning, discretise_law
+from .design import HOLD_CONVENTION, ControllerCoefficients, DiscretizationWarning, discretize_law
 from .native import CompileError, NativeController, compile_c, compile_driver, run_driver
 from .sampled import (
     SampledLoop,
@@ -42,7 +45,7 @@ __all__ = [
     "CompileError",
     "ControllerCoefficients",
     "DiscreteController",
-    "DiscretisationWarning",
+    "DiscretizationWarning",
     "NativeController",
     "SamplePolicy",
     "SampledLoop",
@@ -51,7 +54,7 @@ __all__ = [
     "compile_c",
     "compile_driver",
     "controller_from_scenario",
-    "discretise_law",
+    "discretize_law",
     "export_c",
     "largest_stable_ts",
     "run_driver",
@@ -59,3 +62,13 @@ __all__ = [
     "simulate_sampled",
     "validate_c_name",
 ]
+
+
+_RENAMED = {"discretise_law": "discretize_law", "DiscretisationWarning": "DiscretizationWarning"}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _RENAMED:
+        raise moved(f"quietloop.deploy.{name}", f"quietloop.deploy.{_RENAMED[name]}",
+                    "the package spells it with a z throughout")
+    raise AttributeError(f"module 'quietloop.deploy' has no attribute {name!r}")

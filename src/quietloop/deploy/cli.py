@@ -30,7 +30,7 @@ def add_export_c_parser(subparsers: Any) -> argparse.ArgumentParser:
     """
     p = subparsers.add_parser(
         "export-c", help="write the sampled controller of a TOML scenario as C99 code",
-        description="Discretise the scenario's controller exactly at sample time TS (ZOH on the "
+        description="Discretize the scenario's controller exactly at sample time TS (ZOH on the "
                     "sampled y, u_k applied on [t_k, t_k + TS)) and write NAME.h and NAME.c "
                     "(no heap, fixed-size arrays) into DIR.")
     p.add_argument("file", help="scenario file (.toml)")
@@ -69,7 +69,7 @@ def export_c_command(args: argparse.Namespace) -> int:
     from ..config import load_scenario
     from .codegen import export_c
     from .controller import SamplePolicy
-    from .design import HOLD_CONVENTION, DiscretisationWarning
+    from .design import HOLD_CONVENTION, DiscretizationWarning
     from .sampled import controller_from_scenario
 
     scn = load_scenario(args.file)
@@ -79,7 +79,7 @@ def export_c_command(args: argparse.Namespace) -> int:
                           out_of_range=args.out_of_range, u_min=u_lo, u_max=u_hi,
                           max_consecutive_bad=args.max_bad)
     with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", DiscretisationWarning)
+        warnings.simplefilter("always", DiscretizationWarning)
         ctrl = controller_from_scenario(scn, args.ts, policy, check_loop=not args.no_loop_check)
     for w in caught:
         print(f"quietloop export-c: warning: {w.message}", file=sys.stderr)

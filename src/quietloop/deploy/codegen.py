@@ -156,7 +156,7 @@ def c_sources(ctrl: DiscreteController, name: str = "quietloop_ctrl", precision:
         f"Sampled controller: {_describe(c.description)}.\n"
         f"Sample time Ts = {c.ts!r} s; {n} filter/observer state(s); ring buffer of {L} x {ns} "
         f"sample(s); {q} delayed tap(s).\n"
-        f"Discretisation: exact (matrix exponential) under {HOLD_CONVENTION}.\n{policy_text}\n"
+        f"Discretization: exact (matrix exponential) under {HOLD_CONVENTION}.\n{policy_text}\n"
         f"Arithmetic: {precision}. Coefficient fingerprint {ctrl.fingerprint()}.\n"
         + (f"{note}\n" if note else "")
         + f"Use: {name}_state s; {name}_init(&s); then once per sample u = {name}_step(&s, y);"

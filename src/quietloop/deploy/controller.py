@@ -45,7 +45,7 @@ import numpy as np
 from ..control import OutputFeedback
 from ..errors import ParameterError, ShapeError, invalid, moved
 from ..scenario import Scenario
-from .design import HOLD_CONVENTION, ControllerCoefficients, discretise_law
+from .design import HOLD_CONVENTION, ControllerCoefficients, discretize_law
 
 __all__ = [
     "FLAG_CLAMPED",
@@ -178,7 +178,7 @@ class DiscreteController:
         no clamp).
     warn : bool, optional
         Warn when the sampled controller alone is unstable (see
-        :func:`~quietloop.deploy.design.discretise_law`).
+        :func:`~quietloop.deploy.design.discretize_law`).
 
     Attributes
     ----------
@@ -213,7 +213,7 @@ class DiscreteController:
                                          "pass quietloop.deploy.SamplePolicy(...)"))
         self.law = law
         self.policy = policy
-        self.coefficients: ControllerCoefficients = discretise_law(law, ts, warn=warn)
+        self.coefficients: ControllerCoefficients = discretize_law(law, ts, warn=warn)
         c = self.coefficients
         self._phi = _nonzero_rows(c.Phi)
         self._gy = tuple(float(v) for v in c.Gy)
@@ -237,7 +237,7 @@ class DiscreteController:
         Parameters
         ----------
         scenario : Scenario
-            The scenario whose ``law`` is discretised.
+            The scenario whose ``law`` is discretized.
         ts : float
             Sample time in seconds.
         policy : SamplePolicy, optional

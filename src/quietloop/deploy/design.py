@@ -1,4 +1,4 @@
-"""Exact discretisation of a control law for a sample time ``Ts``.
+"""Exact discretization of a control law for a sample time ``Ts``.
 
 The controller part of a design (filter (3) -> estimator -> law (20)) is one
 :class:`~quietloop.systems.DelaySystem` from ``y`` (and, for the injected
@@ -41,17 +41,17 @@ import numpy as np
 
 from ..control import OutputFeedback
 from ..discretize import polynomial_input_integrals
-from ..errors import ParameterError, invalid
+from ..errors import ParameterError, invalid, moved
 from ..estimators import estimate_names
 from ..systems import DelaySystem, interconnect
 
 __all__ = [
     "HOLD_CONVENTION",
     "ControllerCoefficients",
-    "DiscretisationWarning",
+    "DiscretizationWarning",
     "check_discrete_poles",
     "controller_system",
-    "discretise_law",
+    "discretize_law",
     "rightmost_pole",
     "validate_ts",
 ]
@@ -69,7 +69,7 @@ MAX_BUFFER = 1 << 22
 _REL_TOL = 1e-9
 
 
-class DiscretisationWarning(UserWarning):
+class DiscretizationWarning(UserWarning):
     """The sampled controller (or the sampled loop) is not stable at the chosen Ts."""
 
 
@@ -295,7 +295,7 @@ class ControllerCoefficients:
         return A, B, C, D
 
 
-def discretise_law(law: OutputFeedback, ts: float, warn: bool = True) -> ControllerCoefficients:
+def discretize_law(law: OutputFeedback, ts: float, warn: bool = True) -> ControllerCoefficients:
     """Sample a design exactly (ZOH, see :data:`HOLD_CONVENTION`).
 
     Parameters
@@ -306,7 +306,7 @@ def discretise_law(law: OutputFeedback, ts: float, warn: bool = True) -> Control
     ts : float
         Sample time in seconds; must divide every delay of the design.
     warn : bool, optional
-        Issue a :class:`DiscretisationWarning` when the sampled controller on
+        Issue a :class:`DiscretizationWarning` when the sampled controller on
         its own (its state and the injected ``u``) has a pole with
         ``|z| >= 1``, naming the rightmost (largest-modulus) pole.
 
@@ -376,7 +376,7 @@ def rightmost_pole(A: np.ndarray) -> complex:
 
 
 def check_discrete_poles(A: np.ndarray, ts: float, what: str, stacklevel: int = 3) -> complex:
-    """Warn (:class:`DiscretisationWarning`) when ``A`` has a pole with ``|z| >= 1``.
+    """Warn (:class:`DiscretizationWarning`) when ``A`` has a pole with ``|z| >= 1``.
 
     Parameters
     ----------
@@ -400,6 +400,16 @@ def check_discrete_poles(A: np.ndarray, ts: float, what: str, stacklevel: int = 
             f"{what} is unstable at ts={ts:g} s: its rightmost discrete pole is z = {z:.6g} "
             f"(|z| = {abs(z):.6g} >= 1, equivalent continuous pole {s:.4g} 1/s). Fix: use a "
             "smaller ts, or check the design with quietloop.deploy.largest_stable_ts.",
-            DiscretisationWarning, stacklevel=stacklevel,
+            DiscretizationWarning, stacklevel=stacklevel,
         )
     return z
+
+
+_RENAMED = {"discretise_law": "discretize_law", "DiscretisationWarning": "DiscretizationWarning"}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _RENAMED:
+        raise moved(f"quietloop.deploy.design.{name}", f"quietloop.deploy.design.{_RENAMED[name]}",
+                    "the package spells it with a z throughout")
+    raise AttributeError(f"module 'quietloop.deploy.design' has no attribute {name!r}")

@@ -11,7 +11,7 @@ Two views of the same loop:
   ``f`` by cubic interpolation of its samples (O(Ts^4), far below the O(Ts)
   effect of the holds; ``f`` is evaluated from ``t = -Ts``).  ``y_k = z(t_k) + w(t_k)``.
 * :func:`sampled_loop` builds the loop as one discrete LTI system (plant
-  discretised with ZOH, controller states and ring buffer as states) whose
+  discretized with ZOH, controller states and ring buffer as states) whose
   eigenvalues decide stability; :func:`largest_stable_ts` scans ``Ts = h / N``.
 """
 
@@ -31,7 +31,7 @@ from ..scenario import Scenario
 from ..signals import as_signal
 from ..simulate.engine import input_forcing, plan_inputs
 from .controller import DiscreteController, SamplePolicy
-from .design import check_discrete_poles, controller_system, discretise_law, rightmost_pole
+from .design import check_discrete_poles, controller_system, discretize_law, rightmost_pole
 
 __all__ = ["SampledLoop", "SampledResult", "StableTs", "controller_from_scenario", "largest_stable_ts",
            "sampled_loop",
@@ -224,7 +224,7 @@ class SampledLoop:
         return self.spectral_radius < 1.0
 
     def check(self) -> complex:
-        """Warn (:class:`~quietloop.deploy.DiscretisationWarning`) when unstable; return the
+        """Warn (:class:`~quietloop.deploy.DiscretizationWarning`) when unstable; return the
         rightmost pole."""
         return check_discrete_poles(self.A, self.ts, "the sampled closed loop")
 
@@ -252,7 +252,7 @@ def sampled_loop(plant: Plant, law: OutputFeedback, ts: float, warn: bool = Fals
     -------
     SampledLoop
     """
-    coeffs = discretise_law(law, ts, warn=warn)
+    coeffs = discretize_law(law, ts, warn=warn)
     Ak, Bk, Ck, Dk = coeffs.matrices()
     real = plant.realization("plant")
     Phi, (Gam,) = polynomial_input_integrals(real.A, real.B1, ts, 0)
@@ -371,7 +371,7 @@ def controller_from_scenario(scenario: Scenario, ts: float, policy: SamplePolicy
     Parameters
     ----------
     scenario : Scenario
-        Plant and law; the law is discretised.
+        Plant and law; the law is discretized.
     ts : float
         Sample time in seconds.
     policy : SamplePolicy, optional
@@ -380,7 +380,7 @@ def controller_from_scenario(scenario: Scenario, ts: float, policy: SamplePolicy
         Warn when the sampled controller alone is unstable.
     check_loop : bool, optional
         Also build the sampled loop with the scenario's plant and warn
-        (:class:`~quietloop.deploy.DiscretisationWarning`, naming the
+        (:class:`~quietloop.deploy.DiscretizationWarning`, naming the
         rightmost discrete pole) when it is unstable.  Costs one dense
         eigenvalue problem of the plant + controller + buffer size (about
         1 s for the paper's design at Ts = 1e-4 s, 1500 buffered samples).

@@ -319,7 +319,7 @@ def integrate(
     system: DelaySystem, grid: Grid, plan: InputPlan, x_init: np.ndarray, threshold: float,
     save_every: int,
 ) -> RawRun:
-    """Discretise ``system`` on ``grid`` and run the compiled kernel (no validation here)."""
+    """Discretize ``system`` on ``grid`` and run the compiled kernel (no validation here)."""
     Phi, F = input_forcing(system, plan, grid.step)
     Phi_d, Gam, widths, bases = _delay_weights(system, grid.step, grid.nodes)
     Phi = Phi_d if Phi is None else Phi
