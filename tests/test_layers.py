@@ -46,9 +46,6 @@ LAYERS: dict[str, int] = {
     "quietloop.paper_figures": 7,
     "quietloop.reproduce": 7,
     "quietloop.report": 7,
-    # paper-specific tables and figures: application layer (it imports quietloop.paper); the
-    # file itself moves beside reproduce.py with the certificate work
-    "quietloop.analysis.report": 7,
     "quietloop.cli": 8,
     "quietloop": 9,
 }

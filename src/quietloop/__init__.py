@@ -69,8 +69,7 @@ from .systems import DelaySystem, feedback, interconnect, series
 _LAZY = {
     "robust_stability_margin": "quietloop.analysis.certificate",
     "robust_decay_rate": "quietloop.analysis.certificate",
-    "worst_case_gain": "quietloop.analysis.certificate",
-    "point_stability": "quietloop.analysis.certificate",
+    "worst_case_gain": "quietloop.analysis.worst_gain",
     "Certificate": "quietloop.analysis.certificate",
     "tune": "quietloop.design",
     "robust_stability": "quietloop.analysis.robust",
