@@ -486,3 +486,24 @@ def test_lphgo_nonpositive_k():
     with pytest.raises(ParameterError) as exc:
         LowPowerHighGainObserver(inject_input=True, k=0.0)
     _assert_message(exc, "k=0.0")
+
+
+# ------------------------------------------------------------------ file form and registry
+def test_every_registered_estimator_round_trips_through_its_dict():
+    from quietloop.estimators import estimator_from_dict, estimator_types
+
+    examples = {
+        "delayed_differences": DelayedDifferences(h=0.05, order=4),
+        "high_gain": HighGainObserver(ell=50.0, order=3, coefficients=(3.0, 3.0, 1.0)),
+        "low_power_high_gain": LowPowerHighGainObserver(ell=20.0, order=3, inject_input=True, k=2.0,
+                                                        gains=((2.0, 1.0), (2.0, 1.0))),
+    }
+    assert set(estimator_types()) == set(examples)  # a new type must get an example here
+    for name, est in examples.items():
+        d = est.to_dict(plant_k=1.0)
+        assert d["type"] == name
+        assert estimator_from_dict(d, order=est.order, k=1.0) == est
+    # k equal to the plant's is left out and comes back from the plant
+    lp = LowPowerHighGainObserver(ell=20.0, order=3, k=2.0, gains=((2.0, 1.0), (2.0, 1.0)))
+    assert "k" not in lp.to_dict(plant_k=2.0)
+    assert estimator_from_dict(lp.to_dict(plant_k=2.0), order=3, k=2.0) == lp

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from quietloop.errors import ParameterError, ShapeError
+from quietloop.errors import ParameterError, ScenarioError, ShapeError
 from quietloop.signals import (
     BandLimitedNoise,
     Constant,
@@ -28,6 +28,8 @@ from quietloop.signals import (
     SumSignal,
     Zero,
     as_signal,
+    signal_from_dict,
+    signal_types,
 )
 
 T = np.linspace(0.0, 2.0, 41)
@@ -316,8 +318,8 @@ def test_evaluation_rejects_bad_times():
         Zero()([0.0, np.nan])
 
 
-# ----------------------------------------------------------------- describe
-def test_describe_is_json():
+# ----------------------------------------------------------------- describe, to_dict, registry
+def test_describe_is_json_and_the_file_form_where_there_is_one():
     sigs = [
         Sinusoids([1.0], [500.0], [0.1]),
         Constant(1.0),
@@ -329,12 +331,59 @@ def test_describe_is_json():
     ]
     for s in sigs:
         d = json.loads(json.dumps(s.describe()))
-        assert d["type"] == type(s).__name__
-    assert sigs[0].describe() == {"type": "Sinusoids", "amplitudes": [1.0],
+        assert d["type"] == (type(s).type_name or type(s).__name__)
+    assert sigs[0].describe() == {"type": "sinusoids", "amplitudes": [1.0],
                                   "frequencies": [500.0], "phases": [0.1]}
-    assert sigs[3].describe() == {"type": "BandLimitedNoise", "low": 1.0, "high": 10.0,
+    assert sigs[3].describe() == {"type": "band_limited", "low": 1.0, "high": 10.0,
                                   "rms": 0.2, "seed": 4, "components": 3}
-    assert [p["type"] for p in sigs[-1].describe()["parts"]] == ["Sinusoids", "Constant"]
+    assert [p["type"] for p in sigs[-1].describe()["parts"]] == ["sinusoids", "constant"]
+
+
+def test_every_registered_signal_round_trips_through_its_dict():
+    examples = {
+        "sinusoids": Sinusoids([1.0, 2.0], [500.0, 3.0], [0.1, 0.0]),
+        "constant": Constant(-2.5),
+        "zero": Zero(),
+        "band_limited": BandLimitedNoise(1.0, 10.0, rms=0.2, seed=4, components=3),
+        "sampled": SampledSignal([0.0, 0.5, 1.0], [1.0, 2.0, 0.0], kind="linear"),
+    }
+    assert set(signal_types()) == set(examples)  # a new type must get an example here
+    for name, sig in examples.items():
+        d = json.loads(json.dumps(sig.to_dict()))
+        assert d["type"] == name and signal_from_dict(d) == sig
+
+
+def test_signals_without_a_file_form_and_unknown_types_say_so():
+    with pytest.raises(ScenarioError, match="cannot be written"):
+        FunctionSignal(np.sin).to_dict()
+    with pytest.raises(ScenarioError, match="is not a known signal type"):
+        signal_from_dict({"type": "chirp"})
+
+
+def test_a_new_signal_type_registers_itself_and_a_taken_name_is_refused():
+    from dataclasses import dataclass
+
+    from quietloop import signals as mod
+
+    @dataclass(frozen=True)
+    class Ramp(mod.Signal):
+        type_name = "ramp_for_test"
+        schema = (("slope", "number", True),)
+        slope: float
+
+        def _evaluate(self, t):
+            return self.slope * t
+
+        def to_dict(self):
+            return {"type": self.type_name, "slope": self.slope}
+
+    try:
+        assert signal_from_dict({"type": "ramp_for_test", "slope": 2.0})(1.5) == 3.0
+        with pytest.raises(ParameterError, match="already taken"):
+            type("Other", (mod.Signal,), {"type_name": "ramp_for_test",
+                                          "_evaluate": lambda self, t: t})
+    finally:
+        mod._SIGNAL_TYPES.pop("ramp_for_test", None)
 
 
 # ---------------------------------------------------------------- Exosystem

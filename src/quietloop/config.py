@@ -67,18 +67,12 @@ from typing import Any
 
 from .control import OutputFeedback
 from .errors import ParameterError, ScenarioError, invalid
-from .estimators import (
-    PAPER_HGO_ELL,
-    PAPER_LPHGO_ELL,
-    DelayedDifferences,
-    Estimator,
-    HighGainObserver,
-    LowPowerHighGainObserver,
-)
+from .estimators import Estimator, estimator_types
 from .filters import LowPassCascade
 from .plant import ParameterBox, Plant
 from .scenario import Scenario
-from .signals import BandLimitedNoise, Constant, SampledSignal, Signal, Sinusoids, Zero
+from .signals import Signal, Zero, signal_types
+from .toml_writer import dumps
 
 __all__ = [
     "PACKAGED_SCENARIOS",
@@ -91,25 +85,12 @@ __all__ = [
 
 _NAME_RE = re.compile(r"[A-Za-z0-9_.\-]+")
 _LEADING_NAME_RE = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)")
-_BARE_KEY_RE = re.compile(r"[A-Za-z0-9_\-]+")
 
 _TOP_KEYS = ("name", "description", "t_final", "dt", "plant", "box", "signals", "controller")
 _PLANT_KEYS = ("Q", "R", "k", "z0")
 _SIGNALS_KEYS = ("w", "f")
 _CONTROLLER_KEYS = ("alpha", "d", "estimator", "filter")
 _FILTER_KEYS = ("r", "mu", "sigma")
-_SIGNAL_KEYS = {
-    "sinusoids": ("type", "amplitudes", "frequencies", "phases"),
-    "constant": ("type", "value"),
-    "zero": ("type",),
-    "band_limited": ("type", "low", "high", "rms", "seed", "components"),
-    "sampled": ("type", "file", "t", "values", "kind"),
-}
-_ESTIMATOR_KEYS = {
-    "delayed_differences": ("type", "h"),
-    "high_gain": ("type", "ell", "coefficients"),
-    "low_power_high_gain": ("type", "ell", "gains", "inject_input", "k"),
-}
 
 
 # --------------------------------------------------------------------------- reading
@@ -299,90 +280,66 @@ def _read_csv(ctx: _Context, key: str, file: str) -> tuple[list[float], list[flo
     return t, v
 
 
+def _read_table(t: _Table, schema: tuple[tuple[str, str, bool], ...]) -> dict[str, Any]:
+    """The keys of ``schema`` present in ``t``, each checked for its kind."""
+    values = {}
+    for key, kind, required in schema:
+        value = t.required(key, kind) if required else t.optional(key, kind)
+        if value is not None:
+            values[key] = value
+    return values
+
+
 def _signal(t: _Table | None) -> Signal:
     if t is None:
         return Zero()
-    kind = t.required("type", "string", f" with one of {list(_SIGNAL_KEYS)}")
-    if kind not in _SIGNAL_KEYS:
+    types = signal_types()
+    kind = t.required("type", "string", f" with one of {list(types)}")
+    if kind not in types:
         raise t.ctx.error(invalid(t.key("type"), kind, "is not a known signal type",
-                                  f"use one of {list(_SIGNAL_KEYS)}"))
-    t.only(_SIGNAL_KEYS[kind], f' for type = "{kind}"')
-    fields = {name: t.key(name) for name in _SIGNAL_KEYS[kind]}
-    if kind == "sinusoids":
-        amp = t.required("amplitudes", "numbers")
-        freq = t.required("frequencies", "numbers")
-        ph = t.optional("phases", "numbers")
-        with t.ctx.building(t.path, fields):
-            return Sinusoids(tuple(amp), tuple(freq), None if ph is None else tuple(ph))
-    if kind == "constant":
-        value = t.required("value", "number")
-        with t.ctx.building(t.path, fields):
-            return Constant(value)
-    if kind == "zero":
-        return Zero()
-    if kind == "band_limited":
-        args = [t.required(name, what) for name, what in
-                (("low", "number"), ("high", "number"), ("rms", "number"),
-                 ("seed", "integer"))]
-        components = t.optional("components", "integer", 64)
-        with t.ctx.building(t.path, fields):
-            return BandLimitedNoise(*args, components=components)
-    # sampled
-    interp = t.optional("kind", "string", "cubic")
-    file = t.optional("file", "string")
-    has_inline = "t" in t.data or "values" in t.data
-    if (file is None) == (not has_inline):
-        raise t.ctx.error(
-            f"{t.path}: a sampled signal needs either file = \"name.csv\" or both t = [...] "
-            f"and values = [...], not {'both' if file is not None else 'neither'}. "
-            "Fix: keep exactly one of the two forms.")
-    if file is not None:
-        times, values = _read_csv(t.ctx, t.key("file"), file)
-        fields = {**fields, "t": t.key("file"), "values": t.key("file")}
-    else:
-        times = t.required("t", "numbers")
-        values = t.required("values", "numbers")
+                                  f"use one of {list(types)}"))
+    cls = types[kind]
+    keys = ("type", *(key for key, _, _ in cls.schema))
+    t.only(keys, f' for type = "{kind}"')
+    fields = {name: t.key(name) for name in keys}
+    values = _read_table(t, cls.schema)
+    if any(key == "file" for key, _, _ in cls.schema):  # samples in a CSV file or inline
+        has_inline = "t" in values or "values" in values
+        if ("file" in values) == has_inline:
+            raise t.ctx.error(
+                f"{t.path}: a {kind} signal needs either file = \"name.csv\" or both t = [...] "
+                f"and values = [...], not {'both' if has_inline else 'neither'}. "
+                "Fix: keep exactly one of the two forms.")
+        if "file" in values:
+            values["t"], values["values"] = _read_csv(t.ctx, t.key("file"), values.pop("file"))
+            fields = {**fields, "t": t.key("file"), "values": t.key("file")}
+        else:
+            t.required("t", "numbers")
+            t.required("values", "numbers")
     with t.ctx.building(t.path, fields):
-        return SampledSignal(times, values, kind=interp)
+        return cls.from_dict(values)
 
 
 def _estimator(t: _Table, order: int, plant: Plant) -> Estimator:
-    kind = t.required("type", "string", f" with one of {list(_ESTIMATOR_KEYS)}")
-    if kind not in _ESTIMATOR_KEYS:
+    types = estimator_types()
+    kind = t.required("type", "string", f" with one of {list(types)}")
+    if kind not in types:
         raise t.ctx.error(invalid(t.key("type"), kind, "is not a known estimator type",
-                                  f"use one of {list(_ESTIMATOR_KEYS)}"))
-    t.only(_ESTIMATOR_KEYS[kind], f' for type = "{kind}"')
-    fields = {name: t.key(name) for name in _ESTIMATOR_KEYS[kind]}
+                                  f"use one of {list(types)}"))
+    cls = types[kind]
+    keys = ("type", *(key for key, _, _ in cls.schema))
+    t.only(keys, f' for type = "{kind}"')
+    fields = {name: t.key(name) for name in keys}
     fields["order"] = "controller.d"  # the order is len(d)
-    est: Estimator
-    if kind == "delayed_differences":
-        h = t.required("h", "number")
-        with t.ctx.building(t.path, fields):
-            return DelayedDifferences(h=h, order=order)
-    if kind == "high_gain":
-        ell = t.optional("ell", "number", PAPER_HGO_ELL)
-        coeffs = t.optional("coefficients", "numbers")
-        with t.ctx.building(t.path, fields):
-            est = HighGainObserver(ell=ell, order=order,
-                                   coefficients=None if coeffs is None else tuple(coeffs))
-        mismatch = "coefficients"
-    else:
-        ell = t.optional("ell", "number", PAPER_LPHGO_ELL)
-        gains = t.optional("gains", "pairs")
-        inject = t.optional("inject_input", "boolean", False)
-        k = t.optional("k", "number", plant.k)
-        with t.ctx.building(t.path, fields):
-            est = LowPowerHighGainObserver(
-                ell=ell, order=order, inject_input=inject, k=k,
-                gains=None if gains is None else tuple(tuple(g) for g in gains))
-        mismatch = "gains"
-    if est.order != order:
+    values = _read_table(t, cls.schema)
+    with t.ctx.building(t.path, fields):
+        est = cls.from_dict(values, order=order, k=plant.k)
+    if est.order != order and cls.order_key is not None:
+        key = cls.order_key
         raise t.ctx.error(invalid(
-            t.key(mismatch), t.data[mismatch], f"gives an estimator of order {est.order}, "
+            t.key(key), t.data[key], f"gives an estimator of order {est.order}, "
             f"but controller.d has {order} entries",
-            f"give {order if mismatch == 'coefficients' else order - 1} "
-            f"{'coefficients' if mismatch == 'coefficients' else 'pairs'}, one per "
-            "estimated derivative"))
+            f"give {key} for an estimator of order {order}, one entry per estimated derivative"))
     return est
 
 
@@ -407,7 +364,7 @@ def _controller(t: _Table, plant: Plant) -> OutputFeedback:
             t.key("d"), d, f"has {len(d)} entries, but the plant's relative degree is "
             f"gamma = n - m = {plant.gamma}",
             f"give d_0..d_{plant.gamma - 1} ({plant.gamma} numbers)"))
-    est_table = t.table("estimator", hint=f" with type = one of {list(_ESTIMATOR_KEYS)}")
+    est_table = t.table("estimator", hint=f" with type = one of {list(estimator_types())}")
     estimator = _estimator(est_table, len(d), plant)
     lp_filter = _filter(t.optional_table("filter"))
     fields = {"alpha": t.key("alpha"), "d": t.key("d"), "estimator": t.key("estimator"),
@@ -507,133 +464,28 @@ def load_scenario(path: str | PathLike) -> Scenario:
 
 
 # --------------------------------------------------------------------------- writing
-def _signal_to_dict(sig: Signal, key: str) -> dict[str, Any]:
-    if isinstance(sig, Zero):
-        return {"type": "zero"}
-    if isinstance(sig, Sinusoids):
-        out: dict[str, Any] = {"type": "sinusoids", "amplitudes": list(sig.amplitudes),
-                               "frequencies": list(sig.frequencies)}
-        if any(sig.phases or ()):
-            out["phases"] = list(sig.phases or ())
-        return out
-    if isinstance(sig, Constant):
-        return {"type": "constant", "value": sig.value}
-    if isinstance(sig, BandLimitedNoise):
-        return {"type": "band_limited", "low": sig.low, "high": sig.high, "rms": sig.rms,
-                "seed": sig.seed, "components": sig.components}
-    if isinstance(sig, SampledSignal):
-        return {"type": "sampled", "kind": sig.kind, "t": [float(x) for x in sig.t],
-                "values": [float(x) for x in sig.values]}
-    raise ScenarioError(invalid(key, sig, "cannot be written to a scenario file",
-                                "use Sinusoids, Constant, Zero, BandLimitedNoise or "
-                                "SampledSignal"))
-
-
-def _estimator_to_dict(est: Estimator, plant: Plant) -> dict[str, Any]:
-    if isinstance(est, DelayedDifferences):
-        return {"type": "delayed_differences", "h": est.h}
-    if isinstance(est, HighGainObserver):
-        return {"type": "high_gain", "ell": est.ell, "coefficients": list(est.coefficients or ())}
-    if isinstance(est, LowPowerHighGainObserver):
-        out: dict[str, Any] = {"type": "low_power_high_gain", "ell": est.ell,
-                               "gains": [list(g) for g in est.gains or ()],
-                               "inject_input": est.inject_input}
-        if est.k != plant.k:
-            out["k"] = est.k
-        return out
-    raise ScenarioError(invalid("controller.estimator", est, "cannot be written to a scenario "
-                                "file", "use DelayedDifferences, HighGainObserver or "
-                                "LowPowerHighGainObserver"))
-
-
 def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
-    """The dictionary of the file schema for ``scenario`` (inverse of :func:`scenario_from_dict`).
+    """The dictionary of the file schema for ``scenario``: :meth:`Scenario.to_dict`.
 
-    The form is canonical: zero signals are written as ``type = "zero"``,
-    equal ``sigma`` values as one number, zero phases and ``k`` equal to the
-    plant's are left out, sampled signals are written inline (``t``,
-    ``values``).  ``scenario_from_dict(scenario_to_dict(s)) == s``.
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario to write.
+
+    Returns
+    -------
+    dict
+        ``scenario_from_dict(scenario_to_dict(s)) == s``.
 
     Raises
     ------
     ScenarioError
-        If a part cannot be written (a function signal, a sum of signals, a
-        custom estimator).
+        If ``scenario`` is not a Scenario or a part cannot be written.
     """
     if not isinstance(scenario, Scenario):
         raise ScenarioError(invalid("scenario", type(scenario).__name__, "is not a Scenario",
                                     "pass a quietloop.scenario.Scenario"))
-    plant, law = scenario.plant, scenario.law
-    out: dict[str, Any] = {"name": scenario.name}
-    if scenario.description:
-        out["description"] = scenario.description
-    out["t_final"] = float(scenario.t_final)
-    if scenario.dt is not None:
-        out["dt"] = float(scenario.dt)
-    out["plant"] = {"Q": list(plant.Q), "R": list(plant.R), "k": plant.k}
-    if scenario.z0:
-        out["plant"]["z0"] = list(scenario.z0)
-    if scenario.box is not None:
-        out["box"] = {name: [float(lo), float(hi)]
-                      for name, (lo, hi) in scenario.box.intervals.items()}
-    out["signals"] = {"w": _signal_to_dict(scenario.w, "signals.w"),
-                      "f": _signal_to_dict(scenario.f, "signals.f")}
-    controller: dict[str, Any] = {"alpha": law.alpha, "d": list(law.d),
-                                  "estimator": _estimator_to_dict(law.estimator, plant)}
-    if law.filter is not None:
-        sigma = list(law.filter.sigma)
-        controller["filter"] = {"r": law.filter.r, "mu": law.filter.mu,
-                                "sigma": sigma[0] if len(set(sigma)) == 1 else sigma}
-    out["controller"] = controller
-    return out
-
-
-def _toml_string(s: str) -> str:
-    escapes = {'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n",
-               "\f": "\\f", "\r": "\\r"}
-    chars = []
-    for ch in s:
-        if ch in escapes:
-            chars.append(escapes[ch])
-        elif ord(ch) < 0x20 or ord(ch) == 0x7F:
-            chars.append(f"\\u{ord(ch):04X}")
-        else:
-            chars.append(ch)
-    return '"' + "".join(chars) + '"'
-
-
-def _toml_value(value: Any, key: str) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if not math.isfinite(value):
-            raise ScenarioError(invalid(key, value, "is not finite", "use finite numbers"))
-        return repr(value)
-    if isinstance(value, str):
-        return _toml_string(value)
-    if isinstance(value, list | tuple):
-        return "[" + ", ".join(_toml_value(v, key) for v in value) + "]"
-    raise ScenarioError(invalid(key, value, f"of type {type(value).__name__} cannot be "
-                                "written as TOML", "use numbers, strings, booleans, arrays"))
-
-
-def _toml_key(key: str) -> str:
-    return key if _BARE_KEY_RE.fullmatch(key) else _toml_string(key)
-
-
-def _emit(table: Mapping[str, Any], prefix: list[str], lines: list[str]) -> None:
-    scalars = [(k, v) for k, v in table.items() if not isinstance(v, Mapping)]
-    subtables = [(k, v) for k, v in table.items() if isinstance(v, Mapping)]
-    if prefix and (scalars or not subtables):
-        if lines:
-            lines.append("")
-        lines.append("[" + ".".join(_toml_key(p) for p in prefix) + "]")
-    for k, v in scalars:
-        lines.append(f"{_toml_key(k)} = {_toml_value(v, '.'.join([*prefix, k]))}")
-    for k, v in subtables:
-        _emit(v, [*prefix, k], lines)
+    return scenario.to_dict()
 
 
 def dump_scenario_toml(scenario: Scenario) -> str:
@@ -641,14 +493,21 @@ def dump_scenario_toml(scenario: Scenario) -> str:
 
     Floats are written with ``repr`` (shortest exact form), so nothing is rounded.
 
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario to write.
+
+    Returns
+    -------
+    str
+
     Raises
     ------
     ScenarioError
         As :func:`scenario_to_dict`.
     """
-    lines: list[str] = []
-    _emit(scenario_to_dict(scenario), [], lines)
-    return "\n".join(lines) + "\n"
+    return dumps(scenario_to_dict(scenario))
 
 
 # --------------------------------------------------------------------------- packaged
@@ -668,6 +527,15 @@ PACKAGED_SCENARIOS: dict[str, Path] = _packaged()
 
 def packaged_scenario(name: str) -> Scenario:
     """Load a shipped scenario by name (a key of :data:`PACKAGED_SCENARIOS`, e.g. ``"fig1"``).
+
+    Parameters
+    ----------
+    name : str
+        The scenario's name.
+
+    Returns
+    -------
+    Scenario
 
     Raises
     ------

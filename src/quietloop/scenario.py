@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from .control import OutputFeedback, closed_loop, closed_loop_state
-from .errors import ParameterError, invalid
+from .errors import ParameterError, ScenarioError, invalid
 from .plant import ParameterBox, Plant
 from .signals import Signal, Zero, as_signal
 from .simulate import SimulationResult, simulate
@@ -110,25 +110,55 @@ class Scenario:
 
         return replace(self, **changes)
 
+    def to_dict(self) -> dict[str, Any]:
+        """The dictionary of the scenario file schema (see :mod:`quietloop.config`).
+
+        The form is canonical: zero signals are written as ``type = "zero"``,
+        equal ``sigma`` values as one number, zero phases and an estimator
+        ``k`` equal to the plant's are left out, sampled signals are written
+        inline (``t``, ``values``).  Each part writes itself (``to_dict`` of
+        the signals and the estimator), and
+        ``quietloop.config.scenario_from_dict(s.to_dict()) == s``.
+
+        Returns
+        -------
+        dict
+
+        Raises
+        ------
+        ScenarioError
+            If a part cannot be written (a function signal, a sum of signals,
+            a custom estimator); the message names the key path.
+        """
+        plant, law = self.plant, self.law
+        out: dict[str, Any] = {"name": self.name}
+        if self.description:
+            out["description"] = self.description
+        out["t_final"] = float(self.t_final)
+        if self.dt is not None:
+            out["dt"] = float(self.dt)
+        out["plant"] = {"Q": list(plant.Q), "R": list(plant.R), "k": plant.k}
+        if self.z0:
+            out["plant"]["z0"] = list(self.z0)
+        if self.box is not None:
+            out["box"] = {name: [float(lo), float(hi)]
+                          for name, (lo, hi) in self.box.intervals.items()}
+        signals = {}
+        for key in ("w", "f"):
+            try:
+                signals[key] = getattr(self, key).to_dict()
+            except ScenarioError as exc:
+                raise ScenarioError(f"signals.{key}: {exc}") from exc
+        out["signals"] = signals
+        controller: dict[str, Any] = {"alpha": law.alpha, "d": list(law.d),
+                                      "estimator": law.estimator.to_dict(plant.k)}
+        if law.filter is not None:
+            sigma = list(law.filter.sigma)
+            controller["filter"] = {"r": law.filter.r, "mu": law.filter.mu,
+                                    "sigma": sigma[0] if len(set(sigma)) == 1 else sigma}
+        out["controller"] = controller
+        return out
+
     def describe(self) -> dict[str, Any]:
-        """JSON-able summary of the scenario."""
-        law = self.law
-        return {
-            "name": self.name,
-            "plant": {"Q": list(self.plant.Q), "R": list(self.plant.R), "k": self.plant.k},
-            "z0": list(self.z0),
-            "t_final": self.t_final,
-            "w": self.w.describe(),
-            "f": self.f.describe(),
-            "controller": {
-                "alpha": law.alpha,
-                "d": list(law.d),
-                "estimator": law.estimator.describe(),
-                "filter": None if law.filter is None else {
-                    "r": law.filter.r, "mu": law.filter.mu, "sigma": list(law.filter.sigma)},
-            },
-            "box": None if self.box is None else {
-                n: [float(lo), float(hi)]
-                for n, lo, hi in zip(self.box.names, self.box.lower, self.box.upper, strict=True)
-            },
-        }
+        """JSON-able record of the scenario: the same dictionary as :meth:`to_dict`."""
+        return self.to_dict()

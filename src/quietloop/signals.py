@@ -7,8 +7,11 @@ gives that generator, an :class:`Exosystem` ``e' = A e``, ``signal = e @ C``
 with the state ``e(t)`` in closed form, so that a simulator can integrate the
 signal exactly together with the plant.  Signals add with ``+``.
 
-Every signal is immutable and records itself with :meth:`Signal.describe`, a
-JSON-able dictionary.
+Every signal is immutable.  A signal type that scenario files can hold
+declares its ``type_name`` (the ``type`` key of its table) and ``schema`` and
+owns its :meth:`Signal.to_dict` / :meth:`Signal.from_dict`; declaring
+``type_name`` registers it (:func:`signal_types`), so adding a signal type
+touches this one file.  :meth:`Signal.describe` is the JSON-able record.
 """
 
 from __future__ import annotations
@@ -19,16 +22,19 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.linalg import block_diag
 
-from .errors import ParameterError, ShapeError, invalid
+from .errors import ParameterError, ScenarioError, ShapeError, invalid
 
 __all__ = ["BandLimitedNoise", "Constant", "Exosystem", "FunctionSignal", "SampledSignal",
-           "Signal", "Sinusoids", "SumSignal", "Zero", "as_signal"]
+           "Signal", "Sinusoids", "SumSignal", "Zero", "as_signal", "signal_from_dict", "signal_types"]
+
+#: type_name -> class, filled by Signal.__init_subclass__
+_SIGNAL_TYPES: dict[str, type[Signal]] = {}
 
 
 def _bad(label: str, value: Any, problem: str, fix: str,
@@ -155,13 +161,59 @@ class Exosystem:
 class Signal(ABC):
     """A real signal of time (seconds)."""
 
+    #: the ``type`` of this signal in scenario files; None: it has no file form
+    type_name: ClassVar[str | None] = None
+    #: keys of its file table other than ``type``: (key, value kind, required); the kinds are
+    #: those :mod:`quietloop.config` checks ("number", "numbers", "integer", "string", ...)
+    schema: ClassVar[tuple[tuple[str, str, bool], ...]] = ()
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        name = cls.__dict__.get("type_name")
+        if name is not None:
+            if name in _SIGNAL_TYPES and _SIGNAL_TYPES[name].__qualname__ != cls.__qualname__:
+                raise ParameterError(invalid("type_name", name, f"is already taken by "
+                                             f"{_SIGNAL_TYPES[name].__name__}",
+                                             "give the new signal type its own name"))
+            _SIGNAL_TYPES[name] = cls
+
     @abstractmethod
     def _evaluate(self, t: np.ndarray) -> np.ndarray:
         """Values at the 1-D array of finite times ``t``."""
 
-    @abstractmethod
+    def to_dict(self) -> dict[str, Any]:
+        """The table of this signal in a scenario file, ``{"type": type_name, ...}``.
+
+        Returns
+        -------
+        dict
+
+        Raises
+        ------
+        ScenarioError
+            For a signal type without a file form (a function, a sum).
+        """
+        raise ScenarioError(invalid("signal", type(self).__name__, "cannot be written to a "
+                                    "scenario file", f"use one of the types {sorted(_SIGNAL_TYPES)}"))
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Signal:
+        """Build the signal from its file table (``type`` optional; checked if given).
+
+        Parameters
+        ----------
+        data : dict
+            Keys of :attr:`schema`, values already of the right kinds.
+
+        Returns
+        -------
+        Signal
+        """
+        return cls(**{k: v for k, v in data.items() if k != "type"})
+
     def describe(self) -> dict[str, Any]:
-        """JSON-able description: ``{"type": <class name>, <parameters>...}``."""
+        """JSON-able description: :meth:`to_dict` where the type has a file form."""
+        return self.to_dict()
 
     def __call__(self, t: Any) -> np.ndarray:
         """Values at the times ``t`` (s): a float array of the shape of ``t``."""
@@ -251,6 +303,10 @@ class Sinusoids(Signal):
     the block ``[[0, ω], [-ω, 0]]`` and the output weights ``[A, 0]``.
     """
 
+    type_name = "sinusoids"
+    schema = (("amplitudes", "numbers", True), ("frequencies", "numbers", True),
+              ("phases", "numbers", False))
+
     amplitudes: tuple[float, ...]
     frequencies: tuple[float, ...]
     phases: tuple[float, ...] | None = None
@@ -301,10 +357,30 @@ class Sinusoids(Signal):
 
         return Exosystem(A, C, states)
 
-    def describe(self) -> dict[str, Any]:
-        """``{"type": "Sinusoids", "amplitudes", "frequencies" (rad/s), "phases" (rad)}``."""
-        return {"type": "Sinusoids", "amplitudes": list(self.amplitudes),
-                "frequencies": list(self.frequencies), "phases": list(self.phases or ())}
+    def to_dict(self) -> dict[str, Any]:
+        """``{"type": "sinusoids", "amplitudes", "frequencies" (rad/s)[, "phases" (rad)]}``."""
+        out: dict[str, Any] = {"type": self.type_name, "amplitudes": list(self.amplitudes),
+                               "frequencies": list(self.frequencies)}
+        if any(self.phases or ()):
+            out["phases"] = list(self.phases or ())
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Sinusoids:
+        """Build from ``amplitudes``, ``frequencies`` and optional ``phases``.
+
+        Parameters
+        ----------
+        data : dict
+            The file table.
+
+        Returns
+        -------
+        Sinusoids
+        """
+        phases = data.get("phases")
+        return cls(tuple(data["amplitudes"]), tuple(data["frequencies"]),
+                   None if phases is None else tuple(phases))
 
 
 @dataclass(frozen=True)
@@ -317,6 +393,9 @@ class Constant(Signal):
         Finite value.  The generator has dimension 1: ``A = [[0]]``, state
         ``e = 1``, ``C = [value]``.
     """
+
+    type_name = "constant"
+    schema = (("value", "number", True),)
 
     value: float
 
@@ -331,14 +410,16 @@ class Constant(Signal):
         return Exosystem(np.zeros((1, 1)), np.array([self.value]),
                          lambda t: np.ones((t.size, 1)))
 
-    def describe(self) -> dict[str, Any]:
-        """``{"type": "Constant", "value": value}``."""
-        return {"type": "Constant", "value": self.value}
+    def to_dict(self) -> dict[str, Any]:
+        """``{"type": "constant", "value": value}``."""
+        return {"type": self.type_name, "value": self.value}
 
 
 @dataclass(frozen=True)
 class Zero(Signal):
     """The zero signal, with a generator of dimension 0."""
+
+    type_name = "zero"
 
     def _evaluate(self, t: np.ndarray) -> np.ndarray:
         return np.zeros(t.shape)
@@ -347,9 +428,9 @@ class Zero(Signal):
         """Generator of dimension 0."""
         return Exosystem.empty()
 
-    def describe(self) -> dict[str, Any]:
-        """``{"type": "Zero"}``."""
-        return {"type": "Zero"}
+    def to_dict(self) -> dict[str, Any]:
+        """``{"type": "zero"}``."""
+        return {"type": self.type_name}
 
 
 @dataclass(frozen=True)
@@ -377,6 +458,10 @@ class BandLimitedNoise(Signal):
     ParameterError
         If the band, ``rms``, ``seed`` or ``components`` is invalid.
     """
+
+    type_name = "band_limited"
+    schema = (("low", "number", True), ("high", "number", True), ("rms", "number", True),
+              ("seed", "integer", True), ("components", "integer", False))
 
     low: float
     high: float
@@ -421,10 +506,10 @@ class BandLimitedNoise(Signal):
         """Generator of :meth:`as_sinusoids`."""
         return self._sinusoids.exosystem()
 
-    def describe(self) -> dict[str, Any]:
-        """``{"type": "BandLimitedNoise", "low", "high" (rad/s), "rms", "seed", "components"}``."""
-        return {"type": "BandLimitedNoise", "low": self.low, "high": self.high,
-                "rms": self.rms, "seed": self.seed, "components": self.components}
+    def to_dict(self) -> dict[str, Any]:
+        """``{"type": "band_limited", "low", "high" (rad/s), "rms", "seed", "components"}``."""
+        return {"type": self.type_name, "low": self.low, "high": self.high, "rms": self.rms,
+                "seed": self.seed, "components": self.components}
 
 
 @dataclass(frozen=True)
@@ -508,6 +593,10 @@ class SampledSignal(Signal):
         ``[t[0], t[-1]]`` (beyond a round-off margin of a few ulps).
     """
 
+    type_name = "sampled"
+    schema = (("file", "string", False), ("t", "numbers", False), ("values", "numbers", False),
+              ("kind", "string", False))
+
     t: np.ndarray
     values: np.ndarray
     kind: str = "cubic"
@@ -558,10 +647,66 @@ class SampledSignal(Signal):
             return np.interp(tc, self.t, self.values)
         return self._spline(tc)
 
-    def describe(self) -> dict[str, Any]:
-        """``{"type": "SampledSignal", "kind", "t" (s), "values"}``."""
-        return {"type": "SampledSignal", "kind": self.kind, "t": self.t.tolist(),
-                "values": self.values.tolist()}
+    def to_dict(self) -> dict[str, Any]:
+        """``{"type": "sampled", "kind", "t" (s), "values"}`` (samples inline)."""
+        return {"type": self.type_name, "kind": self.kind, "t": [float(x) for x in self.t],
+                "values": [float(x) for x in self.values]}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> SampledSignal:
+        """Build from ``t``, ``values`` and optional ``kind``.
+
+        A ``file`` key is resolved by the scenario reader into ``t`` and
+        ``values`` first (files are read relative to the scenario file).
+
+        Parameters
+        ----------
+        data : dict
+            The file table.
+
+        Returns
+        -------
+        SampledSignal
+        """
+        if "file" in data:
+            raise ParameterError(invalid("file", data["file"], "is read by the scenario loader",
+                                         "load the scenario file, or pass t and values"))
+        return cls(data["t"], data["values"], kind=data.get("kind", "cubic"))
+
+
+def signal_types() -> dict[str, type[Signal]]:
+    """The signal types that scenario files can hold: ``type_name -> class``.
+
+    Returns
+    -------
+    dict
+        A copy of the registry.
+    """
+    return dict(_SIGNAL_TYPES)
+
+
+def signal_from_dict(data: dict[str, Any]) -> Signal:
+    """The signal of a file table, looked up by its ``type``.
+
+    Parameters
+    ----------
+    data : dict
+        ``{"type": type_name, ...}``.
+
+    Returns
+    -------
+    Signal
+
+    Raises
+    ------
+    ScenarioError
+        For an unknown ``type``.
+    """
+    kind = data.get("type")
+    if kind not in _SIGNAL_TYPES:
+        raise ScenarioError(invalid("type", kind, "is not a known signal type",
+                                    f"use one of {list(_SIGNAL_TYPES)}"))
+    return _SIGNAL_TYPES[kind].from_dict(data)
 
 
 def as_signal(x: Any) -> Signal:

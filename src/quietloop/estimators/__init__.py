@@ -1,6 +1,6 @@
 """Derivative estimators: each returns its dynamics as a DelaySystem."""
 
-from .base import Estimator, estimate_names
+from .base import Estimator, estimate_names, estimator_from_dict, estimator_types
 from .delayed_differences import DelayedDifferences
 from .high_gain import PAPER_HGO_COEFFICIENTS, PAPER_HGO_ELL, HighGainObserver
 from .low_power import PAPER_LPHGO_ELL, PAPER_LPHGO_GAINS, LowPowerHighGainObserver
@@ -15,4 +15,6 @@ __all__ = [
     "HighGainObserver",
     "LowPowerHighGainObserver",
     "estimate_names",
+    "estimator_from_dict",
+    "estimator_types",
 ]

@@ -42,6 +42,9 @@ class DelayedDifferences(Estimator):
     filter's ``xi(0) = 0``.
     """
 
+    type_name = "delayed_differences"
+    schema = (("h", "number", True),)
+
     h: float
     order: int
 
@@ -67,6 +70,29 @@ class DelayedDifferences(Estimator):
             D12=W[:, 1:], D21=np.ones((q, 1)), tau=self.h * np.arange(1, q + 1),
             inputs=["yhat"], outputs=estimate_names(self.order), name=name,
         )
+
+    def to_dict(self, plant_k: float | None = None) -> dict:
+        """``{"type": "delayed_differences", "h": h}`` (the order comes from the law)."""
+        return {"type": self.type_name, "h": self.h}
+
+    @classmethod
+    def from_dict(cls, data: dict, *, order: int, k: float = 1.0) -> DelayedDifferences:
+        """Build from ``h``; see :meth:`Estimator.from_dict`.
+
+        Parameters
+        ----------
+        data : dict
+            The file table.
+        order : int
+            Number of estimates.
+        k : float, optional
+            Unused.
+
+        Returns
+        -------
+        DelayedDifferences
+        """
+        return cls(h=data["h"], order=order)
 
     def describe(self) -> dict:
         return {"type": "delayed_differences", "h": self.h, "order": self.order}

@@ -42,6 +42,10 @@ class HighGainObserver(Estimator):
         Needed only when ``coefficients`` is omitted (default 4).
     """
 
+    type_name = "high_gain"
+    schema = (("ell", "number", False), ("coefficients", "numbers", False))
+    order_key = "coefficients"
+
     ell: float = PAPER_HGO_ELL
     coefficients: tuple[float, ...] | None = None
     order: int = 4
@@ -85,6 +89,32 @@ class HighGainObserver(Estimator):
             inputs=["yhat"], outputs=estimate_names(n),
             states=[f"xi{i + 1}" for i in range(n)], name=name,
         )
+
+    def to_dict(self, plant_k: float | None = None) -> dict:
+        """``{"type": "high_gain", "ell", "coefficients"}``."""
+        return {"type": self.type_name, "ell": self.ell,
+                "coefficients": list(self.coefficients or ())}
+
+    @classmethod
+    def from_dict(cls, data: dict, *, order: int, k: float = 1.0) -> HighGainObserver:
+        """Build from ``ell`` (default the paper's) and ``coefficients``.
+
+        Parameters
+        ----------
+        data : dict
+            The file table.
+        order : int
+            Number of estimates.
+        k : float, optional
+            Unused.
+
+        Returns
+        -------
+        HighGainObserver
+        """
+        coeffs = data.get("coefficients")
+        return cls(ell=data.get("ell", PAPER_HGO_ELL), order=order,
+                   coefficients=None if coeffs is None else tuple(coeffs))
 
     def describe(self) -> dict:
         return {"type": "high_gain", "ell": self.ell, "coefficients": list(self.coefficients)}

@@ -62,6 +62,11 @@ class LowPowerHighGainObserver(Estimator):
         (for a chain-of-integrators plant) are not asymptotically stable.
     """
 
+    type_name = "low_power_high_gain"
+    schema = (("ell", "number", False), ("gains", "pairs", False), ("inject_input", "boolean", False),
+              ("k", "number", False))
+    order_key = "gains"
+
     ell: float = PAPER_LPHGO_ELL
     gains: tuple[tuple[float, float], ...] | None = None
     order: int = 4
@@ -135,6 +140,46 @@ class LowPowerHighGainObserver(Estimator):
     @property
     def uses_input(self) -> bool:
         return self.inject_input
+
+    def to_dict(self, plant_k: float | None = None) -> dict:
+        """``{"type": "low_power_high_gain", "ell", "gains", "inject_input"[, "k"]}``.
+
+        Parameters
+        ----------
+        plant_k : float, optional
+            ``k`` is written only when it differs from this.
+
+        Returns
+        -------
+        dict
+        """
+        out = {"type": self.type_name, "ell": self.ell, "gains": [list(g) for g in self.gains or ()],
+               "inject_input": self.inject_input}
+        if plant_k is None or self.k != plant_k:
+            out["k"] = self.k
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict, *, order: int, k: float = 1.0) -> LowPowerHighGainObserver:
+        """Build from ``ell``, ``gains``, ``inject_input`` and ``k`` (default: the plant's).
+
+        Parameters
+        ----------
+        data : dict
+            The file table.
+        order : int
+            Number of estimates.
+        k : float, optional
+            The plant's high-frequency gain, used when the table has no ``k``.
+
+        Returns
+        -------
+        LowPowerHighGainObserver
+        """
+        gains = data.get("gains")
+        return cls(ell=data.get("ell", PAPER_LPHGO_ELL), order=order,
+                   inject_input=data.get("inject_input", False), k=data.get("k", k),
+                   gains=None if gains is None else tuple(tuple(g) for g in gains))
 
     def describe(self) -> dict:
         return {"type": "low_power_high_gain", "ell": self.ell,
