@@ -90,7 +90,15 @@ class OutputFeedback:
 
 
 def ideal_polynomial(plant: Plant, law: OutputFeedback) -> np.ndarray:
-    """Coefficients (descending) of ``F(lambda) = Q + alpha k R D``, the loop with exact derivatives."""
+    """Coefficients (descending) of ``F(lambda) = Q + alpha k R D``, the loop with exact derivatives.
+
+    Parameters
+    ----------
+    plant : Plant
+        Supplies Q, R and k.
+    law : OutputFeedback
+        Supplies alpha and d.
+    """
     D = np.asarray(law.d)[::-1]
     return np.polyadd(np.asarray(plant.Q), law.alpha * plant.k * np.polymul(plant.R, D))
 

@@ -10,6 +10,19 @@ from __future__ import annotations
 
 from typing import Any
 
+__all__ = [
+    "DelayStructureError",
+    "GridAlignmentError",
+    "MovedError",
+    "NotAvailableError",
+    "ParameterError",
+    "QuietloopError",
+    "ScenarioError",
+    "ShapeError",
+    "invalid",
+    "moved",
+]
+
 
 class QuietloopError(Exception):
     """Base class of every error raised by quietloop."""

@@ -98,7 +98,13 @@ class LowPassCascade:
         )
 
     def magnitude(self, omega: Sequence[float] | np.ndarray) -> np.ndarray:
-        """Gain ``prod_j 1 / sqrt(1 + omega^2 mu^2 sigma_j^2)`` at ``omega`` rad/s."""
+        """Gain ``prod_j 1 / sqrt(1 + omega^2 mu^2 sigma_j^2)`` at ``omega`` rad/s.
+
+        Parameters
+        ----------
+        omega : array_like
+            Angular frequencies, rad/s.
+        """
         w = np.asarray(omega, dtype=float)[..., None]
         return np.prod(1.0 / np.sqrt(1.0 + (w * self.time_constants) ** 2), axis=-1)
 

@@ -93,19 +93,39 @@ class Scenario:
         return cached
 
     def initial_state(self, loop: DelaySystem | None = None) -> np.ndarray:
-        """Initial state of :meth:`loop`."""
+        """Initial state of :meth:`loop`.
+
+        Parameters
+        ----------
+        loop : DelaySystem, optional
+            The loop (default :meth:`loop`).
+        """
         loop = self.loop() if loop is None else loop
         return closed_loop_state(loop, self.plant, list(self.z0))
 
     def simulate(self, t_final: float | None = None, **kwargs: Any) -> SimulationResult:
-        """Simulate the scenario (keyword arguments go to :func:`quietloop.simulate.simulate`)."""
+        """Simulate the scenario (keyword arguments go to :func:`quietloop.simulate.simulate`).
+
+        Parameters
+        ----------
+        t_final : float, optional
+            Horizon in seconds (default the scenario's).
+        **kwargs
+            Keyword arguments of :func:`quietloop.simulate.simulate` (``dt`` defaults to the scenario's).
+        """
         loop = self.loop()
         kwargs.setdefault("dt", self.dt)
         return simulate(loop, self.t_final if t_final is None else t_final,
                         inputs={"w": self.w, "f": self.f}, x0=self.initial_state(loop), **kwargs)
 
     def with_(self, **changes: Any) -> Scenario:
-        """A copy with some fields replaced."""
+        """A copy with some fields replaced.
+
+        Parameters
+        ----------
+        **changes
+            Fields to replace, by name.
+        """
         from dataclasses import replace
 
         return replace(self, **changes)

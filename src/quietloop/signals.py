@@ -131,7 +131,13 @@ class Exosystem:
         return self.A.shape[0]
 
     def states(self, t: Any) -> np.ndarray:
-        """Generator state ``e(t)`` in closed form, shape ``(t.size, ne)`` (``t`` in s)."""
+        """Generator state ``e(t)`` in closed form, shape ``(t.size, ne)`` (``t`` in s).
+
+        Parameters
+        ----------
+        t : array_like
+            Times, s.
+        """
         tt = _times(t).reshape(-1)
         out = np.asarray(self.state_function(tt), dtype=float)
         if out.shape != (tt.size, self.dimension):
@@ -140,7 +146,13 @@ class Exosystem:
         return out
 
     def initial_state(self, t0: float = 0.0) -> np.ndarray:
-        """State ``e(t0)``, shape (ne,)."""
+        """State ``e(t0)``, shape (ne,).
+
+        Parameters
+        ----------
+        t0 : float, optional
+            Time of the state, s.
+        """
         return self.states([t0])[0]
 
     @classmethod
@@ -151,6 +163,11 @@ class Exosystem:
     @classmethod
     def union(cls, parts: list[Exosystem]) -> Exosystem:
         """Generator of the sum of the parts' signals: ``A = diag(A_1, …)``,
+
+        Parameters
+        ----------
+        parts : list of Exosystem
+            The generators to join.
         ``C = [C_1, …]``, states side by side."""
         parts = [Exosystem.empty(), *parts]
         return cls(block_diag(*[p.A for p in parts]), np.concatenate([p.C for p in parts]),

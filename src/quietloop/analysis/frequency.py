@@ -339,6 +339,8 @@ def steady_state_amplitude(
         shortened to at most ``max_samples`` samples (default 2e6).
     samples_per_period : int, optional
         Samples per period of the fastest tone before refinement (default 128).
+    max_samples : int, optional
+        Largest number of samples of the long window (default 2e6).
 
     Returns
     -------

@@ -48,7 +48,19 @@ class Executor:
 
     def run(self, function: PointFunction, scenario: str, tasks: Iterable[Task],
             options: PointOptions) -> Iterator[Outcome]:  # pragma: no cover - interface
-        """Run every task; yield each as it completes."""
+        """Run every task; yield each as it completes.
+
+        Parameters
+        ----------
+        function : callable
+            The point function, ``(scenario dict, point, options) -> row``.
+        scenario : str
+            The campaign's scenario as JSON (sent to every worker once).
+        tasks : iterable of Task
+            The chunks to run.
+        options : PointOptions
+            Late window, save stride, trajectories.
+        """
         raise NotImplementedError
 
     def close(self) -> None:
@@ -69,6 +81,19 @@ class SerialExecutor(Executor):
 
     def run(self, function: PointFunction, scenario: str, tasks: Iterable[Task],
             options: PointOptions) -> Iterator[Outcome]:
+        """Run every task; yield each as it completes (see :meth:`Executor.run`).
+
+        Parameters
+        ----------
+        function : callable
+            The point function, ``(scenario dict, point, options) -> row``.
+        scenario : str
+            The campaign's scenario as JSON (sent to every worker once).
+        tasks : iterable of Task
+            The chunks to run.
+        options : PointOptions
+            Late window, save stride, trajectories.
+        """
         for chunk, points in tasks:
             try:
                 out = run_chunk(function, scenario, points, options)
@@ -140,6 +165,19 @@ class LocalExecutor(Executor):
 
     def run(self, function: PointFunction, scenario: str, tasks: Iterable[Task],
             options: PointOptions) -> Iterator[Outcome]:
+        """Run every task; yield each as it completes (see :meth:`Executor.run`).
+
+        Parameters
+        ----------
+        function : callable
+            The point function, ``(scenario dict, point, options) -> row``.
+        scenario : str
+            The campaign's scenario as JSON (sent to every worker once).
+        tasks : iterable of Task
+            The chunks to run.
+        options : PointOptions
+            Late window, save stride, trajectories.
+        """
         self.start()
         source = iter(tasks)
         retry: deque[Task] = deque()
@@ -300,6 +338,19 @@ class DaskExecutor(Executor):
 
     def run(self, function: PointFunction, scenario: str, tasks: Iterable[Task],
             options: PointOptions) -> Iterator[Outcome]:
+        """Run every task; yield each as it completes (see :meth:`Executor.run`).
+
+        Parameters
+        ----------
+        function : callable
+            The point function, ``(scenario dict, point, options) -> row``.
+        scenario : str
+            The campaign's scenario as JSON (sent to every worker once).
+        tasks : iterable of Task
+            The chunks to run.
+        options : PointOptions
+            Late window, save stride, trajectories.
+        """
         from distributed import as_completed
 
         self.start()

@@ -61,6 +61,17 @@ def campaign_from_dict(data: Mapping[str, Any], source: str = "<dict>", *,
                        ) -> Campaign:
     """Build a :class:`Campaign` from a parsed campaign file (see the module docstring).
 
+    Parameters
+    ----------
+    data : mapping
+        The parsed campaign file.
+    source : str, optional
+        Where ``data`` comes from; starts every error message.
+    base_dir : path, optional
+        Folder against which relative paths in the file are resolved.
+    default_name : str, optional
+        Name of the campaign when the file gives none.
+
     Raises
     ------
     ScenarioError
@@ -134,6 +145,11 @@ PACKAGED_CAMPAIGNS: dict[str, Path] = _packaged()
 
 def load_campaign(path: str | PathLike) -> Campaign:
     """Read and validate a campaign file (or a packaged campaign by name, e.g. ``"fig1"``).
+
+    Parameters
+    ----------
+    path : path
+        A campaign TOML file, or the name of a packaged campaign.
 
     Raises
     ------

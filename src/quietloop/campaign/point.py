@@ -27,7 +27,13 @@ PointFunction = Callable[[Mapping[str, Any], Point, PointOptions], dict[str, Any
 
 
 def result_fields(order: int) -> list[str]:
-    """Names of the numeric summaries of a point for a loop of relative degree ``order``."""
+    """Names of the numeric summaries of a point for a loop of relative degree ``order``.
+
+    Parameters
+    ----------
+    order : int
+        Relative degree of the plant (number of ``z<i>``, ``e<i>``).
+    """
     return ([f"sup_z{i}" for i in range(order)] + [f"sup_e{i}" for i in range(order)]
             + ["sup_u", "growth_rate", "t_end"])
 

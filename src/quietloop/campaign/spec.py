@@ -78,6 +78,13 @@ def _sha(text: str) -> str:
 def apply_overrides(data: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
     """A deep copy of a scenario dict with dotted keys set, e.g. ``{"controller.estimator.h": 0.04}``.
 
+    Parameters
+    ----------
+    data : mapping
+        A scenario dict of the file schema.
+    overrides : mapping
+        Dotted key -> value.
+
     Missing intermediate tables are created (the scenario validation then
     says what else they need); an intermediate key that holds a value, not a
     table, is an error.
@@ -391,7 +398,13 @@ class Campaign:
         return out
 
     def grid_point(self, g: int) -> tuple[tuple[str, Any], ...]:
-        """The (key, value) pairs of grid combination ``g`` (first key varies slowest)."""
+        """The (key, value) pairs of grid combination ``g`` (first key varies slowest).
+
+        Parameters
+        ----------
+        g : int
+            Index of the grid combination, ``0 <= g < n_grid``.
+        """
         if not 0 <= g < self.n_grid:
             raise ParameterError(invalid("g", g, f"is outside 0..{self.n_grid - 1}",
                                          "give a grid index of this campaign"))
@@ -402,7 +415,13 @@ class Campaign:
         return tuple(zip(self.grid_keys, reversed(values), strict=True))
 
     def point(self, index: int) -> Point:
-        """Point ``index`` (0 <= index < n_points)."""
+        """Point ``index`` (0 <= index < n_points).
+
+        Parameters
+        ----------
+        index : int
+            Point index, ``0 <= index < n_points``.
+        """
         if not (_is_int(index) and 0 <= index < self.n_points):
             raise ParameterError(invalid("index", index, f"is outside 0..{self.n_points - 1}",
                                          "give a point index of this campaign"))
@@ -417,7 +436,13 @@ class Campaign:
                 for c in range(self.n_chunks)]
 
     def chunk_points(self, chunk: Chunk) -> list[Point]:
-        """The points of one chunk."""
+        """The points of one chunk.
+
+        Parameters
+        ----------
+        chunk : Chunk
+            One chunk of the campaign.
+        """
         return [self.point(i) for i in range(chunk.start, chunk.stop)]
 
     def iter_points(self) -> Iterator[Point]:

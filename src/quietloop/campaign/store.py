@@ -162,6 +162,15 @@ def _writable_target(path: Path) -> None:
 def check_store(path: str | PathLike, campaign: Campaign, overwrite: bool = False) -> None:
     """Check, without creating anything, that a store can be created or resumed for ``campaign``.
 
+    Parameters
+    ----------
+    path : path
+        The store file (SQLite).
+    campaign : Campaign
+        The campaign to run into it.
+    overwrite : bool, optional
+        Allow replacing a store of another campaign.
+
     Raises
     ------
     ParameterError
@@ -275,17 +284,42 @@ class CampaignStore:
         return dict(self.conn.execute("SELECT chunk, run_id FROM chunks").fetchall())
 
     def begin_run(self, run_id: str, executor: str) -> None:
-        """Record the start of a run."""
+        """Record the start of a run.
+
+        Parameters
+        ----------
+        run_id : str
+            Identifier of the run.
+        executor : str
+            Description of the executor that runs it.
+        """
         self.conn.execute("INSERT INTO runs VALUES (?, ?, NULL, ?, ?, ?)",
                           (run_id, time.time(), executor, os.getpid(), __version__))
 
     def finish_run(self, run_id: str) -> None:
-        """Record the end of a run."""
+        """Record the end of a run.
+
+        Parameters
+        ----------
+        run_id : str
+            Identifier of the run.
+        """
         self.conn.execute("UPDATE runs SET finished = ? WHERE run_id = ?", (time.time(), run_id))
 
     def write_chunk(self, chunk: Chunk, rows: Iterable[Mapping[str, Any]], run_id: str,
                     worker: str = "") -> None:
         """Store one completed chunk in a single transaction.
+
+        Parameters
+        ----------
+        chunk : Chunk
+            The chunk the rows belong to.
+        rows : iterable of mapping
+            One result row per point of the chunk.
+        run_id : str
+            Identifier of the run that computed them.
+        worker : str, optional
+            Where they were computed (``host:pid``).
 
         Raises
         ------
@@ -401,6 +435,11 @@ class StoreContents:
 def read_store(path: str | PathLike) -> StoreContents:
     """Read everything but the trajectories from a store.
 
+    Parameters
+    ----------
+    path : path
+        The store file.
+
     Raises
     ------
     ParameterError
@@ -449,6 +488,13 @@ def _dicts(cur: sqlite3.Cursor) -> tuple[dict[str, Any], ...]:
 
 def load_trajectory(path: str | PathLike, index: int) -> dict[str, np.ndarray]:
     """The stored trajectory of point ``index`` (``t``, ``z<i>``, ``e<i>``, ``u``).
+
+    Parameters
+    ----------
+    path : path
+        The store file.
+    index : int
+        Point index.
 
     Raises
     ------

@@ -122,7 +122,13 @@ class CampaignSummary:
     # ------------------------------------------------------------ building
     @classmethod
     def from_store(cls, store: str | PathLike | StoreContents) -> CampaignSummary:
-        """Summarise a store (complete or not)."""
+        """Summarise a store (complete or not).
+
+        Parameters
+        ----------
+        store : path or StoreContents
+            A store file, or its contents as read by :func:`read_store`.
+        """
         contents = store if isinstance(store, StoreContents) else read_store(store)
         meta, cols = contents.meta, contents.columns
         order = int(meta["order"])
@@ -235,6 +241,11 @@ class CampaignSummary:
     # ------------------------------------------------------------ figures
     def plot(self, directory: str | PathLike) -> dict[str, Path]:
         """Write ``errors_hist.png`` and ``margin_scatter.png`` into ``directory``.
+
+        Parameters
+        ----------
+        directory : path
+            Folder for the two PNG files (created if missing).
 
         The histograms show ``log10 sup |z^(i)|`` and ``log10 sup |e^(i)|`` over
         the late window of the stable points; the scatter shows the margin

@@ -49,6 +49,11 @@ MAX_NAME = 21
 def validate_c_name(name: object) -> str:
     """Return ``name`` if it can prefix the generated C identifiers, else raise.
 
+    Parameters
+    ----------
+    name : str
+        The prefix of the generated C identifiers.
+
     Raises
     ------
     ParameterError

@@ -149,6 +149,15 @@ int main(int argc, char **argv)
 def compile_driver(export: CExport, build_dir: str | Path, cc: str | None = None) -> Path:
     """Build the batch driver ``BUILD_DIR/NAME_driver`` for an export.
 
+    Parameters
+    ----------
+    export : CExport
+        The exported C files.
+    build_dir : path
+        Folder for the executable.
+    cc : str, optional
+        C compiler (default: the first of ``cc``, ``gcc``, ``clang`` found).
+
     The driver runs ``run IN OUT`` (IN: float64 samples; OUT: float64 ``u``
     then the flags, one per sample) or ``bench IN REPEAT`` (prints
     ``ns_per_sample``).
@@ -177,6 +186,15 @@ def _summary(text: str) -> dict[str, float]:
 def run_driver(executable: str | Path, y: Any, workdir: str | Path) -> tuple[np.ndarray, np.ndarray,
                                                                               dict[str, float]]:
     """Feed samples through the compiled driver.
+
+    Parameters
+    ----------
+    executable : path
+        The driver built by :func:`compile_driver`.
+    y : array_like
+        The measured samples.
+    workdir : path
+        Folder for the input and output files.
 
     Returns
     -------
@@ -272,7 +290,13 @@ class NativeController:
         getattr(self._lib, f"{self.export.name}_reset")(self._ptr)
 
     def step(self, y: float) -> float:
-        """``NAME_step``: one sample in, ``u`` out."""
+        """``NAME_step``: one sample in, ``u`` out.
+
+        Parameters
+        ----------
+        y : float
+            The measured sample.
+        """
         return float(self._step(self._ptr, y))
 
     def __repr__(self) -> str:

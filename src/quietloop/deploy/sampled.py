@@ -77,7 +77,15 @@ class SampledResult:
         return self.outputs[name]
 
     def sup(self, name: str, t_start: float = 0.0) -> float:
-        """``max |signal|`` over ``t >= t_start``."""
+        """``max |signal|`` over ``t >= t_start``.
+
+        Parameters
+        ----------
+        name : str
+            Signal name.
+        t_start : float, optional
+            Start of the window, s.
+        """
         return float(np.max(np.abs(self[name][self.time >= t_start - 1e-12])))
 
 

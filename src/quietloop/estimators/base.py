@@ -105,7 +105,13 @@ class Estimator(ABC):
 
     @abstractmethod
     def system(self, name: str = "estimator") -> DelaySystem:
-        """The estimator as a DelaySystem."""
+        """The estimator as a DelaySystem.
+
+        Parameters
+        ----------
+        name : str, optional
+            Name of the returned system.
+        """
 
     @abstractmethod
     def describe(self) -> dict:

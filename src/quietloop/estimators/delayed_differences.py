@@ -62,7 +62,13 @@ class DelayedDifferences(Estimator):
         return W
 
     def system(self, name: str = "estimator") -> DelaySystem:
-        """Static system with delay channels ``yhat(t - j h)``, j = 1..order-1."""
+        """Static system with delay channels ``yhat(t - j h)``, j = 1..order-1.
+
+        Parameters
+        ----------
+        name : str, optional
+            Name of the returned system.
+        """
         W = self.weights()
         q = self.order - 1
         return DelaySystem(
@@ -72,7 +78,13 @@ class DelayedDifferences(Estimator):
         )
 
     def to_dict(self, plant_k: float | None = None) -> dict:
-        """``{"type": "delayed_differences", "h": h}`` (the order comes from the law)."""
+        """``{"type": "delayed_differences", "h": h}`` (the order comes from the law).
+
+        Parameters
+        ----------
+        plant_k : float, optional
+            Unused (no parameter depends on the plant).
+        """
         return {"type": self.type_name, "h": self.h}
 
     @classmethod

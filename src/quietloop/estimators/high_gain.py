@@ -82,7 +82,13 @@ class HighGainObserver(Estimator):
         return A
 
     def system(self, name: str = "estimator") -> DelaySystem:
-        """Observer with input ``yhat`` and outputs ``ybar_i = xi_{i+1}``."""
+        """Observer with input ``yhat`` and outputs ``ybar_i = xi_{i+1}``.
+
+        Parameters
+        ----------
+        name : str, optional
+            Name of the returned system.
+        """
         n = self.order
         return DelaySystem(
             self.error_matrix(), self.gains.reshape(n, 1), np.eye(n),
@@ -91,7 +97,13 @@ class HighGainObserver(Estimator):
         )
 
     def to_dict(self, plant_k: float | None = None) -> dict:
-        """``{"type": "high_gain", "ell", "coefficients"}``."""
+        """``{"type": "high_gain", "ell", "coefficients"}``.
+
+        Parameters
+        ----------
+        plant_k : float, optional
+            Unused (no parameter depends on the plant).
+        """
         return {"type": self.type_name, "ell": self.ell,
                 "coefficients": list(self.coefficients or ())}
 

@@ -110,7 +110,13 @@ class LowPowerHighGainObserver(Estimator):
             )
 
     def system(self, name: str = "estimator") -> DelaySystem:
-        """Observer with input ``yhat`` (and ``u`` when injecting)."""
+        """Observer with input ``yhat`` (and ``u`` when injecting).
+
+        Parameters
+        ----------
+        name : str, optional
+            Name of the returned system.
+        """
         nb = self.order - 1
         size = 2 * nb
         A = np.zeros((size, size))

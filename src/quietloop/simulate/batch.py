@@ -94,7 +94,13 @@ class BatchResult:
         }
 
     def plot(self, ax: Any = None) -> Any:
-        """Histograms of log10 sup |e^(i)| over the stable plants."""
+        """Histograms of log10 sup |e^(i)| over the stable plants.
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Axes to draw on (a new figure otherwise).
+        """
         import matplotlib.pyplot as plt
 
         if ax is None:

@@ -273,7 +273,15 @@ class SimulationResult:
         )
 
     def window(self, t_start: float, t_stop: float | None = None) -> np.ndarray:
-        """Boolean mask of the saved times in ``[t_start, t_stop]``."""
+        """Boolean mask of the saved times in ``[t_start, t_stop]``.
+
+        Parameters
+        ----------
+        t_start : float
+            Start of the window, s.
+        t_stop : float, optional
+            End of the window, s (default: the last saved time).
+        """
         stop = self.time[-1] if t_stop is None else t_stop
         return (self.time >= t_start - 1e-12) & (self.time <= stop + 1e-12)
 
