@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 PYTHON ?= python3
 
-.PHONY: demo test lint bench analyze clean
+.PHONY: demo test lint bench analyze docs clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +27,10 @@ bench: $(STAMP)
 
 analyze: $(STAMP)
 	$(VENV)/bin/quietloop analyze --json out/analyze.json --out out
+
+# API reference (Sphinx + numpydoc), warnings are errors; open out/docs/index.html
+docs: $(STAMP)
+	$(PY) -m sphinx -E -W --keep-going -q -b html docs out/docs
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -109,7 +109,7 @@ class LowPassCascade:
         return np.prod(1.0 / np.sqrt(1.0 + (w * self.time_constants) ** 2), axis=-1)
 
     def theorem2_bound(self, noise: Sinusoids, delta4: float = 0.0) -> float:
-        """Right side of (15): the bound on limsup |yhat - z| for a sinusoid-sum noise.
+        """Right side of (15): the bound on ``limsup |yhat - z|`` for a sinusoid-sum noise.
 
         Parameters
         ----------

@@ -56,15 +56,15 @@ class Table1Row:
     paper : list of float or None
         The printed e^(0..3), None where the paper has no such row.
     window : list of float or None
-        Our sup |e^(i)| over [8, 20] s; None when unstable.
+        Our ``sup |e^(i)|`` over [8, 20] s; None when unstable.
     steady : list of float or None
-        Our sup |e^(i)| over [30, 40] s; None when unstable.
+        Our ``sup |e^(i)|`` over [30, 40] s; None when unstable.
     predicted_steady : list of float or None
         Steady-state amplitudes from the frequency response at the noise frequency.
     stable : bool
         The spectral verdict (:func:`quietloop.analysis.stability.loop_stability`).
     growth_rate : float or None
-        Growth rate of max |x| (1/s) measured from the run, when unstable.
+        Growth rate of ``max |x|`` (1/s) measured from the run, when unstable.
     abscissa : float or None
         Certified rightmost real part of the loop's characteristic roots (1/s).
     flags : list of str
@@ -145,14 +145,14 @@ class Fig1Result:
     Attributes
     ----------
     max_abs_signal_after_10s : list of float
-        max |z^(i)(t)|, t >= 10 s, i = 0..3 (paper: all <= 0.014).
+        ``max |z^(i)(t)|``, t >= 10 s, i = 0..3 (paper: all <= 0.014).
     max_abs_error_after_10s : list of float
-        max |e^(i)(t)|, t >= 10 s (paper: all <= 2e-3).
+        ``max |e^(i)(t)|``, t >= 10 s (paper: all <= 2e-3).
     steady_amplitude_from_f : list of float
         Steady-state amplitude of z^(i) due to f = sin t alone, from the loop's
         frequency response at 1 rad/s: what the signals settle to whatever the noise.
     ideal_amplitude : float
-        |1 / F(j)| for exact derivatives, F = Q + alpha k R D: the same with no
+        ``|1 / F(j)|`` for exact derivatives, F = Q + alpha k R D: the same with no
         filter and no delay at all.
     signal_flags, error_flags : list of str
         Claims that do not hold here.

@@ -552,6 +552,7 @@ def worst_case_band(
        ``xatol = tol * omega``, so the extremal frequency is known to ``tol``
        relative.  Notches: the same on ``|H|^2``, smooth (quadratic) at a zero of H.
        A smooth peak's gain is then accurate to ~``(tol omega / half-width)^2 / 2``.
+
     A peak narrower than the grid step that is not the largest sample of its
     bracket could still be missed (the eigenvalue points guard the resonances of A).
     """

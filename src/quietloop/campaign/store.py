@@ -10,8 +10,9 @@ Tables
     One row per invocation of :func:`~quietloop.campaign.run_campaign`.
 ``chunks(chunk, start, stop, run_id, worker, finished)``
     One row per *completed* chunk, with the run and the worker that computed it.
-``results(idx, chunk, grid_index, <box names>, <grid keys>, status, stable,
-sup_z<i>, sup_e<i>, sup_u, growth_rate, t_end, message)``
+``results``
+    Columns ``idx, chunk, grid_index, <box names>, <grid keys>, status, stable,
+    sup_z<i>, sup_e<i>, sup_u, growth_rate, t_end, message``.
     One row per point (``idx`` is the primary key: no point is stored twice);
     grid values are JSON text, NaN is stored as NULL.
 ``trajectories(idx, data)``

@@ -55,7 +55,7 @@ def default_step(system: DelaySystem, t_final: float) -> float:
     signals, used only when there are delays and never below
     ``tau_min / 1000``), rounded down to divide every delay.  It is chosen
     for the default quintic interpolation: on the paper's Fig. 1 loop it
-    gives dt = 2.1e-4 s and a measured max |z - z_ref| of 9e-10 over
+    gives dt = 2.1e-4 s and a measured ``max |z - z_ref|`` of 9e-10 over
     [0, 20] s (the reference's own accuracy), on Table 1's r = 2 loop 2.9e-9 (``tests/test_simulate.py``
     checks both against an independent solver).  The interpolation error
     falls as O(dt^6) (O(dt^4) with ``interpolation="cubic"``).
@@ -391,7 +391,7 @@ def simulate(
     save_every : int, optional
         Keep every ``save_every``-th grid point.
     threshold : float, optional
-        The run stops with status ``"diverged"`` when max |x_i| exceeds it.
+        The run stops with status ``"diverged"`` when ``max |x_i|`` exceeds it.
     exact_inputs : bool, optional
         Integrate inputs that have a generator exactly (default: yes when the
         generators have at most 256 states in all).

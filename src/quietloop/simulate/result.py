@@ -59,7 +59,7 @@ _FROM_CODE = {STATUS_OK: Status.OK, STATUS_DIVERGED: Status.DIVERGED,
 
 
 def envelope_growth(time: np.ndarray, states: np.ndarray, t_start: float) -> float:
-    """Exponential growth rate (1/s) of max_i |x_i|: least-squares slope of its log from ``t_start``."""
+    """Exponential growth rate (1/s) of ``max_i |x_i|``: least-squares slope of its log from ``t_start``."""
     mask = time >= t_start
     mag = np.max(np.abs(states[mask]), axis=1) if states.shape[1] else np.zeros(0)
     good = mag > 0
@@ -69,7 +69,7 @@ def envelope_growth(time: np.ndarray, states: np.ndarray, t_start: float) -> flo
 
 
 def late_growth(time: np.ndarray, states: np.ndarray) -> float:
-    """Growth rate (1/s) between the peaks of max_i |x_i| in the two halves of a window.
+    """Growth rate (1/s) between the peaks of ``max_i |x_i|`` in the two halves of a window.
 
     A bounded (stable, noise-driven) response gives about 0; a growing one the
     rate of growth.  This is a measurement of the run, not a stability verdict
@@ -118,7 +118,7 @@ class RunSummary:
         the run did not reach the window).
     growth_rate : float
         1/s.  For a finished run, :func:`late_growth` over the window; for a
-        failed one, the fitted growth of max |x| over the last half of what
+        failed one, the fitted growth of ``max |x|`` over the last half of what
         was run (:func:`envelope_growth`).
     t_end : float
         Time reached, s.
@@ -228,7 +228,7 @@ class SimulationResult:
     dt : float
         Integration step in seconds.
     threshold : float
-        Divergence threshold on max |x_i|.
+        Divergence threshold on ``max |x_i|``.
     meta : dict
         Free-form details (inputs, step choice).
     """
@@ -306,7 +306,7 @@ class SimulationResult:
         return float(np.max(np.abs(self[name][mask])))
 
     def growth_rate(self, t_start: float | None = None) -> float:
-        """Exponential growth rate of max |x_i| (1/s), by a least-squares fit of its log.
+        """Exponential growth rate of ``max |x_i|`` (1/s), by a least-squares fit of its log.
 
         Parameters
         ----------
