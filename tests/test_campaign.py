@@ -325,7 +325,10 @@ def test_summary_reports_and_plots(tiny_store, tmp_path):
     json.dumps(summary.to_dict(), allow_nan=False)
     text = summary.format()
     assert "unstable" in text and "sup_e3" in text and "largest growth rates" in text
-    files = summary.plot(tmp_path / "figs")
+    axes = summary.plot()  # axes of figures not registered with pyplot; nothing written
+    assert axes["errors_hist"].shape == (2 * 4,) and axes["margin_scatter"].get_xlabel()
+    with pytest.warns(DeprecationWarning, match="figures"):
+        files = summary.plot(tmp_path / "figs")
     for name in ("errors_hist", "margin_scatter"):
         assert files[name].name == f"{name}.png"
         assert files[name].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -95,7 +95,9 @@ def cmd_campaign(args: argparse.Namespace) -> int:
                                      "give a writable folder")) from exc
     print(f"summary: {out / 'summary.json'}")
     if not args.no_plot:
-        for path in summary.plot(out).values():
+        for key, fig in summary.figures().items():
+            path = out / f"{key}.png"
+            fig.savefig(path, dpi=110)
             print(f"figure: {path}")
     print(f"done in {time.perf_counter() - start:.1f} s")
     return 0

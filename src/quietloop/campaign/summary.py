@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from os import PathLike
@@ -239,34 +240,56 @@ class CampaignSummary:
         return "\n".join(lines)
 
     # ------------------------------------------------------------ figures
-    def plot(self, directory: str | PathLike) -> dict[str, Path]:
-        """Write ``errors_hist.png`` and ``margin_scatter.png`` into ``directory``.
+    def figures(self) -> dict[str, Any]:
+        """The two figures of a campaign, as matplotlib Figures (not registered with pyplot).
 
-        Parameters
-        ----------
-        directory : path
-            Folder for the two PNG files (created if missing).
-
-        The histograms show ``log10 sup |z^(i)|`` and ``log10 sup |e^(i)|`` over
-        the late window of the stable points; the scatter shows the margin
+        ``errors_hist`` shows ``log10 sup |z^(i)|`` and ``log10 sup |e^(i)|`` over
+        the late window of the stable points; ``margin_scatter`` shows the margin
         ``-growth_rate`` of every simulated point over the two parameters with
-        the largest ``|Spearman rho|`` (unstable points as crosses).
+        the largest ``|Spearman rho|`` (unstable points as crosses).  The command
+        line saves them as ``errors_hist.png`` and ``margin_scatter.png``.
 
         Returns
         -------
         dict
-            ``{"errors_hist": path, "margin_scatter": path}``.
+            ``{"errors_hist": Figure, "margin_scatter": Figure}``.
         """
+        return {"errors_hist": self._hist(), "margin_scatter": self._scatter()}
+
+    def plot(self, directory: str | PathLike | None = None) -> Any:
+        """Draw the figures of :meth:`figures`; returns their axes.
+
+        Parameters
+        ----------
+        directory : path, optional
+            Deprecated: also write the two PNG files there (and return their
+            paths, as before).  Save ``figures()`` yourself instead.
+
+        Returns
+        -------
+        dict
+            ``{"errors_hist": ndarray of Axes, "margin_scatter": Axes}``, or the
+            written paths when ``directory`` is given.
+        """
+        figs = self.figures()
+        if directory is None:
+            return {"errors_hist": np.array(figs["errors_hist"].axes),
+                    "margin_scatter": figs["margin_scatter"].axes[0]}
+        warnings.warn("CampaignSummary.plot(directory) is deprecated: save figures() instead",
+                      DeprecationWarning, stacklevel=2)
         out = Path(directory)
         try:
             out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise ParameterError(invalid("directory", str(out), f"cannot be created ({exc})",
                                          "give a writable folder")) from exc
-        return {"errors_hist": self._hist(out / "errors_hist.png"),
-                "margin_scatter": self._scatter(out / "margin_scatter.png")}
+        paths = {}
+        for key, fig in figs.items():
+            paths[key] = out / f"{key}.png"
+            fig.savefig(paths[key], dpi=110)
+        return paths
 
-    def _hist(self, path: Path) -> Path:
+    def _hist(self) -> Any:
         from matplotlib.figure import Figure
 
         g = self.order
@@ -294,10 +317,9 @@ class CampaignSummary:
                   else f"[{self.late_window[0]:g}, {self.late_window[1]:g}] s")
         fig.suptitle(f"{self.name}: sup over {window} of the {self.stable} stable points "
                      f"({self.unstable} unstable left out)", fontsize="medium")
-        fig.savefig(path, dpi=110)
-        return path
+        return fig
 
-    def _scatter(self, path: Path) -> Path:
+    def _scatter(self) -> Any:
         from matplotlib.colors import TwoSlopeNorm
         from matplotlib.figure import Figure
 
@@ -353,5 +375,4 @@ class CampaignSummary:
                 else f"{100 * self.fraction_unstable:.1f} %")
         ax.set_title(f"{self.name}: stability margin, {self.completed} points, {frac} unstable",
                      fontsize="medium")
-        fig.savefig(path, dpi=110)
-        return path
+        return fig
