@@ -12,6 +12,7 @@ independent check.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -271,7 +272,7 @@ class Reproduction:
         return path
 
 
-def reproduce(progress: Any = None) -> Reproduction:
+def reproduce(progress: Callable[[str], None] | None = None) -> Reproduction:
     """Compute Table 1 (all rows) and Fig. 1.
 
     Parameters
