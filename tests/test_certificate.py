@@ -3,7 +3,7 @@
 References used here are independent of the value-set code:
 * x'(t) = -a x(t - tau): stable iff 0 < a tau < pi/2; rightmost root W_0(-a tau)/tau (Lambert W);
 * a delay-free interval polynomial: Kharitonov's four polynomials with an exact Routh array;
-* rightmost roots by spectral discretisation (analysis.roots) and simulated envelope growth.
+* rightmost roots by spectral discretization (analysis.roots) and simulated envelope growth.
 """
 
 from __future__ import annotations

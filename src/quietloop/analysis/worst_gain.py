@@ -106,7 +106,7 @@ def _pieces(box: ParameterBox, law: OutputFeedback, output: str, input: str,
     zero = np.zeros_like(s)
     if kind in ("z", "e"):
         if kind == "e":
-            M = controller_system(law, estimate_names(plant.gamma)).frequency_response(omega)[:, i, 0]
+            M = controller_system(law, estimate_names(plant.gamma)).transfer_matrix(omega)[:, i, 0]
         if input == "w":
             A = s**i * kR * Nv
             B = -M * av if kind == "e" else zero
