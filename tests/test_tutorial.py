@@ -60,3 +60,21 @@ def test_the_tutorial_runs(tmp_path):
     if missing:
         pytest.skip("tutorial cells " + ", ".join(sorted(missing)) + " not run: missing entry point "
                     + ", ".join(sorted(missing.values())) + " (lands with its branch)")
+
+
+if __name__ == "__main__":  # refresh the shipped outputs: python tests/test_tutorial.py
+    import tempfile
+
+    missing = missing_entry_points()
+    with tempfile.TemporaryDirectory() as tmp:
+        done = run_notebook(NOTEBOOK, Path(tmp), set(missing))
+    full = nbformat.read(NOTEBOOK, as_version=4)
+    executed = iter(done.cells)
+    for cell in full.cells:
+        if set(cell.get("metadata", {}).get("tags", [])) & set(missing):
+            continue  # left without outputs until its entry point lands
+        ran = next(executed)
+        if cell.cell_type == "code":
+            cell.outputs, cell.execution_count = ran.outputs, ran.execution_count
+    nbformat.write(full, NOTEBOOK)
+    print(f"wrote {NOTEBOOK}; not run: {sorted(missing.values()) or 'none'}")
