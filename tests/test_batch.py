@@ -43,13 +43,13 @@ def test_diverging_plants_are_reported_and_do_not_stop_the_others():
     assert np.all(np.abs(res.growth_rate - 0.889) < 0.05)
 
 
-def test_certify_decides_by_the_rightmost_root():
+def test_stability_is_decided_by_the_rightmost_root():
     # at this corner the r = 5 loop has abscissa +0.0677 1/s (tests/test_robust.py); a little
     # inside the box it is stable
     scn = paper.table1_scenario("proposed_r5").with_(t_final=6.0)
     corner = scn.box.plant_at({"q3": -1.0, "q2": -2.0, "q1": 3.0, "q0": 1.0})
     box = ParameterBox(corner, {"q3": (-1.0, 0.0)})
-    sure = simulate_batch(scn, box, points=[[-1.0], [0.0]], dt=1e-3, workers=1, certify=True)
+    sure = simulate_batch(scn, box, points=[[-1.0], [0.0]], dt=1e-3, workers=1)
     assert sure.abscissa[0] == pytest.approx(0.0677, abs=1e-3) and not sure.stable[0]
     assert sure.abscissa[1] < 0 and sure.stable[1]
 

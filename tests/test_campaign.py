@@ -180,6 +180,8 @@ def test_run_point_summarises_stable_and_unstable_runs(tiny):
         assert {"sup_z3", "sup_e3", "sup_u", "growth_rate", "t_end", "status"} <= set(r)
         assert "trajectory" not in r
         # the loop loses stability as q3 goes below about -1 (see the big campaign in the README)
+        # stability is the spectral verdict of the point's loop; here no mode is slow enough
+        # to hide, so the run's measured growth agrees with it (two methods)
         assert r["stable"] == (r["growth_rate"] <= opts.growth_tol)
     assert any(r["stable"] for r in rows) and not all(r["stable"] for r in rows)
     stable = [r for r in rows if r["stable"]]
@@ -323,7 +325,10 @@ def test_summary_reports_and_plots(tiny_store, tmp_path):
     json.dumps(summary.to_dict(), allow_nan=False)
     text = summary.format()
     assert "unstable" in text and "sup_e3" in text and "largest growth rates" in text
-    files = summary.plot(tmp_path / "figs")
+    axes = summary.plot()  # axes of figures not registered with pyplot; nothing written
+    assert axes["errors_hist"].shape == (2 * 4,) and axes["margin_scatter"].get_xlabel()
+    with pytest.warns(DeprecationWarning, match="figures"):
+        files = summary.plot(tmp_path / "figs")
     for name in ("errors_hist", "margin_scatter"):
         assert files[name].name == f"{name}.png"
         assert files[name].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -165,7 +165,7 @@ def test_dd_frequency_response_is_comb():
     h, order = 0.05, 4
     sys = DelayedDifferences(h, order).system()
     omega = np.concatenate([np.logspace(-1, 4, 157), [1.0, 17.0, 333.3]])
-    H = sys.frequency_response(omega)
+    H = sys.transfer_matrix(omega)
     assert H.shape == (omega.size, order, 1)
     for i in range(order):
         ref = ((1 - np.exp(-1j * omega * h)) / h) ** i
@@ -175,14 +175,14 @@ def test_dd_frequency_response_is_comb():
         assert np.all(np.abs(H[:, i, 0] - ref) <= 1e-12 * np.abs(ref) + atol), i
     # notches at omega = 2 pi k / h for every derivative estimate
     notches = 2 * np.pi * np.arange(1, 4) / h
-    Hn = sys.frequency_response(notches)[:, :, 0]
+    Hn = sys.transfer_matrix(notches)[:, :, 0]
     np.testing.assert_allclose(np.abs(Hn[:, 0]), 1.0, rtol=1e-15)  # ybar0 = yhat
     for i in range(1, order):
         # zero up to the same cancellation error as above
         assert np.all(np.abs(Hn[:, i]) <= 10 * EPS * (2 / h) ** i * (1 + notches * i * h)), i
     # and at the comb's peaks omega = pi (2k+1)/h the gain is (2/h)^i
     peaks = np.pi * np.array([1, 3, 5]) / h
-    Hp = np.abs(sys.frequency_response(peaks)[:, :, 0])
+    Hp = np.abs(sys.transfer_matrix(peaks)[:, :, 0])
     np.testing.assert_allclose(Hp, np.tile((2 / h) ** np.arange(order), (3, 1)), rtol=1e-12)
 
 
@@ -513,3 +513,24 @@ def test_readme_lphgo_error_eigenvalues_range():
     assert round(float(ev.real.max()), 1) == -10.7 and round(float(ev.real.min()), 1) == -44.3
     np.testing.assert_allclose(np.sort(np.linalg.eigvals(lp.system().A).real), np.sort(ev.real),
                                rtol=1e-10)  # a non-normal 6x6: eigenvalues to ~1e-12
+
+
+# ------------------------------------------------------------------ file form and registry
+def test_every_registered_estimator_round_trips_through_its_dict():
+    from quietloop.estimators import estimator_from_dict, estimator_types
+
+    examples = {
+        "delayed_differences": DelayedDifferences(h=0.05, order=4),
+        "high_gain": HighGainObserver(ell=50.0, order=3, coefficients=(3.0, 3.0, 1.0)),
+        "low_power_high_gain": LowPowerHighGainObserver(ell=20.0, order=3, inject_input=True, k=2.0,
+                                                        gains=((2.0, 1.0), (2.0, 1.0))),
+    }
+    assert set(estimator_types()) == set(examples)  # a new type must get an example here
+    for name, est in examples.items():
+        d = est.to_dict(plant_k=1.0)
+        assert d["type"] == name
+        assert estimator_from_dict(d, order=est.order, k=1.0) == est
+    # k equal to the plant's is left out and comes back from the plant
+    lp = LowPowerHighGainObserver(ell=20.0, order=3, k=2.0, gains=((2.0, 1.0), (2.0, 1.0)))
+    assert "k" not in lp.to_dict(plant_k=2.0)
+    assert estimator_from_dict(lp.to_dict(plant_k=2.0), order=3, k=2.0) == lp

@@ -105,7 +105,7 @@ class _Evaluator:
         """Response at ``omega`` (rad/s, >= 0), shape (len(omega), p, m)."""
         w = np.atleast_1d(np.asarray(omega, dtype=float))
         self.calls += w.size
-        return self.system.frequency_response(w)
+        return self.system.transfer_matrix(w)
 
 
 # ----------------------------------------------------------- frequency response
@@ -344,6 +344,8 @@ def steady_state_amplitude(
         shortened to at most ``max_samples`` samples (default 2e6).
     samples_per_period : int, optional
         Samples per period of the fastest tone before refinement (default 128).
+    max_samples : int, optional
+        Largest number of samples of the long window (default 2e6).
 
     Returns
     -------
@@ -555,6 +557,7 @@ def worst_case_band(
        ``xatol = tol * omega``, so the extremal frequency is known to ``tol``
        relative.  Notches: the same on ``|H|^2``, smooth (quadratic) at a zero of H.
        A smooth peak's gain is then accurate to ~``(tol omega / half-width)^2 / 2``.
+
     A peak narrower than the grid step that is not the largest sample of its
     bracket could still be missed (the eigenvalue points guard the resonances of A).
     """

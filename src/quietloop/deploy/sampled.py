@@ -11,7 +11,7 @@ Two views of the same loop:
   ``f`` by cubic interpolation of its samples (O(Ts^4), far below the O(Ts)
   effect of the holds; ``f`` is evaluated from ``t = -Ts``).  ``y_k = z(t_k) + w(t_k)``.
 * :func:`sampled_loop` builds the loop as one discrete LTI system (plant
-  discretised with ZOH, controller states and ring buffer as states) whose
+  discretized with ZOH, controller states and ring buffer as states) whose
   eigenvalues decide stability; :func:`largest_stable_ts` scans ``Ts = h / N``.
 """
 
@@ -23,15 +23,18 @@ from typing import Any
 
 import numpy as np
 
+from ..control import OutputFeedback
 from ..discretize import polynomial_input_integrals
 from ..errors import ParameterError, invalid
 from ..plant import Plant
+from ..scenario import Scenario
 from ..signals import as_signal
 from ..simulate.engine import input_forcing, plan_inputs
 from .controller import DiscreteController, SamplePolicy
-from .design import check_discrete_poles, controller_system, discretise_law, rightmost_pole
+from .design import check_discrete_poles, controller_system, discretize_law, rightmost_pole
 
-__all__ = ["SampledLoop", "SampledResult", "StableTs", "largest_stable_ts", "sampled_loop",
+__all__ = ["SampledLoop", "SampledResult", "StableTs", "controller_from_scenario", "largest_stable_ts",
+           "sampled_loop",
            "simulate_sampled"]
 
 
@@ -74,7 +77,15 @@ class SampledResult:
         return self.outputs[name]
 
     def sup(self, name: str, t_start: float = 0.0) -> float:
-        """``max |signal|`` over ``t >= t_start``."""
+        """``max |signal|`` over ``t >= t_start``.
+
+        Parameters
+        ----------
+        name : str
+            Signal name.
+        t_start : float, optional
+            Start of the window, s.
+        """
         return float(np.max(np.abs(self[name][self.time >= t_start - 1e-12])))
 
 
@@ -96,7 +107,7 @@ def _plant_step(plant: Plant, f: Any, ts: float, t: np.ndarray) -> tuple[np.ndar
 
 
 def simulate_sampled(
-    scenario: Any,
+    scenario: Scenario,
     ts: float,
     t_final: float | None = None,
     controller: Any = None,
@@ -221,7 +232,7 @@ class SampledLoop:
         return self.spectral_radius < 1.0
 
     def check(self) -> complex:
-        """Warn (:class:`~quietloop.deploy.DiscretisationWarning`) when unstable; return the
+        """Warn (:class:`~quietloop.deploy.DiscretizationWarning`) when unstable; return the
         rightmost pole."""
         return check_discrete_poles(self.A, self.ts, "the sampled closed loop")
 
@@ -233,7 +244,7 @@ class SampledLoop:
                           outputs=list(self.outputs), states=list(self.states))
 
 
-def sampled_loop(plant: Plant, law: Any, ts: float, warn: bool = False) -> SampledLoop:
+def sampled_loop(plant: Plant, law: OutputFeedback, ts: float, warn: bool = False) -> SampledLoop:
     """Build the sampled-data loop of a plant and a design as a discrete LTI system.
 
     Parameters
@@ -249,7 +260,7 @@ def sampled_loop(plant: Plant, law: Any, ts: float, warn: bool = False) -> Sampl
     -------
     SampledLoop
     """
-    coeffs = discretise_law(law, ts, warn=warn)
+    coeffs = discretize_law(law, ts, warn=warn)
     Ak, Bk, Ck, Dk = coeffs.matrices()
     real = plant.realization("plant")
     Phi, (Gam,) = polynomial_input_integrals(real.A, real.B1, ts, 0)
@@ -319,7 +330,7 @@ class StableTs:
                 "curve": [list(c) for c in self.curve]}
 
 
-def largest_stable_ts(scenario: Any, n_max: int = 64, base: float | None = None) -> StableTs:
+def largest_stable_ts(scenario: Scenario, n_max: int = 64, base: float | None = None) -> StableTs:
     """Largest sample time ``Ts = base / N`` (N = 1..n_max) with a stable sampled loop.
 
     Parameters
@@ -359,3 +370,34 @@ def largest_stable_ts(scenario: Any, n_max: int = 64, base: float | None = None)
             mid = 0.5 * (lo + hi)
             lo, hi = (mid, hi) if radius(mid) < 1.0 else (lo, mid)
     return StableTs(lo, first, base, (lo, hi), curve)
+
+
+def controller_from_scenario(scenario: Scenario, ts: float, policy: SamplePolicy | None = None,
+                             warn: bool = True, check_loop: bool = True) -> DiscreteController:
+    """The streaming controller of a scenario's law, with its sampled loop checked.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Plant and law; the law is discretized.
+    ts : float
+        Sample time in seconds.
+    policy : SamplePolicy, optional
+        Bad-sample policy.
+    warn : bool, optional
+        Warn when the sampled controller alone is unstable.
+    check_loop : bool, optional
+        Also build the sampled loop with the scenario's plant and warn
+        (:class:`~quietloop.deploy.DiscretizationWarning`, naming the
+        rightmost discrete pole) when it is unstable.  Costs one dense
+        eigenvalue problem of the plant + controller + buffer size (about
+        1 s for the paper's design at Ts = 1e-4 s, 1500 buffered samples).
+
+    Returns
+    -------
+    DiscreteController
+    """
+    ctrl = DiscreteController(scenario.law, ts, policy, warn)
+    if check_loop:
+        sampled_loop(scenario.plant, scenario.law, ctrl.ts).check()
+    return ctrl

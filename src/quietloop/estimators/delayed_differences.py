@@ -92,6 +92,9 @@ class DelayedDifferences(Estimator):
     filter's ``xi(0) = 0``.
     """
 
+    type_name = "delayed_differences"
+    schema = (("h", "number", True),)
+
     h: float
     order: int
 
@@ -122,7 +125,13 @@ class DelayedDifferences(Estimator):
         return W
 
     def system(self, name: str = "estimator") -> DelaySystem:
-        """Static system with delay channels ``yhat(t - j h)``, j = 1..order-1."""
+        """Static system with delay channels ``yhat(t - j h)``, j = 1..order-1.
+
+        Parameters
+        ----------
+        name : str, optional
+            Name of the returned system.
+        """
         W = self.weights()
         q = self.order - 1
         return DelaySystem(
@@ -130,6 +139,35 @@ class DelayedDifferences(Estimator):
             D12=W[:, 1:], D21=np.ones((q, 1)), tau=self.h * np.arange(1, q + 1),
             inputs=["yhat"], outputs=estimate_names(self.order), name=name,
         )
+
+    def to_dict(self, plant_k: float | None = None) -> dict:
+        """``{"type": "delayed_differences", "h": h}`` (the order comes from the law).
+
+        Parameters
+        ----------
+        plant_k : float, optional
+            Unused (no parameter depends on the plant).
+        """
+        return {"type": self.type_name, "h": self.h}
+
+    @classmethod
+    def from_dict(cls, data: dict, *, order: int, k: float = 1.0) -> DelayedDifferences:
+        """Build from ``h``; see :meth:`Estimator.from_dict`.
+
+        Parameters
+        ----------
+        data : dict
+            The file table.
+        order : int
+            Number of estimates.
+        k : float, optional
+            Unused.
+
+        Returns
+        -------
+        DelayedDifferences
+        """
+        return cls(h=data["h"], order=order)
 
     def describe(self) -> dict:
         return {"type": "delayed_differences", "h": self.h, "order": self.order}

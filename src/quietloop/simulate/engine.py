@@ -35,8 +35,8 @@ from ..signals import Signal, as_signal
 from ..systems import DelaySystem
 from .arguments import check_run_arguments
 from .grid import aligned_step, breakpoint_mask, delay_steps, require_grid_fits
-from .kernel import STATUS_DIVERGED, STATUS_NONFINITE, run_kernel, stencil_offsets, stencil_widths
-from .result import SimulationResult
+from .kernel import run_kernel, stencil_offsets, stencil_widths
+from .result import SimulationResult, Status
 from .split import plan_split, split_run
 
 __all__ = ["default_step", "simulate"]
@@ -58,7 +58,7 @@ def default_step(system: DelaySystem, t_final: float) -> float:
     signals, used only when there are delays and never below
     ``tau_min / 1000``), rounded down to divide every delay.  It is chosen
     for the default quintic interpolation: on the paper's Fig. 1 loop it
-    gives dt = 2.1e-4 s and a measured max |z - z_ref| of 9e-10 over
+    gives dt = 2.1e-4 s and a measured ``max |z - z_ref|`` of 9e-10 over
     [0, 20] s (the reference's own accuracy), on Table 1's r = 2 loop 2.9e-9 (``tests/test_simulate.py``
     checks both against an independent solver).  The interpolation error
     falls as O(dt^6) (O(dt^4) with ``interpolation="cubic"``).
@@ -323,7 +323,7 @@ def integrate(
     system: DelaySystem, grid: Grid, plan: InputPlan, x_init: np.ndarray, threshold: float,
     save_every: int,
 ) -> RawRun:
-    """Discretise ``system`` on ``grid`` and run the compiled kernel (no validation here)."""
+    """Discretize ``system`` on ``grid`` and run the compiled kernel (no validation here)."""
     Phi, F = input_forcing(system, plan, grid.step)
     Phi_d, Gam, widths, bases = _delay_weights(system, grid.step, grid.nodes)
     Phi = Phi_d if Phi is None else Phi
@@ -396,7 +396,7 @@ def simulate(
     save_every : int, optional
         Keep every ``save_every``-th grid point.
     threshold : float, optional
-        The run stops with status ``"diverged"`` when max |x_i| exceeds it.
+        The run stops with status ``"diverged"`` when ``max |x_i|`` exceeds it.
     exact_inputs : bool, optional
         Integrate inputs that have a generator exactly (default: yes when the
         generators have at most 256 states in all).
@@ -474,8 +474,8 @@ def simulate(
             U_idx = plan.U[idx]
             how = plan.how
         Y = X @ system.C1.T + U_idx @ system.D11.T + V @ system.D12.T
-    status_name = {STATUS_DIVERGED: "diverged", STATUS_NONFINITE: "nonfinite"}.get(status, "ok")
-    if status == STATUS_NONFINITE:
+    status_name = Status.from_code(status)
+    if status_name is Status.NONFINITE:
         keep = np.all(np.isfinite(X), axis=1)
         X, Y, idx = X[keep], Y[keep], idx[keep]
     return SimulationResult(
