@@ -50,8 +50,10 @@ def test_stability_is_decided_by_the_rightmost_root():
     corner = scn.box.plant_at({"q3": -1.0, "q2": -2.0, "q1": 3.0, "q0": 1.0})
     box = ParameterBox(corner, {"q3": (-1.0, 0.0)})
     sure = simulate_batch(scn, box, points=[[-1.0], [0.0]], dt=1e-3, workers=1)
-    assert sure.abscissa[0] == pytest.approx(0.0677, abs=1e-3) and not sure.stable[0]
-    assert sure.abscissa[1] < 0 and sure.stable[1]
+    assert sure.verdict == "certificate" and sure.stable.tolist() == [False, True]
+    roots = simulate_batch(scn, box, points=[[-1.0], [0.0]], dt=1e-3, workers=1, verdict="roots")
+    assert roots.abscissa[0] == pytest.approx(0.0677, abs=1e-3) and not roots.stable[0]
+    assert roots.abscissa[1] < 0 and roots.stable[1]
 
 
 def test_bad_arguments(fig1):
@@ -62,19 +64,21 @@ def test_bad_arguments(fig1):
 
 
 def test_envelope_verdict_passes_the_two_slowly_growing_samples():
-    """README: of 300 samples of the box (``box.sample(300, seed=0)``), the rightmost roots find
-    2 unstable, numbers 23 and 49, with abscissa 0.0017 and 0.0094 1/s; both pass the 20 s
-    envelope test.  (The count over all 300 is the README's command
-    ``simulate_batch(paper.fig1_scenario(), samples=300, seed=0, certify=True)``, about 0.1 s
-    a plant: too slow here.)"""
+    """README: of 300 samples of the box (``box.sample(300, seed=0)``), 2 are unstable, numbers
+    23 and 49, with abscissa 0.0017 and 0.0094 1/s; both pass the 20 s envelope test.  The
+    batch's certified verdict finds both (over all 300: tests/test_argument.py)."""
     scn = paper.fig1_scenario()
     pts = scn.box.sample(300, seed=0)[[23, 49]]
-    env = simulate_batch(scn, points=pts, dt=1e-3, late_window=(10, 20), workers=1)
+    env = simulate_batch(scn, points=pts, dt=1e-3, late_window=(10, 20), workers=1,
+                         verdict="envelope")
     assert env.stable.all()  # the simulation verdict is fooled: growth e^{0.0094 t} is too slow
-    sure = simulate_batch(scn, points=pts, dt=1e-3, late_window=(10, 20), workers=1, certify=True)
-    assert not sure.stable.any()
+    sure = simulate_batch(scn, points=pts, dt=1e-3, late_window=(10, 20), workers=1)
+    assert sure.verdict == "certificate" and not sure.stable.any()
+    roots = simulate_batch(scn, points=pts, dt=1e-3, late_window=(10, 20), workers=1,
+                           verdict="roots")
+    assert not roots.stable.any()
     # the README's two digits; the certified roots are far more accurate than that
-    np.testing.assert_allclose(sure.abscissa, [0.0017, 0.0094], atol=5e-5)
+    np.testing.assert_allclose(roots.abscissa, [0.0017, 0.0094], atol=5e-5)
 
 
 def test_the_verdict_is_one_swappable_function(fig1, monkeypatch):

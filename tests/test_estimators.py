@@ -495,7 +495,7 @@ def test_readme_comb_gain_at_500_rad_s():
     and the i-th difference has that gain to the i-th power."""
     comb_gain = 2 * abs(math.sin(12.5)) / 0.05
     assert round(comb_gain, 3) == 2.653
-    H = DelayedDifferences(0.05, 4).system().frequency_response([500.0])[0, :, 0]
+    H = DelayedDifferences(0.05, 4).system().transfer_matrix([500.0])[0, :, 0]
     # exact delays e^{-j w k h}; the weights (up to 3/h^3 = 2.4e4) cancel to 18.7, so rounding
     # leaves ~eps x 2.4e4 x 8 / 18.7 ~ 1e-12 relative (measured 6e-12)
     np.testing.assert_allclose(np.abs(H), comb_gain ** np.arange(4), rtol=1e-10)

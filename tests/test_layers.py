@@ -53,10 +53,7 @@ LAYERS: dict[str, int] = {
 #: Known upward imports still to be removed, (importer, imported).  Only one: the batch imports
 #: the scenario reader and the stability verdict; it moves up to quietloop.campaign.batch on the
 #: speed branch, and this entry goes when that merges.
-ALLOWED = {
-    ("quietloop.simulate.batch", "quietloop.config"),
-    ("quietloop.simulate.batch", "quietloop.analysis.stability"),
-}
+ALLOWED: set[tuple[str, str]] = set()  # no upward import is allowed
 
 
 def layer(module: str) -> int:

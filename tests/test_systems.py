@@ -174,7 +174,7 @@ def test_large_feedthrough_gains_are_not_mistaken_for_a_singular_loop():
     lam = 1j * w
     S = sum(di * (-np.expm1(-lam * h) / h) ** i for i, di in enumerate(d))
     expected = 1 / (np.polyval(Q, lam) + alpha * S / (mu * lam + 1) ** 5)
-    got = loop.frequency_response(w)[:, loop.outputs.index("z0"), loop.inputs.index("f")]
+    got = loop.transfer_matrix(w)[:, loop.outputs.index("z0"), loop.inputs.index("f")]
     # inside the loop the weights reach 8/h^3 = 8e9 and cancel to O(1): rounding 1e-16 x 8e9
     # leaves ~1e-6 (measured 1.2e-6 at 0.3 rad/s); a wrong interconnection is off by O(1)
     np.testing.assert_allclose(got, expected, rtol=1e-5)

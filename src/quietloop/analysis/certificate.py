@@ -70,6 +70,7 @@ __all__ = [
     "Certificate",
     "DecayRate",
     "certify_family",
+    "point_stability",
     "robust_decay_rate",
     "robust_stability_margin",
 ]
@@ -382,3 +383,27 @@ def robust_decay_rate(box: ParameterBox, law: OutputFeedback, *, scaling: str = 
     d = decay_bounds(fam, limit=slowest_controller_pole(law), rigorous=rigorous, tol=tol,
                      abscissa=loop_abscissa_at(box, law) if witness_roots else None)
     return DecayRate(d["lower"], d["upper"], d["witness"], d["certified"], d["reason"])
+
+
+def point_stability(box: ParameterBox, law: OutputFeedback, points: Any) -> np.ndarray:
+    """Certified stability of the loop at each box point (argument principle), as booleans.
+
+    True where the argument principle with an explicit derivative bound proves that
+    no root lies in ``Re >= 0`` (:func:`~quietloop.analysis.argument.certified_points`);
+    where that test cannot decide, the certified rightmost roots do
+    (:func:`~quietloop.analysis.stability.loop_stability`).
+
+    Parameters
+    ----------
+    box : ParameterBox
+    law : OutputFeedback
+    points : array_like, shape (P, p)
+        Points in ``box.names`` order.
+
+    Returns
+    -------
+    ndarray of bool, shape (P,)
+    """
+    from .stability import points_stability
+
+    return np.array([v.stable for v in points_stability(box, law, points)], dtype=bool)

@@ -134,9 +134,15 @@ def loop_stability(loop: DelaySystem) -> StabilityVerdict:
 
 
 def points_stability(box: ParameterBox, law: OutputFeedback, points: Any,
-                     verdict: Callable[[DelaySystem], StabilityVerdict] = loop_stability
+                     verdict: Callable[[DelaySystem], StabilityVerdict] | None = None
                      ) -> list[StabilityVerdict]:
-    """:func:`loop_stability` at each point of a box.
+    """The verdict at each point of a box, many points at once.
+
+    By default the argument principle with an explicit derivative bound
+    (:func:`~quietloop.analysis.argument.certified_points`) decides every point
+    it can, a few milliseconds a point; the points it leaves undecided, and
+    families it does not cover (a controller whose delays feed its states, or
+    ``k`` and ``r_i`` uncertain together), go to :func:`loop_stability`.
 
     Parameters
     ----------
@@ -147,21 +153,39 @@ def points_stability(box: ParameterBox, law: OutputFeedback, points: Any,
     points : array_like, shape (P, p)
         Parameter points in ``box.names`` order.
     verdict : callable, optional
-        The verdict applied to each loop (default :func:`loop_stability`).
+        Apply this verdict to each loop instead (e.g. :func:`loop_stability`
+        for the rightmost roots everywhere).
 
     Returns
     -------
     list of StabilityVerdict
         One per point; where the plant is invalid (e.g. R not Hurwitz) the
-        verdict is unstable with abscissa ``inf``.
+        verdict is unstable with abscissa ``inf``.  Points decided by the
+        argument principle have ``method="argument principle"`` and NaN abscissa.
     """
     pts = np.atleast_2d(np.asarray(points, dtype=float))
-    out = []
-    for p in pts:
+    fast = None
+    if verdict is None:
+        from ..errors import DelayStructureError
+        from .argument import certified_points
+
         try:
-            loop = closed_loop(box.plant_at(p), law)
+            fast = certified_points(box, law, pts)
+        except (DelayStructureError, ParameterError, ValueError):
+            fast = None
+    out = []
+    for k, p in enumerate(pts):
+        try:
+            plant = box.plant_at(p)
         except QuietloopError as exc:
             out.append(StabilityVerdict(False, float("inf"), True, message=f"invalid plant: {exc}"))
             continue
-        out.append(verdict(loop))
+        if fast is not None and fast.certified[k]:
+            zeros = int(fast.zeros[k])
+            text = ("stable: no root in Re >= 0 (argument principle, certified)" if zeros == 0
+                    else f"unstable: {zeros} root(s) in Re > 0 (argument principle, certified)")
+            out.append(StabilityVerdict(zeros == 0, float("nan"), True,
+                                        method="argument principle", message=text))
+            continue
+        out.append((verdict or loop_stability)(closed_loop(plant, law)))
     return out
