@@ -1,5 +1,5 @@
 """Command line: ``quietloop reproduce``, ``simulate FILE``, ``analyze [FILE]``,
-``campaign FILE`` and ``export-c FILE``."""
+``campaign FILE``, ``export-c FILE`` and ``tune FILE``."""
 
 from __future__ import annotations
 
@@ -136,9 +136,11 @@ def build_parser() -> argparse.ArgumentParser:
     a.set_defaults(func=_cmd_analyze)
     from .campaign.cli import add_campaign_parser
     from .deploy.cli import add_export_c_parser
+    from .design.cli import add_tune_parser
 
     add_campaign_parser(sub)
     add_export_c_parser(sub)
+    add_tune_parser(sub)
     return p
 
 

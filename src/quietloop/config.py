@@ -93,7 +93,8 @@ _NAME_RE = re.compile(r"[A-Za-z0-9_.\-]+")
 _LEADING_NAME_RE = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)")
 _BARE_KEY_RE = re.compile(r"[A-Za-z0-9_\-]+")
 
-_TOP_KEYS = ("name", "description", "t_final", "dt", "plant", "box", "signals", "controller")
+_TOP_KEYS = ("name", "description", "t_final", "dt", "plant", "box", "signals", "controller",
+             "design")  # [design] is read by quietloop.design.spec (ignored here)
 _PLANT_KEYS = ("Q", "R", "k", "z0")
 _SIGNALS_KEYS = ("w", "f")
 _CONTROLLER_KEYS = ("alpha", "d", "estimator", "filter")

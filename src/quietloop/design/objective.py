@@ -1,0 +1,255 @@
+"""What a design is worth: the objective, the constraints and the merit the optimisers see.
+
+Gains come from the exact frequency response of the closed loop (delays as
+``e^{-j omega tau}``): the band peak from
+:func:`quietloop.analysis.frequency.worst_case_band`, the RMS gain from the trapezoidal
+rule on a grid fine enough for the delay phase.  The robust constraints come from the
+injected certifier (by default :mod:`quietloop.analysis.certificate`): a float sweep
+(``rigorous=False``) inside the optimiser, the rigorous one for a design that is reported.
+
+The merit is ``log(objective) + RHO * sum(violations)``, each violation a log ratio
+(``max(0, log(value / limit))``) or, for the decay rate, ``max(0, MARGIN_SAFETY - m*)``
+with ``m*`` the certified margin of the box at the shift ``beta_min``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+from dataclasses import dataclass, field
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+
+from ..analysis.frequency import worst_case_band
+from ..control import OutputFeedback, closed_loop
+from ..errors import QuietloopError
+from ..scenario import Scenario
+from .spec import DesignSpec
+
+__all__ = ["Constraint", "Evaluation", "Evaluator", "resolve_certifier"]
+
+#: weight of a unit violation against one e-fold of the objective
+RHO = 30.0
+#: the float sweep must show m* >= this inside the optimiser, so that the rigorous check
+#: (whose lower bound sits a little below the float value) still passes at the end
+MARGIN_SAFETY = 1.01
+_DEFAULT_CERTIFIER = "quietloop.analysis.certificate"
+
+
+def resolve_certifier(certifier: Any) -> Any:
+    """The certifier object: a module name (imported), a module or any object with the API."""
+    if certifier is None:
+        certifier = _DEFAULT_CERTIFIER
+    if isinstance(certifier, str):
+        return importlib.import_module(certifier)
+    return certifier
+
+
+def certifier_name(certifier: Any) -> Any:
+    """A picklable handle: the module's name for a module, else the object itself."""
+    if certifier is None:
+        return _DEFAULT_CERTIFIER
+    if isinstance(certifier, ModuleType):
+        return certifier.__name__
+    return certifier
+
+
+@dataclass(frozen=True)
+class Constraint:
+    """One constraint at one design.
+
+    Attributes
+    ----------
+    name : str
+        What is bounded, e.g. ``"decay_rate"``, ``"|f->z0|"``, ``"band |w->u|"``.
+    value : float
+        Its value at the design (for ``decay_rate``: the margin ``m*`` at ``beta_min``).
+    limit : float
+        The bound (``decay_rate``: 1, the margin needed).
+    sense : str
+        ``"<="`` or ``">="``.
+    violation : float
+        0 when met, else the normalised excess.
+    certified : bool or None
+        For ``decay_rate``: whether the certifier's verdict was "robustly stable"; None otherwise.
+    """
+
+    name: str
+    value: float
+    limit: float
+    sense: str
+    violation: float
+    certified: bool | None = None
+
+    @property
+    def met(self) -> bool:
+        """Whether the constraint holds (for the certified one: the certificate says so)."""
+        if self.certified is not None:
+            return bool(self.certified) and self.violation == 0.0
+        return self.violation == 0.0
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """A design's objective, gains and constraints.
+
+    Attributes
+    ----------
+    objective : float
+        ``max_o weight_o gain_o`` (inf when the design cannot be built).
+    gains : dict of str to float
+        The objective's gain per output.
+    constraints : tuple of Constraint
+    merit : float
+        What the optimisers minimise.
+    error : str or None
+        Why the design could not be evaluated.
+    """
+
+    objective: float
+    gains: dict[str, float]
+    constraints: tuple[Constraint, ...]
+    merit: float
+    error: str | None = None
+
+    @property
+    def feasible(self) -> bool:
+        """Every constraint met."""
+        return self.error is None and all(c.met for c in self.constraints)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able form."""
+        return {"objective": self.objective, "gains": dict(self.gains), "merit": self.merit,
+                "feasible": self.feasible, "error": self.error,
+                "constraints": [{"name": c.name, "value": c.value, "limit": c.limit,
+                                 "sense": c.sense, "met": c.met, "certified": c.certified}
+                                for c in self.constraints]}
+
+
+def band_rms(loop: Any, band: tuple[float, float], input: str, output: str) -> float:
+    """RMS gain ``sqrt(int_band |H|^2 d omega / (omega2 - omega1))`` (trapezoidal rule).
+
+    The grid has at least 400 points and 40 per ``2 pi / tau_max`` of delay phase, so the
+    comb of the delayed differences is resolved.
+    """
+    lo, hi = band
+    n = 400
+    if loop.n_delays:
+        n = max(n, math.ceil((hi - lo) * 40 * float(np.max(loop.tau)) / (2 * math.pi)) + 1)
+    w = np.linspace(lo, hi, n)
+    sel = loop.select(inputs=[input], outputs=[output])
+    m2 = np.abs(sel.frequency_response(w)[:, 0, 0]) ** 2
+    return math.sqrt(float(np.trapezoid(m2, w)) / (hi - lo))
+
+
+@dataclass
+class Evaluator:
+    """Evaluates designs of one problem.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Plant (nominal), box and start design.
+    spec : DesignSpec
+    certifier : module, str or object, optional
+        Provides ``robust_stability_margin``, ``robust_decay_rate`` and ``worst_case_gain``
+        with the API of :mod:`quietloop.analysis.certificate` (the default).
+    limits : dict, optional
+        Resolved band-gain limits (``"start"`` replaced by the start design's value);
+        computed on first use when omitted.
+    """
+
+    scenario: Scenario
+    spec: DesignSpec
+    certifier: Any = None
+    limits: dict[str, float] = field(default_factory=dict)
+    evaluations: int = 0
+
+    def __post_init__(self) -> None:
+        self._cert = resolve_certifier(self.certifier)
+        if not self.limits:
+            self.limits = self.resolve_limits()
+
+    def resolve_limits(self) -> dict[str, float]:
+        """Band-gain limits with ``"start"`` replaced by the start design's nominal band worst."""
+        start = [o for o, v in self.spec.band_gain.items() if v == "start"]
+        out = {o: float(v) for o, v in self.spec.band_gain.items() if v != "start"}
+        if start:
+            loop = closed_loop(self.scenario.plant, self.scenario.law)
+            wc = worst_case_band(loop, self.spec.band, "w", start)
+            out.update({o: float(wc.gain_worst[o]) for o in start})
+        return out
+
+    # ----------------------------------------------------------------- pieces
+    def _objective(self, law: OutputFeedback, loop: Any) -> dict[str, float]:
+        spec = self.spec
+        outs = list(spec.objective_outputs)
+        if spec.objective_over == "box":
+            return {o: float(self._cert.worst_case_gain(self.scenario.box, law, output=o, input="w",
+                                                         band=spec.band).gain) for o in outs}
+        if spec.objective_type == "band_rms":
+            return {o: band_rms(loop, spec.band, "w", o) for o in outs}
+        wc = worst_case_band(loop, spec.band, "w", outs)
+        return {o: float(wc.gain_worst[o]) for o in outs}
+
+    def _disturbance(self, law: OutputFeedback, loop: Any) -> float:
+        d = self.spec.disturbance
+        lo, hi = d["band"]
+        if d["over"] == "box":
+            return float(self._cert.worst_case_gain(self.scenario.box, law, output="z0", input="f",
+                                                     band=(lo, hi)).gain)
+        if lo == hi:
+            sel = loop.select(inputs=["f"], outputs=["z0"])
+            return float(abs(sel.frequency_response([lo])[0, 0, 0]))
+        return float(worst_case_band(loop, (lo, hi), "f", "z0").gain_worst["z0"])
+
+    def decay_constraint(self, law: OutputFeedback, rigorous: bool) -> Constraint:
+        """Certified margin of the box at ``beta_min``: ``m* >= 1`` means every member decays
+        at least at ``beta_min`` (inside the optimiser ``m* >= MARGIN_SAFETY`` is asked)."""
+        beta = 0.0 if self.spec.decay_rate is None else self.spec.decay_rate
+        cert = self._cert.robust_stability_margin(self.scenario.box, law, beta=beta,
+                                                  scaling="nominal", rigorous=rigorous)
+        m = float(cert.margin[0])
+        need = 1.0 if rigorous else MARGIN_SAFETY
+        viol = 0.0 if (m >= need and cert.robust) else max(need - min(m, need), 1e-6)
+        return Constraint(f"margin at beta = {beta:g}", m, 1.0, ">=", viol,
+                          certified=bool(cert.robust) if rigorous else None)
+
+    # ----------------------------------------------------------------- whole
+    def evaluate(self, law: OutputFeedback, rigorous: bool = False) -> Evaluation:
+        """Objective, constraints and merit of one design.
+
+        Parameters
+        ----------
+        law : OutputFeedback
+        rigorous : bool, optional
+            Certify the decay constraint rigorously (for a reported design).
+
+        Returns
+        -------
+        Evaluation
+        """
+        self.evaluations += 1
+        try:
+            loop = closed_loop(self.scenario.plant, law)
+            cons = [self.decay_constraint(law, rigorous)]
+            gains = self._objective(law, loop)
+            if self.spec.disturbance is not None:
+                g = self._disturbance(law, loop)
+                lim = self.spec.disturbance["max"]
+                cons.append(Constraint(f"|f->z0| {self.spec.disturbance['over']}", g, lim, "<=",
+                                       max(0.0, math.log(g / lim))))
+            if self.limits:
+                wc = worst_case_band(loop, self.spec.band, "w", list(self.limits))
+                for o, lim in self.limits.items():
+                    g = float(wc.gain_worst[o])
+                    cons.append(Constraint(f"band |w->{o}|", g, lim, "<=", max(0.0, math.log(g / lim))))
+        except (QuietloopError, np.linalg.LinAlgError, ValueError, ZeroDivisionError) as exc:
+            return Evaluation(math.inf, {}, (), math.inf, error=f"{type(exc).__name__}: {exc}")
+        obj = max(self.spec.objective_outputs[o] * g for o, g in gains.items())
+        merit = math.log(max(obj, 1e-300)) + RHO * sum(c.violation for c in cons)
+        if not math.isfinite(merit):
+            merit = math.inf
+        return Evaluation(obj, gains, tuple(cons), merit)

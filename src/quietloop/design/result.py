@@ -1,0 +1,160 @@
+"""Results of :func:`quietloop.design.tune`: every local run and the certified outcome."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..control import OutputFeedback
+from ..scenario import Scenario
+from .objective import Evaluation
+from .spec import DesignSpec
+
+__all__ = ["StartRun", "TuneResult"]
+
+
+def law_dict(law: OutputFeedback) -> dict[str, Any]:
+    """JSON-able parameters of a law."""
+    return {"alpha": law.alpha, "d": list(law.d), "estimator": law.estimator.describe(),
+            "filter": None if law.filter is None else {"r": law.filter.r, "mu": law.filter.mu,
+                                                       "sigma": list(law.filter.sigma)}}
+
+
+@dataclass(frozen=True)
+class StartRun:
+    """One local run.
+
+    Attributes
+    ----------
+    r : int or None
+        Filter order of the run (None: no filter or r not free).
+    start : int
+        Index of the start (0: the start design, others seeded random points).
+    law : OutputFeedback
+        Best design of the run.
+    evaluation : Evaluation
+        Its float evaluation (the optimiser's view).
+    history : tuple of float
+        Best merit after each evaluation.
+    message : str
+        Why the run stopped.
+    """
+
+    r: int | None
+    start: int
+    law: OutputFeedback
+    evaluation: Evaluation
+    history: tuple[float, ...]
+    message: str
+
+
+@dataclass(frozen=True)
+class TuneResult:
+    """Outcome of :func:`~quietloop.design.tune`.
+
+    Attributes
+    ----------
+    status : str
+        ``"met"`` (the design passed every constraint with the rigorous certificate) or
+        ``"infeasible"`` (the best design found violates ``violated``).
+    spec : DesignSpec
+    start, tuned : Scenario
+        The start scenario and the same scenario with the tuned law.
+    start_evaluation, evaluation : Evaluation
+        Rigorous evaluations of the start and the tuned design.
+    runs : tuple of StartRun
+        Every local run, in job order.
+    best_run : int
+        Index in ``runs`` of the tuned design.
+    limits : dict of str to float
+        Band-gain limits used (``"start"`` resolved).
+    seconds, cpu_seconds : float
+        Wall time and CPU time (this process and its workers).
+    workers : int
+        Worker processes used.
+    """
+
+    status: str
+    spec: DesignSpec
+    start: Scenario
+    tuned: Scenario
+    start_evaluation: Evaluation
+    evaluation: Evaluation
+    runs: tuple[StartRun, ...]
+    best_run: int
+    limits: dict[str, float] = field(default_factory=dict)
+    seconds: float = 0.0
+    cpu_seconds: float = 0.0
+    workers: int = 1
+
+    @property
+    def violated(self) -> list[str]:
+        """Names of the constraints the tuned design does not meet (empty when met)."""
+        out = [c.name for c in self.evaluation.constraints if not c.met]
+        if self.evaluation.error:
+            out.append(f"evaluation failed: {self.evaluation.error}")
+        return out
+
+    @property
+    def evaluations(self) -> int:
+        """Merit evaluations over all runs."""
+        return sum(len(r.history) for r in self.runs)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able form (laws, evaluations, histories, timing)."""
+        return {
+            "status": self.status, "violated": self.violated, "spec": self.spec.to_dict(),
+            "start": {"law": law_dict(self.start.law), **self.start_evaluation.to_dict()},
+            "tuned": {"law": law_dict(self.tuned.law), **self.evaluation.to_dict()},
+            "limits": self.limits, "seconds": self.seconds, "cpu_seconds": self.cpu_seconds,
+            "workers": self.workers, "evaluations": self.evaluations, "best_run": self.best_run,
+            "runs": [{"r": r.r, "start": r.start, "law": law_dict(r.law), "merit": r.evaluation.merit,
+                      "objective": r.evaluation.objective, "feasible_float": r.evaluation.feasible,
+                      "message": r.message, "history": list(r.history)} for r in self.runs],
+        }
+
+    def format(self) -> str:
+        """A text table of the start design against the tuned one."""
+        s, t = self.start_evaluation, self.evaluation
+        lines = [f"tune {self.start.name}: {self.status.upper()}"
+                 + ("" if self.status == "met" else f" (violated: {', '.join(self.violated)})"),
+                 f"{'':28s}{'start':>14s}{'tuned':>14s}{'limit':>12s}"]
+        for o in self.spec.objective_outputs:
+            lines.append(f"{'objective ' + o:28s}{s.gains.get(o, float('nan')):14.5g}"
+                         f"{t.gains.get(o, float('nan')):14.5g}{'':>12s}")
+        for cs, ct in zip(s.constraints, t.constraints, strict=False):
+            mark = "ok" if ct.met else "VIOLATED"
+            lines.append(f"{ct.name:28s}{cs.value:14.5g}{ct.value:14.5g}{ct.sense:>4s}{ct.limit:8.4g}"
+                         f"  {mark}")
+        law = self.tuned.law
+        lines.append(f"tuned law: {law_dict(law)}")
+        lines.append(f"{len(self.runs)} runs, {self.evaluations} evaluations, {self.seconds:.1f} s "
+                     f"wall, {self.cpu_seconds:.1f} s CPU on {self.workers} worker(s)")
+        return "\n".join(lines)
+
+    def plot(self, ax: Any = None) -> Any:
+        """Convergence: best merit against evaluations, one line per run (the chosen one bold).
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Where to draw (default: a new figure).
+
+        Returns
+        -------
+        matplotlib Axes
+        """
+        if ax is None:
+            import matplotlib.pyplot as plt
+
+            _, ax = plt.subplots(figsize=(7, 4))
+        for i, run in enumerate(self.runs):
+            bold = i == self.best_run
+            ax.plot(range(1, len(run.history) + 1), run.history, lw=2.0 if bold else 0.8,
+                    alpha=1.0 if bold else 0.5, label=f"r={run.r}, start {run.start}" if bold else None)
+        ax.set_xlabel("merit evaluations")
+        ax.set_ylabel("best merit  log(objective) + penalty")
+        ax.set_title(f"tune {self.start.name}: {self.status}")
+        ax.grid(True, alpha=0.3)
+        ax.legend()
+        return ax

@@ -1,0 +1,368 @@
+"""The ``[design]`` table of a scenario file: what to tune, what to minimise, what must hold.
+
+Schema (every key listed is the complete set of allowed keys of its table)::
+
+    [design]
+    band = [400.0, 600.0]          # required: noise band [omega1, omega2] in rad/s
+    seed = 0                       # optional (default 0): seeds the extra starts
+    starts = 4                     # optional (default 4): starts per filter order r
+    method = "nelder-mead"         # optional: "nelder-mead" (default) or "bfgs"
+    max_evaluations = 600          # optional (default 600): merit evaluations per start
+
+    [design.free]                  # required, at least one entry: name = [lower, upper]
+    alpha = [1.0, 60.0]
+    d = [0.25, 4.0]                # factors on the root parameters of D (D stays Hurwitz)
+    "estimator.h" = [0.005, 0.1]   # delayed differences only
+    "estimator.ell" = [20, 400]    # observers only
+    "estimator.coefficients" = [0.25, 4.0]  # high-gain observer: factors on the roots
+    "estimator.gains" = [0.25, 4.0]         # low-power observer: factors on every gain
+    "filter.mu" = [0.001, 0.05]
+    "filter.sigma" = [0.2, 5.0]    # each sigma_j
+    "filter.r" = [1, 8]            # integers >= 1, searched as an outer loop
+
+    [design.objective]
+    type = "band_peak"             # or "band_rms" (RMS gain over the band, white noise)
+    outputs = { e3 = 1.0 }         # weights: the objective is max_o weight_o * gain_o
+    over = "nominal"               # or "box" (the exact worst case over Xi)
+
+    [design.constraints]           # all optional
+    decay_rate = 0.05              # certified beta* >= this over Xi (1/s); default 0:
+                                   # robust stability over Xi is always required
+    Ts = 0.001                     # h must be a multiple of this sample time (s)
+    [design.constraints.disturbance]
+    max = 0.086                    # |f -> z0(j omega)| <= max ...
+    omega = 1.0                    # ... at this frequency, or band = [lo, hi]
+    over = "nominal"               # or "box"
+    [design.constraints.band_gain] # band-worst |w -> output| (nominal) <= value
+    u = "start"                    # a number, or "start": no larger than the start design's
+
+Dotted names may also be written as nested tables (``[design.free.filter] mu = [...]``).
+Every problem raises :class:`~quietloop.errors.ScenarioError` naming the key path
+(``design.free.filter.mu``), the value as given and the fix.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..errors import ScenarioError, invalid
+from ..estimators import DelayedDifferences, HighGainObserver, LowPowerHighGainObserver
+from ..scenario import Scenario
+
+__all__ = ["FREE_PARAMETERS", "DesignSpec", "design_spec_from_dict"]
+
+#: every tunable name, with the estimator type that has it (None: any law)
+FREE_PARAMETERS: dict[str, type | None] = {
+    "alpha": None,
+    "d": None,
+    "estimator.h": DelayedDifferences,
+    "estimator.ell": (HighGainObserver, LowPowerHighGainObserver),  # type: ignore[dict-item]
+    "estimator.coefficients": HighGainObserver,
+    "estimator.gains": LowPowerHighGainObserver,
+    "filter.mu": None,
+    "filter.sigma": None,
+    "filter.r": None,
+}
+_TOP = ("band", "seed", "starts", "method", "max_evaluations", "free", "objective", "constraints")
+_OBJECTIVE = ("type", "outputs", "over")
+_CONSTRAINTS = ("decay_rate", "Ts", "disturbance", "band_gain")
+_DISTURBANCE = ("max", "omega", "band", "over")
+METHODS = ("nelder-mead", "bfgs")
+
+
+def _num(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+@dataclass(frozen=True)
+class DesignSpec:
+    """A validated design problem (see the module docstring for the file form).
+
+    Parameters
+    ----------
+    band : tuple of float
+        Noise band ``(omega1, omega2)`` in rad/s.
+    free : dict of str to (float, float)
+        Tuned parameters and their bounds (``filter.r``: integer bounds).
+    objective_outputs : dict of str to float
+        Output name -> weight; the objective is ``max_o weight_o * gain_o``.
+    objective_type : str
+        ``"band_peak"`` (worst gain over the band) or ``"band_rms"``.
+    objective_over : str
+        ``"nominal"`` or ``"box"``.
+    decay_rate : float or None
+        Required certified robust decay rate beta_min over the box (1/s); None means 0.
+    disturbance : dict or None
+        ``{"max": g, "band": (lo, hi), "over": "nominal" | "box"}`` (``lo == hi`` for one frequency).
+    band_gain : dict of str to float or str
+        Output -> largest band-worst nominal gain, or ``"start"``.
+    Ts : float or None
+        Sample time that ``h`` must be a multiple of (s).
+    seed, starts, max_evaluations : int
+        Seed of the extra starts, starts per filter order, evaluations per start.
+    method : str
+        ``"nelder-mead"`` or ``"bfgs"``.
+    """
+
+    band: tuple[float, float]
+    free: dict[str, tuple[float, float]]
+    objective_outputs: dict[str, float]
+    objective_type: str = "band_peak"
+    objective_over: str = "nominal"
+    decay_rate: float | None = None
+    disturbance: dict[str, Any] | None = None
+    band_gain: dict[str, Any] = field(default_factory=dict)
+    Ts: float | None = None
+    seed: int = 0
+    starts: int = 4
+    max_evaluations: int = 600
+    method: str = "nelder-mead"
+
+    @property
+    def r_range(self) -> tuple[int, ...] | None:
+        """The filter orders searched, or None when r is not free."""
+        if "filter.r" not in self.free:
+            return None
+        lo, hi = self.free["filter.r"]
+        return tuple(range(int(lo), int(hi) + 1))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able form."""
+        return {"band": list(self.band), "free": {k: list(v) for k, v in self.free.items()},
+                "objective": {"type": self.objective_type, "outputs": dict(self.objective_outputs),
+                              "over": self.objective_over},
+                "constraints": {"decay_rate": self.decay_rate, "disturbance": None if
+                                self.disturbance is None else {**self.disturbance,
+                                                               "band": list(self.disturbance["band"])},
+                                "band_gain": dict(self.band_gain), "Ts": self.Ts},
+                "seed": self.seed, "starts": self.starts, "max_evaluations": self.max_evaluations,
+                "method": self.method}
+
+
+def _flatten(data: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in data.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+class _Reader:
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def err(self, key: str, value: Any, problem: str, fix: str) -> ScenarioError:
+        return ScenarioError(f"{self.source}: {invalid(key, value, problem, fix)}")
+
+    def only(self, data: Mapping[str, Any], allowed: tuple[str, ...], path: str) -> None:
+        for k in data:
+            if k not in allowed:
+                raise self.err(f"{path}.{k}", data[k], f"is not a known key of [{path}]",
+                               f"remove or rename it; the allowed keys are {list(allowed)}")
+
+    def table(self, data: Mapping[str, Any], name: str, path: str, required: bool = False) -> Any:
+        v = data.get(name)
+        if v is None:
+            if required:
+                raise ScenarioError(f"{self.source}: {path}.{name}: required table is missing. "
+                                    f"Fix: add a [{path}.{name}] table.")
+            return {}
+        if not isinstance(v, Mapping):
+            raise self.err(f"{path}.{name}", v, "is not a table", f"write a [{path}.{name}] table")
+        return v
+
+    def interval(self, key: str, v: Any, fix: str) -> tuple[float, float]:
+        if not (isinstance(v, list | tuple) and len(v) == 2 and all(_num(x) for x in v)):
+            raise self.err(key, v, "is not a pair [lower, upper] of finite numbers", fix)
+        lo, hi = float(v[0]), float(v[1])
+        if lo > hi:
+            raise self.err(key, v, "is inverted (lower > upper)", f"write [{hi:g}, {lo:g}]")
+        return lo, hi
+
+    def positive(self, key: str, v: Any, fix: str) -> float:
+        if not _num(v) or v <= 0:
+            raise self.err(key, v, "must be a finite number > 0", fix)
+        return float(v)
+
+    def integer(self, key: str, v: Any, minimum: int, fix: str) -> int:
+        if not isinstance(v, int) or isinstance(v, bool) or v < minimum:
+            raise self.err(key, v, f"must be an integer >= {minimum}", fix)
+        return int(v)
+
+
+def _band(rd: _Reader, key: str, v: Any, allow_point: bool = False) -> tuple[float, float]:
+    lo, hi = rd.interval(key, v, "write e.g. [400.0, 600.0] (rad/s)")
+    if lo <= 0:
+        raise rd.err(key, v, "starts at or below 0 rad/s", "use a band of positive frequencies")
+    if lo == hi and not allow_point:
+        raise rd.err(key, v, "is empty (lower == upper)", "give omega1 < omega2")
+    return lo, hi
+
+
+def _free(rd: _Reader, data: Mapping[str, Any], scenario: Scenario) -> dict[str, tuple[float, float]]:
+    flat = _flatten(data)
+    if not flat:
+        raise rd.err("design.free", {}, "is empty", "name at least one parameter, e.g. alpha = [1, 50]")
+    law = scenario.law
+    out: dict[str, tuple[float, float]] = {}
+    for name, v in flat.items():
+        key = f"design.free.{name}"
+        if name not in FREE_PARAMETERS:
+            raise rd.err(key, v, "is not a tunable parameter",
+                         f"use names among {list(FREE_PARAMETERS)}")
+        owner = FREE_PARAMETERS[name]
+        if name.startswith("filter.") and law.filter is None:
+            raise rd.err(key, v, "names a filter parameter, but the controller has no filter",
+                         "add a [controller.filter] table or remove the entry")
+        if owner is not None and not isinstance(law.estimator, owner):
+            raise rd.err(key, v, f"is not a parameter of the estimator "
+                         f"{type(law.estimator).__name__}",
+                         "remove it, or use the parameters of the estimator in [controller.estimator]")
+        lo, hi = rd.interval(key, v, "write name = [lower, upper]")
+        if name == "filter.r":
+            if not all(isinstance(x, int) and not isinstance(x, bool) for x in v) or lo < 1:
+                raise rd.err(key, v, "must be integer bounds >= 1", "write e.g. [1, 8]")
+        elif name in ("d", "estimator.coefficients", "estimator.gains") and not (0 < lo <= 1 <= hi):
+            raise rd.err(key, v, "are factors on the start design's parameters and must satisfy "
+                         "0 < lower <= 1 <= upper", "write e.g. [0.25, 4.0]")
+        elif lo <= 0:
+            raise rd.err(key, v, "has a lower bound <= 0, but the parameter must be > 0",
+                         "use positive bounds")
+        out[name] = (lo, hi)
+    _check_start_inside(rd, out, scenario)
+    return out
+
+
+def _check_start_inside(rd: _Reader, free: dict[str, tuple[float, float]], scenario: Scenario) -> None:
+    law = scenario.law
+    current: dict[str, Any] = {"alpha": law.alpha}
+    if law.filter is not None:
+        current.update({"filter.mu": law.filter.mu, "filter.r": law.filter.r,
+                        "filter.sigma": law.filter.sigma})
+    for attr in ("h", "ell"):
+        if hasattr(law.estimator, attr):
+            current[f"estimator.{attr}"] = getattr(law.estimator, attr)
+    for name, (lo, hi) in free.items():
+        if name not in current:
+            continue
+        vals = current[name] if isinstance(current[name], tuple) else (current[name],)
+        for val in vals:
+            if not lo <= val <= hi:
+                raise rd.err(f"design.free.{name}", [lo, hi], f"does not contain the start design's "
+                             f"value {val:g} (from [controller])",
+                             f"widen the bounds to include {val:g}, or change the start design")
+
+
+def design_spec_from_dict(data: Any, scenario: Scenario, source: str = "<dict>") -> DesignSpec:
+    """Validate a ``[design]`` table against the scenario it tunes.
+
+    Parameters
+    ----------
+    data : mapping
+        The raw ``[design]`` table.
+    scenario : Scenario
+        The start design, plant and box (the table is checked against its estimator,
+        its outputs and its box).
+    source : str, optional
+        Where the table comes from; starts every error message.
+
+    Returns
+    -------
+    DesignSpec
+
+    Raises
+    ------
+    ScenarioError
+        For an unknown key or parameter, an empty or inverted band or bound, ``r`` bounds
+        below 1, a parameter the estimator does not have, a start point outside the bounds,
+        an objective output that the loop does not have, or a constraint over the box
+        without a ``[box]``.
+    """
+    rd = _Reader(source)
+    if not isinstance(data, Mapping):
+        raise rd.err("design", data, "is not a table", "write a [design] table")
+    rd.only(data, _TOP, "design")
+    if "band" not in data:
+        raise ScenarioError(f"{source}: design.band: required key is missing. Fix: add "
+                            "band = [omega1, omega2] (rad/s).")
+    band = _band(rd, "design.band", data["band"])
+    free = _free(rd, rd.table(data, "free", "design", required=True), scenario)
+    outputs_valid = list(scenario.loop().outputs)
+    obj = rd.table(data, "objective", "design", required=True)
+    rd.only(obj, _OBJECTIVE, "design.objective")
+    otype = obj.get("type", "band_peak")
+    if otype not in ("band_peak", "band_rms"):
+        raise rd.err("design.objective.type", otype, "is not a known objective",
+                     'use "band_peak" or "band_rms"')
+    over = obj.get("over", "nominal")
+    if over not in ("nominal", "box"):
+        raise rd.err("design.objective.over", over, "is not known", 'use "nominal" or "box"')
+    outs = obj.get("outputs")
+    if isinstance(outs, str):
+        outs = {outs: 1.0}
+    if not isinstance(outs, Mapping) or not outs:
+        raise rd.err("design.objective.outputs", outs, "is not a non-empty table of weights",
+                     "write e.g. outputs = { e3 = 1.0 }")
+    weights: dict[str, float] = {}
+    for o, wgt in outs.items():
+        if o not in outputs_valid or o in ("y", "yhat"):
+            raise rd.err(f"design.objective.outputs.{o}", wgt, "is not an output of the loop",
+                         f"use outputs among {[n for n in outputs_valid if n not in ('y', 'yhat')]}")
+        weights[o] = rd.positive(f"design.objective.outputs.{o}", wgt, "use a weight > 0, e.g. 1.0")
+    cons = rd.table(data, "constraints", "design")
+    rd.only(cons, _CONSTRAINTS, "design.constraints")
+    decay = cons.get("decay_rate")
+    if decay is not None and not _num(decay):
+        raise rd.err("design.constraints.decay_rate", decay, "is not a finite number",
+                     "write e.g. decay_rate = 0.05 (1/s)")
+    ts = None if "Ts" not in cons else rd.positive("design.constraints.Ts", cons["Ts"],
+                                                   "write e.g. Ts = 0.001 (s)")
+    if ts is not None and "estimator.h" not in free and not isinstance(scenario.law.estimator,
+                                                                       DelayedDifferences):
+        raise rd.err("design.constraints.Ts", ts, "applies to the step h of the delayed "
+                     "differences, which this estimator does not have", "remove it")
+    dist = None
+    if "disturbance" in cons:
+        dt = rd.table(cons, "disturbance", "design.constraints")
+        rd.only(dt, _DISTURBANCE, "design.constraints.disturbance")
+        gmax = rd.positive("design.constraints.disturbance.max", dt.get("max"),
+                           "write e.g. max = 0.086")
+        if ("omega" in dt) == ("band" in dt):
+            raise rd.err("design.constraints.disturbance", dict(dt), "needs exactly one of omega "
+                         "or band", "write omega = 1.0 or band = [0.1, 1.0]")
+        if "omega" in dt:
+            om = rd.positive("design.constraints.disturbance.omega", dt["omega"], "write e.g. omega = 1.0")
+            dband = (om, om)
+        else:
+            dband = _band(rd, "design.constraints.disturbance.band", dt["band"], allow_point=True)
+        dover = dt.get("over", "nominal")
+        if dover not in ("nominal", "box"):
+            raise rd.err("design.constraints.disturbance.over", dover, "is not known",
+                         'use "nominal" or "box"')
+        dist = {"max": gmax, "band": dband, "over": dover}
+    bg: dict[str, Any] = {}
+    for o, lim in rd.table(cons, "band_gain", "design.constraints").items():
+        key = f"design.constraints.band_gain.{o}"
+        if o not in outputs_valid:
+            raise rd.err(key, lim, "is not an output of the loop", f"use outputs among {outputs_valid}")
+        bg[o] = "start" if lim == "start" else rd.positive(key, lim, 'use a number > 0 or "start"')
+    if scenario.box is None:
+        raise ScenarioError(f"{source}: design: every tuned design is certified robustly stable "
+                            "over the box Xi, but the scenario has no [box]. Fix: add a [box] table.")
+    method = data.get("method", "nelder-mead")
+    if method not in METHODS:
+        raise rd.err("design.method", method, "is not a known method", f"use one of {list(METHODS)}")
+    seed = rd.integer("design.seed", data.get("seed", 0), 0, "write e.g. seed = 0")
+    starts = rd.integer("design.starts", data.get("starts", 4), 1, "write e.g. starts = 4")
+    maxev = rd.integer("design.max_evaluations", data.get("max_evaluations", 600), 10,
+                       "write e.g. max_evaluations = 600")
+    return DesignSpec(band=band, free=free, objective_outputs=weights, objective_type=otype,
+                      objective_over=over, decay_rate=None if decay is None else float(decay),
+                      disturbance=dist, band_gain=bg, Ts=ts, seed=seed, starts=starts,
+                      max_evaluations=maxev, method=method)

@@ -1,0 +1,154 @@
+"""``tune``: multi-start search for a design that meets a :class:`DesignSpec`, then certify it.
+
+For every filter order ``r`` in the spec (or the start design's), ``starts`` local runs
+begin at the start design and at seeded uniform points of the cube
+(``numpy.random.default_rng([seed, r, k])``); they run on the local cores
+(``concurrent.futures.ProcessPoolExecutor``) and are collected in a fixed order, so the
+result depends only on the seed.  Inside the runs the robust constraint uses the
+certifier's float sweep; the candidates are then re-checked, best first, with the rigorous
+certificate, and only a design that passes every constraint there is reported as meeting
+the spec.  Otherwise the status is ``"infeasible"`` with the best design found and the
+constraints it violates.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import resource
+import time
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any
+
+import numpy as np
+
+from ..errors import ParameterError, invalid
+from ..scenario import Scenario
+from .objective import Evaluation, Evaluator, certifier_name
+from .optimise import OptimiseResult, bfgs, nelder_mead
+from .result import StartRun, TuneResult
+from .space import SearchSpace
+from .spec import METHODS, DesignSpec
+
+__all__ = ["tune"]
+
+#: rigorous re-checks tried (best float candidates first) before giving up
+_CANDIDATES = 4
+
+
+def _cpu() -> float:
+    a, b = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
+
+
+def _run_start(scenario: Scenario, spec: DesignSpec, r: int | None, k: int, method: str,
+               certifier: Any, limits: dict[str, float]) -> tuple[StartRun, OptimiseResult]:
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1):
+        space = SearchSpace(scenario.law, spec, r)
+        ev = Evaluator(scenario, spec, certifier, limits=limits)
+        if k == 0:
+            u0 = space.encode()
+        else:
+            u0 = np.random.default_rng([spec.seed, 0 if r is None else r, k]).random(space.dimension)
+
+        def merit(u: np.ndarray) -> float:
+            try:
+                law = space.decode(u)
+            except ParameterError:
+                return math.inf
+            return ev.evaluate(law).merit
+
+        run = (bfgs if method == "bfgs" else nelder_mead)(merit, u0, spec.max_evaluations)
+        law = space.decode(run.u)
+        return StartRun(r, k, law, ev.evaluate(law), run.history, run.message), run
+
+
+def tune(scenario: Scenario, spec: DesignSpec, *, seed: int | None = None, method: str | None = None,
+         certifier: Any = None, workers: int | None = None, progress: bool = True) -> TuneResult:
+    """Search for a design meeting ``spec``, starting from ``scenario.law``, and certify it.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Plant (nominal point), box Xi and start design.
+    spec : DesignSpec
+        The problem (see :mod:`quietloop.design.spec`).
+    seed : int, optional
+        Overrides ``spec.seed``.
+    method : str, optional
+        ``"nelder-mead"`` or ``"bfgs"``; overrides ``spec.method``.
+    certifier : module, str or object, optional
+        Certificate functions (default :mod:`quietloop.analysis.certificate`); a stand-in
+        with the same API may be injected (tests).  A non-module object runs in-process.
+    workers : int, optional
+        Worker processes (default: every core; 1 runs in this process).
+    progress : bool, optional
+        Show a progress bar on stderr.
+
+    Returns
+    -------
+    TuneResult
+
+    Raises
+    ------
+    ParameterError
+        For an unknown ``method`` or ``workers < 1``.
+    """
+    from dataclasses import replace
+
+    from ..analysis.progress import progress_bar
+
+    if seed is not None:
+        spec = replace(spec, seed=int(seed))
+    if method is not None:
+        if method not in METHODS:
+            raise ParameterError(invalid("method", method, "is not known", f"use one of {list(METHODS)}"))
+        spec = replace(spec, method=method)
+    if workers is None:
+        workers = max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else
+                      (os.cpu_count() or 1))
+    if not isinstance(workers, int) or workers < 1:
+        raise ParameterError(invalid("workers", workers, "must be an integer >= 1", "use e.g. 2"))
+    t0, c0 = time.perf_counter(), _cpu()
+    handle = certifier_name(certifier)
+    base = Evaluator(scenario, spec, handle)
+    limits = base.limits
+    rs: tuple[int | None, ...] = spec.r_range or (None,)
+    jobs = [(r, k) for r in rs for k in range(spec.starts)]
+    bar = progress_bar(len(jobs), f"tune {scenario.name} ({spec.method})", progress)
+    runs: list[StartRun] = []
+    if workers == 1 or not isinstance(handle, str):
+        for r, k in jobs:
+            runs.append(_run_start(scenario, spec, r, k, spec.method, handle, limits)[0])
+            bar.update()
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futs = [pool.submit(_run_start, scenario, spec, r, k, spec.method, handle, limits)
+                    for r, k in jobs]
+            for f in futs:  # collected in submission order: deterministic
+                runs.append(f.result()[0])
+                bar.update()
+    bar.close()
+    order = sorted(range(len(runs)), key=lambda i: (not runs[i].evaluation.feasible,
+                                                    runs[i].evaluation.merit))
+    start_eval = base.evaluate(scenario.law, rigorous=True)
+    best_i, best_eval = order[0], None
+    tried: list[tuple[int, Evaluation]] = []
+    for i in order[:_CANDIDATES]:
+        ev = base.evaluate(runs[i].law, rigorous=True)
+        tried.append((i, ev))
+        if ev.feasible:
+            best_i, best_eval = i, ev
+            break
+    if best_eval is None:
+        best_i, best_eval = min(tried, key=lambda t: t[1].merit)
+    status = "met" if best_eval.feasible else "infeasible"
+    best = runs[best_i]
+    tuned = scenario.with_(law=best.law, name=f"{scenario.name}_tuned",
+                           description=f"tuned from {scenario.name} by quietloop tune "
+                           f"({spec.method}, seed {spec.seed}): {status}")
+    return TuneResult(status=status, spec=spec, start=scenario, tuned=tuned, start_evaluation=start_eval,
+                      evaluation=best_eval, runs=tuple(runs), best_run=best_i, limits=dict(limits),
+                      seconds=time.perf_counter() - t0, cpu_seconds=_cpu() - c0, workers=workers)
