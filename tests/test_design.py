@@ -1,0 +1,189 @@
+"""The tuner on tiny problems, with the float value-set stand-in as certifier (fast).
+
+The plant is Q = s^2 + q1 s + q0 (relative degree 2, q in [0.5, 1.5]^2), the law a
+one-pole filter and one delayed difference; each evaluation costs a few tens of ms.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import standin_certificate as sc
+
+from quietloop.config import scenario_from_dict
+from quietloop.design import SearchSpace, design_spec_from_dict, tune
+from quietloop.design.objective import MARGIN_SAFETY, Evaluator
+from quietloop.design.space import factor_parameters, from_factor_parameters
+from quietloop.errors import ScenarioError
+from quietloop.filters import LowPassCascade
+
+BASE = {"name": "tiny", "t_final": 5.0, "plant": {"Q": [1.0, 1.0, 1.0]},
+        "box": {"q1": [0.5, 1.5], "q0": [0.5, 1.5]},
+        "controller": {"alpha": 2.0, "d": [1.0, 1.0],
+                       "estimator": {"type": "delayed_differences", "h": 0.05},
+                       "filter": {"r": 1, "mu": 0.05}}}
+SPEC = {"band": [100.0, 300.0], "free": {"filter": {"mu": [0.01, 1.0]}},
+        "objective": {"outputs": {"e1": 1.0}},
+        "constraints": {"decay_rate": 0.5, "disturbance": {"max": 0.5, "omega": 1.0}},
+        "starts": 1, "max_evaluations": 40}
+
+
+class FastStandIn:
+    """The stand-in on a coarser grid (these loops have one slow dip near 1 rad/s)."""
+
+    @staticmethod
+    def robust_stability_margin(box, law, beta=0.0, scaling="nominal", rigorous=False):
+        return sc.robust_stability_margin(box, law, beta, points=600)
+
+
+CERT = FastStandIn()
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    return scenario_from_dict(BASE)
+
+
+def spec_of(scn, **changes):
+    data = {**SPEC, **changes}
+    return design_spec_from_dict(data, scn)
+
+
+# ------------------------------------------------------------ search space
+def test_factor_parameters_round_trip_and_every_point_hurwitz():
+    rng = np.random.default_rng(1)
+    for deg in (1, 2, 3, 4, 5):
+        pairs = [complex(-rng.uniform(0.1, 3), rng.uniform(0.1, 2)) for _ in range(deg // 2)]
+        roots = [z for p in pairs for z in (p, p.conjugate())] + [-rng.uniform(0.1, 3)] * (deg % 2)
+        poly = np.real(np.poly(roots))
+        back = from_factor_parameters(factor_parameters(poly))
+        np.testing.assert_allclose(back, poly, rtol=1e-9)  # roots are recomputed: round-off only
+        params = rng.uniform(0.01, 10, factor_parameters(poly).size)
+        assert np.all(np.roots(from_factor_parameters(params)).real < 0)
+
+
+def test_space_decodes_the_start_design(tiny):
+    spec = spec_of(tiny, free={"alpha": [0.5, 8], "d": [0.5, 2], "estimator": {"h": [0.01, 0.2]},
+                               "filter": {"mu": [0.01, 1], "sigma": [0.5, 2]}})
+    space = SearchSpace(tiny.law, spec)
+    law = space.decode(space.encode())
+    assert law.alpha == pytest.approx(tiny.law.alpha, rel=1e-12)  # exp(log(x)) round-off
+    np.testing.assert_allclose(law.d, tiny.law.d, rtol=1e-9)
+    assert law.estimator.h == pytest.approx(0.05, rel=1e-12)
+    assert space.dimension == 1 + 1 + 1 + 1 + 1  # d of degree 1 has one factor parameter
+
+
+def test_Ts_makes_h_a_multiple(tiny):
+    spec = spec_of(tiny, free={"estimator": {"h": [0.01, 0.2]}}, constraints={"Ts": 0.004})
+    space = SearchSpace(tiny.law, spec)
+    for u in (0.0, 0.37, 0.81, 1.0):
+        h = space.decode(np.array([u])).estimator.h
+        assert abs(h / 0.004 - round(h / 0.004)) < 1e-9
+
+
+# ------------------------------------------------------------ known optimum
+def test_reaches_the_optimum_of_a_dense_scan(tiny):
+    spec = spec_of(tiny)
+    ev = Evaluator(tiny, spec, CERT)
+    mus = np.geomspace(0.01, 1.0, 41)
+    objs = []
+    for mu in mus:
+        e = ev.evaluate(replace(tiny.law, filter=LowPassCascade(r=1, mu=float(mu))))
+        objs.append(e.objective if e.feasible else math.inf)
+    k = int(np.argmin(objs))
+    assert 0 < k < mus.size - 1 or math.isinf(objs[-1]) is False
+    res = tune(tiny, spec, certifier=CERT, workers=1, progress=False)
+    # the scan's grid is 12 % apart in mu; the tuner must do at least as well as the best
+    # feasible grid point (it may do better: the optimum lies on the constraint boundary)
+    assert res.runs[res.best_run].evaluation.feasible
+    assert res.runs[res.best_run].evaluation.objective <= objs[k] * (1 + 1e-9)
+    mu_t = res.tuned.law.filter.mu
+    assert mus[k] * 0.999 <= mu_t <= mus[min(k + 1, mus.size - 1)] * 1.001
+
+
+# ------------------------------------------------------------ constraints
+def _disturbance_closed_form(law, plant, omega):
+    """|z0/f| = |Pi / (Q Pi + alpha k R S)| at j omega for the delayed differences, by hand."""
+    s = 1j * omega
+    Pi = np.prod([law.filter.mu * sg * s + 1 for sg in law.filter.sigma])
+    Dh = (1 - np.exp(-s * law.estimator.h)) / law.estimator.h
+    S = sum(di * Dh**i for i, di in enumerate(law.d))
+    return abs(Pi / (np.polyval(plant.Q, s) * Pi + law.alpha * plant.k * np.polyval(plant.R, s) * S))
+
+
+def test_returned_design_meets_every_constraint(tiny):
+    spec = spec_of(tiny, free={"alpha": [0.5, 8], "filter": {"mu": [0.01, 1.0]}},
+                   constraints={"decay_rate": 0.5, "disturbance": {"max": 0.3, "omega": 1.0}},
+                   max_evaluations=60)
+    res = tune(tiny, spec, certifier=CERT, workers=1, progress=False)
+    assert res.status == "met", res.format()
+    law = res.tuned.law
+    cert = sc.robust_stability_margin(tiny.box, law, beta=0.5, points=6000)  # a finer grid
+    assert cert.robust and cert.margin[0] >= 1.0
+    assert _disturbance_closed_form(law, tiny.plant, 1.0) <= 0.3 * (1 + 1e-12)
+    assert res.evaluation.objective < res.start_evaluation.objective  # it did tune something
+    assert res.evaluation.constraints[0].value >= MARGIN_SAFETY - 1e-9
+
+
+def test_an_impossible_spec_ends_infeasible(tiny):
+    spec = spec_of(tiny, constraints={"decay_rate": 3.0}, max_evaluations=15)
+    res = tune(tiny, spec, certifier=CERT, workers=1, progress=False)
+    assert res.status == "infeasible"
+    assert any(name.startswith("margin at beta = 3") for name in res.violated)
+    assert res.tuned.law is not None and "infeasible" in res.format().lower()
+
+
+def test_same_seed_same_design(tiny):
+    spec = spec_of(tiny, free={"alpha": [0.5, 8], "filter": {"mu": [0.01, 1.0]}}, starts=2,
+                   max_evaluations=20, seed=7)
+    a = tune(tiny, spec, certifier=CERT, workers=1, progress=False)
+    b = tune(tiny, spec, certifier=CERT, workers=1, progress=False)
+    assert a.tuned.law == b.tuned.law
+    assert [r.history for r in a.runs] == [r.history for r in b.runs]
+
+
+def test_bfgs_runs_and_is_deterministic(tiny):
+    spec = spec_of(tiny, method="bfgs", max_evaluations=25)
+    a = tune(tiny, spec, certifier=CERT, workers=1, progress=False)
+    b = tune(tiny, spec, certifier=CERT, workers=1, progress=False)
+    assert a.tuned.law == b.tuned.law
+    assert a.runs[0].history[-1] <= a.runs[0].history[0]
+
+
+def test_result_plot_and_dict(tiny):
+    res = tune(tiny, spec_of(tiny, max_evaluations=12), certifier=CERT, workers=1, progress=False)
+    ax = res.plot()
+    assert ax.get_xlabel() == "merit evaluations"
+    d = res.to_dict()
+    assert d["status"] in ("met", "infeasible") and len(d["runs"]) == 1
+
+
+# ------------------------------------------------------------ bad input
+@pytest.mark.parametrize("change, key", [
+    ({"band": [300.0, 300.0]}, "design.band"),
+    ({"band": [300.0, 100.0]}, "design.band"),
+    ({"band": [0.0, 100.0]}, "design.band"),
+    ({"free": {"filter": {"mu": [0.5, 0.01]}}}, "design.free.filter.mu"),
+    ({"free": {"gain": [1, 2]}}, "design.free.gain"),
+    ({"free": {"estimator": {"ell": [10, 100]}}}, "design.free.estimator.ell"),
+    ({"free": {"filter": {"r": [0, 3]}}}, "design.free.filter.r"),
+    ({"free": {"filter": {"mu": [0.1, 1.0]}}}, "design.free.filter.mu"),  # start 0.05 outside
+    ({"objective": {"outputs": {"e7": 1.0}}}, "design.objective.outputs.e7"),
+    ({"free": {}}, "design.free"),
+    ({"colour": 1}, "design.colour"),
+    ({"constraints": {"disturbance": {"max": 0.1}}}, "design.constraints.disturbance"),
+])
+def test_bad_spec_names_the_key(tiny, change, key):
+    with pytest.raises(ScenarioError) as info:
+        spec_of(tiny, **change)
+    text = str(info.value)
+    assert f"{key}=" in text and "Fix:" in text
+
+
+def test_a_spec_without_a_box_is_refused():
+    scn = scenario_from_dict({k: v for k, v in BASE.items() if k != "box"})
+    with pytest.raises(ScenarioError, match=r"no \[box\]"):
+        design_spec_from_dict(SPEC, scn)
