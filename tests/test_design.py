@@ -11,8 +11,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-import standin_certificate as sc
 
+import standin_certificate as sc
 from quietloop.config import scenario_from_dict
 from quietloop.design import SearchSpace, design_spec_from_dict, tune
 from quietloop.design.objective import MARGIN_SAFETY, Evaluator
@@ -35,7 +35,7 @@ class FastStandIn:
     """The stand-in on a coarser grid (these loops have one slow dip near 1 rad/s)."""
 
     @staticmethod
-    def robust_stability_margin(box, law, beta=0.0, scaling="nominal", rigorous=False):
+    def robust_stability_margin(box, law, beta=0.0, scaling="nominal", rigorous=False, **_):
         return sc.robust_stability_margin(box, law, beta, points=600)
 
 
@@ -187,3 +187,53 @@ def test_a_spec_without_a_box_is_refused():
     scn = scenario_from_dict({k: v for k, v in BASE.items() if k != "box"})
     with pytest.raises(ScenarioError, match=r"no \[box\]"):
         design_spec_from_dict(SPEC, scn)
+
+
+# ------------------------------------------------------------ the real certificate
+def test_stand_in_agrees_with_the_certificate_float_margin():
+    from quietloop.analysis.certificate import robust_stability_margin
+    from quietloop.config import packaged_scenario
+
+    for name in ("table1_proposed_r2", "table1_proposed_r5"):
+        scn = packaged_scenario(name)
+        real = robust_stability_margin(scn.box, scn.law, 0.05, rigorous=False, decay_rate=False,
+                                       witness_roots=False)
+        ours = sc.robust_stability_margin(scn.box, scn.law, 0.05)
+        # two float sweeps with local refinement of the same minimum: they agree to ~1e-7
+        assert ours.margin[0] == pytest.approx(real.margin[0], rel=1e-5)
+
+
+def test_cli_tune_writes_a_loadable_scenario(tmp_path):
+    from quietloop.cli import main
+    from quietloop.config import dump_scenario_toml, load_scenario
+
+    scn = scenario_from_dict(BASE)
+    text = dump_scenario_toml(scn) + """
+[design]
+band = [100.0, 300.0]
+starts = 1
+max_evaluations = 12
+
+[design.free]
+filter.mu = [0.01, 1.0]
+
+[design.objective]
+outputs = { e1 = 1.0 }
+
+[design.constraints]
+decay_rate = 0.5
+"""
+    f = tmp_path / "tiny.toml"
+    f.write_text(text)
+    code = main(["tune", str(f), "--out", str(tmp_path), "--json", str(tmp_path / "t.json"),
+                 "--workers", "1", "--quiet"])
+    import json
+
+    data = json.loads((tmp_path / "t.json").read_text())
+    assert code == (0 if data["status"] == "met" else 1)
+    tuned = load_scenario(tmp_path / "tiny_tuned.toml")
+    assert tuned.law.filter.mu == pytest.approx(data["tuned"]["law"]["filter"]["mu"], rel=1e-15)
+    assert (tmp_path / "tiny_tuned_convergence.png").exists()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace("[100.0, 300.0]", "[300.0, 100.0]"))
+    assert main(["tune", str(bad), "--out", str(tmp_path), "--quiet"]) == 2

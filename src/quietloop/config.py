@@ -42,6 +42,9 @@ allowed keys of its table; anything else is an error)::
     mu = 0.01
     sigma = 1                     # one number for all filters, or r numbers
 
+    [design]                      # optional: a design problem for `quietloop tune`, read and
+                                  # validated by quietloop.design.spec (ignored here)
+
 Every problem raises :class:`~quietloop.errors.ScenarioError` whose message
 starts with the source (file name or ``<dict>``) and names the key path
 (e.g. ``controller.filter.mu``), the value and the fix.  Errors of the model

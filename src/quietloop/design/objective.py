@@ -210,10 +210,12 @@ class Evaluator:
         at least at ``beta_min`` (inside the optimiser ``m* >= MARGIN_SAFETY`` is asked)."""
         beta = 0.0 if self.spec.decay_rate is None else self.spec.decay_rate
         cert = self._cert.robust_stability_margin(self.scenario.box, law, beta=beta,
-                                                  scaling="nominal", rigorous=rigorous)
+                                                  scaling="nominal", rigorous=rigorous,
+                                                  decay_rate=False, witness_roots=rigorous)
         m = float(cert.margin[0])
         need = 1.0 if rigorous else MARGIN_SAFETY
-        viol = 0.0 if (m >= need and cert.robust) else max(need - min(m, need), 1e-6)
+        ok = m >= need and (cert.robust or not rigorous)  # a float sweep is never "robust"
+        viol = 0.0 if ok else max(need - min(m, need), 1e-6)
         return Constraint(f"margin at beta = {beta:g}", m, 1.0, ">=", viol,
                           certified=bool(cert.robust) if rigorous else None)
 

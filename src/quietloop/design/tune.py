@@ -1,8 +1,10 @@
 """``tune``: multi-start search for a design that meets a :class:`DesignSpec`, then certify it.
 
 For every filter order ``r`` in the spec (or the start design's), ``starts`` local runs
-begin at the start design and at seeded uniform points of the cube
-(``numpy.random.default_rng([seed, r, k])``); they run on the local cores
+begin at the start design and, for the others, at the best of ``screen`` seeded uniform
+points of the cube (``numpy.random.default_rng([seed, r, k])``): the comb of the delayed
+differences makes the band peak multimodal, so a local method alone stays in the start's
+basin; they run on the local cores
 (``concurrent.futures.ProcessPoolExecutor``) and are collected in a fixed order, so the
 result depends only on the seed.  Inside the runs the robust constraint uses the
 certifier's float sweep; the candidates are then re-checked, best first, with the rigorous
@@ -48,17 +50,19 @@ def _run_start(scenario: Scenario, spec: DesignSpec, r: int | None, k: int, meth
     with threadpool_limits(1):
         space = SearchSpace(scenario.law, spec, r)
         ev = Evaluator(scenario, spec, certifier, limits=limits)
-        if k == 0:
-            u0 = space.encode()
-        else:
-            u0 = np.random.default_rng([spec.seed, 0 if r is None else r, k]).random(space.dimension)
-
         def merit(u: np.ndarray) -> float:
             try:
                 law = space.decode(u)
             except ParameterError:
                 return math.inf
             return ev.evaluate(law).merit
+
+        if k == 0:
+            u0 = space.encode()
+        else:  # global exploration: the best of `screen` seeded uniform points
+            pts = np.random.default_rng([spec.seed, 0 if r is None else r, k]).random(
+                (max(spec.screen, 1), space.dimension))
+            u0 = pts[int(np.argmin([merit(p) for p in pts]))] if len(pts) > 1 else pts[0]
 
         run = (bfgs if method == "bfgs" else nelder_mead)(merit, u0, spec.max_evaluations)
         law = space.decode(run.u)
