@@ -237,3 +237,18 @@ decay_rate = 0.5
     bad = tmp_path / "bad.toml"
     bad.write_text(text.replace("[100.0, 300.0]", "[300.0, 100.0]"))
     assert main(["tune", str(bad), "--out", str(tmp_path), "--quiet"]) == 2
+
+
+def test_pareto_front_tightening_the_disturbance_bound_never_helps(tiny):
+    from quietloop.design import pareto_front
+    from quietloop.errors import ParameterError
+
+    spec = spec_of(tiny, free={"alpha": [0.5, 8], "filter": {"mu": [0.01, 1.0]}}, max_evaluations=25)
+    front = pareto_front(tiny, spec, [0.3, 0.6], certifier=CERT, workers=1, progress=False)
+    assert front.met == (True, True)
+    # a looser bound admits every design of the tighter one: the optimum cannot get worse,
+    # up to what 25 evaluations of a local search leave on the table (10 %)
+    assert front.objectives[1] <= front.objectives[0] * 1.1
+    assert front.plot().get_yscale() == "log"
+    with pytest.raises(ParameterError, match="levels"):
+        pareto_front(tiny, spec, [], certifier=CERT)

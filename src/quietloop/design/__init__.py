@@ -6,10 +6,11 @@
 
 from .files import load_design
 from .objective import Evaluation, Evaluator
+from .pareto import ParetoFront, pareto_front
 from .result import TuneResult
 from .space import SearchSpace
 from .spec import DesignSpec, design_spec_from_dict
 from .tune import tune
 
-__all__ = ["DesignSpec", "Evaluation", "Evaluator", "SearchSpace", "TuneResult", "design_spec_from_dict",
-           "load_design", "tune"]
+__all__ = ["DesignSpec", "Evaluation", "Evaluator", "ParetoFront", "SearchSpace", "TuneResult",
+           "design_spec_from_dict", "load_design", "pareto_front", "tune"]

@@ -9,7 +9,9 @@ injected certifier (by default :mod:`quietloop.analysis.certificate`): a float s
 
 The merit is ``log(objective) + RHO * sum(violations)``, each violation a log ratio
 (``max(0, log(value / limit))``) or, for the decay rate, ``max(0, MARGIN_SAFETY - m*)``
-with ``m*`` the certified margin of the box at the shift ``beta_min``.
+with ``m*`` the certified margin of the box at the shift ``beta_min``; when ``m* = 0``
+(the nominal loop itself is too slow) the nominal spectral abscissa plus ``beta_min`` is
+added, so that the merit still points back to the feasible region.
 """
 
 from __future__ import annotations
@@ -216,8 +218,19 @@ class Evaluator:
         need = 1.0 if rigorous else MARGIN_SAFETY
         ok = m >= need and (cert.robust or not rigorous)  # a float sweep is never "robust"
         viol = 0.0 if ok else max(need - min(m, need), 1e-6)
+        if m <= 0.0 and not rigorous:
+            # the nominal loop itself decays slower than beta: m* = 0 is flat, so grade the
+            # violation by how far its rightmost root is right of -beta (continuous)
+            viol += self._nominal_excess(law, beta)
         return Constraint(f"margin at beta = {beta:g}", m, 1.0, ">=", viol,
                           certified=bool(cert.robust) if rigorous else None)
+
+    def _nominal_excess(self, law: OutputFeedback, beta: float) -> float:
+        from ..analysis.robust import loop_abscissa
+
+        box = self.scenario.box
+        nominal = np.array([box.plant.coefficients[n] for n in box.names])
+        return max(0.0, loop_abscissa(box, law, nominal) + beta)
 
     # ----------------------------------------------------------------- whole
     def evaluate(self, law: OutputFeedback, rigorous: bool = False) -> Evaluation:
