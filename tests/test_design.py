@@ -252,3 +252,11 @@ def test_pareto_front_tightening_the_disturbance_bound_never_helps(tiny):
     assert front.plot().get_yscale() == "log"
     with pytest.raises(ParameterError, match="levels"):
         pareto_front(tiny, spec, [], certifier=CERT)
+
+
+def test_over_the_box_needs_a_worst_case_gain(tiny):
+    from quietloop.errors import ParameterError
+
+    spec = spec_of(tiny, objective={"outputs": {"e1": 1.0}, "over": "box"})
+    with pytest.raises(ParameterError, match="worst_case_gain"):
+        Evaluator(tiny, spec, CERT)

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..analysis.frequency import worst_case_band
 from ..control import OutputFeedback, closed_loop
-from ..errors import QuietloopError
+from ..errors import ParameterError, QuietloopError, invalid
 from ..scenario import Scenario
 from .spec import DesignSpec
 
@@ -171,6 +171,13 @@ class Evaluator:
 
     def __post_init__(self) -> None:
         self._cert = resolve_certifier(self.certifier)
+        over_box = self.spec.objective_over == "box" or (
+            self.spec.disturbance is not None and self.spec.disturbance["over"] == "box")
+        if over_box and not hasattr(self._cert, "worst_case_gain"):
+            raise ParameterError(invalid(
+                "over", "box", f"needs the exact worst case over the box, which the certifier "
+                f"{getattr(self._cert, '__name__', type(self._cert).__name__)} does not provide "
+                "(no worst_case_gain)", 'use over = "nominal" for the objective and the disturbance'))
         if not self.limits:
             self.limits = self.resolve_limits()
 

@@ -72,6 +72,9 @@ class TuneResult:
         Wall time and CPU time (this process and its workers).
     workers : int
         Worker processes used.
+    table : dict
+        ``{"start": ..., "tuned": ...}`` from :func:`~quietloop.design.report.design_report`:
+        rigorous margin and decay rate at beta = 0, band-worst gains, disturbance gain.
     """
 
     status: str
@@ -86,6 +89,7 @@ class TuneResult:
     seconds: float = 0.0
     cpu_seconds: float = 0.0
     workers: int = 1
+    table: dict[str, Any] = field(default_factory=dict)
 
     @property
     def violated(self) -> list[str]:
@@ -108,6 +112,7 @@ class TuneResult:
             "tuned": {"law": law_dict(self.tuned.law), **self.evaluation.to_dict()},
             "limits": self.limits, "seconds": self.seconds, "cpu_seconds": self.cpu_seconds,
             "workers": self.workers, "evaluations": self.evaluations, "best_run": self.best_run,
+            "table": self.table,
             "runs": [{"r": r.r, "start": r.start, "law": law_dict(r.law), "merit": r.evaluation.merit,
                       "objective": r.evaluation.objective, "feasible_float": r.evaluation.feasible,
                       "message": r.message, "history": list(r.history)} for r in self.runs],
@@ -126,6 +131,19 @@ class TuneResult:
             mark = "ok" if ct.met else "VIOLATED"
             lines.append(f"{ct.name:28s}{cs.value:14.5g}{ct.value:14.5g}{ct.sense:>4s}{ct.limit:8.4g}"
                          f"  {mark}")
+        if self.table:
+            a, b = self.table["start"], self.table["tuned"]
+            lines.append("certificate over the box (rigorous, beta = 0):")
+            lines.append(f"{'  verdict':28s}{a['verdict'][:13]:>14s}{b['verdict'][:13]:>14s}")
+            rows = (("margin", "  margin m* (lower)"), ("decay_rate", "  decay rate beta* (lower)"))
+            for key, label in rows:
+                va, vb = a.get(key), b.get(key)
+                lines.append(f"{label:28s}{(va[0] if va else float('nan')):14.5g}"
+                             f"{(vb[0] if vb else float('nan')):14.5g}")
+            lo, hi = self.spec.band
+            lines.append(f"band-worst gains over {lo:g}-{hi:g} rad/s (nominal):")
+            for o in a["band_worst"]:
+                lines.append(f"{'  |w->' + o + '|':28s}{a['band_worst'][o]:14.5g}{b['band_worst'][o]:14.5g}")
         law = self.tuned.law
         lines.append(f"tuned law: {law_dict(law)}")
         lines.append(f"{len(self.runs)} runs, {self.evaluations} evaluations, {self.seconds:.1f} s "

@@ -28,6 +28,7 @@ from ..errors import ParameterError, invalid
 from ..scenario import Scenario
 from .objective import Evaluation, Evaluator, certifier_name
 from .optimise import OptimiseResult, bfgs, nelder_mead
+from .report import design_report
 from .result import StartRun, TuneResult
 from .space import SearchSpace
 from .spec import METHODS, DesignSpec
@@ -153,6 +154,9 @@ def tune(scenario: Scenario, spec: DesignSpec, *, seed: int | None = None, metho
     tuned = scenario.with_(law=best.law, name=f"{scenario.name}_tuned",
                            description=f"tuned from {scenario.name} by quietloop tune "
                            f"({spec.method}, seed {spec.seed}): {status}")
+    table = {"start": design_report(scenario, scenario.law, spec, handle),
+             "tuned": design_report(scenario, best.law, spec, handle)}
     return TuneResult(status=status, spec=spec, start=scenario, tuned=tuned, start_evaluation=start_eval,
                       evaluation=best_eval, runs=tuple(runs), best_run=best_i, limits=dict(limits),
-                      seconds=time.perf_counter() - t0, cpu_seconds=_cpu() - c0, workers=workers)
+                      seconds=time.perf_counter() - t0, cpu_seconds=_cpu() - c0, workers=workers,
+                      table=table)

@@ -1,0 +1,95 @@
+"""The tuner measured: Nelder-Mead against nonsmooth BFGS, the three estimators, the Pareto front.
+
+Run ``python benchmarks/bench_tune.py`` (``make tune-compare``); it reads the packaged specs
+``tune_paper``, ``tune_hgo`` and ``tune_lphgo`` and writes ``benchmarks/tune_results.json`` and
+``benchmarks/tune_pareto.png``.
+
+1. **Methods.**  Both optimisers on the paper problem at one filter order (``--r``, default
+   the best order of ``make tune``), the same starts (the printed design and the same seeded
+   screens) and the same budget of merit evaluations per start; reported side by side: the
+   certified objective, the evaluations and the CPU seconds.
+2. **Estimators.**  ``tune`` on each spec (the same box, band, objective and constraints).
+3. **Pareto front.**  The delayed differences re-tuned at several disturbance bounds ``g``.
+
+Every design reported is re-checked with the rigorous certificate by ``tune`` itself.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from quietloop.design import load_design, pareto_front, tune
+from quietloop.design.result import law_dict
+
+HERE = Path(__file__).resolve().parent
+
+
+def summary(res) -> dict:
+    """The numbers of one tune run."""
+    ev = res.evaluation
+    return {"status": res.status, "objective": ev.objective, "violated": res.violated,
+            "constraints": {c.name: c.value for c in ev.constraints},
+            "start_objective": res.start_evaluation.objective, "law": law_dict(res.tuned.law),
+            "evaluations": res.evaluations, "seconds": res.seconds, "cpu_seconds": res.cpu_seconds}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--r", type=int, default=3, help="filter order for the method comparison")
+    ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--evaluations", type=int, default=250, help="budget per start (methods, front)")
+    ap.add_argument("--levels", type=float, nargs="+", default=[0.07, 0.078, 0.086, 0.1, 0.12])
+    ap.add_argument("--skip", nargs="*", default=[], choices=["methods", "estimators", "pareto"])
+    args = ap.parse_args()
+    out: dict = {"machine": {"python": platform.python_version(), "processor": platform.processor(),
+                             "cores": __import__("os").cpu_count()}}
+    scn, spec = load_design("tune_paper")
+    fixed = replace(spec, free={**spec.free, "filter.r": (args.r, args.r)},
+                    max_evaluations=args.evaluations)
+    if "methods" not in args.skip:
+        out["methods"] = {}
+        for method in ("nelder-mead", "bfgs"):
+            t0 = time.perf_counter()
+            res = tune(scn, fixed, method=method, workers=args.workers)
+            out["methods"][method] = summary(res)
+            print(f"{method:12s} r={args.r}: {res.status}, band-worst e3 {res.evaluation.objective:.4g}, "
+                  f"{res.evaluations} evaluations, {res.cpu_seconds:.0f} s CPU, "
+                  f"{time.perf_counter() - t0:.0f} s wall", flush=True)
+    if "estimators" not in args.skip:
+        out["estimators"] = {}
+        for name in ("tune_paper", "tune_hgo", "tune_lphgo"):
+            s, sp = load_design(name)
+            res = tune(s, sp, workers=args.workers)
+            out["estimators"][name] = summary(res)
+            print(f"{name:12s}: {res.status}, band-worst e3 {res.evaluation.objective:.4g} "
+                  f"(start {res.start_evaluation.objective:.4g}), {res.cpu_seconds:.0f} s CPU", flush=True)
+    if "pareto" not in args.skip:
+        front = pareto_front(scn, replace(fixed, starts=2), args.levels, workers=args.workers)
+        out["pareto"] = front.to_dict()
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        ax = front.plot(label=f"delayed differences, tuned (r = {args.r})")
+        ax.semilogy([0.0859], [35.37], "kx", ms=9, label="printed r = 5 (unstable over Ξ)")
+        ax.set_title("band-worst |w→e3| over 400–600 rad/s against the disturbance bound")
+        ax.legend()
+        ax.figure.savefig(HERE / "tune_pareto.png", dpi=130, bbox_inches="tight")
+        plt.close(ax.figure)
+        print("front:", [f"g={g:g}: {o:.4g}{'' if m else ' (not met)'}"
+                         for g, o, m in zip(front.levels, front.objectives, front.met, strict=True)])
+    path = HERE / "tune_results.json"
+    old = json.loads(path.read_text()) if path.exists() else {}
+    old.update(out)
+    path.write_text(json.dumps(old, indent=2, default=float))
+    print(f"written {path}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,62 @@
+"""The start-against-tuned table of a design: certificate, band gains, disturbance gain."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from ..analysis.frequency import worst_case_band
+from ..control import OutputFeedback, closed_loop
+from ..errors import QuietloopError
+from ..scenario import Scenario
+from .objective import resolve_certifier
+from .spec import DesignSpec
+
+__all__ = ["design_report"]
+
+
+def design_report(scenario: Scenario, law: OutputFeedback, spec: DesignSpec,
+                  certifier: Any = None) -> dict[str, Any]:
+    """Rigorous margin and decay rate over the box, band-worst gains and the disturbance gain.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Plant (nominal) and box.
+    law : OutputFeedback
+        The design.
+    spec : DesignSpec
+        Supplies the band and the disturbance frequencies.
+    certifier : module, str or object, optional
+        As for :func:`~quietloop.design.tune`.
+
+    Returns
+    -------
+    dict
+        ``verdict``, ``margin`` ([lo, hi] of m* at beta = 0), ``decay_rate`` ([lo, hi] of
+        beta*, 1/s, or None), ``band_worst`` (nominal, per output ``e0..``, ``u``),
+        ``disturbance`` (nominal |f -> z0| over the spec's disturbance band, when given).
+    """
+    cert = resolve_certifier(certifier)
+    out: dict[str, Any] = {}
+    try:
+        c = cert.robust_stability_margin(scenario.box, law, beta=0.0, scaling="nominal",
+                                         rigorous=True)
+        out["verdict"] = c.verdict
+        out["margin"] = [float(c.margin[0]), float(c.margin[1])]
+        dec = getattr(c, "decay_rate", None)
+        out["decay_rate"] = None if dec is None else [float(dec.lower), float(dec.upper)]
+    except QuietloopError as exc:
+        out.update(verdict=f"not certified ({exc})", margin=None, decay_rate=None)
+    loop = closed_loop(scenario.plant, law)
+    outs = [f"e{i}" for i in range(scenario.plant.gamma)] + ["u"]
+    wc = worst_case_band(loop, spec.band, "w", outs)
+    out["band_worst"] = {o: float(wc.gain_worst[o]) for o in outs}
+    if spec.disturbance is not None:
+        lo, hi = spec.disturbance["band"]
+        if lo == hi:
+            g = abs(loop.select(inputs=["f"], outputs=["z0"]).frequency_response([lo])[0, 0, 0])
+        else:
+            g = worst_case_band(loop, (lo, hi), "f", "z0").gain_worst["z0"]
+        out["disturbance"] = float(g) if math.isfinite(g) else None
+    return out
