@@ -260,3 +260,20 @@ def test_over_the_box_needs_a_worst_case_gain(tiny):
     spec = spec_of(tiny, objective={"outputs": {"e1": 1.0}, "over": "box"})
     with pytest.raises(ParameterError, match="worst_case_gain"):
         Evaluator(tiny, spec, CERT)
+
+
+@pytest.mark.parametrize("name", ["tune_paper", "tune_hgo", "tune_lphgo"])
+def test_packaged_design_problems_load_with_the_issue_spec(name):
+    from quietloop.design import load_design
+
+    scn, spec = load_design(name)
+    assert spec.band == (400.0, 600.0) and spec.decay_rate == 0.05
+    assert spec.disturbance == {"max": 0.086, "band": (1.0, 1.0), "over": "nominal"}
+    assert spec.objective_outputs == {"e3": 1.0} and spec.objective_over == "nominal"
+    assert dict(scn.box.intervals) == {"q3": (-1.0, 0.1), "q2": (-2.0, 2.0), "q1": (-3.0, 3.0),
+                                       "q0": (-1.0, 1.0)}
+    if name == "tune_paper":
+        assert spec.r_range == tuple(range(1, 9)) and spec.band_gain == {"u": "start"}
+    else:  # the same |w -> u| bound as the delayed differences: the printed design's
+        ev = Evaluator(*load_design("tune_paper"), certifier=CERT)
+        assert spec.band_gain["u"] == pytest.approx(ev.limits["u"], rel=1e-12)
