@@ -28,7 +28,7 @@ BASE = {"name": "tiny", "t_final": 5.0, "plant": {"Q": [1.0, 1.0, 1.0]},
 SPEC = {"band": [100.0, 300.0], "free": {"filter": {"mu": [0.01, 1.0]}},
         "objective": {"outputs": {"e1": 1.0}},
         "constraints": {"decay_rate": 0.5, "disturbance": {"max": 0.5, "omega": 1.0}},
-        "starts": 1, "max_evaluations": 40}
+        "starts": 1, "max_evaluations": 40, "polish": 0}
 
 
 class FastStandIn:
@@ -138,11 +138,15 @@ def test_an_impossible_spec_ends_infeasible(tiny):
 
 def test_same_seed_same_design(tiny):
     spec = spec_of(tiny, free={"alpha": [0.5, 8], "filter": {"mu": [0.01, 1.0]}}, starts=2,
-                   max_evaluations=20, seed=7)
+                   max_evaluations=12, seed=7, polish=1, screen=4)
     a = tune(tiny, spec, certifier=CERT, workers=1, progress=False)
     b = tune(tiny, spec, certifier=CERT, workers=1, progress=False)
     assert a.tuned.law == b.tuned.law
     assert [r.history for r in a.runs] == [r.history for r in b.runs]
+    assert len(a.runs) == 3 and a.runs[2].polished and len(a.runs[2].history) <= 24
+    # the polish starts from its run's best design: it can only improve on it
+    src = min(a.runs[:2], key=lambda r: r.evaluation.merit)
+    assert a.runs[2].evaluation.merit <= src.evaluation.merit + 1e-12
 
 
 def test_bfgs_runs_and_is_deterministic(tiny):

@@ -38,6 +38,8 @@ class StartRun:
         Best merit after each evaluation.
     message : str
         Why the run stopped.
+    polished : bool
+        True for a continuation of an earlier run (the polish phase).
     """
 
     r: int | None
@@ -46,6 +48,7 @@ class StartRun:
     evaluation: Evaluation
     history: tuple[float, ...]
     message: str
+    polished: bool = False
 
 
 @dataclass(frozen=True)
@@ -115,7 +118,8 @@ class TuneResult:
             "table": self.table,
             "runs": [{"r": r.r, "start": r.start, "law": law_dict(r.law), "merit": r.evaluation.merit,
                       "objective": r.evaluation.objective, "feasible_float": r.evaluation.feasible,
-                      "message": r.message, "history": list(r.history)} for r in self.runs],
+                      "message": r.message, "polished": r.polished, "history": list(r.history)}
+                     for r in self.runs],
         }
 
     def format(self) -> str:

@@ -7,6 +7,7 @@ Schema (every key listed is the complete set of allowed keys of its table)::
     seed = 0                       # optional (default 0): seeds the extra starts
     starts = 4                     # optional (default 4): starts per filter order r
     screen = 30                    # optional (default 30): random points screened per extra start
+    polish = 1                     # optional (default 1): best runs continued (2x the budget)
     method = "nelder-mead"         # optional: "nelder-mead" (default) or "bfgs"
     max_evaluations = 600          # optional (default 600): merit evaluations per start
 
@@ -67,8 +68,8 @@ FREE_PARAMETERS: dict[str, type | None] = {
     "filter.sigma": None,
     "filter.r": None,
 }
-_TOP = ("band", "seed", "starts", "screen", "method", "max_evaluations", "free", "objective",
-        "constraints")
+_TOP = ("band", "seed", "starts", "screen", "polish", "method", "max_evaluations", "free",
+        "objective", "constraints")
 _OBJECTIVE = ("type", "outputs", "over")
 _CONSTRAINTS = ("decay_rate", "Ts", "disturbance", "band_gain")
 _DISTURBANCE = ("max", "omega", "band", "over")
@@ -107,6 +108,8 @@ class DesignSpec:
         Seed of the extra starts, starts per filter order, evaluations per start.
     screen : int
         Seeded random points screened for each start after the first (its start is the best).
+    polish : int
+        Number of best runs continued with twice ``max_evaluations``.
     method : str
         ``"nelder-mead"`` or ``"bfgs"``.
     """
@@ -125,6 +128,7 @@ class DesignSpec:
     max_evaluations: int = 600
     method: str = "nelder-mead"
     screen: int = 30
+    polish: int = 1
 
     @property
     def r_range(self) -> tuple[int, ...] | None:
@@ -143,7 +147,7 @@ class DesignSpec:
                                 self.disturbance is None else {**self.disturbance,
                                                                "band": list(self.disturbance["band"])},
                                 "band_gain": dict(self.band_gain), "Ts": self.Ts},
-                "seed": self.seed, "starts": self.starts, "screen": self.screen,
+                "seed": self.seed, "starts": self.starts, "screen": self.screen, "polish": self.polish,
                 "max_evaluations": self.max_evaluations,
                 "method": self.method}
 
@@ -367,9 +371,11 @@ def design_spec_from_dict(data: Any, scenario: Scenario, source: str = "<dict>")
     seed = rd.integer("design.seed", data.get("seed", 0), 0, "write e.g. seed = 0")
     starts = rd.integer("design.starts", data.get("starts", 4), 1, "write e.g. starts = 4")
     screen = rd.integer("design.screen", data.get("screen", 30), 1, "write e.g. screen = 30")
+    polish = rd.integer("design.polish", data.get("polish", 1), 0, "write e.g. polish = 1")
     maxev = rd.integer("design.max_evaluations", data.get("max_evaluations", 600), 10,
                        "write e.g. max_evaluations = 600")
     return DesignSpec(band=band, free=free, objective_outputs=weights, objective_type=otype,
                       objective_over=over, decay_rate=None if decay is None else float(decay),
                       disturbance=dist, band_gain=bg, Ts=ts, seed=seed, starts=starts,
-                      max_evaluations=maxev, method=method, screen=screen)
+                      max_evaluations=maxev, method=method, screen=screen,
+                      polish=polish)

@@ -1,10 +1,12 @@
 """``tune``: multi-start search for a design that meets a :class:`DesignSpec`, then certify it.
 
 For every filter order ``r`` in the spec (or the start design's), ``starts`` local runs
-begin at the start design and, for the others, at the best of ``screen`` seeded uniform
-points of the cube (``numpy.random.default_rng([seed, r, k])``): the comb of the delayed
-differences makes the band peak multimodal, so a local method alone stays in the start's
-basin; they run on the local cores
+begin at the start design and, for the others, at the best of ``screen`` seeded points of
+the cube (``numpy.random.default_rng([seed, r, k])``), drawn around the start for odd ``k``
+and uniformly for even ``k``: the comb of the delayed differences makes the band peak
+multimodal, so a local method alone stays in the start's basin.  Then the ``polish`` runs
+of lowest merit continue from their best point with twice the budget.  The runs go to the
+local cores
 (``concurrent.futures.ProcessPoolExecutor``) and are collected in a fixed order, so the
 result depends only on the seed.  Inside the runs the robust constraint uses the
 certifier's float sweep; the candidates are then re-checked, best first, with the rigorous
@@ -24,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from ..control import OutputFeedback
 from ..errors import ParameterError, invalid
 from ..scenario import Scenario
 from .objective import Evaluation, Evaluator, certifier_name
@@ -37,6 +40,8 @@ __all__ = ["tune"]
 
 #: rigorous re-checks tried (best float candidates first) before giving up
 _CANDIDATES = 4
+#: spread (cube units) of the screened points around the start design (odd starts)
+_LOCAL_SPREAD = 0.2
 
 
 def _cpu() -> float:
@@ -45,12 +50,15 @@ def _cpu() -> float:
 
 
 def _run_start(scenario: Scenario, spec: DesignSpec, r: int | None, k: int, method: str,
-               certifier: Any, limits: dict[str, float]) -> tuple[StartRun, OptimiseResult]:
+               certifier: Any, limits: dict[str, float], from_law: OutputFeedback | None = None,
+               budget: int | None = None) -> tuple[StartRun, OptimiseResult]:
+    """One local run: start ``k`` at filter order ``r`` (or a polish from ``from_law``)."""
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(1):
         space = SearchSpace(scenario.law, spec, r)
         ev = Evaluator(scenario, spec, certifier, limits=limits)
+
         def merit(u: np.ndarray) -> float:
             try:
                 law = space.decode(u)
@@ -58,16 +66,37 @@ def _run_start(scenario: Scenario, spec: DesignSpec, r: int | None, k: int, meth
                 return math.inf
             return ev.evaluate(law).merit
 
-        if k == 0:
-            u0 = space.encode()
-        else:  # global exploration: the best of `screen` seeded uniform points
-            pts = np.random.default_rng([spec.seed, 0 if r is None else r, k]).random(
-                (max(spec.screen, 1), space.dimension))
-            u0 = pts[int(np.argmin([merit(p) for p in pts]))] if len(pts) > 1 else pts[0]
-
-        run = (bfgs if method == "bfgs" else nelder_mead)(merit, u0, spec.max_evaluations)
+        u_start = space.encode()
+        if from_law is not None:
+            u0 = space.encode(from_law)
+        elif k == 0:
+            u0 = u_start
+        else:  # exploration: the best of `screen` seeded points, near the start (odd k) or anywhere
+            rng = np.random.default_rng([spec.seed, 0 if r is None else r, k])
+            n = max(spec.screen, 1)
+            pts = (np.clip(u_start + _LOCAL_SPREAD * rng.standard_normal((n, space.dimension)), 0, 1)
+                   if k % 2 else rng.random((n, space.dimension)))
+            u0 = pts[int(np.argmin([merit(p) for p in pts]))] if n > 1 else pts[0]
+        run = (bfgs if method == "bfgs" else nelder_mead)(merit, u0, budget or spec.max_evaluations)
         law = space.decode(run.u)
-        return StartRun(r, k, law, ev.evaluate(law), run.history, run.message), run
+        return StartRun(r, k, law, ev.evaluate(law), run.history, run.message,
+                        polished=from_law is not None), run
+
+
+def _run_all(jobs: list[tuple], workers: int, in_process: bool, bar: Any) -> list[StartRun]:
+    """Run ``_run_start(*job)`` for every job; results in job order (deterministic)."""
+    out: list[StartRun] = []
+    if workers == 1 or in_process:
+        for job in jobs:
+            out.append(_run_start(*job)[0])
+            bar.update()
+        return out
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futs = [pool.submit(_run_start, *job) for job in jobs]
+        for f in futs:  # collected in submission order
+            out.append(f.result()[0])
+            bar.update()
+    return out
 
 
 def tune(scenario: Scenario, spec: DesignSpec, *, seed: int | None = None, method: str | None = None,
@@ -121,20 +150,15 @@ def tune(scenario: Scenario, spec: DesignSpec, *, seed: int | None = None, metho
     base = Evaluator(scenario, spec, handle)
     limits = base.limits
     rs: tuple[int | None, ...] = spec.r_range or (None,)
-    jobs = [(r, k) for r in rs for k in range(spec.starts)]
-    bar = progress_bar(len(jobs), f"tune {scenario.name} ({spec.method})", progress)
-    runs: list[StartRun] = []
-    if workers == 1 or not isinstance(handle, str):
-        for r, k in jobs:
-            runs.append(_run_start(scenario, spec, r, k, spec.method, handle, limits)[0])
-            bar.update()
-    else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            futs = [pool.submit(_run_start, scenario, spec, r, k, spec.method, handle, limits)
-                    for r, k in jobs]
-            for f in futs:  # collected in submission order: deterministic
-                runs.append(f.result()[0])
-                bar.update()
+    jobs = [(scenario, spec, r, k, spec.method, handle, limits) for r in rs for k in range(spec.starts)]
+    bar = progress_bar(len(jobs) + spec.polish, f"tune {scenario.name} ({spec.method})", progress)
+    in_process = not isinstance(handle, str)
+    runs = _run_all(jobs, workers, in_process, bar)
+    if spec.polish:  # continue the most promising runs with a fresh budget
+        top = sorted(range(len(runs)), key=lambda i: runs[i].evaluation.merit)[: spec.polish]
+        more = [(scenario, spec, runs[i].r, runs[i].start, spec.method, handle, limits, runs[i].law,
+                 2 * spec.max_evaluations) for i in top]
+        runs += _run_all(more, workers, in_process, bar)
     bar.close()
     order = sorted(range(len(runs)), key=lambda i: (not runs[i].evaluation.feasible,
                                                     runs[i].evaluation.merit))
