@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 PYTHON ?= python3
 
-.PHONY: demo test lint bench analyze clean
+.PHONY: demo test lint bench analyze tune tune-compare clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +27,12 @@ bench: $(STAMP)
 
 analyze: $(STAMP)
 	$(VENV)/bin/quietloop analyze --json out/analyze.json --out out
+
+tune: $(STAMP)
+	$(VENV)/bin/quietloop tune tune_paper --json out/tune.json --out out
+
+tune-compare: $(STAMP)
+	$(PY) benchmarks/bench_tune.py
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

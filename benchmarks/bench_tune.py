@@ -40,10 +40,12 @@ def summary(res) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--r", type=int, default=3, help="filter order for the method comparison")
+    ap.add_argument("--r", type=int, default=8, help="filter order for the methods and the front")
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--evaluations", type=int, default=250, help="budget per start (methods, front)")
     ap.add_argument("--levels", type=float, nargs="+", default=[0.07, 0.078, 0.086, 0.1, 0.12])
+    ap.add_argument("--paper-json", default="out/tune.json",
+                    help="result of `make tune` to reuse for the delayed differences (if present)")
     ap.add_argument("--skip", nargs="*", default=[], choices=["methods", "estimators", "pareto"])
     args = ap.parse_args()
     out: dict = {"machine": {"python": platform.python_version(), "processor": platform.processor(),
@@ -62,14 +64,26 @@ def main() -> None:
                   f"{time.perf_counter() - t0:.0f} s wall", flush=True)
     if "estimators" not in args.skip:
         out["estimators"] = {}
-        for name in ("tune_paper", "tune_hgo", "tune_lphgo"):
+        names = ["tune_hgo", "tune_lphgo"]
+        made = Path(args.paper_json)
+        if made.exists():  # the delayed differences were tuned by `make tune`: reuse that run
+            d = json.loads(made.read_text())
+            out["estimators"]["tune_paper"] = {
+                "status": d["status"], "objective": d["tuned"]["objective"], "violated": d["violated"],
+                "constraints": {c["name"]: c["value"] for c in d["tuned"]["constraints"]},
+                "start_objective": d["start"]["objective"], "law": d["tuned"]["law"],
+                "evaluations": d["evaluations"], "seconds": d["seconds"],
+                "cpu_seconds": d["cpu_seconds"], "from": str(made)}
+        else:
+            names.insert(0, "tune_paper")
+        for name in names:
             s, sp = load_design(name)
             res = tune(s, sp, workers=args.workers)
             out["estimators"][name] = summary(res)
             print(f"{name:12s}: {res.status}, band-worst e3 {res.evaluation.objective:.4g} "
                   f"(start {res.start_evaluation.objective:.4g}), {res.cpu_seconds:.0f} s CPU", flush=True)
     if "pareto" not in args.skip:
-        front = pareto_front(scn, replace(fixed, starts=2), args.levels, workers=args.workers)
+        front = pareto_front(scn, replace(fixed, starts=2, polish=1), args.levels, workers=args.workers)
         out["pareto"] = front.to_dict()
         import matplotlib
 

@@ -160,7 +160,7 @@ def test_bfgs_runs_and_is_deterministic(tiny):
 def test_result_plot_and_dict(tiny):
     res = tune(tiny, spec_of(tiny, max_evaluations=12), certifier=CERT, workers=1, progress=False)
     ax = res.plot()
-    assert ax.get_xlabel() == "merit evaluations"
+    assert ax.get_xlabel().startswith("merit evaluations")
     d = res.to_dict()
     assert d["status"] in ("met", "infeasible") and len(d["runs"]) == 1
 

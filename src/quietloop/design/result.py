@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -170,11 +171,17 @@ class TuneResult:
             import matplotlib.pyplot as plt
 
             _, ax = plt.subplots(figsize=(7, 4))
+        finite = [v for run in self.runs for v in run.history if math.isfinite(v)]
         for i, run in enumerate(self.runs):
             bold = i == self.best_run
+            what = f"r={run.r}, start {run.start}" + (", polished" if run.polished else "")
             ax.plot(range(1, len(run.history) + 1), run.history, lw=2.0 if bold else 0.8,
-                    alpha=1.0 if bold else 0.5, label=f"r={run.r}, start {run.start}" if bold else None)
-        ax.set_xlabel("merit evaluations")
+                    ls="--" if run.polished else "-", alpha=1.0 if bold else 0.5,
+                    label=f"chosen: {what}" if bold else None)
+        if finite:  # the penalties of unstable starts reach 100+: show the region that matters
+            lo = min(finite)
+            ax.set_ylim(lo - 0.5, min(max(finite), lo + 15.0) + 0.5)
+        ax.set_xlabel("merit evaluations (dashed: polish runs)")
         ax.set_ylabel("best merit  log(objective) + penalty")
         ax.set_title(f"tune {self.start.name}: {self.status}")
         ax.grid(True, alpha=0.3)
