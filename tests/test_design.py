@@ -220,6 +220,7 @@ max_evaluations = 12
 
 [design.free]
 filter.mu = [0.01, 1.0]
+estimator.h = [0.01, 0.2]
 
 [design.objective]
 outputs = { e1 = 1.0 }
@@ -238,6 +239,8 @@ decay_rate = 0.5
     tuned = load_scenario(tmp_path / "tiny_tuned.toml")
     assert tuned.law.filter.mu == pytest.approx(data["tuned"]["law"]["filter"]["mu"], rel=1e-15)
     assert (tmp_path / "tiny_tuned_convergence.png").exists()
+    # ready for simulate: h was kept on a grid the simulator can align with its delays
+    assert main(["simulate", str(tmp_path / "tiny_tuned.toml"), "--t-final", "1"]) in (0, 1)
     bad = tmp_path / "bad.toml"
     bad.write_text(text.replace("[100.0, 300.0]", "[300.0, 100.0]"))
     assert main(["tune", str(bad), "--out", str(tmp_path), "--quiet"]) == 2

@@ -7,6 +7,7 @@ are parametrised by their real factors: ``lambda^2 + a lambda + b`` per pair of 
 ``lambda + c`` for a last real root, with ``a, b, c > 0``.  Any such product is Hurwitz and
 every Hurwitz polynomial is one, so no point of the cube gives an unstable ``D``.  The
 leading coefficient of ``D`` stays as in the start design (``alpha`` carries the scale).
+The step ``h`` is a multiple of ``Ts`` when the spec gives one, else of :data:`H_QUANTUM`.
 """
 
 from __future__ import annotations
@@ -20,7 +21,11 @@ from ..estimators import DelayedDifferences, HighGainObserver, LowPowerHighGainO
 from ..filters import LowPassCascade
 from .spec import DesignSpec
 
-__all__ = ["SearchSpace", "factor_parameters", "from_factor_parameters"]
+__all__ = ["H_QUANTUM", "SearchSpace", "factor_parameters", "from_factor_parameters"]
+
+#: without a sample time Ts, h is rounded to a multiple of this (s): the delays h, 2h, ... then
+#: share a grid step, which the simulator needs (an arbitrary float h has none)
+H_QUANTUM = 1e-7
 
 
 def factor_parameters(coefficients_desc: np.ndarray) -> np.ndarray:
@@ -169,8 +174,8 @@ class SearchSpace:
         est = law.estimator
         if isinstance(est, DelayedDifferences) and "estimator.h" in vals:
             h = vals["estimator.h"]
-            if self.spec.Ts is not None:
-                h = self.spec.Ts * max(1, round(h / self.spec.Ts))
+            quantum = H_QUANTUM if self.spec.Ts is None else self.spec.Ts
+            h = round(quantum * max(1, round(h / quantum)), 12)
             est = DelayedDifferences(h=h, order=est.order)
         elif isinstance(est, HighGainObserver):
             ell = vals.get("estimator.ell", est.ell)
