@@ -53,7 +53,8 @@ def bad(data: dict[str, Any], *needles: str) -> str:
 # ------------------------------------------------------------------ shipped files
 def test_packaged_list_is_the_section5_set():
     # plus the design problems of `quietloop tune` (tested in test_design.py)
-    assert list(PACKAGED_SCENARIOS) == sorted([*EXPECTED, "tune_hgo", "tune_lphgo", "tune_paper"])
+    assert list(PACKAGED_SCENARIOS) == sorted([*EXPECTED, "tune_hgo", "tune_lphgo", "tune_paper",
+                                                    "tune_paper_tuned"])
     for path in PACKAGED_SCENARIOS.values():
         assert path.is_file() and path.suffix == ".toml"
 

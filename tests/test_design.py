@@ -284,3 +284,40 @@ def test_packaged_design_problems_load_with_the_issue_spec(name):
     else:  # the same |w -> u| bound as the delayed differences: the printed design's
         ev = Evaluator(*load_design("tune_paper"), certifier=CERT)
         assert spec.band_gain["u"] == pytest.approx(ev.limits["u"], rel=1e-12)
+
+
+# ------------------------------------------------------------ the shipped tuned design
+def test_shipped_tuned_design_meets_the_paper_spec_with_the_rigorous_certificate():
+    from quietloop.analysis.certificate import robust_stability_margin
+    from quietloop.analysis.frequency import worst_case_band
+    from quietloop.config import packaged_scenario
+    from quietloop.design import load_design
+
+    start, spec = load_design("tune_paper")
+    tuned = packaged_scenario("tune_paper_tuned")
+    assert tuned.box == start.box and tuned.plant == start.plant
+    cert = robust_stability_margin(tuned.box, tuned.law, beta=0.05, rigorous=True, decay_rate=False)
+    assert cert.verdict == "robustly stable" and cert.margin[0] > 1.0
+    loop = tuned.loop()
+    wc = worst_case_band(loop, spec.band, "w", ["e3", "u"])
+    printed = worst_case_band(start.loop(), spec.band, "w", ["u"]).gain_worst["u"]
+    assert wc.gain_worst["e3"] <= 0.15  # the goal of the issue
+    assert wc.gain_worst["u"] <= printed
+    f1 = abs(loop.select(inputs=["f"], outputs=["z0"]).frequency_response([1.0])[0, 0, 0])
+    assert f1 <= 0.086
+
+
+@pytest.mark.slow
+def test_shipped_tuned_design_simulates_to_its_band_worst_gain():
+    from quietloop.analysis.frequency import worst_case_band
+    from quietloop.config import packaged_scenario
+    from quietloop.signals import Sinusoids, Zero
+
+    tuned = packaged_scenario("tune_paper_tuned")
+    wc = worst_case_band(tuned.loop(), (400.0, 600.0), "w", ["e3"])
+    omega = wc.omega_worst["e3"]
+    res = tuned.with_(w=Sinusoids([1.0], [omega]), f=Zero(), z0=()).simulate(t_final=60.0)
+    # the slow modes (beta* >= 0.057 1/s) are barely excited by a 585 rad/s tone and the
+    # fast ones are gone by 50 s: measured agreement 3e-8; 1e-5 leaves room for the
+    # simulator's step error and a residual transient
+    assert res.sup("e3", 50.0) == pytest.approx(wc.gain_worst["e3"], rel=1e-5)
