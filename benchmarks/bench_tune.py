@@ -4,11 +4,11 @@ Run ``python benchmarks/bench_tune.py`` (``make tune-compare``); it reads the pa
 ``tune_paper``, ``tune_hgo`` and ``tune_lphgo`` and writes ``benchmarks/tune_results.json`` and
 ``benchmarks/tune_pareto.png``.
 
-1. **Methods.**  Both optimisers on the paper problem at one filter order (``--r``, default
+1. **Estimators.**  ``tune`` on each spec (the same box, band, objective and constraints).
+2. **Methods.**  Both optimisers on the paper problem at one filter order (``--r``, default
    the best order of ``make tune``), the same starts (the printed design and the same seeded
    screens) and the same budget of merit evaluations per start; reported side by side: the
    certified objective, the evaluations and the CPU seconds.
-2. **Estimators.**  ``tune`` on each spec (the same box, band, objective and constraints).
 3. **Pareto front.**  The delayed differences re-tuned at several disturbance bounds ``g``.
 
 Every design reported is re-checked with the rigorous certificate by ``tune`` itself.
@@ -43,6 +43,10 @@ def main() -> None:
     ap.add_argument("--r", type=int, default=8, help="filter order for the methods and the front")
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--evaluations", type=int, default=250, help="budget per start (methods, front)")
+    ap.add_argument("--starts", type=int, default=2, help="starts per order (methods, estimators)")
+    ap.add_argument("--polish", type=int, default=1, help="polish runs (methods, estimators)")
+    ap.add_argument("--est-evaluations", type=int, default=None,
+                    help="budget per start for the observers (default: their spec's)")
     ap.add_argument("--levels", type=float, nargs="+", default=[0.07, 0.078, 0.086, 0.1, 0.12])
     ap.add_argument("--paper-json", default="out/tune.json",
                     help="result of `make tune` to reuse for the delayed differences (if present)")
@@ -52,16 +56,7 @@ def main() -> None:
                              "cores": __import__("os").cpu_count()}}
     scn, spec = load_design("tune_paper")
     fixed = replace(spec, free={**spec.free, "filter.r": (args.r, args.r)},
-                    max_evaluations=args.evaluations)
-    if "methods" not in args.skip:
-        out["methods"] = {}
-        for method in ("nelder-mead", "bfgs"):
-            t0 = time.perf_counter()
-            res = tune(scn, fixed, method=method, workers=args.workers)
-            out["methods"][method] = summary(res)
-            print(f"{method:12s} r={args.r}: {res.status}, band-worst e3 {res.evaluation.objective:.4g}, "
-                  f"{res.evaluations} evaluations, {res.cpu_seconds:.0f} s CPU, "
-                  f"{time.perf_counter() - t0:.0f} s wall", flush=True)
+                    max_evaluations=args.evaluations, starts=args.starts, polish=args.polish)
     if "estimators" not in args.skip:
         out["estimators"] = {}
         names = ["tune_hgo", "tune_lphgo"]
@@ -78,12 +73,24 @@ def main() -> None:
             names.insert(0, "tune_paper")
         for name in names:
             s, sp = load_design(name)
+            if args.est_evaluations:
+                sp = replace(sp, max_evaluations=args.est_evaluations, starts=args.starts,
+                             polish=args.polish)
             res = tune(s, sp, workers=args.workers)
             out["estimators"][name] = summary(res)
             print(f"{name:12s}: {res.status}, band-worst e3 {res.evaluation.objective:.4g} "
                   f"(start {res.start_evaluation.objective:.4g}), {res.cpu_seconds:.0f} s CPU", flush=True)
+    if "methods" not in args.skip:
+        out["methods"] = {}
+        for method in ("nelder-mead", "bfgs"):
+            t0 = time.perf_counter()
+            res = tune(scn, fixed, method=method, workers=args.workers)
+            out["methods"][method] = summary(res)
+            print(f"{method:12s} r={args.r}: {res.status}, band-worst e3 {res.evaluation.objective:.4g}, "
+                  f"{res.evaluations} evaluations, {res.cpu_seconds:.0f} s CPU, "
+                  f"{time.perf_counter() - t0:.0f} s wall", flush=True)
     if "pareto" not in args.skip:
-        front = pareto_front(scn, replace(fixed, starts=2, polish=1), args.levels, workers=args.workers)
+        front = pareto_front(scn, replace(fixed, starts=1, polish=0), args.levels, workers=args.workers)
         out["pareto"] = front.to_dict()
         import matplotlib
 
