@@ -6,9 +6,8 @@ the cube (``numpy.random.default_rng([seed, r, k])``), drawn around the start fo
 and uniformly for even ``k``: the comb of the delayed differences makes the band peak
 multimodal, so a local method alone stays in the start's basin.  Then the ``polish`` runs
 of lowest merit continue from their best point with twice the budget.  The runs go to the
-local cores
-(``concurrent.futures.ProcessPoolExecutor``) and are collected in a fixed order, so the
-result depends only on the seed.  Inside the runs the robust constraint uses the
+local cores (``concurrent.futures.ProcessPoolExecutor``) and are collected in a fixed order,
+so the result depends only on the seed.  Inside the runs the robust constraint uses the
 certifier's float sweep; the candidates are then re-checked, best first, with the rigorous
 certificate, and only a design that passes every constraint there is reported as meeting
 the spec.  Otherwise the status is ``"infeasible"`` with the best design found and the
