@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 PYTHON ?= python3
 
-.PHONY: demo test lint bench analyze certify docs clean
+.PHONY: demo test lint bench analyze certify docs tune tune-compare clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -32,6 +32,12 @@ analyze: $(STAMP)
 # API reference (Sphinx + numpydoc), warnings are errors; open out/docs/index.html
 docs: $(STAMP)
 	$(PY) -m sphinx -E -W --keep-going -q -b html docs out/docs
+
+tune: $(STAMP)
+	$(VENV)/bin/quietloop tune tune_paper --json out/tune.json --out out
+
+tune-compare: $(STAMP)
+	$(PY) benchmarks/bench_tune.py
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

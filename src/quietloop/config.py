@@ -42,6 +42,9 @@ allowed keys of its table; anything else is an error)::
     mu = 0.01
     sigma = 1                     # one number for all filters, or r numbers
 
+    [design]                      # optional: a design problem for `quietloop tune`, read and
+                                  # validated by quietloop.design.spec (ignored here)
+
 Every problem raises :class:`~quietloop.errors.ScenarioError` whose message
 starts with the source (file name or ``<dict>``) and names the key path
 (e.g. ``controller.filter.mu``), the value and the fix.  Errors of the model
@@ -86,7 +89,8 @@ __all__ = [
 _NAME_RE = re.compile(r"[A-Za-z0-9_.\-]+")
 _LEADING_NAME_RE = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)")
 
-_TOP_KEYS = ("name", "description", "t_final", "dt", "plant", "box", "signals", "controller")
+_TOP_KEYS = ("name", "description", "t_final", "dt", "plant", "box", "signals", "controller",
+             "design")  # [design] is read by quietloop.design.spec (ignored here)
 _PLANT_KEYS = ("Q", "R", "k", "z0")
 _SIGNALS_KEYS = ("w", "f")
 _CONTROLLER_KEYS = ("alpha", "d", "estimator", "filter")

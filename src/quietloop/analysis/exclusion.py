@@ -243,8 +243,9 @@ def margin_bounds(fam: CharacteristicFamily, beta: float, *, rigorous: bool = Tr
     top_cap = math.sqrt(max(family_cutoff(fam, M_CAP, beta) ** 2 - beta**2, 1.0))
     est, w_c = float_margin(fam, beta, top_cap, M_CAP)
     m_lo = est * (1 - slack) if est < M_CAP else M_CAP
+    # without a proof the "lower bound" is the float estimate itself (it is not a bound)
     out.update(estimate=est, omega_c=w_c, omega_cut=family_cutoff(fam, m_lo, beta),
-               lower=m_lo if not rigorous else 0.0, upper=math.inf, witness=None)
+               lower=est if not rigorous else 0.0, upper=math.inf, witness=None)
     if rigorous:
         proof = prove(fam, m_lo, beta)
         total = proof["intervals"]
