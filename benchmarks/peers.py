@@ -174,7 +174,7 @@ def scipy_method_of_steps(loop, signals, x0, t_final, times, method="DOP853", rt
         return dx
 
     # implicit methods get the exact Jacobian (the delayed terms are explicit within a piece)
-    kw = {"jac": A} if method in ("Radau", "BDF", "LSODA") else {}
+    kw = {"jac": lambda t, x: A} if method in ("Radau", "BDF", "LSODA") else {}
     # pieces end at the delay cuts and at the comparison points (for the paper loops these
     # coincide: multiples of h), so every comparison point is a step end of the solver
     cuts = sorted({round(c, 12) for c in _cut_points(loop.tau, t_final)}

@@ -93,8 +93,14 @@ class Scenario:
         return cached
 
     def initial_state(self, loop: DelaySystem | None = None) -> np.ndarray:
-        """Initial state of :meth:`loop`."""
-        loop = self.loop() if loop is None else loop
+        """Initial state of :meth:`loop` (computed once for the scenario's own loop)."""
+        if loop is None or loop is self.__dict__.get("_loop"):
+            cached = self.__dict__.get("_x0")
+            if cached is None:
+                cached = closed_loop_state(self.loop(), self.plant, list(self.z0))
+                cached.flags.writeable = False
+                object.__setattr__(self, "_x0", cached)  # immutable result of immutable fields
+            return cached
         return closed_loop_state(loop, self.plant, list(self.z0))
 
     def simulate(self, t_final: float | None = None, **kwargs: Any) -> SimulationResult:
