@@ -100,3 +100,17 @@ def test_campaign_points_run_on_the_batch_path(fig1):
     np.testing.assert_allclose(np.column_stack([cols[f"sup_e{i}"] for i in range(4)]), res.sup_e,
                                rtol=1e-12)
     assert np.array_equal(cols["stable"].astype(bool), res.stable)
+
+
+def test_loop_family_equals_closed_loop_at_every_point(fig1):
+    from quietloop.control import closed_loop
+
+    pts = fig1.box.sample(5, seed=8)
+    fam = batch_module._LoopFamily(fig1.box, fig1.law, pts)
+    assert fam.dirs is not None  # the paper loop is affine in q0..q3
+    for p in pts:
+        ref = closed_loop(fig1.box.plant_at(p), fig1.law)
+        got = fam.at(p)
+        for k in batch_module._MATRICES:
+            # affine in the coefficients: M(p0) + sum d_i dM_i reproduces them to rounding
+            np.testing.assert_allclose(getattr(got, k), getattr(ref, k), rtol=0, atol=1e-12)
