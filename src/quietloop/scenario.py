@@ -93,14 +93,25 @@ class Scenario:
         return cached
 
     def initial_state(self, loop: DelaySystem | None = None) -> np.ndarray:
-        """Initial state of :meth:`loop`.
+        """Initial state of :meth:`loop` (computed once for the scenario's own loop).
 
         Parameters
         ----------
         loop : DelaySystem, optional
             The loop (default :meth:`loop`).
+
+        Returns
+        -------
+        numpy.ndarray
+            Read-only for the scenario's own loop.
         """
-        loop = self.loop() if loop is None else loop
+        if loop is None or loop is self.__dict__.get("_loop"):
+            cached = self.__dict__.get("_x0")
+            if cached is None:
+                cached = closed_loop_state(self.loop(), self.plant, list(self.z0))
+                cached.flags.writeable = False
+                object.__setattr__(self, "_x0", cached)  # immutable result of immutable fields
+            return cached
         return closed_loop_state(loop, self.plant, list(self.z0))
 
     def simulate(self, t_final: float | None = None, **kwargs: Any) -> SimulationResult:
