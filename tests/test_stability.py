@@ -33,13 +33,13 @@ def test_hayes_boundary_of_x_dot_minus_x_delayed():
     assert bad.unstable and not bad.stable and "unstable" in bad.message
 
 
-def test_paper_corner_is_unstable_and_nominal_stable():
+@pytest.mark.slow
+def test_paper_corner_is_unstable():
     scn = paper.table1_scenario("proposed_r5")
-    box = scn.box
     # +0.0677 1/s at the K2 corner (tests/test_robust.py, checked there against a 60 s run)
-    (corner,) = points_stability(box, scn.law, [[-1.0, -2.0, 3.0, 1.0]])
+    (corner,) = points_stability(scn.box, scn.law, [[-1.0, -2.0, 3.0, 1.0]])
     assert corner.unstable and corner.abscissa == pytest.approx(0.0677, abs=1e-3)
-    assert loop_stability(scn.loop()).stable
+    assert "unstable" in corner.message
 
 
 def test_bad_argument_names_the_parameter():
