@@ -220,10 +220,12 @@ def simulate_batch(
     keep_states : bool
         Also return the saved states of every plant.
     certify : bool, optional
-        Kept for old calls and ignored: stability is always the spectral
-        verdict (:func:`quietloop.analysis.stability.loop_stability`, about
-        0.1 s a plant), because a slowly growing mode (abscissa ~1e-3 1/s) is
-        invisible in a 20 s run under the forced response.
+        Kept for old calls and ignored (a DeprecationWarning): stability is
+        always the spectral verdict
+        (:func:`quietloop.analysis.stability.loop_stability`), because a slowly
+        growing mode (abscissa ~1e-3 1/s) is invisible in a 20 s run under the
+        forced response.  It dominates the cost: about 18 times a 20 s run of
+        a Fig. 1 plant.
 
     Returns
     -------
