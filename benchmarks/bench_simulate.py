@@ -129,24 +129,28 @@ def single(name, scn):
 
 def batch(plants=10_000, dt=1e-3):
     scn = paper.fig1_scenario()
-    simulate_batch(scn, samples=4, seed=99, dt=dt, late_window=(10, 20), workers=1)  # warm
+    # the simulation is timed: stability (the spectral verdict, 10-55x a run) is not decided here
+    simulate_batch(scn, samples=4, seed=99, dt=dt, late_window=(10, 20), workers=1,
+                   stability=False)  # warm
     t0 = time.perf_counter()
-    res = simulate_batch(scn, samples=plants, seed=0, dt=dt, late_window=(10, 20), workers=2)
+    res = simulate_batch(scn, samples=plants, seed=0, dt=dt, late_window=(10, 20), workers=2,
+                         stability=False)
     wall = time.perf_counter() - t0
     peak = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
                resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024
     # accuracy: 20 plants of the batch re-run 8x finer (quintic error ~ dt^6: 2.6e5 x smaller)
     sub = res.points[:: max(1, plants // 20)][:20]
     coarse = simulate_batch(scn, points=sub, dt=dt, late_window=(0, 20), workers=1, save_every=1,
-                            keep_states=True)
+                            keep_states=True, stability=False)
     fine = simulate_batch(scn, points=sub, dt=dt / 8, late_window=(0, 20), workers=1, save_every=8,
-                          keep_states=True)
+                          keep_states=True, stability=False)
     err = max(float(np.max(np.abs(a[:, 0] - b[:, 0]))) for a, b in
               zip(coarse.states, fine.states, strict=True))
     print(f"[batch] {plants} plants, dt={dt:g}: {wall:.1f} s wall on 2 workers, peak RSS {peak:.0f} MiB, "
-          f"max err (20-plant check) {err:.2e}, unstable {res.fraction_unstable:.3f}", flush=True)
+          f"max err (20-plant check) {err:.2e}, finished {np.mean(res.status == 'ok'):.3f}",
+          flush=True)
     return {"plants": plants, "wall_s": wall, "max_err": err, "peak_rss_mib": peak, "dt": dt,
-            "fraction_unstable": res.fraction_unstable}
+            "fraction_finished": float(np.mean(res.status == "ok"))}
 
 
 def main():

@@ -64,3 +64,13 @@ def test_certify_argument_is_deprecated(fig1):
     with pytest.warns(DeprecationWarning, match="certify"):
         simulate_batch(fig1.with_(t_final=1.0), points=fig1.box.sample(1, seed=0), dt=1e-3,
                        workers=1, certify=True)
+
+
+def test_without_a_verdict_the_batch_decides_nothing(fig1):
+    pts = fig1.box.sample(2, seed=5)
+    res = simulate_batch(fig1, points=pts, dt=1e-3, late_window=(2.0, 4.0), workers=1, stability=False)
+    sure = simulate_batch(fig1, points=pts, dt=1e-3, late_window=(2.0, 4.0), workers=1)
+    assert res.stable is None and np.isnan(res.fraction_unstable) and np.isnan(res.abscissa).all()
+    # the same runs, so the same summaries where the verdict keeps them (every plant here)
+    np.testing.assert_array_equal(res.sup_e[sure.stable], sure.sup_e[sure.stable])
+    assert res.to_dict()["max_sup_e"] == sure.to_dict()["max_sup_e"]

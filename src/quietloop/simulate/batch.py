@@ -48,9 +48,10 @@ class BatchResult:
     points : ndarray, shape (P, p)
     status : ndarray of str, shape (P,)
         ``"ok"``, ``"diverged"`` or ``"nonfinite"``.
-    stable : ndarray of bool, shape (P,)
+    stable : ndarray of bool, shape (P,), or None
         The spectral verdict of each loop
-        (:func:`quietloop.analysis.stability.loop_stability`).
+        (:func:`quietloop.analysis.stability.loop_stability`); None when the
+        batch was asked not to decide stability (``stability=False``).
     sup_z, sup_e : ndarray, shape (P, g)
         sup |z^(i)| and sup |e^(i)| over ``late_window`` (NaN when unstable).
     growth_rate : ndarray, shape (P,)
@@ -68,7 +69,7 @@ class BatchResult:
     names: tuple[str, ...]
     points: np.ndarray
     status: np.ndarray
-    stable: np.ndarray
+    stable: np.ndarray | None
     sup_z: np.ndarray
     sup_e: np.ndarray
     growth_rate: np.ndarray
@@ -80,12 +81,19 @@ class BatchResult:
 
     @property
     def fraction_unstable(self) -> float:
-        """Share of plants found unstable."""
-        return float(np.mean(~self.stable)) if self.stable.size else float("nan")
+        """Share of plants found unstable (NaN when stability was not decided)."""
+        if self.stable is None or not self.stable.size:
+            return float("nan")
+        return float(np.mean(~self.stable))
+
+    @property
+    def summarised(self) -> np.ndarray:
+        """Plants whose summaries are kept: stable ones, or finished ones when not decided."""
+        return self.stable if self.stable is not None else self.status == "ok"
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able summary statistics (not the per-plant arrays)."""
-        ok = self.stable
+        ok = self.summarised
         return {
             "plants": int(self.points.shape[0]), "fraction_unstable": self.fraction_unstable,
             "late_window": list(self.late_window), "dt": self.dt,
@@ -106,7 +114,7 @@ class BatchResult:
         if ax is None:
             _, ax = plt.subplots(figsize=(7, 4))
         for i in range(self.sup_e.shape[1]):
-            vals = self.sup_e[self.stable, i]
+            vals = self.sup_e[self.summarised, i]
             ax.hist(np.log10(vals[vals > 0]), bins=40, alpha=0.5, label=f"e{i}")
         ax.set_xlabel("log10 sup |e^(i)| over the late window")
         ax.set_ylabel("plants")
@@ -121,7 +129,7 @@ def _run_chunk(args: tuple) -> dict[str, Any]:
 
 
 def _chunk(args: tuple) -> dict[str, Any]:
-    scenario, box, pts, dt, nodes, late, threshold, save_every, keep, _certify = args
+    scenario, box, pts, dt, nodes, late, threshold, save_every, keep, decide = args
     if isinstance(scenario, dict):  # sent to a worker process as plain data
         from ..config import scenario_from_dict
 
@@ -135,7 +143,7 @@ def _chunk(args: tuple) -> dict[str, Any]:
                                             "states", "abscissa")}
     from ..analysis.stability import points_stability
 
-    verdicts = points_stability(box, scenario.law, pts)
+    verdicts = points_stability(box, scenario.law, pts) if decide else [None] * len(pts)
     names = [f"z{i}" for i in range(g)] + [f"e{i}" for i in range(g)]
     for p, verdict in zip(pts, verdicts, strict=True):
         plant = box.plant_at(p)
@@ -147,15 +155,15 @@ def _chunk(args: tuple) -> dict[str, Any]:
         late_mask = t >= late[0] - 1e-12
         rows = [loop.outputs.index(n) for n in names]
         signals: dict[str, np.ndarray] = {}
-        if status is Status.OK and verdict.stable:  # only the summarised outputs are formed
+        stable = status is Status.OK and (verdict is None or verdict.stable)
+        if stable:  # only the summarised outputs are formed
             Y = (run.X[late_mask] @ loop.C1[rows].T + plan.U[run.idx[late_mask]] @ loop.D11[rows].T
                  + run.V[late_mask] @ loop.D12[rows].T)
             signals = {n: np.zeros(t.size) for n in names}
             for j, n in enumerate(names):
                 signals[n][late_mask] = Y[:, j]
         summary = summarize(t, run.X, signals, status, float(grid.t[run.k_end]), late)
-        stable = status is Status.OK and verdict.stable
-        out["abscissa"].append(verdict.abscissa)
+        out["abscissa"].append(np.nan if verdict is None else verdict.abscissa)
         if stable:
             out["sup_z"].append(np.array(summary.sups("z", g)))
             out["sup_e"].append(np.array(summary.sups("e", g)))
@@ -188,6 +196,7 @@ def simulate_batch(
     save_every: int = 10,
     keep_states: bool = False,
     certify: bool | None = None,
+    stability: bool = True,
 ) -> BatchResult:
     """Simulate one design on many plants of the box.
 
@@ -224,8 +233,12 @@ def simulate_batch(
         always the spectral verdict
         (:func:`quietloop.analysis.stability.loop_stability`), because a slowly
         growing mode (abscissa ~1e-3 1/s) is invisible in a 20 s run under the
-        forced response.  It dominates the cost: about 18 times a 20 s run of
-        a Fig. 1 plant.
+        forced response.  It dominates the cost: 10 to 55 times a 20 s run
+        of a Fig. 1 plant (measured side by side on a loaded machine).
+    stability : bool, optional
+        Decide stability (default).  With False the batch decides nothing:
+        ``stable`` is None, the summaries are kept for every finished run, and
+        only the simulation is timed (what the benchmark measures).
 
     Returns
     -------
@@ -255,7 +268,7 @@ def simulate_batch(
     first = closed_loop(box.plant_at(points[0]), scenario.law)
     step = default_step(first, t_final) if dt is None else aligned_step(first.tau, dt, dt)
     tasks = [(scenario, box, points[i: i + chunk], step,
-              _NODES[interpolation], late, threshold, save_every, keep_states, certify)
+              _NODES[interpolation], late, threshold, save_every, keep_states, bool(stability))
              for i in range(0, len(points), chunk)]
     workers = os.cpu_count() or 1 if workers is None else int(workers)
     if workers <= 1 or len(tasks) == 1:
@@ -281,7 +294,8 @@ def simulate_batch(
         return np.array([v for part in parts for v in part[key]])
 
     return BatchResult(
-        names=tuple(box.names), points=points, status=cat("status"), stable=cat("stable").astype(bool),
+        names=tuple(box.names), points=points, status=cat("status"),
+        stable=cat("stable").astype(bool) if stability else None,
         sup_z=cat("sup_z"), sup_e=cat("sup_e"), growth_rate=cat("growth"), t_end=cat("t_end"),
         abscissa=cat("abscissa").astype(float),
         late_window=late, dt=step,
