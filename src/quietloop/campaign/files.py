@@ -15,7 +15,7 @@ complete list of allowed keys; anything else is an error)::
     t_final = 20.0                # optional: override the scenario's horizon
     dt = 2.5e-4                   # optional: override the scenario's step
     save_every = 1                # optional: keep every n-th grid point (memory vs. accuracy)
-    growth_tol = 0.05             # optional: late envelope growth (1/s) above which = unstable
+    growth_tol = 0.05             # optional, kept for old files: decides nothing (the verdict is spectral)
     keep_trajectories = false     # optional: store z^(i), e^(i), u of every point
 
     [campaign.box]                # optional: intervals to sample, added to / overriding

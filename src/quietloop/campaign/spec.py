@@ -123,8 +123,9 @@ class PointOptions:
         Keep every n-th integration point (1: all; larger saves memory but
         the sups then miss peaks between saved points).
     growth_tol : float
-        Envelope growth rate (1/s) over the late window above which a run
-        that finished counts as unstable.
+        Kept so that existing campaign files load; it decides nothing: a
+        point's ``stable`` is the spectral verdict of its loop
+        (:func:`quietloop.analysis.stability.loop_stability`).
     keep_trajectories : bool
         Return ``z^(i)``, ``e^(i)`` and ``u`` of the run (compressed).
     """
