@@ -78,7 +78,9 @@ _LAZY = {
     "DiscreteController": "quietloop.deploy",
     "controller_from_scenario": "quietloop.deploy",
     "export_c": "quietloop.deploy",
-    "simulate_batch": "quietloop.simulate",
+    "simulate_batch": "quietloop.campaign",
+    "certified_margin": "quietloop.analysis.certified_margins",
+    "point_stability": "quietloop.analysis.certificate",
     "paper": "quietloop.paper",
 }
 
