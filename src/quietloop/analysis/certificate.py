@@ -64,7 +64,6 @@ from ..plant import ParameterBox
 from .exclusion import M_SLACK, decay_bounds, margin_bounds
 from .family import CharacteristicFamily, characteristic_family
 from .quasipoly import controller_polynomials
-from .roots import RootSearchError, spectral_abscissa
 
 __all__ = [
     "Certificate",
@@ -96,22 +95,23 @@ def _slack(value: Any) -> float:
 
 
 def loop_abscissa_at(box: ParameterBox, law: OutputFeedback):
-    """``params -> spectral abscissa`` of the closed loop (certified rightmost roots)."""
+    """``params -> spectral abscissa`` of the closed loop, from the package's one verdict.
+
+    Used to confirm witnesses (:func:`~quietloop.analysis.stability.loop_stability`, with one
+    BLAS thread: small dense eigenproblems only lose from threads).
+    """
 
     def abscissa(params: dict[str, float]) -> float:
         from threadpoolctl import threadpool_limits
+
+        from .stability import loop_stability
 
         try:
             loop = closed_loop(box.plant.with_coefficients(**dict(params)), law)
         except ParameterError:  # e.g. a scaled box reaching k <= 0: no plant to check there
             return math.nan
-        with threadpool_limits(1):  # small dense eigenproblems: threads only add overhead
-            if loop.is_delay_free:
-                return float(np.max(np.linalg.eigvals(loop.A).real))
-            try:
-                return float(spectral_abscissa(loop))
-            except RootSearchError as exc:  # a near-multiple root on the axis: the estimate
-                return float(exc.spectrum.abscissa) if exc.spectrum is not None else math.nan
+        with threadpool_limits(1):
+            return loop_stability(loop).abscissa
 
     return abscissa
 

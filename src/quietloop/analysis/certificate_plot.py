@@ -41,10 +41,11 @@ def value_set(fam: Any, omega: float, m: float = 1.0, beta: float = 0.0) -> np.n
 
 def plot_margin_curve(cert: Any, ax: Any = None, omega: np.ndarray | None = None) -> Any:
     """``m*(omega)`` of a certificate's family, the level 1 and the critical frequency."""
-    import matplotlib.figure
 
-    if ax is None:
-        ax = matplotlib.figure.Figure(figsize=(7, 4)).subplots()
+    if ax is None:  # pyplot, so that a notebook shows it
+        import matplotlib.pyplot as plt
+
+        _, ax = plt.subplots(figsize=(7, 4))
     fam = cert.family
     if omega is None:
         top = family_cutoff(fam, max(min(cert.margin[0], 10.0), 1.0), cert.beta)

@@ -135,10 +135,11 @@ class ParameterMargin:
 
     def plot(self, ax: Any = None) -> Any:
         """Estimate of ``m*`` against the parameter, the level 1 and the bounds; returns the axes."""
-        import matplotlib.figure
 
-        if ax is None:
-            ax = matplotlib.figure.Figure(figsize=(6, 4)).subplots()
+        if ax is None:  # pyplot, so that a notebook shows it
+            import matplotlib.pyplot as plt
+
+            _, ax = plt.subplots(figsize=(6, 4))
         c = np.array(sorted(self.curve))
         ax.semilogx(c[:, 0], c[:, 1], "o", ms=3, label="m* (float estimate)")
         if self.sweep:

@@ -28,12 +28,9 @@ from ..control import OutputFeedback, closed_loop
 from ..errors import ParameterError, invalid
 from ..plant import ParameterBox
 from .progress import progress_bar
-from .roots import spectral_abscissa
+from .stability import STABILITY_TOL, loop_stability
 
-__all__ = ["RobustnessReport", "loop_abscissa", "robust_stability"]
-
-#: abscissa above which a point counts as unstable (1/s); below -this it is stable
-STABILITY_TOL = 1e-9
+__all__ = ["STABILITY_TOL", "RobustnessReport", "loop_abscissa", "robust_stability"]
 
 
 def loop_abscissa(box: ParameterBox, law: OutputFeedback, point: np.ndarray) -> float:
@@ -52,9 +49,7 @@ def loop_abscissa(box: ParameterBox, law: OutputFeedback, point: np.ndarray) -> 
         ``inf`` when the plant itself is invalid there (e.g. R not Hurwitz).
     """
     loop = closed_loop(box.plant_at(np.asarray(point, dtype=float)), law)
-    if loop.is_delay_free:
-        return float(np.max(np.linalg.eigvals(loop.A).real)) if loop.n_states else -np.inf
-    return float(spectral_abscissa(loop))
+    return loop_stability(loop).abscissa  # the package's one verdict and its tolerance
 
 
 @dataclass(frozen=True)

@@ -120,10 +120,20 @@ class BatchResult:
         }
 
     def plot(self, ax: Any = None) -> Any:
-        """Histograms of log10 sup |e^(i)| over the stable plants."""
-        import matplotlib.pyplot as plt
+        """Histograms of log10 sup |e^(i)| over the stable plants.
 
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Axes to draw on (a new figure otherwise).
+
+        Returns
+        -------
+        matplotlib Axes
+        """
         if ax is None:
+            import matplotlib.pyplot as plt
+
             _, ax = plt.subplots(figsize=(7, 4))
         for i in range(self.sup_e.shape[1]):
             vals = self.sup_e[self.stable, i]
