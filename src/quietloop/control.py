@@ -93,6 +93,24 @@ class OutputFeedback:
         """Number of derivatives used, the relative degree it is designed for."""
         return len(self.d)
 
+    def blocks(self) -> list[DelaySystem]:
+        """The controller's blocks: the law's gain, the filter (if any) and the estimator.
+
+        Joined by signal name they map the measurement ``y`` to ``u``; without a
+        filter the estimator reads ``y`` directly.
+
+        Returns
+        -------
+        list of DelaySystem
+        """
+        out = [self.gain_block()]
+        est = self.estimator.system("estimator")
+        if self.filter is not None:
+            out.append(self.filter.system("filter"))
+        else:
+            est = est.with_names(inputs={"yhat": "y"})
+        return [*out, est]
+
     def gain_block(self) -> DelaySystem:
         """The static map ``ybar -> u``."""
         return DelaySystem.gain(-self.alpha * np.asarray(self.d)[None, :],
@@ -145,16 +163,10 @@ def closed_loop(plant: Plant, law: OutputFeedback, name: str = "loop") -> DelayS
     blocks = [
         plant.realization("plant").select(outputs=z),
         DelaySystem.gain([[1.0, 1.0]], inputs=["z0", "w"], outputs=["y"], name="sensor"),
-        law.gain_block(),
         DelaySystem.gain(np.hstack([np.eye(g), -np.eye(g)]), inputs=z + ybar,
                          outputs=[f"e{i}" for i in range(g)], name="error"),
+        *law.blocks(),
     ]
-    est = law.estimator.system("estimator")
-    if law.filter is not None:
-        blocks.append(law.filter.system("filter"))
-    else:
-        est = est.with_names(inputs={"yhat": "y"})
-    blocks.append(est)
     outputs = z + ybar + [f"e{i}" for i in range(g)] + ["u", "y"]
     if law.filter is not None:
         outputs.append("yhat")

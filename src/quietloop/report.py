@@ -59,6 +59,12 @@ def paper_designs() -> dict[str, Scenario]:
             ("proposed_r2", "proposed_r5", "hgo", "lphgo", "lphgo_injected")}
 
 
+def _write_json(data: dict[str, Any], path: str | Path) -> Path:
+    path = Path(path)
+    path.write_text(json.dumps(data, indent=2))
+    return path
+
+
 def _require_box(key: str, scn: Scenario) -> None:
     if scn.box is None:
         raise ParameterError(invalid(f"designs[{key!r}].box", None, "is missing",
@@ -86,10 +92,17 @@ class CertifyReport:
                             for k, c in self.certificates.items()}}
 
     def write_json(self, path: str | Path) -> Path:
-        """Write :meth:`to_dict` as JSON."""
-        path = Path(path)
-        path.write_text(json.dumps(self.to_dict(), indent=2))
-        return path
+        """Write :meth:`to_dict` as JSON.
+
+        Parameters
+        ----------
+        path : str or Path
+
+        Returns
+        -------
+        Path
+        """
+        return _write_json(self.to_dict(), path)
 
     def format(self) -> str:
         """Text report, one block per design."""
@@ -239,10 +252,17 @@ class AnalysisReport:
                 "seconds": self.seconds}
 
     def write_json(self, path: str | Path) -> Path:
-        """Write :meth:`to_dict` as JSON."""
-        path = Path(path)
-        path.write_text(json.dumps(self.to_dict(), indent=2))
-        return path
+        """Write :meth:`to_dict` as JSON.
+
+        Parameters
+        ----------
+        path : str or Path
+
+        Returns
+        -------
+        Path
+        """
+        return _write_json(self.to_dict(), path)
 
     def format(self) -> str:
         """Text report."""

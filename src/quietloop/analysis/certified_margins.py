@@ -48,6 +48,13 @@ def tunable_parameters(law: OutputFeedback) -> list[str]:
     return names
 
 
+def _require_parameter(law: OutputFeedback, parameter: str) -> None:
+    names = tunable_parameters(law)
+    if parameter not in names:
+        raise ParameterError(invalid("parameter", parameter, "is not a parameter of this design",
+                                     f"use one of {names}"))
+
+
 def law_with(law: OutputFeedback, parameter: str, value: float) -> OutputFeedback:
     """The same law with one design parameter changed.
 
@@ -67,10 +74,7 @@ def law_with(law: OutputFeedback, parameter: str, value: float) -> OutputFeedbac
     ParameterError
         If the law has no such parameter.
     """
-    names = tunable_parameters(law)
-    if parameter not in names:
-        raise ParameterError(invalid("parameter", parameter, "is not a parameter of this design",
-                                     f"use one of {names}"))
+    _require_parameter(law, parameter)
     v = float(value)
     if parameter == "alpha":
         return replace(law, alpha=v)
@@ -282,10 +286,7 @@ def certified_margin(box: ParameterBox, law: OutputFeedback, parameter: str, *,
     ParameterError
         If the law has no such parameter.
     """
-    names = tunable_parameters(law)
-    if parameter not in names:
-        raise ParameterError(invalid("parameter", parameter, "is not a parameter of this design",
-                                     f"use one of {names}"))
+    _require_parameter(law, parameter)
     design = _current(law, parameter)
     return largest_certified(lambda v: characteristic_family(box, law_with(law, parameter, v),
                                                              scaling),

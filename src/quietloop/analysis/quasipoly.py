@@ -149,14 +149,7 @@ def controller_system(law: OutputFeedback, outputs: Sequence[str] = ("u",)) -> D
     An estimator that reads ``u`` (input injection) has that loop closed here.
     ``outputs`` may also name the estimates ``ybar0..``.
     """
-    blocks = [law.gain_block()]
-    est = law.estimator.system("estimator")
-    if law.filter is not None:
-        blocks.append(law.filter.system("filter"))
-    else:
-        est = est.with_names(inputs={"yhat": "y"})
-    blocks.append(est)
-    return interconnect(blocks, inputs=["y"], outputs=list(outputs), name="controller")
+    return interconnect(law.blocks(), inputs=["y"], outputs=list(outputs), name="controller")
 
 
 def _adjugate_terms(A: fmpq_mat, r: int) -> list[fmpq_mat]:
