@@ -47,12 +47,16 @@ def main() -> None:
     ap.add_argument("--polish", type=int, default=1, help="polish runs (methods, estimators)")
     ap.add_argument("--est-evaluations", type=int, default=None,
                     help="budget per start for the observers (default: their spec's)")
+    ap.add_argument("--front-method", default="nelder-mead", choices=["nelder-mead", "bfgs"])
     ap.add_argument("--levels", type=float, nargs="+", default=[0.07, 0.078, 0.086, 0.1, 0.12])
     ap.add_argument("--paper-json", default="out/tune.json",
                     help="result of `make tune` to reuse for the delayed differences (if present)")
     ap.add_argument("--skip", nargs="*", default=[], choices=["methods", "estimators", "pareto"])
     args = ap.parse_args()
-    out: dict = {"machine": {"python": platform.python_version(), "processor": platform.processor(),
+    import sys
+
+    out: dict = {"command": "python benchmarks/bench_tune.py " + " ".join(sys.argv[1:]),
+                 "machine": {"python": platform.python_version(), "processor": platform.processor(),
                              "cores": __import__("os").cpu_count()}}
     scn, spec = load_design("tune_paper")
     fixed = replace(spec, free={**spec.free, "filter.r": (args.r, args.r)},
@@ -90,26 +94,53 @@ def main() -> None:
                   f"{res.evaluations} evaluations, {res.cpu_seconds:.0f} s CPU, "
                   f"{time.perf_counter() - t0:.0f} s wall", flush=True)
     if "pareto" not in args.skip:
-        front = pareto_front(scn, replace(fixed, starts=1, polish=0), args.levels, workers=args.workers)
+        front = pareto_front(scn, replace(fixed, starts=1, polish=0, method=args.front_method),
+                             args.levels, workers=args.workers)
         out["pareto"] = front.to_dict()
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        ax = front.plot(label=f"delayed differences, tuned (r = {args.r})")
-        ax.semilogy([0.0859], [35.37], "kx", ms=9, label="printed r = 5 (unstable over Ξ)")
-        ax.set_title("band-worst |w→e3| over 400–600 rad/s against the disturbance bound")
-        ax.legend()
-        ax.figure.savefig(HERE / "tune_pareto.png", dpi=130, bbox_inches="tight")
-        plt.close(ax.figure)
+        out["pareto"]["evaluations_per_level"] = args.evaluations
+        out["pareto"]["method"] = args.front_method
         print("front:", [f"g={g:g}: {o:.4g}{'' if m else ' (not met)'}"
                          for g, o, m in zip(front.levels, front.objectives, front.met, strict=True)])
     path = HERE / "tune_results.json"
-    old = json.loads(path.read_text()) if path.exists() else {}
+    old = json.loads(path.read_text()) if path.exists() and args.skip else {}
     old.update(out)
     path.write_text(json.dumps(old, indent=2, default=float))
     print(f"written {path}")
+    if "pareto" in old:
+        print(f"figure: {plot_front(old)}")
+
+
+def plot_front(res: dict) -> Path:
+    """The front, with the full `make tune` design and the tuned observers at g = 0.086."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fr = res["pareto"]
+    _, ax = plt.subplots(figsize=(7, 4.2))
+    ok = [i for i, m in enumerate(fr["met"]) if m]
+    ax.semilogy([fr["levels"][i] for i in ok], [fr["objectives"][i] for i in ok], "o-",
+                label=f"delayed differences, r = 8, {fr.get('evaluations_per_level', '?')} "
+                f"evaluations per level ({fr.get('method', 'nelder-mead')})")
+    marks = {"tune_paper": ("s", "delayed differences, `make tune` (4,000 evaluations)"),
+             "tune_lphgo": ("^", "low-power HGO (44) + k·u, tuned"),
+             "tune_hgo": ("v", "high-gain observer (43), tuned: not met")}
+    for name, (mk, text) in marks.items():
+        e = res.get("estimators", {}).get(name)
+        if e is not None:
+            ax.semilogy([0.086], [e["objective"]], mk, ms=8, mfc="none" if e["status"] != "met" else None,
+                        label=f"{text} ({e['objective']:.3g})")
+    ax.semilogy([0.0859], [35.37], "kx", ms=9, label="printed r = 5 (unstable over Ξ)")
+    ax.set_xlabel("disturbance bound g on |f→z(j·1)| (z per unit f)")
+    ax.set_ylabel("band-worst |w→e3| over 400–600 rad/s")
+    ax.set_title("certified designs: noise gain against the disturbance bound")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    out = HERE / "tune_pareto.png"
+    ax.figure.savefig(out, dpi=130, bbox_inches="tight")
+    plt.close(ax.figure)
+    return out
 
 
 if __name__ == "__main__":
