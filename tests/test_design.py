@@ -203,8 +203,11 @@ def test_stand_in_agrees_with_the_certificate_float_margin():
         real = robust_stability_margin(scn.box, scn.law, 0.05, rigorous=False, decay_rate=False,
                                        witness_roots=False)
         ours = sc.robust_stability_margin(scn.box, scn.law, 0.05)
-        # two float sweeps with local refinement of the same minimum: they agree to ~1e-7
-        assert ours.margin[0] == pytest.approx(real.margin[0], rel=1e-5)
+        # the certificate brackets m* (its float lower bound sits a certified gap below the
+        # estimate); the stand-in's refined float minimum must fall inside, to 1e-6 relative
+        lo, hi = real.margin
+        assert lo * (1 - 1e-6) <= ours.margin[0] <= hi * (1 + 1e-6)
+        assert hi - lo <= 2e-3 * hi  # and the bracket is tight enough for this to mean something
 
 
 def test_cli_tune_writes_a_loadable_scenario(tmp_path):
