@@ -242,6 +242,8 @@ decay_rate = 0.5
     tuned = load_scenario(tmp_path / "tiny_tuned.toml")
     assert tuned.law.filter.mu == pytest.approx(data["tuned"]["law"]["filter"]["mu"], rel=1e-15)
     assert (tmp_path / "tiny_tuned_convergence.png").exists()
+    lim = data["certified_limits"]["tuned"]
+    assert lim["mu"]["lower"] >= data["tuned"]["law"]["filter"]["mu"] or data["status"] != "met"
     # ready for simulate: h was kept on a grid the simulator can align with its delays
     assert main(["simulate", str(tmp_path / "tiny_tuned.toml"), "--t-final", "1"]) in (0, 1)
     bad = tmp_path / "bad.toml"

@@ -61,6 +61,15 @@ def cmd_tune(args: argparse.Namespace) -> int:
     res = tune(scenario, spec, seed=args.seed, method=args.method, workers=args.workers,
                progress=not args.quiet)
     print(res.format())
+    from .report import certified_limits
+
+    limits = {"start": certified_limits(scenario, scenario.law),
+              "tuned": certified_limits(scenario, res.tuned.law)}
+    for which in ("start", "tuned"):
+        for p, m in limits[which].items():
+            if "error" not in m:
+                print(f"  {which}: largest certified {p} = {m['lower']:.5g} (design {m['design']:.5g}; "
+                      f"a witness is unstable at {m['upper']:.5g})")
     out = Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -78,7 +87,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
     plt.close(ax.figure)
     print(f"figure: {png}")
     if args.json:
-        Path(args.json).write_text(json.dumps(res.to_dict(), indent=2, default=float))
+        Path(args.json).write_text(json.dumps({**res.to_dict(), "certified_limits": limits},
+                                              indent=2, default=float))
         print(f"numbers written to {args.json}")
     print(f"done in {time.perf_counter() - start:.1f} s", file=sys.stderr)
     return 0 if res.status == "met" else 1

@@ -12,7 +12,7 @@ from ..scenario import Scenario
 from .objective import resolve_certifier
 from .spec import DesignSpec
 
-__all__ = ["design_report"]
+__all__ = ["certified_limits", "design_report"]
 
 
 def design_report(scenario: Scenario, law: OutputFeedback, spec: DesignSpec,
@@ -59,4 +59,37 @@ def design_report(scenario: Scenario, law: OutputFeedback, spec: DesignSpec,
         else:
             g = worst_case_band(loop, (lo, hi), "f", "z0").gain_worst["z0"]
         out["disturbance"] = float(g) if math.isfinite(g) else None
+    return out
+
+
+def certified_limits(scenario: Scenario, law: OutputFeedback) -> dict[str, Any]:
+    """Largest certified ``h`` and ``mu`` of a design, the others fixed (rigorous).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Supplies the box.
+    law : OutputFeedback
+        The design.
+
+    Returns
+    -------
+    dict
+        ``{"h": {...}, "mu": {...}}`` for the parameters the law has, each with
+        ``design``, ``lower`` (proved robustly stable over the box) and ``upper`` (a
+        witness is unstable), from :func:`quietloop.analysis.certified_margins.certified_margin`.
+    """
+    from ..analysis.certified_margins import certified_margin, tunable_parameters
+
+    out: dict[str, Any] = {}
+    for p in ("h", "mu"):
+        if p not in tunable_parameters(law):
+            continue
+        try:
+            m = certified_margin(scenario.box, law, p)
+        except QuietloopError as exc:
+            out[p] = {"error": str(exc)}
+            continue
+        out[p] = {"design": m.design_value, "lower": m.lower, "upper": m.upper,
+                  "certified": m.certified}
     return out
