@@ -64,6 +64,7 @@ from ..plant import ParameterBox
 from .exclusion import M_SLACK, decay_bounds, margin_bounds
 from .family import CharacteristicFamily, characteristic_family
 from .quasipoly import controller_polynomials
+from .worst_gain import worst_case_gain  # part of the certifier API the tuner uses
 
 __all__ = [
     "Certificate",
@@ -72,6 +73,7 @@ __all__ = [
     "point_stability",
     "robust_decay_rate",
     "robust_stability_margin",
+    "worst_case_gain",
 ]
 
 

@@ -264,7 +264,7 @@ def worst_case_gain(box: ParameterBox, law: OutputFeedback, output: str, input: 
         ``z<i>``, ``e<i>`` or ``u``.
     input : {"w", "f"}
     band : (float, float)
-        rad/s, ``0 < lo < hi``; a single frequency is ``(w, w)``... give a tiny band.
+        rad/s, ``0 < lo < hi``; ``(w, w)`` asks for the single frequency ``w``.
     points : int
         Log grid size (a linear grid dense against the delays' phase is added).
     tol : float
@@ -274,6 +274,18 @@ def worst_case_gain(box: ParameterBox, law: OutputFeedback, output: str, input: 
     -------
     WorstCaseGain
     """
+    try:
+        single = float(band[0]) == float(band[1]) and float(band[0]) > 0
+    except (TypeError, ValueError, IndexError):
+        single = False
+    if single:  # one frequency: the exact worst case over the box there
+        w = float(band[0])
+        q = _pieces(box, law, output, input, np.array([w]))
+        worst, where = _worst(q)
+        nominal = float(np.abs((q.A + q.B * q.Qref) / (q.C + q.D * q.Qref))[0])
+        return WorstCaseGain(output=output, input=input, band=(w, w), gain=float(worst[0]),
+                             omega=w, params=_params_at(box, w, complex(where[0])),
+                             nominal_gain=nominal)
     lo, hi = check_band(band)
     grid = _band_grid(law, lo, hi, points)
     p = _pieces(box, law, output, input, grid)
