@@ -326,3 +326,13 @@ def test_shipped_tuned_design_simulates_to_its_band_worst_gain():
     # fast ones are gone by 50 s: measured agreement 3e-8; 1e-5 leaves room for the
     # simulator's step error and a residual transient
     assert res.sup("e3", 50.0) == pytest.approx(wc.gain_worst["e3"], rel=1e-5)
+
+
+def test_over_the_box_uses_the_exact_worst_case_gain(tiny):
+    import quietloop.analysis.certificate as certificate
+
+    spec = spec_of(tiny, objective={"outputs": {"e1": 1.0}, "over": "box"})
+    e = Evaluator(tiny, spec, certificate).evaluate(tiny.law)
+    ref = certificate.worst_case_gain(tiny.box, tiny.law, "e1", "w", spec.band).gain
+    nominal = Evaluator(tiny, spec_of(tiny), CERT).evaluate(tiny.law).objective
+    assert e.objective == pytest.approx(ref, rel=1e-9) and e.objective >= nominal * (1 - 1e-9)
