@@ -58,9 +58,9 @@ def default_step(system: DelaySystem, t_final: float) -> float:
     signals, used only when there are delays and never below
     ``tau_min / 1000``), rounded down to divide every delay.  It is chosen
     for the default quintic interpolation: on the paper's Fig. 1 loop it
-    gives dt = 2.1e-4 s and a measured ``max |z - z_ref|`` of 9e-10 over
-    [0, 20] s (the reference's own accuracy), on Table 1's r = 2 loop 2.9e-9 (``tests/test_simulate.py``
-    checks both against an independent solver).  The interpolation error
+    gives dt = 2.1e-4 s and a measured ``max |z - z_ref|`` of 4.2e-10 over
+    [0, 20] s against JiTCDDE at rtol 1e-11, on Table 1's r = 2 loop 1.7e-9
+    (``tests/test_simulate.py`` pins both against stored references).  The interpolation error
     falls as O(dt^6) (O(dt^4) with ``interpolation="cubic"``).
 
     Parameters
