@@ -19,7 +19,6 @@ Regenerate it whenever ``default_step`` or a scenario in ``quietloop.paper`` cha
 from __future__ import annotations
 
 import hashlib
-import json
 import sys
 import time
 from pathlib import Path
@@ -56,8 +55,21 @@ def symbolic(signal):
 
 
 def fingerprint(scn) -> str:
-    """Hash of the scenario's description: a changed scenario makes the stored file stale."""
-    return hashlib.sha256(json.dumps(scn.describe(), sort_keys=True).encode()).hexdigest()[:16]
+    """Hash of what the reference solved: a changed scenario makes the stored file stale.
+
+    The numbers, not a description: the loop's matrices and delays, the initial state, the
+    default step and the inputs sampled at fixed times (a new file format leaves it unchanged).
+    """
+    loop = scn.loop()
+    h = hashlib.sha256()
+    for m in ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21", "D22", "tau"):
+        h.update(np.ascontiguousarray(getattr(loop, m), dtype=float).tobytes())
+    h.update(np.ascontiguousarray(scn.initial_state(loop), dtype=float).tobytes())
+    h.update(np.float64(default_step(loop, T_FINAL)).tobytes())
+    t = np.linspace(0.0, T_FINAL, 64)
+    for k in ("w", "f"):
+        h.update(np.ascontiguousarray(getattr(scn, k)(t), dtype=float).tobytes())
+    return h.hexdigest()[:16]
 
 
 def reference_times(loop) -> tuple[float, np.ndarray]:

@@ -65,7 +65,13 @@ class StabilityVerdict:
 
     @property
     def unstable(self) -> bool:
-        """True when a root is certified to lie right of ``+STABILITY_TOL``."""
+        """True when a root is certified to lie right of the axis.
+
+        Spectral verdicts: the certified abscissa exceeds ``+STABILITY_TOL``; argument-principle
+        verdicts: a certified nonzero count of roots with ``Re > 0``.
+        """
+        if self.method == "argument principle":
+            return self.certified and not self.stable
         return self.certified and self.abscissa > STABILITY_TOL
 
     def to_dict(self) -> dict[str, Any]:

@@ -58,13 +58,15 @@ def grid_bytes(t_final: float, step: float, tau_max: float, n: int, m: int, q: i
     float
         An estimate from above: per grid point the time, inputs, input forcing, states
         (every point saved), delayed and delay-channel signals, outputs and the piece bounds,
-        with room for the copies made while forming the result; per history point the time,
+        the split path's forced response and remainder, with room for the copies made while
+        forming the result; per history point the time,
         the values and one temporary copy.  ``tests/test_grid.py`` checks it against the
         measured peak.
     """
     points = t_final / step + 2.0
     history = (tau_max / step + nodes) if q else float(nodes)
-    return 8.0 * (points * (8 + m + 3 * n + 4 * q + 2 * p) + history * (1 + 2 * q))
+    # the split path adds the forced response on the grid and the remainder's outputs
+    return 8.0 * (points * (12 + 2 * m + 4 * n + 5 * q + 3 * p) + history * (1 + 2 * q))
 
 
 def require_grid_fits(system, t_final: float, step: float, nodes: int) -> None:
