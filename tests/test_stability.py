@@ -38,8 +38,12 @@ def test_paper_corner_is_unstable():
     scn = paper.table1_scenario("proposed_r5")
     # +0.0677 1/s at the K2 corner (tests/test_robust.py, checked there against a 60 s run)
     (corner,) = points_stability(scn.box, scn.law, [[-1.0, -2.0, 3.0, 1.0]])
-    assert corner.unstable and corner.abscissa == pytest.approx(0.0677, abs=1e-3)
-    assert "unstable" in corner.message
+    # by default the argument principle decides: one complex pair right of the axis
+    assert corner.unstable and corner.method == "argument principle"
+    assert "unstable: 2 root(s)" in corner.message
+    (roots,) = points_stability(scn.box, scn.law, [[-1.0, -2.0, 3.0, 1.0]], verdict=loop_stability)
+    assert roots.unstable and roots.abscissa == pytest.approx(0.0677, abs=1e-3)
+    assert "unstable" in roots.message
 
 
 def test_bad_argument_names_the_parameter():
