@@ -9,7 +9,7 @@ r = 2 and r = 5, observer (43), (44) as printed and with input injection):
 * the exact verdict for the ideal loop F = Q + alpha k R D (Kharitonov);
 * certified margins in h and mu (largest values with a proof of m* > 1);
 * the rightmost characteristic roots at the nominal plant;
-* the worst |w -> e^(i)| over a noise band at the nominal plant and over the
+* the worst ``|w -> e^(i)|`` over a noise band at the nominal plant and over the
   whole box (exact), and the figures.
 
 Only where the certificate cannot be formed (a controller outside its
@@ -298,7 +298,7 @@ class AnalysisReport:
         return "\n".join(lines)
 
     def frequency_figure(self) -> Any:
-        """|w -> e^(i)(j omega)|, one panel per i, all designs, paper noise frequencies marked."""
+        """``|w -> e^(i)(j omega)|``, one panel per i, all designs, paper noise frequencies marked."""
         import matplotlib.figure
 
         g = next(iter(self.responses.values()))[1].shape[1]
@@ -373,7 +373,7 @@ def analyze(
     designs : dict of str to Scenario, optional
         Each scenario's ``box`` is the uncertainty set; its plant the nominal point.
     band : (float, float)
-        Noise band in rad/s for the worst case |w -> e^(i)|.
+        Noise band in rad/s for the worst case ``|w -> e^(i)|``.
     margins : bool
         Compute the certified h and mu margins.
     samples, seed : int

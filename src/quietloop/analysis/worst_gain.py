@@ -1,4 +1,4 @@
-"""Exact worst-case gains over the box: max over q of |H(j omega)|, per frequency and over a band.
+"""Exact worst-case gains over the box: max over q of ``|H(j omega)|``, per frequency and over a band.
 
 With ``u = K y``, ``K = N / a`` (the controller, :mod:`~quietloop.analysis.quasipoly`),
 ``chi = Q a - k R N`` and ``M_i`` the controller's ``y -> ybar_i``, every closed-loop

@@ -5,8 +5,8 @@ worker.  Each plant runs on the simulator's split path where it applies (the
 forced response of the tone inputs taken out exactly, the remainder on a
 coarse step after the first delay intervals; see
 :mod:`quietloop.simulate.split`), else on the direct path with the inputs'
-samples shared.  Only summaries are kept (stable or not, sup |z^(i)|,
-sup |e^(i)| and sup |u| over the late window, growth rate when unstable)
+samples shared.  Only summaries are kept (stable or not, sup ``|z^(i)|``,
+sup ``|e^(i)|`` and sup ``|u|`` over the late window, growth rate when unstable)
 unless ``keep_states`` asks for the saved states too.
 
 The stability verdict per plant comes from one function,
@@ -66,9 +66,9 @@ class BatchResult:
     stable : ndarray of bool, shape (P,)
         The verdict named by ``verdict`` (and the run finished).
     sup_z, sup_e : ndarray, shape (P, g)
-        sup |z^(i)| and sup |e^(i)| over ``late_window`` (NaN when unstable).
+        sup ``|z^(i)|`` and sup ``|e^(i)|`` over ``late_window`` (NaN when unstable).
     growth_rate : ndarray, shape (P,)
-        Growth rate of max |x| (1/s) for unstable plants, NaN otherwise.
+        Growth rate of max ``|x|`` (1/s) for unstable plants, NaN otherwise.
     t_end : ndarray, shape (P,)
     abscissa : ndarray, shape (P,)
         Spectral abscissa (1/s) of each loop with ``verdict="roots"``, else NaN.
@@ -82,7 +82,7 @@ class BatchResult:
     path : ndarray of str, shape (P,)
         ``"split"`` or ``"direct"`` per plant.
     sup_u : ndarray, shape (P,)
-        sup |u| over the late window (NaN when unstable).
+        sup ``|u|`` over the late window (NaN when unstable).
     envelope_stable : ndarray of bool, shape (P,)
         The envelope test's own verdict, kept beside a certified one.
     """
@@ -120,7 +120,7 @@ class BatchResult:
         }
 
     def plot(self, ax: Any = None) -> Any:
-        """Histograms of log10 sup |e^(i)| over the stable plants.
+        """Histograms of log10 sup ``|e^(i)|`` over the stable plants.
 
         Parameters
         ----------
@@ -412,7 +412,7 @@ def simulate_batch(
     chunk : int
         Plants per task.
     threshold : float
-        Divergence threshold on max |x_i|.
+        Divergence threshold on max ``|x_i|``.
     save_every : int
         Stride of the saved states used for the summaries.
     keep_states : bool
