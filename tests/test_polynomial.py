@@ -17,7 +17,7 @@ import pytest
 
 from quietloop import ParameterError, paper
 from quietloop.analysis.polynomial import (
-    PolynomialVerdict,
+    IdealLoopResult,
     ideal_loop_robustness,
     kharitonov_polynomials,
     routh_hurwitz,
@@ -52,7 +52,7 @@ def f_rows(box: ParameterBox, law: OutputFeedback, points: np.ndarray) -> np.nda
     return np.array(rows)
 
 
-def witness_point(box: ParameterBox, verdict: PolynomialVerdict) -> np.ndarray:
+def witness_point(box: ParameterBox, verdict: IdealLoopResult) -> np.ndarray:
     assert verdict.witness is not None
     assert set(verdict.witness) == set(box.names)
     assert box.contains(verdict.witness, tol=1e-12)

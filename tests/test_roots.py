@@ -16,7 +16,7 @@ import pytest
 from scipy.special import lambertw
 
 from quietloop import DelayStructureError, DelaySystem, ParameterError, QuietloopError, paper
-from quietloop.analysis import RootSearchError, Spectrum, rightmost_roots, spectral_abscissa
+from quietloop.analysis import RootSearchError, RootsResult, rightmost_roots, spectral_abscissa
 from quietloop.analysis.roots import _refine_all, delay_matrices, generator_matrix
 from quietloop.simulate import simulate
 
@@ -215,7 +215,7 @@ def test_ten_roots_of_paper_loop_cannot_be_certified():
         rightmost_roots(loop, k=10)
     assert "largest backward error" in str(info.value)
     partial = info.value.spectrum
-    assert isinstance(partial, Spectrum) and partial.certified and not partial.complete
+    assert isinstance(partial, RootsResult) and partial.certified and not partial.complete
     assert np.all(partial.converged)  # the roots found are roots; only completeness is missing
 
 

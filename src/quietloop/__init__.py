@@ -27,14 +27,16 @@ from typing import Any
 from ._version import __version__
 from .analysis import (
     RootSearchError,
-    Spectrum,
-    StabilityVerdict,
+    RootsResult,
+    StabilityResult,
     condition4_lhs,
     loop_stability,
     points_stability,
     rightmost_roots,
     spectral_abscissa,
 )
+from .analysis import Spectrum as Spectrum  # the former name of RootsResult
+from .analysis import StabilityVerdict as StabilityVerdict  # the former name of StabilityResult
 from .analysis.frequency import frequency_response, steady_state_amplitude, worst_case_band
 from .analysis.polynomial import ideal_loop_robustness
 from .config import dump_scenario_toml, load_scenario, packaged_scenario
@@ -71,7 +73,8 @@ _LAZY = {
     "robust_stability_margin": "quietloop.analysis.certificate",
     "robust_decay_rate": "quietloop.analysis.certificate",
     "worst_case_gain": "quietloop.analysis.worst_gain",
-    "Certificate": "quietloop.analysis.certificate",
+    "CertificateResult": "quietloop.analysis.certificate",
+    "Certificate": "quietloop.analysis.certificate",  # the former name of CertificateResult
     "tune": "quietloop.design",
     "robust_stability": "quietloop.analysis.robust",
     "design_margin": "quietloop.analysis.margins",
@@ -131,6 +134,7 @@ __all__ = [
     "Plant",
     "QuietloopError",
     "RootSearchError",
+    "RootsResult",
     "RunSummary",
     "SampledSignal",
     "Scenario",
@@ -139,8 +143,7 @@ __all__ = [
     "Signal",
     "SimulationResult",
     "Sinusoids",
-    "Spectrum",
-    "StabilityVerdict",
+    "StabilityResult",
     "Status",
     "Zero",
     "__version__",

@@ -28,17 +28,17 @@ from typing import Any
 
 import numpy as np
 
-from .analysis.certificate import Certificate, robust_stability_margin
+from .analysis.certificate import CertificateResult, robust_stability_margin
 from .analysis.certificate_plot import plot_margin_curve, value_set
 from .analysis.certified_margins import (
-    ParameterMargin,
+    MarginResult,
     certified_margin,
     margin_sweep,
     tunable_parameters,
 )
 from .analysis.frequency import check_band, frequency_response, worst_case_band
-from .analysis.polynomial import PolynomialVerdict, ideal_loop_robustness
-from .analysis.robust import RobustnessReport, robust_stability
+from .analysis.polynomial import IdealLoopResult, ideal_loop_robustness
+from .analysis.robust import RobustSearchResult, robust_stability
 from .analysis.roots import rightmost_roots
 from .analysis.worst_gain import worst_case_gain
 from .errors import DelayStructureError, ParameterError, invalid
@@ -71,7 +71,7 @@ def _require_box(key: str, scn: Scenario) -> None:
                                      "give the scenario a box (the uncertainty set)"))
 
 
-def _certificate(scn: Scenario) -> tuple[Certificate | None, str]:
+def _certificate(scn: Scenario) -> tuple[CertificateResult | None, str]:
     try:
         return robust_stability_margin(scn.box, scn.law), ""
     except DelayStructureError as exc:
@@ -83,7 +83,7 @@ def _certificate(scn: Scenario) -> tuple[Certificate | None, str]:
 class CertifyReport:
     """Certificates of several designs."""
 
-    certificates: dict[str, Certificate]
+    certificates: dict[str, CertificateResult]
     labels: dict[str, str]
 
     def to_dict(self) -> dict[str, Any]:
@@ -195,11 +195,11 @@ class DesignAnalysis:
     label: str
     nominal_rightmost: list[list[float]]
     nominal_abscissa: float
-    certificate: Certificate | None
-    search: RobustnessReport | None
-    kharitonov: PolynomialVerdict
-    h_margin: ParameterMargin | None
-    mu_margin: ParameterMargin | None
+    certificate: CertificateResult | None
+    search: RobustSearchResult | None
+    kharitonov: IdealLoopResult
+    h_margin: MarginResult | None
+    mu_margin: MarginResult | None
     band: tuple[float, float]
     band_worst: list[float]
     band_worst_omega: list[float]
@@ -343,7 +343,7 @@ class AnalysisReport:
         return fig
 
 
-def _with_sweep(m: ParameterMargin, scn: Scenario, progress: bool) -> ParameterMargin:
+def _with_sweep(m: MarginResult, scn: Scenario, progress: bool) -> MarginResult:
     """Add m* and beta* from a quarter to twice the design value (for the figure)."""
     values = np.geomspace(m.design_value / 4, 2 * m.design_value, 7)
     return replace(m, sweep=margin_sweep(scn.box, scn.law, m.parameter, values,

@@ -39,14 +39,14 @@ from ..plant import ParameterBox
 from .exclusion import family_cutoff
 from .family import CharacteristicFamily, characteristic_family
 
-__all__ = ["PointVerdicts", "certified_points"]
+__all__ = ["PointStabilityResult", "certified_points"]
 
 #: generous bound on the relative rounding of one evaluation (unit roundoff times a term count)
 _EPS = 2.0**-53
 
 
 @dataclass(frozen=True)
-class PointVerdicts:
+class PointStabilityResult:
     """Outcome of :func:`certified_points`.
 
     Attributes
@@ -109,7 +109,7 @@ def _passes(val, dval, bound2, err, derr, h):
 
 def certified_points(box: ParameterBox, law: OutputFeedback, points: Any, *,
                      grid_points: int = 1500, max_splits: int = 6,
-                     family: CharacteristicFamily | None = None) -> PointVerdicts:
+                     family: CharacteristicFamily | None = None) -> PointStabilityResult:
     """Certified stability of the closed loop at each point of the box (argument principle).
 
     Parameters
@@ -128,7 +128,7 @@ def certified_points(box: ParameterBox, law: OutputFeedback, points: Any, *,
 
     Returns
     -------
-    PointVerdicts
+    PointStabilityResult
     """
     from .exclusion import _grid
 
@@ -137,7 +137,7 @@ def certified_points(box: ParameterBox, law: OutputFeedback, points: Any, *,
     P = pts.shape[0]
     if not fam.affine:  # a k-and-r family: leave every point to the roots
         nan = np.full(P, np.nan)
-        return PointVerdicts(np.zeros(P, bool), np.zeros(P, bool), nan)
+        return PointStabilityResult(np.zeros(P, bool), np.zeros(P, bool), nan)
     names = list(box.names)
     ref = np.array([fam.reference[n] for n in fam.names])
     delta = pts[:, [names.index(n) for n in fam.names]] - ref  # (P, p)
@@ -174,7 +174,7 @@ def certified_points(box: ParameterBox, law: OutputFeedback, points: Any, *,
     near = np.abs(Z - np.round(Z)) < 0.25
     certified = decided & near
     zeros = np.where(certified, np.round(Z), np.nan)
-    return PointVerdicts(stable=certified & (np.round(Z) == 0), certified=certified, zeros=zeros)
+    return PointStabilityResult(stable=certified & (np.round(Z) == 0), certified=certified, zeros=zeros)
 
 
 def _split(fam: CharacteristicFamily, delta: np.ndarray, absd: np.ndarray, a: float, b: float,
@@ -196,3 +196,7 @@ def _split(fam: CharacteristicFamily, delta: np.ndarray, absd: np.ndarray, a: fl
         else:
             return None
     return total
+
+
+#: the former name of :class:`PointStabilityResult`, kept so that existing code runs
+PointVerdicts = PointStabilityResult

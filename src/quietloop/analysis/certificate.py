@@ -67,8 +67,8 @@ from .quasipoly import controller_polynomials
 from .worst_gain import worst_case_gain  # part of the certifier API the tuner uses
 
 __all__ = [
-    "Certificate",
-    "DecayRate",
+    "CertificateResult",
+    "DecayRateResult",
     "certify_family",
     "point_stability",
     "robust_decay_rate",
@@ -127,7 +127,7 @@ def slowest_controller_pole(law: OutputFeedback) -> float:
 
 
 @dataclass(frozen=True)
-class DecayRate:
+class DecayRateResult:
     """Certified bounds on ``beta* = -(worst spectral abscissa over the box)``, 1/s.
 
     Attributes
@@ -155,7 +155,7 @@ class DecayRate:
 
 
 @dataclass(frozen=True)
-class Certificate:
+class CertificateResult:
     """Result of :func:`robust_stability_margin`.
 
     Attributes
@@ -170,7 +170,7 @@ class Certificate:
         Frequency (rad/s) where the value set first reaches 0.
     witness : dict or None
         ``{"params": {name: value}, "abscissa": float}`` at the upper bound.
-    decay_rate : DecayRate or None
+    decay_rate : DecayRateResult or None
         Certified bounds on ``beta*`` (when requested).
     omega_cutoff : float
         ``Omega`` of the module docstring, rad/s.
@@ -193,7 +193,7 @@ class Certificate:
     margin: tuple[float, float]
     critical_omega: float
     witness: dict | None
-    decay_rate: DecayRate | None
+    decay_rate: DecayRateResult | None
     omega_cutoff: float
     intervals: int
     seconds: float
@@ -245,8 +245,8 @@ class Certificate:
 
 def certify_family(fam: CharacteristicFamily, beta: float = 0.0, *, rigorous: bool = True,
                    decay_rate: bool = True, slack: float = M_SLACK, abscissa: Any = None,
-                   beta_limit: float = math.inf, scaling: str = "nominal") -> Certificate:
-    """Certificate of any :class:`CharacteristicFamily` (see :func:`robust_stability_margin`).
+                   beta_limit: float = math.inf, scaling: str = "nominal") -> CertificateResult:
+    """CertificateResult of any :class:`CharacteristicFamily` (see :func:`robust_stability_margin`).
 
     Parameters
     ----------
@@ -269,7 +269,7 @@ def certify_family(fam: CharacteristicFamily, beta: float = 0.0, *, rigorous: bo
 
     Returns
     -------
-    Certificate
+    CertificateResult
     """
     start = time.perf_counter()
     beta = _finite("beta", beta, "give a finite decay rate in 1/s (0 for plain stability)")
@@ -279,7 +279,7 @@ def certify_family(fam: CharacteristicFamily, beta: float = 0.0, *, rigorous: bo
     if decay_rate:
         d = decay_bounds(fam, limit=beta_limit, rigorous=rigorous, tol=max(1e-10, 0.1 * slack),
                          slack=slack, abscissa=abscissa)
-        dec = DecayRate(d["lower"], d["upper"], d["witness"], d["certified"], d["reason"])
+        dec = DecayRateResult(d["lower"], d["upper"], d["witness"], d["certified"], d["reason"])
     lo, hi, reason, wit = core["lower"], core["upper"], core["reason"], core["witness"]
     confirmed = wit is not None and (wit.get("abscissa") is None or wit["abscissa"] >= -beta - 1e-9)
     if not rigorous:
@@ -294,7 +294,7 @@ def certify_family(fam: CharacteristicFamily, beta: float = 0.0, *, rigorous: bo
         if not reason:
             reason = ("the margin's bounds straddle 1" if hi >= 1.0 > lo else
                       "the witness's roots did not confirm an unstable member")
-    return Certificate(
+    return CertificateResult(
         verdict=verdict, margin=(float(lo), float(hi)), critical_omega=float(core["omega_c"]),
         witness=wit, decay_rate=dec, omega_cutoff=float(core["omega_cut"]),
         intervals=int(core["intervals"]), seconds=time.perf_counter() - start,
@@ -306,7 +306,7 @@ def certify_family(fam: CharacteristicFamily, beta: float = 0.0, *, rigorous: bo
 def robust_stability_margin(box: ParameterBox, law: OutputFeedback, beta: float = 0.0,
                             scaling: str = "nominal", *, rigorous: bool = True,
                             decay_rate: bool = True, witness_roots: bool = True,
-                            slack: float = M_SLACK) -> Certificate:
+                            slack: float = M_SLACK) -> CertificateResult:
     """Certified stability margin of the closed loop over the box.
 
     Parameters
@@ -334,7 +334,7 @@ def robust_stability_margin(box: ParameterBox, law: OutputFeedback, beta: float 
 
     Returns
     -------
-    Certificate
+    CertificateResult
 
     Raises
     ------
@@ -361,7 +361,7 @@ def robust_stability_margin(box: ParameterBox, law: OutputFeedback, beta: float 
 
 def robust_decay_rate(box: ParameterBox, law: OutputFeedback, *, scaling: str = "nominal",
                       rigorous: bool = True, witness_roots: bool = True,
-                      tol: float = 1e-4) -> DecayRate:
+                      tol: float = 1e-4) -> DecayRateResult:
     """Certified bounds on ``beta*``: every root of every member has ``Re < -beta*``.
 
     Parameters
@@ -378,13 +378,13 @@ def robust_decay_rate(box: ParameterBox, law: OutputFeedback, *, scaling: str = 
 
     Returns
     -------
-    DecayRate
+    DecayRateResult
     """
     fam = characteristic_family(box, law, scaling)
     tol = _finite("tol", tol, "use e.g. 1e-4")
     d = decay_bounds(fam, limit=slowest_controller_pole(law), rigorous=rigorous, tol=tol,
                      abscissa=loop_abscissa_at(box, law) if witness_roots else None)
-    return DecayRate(d["lower"], d["upper"], d["witness"], d["certified"], d["reason"])
+    return DecayRateResult(d["lower"], d["upper"], d["witness"], d["certified"], d["reason"])
 
 
 def point_stability(box: ParameterBox, law: OutputFeedback, points: Any) -> np.ndarray:
@@ -409,3 +409,11 @@ def point_stability(box: ParameterBox, law: OutputFeedback, points: Any) -> np.n
     from .stability import points_stability
 
     return np.array([v.stable for v in points_stability(box, law, points)], dtype=bool)
+
+
+#: the former name of :class:`CertificateResult`, kept so that existing code runs
+Certificate = CertificateResult
+
+
+#: the former name of :class:`DecayRateResult`, kept so that existing code runs
+DecayRate = DecayRateResult

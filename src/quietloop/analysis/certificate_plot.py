@@ -78,7 +78,7 @@ def plot_certificate(cert: Any, title: str = "", fig: Any = None) -> Any:
 
     Parameters
     ----------
-    cert : Certificate
+    cert : CertificateResult
     title : str
     fig : matplotlib Figure, optional
 

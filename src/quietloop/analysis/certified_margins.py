@@ -32,7 +32,7 @@ from ..plant import ParameterBox
 from .exclusion import decay_bounds, margin_bounds, prove
 from .family import CharacteristicFamily, characteristic_family
 
-__all__ = ["ParameterMargin", "certified_margin", "largest_certified", "law_with",
+__all__ = ["MarginResult", "certified_margin", "largest_certified", "law_with",
            "margin_sweep", "tunable_parameters"]
 
 
@@ -89,7 +89,7 @@ def law_with(law: OutputFeedback, parameter: str, value: float) -> OutputFeedbac
 
 
 @dataclass(frozen=True)
-class ParameterMargin:
+class MarginResult:
     """Largest value of a design parameter for which the whole box stays stable.
 
     Attributes
@@ -179,7 +179,7 @@ def _estimate(fam: CharacteristicFamily) -> tuple[float, dict]:
 def largest_certified(build: Callable[[float], CharacteristicFamily], design: float, *,
                       parameter: str = "value", limit: float | None = None,
                       floor: float | None = None, growth: float = 1.5, rtol: float = 1e-4,
-                      slack: float = 1e-3, rigorous: bool = True) -> ParameterMargin:
+                      slack: float = 1e-3, rigorous: bool = True) -> MarginResult:
     """Largest parameter value with a certified ``m* > 1``, for any family builder.
 
     Parameters
@@ -203,7 +203,7 @@ def largest_certified(build: Callable[[float], CharacteristicFamily], design: fl
 
     Returns
     -------
-    ParameterMargin
+    MarginResult
     """
     start = time.perf_counter()
     limit = design * 1e3 if limit is None else limit
@@ -255,14 +255,14 @@ def largest_certified(build: Callable[[float], CharacteristicFamily], design: fl
     if math.isfinite(upper):
         core = margin_bounds(build(upper), 0.0, rigorous=False, slack=slack)
         witness = core["witness"]
-    return ParameterMargin(parameter=parameter, design_value=design, lower=lower, upper=upper,
+    return MarginResult(parameter=parameter, design_value=design, lower=lower, upper=upper,
                            certified=certified, limit=limit, curve=sorted(curve.items()),
                            witness=witness, seconds=time.perf_counter() - start)
 
 
 def certified_margin(box: ParameterBox, law: OutputFeedback, parameter: str, *,
                      limit: float | None = None, rtol: float = 1e-4, slack: float = 1e-3,
-                     rigorous: bool = True, scaling: str = "nominal") -> ParameterMargin:
+                     rigorous: bool = True, scaling: str = "nominal") -> MarginResult:
     """Largest value of ``parameter`` (from the design value up) with a certified ``m* > 1``.
 
     Parameters
@@ -279,7 +279,7 @@ def certified_margin(box: ParameterBox, law: OutputFeedback, parameter: str, *,
 
     Returns
     -------
-    ParameterMargin
+    MarginResult
 
     Raises
     ------
@@ -339,3 +339,7 @@ def margin_sweep(box: ParameterBox, law: OutputFeedback, parameter: str,
         out.append(row)
     bar.close()
     return out
+
+
+#: the former name of :class:`MarginResult`, kept so that existing code runs
+ParameterMargin = MarginResult

@@ -32,9 +32,9 @@ from ..systems import DelaySystem
 from ..validation import reject_bool
 
 __all__ = [
-    "BandWorstCase",
+    "BandWorstCaseResult",
     "FrequencyResult",
-    "SteadyState",
+    "SteadyStateResult",
     "frequency_response",
     "steady_state_amplitude",
     "worst_case_band",
@@ -225,7 +225,7 @@ def frequency_response(
 
 # ------------------------------------------------------------- steady state
 @dataclass(frozen=True)
-class SteadyState:
+class SteadyStateResult:
     """Steady-state sup ``|output(t)|`` for a sum of sinusoids at one input.
 
     Attributes
@@ -323,7 +323,7 @@ def steady_state_amplitude(
     window: float = 1000.0,
     samples_per_period: int = 128,
     max_samples: int = 2_000_000,
-) -> dict[str, SteadyState]:
+) -> dict[str, SteadyStateResult]:
     """Steady-state sup ``|output|`` when ``input`` is a sum of sinusoids (all other inputs 0).
 
     For ``w(t) = sum_i A_i sin(w_i t + phi_i)`` a stable linear system settles to
@@ -349,9 +349,9 @@ def steady_state_amplitude(
 
     Returns
     -------
-    dict of str to SteadyState
+    dict of str to SteadyStateResult
         Per output ``bound`` (the triangle bound ``sum |H_i||A_i|``) and ``peak``
-        (the actual sup, see :class:`SteadyState`); ``float(result[o])`` is the peak.
+        (the actual sup, see :class:`SteadyStateResult`); ``float(result[o])`` is the peak.
 
     Raises
     ------
@@ -388,12 +388,12 @@ def steady_state_amplitude(
     c, w = c[:, ~dc], freq[~dc]
     bound = np.abs(c).sum(axis=1) + np.abs(const)
     if w.size == 0:
-        return {o: SteadyState(float(abs(const[j])), float(abs(const[j])), 0.0, True, None, 0.0)
+        return {o: SteadyStateResult(float(abs(const[j])), float(abs(const[j])), 0.0, True, None, 0.0)
                 for j, o in enumerate(outs)}
     if w.size == 1 and not np.any(const):  # |c| sin(w t + arg c) peaks at w t + arg c = pi/2
         period = 2.0 * math.pi / float(w[0])
         t_pk = [(math.pi / 2 - float(np.angle(cj))) % math.pi / float(w[0]) for cj in c[:, 0]]
-        return {o: SteadyState(float(bound[j]), float(bound[j]), t_pk[j], True, period, period)
+        return {o: SteadyStateResult(float(bound[j]), float(bound[j]), t_pk[j], True, period, period)
                 for j, o in enumerate(outs)}
     period = _common_period(w, period_max)
     dt = 2.0 * math.pi / float(w.max()) / samples_per_period
@@ -401,14 +401,14 @@ def steady_state_amplitude(
     if period is not None and span / dt > max_samples:
         dt = span / max_samples
     peak, t_peak = _dense_sup(c, w, const, span, dt)
-    return {o: SteadyState(float(bound[j]), float(min(peak[j], bound[j])), float(t_peak[j]),
+    return {o: SteadyStateResult(float(bound[j]), float(min(peak[j], bound[j])), float(t_peak[j]),
                            period is not None, period, float(span))
             for j, o in enumerate(outs)}
 
 
 # --------------------------------------------------------------- worst case
 @dataclass(frozen=True)
-class BandWorstCase:
+class BandWorstCaseResult:
     """Largest and smallest gain ``|H_{input -> output}(j omega)|`` over a band.
 
     Attributes
@@ -515,7 +515,7 @@ def worst_case_band(
     *,
     tol: float = 1e-4,
     max_points: int = 2_000_000,
-) -> BandWorstCase:
+) -> BandWorstCaseResult:
     """Largest gain ``max_{lo <= omega <= hi} |H_{input -> output}(j omega)|`` per output,
     and the smallest (the deepest notch).
 
@@ -535,7 +535,7 @@ def worst_case_band(
 
     Returns
     -------
-    BandWorstCase
+    BandWorstCaseResult
 
     Raises
     ------
@@ -574,5 +574,13 @@ def worst_case_band(
     for j, o in enumerate(outs):
         w_max[o], g_max[o] = _refine(ev, j, grid, m2[:, j], -1.0, float(tol))
         w_min[o], g_min[o] = _refine(ev, j, grid, m2[:, j], 1.0, float(tol))
-    return BandWorstCase((lo, hi), input, tuple(outs), w_max, g_max, w_min, g_min,
+    return BandWorstCaseResult((lo, hi), input, tuple(outs), w_max, g_max, w_min, g_min,
                          ev.calls, int(grid.size), float(tol))
+
+
+#: the former name of :class:`BandWorstCaseResult`, kept so that existing code runs
+BandWorstCase = BandWorstCaseResult
+
+
+#: the former name of :class:`SteadyStateResult`, kept so that existing code runs
+SteadyState = SteadyStateResult

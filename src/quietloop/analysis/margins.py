@@ -21,11 +21,11 @@ from ..estimators import DelayedDifferences
 from ..plant import ParameterBox
 from .robust import STABILITY_TOL, loop_abscissa, robust_stability, with_design
 
-__all__ = ["Margin", "abscissa_curve", "design_margin", "has_parameter"]
+__all__ = ["SearchMarginResult", "abscissa_curve", "design_margin", "has_parameter"]
 
 
 @dataclass(frozen=True)
-class Margin:
+class SearchMarginResult:
     """Largest value of a design parameter with a stable worst case.
 
     Attributes
@@ -141,7 +141,7 @@ def design_margin(
     rtol: float = 1e-2,
     confirm_samples: int = 16,
     max_rounds: int = 4,
-) -> Margin:
+) -> SearchMarginResult:
     """Largest ``h`` (difference step) or ``mu`` (filter scale) keeping the worst case stable.
 
     Parameters
@@ -168,7 +168,7 @@ def design_margin(
 
     Returns
     -------
-    Margin
+    SearchMarginResult
 
     Raises
     ------
@@ -199,8 +199,8 @@ def design_margin(
     for _ in range(max_rounds):
         found = _bracket(worst, design, limit, floor, growth, rtol)
         if found is None:
-            return Margin(parameter, design, None, (0.0, design), limit, sorted(curve),
-                          f"unstable for every value down to {floor:.3g}")
+            return SearchMarginResult(parameter, design, None, (0.0, design), limit, sorted(curve),
+                                      f"unstable for every value down to {floor:.3g}")
         stable, unstable = found
         check = robust_stability(box, with_design(law, **{parameter: stable}),
                                  samples=confirm_samples, search_starts=1, search_budget=20)
@@ -210,6 +210,11 @@ def design_margin(
         witness = np.array([check.worst_params[n] for n in box.names])
         pts = np.vstack([pts, witness])
     else:
-        return Margin(parameter, design, None, (0.0, stable), limit, sorted(curve),
-                      f"not settled after {max_rounds} rounds: {check.message}")
-    return Margin(parameter, design, stable, (stable, unstable), limit, sorted(curve), check.message)
+        return SearchMarginResult(parameter, design, None, (0.0, stable), limit, sorted(curve),
+                                  f"not settled after {max_rounds} rounds: {check.message}")
+    return SearchMarginResult(parameter, design, stable, (stable, unstable), limit, sorted(curve),
+                              check.message)
+
+
+#: the former name of :class:`SearchMarginResult`, kept so that existing code runs
+Margin = SearchMarginResult

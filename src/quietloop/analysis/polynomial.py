@@ -47,7 +47,7 @@ from ..control import OutputFeedback
 from ..errors import ParameterError, ShapeError, invalid
 from ..plant import ParameterBox
 
-__all__ = ["PolynomialVerdict", "ideal_loop_robustness", "kharitonov_polynomials", "routh_hurwitz"]
+__all__ = ["IdealLoopResult", "ideal_loop_robustness", "kharitonov_polynomials", "routh_hurwitz"]
 
 #: choice of bound for the coefficient of λ^i, by i mod 4 (L = lower, U = upper)
 KHARITONOV_PATTERNS: dict[str, str] = {"K1": "LLUU", "K2": "UULL", "K3": "LUUL", "K4": "ULLU"}
@@ -189,7 +189,7 @@ def _jsonable(value: Any) -> Any:
 
 
 @dataclass(frozen=True)
-class PolynomialVerdict:
+class IdealLoopResult:
     """Robust-Hurwitz verdict for ``F = Q + α k R D`` over a box.
 
     Attributes
@@ -443,7 +443,7 @@ def _near_axis(box: ParameterBox, law: OutputFeedback, x: np.ndarray) -> np.ndar
 
 
 # -------------------------------------------------------------------- driver
-def _kharitonov(box: ParameterBox, law: OutputFeedback) -> PolynomialVerdict:
+def _kharitonov(box: ParameterBox, law: OutputFeedback) -> IdealLoopResult:
     """Verdict for a box of ``q_i`` only: an interval polynomial, by Kharitonov's theorem."""
     fam = _family(box, law, box.intervals.get("k", (box.plant.k, box.plant.k)))  # k fixed here
     low, high = fam.lower[:, None] * fam.E, fam.upper[:, None] * fam.E
@@ -463,10 +463,10 @@ def _kharitonov(box: ParameterBox, law: OutputFeedback) -> PolynomialVerdict:
     failing = [e["name"] for e in entries if not e["hurwitz"]]
     details = {"polynomials": entries, "failing": failing, "conclusive": True,
                "coefficient_lower": lo_asc[::-1].tolist(), "coefficient_upper": hi_asc[::-1].tolist()}
-    return PolynomialVerdict(not failing, "kharitonov", details, witness)
+    return IdealLoopResult(not failing, "kharitonov", details, witness)
 
 
-def ideal_loop_robustness(box: ParameterBox, law: OutputFeedback) -> PolynomialVerdict:
+def ideal_loop_robustness(box: ParameterBox, law: OutputFeedback) -> IdealLoopResult:
     """Whether ``F(λ) = Q(λ) + α k R(λ) D(λ)`` is Hurwitz for every point of the box.
 
     Parameters
@@ -479,7 +479,7 @@ def ideal_loop_robustness(box: ParameterBox, law: OutputFeedback) -> PolynomialV
 
     Returns
     -------
-    PolynomialVerdict
+    IdealLoopResult
         ``method="kharitonov"`` when only ``q_i`` vary (exact), otherwise
         ``"zero-exclusion"`` (exact for affine dependence; for ``k`` together
         with ``r_i`` a subdivision of the ``k`` interval, reported in
@@ -524,7 +524,7 @@ def ideal_loop_robustness(box: ParameterBox, law: OutputFeedback) -> PolynomialV
     if not routh_hurwitz(_f_descending(box, law, centre)):
         details = {"dependence": dependence, "conclusive": True,
                    "failure": "F at the centre of the box is not Hurwitz"}
-        return PolynomialVerdict(False, "zero-exclusion", details, _as_point(box, centre))
+        return IdealLoopResult(False, "zero-exclusion", details, _as_point(box, centre))
     corners = _corners(box.lower, box.upper)
     k_col = box.names.index("k") if "k" in box.names else None
     pieces, done, margins = [(k_lo, k_hi, 0)], [], []
@@ -561,14 +561,14 @@ def ideal_loop_robustness(box: ParameterBox, law: OutputFeedback) -> PolynomialV
             elif "failure_omega" in res:
                 base["hull_failure_omega"] = res["failure_omega"]  # 0 in the overbounding hull
             base.update({key: res[key] for key in ("closest_omega", "closest_distance") if key in res})
-            return PolynomialVerdict(False, "zero-exclusion", base,
+            return IdealLoopResult(False, "zero-exclusion", base,
                                      None if found is None else _as_point(box, found))
         if depth >= _MAX_DEPTH:
             base.update(conclusive=False, pieces=len(done) + len(pieces) + 1, k_piece=[ka, kb],
                         closest_omega=res.get("closest_omega", res.get("failure_omega")),
                         failure="subdivision depth exhausted: no corner is unstable but the hull of "
                         f"k in [{ka:.6g}, {kb:.6g}] still meets 0")
-            return PolynomialVerdict(False, "zero-exclusion", base, None)
+            return IdealLoopResult(False, "zero-exclusion", base, None)
         mid = 0.5 * (ka + kb)
         pieces += [(ka, mid, depth + 1), (mid, kb, depth + 1)]
     worst = min(margins, key=lambda r: r["margin"])
@@ -576,4 +576,8 @@ def ideal_loop_robustness(box: ParameterBox, law: OutputFeedback) -> PolynomialV
                "worst_omega": worst["worst_omega"], "distance": worst["distance"],
                "margin": worst["margin"], "pieces": len(done), "subdivided": len(done) > 1,
                "evaluations": evaluations}
-    return PolynomialVerdict(True, "zero-exclusion", details, None)
+    return IdealLoopResult(True, "zero-exclusion", details, None)
+
+
+#: the former name of :class:`IdealLoopResult`, kept so that existing code runs
+PolynomialVerdict = IdealLoopResult

@@ -30,7 +30,7 @@ from ..plant import ParameterBox
 from .progress import progress_bar
 from .stability import STABILITY_TOL, loop_stability
 
-__all__ = ["STABILITY_TOL", "RobustnessReport", "loop_abscissa", "robust_stability"]
+__all__ = ["STABILITY_TOL", "RobustSearchResult", "loop_abscissa", "robust_stability"]
 
 
 def loop_abscissa(box: ParameterBox, law: OutputFeedback, point: np.ndarray) -> float:
@@ -53,7 +53,7 @@ def loop_abscissa(box: ParameterBox, law: OutputFeedback, point: np.ndarray) -> 
 
 
 @dataclass(frozen=True)
-class RobustnessReport:
+class RobustSearchResult:
     """Outcome of :func:`robust_stability`.
 
     Attributes
@@ -137,7 +137,7 @@ def robust_stability(
     search_budget: int = 40,
     progress: bool | Callable[[int], None] = False,
     evaluate: Callable[[np.ndarray], float] | None = None,
-) -> RobustnessReport:
+) -> RobustSearchResult:
     """Search the box for the least stable closed loop.
 
     Parameters
@@ -161,7 +161,7 @@ def robust_stability(
 
     Returns
     -------
-    RobustnessReport
+    RobustSearchResult
 
     Raises
     ------
@@ -205,7 +205,7 @@ def robust_stability(
     k = int(np.argmax(V))
     worst = {n: float(v) for n, v in zip(box.names, P[k], strict=True)}
     verdict = "unstable" if V[k] > STABILITY_TOL else "no instability found"
-    return RobustnessReport(verdict, worst, float(V[k]), len(verts), int(samples), n_search, P, V,
+    return RobustSearchResult(verdict, worst, float(V[k]), len(verts), int(samples), n_search, P, V,
                             tuple(box.names))
 
 
@@ -256,3 +256,7 @@ def with_design(law: OutputFeedback, h: float | None = None, mu: float | None = 
     if mu is not None and flt is not None:
         flt = replace(flt, mu=mu)
     return replace(law, estimator=est, filter=flt)
+
+
+#: the former name of :class:`RobustSearchResult`, kept so that existing code runs
+RobustnessReport = RobustSearchResult

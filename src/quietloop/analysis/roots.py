@@ -35,7 +35,7 @@ import scipy.optimize
 from ..errors import ParameterError, QuietloopError, invalid
 from ..systems import DelaySystem
 
-__all__ = ["RootSearchError", "Spectrum", "rightmost_roots", "spectral_abscissa"]
+__all__ = ["RootSearchError", "RootsResult", "rightmost_roots", "spectral_abscissa"]
 
 #: largest discretization matrix the default ``max_degree`` allows, rows
 MAX_MATRIX_SIZE = 2000
@@ -50,13 +50,13 @@ class RootSearchError(QuietloopError, RuntimeError):
     quietloop failure.  ``spectrum`` holds the uncertified result.
     """
 
-    def __init__(self, message: str, spectrum: Spectrum | None = None) -> None:
+    def __init__(self, message: str, spectrum: RootsResult | None = None) -> None:
         super().__init__(message)
         self.spectrum = spectrum
 
 
 @dataclass(frozen=True, eq=False)
-class Spectrum:
+class RootsResult:
     """Rightmost characteristic roots of a delay system.
 
     Attributes
@@ -385,7 +385,7 @@ def _check(name: str, value: Any, low: float, integer: bool, fix: str) -> Any:
     return int(value) if integer else float(value)
 
 
-def _enough(spec: Spectrum, k: int, need: str) -> bool:
+def _enough(spec: RootsResult, k: int, need: str) -> bool:
     """Whether the search may stop: the abscissa, or all ``k`` roots, certified."""
     if need == "abscissa":
         return spec.abscissa_certified and len(spec) > 0
@@ -402,7 +402,7 @@ def rightmost_roots(
     tol: float = 1e-10,
     residual_tol: float = 1e-12,
     strict: bool = True,
-) -> Spectrum:
+) -> RootsResult:
     """The ``k`` rightmost characteristic roots of a retarded delay system.
 
     Parameters
@@ -423,17 +423,17 @@ def rightmost_roots(
         Relative agreement required between degrees, and Newton's step
         tolerance, both relative to ``max(1, |lambda|)``.
     residual_tol : float, optional
-        Largest backward error (see :attr:`Spectrum.residuals`) accepted for a
+        Largest backward error (see :attr:`RootsResult.residuals`) accepted for a
         root.
     strict : bool, optional
         Raise :class:`RootSearchError` when the roots cannot be certified
-        (default); with False, return the last :class:`Spectrum` instead (then
+        (default); with False, return the last :class:`RootsResult` instead (then
         check ``certified``/``complete``; roots whose ``converged`` flag is
         False are approximations, not verified roots).
 
     Returns
     -------
-    Spectrum
+    RootsResult
         ``complete`` is True unless ``strict=False`` and the search failed.
 
     Raises
@@ -509,7 +509,7 @@ def spectral_abscissa(system: DelaySystem, **kw: Any) -> float:
 
 def _search(system: DelaySystem, need: str, *, k: int = 10, max_degree: int | None = None,
             start_degree: int = 10, tol: float = 1e-10, residual_tol: float = 1e-12,
-            strict: bool = True) -> Spectrum:
+            strict: bool = True) -> RootsResult:
     if not isinstance(system, DelaySystem):
         raise ParameterError(invalid("system", type(system).__name__, "is not a DelaySystem",
                                      "pass a quietloop.DelaySystem (e.g. Scenario.loop())"))
@@ -523,14 +523,14 @@ def _search(system: DelaySystem, need: str, *, k: int = 10, max_degree: int | No
     max_degree = default_max if max_degree is None else _check(
         "max_degree", max_degree, 2, True, f"use e.g. {default_max} (matrix <= 2000 rows)")
     if n == 0:
-        return Spectrum(np.zeros(0), np.zeros(0), np.zeros(0, bool), 0)
+        return RootsResult(np.zeros(0), np.zeros(0), np.zeros(0, bool), 0)
     norms = (float(np.linalg.norm(A, 2)), np.array([np.linalg.norm(m, 2) for m in mats]))
     if tau.size == 0:
         ev = np.linalg.eigvals(A)
         idx = _top(ev, k)
         res = np.array([_backward_error(z, A, tau, mats, norms) for z in ev[idx]])
         bound = float(np.min(ev[idx].real)) if idx.size < n else -np.inf
-        return Spectrum(ev[idx], res, np.ones(idx.size, bool), 0, bound=bound)
+        return RootsResult(ev[idx], res, np.ones(idx.size, bool), 0, bound=bound)
     norm_sets = _norm_sets(A, mats)
     N = min(start_degree, max_degree)
     prev: np.ndarray | None = None
@@ -547,7 +547,7 @@ def _search(system: DelaySystem, need: str, *, k: int = 10, max_degree: int | No
             moved = np.inf if prev is None else _rel_distance(roots, prev)
             steady = prev is not None and bool(np.all(conv)) and roots.size == prev.size
             ok = steady and moved <= tol
-            spec = Spectrum(roots, res, conv, N, certified=ok, movement=moved, radius=radius,
+            spec = RootsResult(roots, res, conv, N, certified=ok, movement=moved, radius=radius,
                             bound=bound)
             if _enough(spec, k, need) or N >= max_degree:
                 break
@@ -578,7 +578,7 @@ def _search(system: DelaySystem, need: str, *, k: int = 10, max_degree: int | No
     return spec
 
 
-def _failure_message(system: DelaySystem, k: int, spec: Spectrum, history: list, limits: tuple,
+def _failure_message(system: DelaySystem, k: int, spec: RootsResult, history: list, limits: tuple,
                      need: str, extra: str) -> str:
     tol, residual_tol, max_degree = limits
     N, n = spec.degree, system.n_states
@@ -594,6 +594,10 @@ def _failure_message(system: DelaySystem, k: int, spec: Spectrum, history: list,
         f"(residual_tol {residual_tol:.3g}); relative movement of the roots from the previous "
         f"degree {moves} (tol {tol:.3g}); {len(spec)} root(s) of {k} wanted found in the trusted "
         f"disk |lambda| <= {spec.radius:.4g}{extra}. Fix: raise max_degree (or start_degree), ask "
-        "for fewer roots (k), or pass strict=False to get the uncertified Spectrum."
+        "for fewer roots (k), or pass strict=False to get the uncertified RootsResult."
     )
     return text
+
+
+#: the former name of :class:`RootsResult`, kept so that existing code runs
+Spectrum = RootsResult

@@ -27,7 +27,7 @@ from ..plant import ParameterBox
 from ..systems import DelaySystem
 from .roots import RootSearchError, spectral_abscissa
 
-__all__ = ["STABILITY_TOL", "StabilityVerdict", "loop_stability", "points_stability"]
+__all__ = ["STABILITY_TOL", "StabilityResult", "loop_stability", "points_stability"]
 
 #: A loop is called stable only when its certified spectral abscissa is below
 #: ``-STABILITY_TOL`` (1/s).  The roots are refined to a relative step of 1e-10
@@ -37,7 +37,7 @@ STABILITY_TOL = 1e-9
 
 
 @dataclass(frozen=True)
-class StabilityVerdict:
+class StabilityResult:
     """Outcome of :func:`loop_stability`.
 
     Attributes
@@ -80,9 +80,9 @@ class StabilityVerdict:
                 "method": self.method, "message": self.message}
 
 
-def _verdict(abscissa: float, certified: bool, why: str = "") -> StabilityVerdict:
+def _verdict(abscissa: float, certified: bool, why: str = "") -> StabilityResult:
     if not certified:
-        return StabilityVerdict(False, abscissa, False,
+        return StabilityResult(False, abscissa, False,
                                 message=f"not certified: the root search failed ({why})")
     if abscissa < -STABILITY_TOL:
         text = f"stable: certified spectral abscissa {abscissa:.6g} 1/s"
@@ -91,10 +91,10 @@ def _verdict(abscissa: float, certified: bool, why: str = "") -> StabilityVerdic
     else:
         text = (f"marginal: spectral abscissa {abscissa:.3g} 1/s is within {STABILITY_TOL:g} "
                 "of the imaginary axis")
-    return StabilityVerdict(abscissa < -STABILITY_TOL, float(abscissa), True, message=text)
+    return StabilityResult(abscissa < -STABILITY_TOL, float(abscissa), True, message=text)
 
 
-def loop_stability(loop: DelaySystem) -> StabilityVerdict:
+def loop_stability(loop: DelaySystem) -> StabilityResult:
     """Decide whether a closed loop is exponentially stable (the package's one verdict).
 
     Parameters
@@ -105,7 +105,7 @@ def loop_stability(loop: DelaySystem) -> StabilityVerdict:
 
     Returns
     -------
-    StabilityVerdict
+    StabilityResult
         ``stable`` is True only for a certified abscissa below
         ``-STABILITY_TOL``.
 
@@ -140,8 +140,8 @@ def loop_stability(loop: DelaySystem) -> StabilityVerdict:
 
 
 def points_stability(box: ParameterBox, law: OutputFeedback, points: Any,
-                     verdict: Callable[[DelaySystem], StabilityVerdict] | None = None
-                     ) -> list[StabilityVerdict]:
+                     verdict: Callable[[DelaySystem], StabilityResult] | None = None
+                     ) -> list[StabilityResult]:
     """The verdict at each point of a box, many points at once.
 
     By default the argument principle with an explicit derivative bound
@@ -164,7 +164,7 @@ def points_stability(box: ParameterBox, law: OutputFeedback, points: Any,
 
     Returns
     -------
-    list of StabilityVerdict
+    list of StabilityResult
         One per point; where the plant is invalid (e.g. R not Hurwitz) the
         verdict is unstable with abscissa ``inf``.  Points decided by the
         argument principle have ``method="argument principle"`` and NaN abscissa.
@@ -184,14 +184,18 @@ def points_stability(box: ParameterBox, law: OutputFeedback, points: Any,
         try:
             plant = box.plant_at(p)
         except QuietloopError as exc:
-            out.append(StabilityVerdict(False, float("inf"), True, message=f"invalid plant: {exc}"))
+            out.append(StabilityResult(False, float("inf"), True, message=f"invalid plant: {exc}"))
             continue
         if fast is not None and fast.certified[k]:
             zeros = int(fast.zeros[k])
             text = ("stable: no root in Re >= 0 (argument principle, certified)" if zeros == 0
                     else f"unstable: {zeros} root(s) in Re > 0 (argument principle, certified)")
-            out.append(StabilityVerdict(zeros == 0, float("nan"), True,
+            out.append(StabilityResult(zeros == 0, float("nan"), True,
                                         method="argument principle", message=text))
             continue
         out.append((verdict or loop_stability)(closed_loop(plant, law)))
     return out
+
+
+#: the former name of :class:`StabilityResult`, kept so that existing code runs
+StabilityVerdict = StabilityResult

@@ -43,7 +43,7 @@ from ..plant import ParameterBox
 from .frequency import check_band
 from .quasipoly import check_law, controller_polynomials, controller_system
 
-__all__ = ["WorstCaseGain", "worst_case_curve", "worst_case_gain"]
+__all__ = ["WorstCaseGainResult", "worst_case_curve", "worst_case_gain"]
 
 
 @dataclass(frozen=True)
@@ -208,7 +208,7 @@ def worst_case_curve(box: ParameterBox, law: OutputFeedback, output: str, input:
 
 
 @dataclass(frozen=True)
-class WorstCaseGain:
+class WorstCaseGainResult:
     """Worst case of ``|H_{input -> output}(j omega)|`` over the box and a band.
 
     Attributes
@@ -252,7 +252,7 @@ def _band_grid(law: OutputFeedback, lo: float, hi: float, points: int) -> np.nda
 
 def worst_case_gain(box: ParameterBox, law: OutputFeedback, output: str, input: str = "w",
                     band: tuple[float, float] = (400.0, 600.0), *, points: int = 400,
-                    tol: float = 1e-6) -> WorstCaseGain:
+                    tol: float = 1e-6) -> WorstCaseGainResult:
     """Largest ``|H_{input -> output}(j omega)|`` over the whole box and a band together.
 
     Parameters
@@ -272,7 +272,7 @@ def worst_case_gain(box: ParameterBox, law: OutputFeedback, output: str, input: 
 
     Returns
     -------
-    WorstCaseGain
+    WorstCaseGainResult
     """
     try:
         single = float(band[0]) == float(band[1]) and float(band[0]) > 0
@@ -283,7 +283,7 @@ def worst_case_gain(box: ParameterBox, law: OutputFeedback, output: str, input: 
         q = _pieces(box, law, output, input, np.array([w]))
         worst, where = _worst(q)
         nominal = float(np.abs((q.A + q.B * q.Qref) / (q.C + q.D * q.Qref))[0])
-        return WorstCaseGain(output=output, input=input, band=(w, w), gain=float(worst[0]),
+        return WorstCaseGainResult(output=output, input=input, band=(w, w), gain=float(worst[0]),
                              omega=w, params=_params_at(box, w, complex(where[0])),
                              nominal_gain=nominal)
     lo, hi = check_band(band)
@@ -317,5 +317,9 @@ def worst_case_gain(box: ParameterBox, law: OutputFeedback, output: str, input: 
     _, g_nom = refine(nominal, nominal_at)
     q = _pieces(box, law, output, input, np.array([w_star]))
     _, where = _worst(q)
-    return WorstCaseGain(output=output, input=input, band=(lo, hi), gain=g_star, omega=w_star,
+    return WorstCaseGainResult(output=output, input=input, band=(lo, hi), gain=g_star, omega=w_star,
                          params=_params_at(box, w_star, complex(where[0])), nominal_gain=g_nom)
+
+
+#: the former name of :class:`WorstCaseGainResult`, kept so that existing code runs
+WorstCaseGain = WorstCaseGainResult

@@ -6,11 +6,12 @@
 
 from .files import load_design
 from .objective import Evaluation, Evaluator
-from .pareto import ParetoFront, pareto_front
+from .pareto import ParetoFront as ParetoFront  # the former name of ParetoResult
+from .pareto import ParetoResult, pareto_front
 from .result import TuneResult
 from .space import SearchSpace
 from .spec import DesignSpec, design_spec_from_dict
 from .tune import tune
 
-__all__ = ["DesignSpec", "Evaluation", "Evaluator", "ParetoFront", "SearchSpace", "TuneResult",
+__all__ = ["DesignSpec", "Evaluation", "Evaluator", "ParetoResult", "SearchSpace", "TuneResult",
            "design_spec_from_dict", "load_design", "pareto_front", "tune"]

@@ -21,13 +21,13 @@ from .result import TuneResult
 from .spec import DesignSpec
 from .tune import tune
 
-__all__ = ["ParetoFront", "pareto_front"]
+__all__ = ["ParetoResult", "pareto_front"]
 
 _KINDS = ("disturbance", "decay_rate")
 
 
 @dataclass(frozen=True)
-class ParetoFront:
+class ParetoResult:
     """Objective reached against the level of one constraint.
 
     Attributes
@@ -93,7 +93,7 @@ class ParetoFront:
 
 
 def pareto_front(scenario: Scenario, spec: DesignSpec, levels: Any, constraint: str = "disturbance",
-                 **tune_kwargs: Any) -> ParetoFront:
+                 **tune_kwargs: Any) -> ParetoResult:
     """Tune at each level of one constraint.
 
     Parameters
@@ -111,7 +111,7 @@ def pareto_front(scenario: Scenario, spec: DesignSpec, levels: Any, constraint: 
 
     Returns
     -------
-    ParetoFront
+    ParetoResult
 
     Raises
     ------
@@ -144,5 +144,9 @@ def pareto_front(scenario: Scenario, spec: DesignSpec, levels: Any, constraint: 
         results[i] = tune(start, s, **tune_kwargs)
         if results[i].status == "met":
             start = scenario.with_(law=results[i].tuned.law)
-    return ParetoFront(constraint, tuple(levels), tuple(r.evaluation.objective for r in results),
+    return ParetoResult(constraint, tuple(levels), tuple(r.evaluation.objective for r in results),
                        tuple(r.status == "met" for r in results), tuple(results))
+
+
+#: the former name of :class:`ParetoResult`, kept so that existing code runs
+ParetoFront = ParetoResult

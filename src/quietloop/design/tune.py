@@ -113,7 +113,7 @@ def tune(scenario: Scenario, spec: DesignSpec, *, seed: int | None = None, metho
     method : str, optional
         ``"nelder-mead"`` or ``"bfgs"``; overrides ``spec.method``.
     certifier : module, str or object, optional
-        Certificate functions (default :mod:`quietloop.analysis.certificate`); a stand-in
+        CertificateResult functions (default :mod:`quietloop.analysis.certificate`); a stand-in
         with the same API may be injected (tests).  A non-module object runs in-process.
     workers : int, optional
         Worker processes (default: every core; 1 runs in this process).
