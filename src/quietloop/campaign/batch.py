@@ -31,13 +31,13 @@ from ..control import closed_loop
 from ..errors import ParameterError, invalid
 from ..plant import ParameterBox
 from ..simulate.engine import (
-    _NODES,
-    _run_split,
-    _signals,
+    STENCIL_NODES,
     default_step,
+    input_signals,
     integrate,
     plan_inputs,
     prepare_grid,
+    run_split,
     single_threaded_blas,
 )
 from ..simulate.grid import aligned_step
@@ -324,10 +324,10 @@ def _chunk(args: tuple) -> dict[str, Any]:
         loop = family.at(p)
         x0 = np.zeros(loop.n_states)  # closed_loop_state: the plant at z0, the rest at zero
         x0[plant_idx] = plant.initial_state(list(scenario.z0))
-        signals = _signals(first, by_name)
+        signals = input_signals(first, by_name)
         forced, hist_c, _ = plan_split(loop, signals, None) if path != "direct" else (None,) * 3
         if forced is not None:
-            k_end, status, idx, X, V, U, _ = _run_split(loop, grid, forced, hist_c, x0, threshold,
+            k_end, status, idx, X, V, U, _ = run_split(loop, grid, forced, hist_c, x0, threshold,
                                                         save_every)
         else:
             if plan is None:  # the inputs' samples, shared by the plants on the direct path
@@ -449,9 +449,9 @@ def simulate_batch(
     if points.shape[1] != box.dimension:
         raise ParameterError(invalid("points", points.shape, f"need {box.dimension} columns "
                                      f"{list(box.names)}", "pass points in box.names order"))
-    if interpolation not in _NODES:
+    if interpolation not in STENCIL_NODES:
         raise ParameterError(invalid("interpolation", interpolation, "is not known",
-                                     f"use one of {sorted(_NODES)}"))
+                                     f"use one of {sorted(STENCIL_NODES)}"))
     if verdict not in _VERDICTS:
         raise ParameterError(invalid("verdict", verdict, "is not known", f"use one of {list(_VERDICTS)}"))
     verdict = "roots" if certify else verdict
@@ -462,7 +462,7 @@ def simulate_batch(
                                                                float(late_window[1]))
     first = closed_loop(box.plant_at(points[0]), scenario.law)
     step = default_step(first, t_final) if dt is None else aligned_step(first.tau, dt, dt)
-    tasks = [(scenario, box, points[i: i + chunk], step, _NODES[interpolation], late, late[1],
+    tasks = [(scenario, box, points[i: i + chunk], step, STENCIL_NODES[interpolation], late, late[1],
               threshold, save_every, keep_states, verdict, growth_tol, False, path)
              for i in range(0, len(points), chunk)]
     workers = os.cpu_count() or 1 if workers is None else int(workers)

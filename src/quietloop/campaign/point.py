@@ -75,7 +75,7 @@ def run_points(scenario: Mapping[str, Any], points: Sequence[Point],
     list of dict
         One row per point, in order, with the fields of :func:`run_point`.
     """
-    from ..simulate.engine import _NODES, default_step
+    from ..simulate.engine import STENCIL_NODES, default_step
     from ..simulate.grid import aligned_step
     from .batch import _chunk
 
@@ -114,7 +114,7 @@ def run_points(scenario: Mapping[str, Any], points: Sequence[Point],
         step = (default_step(first, scn.t_final) if scn.dt is None else
                 aligned_step(first.tau, scn.dt, scn.dt))
         t0, t1 = options.late_window or (scn.t_final / 2, scn.t_final)
-        out = _chunk((scn, box, pts, step, _NODES["quintic"], (t0, t1), scn.t_final, 1e8,
+        out = _chunk((scn, box, pts, step, STENCIL_NODES["quintic"], (t0, t1), scn.t_final, 1e8,
                       options.save_every, False, "auto", options.growth_tol,
                       options.keep_trajectories, "auto"))
         for j, i in enumerate(valid):

@@ -39,11 +39,12 @@ from .kernel import run_kernel, stencil_offsets, stencil_widths
 from .result import SimulationResult, Status
 from .split import plan_split, split_run
 
-__all__ = ["default_step", "simulate"]
+__all__ = ["STENCIL_NODES", "default_step", "input_signals", "run_split", "simulate"]
 
 _MAX_EXO_STATES = 256
 _CACHE_EXO_VALUES = 8_000_000
-_NODES = {"cubic": 4, "quintic": 6}
+#: interpolation scheme -> stencil width (points) of the delayed-signal interpolation
+STENCIL_NODES = {"cubic": 4, "quintic": 6}
 _EXO_CHUNK = 16384
 _PATHS = ("auto", "split", "direct")
 
@@ -137,7 +138,23 @@ def _history_buffer(history: Any, q: int, L: int, dt: float) -> np.ndarray:
     return vals
 
 
-def _signals(system: DelaySystem, inputs: Mapping[str, Any] | None) -> list[Signal]:
+def input_signals(system: DelaySystem, inputs: Mapping[str, Any] | None) -> list[Signal]:
+    """The system's inputs as Signals, in ``system.inputs`` order (missing ones are zero).
+
+    Parameters
+    ----------
+    system : DelaySystem
+    inputs : mapping of str to signal-like, optional
+
+    Returns
+    -------
+    list of Signal
+
+    Raises
+    ------
+    ParameterError
+        For a name that is not an input of ``system``.
+    """
     inputs = dict(inputs or {})
     unknown = [k for k in inputs if k not in system.inputs]
     if unknown:
@@ -441,14 +458,14 @@ def simulate(
     if not threshold > 0:
         raise ParameterError(invalid("threshold", threshold, "must be > 0", "pass e.g. 1e8"))
     save_every = int(save_every)
-    if interpolation not in _NODES:
+    if interpolation not in STENCIL_NODES:
         raise ParameterError(invalid("interpolation", interpolation, "is not a known scheme",
-                                     f"use one of {sorted(_NODES)}"))
-    nodes = _NODES[interpolation]
+                                     f"use one of {sorted(STENCIL_NODES)}"))
+    nodes = STENCIL_NODES[interpolation]
     if path not in _PATHS:
         raise ParameterError(invalid("path", path, "is not a known path", f"use one of {list(_PATHS)}"))
     step = default_step(system, t_final) if dt is None else aligned_step(system.tau, dt, dt)
-    signals = _signals(system, inputs)
+    signals = input_signals(system, inputs)
     x_init = _state_vector(system, x0)
     coarse: dict[str, Any] = {}
     with single_threaded_blas():
@@ -463,7 +480,7 @@ def simulate(
                 raise ParameterError(invalid("path", path, f"cannot run here: {reason}",
                                              'use path="auto" or "direct"'))
         if forced is not None:
-            run = _run_split(system, grid, forced, hist_c, x_init, threshold, save_every)
+            run = run_split(system, grid, forced, hist_c, x_init, threshold, save_every)
             t, k_end, status, idx, X, V, U_idx, coarse = grid.t, *run
             how = {name: "exact (forced response)" for name in system.inputs}
         else:
@@ -495,9 +512,12 @@ def simulate(
     )
 
 
-def _run_split(system, grid, forced, hist_c, x_init, threshold, save_every, weights=None):
+def run_split(system, grid, forced, hist_c, x_init, threshold, save_every, weights=None):
     """The split path on ``grid``: (k_end, status, saved indices, states, delayed signals,
-    inputs, meta)."""
+    inputs, meta).
+
+    Used by :func:`simulate` and by the batch, which shares the grid across plants.
+    """
     if weights is None:
         cache: dict[float, Any] = {}
 
