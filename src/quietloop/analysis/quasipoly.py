@@ -21,8 +21,8 @@ delayed differences (22) behind the filter (3) and for any observer),
 The adjugate comes from the Faddeev-LeVerrier recursion in exact rational
 arithmetic (``fmpq``) on the float matrices, so the coefficients carry no
 rounding at all: they are the exact coefficients of the family the floats
-define.  Ball evaluation (:meth:`QuasiPolynomial.ball`) then accounts for
-every later rounding.
+define.  Ball evaluation (:func:`quietloop.analysis.family.ball_values`) then
+accounts for every later rounding.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from flint import acb, arb, fmpq, fmpq_mat, fmpq_poly
+from flint import fmpq, fmpq_mat, fmpq_poly
 
 from ..control import OutputFeedback
 from ..errors import DelayStructureError, ParameterError, invalid
@@ -116,31 +116,6 @@ class QuasiPolynomial:
             c = [float(x) for x in p.coeffs()][::-1]
             out += np.polyval(c, s) * (np.exp(-s * t) if t else 1.0)
         return out
-
-    def ball(self, s: acb, derivative: bool = False) -> acb:
-        """Enclosure of the value (or of ``d/ds``) at a complex ball ``s``.
-
-        Every rounding of the evaluation is inside the returned ball: the
-        coefficients are exact rationals and the delays are the floats stored.
-        """
-        total = acb(0)
-        for t, p in self.terms().items():
-            poly = p.derivative() if derivative else p
-            val = _horner(poly, s)
-            if t:
-                e = (-s * arb(t)).exp()
-                val = val * e
-                if derivative:
-                    val -= arb(t) * _horner(p, s) * e
-            total += val
-        return total
-
-
-def _horner(p: fmpq_poly, s: acb) -> acb:
-    out = acb(0)
-    for c in reversed(p.coeffs()):
-        out = out * s + arb(c)
-    return out
 
 
 def controller_system(law: OutputFeedback, outputs: Sequence[str] = ("u",)) -> DelaySystem:
