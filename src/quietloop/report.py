@@ -59,10 +59,26 @@ def paper_designs() -> dict[str, Scenario]:
             ("proposed_r2", "proposed_r5", "hgo", "lphgo", "lphgo_injected")}
 
 
-def _write_json(data: dict[str, Any], path: str | Path) -> Path:
-    path = Path(path)
-    path.write_text(json.dumps(data, indent=2))
-    return path
+class _JsonReport:
+    """What both reports share: ``to_dict()`` written as JSON."""
+
+    def to_dict(self) -> dict[str, Any]:  # pragma: no cover - every report defines it
+        raise NotImplementedError
+
+    def write_json(self, path: str | Path) -> Path:
+        """Write :meth:`to_dict` as JSON.
+
+        Parameters
+        ----------
+        path : str or Path
+
+        Returns
+        -------
+        Path
+        """
+        path = Path(path)
+        path.write_text(json.dumps(self.to_dict(), indent=2))
+        return path
 
 
 def _require_box(key: str, scn: Scenario) -> None:
@@ -80,7 +96,7 @@ def _certificate(scn: Scenario) -> tuple[CertificateResult | None, str]:
 
 # ------------------------------------------------------------------- certify
 @dataclass(frozen=True)
-class CertifyReport:
+class CertifyReport(_JsonReport):
     """Certificates of several designs."""
 
     certificates: dict[str, CertificateResult]
@@ -90,19 +106,6 @@ class CertifyReport:
         """``{"designs": {id: {"label", "certificate"}}}``."""
         return {"designs": {k: {"label": self.labels[k], "certificate": c.to_dict()}
                             for k, c in self.certificates.items()}}
-
-    def write_json(self, path: str | Path) -> Path:
-        """Write :meth:`to_dict` as JSON.
-
-        Parameters
-        ----------
-        path : str or Path
-
-        Returns
-        -------
-        Path
-        """
-        return _write_json(self.to_dict(), path)
 
     def format(self) -> str:
         """Text report, one block per design."""
@@ -239,7 +242,7 @@ class DesignAnalysis:
 
 
 @dataclass(frozen=True)
-class AnalysisReport:
+class AnalysisReport(_JsonReport):
     """Analyses of several designs, with their frequency responses for the figure."""
 
     designs: dict[str, DesignAnalysis]
@@ -250,19 +253,6 @@ class AnalysisReport:
         """``{"designs": {id: {...}}}``."""
         return {"designs": {k: d.to_dict() for k, d in self.designs.items()},
                 "seconds": self.seconds}
-
-    def write_json(self, path: str | Path) -> Path:
-        """Write :meth:`to_dict` as JSON.
-
-        Parameters
-        ----------
-        path : str or Path
-
-        Returns
-        -------
-        Path
-        """
-        return _write_json(self.to_dict(), path)
 
     def format(self) -> str:
         """Text report."""
