@@ -134,3 +134,14 @@ def test_loop_family_equals_closed_loop_at_every_point(fig1):
         for k in batch_module._MATRICES:
             # affine in the coefficients: M(p0) + sum d_i dM_i reproduces them to rounding
             np.testing.assert_allclose(getattr(got, k), getattr(ref, k), rtol=0, atol=1e-12)
+
+
+def test_a_plants_numbers_do_not_depend_on_its_task(fig1):
+    """Tasks of 1, 3 and all 7 plants give the same summaries to the last bit (campaign
+    resumes redo chunks of any make-up)."""
+    pts = fig1.box.sample(7, seed=11)
+    runs = [simulate_batch(fig1, points=pts, dt=2e-3, workers=1, chunk=c, verdict="envelope")
+            for c in (1, 3, 7)]
+    for other in runs[1:]:
+        for name in ("sup_z", "sup_e", "sup_u", "growth_rate"):
+            assert np.array_equal(getattr(runs[0], name), getattr(other, name), equal_nan=True), name

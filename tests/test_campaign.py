@@ -26,6 +26,7 @@ from quietloop.campaign import (
     run_campaign,
     run_point,
 )
+from quietloop.campaign.point import run_points
 from quietloop.cli import main as quietloop_main
 from quietloop.config import dump_scenario_toml, packaged_scenario, scenario_to_dict
 from quietloop.errors import ParameterError, QuietloopError, ScenarioError
@@ -363,12 +364,14 @@ def test_cli_errors_exit_2(tmp_path, capsys):
 
 
 def _dying_point(marker_dir, scenario, point, options):
-    """run_point, but the worker process dies half-way through chunk 2 the first time."""
+    """The batch path one point at a time, but the worker process dies half-way through
+    chunk 2 the first time.  Its rows must equal those of whole chunks to the last bit: a
+    plant's numbers do not depend on which plants share its task."""
     marker = Path(marker_dir) / "died"
     if point.index == 5 and not marker.exists():
         marker.write_text("x")
         os._exit(9)
-    return run_point(scenario, point, options)
+    return run_points(scenario, [point], options)[0]
 
 
 def test_a_local_worker_dying_mid_chunk_is_replaced_and_its_chunks_redone(tiny, tiny_store,

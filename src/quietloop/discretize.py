@@ -45,8 +45,9 @@ def polynomial_input_integrals(
 
     Parameters
     ----------
-    A : ndarray, shape (n, n)
-    B : ndarray, shape (n, m)
+    A : ndarray, shape (..., n, n)
+        One system matrix, or a stack of them (leading axes).
+    B : ndarray, shape (..., n, m)
     dt : float
         Step in seconds.
     degree : int
@@ -54,23 +55,29 @@ def polynomial_input_integrals(
 
     Returns
     -------
-    Phi : ndarray, shape (n, n)
+    Phi : ndarray, shape (..., n, n)
         ``expm(A dt)``.
-    Psi : list of ndarray, each (n, m)
+    Psi : list of ndarray, each (..., n, m)
         ``Psi_p`` for ``p = 0..degree`` as defined in the module docstring.
+
+    Notes
+    -----
+    A stack is exponentiated in one call (scipy's ``expm`` takes stacks), which is
+    what makes the batch's per-plant discretization cheap.
     """
-    n, m = B.shape
+    n, m = B.shape[-2:]
+    lead = np.broadcast_shapes(A.shape[:-2], B.shape[:-2])
     blocks = degree + 1
     size = n + blocks * m
-    M = np.zeros((size, size))
-    M[:n, :n] = A * dt
-    M[:n, n: n + m] = B * dt
+    M = np.zeros((*lead, size, size), dtype=np.result_type(A, B, float))
+    M[..., :n, :n] = A * dt
+    M[..., :n, n: n + m] = B * dt
     for p in range(degree):
         r = n + p * m
-        M[r: r + m, r + m: r + 2 * m] = np.eye(m)
+        M[..., r: r + m, r + m: r + 2 * m] = np.eye(m)
     E = expm(M)
-    Phi = E[:n, :n]
-    Psi = [E[:n, n + p * m: n + (p + 1) * m] * factorial(p) for p in range(blocks)]
+    Phi = E[..., :n, :n]
+    Psi = [E[..., :n, n + p * m: n + (p + 1) * m] * factorial(p) for p in range(blocks)]
     return Phi, Psi
 
 
@@ -105,20 +112,22 @@ def stencil_weights(
 
     The integrals ``Psi_p`` do not depend on the nodes, so every stencil's
     weights follow from the same ``Psi_0..Psi_{r-1}`` (``r`` = largest set).
+    ``A`` and ``B`` may be stacks (leading axes), as in
+    :func:`polynomial_input_integrals`.
 
     Returns
     -------
-    Phi : ndarray, shape (n, n)
-    weights : list of ndarray, each (len(nodes), n, m)
+    Phi : ndarray, shape (..., n, n)
+    weights : list of ndarray, each (..., len(nodes), n, m)
     """
     sets = [tuple(float(v) for v in np.asarray(ns, dtype=float)) for ns in node_sets]
     degree = max(len(ns) for ns in sets) - 1
     Phi, Psi = polynomial_input_integrals(A, B, dt, degree)
-    P = np.asarray(Psi)
+    P = np.stack(Psi, axis=-3)  # (..., degree + 1, n, m)
     out = []
     for ns in sets:
         Vinv = _vandermonde_inverse(ns)  # a_p = sum_j Vinv[p, j] g_j
-        out.append(np.einsum("pj,pnm->jnm", Vinv, P[: len(ns)]))
+        out.append(np.einsum("pj,...pnm->...jnm", Vinv, P[..., : len(ns), :, :]))
     return Phi, out
 
 

@@ -37,17 +37,19 @@ from ..simulate.engine import (
     integrate,
     plan_inputs,
     prepare_grid,
-    run_split,
     single_threaded_blas,
 )
 from ..simulate.grid import aligned_step
 from ..simulate.kernel import STATUS_DIVERGED, STATUS_NONFINITE
 from ..simulate.result import envelope_growth, late_growth
-from ..simulate.split import plan_split
+from ..simulate.split import input_tones
+from ..simulate.split_batch import ForcedStack, LoopStack, forced_stack, split_stack
 
 __all__ = ["BatchResult", "simulate_batch", "stability_verdict"]
 
 _VERDICTS = ("auto", "certificate", "roots", "envelope")
+#: most plants per task by default
+_MAX_CHUNK = 500
 
 _STATUS = {0: "ok", STATUS_DIVERGED: "diverged", STATUS_NONFINITE: "nonfinite"}
 
@@ -236,12 +238,24 @@ class _LoopFamily:
     The loop's matrices at ``p`` are ``M(p0) + sum_i (p_i - p0_i) dM_i`` when the interconnection
     is affine in the coefficients (the plant's companion rows are); this is verified at a second
     point to 1e-12 of the matrices' size, else every plant is built by ``closed_loop``.
+    ``p0`` is the box's centre, whatever the points: a plant's matrices (and so its
+    numbers, to the last bit) do not depend on which other plants share its task.
+    Where the centre is not a valid plant, the first point is the reference.
     """
 
     def __init__(self, box: ParameterBox, law: Any, pts: np.ndarray) -> None:
         self.box, self.law = box, law
         p0 = np.asarray(pts[0], dtype=float)
-        base = closed_loop(box.plant_at(p0), law)
+        base = None
+        if box.dimension:
+            lo, hi = (np.array(v, dtype=float) for v in zip(*box.intervals.values(), strict=True))
+            try:
+                base = closed_loop(box.plant_at((lo + hi) / 2), law)
+                p0 = (lo + hi) / 2
+            except ParameterError:
+                base = None
+        if base is None:
+            base = closed_loop(box.plant_at(p0), law)
         self.base, self.p0 = base, p0
         M0 = [np.asarray(getattr(base, k), dtype=float) for k in _MATRICES]
         self.M0 = M0
@@ -285,6 +299,22 @@ class _LoopFamily:
                     o += di * x
         return out
 
+    def stack(self, pts: np.ndarray) -> LoopStack:
+        """The loops at every point, matrices stacked (one array operation on the affine path)."""
+        pts = np.atleast_2d(np.asarray(pts, dtype=float))
+        if self.dirs is None:
+            return LoopStack.of([self.at(p) for p in pts])
+        d = pts - self.p0  # (P, dim)
+        mats = {}
+        for j, k in enumerate(_MATRICES):
+            # the same sums in the same order as _matrices (a zero step adds an exact zero), so
+            # a plant's numbers do not depend on the other plants of its task
+            acc = np.repeat(self.M0[j][None], len(pts), axis=0)
+            for i, dm in enumerate(self.dirs):
+                acc += d[:, i, None, None] * dm[j][None]
+            mats[k] = acc
+        return LoopStack(**mats, tau=np.asarray(self.base.tau, dtype=float))
+
     def at(self, p: np.ndarray) -> Any:
         """The loop at ``p`` (a light matrix holder on the affine path, else a DelaySystem)."""
         if self.dirs is None:
@@ -292,6 +322,10 @@ class _LoopFamily:
         mats = self._matrices(p)
         return _Loop(*mats, tau=np.asarray(self.base.tau), inputs=self.base.inputs,
                      outputs=self.base.outputs)
+
+
+def _in_window(t: np.ndarray, window: tuple[float, float]) -> np.ndarray:
+    return (t >= window[0] - 1e-12) & (t <= window[1] + 1e-12)
 
 
 def _run_chunk(args: tuple) -> dict[str, Any]:
@@ -309,42 +343,70 @@ def _chunk(args: tuple) -> dict[str, Any]:
         scenario = scenario_from_dict(scenario)
     g = scenario.plant.gamma
     names = [f"z{i}" for i in range(g)] + [f"e{i}" for i in range(g)] + ["u"]
-    family = _LoopFamily(box, scenario.law, np.asarray(pts))
+    pts = np.atleast_2d(np.asarray(pts, dtype=float))
+    P = len(pts)
+    family = _LoopFamily(box, scenario.law, pts)
     first = family.base
     grid = prepare_grid(first, t_final, dt, nodes, None)
     rows = [first.outputs.index(n) for n in names]
     plant_idx = [first.states.index(f"plant.{st}") for st in box.plant.realization("plant").states]
+    signals = input_signals(first, {"w": scenario.w, "f": scenario.f})
+    # closed_loop_state: the plant at z0, the rest at zero.  With u and its derivatives zero at
+    # t = 0 the plant's state is z0 padded, whatever its coefficients: one for every plant
+    x0s = np.zeros((P, first.n_states))
+    x0s[:, plant_idx] = box.plant_at(pts[0]).initial_state(list(scenario.z0))
+    stack = family.stack(pts)
+    on_split = np.zeros(P, bool)
+    if path != "direct" and first.n_delays:
+        omegas, U, _ = input_tones(first, signals)
+        if omegas is not None:
+            forced = forced_stack(stack, omegas, U)
+            on_split = forced.split_ok
+    # per plant: (t, X, V, U) up to where the run stopped, and the kernel status / last index
+    runs: list[Any] = [None] * P
+    C1, D11, D12 = stack.C1[:, rows], stack.D11[:, rows], stack.D12[:, rows]
+    sup_all = np.full((P, len(rows)), np.nan)
+    if on_split.any():
+        sel = np.flatnonzero(on_split)
+        sub = ForcedStack(forced.omegas, forced.X[sel], forced.S[sel], forced.U, forced.ratio[sel])
+        # without kept states or outputs only the late window is formed
+        t_from = 0.0 if keep or keep_outputs else window[0]
+        so = split_stack(stack.take(sel), grid, sub, np.zeros(first.n_delays), x0s[sel],
+                         threshold, save_every, t_from=t_from)
+        late = _in_window(grid.t[so.idx], window)
+        done = so.status == 0
+        if done.any():  # the outputs' sups of the finished runs in a few stacked products
+            d = sel[done]
+            Y = (so.X[done][:, late] @ np.swapaxes(C1[d], 1, 2) + so.U[late] @ np.swapaxes(D11[d], 1, 2)
+                 + so.V[done][:, late] @ np.swapaxes(D12[d], 1, 2))
+            sup_all[d] = np.max(np.abs(Y), axis=1)
+        for j, p in enumerate(sel):
+            k = so.n_saved[j]
+            runs[p] = (int(so.status[j]), int(so.k_end[j]), so.idx[:k], so.X[j, :k], so.V[j, :k],
+                       so.U[:k])
     plan = None
-    by_name = {"w": scenario.w, "f": scenario.f}
+    for p in np.flatnonzero(~on_split):
+        loop = family.at(pts[p])
+        if plan is None:  # the inputs' samples, shared by the plants on the direct path
+            plan = plan_inputs(loop, signals, grid.t, None, cache=True)
+        run = integrate(loop, grid, plan, x0s[p], threshold, save_every)
+        runs[p] = (run.status, run.k_end, run.idx, run.X, run.V, plan.U[run.idx])
     keys = ("status", "envelope", "finished", "sup_z", "sup_e", "sup_u", "growth", "t_end",
             "states", "path", "outputs")
     out: dict[str, list] = {k: [] for k in keys}
-    for p in pts:
-        plant = box.plant_at(p)
-        loop = family.at(p)
-        x0 = np.zeros(loop.n_states)  # closed_loop_state: the plant at z0, the rest at zero
-        x0[plant_idx] = plant.initial_state(list(scenario.z0))
-        signals = input_signals(first, by_name)
-        forced, hist_c, _ = plan_split(loop, signals, None) if path != "direct" else (None,) * 3
-        if forced is not None:
-            k_end, status, idx, X, V, U, _ = run_split(loop, grid, forced, hist_c, x0, threshold,
-                                                        save_every)
-        else:
-            if plan is None:  # the inputs' samples, shared by the plants on the direct path
-                plan = plan_inputs(loop, signals, grid.t, None, cache=True)
-            run = integrate(loop, grid, plan, x0, threshold, save_every)
-            k_end, status, idx, X, V, U = run.k_end, run.status, run.idx, run.X, run.V, plan.U[run.idx]
+    for p in range(P):
+        status, k_end, idx, X, V, U = runs[p]
         t = grid.t[idx]
         ok = status == 0
-        late = (t >= window[0] - 1e-12) & (t <= window[1] + 1e-12)
+        late = _in_window(t, window)
         growth = late_growth(t[late], X[late]) if ok else envelope_growth(t, X, t[-1] / 2)
         out["envelope"].append(ok and growth <= growth_tol)
         out["finished"].append(ok)
         Y = None
-        if ok or keep_outputs:
-            Y = X @ loop.C1[rows].T + U @ loop.D11[rows].T + V @ loop.D12[rows].T
+        if keep_outputs or (ok and np.isnan(sup_all[p, 0])):
+            Y = X @ C1[p].T + U @ D11[p].T + V @ D12[p].T
         if ok:
-            sup = np.max(np.abs(Y[late]), axis=0)
+            sup = sup_all[p] if not np.isnan(sup_all[p, 0]) else np.max(np.abs(Y[late]), axis=0)
             out["sup_z"].append(sup[:g])
             out["sup_e"].append(sup[g: 2 * g])
             out["sup_u"].append(sup[2 * g])
@@ -356,10 +418,10 @@ def _chunk(args: tuple) -> dict[str, Any]:
         out["status"].append(_STATUS.get(status, "ok"))
         out["t_end"].append(float(grid.t[k_end]))
         out["states"].append(X if keep else None)
-        out["path"].append("split" if forced is not None else "direct")
+        out["path"].append("split" if on_split[p] else "direct")
         out["outputs"].append((t, Y) if keep_outputs else None)
     stable, abscissa, decided = stability_verdict(
-        box, scenario.law, np.asarray(pts), np.array(out["finished"], dtype=bool),
+        box, scenario.law, pts, np.array(out["finished"], dtype=bool),
         np.array(out["envelope"], dtype=bool), verdict)
     out["stable"] = stable.tolist()
     out["abscissa"] = abscissa.tolist()
@@ -378,7 +440,7 @@ def simulate_batch(
     dt: float | None = None,
     interpolation: str = "quintic",
     workers: int | None = None,
-    chunk: int = 50,
+    chunk: int | None = None,
     threshold: float = 1e8,
     save_every: int = 10,
     keep_states: bool = False,
@@ -409,8 +471,12 @@ def simulate_batch(
     interpolation : {"cubic", "quintic"}
     workers : int, optional
         Processes (default: every core); 1 runs in this process.
-    chunk : int
-        Plants per task.
+    chunk : int, optional
+        Plants per task.  Default: the plants shared evenly over ``workers``
+        with at least two tasks each (one task in this process with one worker),
+        at most 500 a task (the stacked engine's
+        per-task costs fall with the task size; 500 plants keep a task's arrays
+        near 50 MB).
     threshold : float
         Divergence threshold on max ``|x_i|``.
     save_every : int
@@ -462,10 +528,17 @@ def simulate_batch(
                                                                float(late_window[1]))
     first = closed_loop(box.plant_at(points[0]), scenario.law)
     step = default_step(first, t_final) if dt is None else aligned_step(first.tau, dt, dt)
+    workers = os.cpu_count() or 1 if workers is None else int(workers)
+    if chunk is None:
+        share = len(points) if workers <= 1 else -(-len(points) // (2 * workers))
+        chunk = int(min(_MAX_CHUNK, max(1, share)))
+    elif isinstance(chunk, bool) or int(chunk) != chunk or chunk < 1:
+        raise ParameterError(invalid("chunk", chunk, "must be an integer >= 1",
+                                     "pass e.g. chunk=200, or leave it out"))
+    chunk = int(chunk)
     tasks = [(scenario, box, points[i: i + chunk], step, STENCIL_NODES[interpolation], late, late[1],
               threshold, save_every, keep_states, verdict, growth_tol, False, path)
              for i in range(0, len(points), chunk)]
-    workers = os.cpu_count() or 1 if workers is None else int(workers)
     if workers <= 1 or len(tasks) == 1:
         parts = [_run_chunk(t) for t in tasks]
     else:

@@ -37,9 +37,9 @@ from .arguments import check_run_arguments
 from .grid import aligned_step, breakpoint_mask, delay_steps, require_grid_fits
 from .kernel import run_kernel, stencil_offsets, stencil_widths
 from .result import SimulationResult, Status
-from .split import plan_split, split_run
+from .split import plan_split, split_outputs, split_run
 
-__all__ = ["STENCIL_NODES", "default_step", "input_signals", "run_split", "simulate"]
+__all__ = ["STENCIL_NODES", "default_step", "delay_weights", "input_signals", "run_split", "simulate"]
 
 _MAX_EXO_STATES = 256
 _CACHE_EXO_VALUES = 8_000_000
@@ -276,16 +276,33 @@ def _delay_weights(
     system: DelaySystem, dt: float, nodes: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Propagator, stencil weights (variants, q, nodes, n), widths and their first variant."""
-    n, q = system.n_states, system.n_delays
+    return delay_weights(system.A, system.B2, dt, nodes)
+
+
+def delay_weights(
+    A: np.ndarray, B2: np.ndarray, dt: float, nodes: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Propagator and delayed-signal stencil weights of ``x' = A x + B2 v`` on step ``dt``.
+
+    ``A`` (..., n, n) and ``B2`` (..., n, q) may be stacks of loops; the weights are then
+    (..., variants, q, nodes, n), one exponential per loop in one call.
+
+    Returns
+    -------
+    Phi, Gam, widths, bases
+        What :func:`~quietloop.simulate.kernel.run_kernel` reads.
+    """
+    n, q = B2.shape[-2:]
+    lead = np.broadcast_shapes(A.shape[:-2], B2.shape[:-2])
     widths = stencil_widths(nodes)
     sets, bases = [], []
     for w in widths:
         bases.append(len(sets))
         sets += [np.arange(off, off + w) for off in stencil_offsets(w)]
-    Phi, weights = stencil_weights(system.A, system.B2, dt, sets)
-    Gam = np.zeros((len(sets), q, nodes, n))
-    for var, W in enumerate(weights):
-        Gam[var, :, : W.shape[0]] = np.transpose(W, (2, 0, 1))
+    Phi, weights = stencil_weights(A, B2, dt, sets)
+    Gam = np.zeros((*lead, len(sets), q, nodes, n))
+    for var, W in enumerate(weights):  # W: (..., width, n, q) -> (..., q, width, n)
+        Gam[..., var, :, : W.shape[-3], :] = np.moveaxis(W, -1, -3)
     return Phi, Gam, np.array(widths, dtype=np.int64), np.array(bases, dtype=np.int64)
 
 
@@ -527,15 +544,6 @@ def run_split(system, grid, forced, hist_c, x_init, threshold, save_every, weigh
             return cache[h]
 
     run = split_run(system, grid, forced, hist_c, x_init, threshold, weights)
-    idx = save_every * np.arange(run.k_end // save_every + 1)
-    t = grid.t
-    Xp, U, Vp = forced.at(t[idx], system.tau)
-    X = Xp + run.states(idx)
-    V = np.empty((idx.size, system.n_delays))
-    for c in range(system.n_delays):
-        j = idx - grid.m[c]
-        past = j >= 0
-        V[~past, c] = hist_c[c]
-        V[past, c] = Vp[past, c] + run.channels(j[past], c)
+    idx, X, V, U = split_outputs(system.tau, grid, forced, hist_c, run, save_every)
     meta = {"coarse_step": float(grid.step * run.M), "t_switch": run.t_switch}
     return run.k_end, run.status, idx, X, V, U, meta

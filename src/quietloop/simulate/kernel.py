@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["run_kernel", "stencil_offsets", "stencil_widths"]
+__all__ = ["run_kernel", "run_kernel_stack", "stencil_offsets", "stencil_widths"]
 
 
 def stencil_offsets(r: int) -> tuple[int, ...]:
@@ -134,3 +134,34 @@ def run_kernel(
         if big > threshold:
             return STATUS_DIVERGED, k + 1
     return STATUS_OK, N
+
+
+@njit(cache=True, nogil=True)
+def run_kernel_stack(
+    Phi: np.ndarray,  # (P, n, n)
+    F: np.ndarray,  # (P or 1, N, n): one row shared by every loop when its first axis is 1
+    Gam: np.ndarray,  # (P, variants, q, r, n)
+    widths: np.ndarray,
+    bases: np.ndarray,
+    m: np.ndarray,  # (q,) shared
+    C2: np.ndarray,  # (P, q, n)
+    S_in: np.ndarray,  # (N + 1, q) shared
+    hist: np.ndarray,  # (P or 1, L + 1, q)
+    lb: np.ndarray,
+    rb: np.ndarray,
+    x0: np.ndarray,  # (P, n)
+    threshold: float,
+    stride: int,
+    X_out: np.ndarray,  # (P, N // stride + 1, n)
+    S: np.ndarray,  # (P, N + 1, q)
+    status: np.ndarray,  # (P,) int64, written
+    k_end: np.ndarray,  # (P,) int64, written
+) -> None:
+    """:func:`run_kernel` for a stack of loops on one grid (same delays and breakpoints)."""
+    for p in range(Phi.shape[0]):
+        fp = p if F.shape[0] > 1 else 0
+        hp = p if hist.shape[0] > 1 else 0
+        st, ke = run_kernel(Phi[p], F[fp], Gam[p], widths, bases, m, C2[p], S_in, hist[hp], lb, rb,
+                            x0[p], threshold, stride, X_out[p], S[p])
+        status[p] = st
+        k_end[p] = ke

@@ -60,7 +60,8 @@ from ..signals import BandLimitedNoise, Constant, Signal, Sinusoids, SumSignal, 
 from ..systems import DelaySystem
 from .kernel import run_kernel
 
-__all__ = ["ForcedResponse", "plan_split", "signal_tones", "split_run"]
+__all__ = ["ForcedResponse", "SplitRun", "constant_history", "input_tones", "plan_split", "remainder_at",
+           "signal_tones", "split_outputs", "split_run"]
 
 #: ||rhs|| / ||X_w|| relative to the size of M(j w)'s terms below which w counts as resonant.
 _RESONANCE = 1e-7
@@ -155,18 +156,10 @@ class ForcedResponse:
         return np.asarray(history, dtype=float)[None, :] - self.channels(t)
 
 
-def plan_split(
-    system: DelaySystem, signals: list[Signal], history: Any
-) -> tuple[ForcedResponse | None, np.ndarray | None, str]:
-    """Forced response, constant history per channel and why; ``(None, None, reason)`` to fall back."""
-    if system.n_delays == 0:
-        return None, None, "no delays: the direct path is exact for these inputs"
-    if history is not None and callable(history):
-        return None, None, "history given as a function"
-    q = system.n_delays
-    # a constant per channel (validated by the caller: a scalar or q values)
-    hist = np.zeros(q) if history is None else np.broadcast_to(
-        np.asarray(history, dtype=float).reshape(-1), (q,)).astype(float)
+def input_tones(
+    system: DelaySystem, signals: list[Signal]
+) -> tuple[np.ndarray | None, np.ndarray | None, str]:
+    """Input frequencies and phasors ``(omegas (k,), U (k, m))`` of tone inputs, or None and why."""
     tones: dict[float, np.ndarray] = {}
     for i, sig in enumerate(signals):
         got = signal_tones(sig)
@@ -176,16 +169,54 @@ def plan_split(
             tones.setdefault(w, np.zeros(system.n_inputs, dtype=complex))[i] += z
     if len(tones) > _MAX_TONES:
         return None, None, f"{len(tones)} input frequencies (more than {_MAX_TONES})"
+    omegas = np.array(sorted(tones), dtype=float)
+    U = np.array([tones[w] for w in omegas]).reshape(omegas.size, system.n_inputs)
+    return omegas, U, "split"
+
+
+def constant_history(system: DelaySystem, history: Any) -> np.ndarray | None:
+    """The history as one constant per channel, or None when it is a function."""
+    if history is not None and callable(history):
+        return None
+    q = system.n_delays
+    # a constant per channel (validated by the caller: a scalar or q values)
+    return np.zeros(q) if history is None else np.broadcast_to(
+        np.asarray(history, dtype=float).reshape(-1), (q,)).astype(float)
+
+
+def resonance_terms(A: np.ndarray, B2: np.ndarray, C2: np.ndarray) -> np.ndarray:
+    """Size of ``M(j w)``'s terms less ``w``: ``||A|| + sum_c ||B2_c|| ||C2_c||`` (stacks too)."""
+    return np.linalg.norm(A, axis=(-2, -1)) + np.sum(
+        np.linalg.norm(B2, axis=-2) * np.linalg.norm(C2, axis=-1), axis=-1)
+
+
+def resonance_reason(w: float, ratio: float) -> str:
+    """Why the split path does not run: ``w`` is near a root the input excites."""
+    return (f"input frequency {w:g} rad/s is near a characteristic root "
+            f"(amplification: ||rhs|| / ||x_p|| = {ratio:.1e} of the size of "
+            f"M(jw)'s terms, below {_RESONANCE:g})")
+
+
+def plan_split(
+    system: DelaySystem, signals: list[Signal], history: Any
+) -> tuple[ForcedResponse | None, np.ndarray | None, str]:
+    """Forced response, constant history per channel and why; ``(None, None, reason)`` to fall back."""
+    if system.n_delays == 0:
+        return None, None, "no delays: the direct path is exact for these inputs"
+    hist = constant_history(system, history)
+    if hist is None:
+        return None, None, "history given as a function"
+    omegas, U, reason = input_tones(system, signals)
+    if omegas is None or U is None:
+        return None, None, reason
     n = system.n_states
     A, B1, B2, C2, D21 = system.A, system.B1, system.B2, system.C2, system.D21
-    omegas = np.array(sorted(tones), dtype=float)
     X = np.zeros((omegas.size, n), dtype=complex)
-    U = np.array([tones[w] for w in omegas]).reshape(omegas.size, system.n_inputs)
     worst = np.inf
     # The forced response is judged by its amplification against the size of M's terms:
     # ||rhs|| / ((w + ||A|| + sum_c ||B2_c|| ||C2_c||) ||X||) small means jw is close to a root
     # that the input excites, and x_p and x_h would be large and cancel.
-    terms = np.linalg.norm(A) + float(np.sum(np.linalg.norm(B2, axis=0) * np.linalg.norm(C2, axis=1)))
+    terms = float(resonance_terms(A, B2, C2))
     for k, w in enumerate(omegas):
         E = np.exp(-1j * w * system.tau)
         M = 1j * w * np.eye(n) - A - (B2 * E[None, :]) @ C2
@@ -200,9 +231,7 @@ def plan_split(
             ratio = 0.0
         worst = min(worst, ratio)
         if not ratio >= _RESONANCE:
-            return None, None, (f"input frequency {w:g} rad/s is near a characteristic root "
-                                f"(amplification: ||rhs|| / ||x_p|| = {ratio:.1e} of the size of "
-                                f"M(jw)'s terms, below {_RESONANCE:g})")
+            return None, None, resonance_reason(w, ratio)
     S = X @ C2.T + U @ D21.T
     return ForcedResponse(omegas, X, S, U, float(worst)), hist, "split"
 
@@ -285,13 +314,43 @@ def _interpolate(Y: np.ndarray, offsets: np.ndarray, M: int, nodes: int) -> np.n
         return out
     full = np.empty((count * M, cols))
     inner = count - nodes + 1  # coarse intervals whose centred stencil fits
-    win = np.lib.stride_tricks.sliding_window_view(Y, nodes, axis=0)  # (inner, cols, nodes)
-    flat = np.ascontiguousarray(win).reshape(-1, nodes) @ table[half].T  # one matrix product
-    full[half * M:(half + inner) * M] = flat.reshape(inner, cols, M).transpose(0, 2, 1).reshape(-1, cols)
+    # node by node in a fixed order (not a matrix product, whose rounding would depend on how
+    # many columns, i.e. runs side by side, there are)
+    W = table[half]  # (M, nodes)
+    acc = np.zeros((inner, M, cols))
+    for i in range(nodes):
+        acc += W[None, :, i, None] * Y[i: i + inner, None, :]
+    full[half * M:(half + inner) * M] = acc.reshape(-1, cols)
     for j0 in [*range(half), *range(half + inner, count)]:
         a = min(max(j0 - half, 0), count - nodes)
         full[j0 * M:(j0 + 1) * M] = table[min(j0 - a, nodes - 1)] @ Y[a: a + nodes]
     return full[offsets]
+
+
+def remainder_at(fine: np.ndarray, K1: int, M: int, Y1: np.ndarray,
+                 Y2: np.ndarray | None) -> np.ndarray:
+    """Remainder samples of a stack of runs at fine grid indices, shape (runs, len(fine), cols).
+
+    ``Y1`` (runs, K1 + 1, cols) holds the fine samples, ``Y2`` (runs, N2 + 1, cols) the
+    coarse ones at fine indices ``K1 + M j``: a fine index that is a coarse point is read
+    as is, others interpolate the coarse samples (degree-7 Lagrange).
+    """
+    fine = np.asarray(fine, dtype=np.int64)
+    if Y2 is None:
+        return Y1[:, fine]
+    runs, _, cols = Y1.shape
+    out = np.empty((runs, fine.size, cols))
+    early = fine <= K1
+    out[:, early] = Y1[:, fine[early]]
+    off = fine[~early] - K1
+    j, r = np.divmod(off, M)
+    if not np.any(r):
+        out[:, ~early] = Y2[:, j]
+    else:
+        flat = np.moveaxis(Y2, 0, 1).reshape(Y2.shape[1], runs * cols)  # runs side by side
+        got = _interpolate(flat, off, M, _OUT_NODES)
+        out[:, ~early] = np.moveaxis(got.reshape(off.size, runs, cols), 1, 0)
+    return out
 
 
 @dataclass(frozen=True)
@@ -309,15 +368,7 @@ class SplitRun:
     t_switch: float
 
     def _at(self, fine: np.ndarray, Y1: np.ndarray, Y2: np.ndarray | None) -> np.ndarray:
-        # fine indices <= K1 are fine samples, later ones interpolate the coarse samples
-        fine = np.asarray(fine, dtype=np.int64)
-        if Y2 is None:
-            return Y1[fine]
-        out = np.empty((fine.size, Y1.shape[1]))
-        early = fine <= self.K1
-        out[early] = Y1[fine[early]]
-        out[~early] = _interpolate(Y2, fine[~early] - self.K1, self.M, _OUT_NODES)
-        return out
+        return remainder_at(fine, self.K1, self.M, Y1[None], None if Y2 is None else Y2[None])[0]
 
     def states(self, fine: np.ndarray) -> np.ndarray:
         """``x_h`` at fine grid indices (<= k_end)."""
@@ -393,3 +444,24 @@ def split_run(
     k_end = K1 + M * k2 if st2 != 0 else N
     return SplitRun(st2, k_end, K1, M, X1[: K1 + 1], S1[: K1 + 1], X2[: k2 + 1], S2[: k2 + 1],
                     float(grid.t[K1]))
+
+
+def split_outputs(
+    tau: np.ndarray, grid: Any, forced: ForcedResponse, hist: np.ndarray, run: SplitRun,
+    save_every: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Saved fine indices, states, delayed signals and inputs of a split run.
+
+    ``x = x_p + x_h`` and ``v_c = s_p,c(t - tau_c) + s_h,c(t - tau_c)`` (the constant history
+    before the signal starts), at every ``save_every``-th fine point up to ``run.k_end``.
+    """
+    idx = save_every * np.arange(run.k_end // save_every + 1)
+    Xp, U, Vp = forced.at(grid.t[idx], tau)
+    X = Xp + run.states(idx)
+    V = np.empty((idx.size, tau.size))
+    for c in range(tau.size):
+        j = idx - grid.m[c]
+        past = j >= 0
+        V[~past, c] = hist[c]
+        V[past, c] = Vp[past, c] + run.channels(j[past], c)
+    return idx, X, V, U

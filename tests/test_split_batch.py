@@ -1,0 +1,105 @@
+"""The stacked split path against the per-loop split path it vectorises, loop by loop."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from quietloop import DelaySystem, paper
+from quietloop.control import closed_loop
+from quietloop.simulate.engine import STENCIL_NODES, input_signals, prepare_grid, run_split
+from quietloop.simulate.split import input_tones, plan_split
+from quietloop.simulate.split_batch import LoopStack, forced_stack, history_forcing_stack, split_stack
+
+
+def _per_loop(loops, grid, signals, x0s, save_every, threshold=1e8):
+    out = []
+    for loop, x0 in zip(loops, x0s, strict=True):
+        forced, hist, why = plan_split(loop, signals, None)
+        assert forced is not None, why
+        out.append(run_split(loop, grid, forced, hist, x0, threshold, save_every))
+    return out
+
+
+def _check_equal(stacked, singles, tol):
+    for p, (k_end, status, idx, X, V, _U, meta) in enumerate(singles):
+        assert stacked.status[p] == status and stacked.k_end[p] == k_end
+        assert stacked.n_saved[p] == idx.size
+        np.testing.assert_allclose(stacked.X[p, : idx.size], X, rtol=0, atol=tol)
+        np.testing.assert_allclose(stacked.V[p, : idx.size], V, rtol=0, atol=tol)
+        assert meta["coarse_step"] == pytest.approx(stacked.M[p] * 2e-3)
+
+
+def test_fig1_box_plants_match_the_per_loop_split_path():
+    scn = paper.fig1_scenario()
+    box = scn.box
+    pts = box.sample(12, 5)
+    loops = [closed_loop(box.plant_at(p), scn.law) for p in pts]
+    grid = prepare_grid(loops[0], 20.0, 2e-3, STENCIL_NODES["quintic"], None)
+    signals = input_signals(loops[0], {"w": scn.w, "f": scn.f})
+    x0s = np.array([scn.initial_state(lp) for lp in loops])
+    stack = LoopStack.of(loops)
+    omegas, U, _ = input_tones(loops[0], signals)
+    forced = forced_stack(stack, omegas, U)
+    assert forced.split_ok.all()
+    for p, loop in enumerate(loops):  # the forced responses are those of plan_split
+        single, _, _ = plan_split(loop, signals, None)
+        np.testing.assert_allclose(forced.X[p], single.X, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(forced.S[p], single.S, rtol=1e-12, atol=1e-14)
+    out = split_stack(stack, grid, forced, np.zeros(3), x0s, 1e8, 10)
+    # the same arithmetic in another order: agreement to rounding of the signals' size (~1)
+    _check_equal(out, _per_loop(loops, grid, signals, x0s, 10), 1e-11)
+    # both kinds are among them: the coarse step after the transient, and (sample 2, whose
+    # remainder stays rough) the fine step throughout
+    assert set(out.M.tolist()) == {1, 5}
+
+
+def _random_loop(seed: int, shift: float) -> DelaySystem:
+    rng = np.random.default_rng(seed)
+    n = 3
+    A = rng.normal(size=(n, n)) - 3.0 * np.eye(n) + shift * np.eye(n)
+    return DelaySystem(A, rng.normal(size=(n, 1)), np.eye(n), B2=rng.normal(size=(n, 2)) * 0.8,
+                       C2=rng.normal(size=(2, n)), tau=[0.3, 0.5], inputs=["u"],
+                       outputs=["x0", "x1", "x2"])
+
+
+def test_diverging_and_rough_members_are_finished_like_single_runs():
+    """Stable, unstable (diverging past the threshold) and a history constant, side by side."""
+    from quietloop.signals import Sinusoids
+
+    loops = [_random_loop(s, shift) for s, shift in ((1, 0.0), (2, 6.0), (3, 0.0), (4, 4.0))]
+    sig = [Sinusoids((1.0, 0.3), (40.0, 3.0), (0.2, 0.0))]
+    grid = prepare_grid(loops[0], 12.0, 0.01, 6, None)
+    x0s = np.array([[1.0, 0.0, -0.5]] * 4)
+    stack = LoopStack.of(loops)
+    omegas, U, _ = input_tones(loops[0], sig)
+    forced = forced_stack(stack, omegas, U)
+    out = split_stack(stack, grid, forced, np.zeros(2), x0s, 1e3, 3)
+    singles = []
+    for loop, x0 in zip(loops, x0s, strict=True):
+        f, h, _ = plan_split(loop, sig, None)
+        singles.append(run_split(loop, grid, f, h, x0, 1e3, 3))
+    assert set(out.status.tolist()) == {0, 1}  # some diverged
+    for p, (k_end, status, idx, X, V, _U, _meta) in enumerate(singles):
+        assert out.status[p] == status and out.k_end[p] == k_end
+        np.testing.assert_allclose(out.X[p, : idx.size], X, rtol=1e-11, atol=1e-11)
+        np.testing.assert_allclose(out.V[p, : idx.size], V, rtol=1e-11, atol=1e-11)
+        assert np.all(np.isnan(out.X[p, idx.size:]))
+
+
+def test_history_forcing_of_a_stack_with_a_constant_history():
+    from quietloop.simulate.split import history_forcing
+
+    loops = [_random_loop(s, 0.0) for s in (7, 8)]
+    from quietloop.signals import Sinusoids
+
+    sig = [Sinusoids((1.0,), (25.0,), (0.4,))]
+    stack = LoopStack.of(loops)
+    omegas, U, _ = input_tones(loops[0], sig)
+    forced = forced_stack(stack, omegas, U)
+    hist = np.array([0.5, -1.0])
+    m = np.array([30, 50])
+    F = history_forcing_stack(stack, forced, hist, 0.01, m, 80)
+    for p, loop in enumerate(loops):
+        ref = history_forcing(loop, forced.member(p), hist, 0.01, m, 80)
+        np.testing.assert_allclose(F[p], ref, rtol=1e-12, atol=1e-15)
