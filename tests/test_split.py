@@ -12,7 +12,8 @@ from quietloop import DelaySystem, ParameterError, paper
 from quietloop.signals import BandLimitedNoise, FunctionSignal, Sinusoids
 from quietloop.simulate import simulate
 from quietloop.simulate.reference import simulate_reference
-from quietloop.simulate.split import history_forcing, plan_split
+from quietloop.simulate.split import plan_split
+from quietloop.simulate.split_batch import ForcedStack, LoopStack, history_forcing_stack
 from reference import jitcdde_solve
 
 
@@ -103,7 +104,9 @@ def test_initial_function_is_exact_before_zero_and_at_breakpoints():
     # the exact step integrals of the initial function (rows k < m_c) against quadrature
     dt = 0.02
     m = np.rint(loop.tau / dt).astype(int)
-    F = history_forcing(loop, forced, hist, dt, m, 40)
+    stack = LoopStack.of([loop])
+    F = history_forcing_stack(stack, ForcedStack(forced.omegas, forced.X[None], forced.S[None],
+                                                 forced.U, np.ones(1)), hist, dt, m, 40)[0]
     for k in (0, 7, 14, 20, 24):
         def integrand(s, k=k):
             act = (k * dt + s - loop.tau) < 0

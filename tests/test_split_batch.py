@@ -1,4 +1,4 @@
-"""The stacked split path against the per-loop split path it vectorises, loop by loop."""
+"""The stacked split path: a plant's numbers are those of the plant alone, whatever its stack."""
 
 from __future__ import annotations
 
@@ -47,11 +47,12 @@ def test_fig1_box_plants_match_the_per_loop_split_path():
         np.testing.assert_allclose(forced.X[p], single.X, rtol=1e-12, atol=1e-14)
         np.testing.assert_allclose(forced.S[p], single.S, rtol=1e-12, atol=1e-14)
     out = split_stack(stack, grid, forced, np.zeros(3), x0s, 1e8, 10)
-    # the same arithmetic in another order: agreement to rounding of the signals' size (~1)
-    _check_equal(out, _per_loop(loops, grid, signals, x0s, 10), 1e-11)
-    # both kinds are among them: the coarse step after the transient, and (sample 2, whose
-    # remainder stays rough) the fine step throughout
-    assert set(out.M.tolist()) == {1, 5}
+    # each plant alone (a stack of one, as simulate runs it): the same numbers to the last bit
+    _check_equal(out, _per_loop(loops, grid, signals, x0s, 10), 0.0)
+    # every plant took the coarse step; sample 2, whose remainder is still rough at the first
+    # switch (a slowly decaying transient), switched later, after the retry
+    assert set(out.M.tolist()) == {5}
+    assert out.t_switch[2] > out.t_switch[0] == 0.75
 
 
 def _random_loop(seed: int, shift: float) -> DelaySystem:
@@ -85,21 +86,3 @@ def test_diverging_and_rough_members_are_finished_like_single_runs():
         np.testing.assert_allclose(out.X[p, : idx.size], X, rtol=1e-11, atol=1e-11)
         np.testing.assert_allclose(out.V[p, : idx.size], V, rtol=1e-11, atol=1e-11)
         assert np.all(np.isnan(out.X[p, idx.size:]))
-
-
-def test_history_forcing_of_a_stack_with_a_constant_history():
-    from quietloop.simulate.split import history_forcing
-
-    loops = [_random_loop(s, 0.0) for s in (7, 8)]
-    from quietloop.signals import Sinusoids
-
-    sig = [Sinusoids((1.0,), (25.0,), (0.4,))]
-    stack = LoopStack.of(loops)
-    omegas, U, _ = input_tones(loops[0], sig)
-    forced = forced_stack(stack, omegas, U)
-    hist = np.array([0.5, -1.0])
-    m = np.array([30, 50])
-    F = history_forcing_stack(stack, forced, hist, 0.01, m, 80)
-    for p, loop in enumerate(loops):
-        ref = history_forcing(loop, forced.member(p), hist, 0.01, m, 80)
-        np.testing.assert_allclose(F[p], ref, rtol=1e-12, atol=1e-15)

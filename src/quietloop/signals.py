@@ -25,7 +25,6 @@ from functools import cached_property
 from typing import Any, ClassVar
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 from scipy.linalg import block_diag
 
 from .errors import ParameterError, ScenarioError, ShapeError, invalid
@@ -655,7 +654,11 @@ class SampledSignal(Signal):
         return hash((self.kind, self.t.tobytes(), self.values.tobytes()))
 
     @cached_property
-    def _spline(self) -> CubicSpline:
+    def _spline(self) -> Any:
+        # imported here: scipy.interpolate costs a third of a second at import, and only
+        # sampled signals need it (worker processes of the batch start faster without it)
+        from scipy.interpolate import CubicSpline
+
         return CubicSpline(self.t, self.values)
 
     def _evaluate(self, t: np.ndarray) -> np.ndarray:

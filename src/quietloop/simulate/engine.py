@@ -37,7 +37,7 @@ from .arguments import check_run_arguments
 from .grid import aligned_step, breakpoint_mask, delay_steps, require_grid_fits
 from .kernel import run_kernel, stencil_offsets, stencil_widths
 from .result import SimulationResult, Status
-from .split import plan_split, split_outputs, split_run
+from .split import plan_split
 
 __all__ = ["STENCIL_NODES", "default_step", "delay_weights", "input_signals", "run_split", "simulate"]
 
@@ -529,21 +529,17 @@ def simulate(
     )
 
 
-def run_split(system, grid, forced, hist_c, x_init, threshold, save_every, weights=None):
+def run_split(system, grid, forced, hist_c, x_init, threshold, save_every):
     """The split path on ``grid``: (k_end, status, saved indices, states, delayed signals,
-    inputs, meta).
+    inputs, meta); a stack of one loop for :func:`~quietloop.simulate.split_batch.split_stack`."""
+    from .split_batch import ForcedStack, LoopStack, split_stack
 
-    Used by :func:`simulate` and by the batch, which shares the grid across plants.
-    """
-    if weights is None:
-        cache: dict[float, Any] = {}
-
-        def weights(h: float) -> Any:
-            if h not in cache:
-                cache[h] = _delay_weights(system, h, grid.nodes)
-            return cache[h]
-
-    run = split_run(system, grid, forced, hist_c, x_init, threshold, weights)
-    idx, X, V, U = split_outputs(system.tau, grid, forced, hist_c, run, save_every)
-    meta = {"coarse_step": float(grid.step * run.M), "t_switch": run.t_switch}
-    return run.k_end, run.status, idx, X, V, U, meta
+    stack = LoopStack.of([system])
+    fs = ForcedStack(forced.omegas, forced.X[None], forced.S[None], forced.U,
+                     np.array([forced.conditioning]))
+    out = split_stack(stack, grid, fs, hist_c, np.asarray(x_init, dtype=float)[None], threshold,
+                      save_every)
+    k = int(out.n_saved[0])
+    meta = {"coarse_step": float(grid.step * out.M[0]), "t_switch": float(out.t_switch[0])}
+    return int(out.k_end[0]), int(out.status[0]), out.idx[:k], out.X[0, :k], out.V[0, :k], \
+        out.U[:k], meta

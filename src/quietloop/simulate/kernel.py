@@ -26,7 +26,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["run_kernel", "run_kernel_stack", "stencil_offsets", "stencil_widths"]
+__all__ = ["last_rough", "run_kernel", "run_kernel_stack", "stencil_offsets", "stencil_widths",
+           "tone_sum"]
 
 
 def stencil_offsets(r: int) -> tuple[int, ...]:
@@ -165,3 +166,51 @@ def run_kernel_stack(
                             x0[p], threshold, stride, X_out[p], S[p])
         status[p] = st
         k_end[p] = ke
+
+
+@njit(cache=True, nogil=True)
+def tone_sum(Er: np.ndarray, Ei: np.ndarray, Zr: np.ndarray, Zi: np.ndarray,
+             out: np.ndarray) -> None:
+    """``out[p, t, c] += Re(sum_k E[t, k] Z[p, k, c])`` in a fixed order, one pass.
+
+    ``Er, Ei`` (T, k) and ``Zr, Zi`` (P, k, c) are the real and imaginary parts.  Each
+    element is summed tone by tone, so a plant's numbers do not depend on the stack.
+    """
+    P, k, cols = Zr.shape
+    T = Er.shape[0]
+    for p in range(P):
+        for t in range(T):
+            for c in range(cols):
+                acc = 0.0
+                for i in range(k):
+                    acc += Er[t, i] * Zr[p, i, c] - Ei[t, i] * Zi[p, i, c]
+                out[p, t, c] += acc
+
+
+@njit(cache=True, nogil=True)
+def last_rough(S: np.ndarray, r: int, tol: np.ndarray, last: np.ndarray) -> None:
+    """Per run p: the last index k with ``max_c |Delta^r S[p, k, c]| > tol[p]`` (-1: none).
+
+    ``Delta^r S[k] = sum_j (-1)^(r-j) C(r, j) S[k + j]`` (forward r-th difference), in one
+    pass over ``S`` (P, K, q); ``last`` (P,) is written.
+    """
+    P, K, q = S.shape
+    coef = np.empty(r + 1)
+    b = 1.0
+    for j in range(r + 1):  # C(r, j) (-1)^(r - j)
+        coef[j] = b if (r - j) % 2 == 0 else -b
+        b = b * (r - j) / (j + 1)
+    for p in range(P):
+        last[p] = -1
+        for k in range(K - r - 1, -1, -1):
+            hit = False
+            for c in range(q):
+                acc = 0.0
+                for j in range(r + 1):
+                    acc += coef[j] * S[p, k + j, c]
+                if abs(acc) > tol[p]:
+                    hit = True
+                    break
+            if hit:
+                last[p] = k
+                break

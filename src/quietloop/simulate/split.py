@@ -28,14 +28,20 @@ sinusoids known in closed form.  So:
   resampling).  The coarse step is accepted when the r-th differences of
   ``s_h`` on it (r = 6 quintic, 4 cubic) are below ``_SMOOTH`` times its
   scale (the stencil's interpolation error is about 0.005-0.02 of them);
-  otherwise ``M`` is lowered and phase 2 run again, down to ``M = 1`` (the
-  fine step throughout).  Below ``dt = _DT_REF`` the test tightens as
+  otherwise ``M`` is lowered and phase 2 run again.  When no coarse step
+  passes, phase 1 is run on past the last rough sample (by half again) and
+  the coarse steps tried once more from there (a slowly decaying transient
+  of the high-frequency roots); failing that, the fine step runs throughout.  Below ``dt = _DT_REF`` the test tightens as
   ``(dt / _DT_REF)^r``, so refining ``dt`` refines both phases; above it the
   remainder's error has a floor of about ``1e-9`` of the signals' scale.
   Convergence studies of the stencils themselves use ``path="direct"``;
 * **outputs** on the fine grid: ``x_p`` exactly, ``x_h`` at fine points inside
   phase 2 by degree-7 Lagrange interpolation of the coarse samples (there
   ``x_h`` holds only the loop's slow modes).
+
+The integration is :func:`quietloop.simulate.split_batch.split_stack`, for one
+loop or a stack of them; this module holds the forced response and the pieces
+of the outputs.
 
 Fallbacks (``plan_split`` returns the reason, the result says ``path="direct"``):
 an input without a closed-form sum of tones (band-limited with many tones,
@@ -53,15 +59,12 @@ from functools import lru_cache
 from typing import Any
 
 import numpy as np
-from scipy.linalg import expm
 
-from ..discretize import polynomial_input_integrals
 from ..signals import BandLimitedNoise, Constant, Signal, Sinusoids, SumSignal, Zero
 from ..systems import DelaySystem
-from .kernel import run_kernel
 
 __all__ = ["ForcedResponse", "SplitRun", "constant_history", "input_tones", "plan_split", "remainder_at",
-           "signal_tones", "split_outputs", "split_run"]
+           "signal_tones", "split_outputs"]
 
 #: ||rhs|| / ||X_w|| relative to the size of M(j w)'s terms below which w counts as resonant.
 _RESONANCE = 1e-7
@@ -236,55 +239,6 @@ def plan_split(
     return ForcedResponse(omegas, X, S, U, float(worst)), hist, "split"
 
 
-def history_forcing(
-    system: DelaySystem, forced: ForcedResponse, hist: np.ndarray, dt: float, m: np.ndarray,
-    N: int,
-) -> np.ndarray:
-    """Exact contribution of the remainder's initial function over each of the first steps.
-
-    Row k is ``int_0^dt e^{A (dt - s)} sum_c B2[:, c] phi_h,c(t_k + s - tau_c) ds`` for the
-    channels with ``k < m_c`` (their delayed argument is still negative), zero after.
-    """
-    n, q = system.n_states, system.n_delays
-    F = np.zeros((N, n))
-    kmax = min(int(m.max()), N)
-    ks = np.arange(kmax) * dt
-    B2 = system.B2
-    if np.any(hist):  # constant part of phi_h: the plain step integral Psi_0
-        _, Psi = polynomial_input_integrals(system.A, B2, dt, 0)
-        for c in range(q):
-            F[: min(m[c], N)] += Psi[0][:, c] * hist[c]
-    k = forced.omegas.size
-    if k == 0:
-        return F
-    # int_0^dt e^{A(dt-s)} B2 e^{j w s} ds for every tone from ONE complex exponential of
-    # [[A, B2, B2, ...], [0, j w_1 I, 0, ...], [0, 0, j w_2 I, ...], ...]
-    big = np.zeros((n + k * q, n + k * q), dtype=complex)
-    big[:n, :n] = system.A * dt
-    for i, w in enumerate(forced.omegas):
-        big[:n, n + i * q: n + (i + 1) * q] = B2 * dt
-        big[n + i * q: n + (i + 1) * q, n + i * q: n + (i + 1) * q] = 1j * w * dt * np.eye(q)
-    Wall = expm(big)[:n, n:]
-    for c in range(q):
-        kc = min(int(m[c]), N)
-        # phi_h,c(t - tau_c) = -Re sum_w S_wc e^{-j w tau_c} e^{j w t} on the first m_c steps
-        coef = np.stack([Wall[:, i * q + c] * (-forced.S[i, c] * np.exp(-1j * w * system.tau[c]))
-                         for i, w in enumerate(forced.omegas)])  # (k, n)
-        F[:kc] += np.real(np.exp(1j * np.outer(ks[:kc], forced.omegas)) @ coef)
-    return F
-
-
-def _kernel(system, Phi, F, Gam, widths, bases, m, hist, mask_lb, mask_rb, x_init, threshold):
-    N = F.shape[0]
-    q = system.n_delays
-    X = np.zeros((N + 1, system.n_states))
-    S = np.zeros((N + 1, q))
-    status, k_end = run_kernel(np.ascontiguousarray(Phi), F, Gam, widths, bases, m,
-                               np.ascontiguousarray(system.C2), np.zeros((N + 1, q)), hist,
-                               mask_lb, mask_rb, x_init, float(threshold), 1, X, S)
-    return status, k_end, X, S
-
-
 @lru_cache(maxsize=64)
 def _lagrange_table(nodes: int, M: int) -> np.ndarray:
     """``T[d, r, i]``: weight of node i at x = d + r/M for nodes at 0..nodes-1."""
@@ -328,28 +282,37 @@ def _interpolate(Y: np.ndarray, offsets: np.ndarray, M: int, nodes: int) -> np.n
 
 
 def remainder_at(fine: np.ndarray, K1: int, M: int, Y1: np.ndarray,
-                 Y2: np.ndarray | None) -> np.ndarray:
+                 Y2: np.ndarray | None, rows: np.ndarray | None = None,
+                 cols: slice = slice(None)) -> np.ndarray:
     """Remainder samples of a stack of runs at fine grid indices, shape (runs, len(fine), cols).
 
     ``Y1`` (runs, K1 + 1, cols) holds the fine samples, ``Y2`` (runs, N2 + 1, cols) the
     coarse ones at fine indices ``K1 + M j``: a fine index that is a coarse point is read
-    as is, others interpolate the coarse samples (degree-7 Lagrange).
+    as is, others interpolate the coarse samples (degree-7 Lagrange).  ``rows`` picks
+    runs and ``cols`` columns of both, gathering only the samples asked for.
     """
     fine = np.asarray(fine, dtype=np.int64)
+    R = np.arange(Y1.shape[0]) if rows is None else np.asarray(rows)
     if Y2 is None:
-        return Y1[:, fine]
-    runs, _, cols = Y1.shape
-    out = np.empty((runs, fine.size, cols))
+        return Y1[R[:, None], fine[None, :], cols]
     early = fine <= K1
-    out[:, early] = Y1[:, fine[early]]
     off = fine[~early] - K1
     j, r = np.divmod(off, M)
+    head = Y1[R[:, None], fine[early][None, :], cols]
     if not np.any(r):
-        out[:, ~early] = Y2[:, j]
+        tail = Y2[R[:, None], j[None, :], cols]
     else:
-        flat = np.moveaxis(Y2, 0, 1).reshape(Y2.shape[1], runs * cols)  # runs side by side
+        sub = Y2[R][:, :, cols]
+        runs, count, width = sub.shape
+        flat = np.moveaxis(sub, 0, 1).reshape(count, runs * width)  # runs side by side
         got = _interpolate(flat, off, M, _OUT_NODES)
-        out[:, ~early] = np.moveaxis(got.reshape(off.size, runs, cols), 1, 0)
+        tail = np.moveaxis(got.reshape(off.size, runs, width), 1, 0)
+    if not early.any():
+        return tail
+    if early.all():
+        return head
+    out = np.empty((R.size, fine.size, head.shape[2]))
+    out[:, early], out[:, ~early] = head, tail
     return out
 
 
@@ -380,70 +343,6 @@ class SplitRun:
             return self._at(fine, self.S1, self.S2)
         sl = slice(c, c + 1)
         return self._at(fine, self.S1[:, sl], None if self.S2 is None else self.S2[:, sl])[:, 0]
-
-
-def split_run(
-    system: DelaySystem, grid: Any, forced: ForcedResponse, hist: np.ndarray, x0: np.ndarray,
-    threshold: float, delay_weights: Any,
-) -> SplitRun:
-    """Integrate the remainder on ``grid`` (fine) and, after the breakpoints, on a coarse step."""
-    from .engine import _piece_bounds
-    from .grid import breakpoint_mask
-
-    n, q, N, dt, nodes = system.n_states, system.n_delays, grid.N, grid.step, grid.nodes
-    m = grid.m
-    xh0 = x0 - forced.states(np.zeros(1))[0]
-    # coarse factors: divisors of gcd(m) leaving >= _MIN_STEPS steps per delay, largest first
-    g = int(np.gcd.reduce(m))
-    cands = [d for d in range(g, 0, -1) if g % d == 0 and m.min() // d >= _MIN_STEPS] or [1]
-    K1 = int(np.ceil((nodes - 1) * m.max() / g)) * g  # a coarse point for every candidate
-    K1 = min(K1, N)
-    Phi, Gam, widths, bases = delay_weights(dt)
-    F1 = history_forcing(system, forced, hist, dt, m, K1)
-    L = grid.L
-    zeros_hist = np.zeros((L + 1, q))
-    lb, rb = _piece_bounds(breakpoint_mask(m, K1 + 1, nodes - 1), K1 + 10)
-    status, k_end, X1, S1 = _kernel(system, Phi, F1, Gam, widths, bases, m, zeros_hist, lb, rb,
-                                    xh0, threshold)
-    if status != 0 or K1 == N:
-        return SplitRun(status, k_end, K1, 1, X1, S1, None, None, float(grid.t[K1]))
-    scale = max(float(np.max(np.abs(S1))), float(np.max(np.abs(forced.S))) if forced.S.size else 0.0,
-                1e-300)
-    # finer steps than _DT_REF tighten the test as dt^r (the fine stencils' own order), so the
-    # error keeps falling with dt on both phases
-    tol = _SMOOTH * scale * min(1.0, dt / _DT_REF) ** nodes
-    chosen = None
-    for M in cands:
-        if M == 1:
-            break
-        N2 = -(-(N - K1) // M)  # the coarse grid covers the fine end
-        if N2 < _OUT_NODES:
-            continue
-        m2 = m // M
-        L2 = int(m2.max()) + nodes // 2
-        hist2 = S1[K1 - M * np.arange(L2, -1, -1)]  # s_h at coarse points T1 - L2 dt2 .. T1
-        Phi2, Gam2, widths2, bases2 = delay_weights(dt * M)
-        mask = np.zeros(N2 + 1, dtype=bool)
-        mask[0] = True  # the restart: stencils do not reach into the history buffer
-        lb2, rb2 = _piece_bounds(mask, N2 + 10)
-        st2, k2, X2, S2 = _kernel(system, Phi2, np.zeros((N2, n)), Gam2, widths2, bases2, m2,
-                                  hist2, lb2, rb2, X1[K1], threshold)
-        if st2 != 0 or np.max(np.abs(np.diff(S2[: k2 + 1], nodes, axis=0)), initial=0.0) <= tol:
-            chosen = (M, N2, st2, k2, X2, S2)
-            break
-    if chosen is None:  # the fine step throughout
-        lb, rb = _piece_bounds(breakpoint_mask(m, N + 1, nodes - 1), N + 10)
-        F = np.zeros((N, n))
-        F[:K1] = F1
-        status, k_end, X, S = _kernel(system, Phi, F, Gam, widths, bases, m, zeros_hist, lb, rb,
-                                      xh0, threshold)
-        return SplitRun(status, k_end, N, 1, X, S, None, None, float(grid.t[N]))
-    M, N2, st2, k2, X2, S2 = chosen
-    # the coarse points are fine points K1 + M j; the fine end is the last coarse point reached
-    # (or N when phase 2 finished: the fine grid may end between coarse points)
-    k_end = K1 + M * k2 if st2 != 0 else N
-    return SplitRun(st2, k_end, K1, M, X1[: K1 + 1], S1[: K1 + 1], X2[: k2 + 1], S2[: k2 + 1],
-                    float(grid.t[K1]))
 
 
 def split_outputs(

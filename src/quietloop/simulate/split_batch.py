@@ -17,11 +17,13 @@ does per loop is done here for the whole stack in a few array operations:
 * the outputs at the saved points: the forced response from one shared phase
   matrix, the remainder read at the coarse points (or interpolated).
 
-The arithmetic is the same as :func:`~quietloop.simulate.split.split_run`
-followed by :func:`~quietloop.simulate.split.split_outputs`, plant by plant;
-``tests/test_split_batch.py`` checks that they agree.  Plants whose run stops
-early (diverged) or that need the fine step throughout are finished by those
-per-plant functions.
+A single run is a stack of one (:func:`quietloop.simulate.simulate` calls
+:func:`split_stack` too), so there is one implementation of the split path; a
+plant's numbers do not depend on the other plants of its stack (no operation
+mixes plants or changes its rounding with the stack's size), which
+``tests/test_split_batch.py`` checks.  Plants whose run stops early (diverged)
+or that need the fine step throughout are finished one by one
+(:func:`~quietloop.simulate.split.split_outputs`).
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ from scipy.linalg import expm
 
 from ..discretize import polynomial_input_integrals
 from .grid import breakpoint_mask
-from .kernel import run_kernel_stack
+from .kernel import last_rough, run_kernel_stack, tone_sum
 from .split import (
     _DT_REF,
     _MIN_STEPS,
@@ -193,7 +195,7 @@ def history_forcing_stack(stack: LoopStack, forced: ForcedStack, hist: np.ndarra
         shift = -forced.S[:, :, c] * np.exp(-1j * forced.omegas * stack.tau[c])[None, :]  # (P, k)
         coef = np.moveaxis(Wall[:, :, c::q], 1, 2) * shift[:, :, None]  # (P, k, n)
         phase = np.exp(1j * np.outer(ks[:kc], forced.omegas))  # (kc, k)
-        F[:, :kc] += _real_product(phase, coef)
+        _real_product(phase, coef, F[:, :kc])
     return F
 
 
@@ -214,8 +216,8 @@ class StackOutputs:
     status, k_end, n_saved, M : ndarray of int, shape (P,)
         Kernel status, last fine index reached, saved rows and the coarse factor
         (1: the fine step throughout).
-    t_switch : float
-        Start of the coarse phase.
+    t_switch : ndarray, shape (P,)
+        Start of each plant's coarse phase (its horizon when there is none).
     """
 
     idx: np.ndarray
@@ -226,29 +228,93 @@ class StackOutputs:
     k_end: np.ndarray
     n_saved: np.ndarray
     M: np.ndarray
-    t_switch: float
+    t_switch: np.ndarray
 
 
-def _real_product(E: np.ndarray, Z: np.ndarray) -> np.ndarray:
-    """``Re(E @ Z[p])`` for every p: E (T, k) complex, Z (P, k, c) complex -> (P, T, c).
+def _real_product(E: np.ndarray, Z: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """``out + Re(E @ Z[p])`` for every p: E (T, k) complex, Z (P, k, c) complex -> (P, T, c).
 
-    Summed tone by tone in a fixed order with the plants side by side, not by a matrix
-    product whose blocking (and so its rounding) would depend on how many plants share
-    the stack: a plant's numbers are the same in any task.
+    Summed tone by tone in a fixed order (:func:`~quietloop.simulate.kernel.tone_sum`),
+    not by a matrix product whose blocking (and so its rounding) would depend on how
+    many plants share the stack: a plant's numbers are the same in any task.
     """
     P, k, c = Z.shape
-    Zr = np.moveaxis(Z.real, 0, 1).reshape(k, P * c)
-    Zi = np.moveaxis(Z.imag, 0, 1).reshape(k, P * c)
-    out = np.zeros((E.shape[0], P * c))
-    for i in range(k):
-        out += E.real[:, i, None] * Zr[i]
-        out -= E.imag[:, i, None] * Zi[i]
-    return np.moveaxis(out.reshape(E.shape[0], P, c), 1, 0)
+    if out is None:
+        out = np.zeros((P, E.shape[0], c))
+    tone_sum(np.ascontiguousarray(E.real), np.ascontiguousarray(E.imag),
+             np.ascontiguousarray(Z.real), np.ascontiguousarray(Z.imag), out)
+    return out
+
+
+def _take(arr: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """``arr[rows]`` (indices or a mask), without a copy when ``rows`` is every row in order."""
+    rows = np.flatnonzero(rows) if rows.dtype == bool else rows
+    if rows.size == arr.shape[0] and (rows.size == 0 or (rows[0] == 0 and rows[-1] == rows.size - 1)):
+        return arr  # sorted unique indices from 0 to len - 1: all of them
+    return arr[rows]
 
 
 def _coarse_candidates(m: np.ndarray) -> list[int]:
     g = int(np.gcd.reduce(m))
     return [d for d in range(g, 0, -1) if g % d == 0 and m.min() // d >= _MIN_STEPS] or [1]
+
+
+@dataclass(frozen=True)
+class _Group:
+    """Plants that switched to the coarse step ``M`` at fine index ``K1``."""
+
+    K1: int
+    M: int
+    sel: np.ndarray  # plant indices
+    X1: np.ndarray  # (., K1 + 1, n) fine samples of this and other groups' plants
+    S1: np.ndarray
+    rows1: np.ndarray  # the group's rows of X1 and S1
+    X2: np.ndarray  # (., N2 + 1, n) coarse samples
+    S2: np.ndarray
+    rows2: np.ndarray  # the group's rows of X2 and S2
+    status: np.ndarray
+    k2: np.ndarray  # last coarse index reached
+
+
+def _fine_phase(stack, grid, sel, K1, xh0, F1, Phi, Gam, widths, bases, threshold):
+    """The remainder of plants ``sel`` on the fine step up to index ``K1``."""
+    from .engine import _piece_bounds
+
+    n, q, m, nodes = stack.n_states, stack.n_delays, grid.m, grid.nodes
+    G = sel.size
+    F = np.zeros((G, K1, n))
+    F[:, : min(K1, F1.shape[1])] = F1[sel, :K1]
+    lb, rb = _piece_bounds(breakpoint_mask(m, K1 + 1, nodes - 1), K1 + 10)
+    X1, S1 = np.zeros((G, K1 + 1, n)), np.zeros((G, K1 + 1, q))
+    st, ke = np.zeros(G, np.int64), np.zeros(G, np.int64)
+    run_kernel_stack(np.ascontiguousarray(Phi[sel]), F, np.ascontiguousarray(Gam[sel]), widths,
+                     bases, m, np.ascontiguousarray(stack.C2[sel]), np.zeros((K1 + 1, q)),
+                     np.zeros((1, grid.L + 1, q)), lb, rb, np.ascontiguousarray(xh0[sel]),
+                     float(threshold), 1, X1, S1, st, ke)
+    return X1, S1, st, ke
+
+
+def _coarse_phase(stack, grid, sel, K1, M, X1, S1, threshold, weights):
+    """The remainder of plants ``sel`` on the coarse step ``M dt`` from fine index ``K1``."""
+    from .engine import _piece_bounds
+
+    n, q, nodes = stack.n_states, stack.n_delays, grid.nodes
+    N2 = -(-(grid.N - K1) // M)  # the coarse grid covers the fine end
+    m2 = grid.m // M
+    L2 = int(m2.max()) + nodes // 2
+    hist2 = S1[:, K1 - M * np.arange(L2, -1, -1)]  # s_h at coarse points T1 - L2 dt2 .. T1
+    Phi2, Gam2, widths2, bases2 = weights(M, sel)
+    mask = np.zeros(N2 + 1, dtype=bool)
+    mask[0] = True  # the restart: stencils do not reach into the history buffer
+    lb2, rb2 = _piece_bounds(mask, N2 + 10)
+    G = sel.size
+    X2, S2 = np.zeros((G, N2 + 1, n)), np.zeros((G, N2 + 1, q))
+    st2, k2 = np.zeros(G, np.int64), np.zeros(G, np.int64)
+    run_kernel_stack(np.ascontiguousarray(Phi2), np.zeros((1, N2, n)), Gam2, widths2, bases2, m2,
+                     np.ascontiguousarray(stack.C2[sel]), np.zeros((N2 + 1, q)),
+                     np.ascontiguousarray(hist2), lb2, rb2, np.ascontiguousarray(X1[:, K1]),
+                     float(threshold), 1, X2, S2, st2, k2)
+    return X2, S2, st2, k2
 
 
 def split_stack(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarray,
@@ -259,109 +325,150 @@ def split_stack(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarr
     Every plant must pass the resonance test (``forced.split_ok``); ``hist`` is the
     constant history per channel.  The saved points are every ``save_every``-th
     fine point from ``t_from`` on (the batch keeps only its late window).
-    """
-    from .engine import _piece_bounds, delay_weights
 
-    P, n, q = len(stack), stack.n_states, stack.n_delays
+    The remainder runs on the fine step to ``K1`` (past every breakpoint), then on
+    the largest coarse step whose samples pass the smoothness test (module
+    docstring of :mod:`quietloop.simulate.split`).  A plant that fails it for every
+    coarse step gets one more try: the fine phase runs on past the last rough
+    coarse sample (a transient of the high-frequency roots), and the coarse steps
+    are tried again from there; failing that, the fine step runs throughout.
+    """
+    from .engine import delay_weights
+
+    P = len(stack)
     N, dt, nodes, m = grid.N, grid.step, grid.nodes, grid.m
     xh0 = x0 - np.real(np.sum(forced.X, axis=1))
-    cands = _coarse_candidates(m)
+    cands = [M for M in _coarse_candidates(m) if M > 1]
     g = int(np.gcd.reduce(m))
     K1 = min(int(np.ceil((nodes - 1) * m.max() / g)) * g, N)
     Phi, Gam, widths, bases = delay_weights(stack.A, stack.B2, dt, nodes)
-    C2 = np.ascontiguousarray(stack.C2)
     F1 = history_forcing_stack(stack, forced, hist, dt, m, K1)
-    lb, rb = _piece_bounds(breakpoint_mask(m, K1 + 1, nodes - 1), K1 + 10)
-    X1, S1 = np.zeros((P, K1 + 1, n)), np.zeros((P, K1 + 1, q))
-    st1, ke1 = np.zeros(P, np.int64), np.zeros(P, np.int64)
-    run_kernel_stack(np.ascontiguousarray(Phi), F1, Gam, widths, bases, m, C2,
-                     np.zeros((K1 + 1, q)), np.zeros((1, grid.L + 1, q)), lb, rb, xh0,
-                     float(threshold), 1, X1, S1, st1, ke1)
-    scale = np.maximum(np.max(np.abs(S1), axis=(1, 2)),
-                       np.max(np.abs(forced.S), axis=(1, 2), initial=0.0))
-    tol = _SMOOTH * np.maximum(scale, 1e-300) * min(1.0, dt / _DT_REF) ** nodes
-    todo = np.flatnonzero(st1 == 0) if K1 < N else np.zeros(0, np.int64)
-    groups = []  # (M, plants, X2, S2, status, last coarse index)
-    for M in cands:
-        if M == 1 or todo.size == 0:
-            break
-        N2 = -(-(N - K1) // M)
-        if N2 < _OUT_NODES:
-            continue
-        m2 = m // M
-        L2 = int(m2.max()) + nodes // 2
-        hist2 = S1[todo][:, K1 - M * np.arange(L2, -1, -1)]
-        Phi2, Gam2, widths2, bases2 = delay_weights(stack.A[todo], stack.B2[todo], dt * M, nodes)
-        mask = np.zeros(N2 + 1, dtype=bool)
-        mask[0] = True
-        lb2, rb2 = _piece_bounds(mask, N2 + 10)
-        G = todo.size
-        X2, S2 = np.zeros((G, N2 + 1, n)), np.zeros((G, N2 + 1, q))
-        st2, k2 = np.zeros(G, np.int64), np.zeros(G, np.int64)
-        run_kernel_stack(np.ascontiguousarray(Phi2), np.zeros((1, N2, n)), Gam2, widths2, bases2,
-                         m2, np.ascontiguousarray(C2[todo]), np.zeros((N2 + 1, q)),
-                         np.ascontiguousarray(hist2), lb2, rb2, np.ascontiguousarray(X1[todo, K1]),
-                         float(threshold), 1, X2, S2, st2, k2)
-        rough = np.max(np.abs(np.diff(S2, nodes, axis=1)), axis=(1, 2), initial=0.0)
-        accept = (st2 != 0) | (rough <= tol[todo])
-        groups.append((M, todo[accept], X2[accept], S2[accept], st2[accept], k2[accept]))
-        todo = todo[~accept]
+    cache: dict[int, tuple] = {}
 
-    first = int(np.ceil((t_from - 1e-12) / (save_every * dt))) if t_from > 0 else 0
+    def weights(M: int, sel: np.ndarray) -> tuple:
+        if M not in cache:  # every plant's weights on this step, built once
+            cache[M] = delay_weights(stack.A, stack.B2, dt * M, nodes)
+        Phi2, Gam2, w2, b2 = cache[M]
+        return Phi2[sel], np.ascontiguousarray(Gam2[sel]), w2, b2
+
+    groups: list[_Group] = []
+    lone: list[tuple[int, SplitRun]] = []  # finished one by one
+    todo = np.arange(P)
+    for attempt in range(2):
+        X1, S1, st1, ke1 = _fine_phase(stack, grid, todo, K1, xh0, F1, Phi, Gam, widths, bases,
+                                       threshold)
+        for j in np.flatnonzero((st1 != 0) | (K1 == N)):  # no coarse phase: the fine samples
+            lone.append((int(todo[j]), SplitRun(int(st1[j]), int(ke1[j]), K1, 1,
+                                                X1[j, : ke1[j] + 1], S1[j, : ke1[j] + 1], None,
+                                                None, float(grid.t[K1]))))
+        live = np.flatnonzero((st1 == 0) & (K1 < N))
+        sel, X1, S1 = todo[live], _take(X1, live), _take(S1, live)
+        scale = np.maximum(np.max(np.abs(S1), axis=(1, 2), initial=0.0),
+                           np.max(np.abs(forced.S[sel]), axis=(1, 2), initial=0.0))
+        # finer steps than _DT_REF tighten the test as dt^r (the fine stencils' own order)
+        tol = _SMOOTH * np.maximum(scale, 1e-300) * min(1.0, dt / _DT_REF) ** nodes
+        rough_until = np.zeros(sel.size, np.int64)  # fine index of the last rough sample
+        left = np.arange(sel.size)
+        for M in cands:
+            if left.size == 0 or -(-(N - K1) // M) < _OUT_NODES:
+                continue
+            X2, S2, st2, k2 = _coarse_phase(stack, grid, sel[left], K1, M, _take(X1, left),
+                                            _take(S1, left), threshold, weights)
+            last = np.empty(left.size, np.int64)  # last coarse index of a rough r-th difference
+            last_rough(S2, nodes, np.ascontiguousarray(tol[left]), last)
+            accept = (st2 != 0) | (last < 0)
+            rough_until[left] = np.maximum(rough_until[left],
+                                           np.where(accept, 0, K1 + M * (last + nodes)))
+            a = left[accept]
+            # the group keeps the arrays whole and which of their rows are its plants
+            groups.append(_Group(K1, M, sel[a], X1, S1, a, X2, S2, np.flatnonzero(accept),
+                                 st2[accept], k2[accept]))
+            left = left[~accept]
+        if left.size == 0:
+            break
+        # the next switch: past the last rough sample by half again, on a coarse point of
+        # every candidate; beyond half the run the fine step runs throughout
+        nxt = int(np.ceil(1.5 * np.max(rough_until[left]) / g)) * g
+        todo = sel[left]
+        if attempt == 1 or not cands or nxt > N // 2:
+            for p in todo:
+                lone.append((int(p), _fine_throughout(stack, grid, p, xh0[p], F1[p], Phi[p], Gam[p],
+                                                      widths, bases, threshold)))
+            break
+        K1 = max(nxt, K1 + g)
+    return _outputs(stack, grid, forced, hist, save_every, t_from, groups, lone)
+
+
+def _remainder(fine: np.ndarray, gr: _Group, r1: np.ndarray, r2: np.ndarray, Y1: np.ndarray,
+               Y2: np.ndarray, cols: slice = slice(None)) -> np.ndarray:
+    """The remainder at fine indices for rows ``r1`` of ``Y1`` and ``r2`` of ``Y2`` (a group)."""
+    early = fine <= gr.K1
+    if not early.any():
+        return remainder_at(fine - gr.K1, 0, gr.M, Y2[:, :1], Y2, r2, cols)
+    if early.all():
+        return remainder_at(fine, gr.K1, gr.M, Y1, None, r1, cols)
+    out = np.empty((r1.size, fine.size, Y1[:, :, cols].shape[2]))
+    out[:, early] = remainder_at(fine[early], gr.K1, gr.M, Y1, None, r1, cols)
+    out[:, ~early] = remainder_at(fine[~early] - gr.K1, 0, gr.M, Y2[:, :1], Y2, r2, cols)
+    return out
+
+
+def _outputs(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarray, save_every: int,
+             t_from: float, groups: list[_Group], lone: list[tuple[int, SplitRun]]) -> StackOutputs:
+    """Saved samples of every plant: the groups in stacked operations, the rest one by one."""
+    P, n, q, N, m = len(stack), stack.n_states, stack.n_delays, grid.N, grid.m
+    first = int(np.ceil((t_from - 1e-12) / (save_every * grid.step))) if t_from > 0 else 0
     first = min(max(first, 0), N // save_every)
     idx = save_every * np.arange(first, N // save_every + 1)
     T = idx.size
-    t = grid.t[idx]
-    E = np.exp(1j * np.outer(t, forced.omegas))  # (T, k)
+    E = np.exp(1j * np.outer(grid.t[idx], forced.omegas))  # (T, k)
     U = np.real(E @ forced.U)
-    X = np.full((P, T, n), np.nan)
-    V = np.full((P, T, q), np.nan)
-    status, k_end = st1.copy(), ke1.copy()
-    n_saved = np.zeros(P, np.int64)
-    Mp = np.ones(P, np.int64)
-    t_switch = float(grid.t[K1])
-    lone = []  # (plant, SplitRun) finished one by one
-
-    for M, sel, X2, S2, st2, k2 in groups:
-        Mp[sel] = M
-        full = st2 == 0
+    X = np.empty((P, T, n))
+    V = np.empty((P, T, q))
+    status, k_end = np.zeros(P, np.int64), np.zeros(P, np.int64)
+    n_saved, Mp = np.zeros(P, np.int64), np.ones(P, np.int64)
+    t_switch = np.full(P, np.nan)
+    delay_phase = np.exp(-1j * np.outer(forced.omegas, stack.tau))[None]  # (1, k, q)
+    for gr in groups:
+        full = gr.status == 0
         for j in np.flatnonzero(~full):  # diverged in the coarse phase
-            p = sel[j]
-            lone.append((p, SplitRun(int(st2[j]), K1 + M * int(k2[j]), K1, M, X1[p], S1[p],
-                                     X2[j, : k2[j] + 1], S2[j, : k2[j] + 1], t_switch)))
-        sel, X2, S2 = sel[full], X2[full], S2[full]
+            r1, r2, k2 = gr.rows1[j], gr.rows2[j], int(gr.k2[j])
+            lone.append((int(gr.sel[j]), SplitRun(int(gr.status[j]), gr.K1 + gr.M * k2, gr.K1,
+                                                  gr.M, gr.X1[r1], gr.S1[r1], gr.X2[r2, : k2 + 1],
+                                                  gr.S2[r2, : k2 + 1], float(grid.t[gr.K1]))))
+        sel = gr.sel[full]
         if sel.size == 0:
             continue
-        status[sel], k_end[sel], n_saved[sel] = 0, N, T
-        Xf, Sf = forced.X[sel], forced.S[sel]
-        X[sel] = _real_product(E, Xf) + remainder_at(idx, K1, M, X1[sel], X2)
-        delayed = Sf * np.exp(-1j * np.outer(forced.omegas, stack.tau))[None]  # (G, k, q)
-        Vp = _real_product(E, delayed)
+        r1, r2 = gr.rows1[full], gr.rows2[full]
+        status[sel], k_end[sel], n_saved[sel], Mp[sel] = 0, N, T, gr.M
+        t_switch[sel] = grid.t[gr.K1]
+        every = sel.size == P  # the groups' plants are sorted and distinct: all of them, in order
+        Xg = _real_product(E, _take(forced.X, sel), _remainder(idx, gr, r1, r2, gr.X1, gr.X2))
+        Vg = V if every else np.empty((sel.size, T, q))
         for c in range(q):
             j = idx - m[c]
             past = j >= 0
-            vc = np.full((sel.size, T), hist[c])
-            vc[:, past] = Vp[:, past, c] + remainder_at(j[past], K1, M, S1[sel][:, :, c:c + 1],
-                                                        S2[:, :, c:c + 1])[:, :, 0]
-            V[sel, :, c] = vc
-    for p in todo:  # the fine step throughout (rare: a remainder that stays rough)
-        lone.append((p, _fine_throughout(stack, grid, forced, p, xh0[p], F1[p], Phi[p], Gam[p],
-                                         widths, bases, threshold)))
-    if K1 == N or np.any(st1 != 0):  # no coarse phase: the fine samples are the run
-        for p in np.flatnonzero((st1 != 0) | (K1 == N)):
-            lone.append((p, SplitRun(int(st1[p]), int(ke1[p]), K1, 1, X1[p, : ke1[p] + 1],
-                                     S1[p, : ke1[p] + 1], None, None, float(grid.t[K1]))))
+            Vg[:, ~past, c] = hist[c]
+            Vg[:, past, c] = _remainder(j[past], gr, r1, r2, gr.S1, gr.S2, slice(c, c + 1))[:, :, 0]
+        Vp = _real_product(E, _take(forced.S, sel) * delay_phase)
+        Vg += np.where((idx[:, None] >= m[None, :])[None], Vp, 0.0)
+        if every:
+            X = Xg
+        else:
+            X[sel], V[sel] = Xg, Vg
     for p, run in lone:
         ip, Xr, Vr, _ = split_outputs(stack.tau, grid, forced.member(p), hist, run, save_every)
         got = max(ip.size - first, 0)
         X[p, :got], V[p, :got] = Xr[first:], Vr[first:]
+        X[p, got:], V[p, got:] = np.nan, np.nan
         status[p], k_end[p], n_saved[p], Mp[p] = run.status, run.k_end, got, run.M
+        t_switch[p] = run.t_switch
     return StackOutputs(idx, X, V, U, status, k_end, n_saved, Mp, t_switch)
 
 
-def _fine_throughout(stack: LoopStack, grid: Any, forced: ForcedStack, p: int, xh0: np.ndarray,
-                     F1: np.ndarray, Phi: np.ndarray, Gam: np.ndarray, widths: np.ndarray,
-                     bases: np.ndarray, threshold: float) -> SplitRun:
+def _fine_throughout(stack: LoopStack, grid: Any, p: int, xh0: np.ndarray, F1: np.ndarray,
+                     Phi: np.ndarray, Gam: np.ndarray, widths: np.ndarray, bases: np.ndarray,
+                     threshold: float) -> SplitRun:
     """One plant's remainder on the fine step over the whole horizon."""
     from .engine import _piece_bounds
     from .kernel import run_kernel
@@ -369,7 +476,7 @@ def _fine_throughout(stack: LoopStack, grid: Any, forced: ForcedStack, p: int, x
     N, n, q = grid.N, stack.n_states, stack.n_delays
     lb, rb = _piece_bounds(breakpoint_mask(grid.m, N + 1, grid.nodes - 1), N + 10)
     F = np.zeros((N, n))
-    F[: F1.shape[0]] = F1
+    F[: F1.shape[0]] = F1[:N]
     Xf, Sf = np.zeros((N + 1, n)), np.zeros((N + 1, q))
     status, k_end = run_kernel(np.ascontiguousarray(Phi), F, Gam, widths, bases, grid.m,
                                np.ascontiguousarray(stack.C2[p]), np.zeros((N + 1, q)),
