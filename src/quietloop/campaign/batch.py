@@ -41,7 +41,7 @@ from ..simulate.engine import (
 )
 from ..simulate.grid import aligned_step
 from ..simulate.kernel import STATUS_DIVERGED, STATUS_NONFINITE
-from ..simulate.result import envelope_growth, late_growth
+from ..simulate.result import envelope_growth, late_growth, late_growth_many
 from ..simulate.split import input_tones
 from ..simulate.split_batch import ForcedStack, LoopStack, forced_stack, split_stack
 
@@ -324,6 +324,13 @@ class _LoopFamily:
                      outputs=self.base.outputs)
 
 
+def _rows(a: np.ndarray, rows: np.ndarray, axis: int = 0) -> np.ndarray:
+    """``a`` at indices ``rows`` along ``axis``, without a copy when they are all, in order."""
+    if rows.size == a.shape[axis] and (rows.size == 0 or (rows[0] == 0 and rows[-1] == rows.size - 1)):
+        return a
+    return np.take(a, rows, axis=axis)
+
+
 def _in_window(t: np.ndarray, window: tuple[float, float]) -> np.ndarray:
     return (t >= window[0] - 1e-12) & (t <= window[1] + 1e-12)
 
@@ -366,6 +373,7 @@ def _chunk(args: tuple) -> dict[str, Any]:
     runs: list[Any] = [None] * P
     C1, D11, D12 = stack.C1[:, rows], stack.D11[:, rows], stack.D12[:, rows]
     sup_all = np.full((P, len(rows)), np.nan)
+    growth_all = np.full(P, np.nan)
     if on_split.any():
         sel = np.flatnonzero(on_split)
         sub = ForcedStack(forced.omegas, forced.X[sel], forced.S[sel], forced.U, forced.ratio[sel])
@@ -373,13 +381,16 @@ def _chunk(args: tuple) -> dict[str, Any]:
         t_from = 0.0 if keep or keep_outputs else window[0]
         so = split_stack(stack.take(sel), grid, sub, np.zeros(first.n_delays), x0s[sel],
                          threshold, save_every, t_from=t_from)
-        late = _in_window(grid.t[so.idx], window)
-        done = so.status == 0
-        if done.any():  # the outputs' sups of the finished runs in a few stacked products
+        t_saved = grid.t[so.idx]
+        late = np.flatnonzero(_in_window(t_saved, window))
+        done = np.flatnonzero(so.status == 0)
+        if done.size:  # the finished runs' sups and growth in a few stacked operations
             d = sel[done]
-            Y = (so.X[done][:, late] @ np.swapaxes(C1[d], 1, 2) + so.U[late] @ np.swapaxes(D11[d], 1, 2)
-                 + so.V[done][:, late] @ np.swapaxes(D12[d], 1, 2))
+            Xl, Vl = (_rows(_rows(a, done), late, axis=1) for a in (so.X, so.V))
+            Y = (Xl @ np.swapaxes(C1[d], 1, 2) + _rows(so.U, late) @ np.swapaxes(D11[d], 1, 2)
+                 + Vl @ np.swapaxes(D12[d], 1, 2))
             sup_all[d] = np.max(np.abs(Y), axis=1)
+            growth_all[d] = late_growth_many(t_saved[late], Xl)
         for j, p in enumerate(sel):
             k = so.n_saved[j]
             runs[p] = (int(so.status[j]), int(so.k_end[j]), so.idx[:k], so.X[j, :k], so.V[j, :k],
@@ -399,7 +410,10 @@ def _chunk(args: tuple) -> dict[str, Any]:
         t = grid.t[idx]
         ok = status == 0
         late = _in_window(t, window)
-        growth = late_growth(t[late], X[late]) if ok else envelope_growth(t, X, t[-1] / 2)
+        if ok:
+            growth = growth_all[p] if not np.isnan(sup_all[p, 0]) else late_growth(t[late], X[late])
+        else:
+            growth = envelope_growth(t, X, t[-1] / 2)
         out["envelope"].append(ok and growth <= growth_tol)
         out["finished"].append(ok)
         Y = None

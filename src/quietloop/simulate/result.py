@@ -88,19 +88,24 @@ def late_growth(time: np.ndarray, states: np.ndarray) -> float:
         NaN with fewer than 4 points, ``-inf`` for an identically zero
         response, ``inf`` when it starts from zero and then grows.
     """
+    return float(late_growth_many(time, np.asarray(states)[None])[0])
+
+
+def late_growth_many(time: np.ndarray, states: np.ndarray) -> np.ndarray:
+    """:func:`late_growth` of many runs on the same times: ``states`` (P, N, n) -> (P,)."""
+    P = states.shape[0]
     if time.size < 4:
-        return float("nan")
-    if states.shape[1] == 0:
-        return float("-inf")
-    mag = np.max(np.abs(states), axis=1)
-    first, second = np.array_split(mag, 2)
-    a, b = float(first.max()), float(second.max())
+        return np.full(P, np.nan)
+    if states.shape[2] == 0:
+        return np.full(P, -np.inf)
+    mag = np.max(np.abs(states), axis=2)  # (P, N)
+    half = -(-time.size // 2)  # np.array_split's first part
+    a, b = np.max(mag[:, :half], axis=1), np.max(mag[:, half:], axis=1)
     span = (time[-1] - time[0]) / 2
-    if a == 0.0 and b == 0.0:
-        return float("-inf")
-    if a == 0.0 or span <= 0:
-        return float("inf")
-    return float(np.log(b / a) / span)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = np.log(b / a) / span if span > 0 else np.full(P, np.inf)
+    out = np.where(a == 0.0, np.inf, out)
+    return np.where((a == 0.0) & (b == 0.0), -np.inf, out)
 
 
 @dataclass(frozen=True)

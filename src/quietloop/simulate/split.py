@@ -31,8 +31,8 @@ sinusoids known in closed form.  So:
   otherwise ``M`` is lowered and phase 2 run again.  When no coarse step
   passes, phase 1 is run on past the last rough sample (by half again) and
   the coarse steps tried once more from there (a slowly decaying transient
-  of the high-frequency roots); failing that, the fine step runs throughout.  Below ``dt = _DT_REF`` the test tightens as
-  ``(dt / _DT_REF)^r``, so refining ``dt`` refines both phases; above it the
+  of the high-frequency roots); failing that, the fine step runs throughout.
+  Below ``dt = _DT_REF`` the test tightens as ``(dt / _DT_REF)^r``, so refining ``dt`` refines both phases; above it the
   remainder's error has a floor of about ``1e-9`` of the signals' scale.
   Convergence studies of the stencils themselves use ``path="direct"``;
 * **outputs** on the fine grid: ``x_p`` exactly, ``x_h`` at fine points inside

@@ -238,7 +238,7 @@ def _real_product(E: np.ndarray, Z: np.ndarray, out: np.ndarray | None = None) -
     not by a matrix product whose blocking (and so its rounding) would depend on how
     many plants share the stack: a plant's numbers are the same in any task.
     """
-    P, k, c = Z.shape
+    P, _, c = Z.shape
     if out is None:
         out = np.zeros((P, E.shape[0], c))
     tone_sum(np.ascontiguousarray(E.real), np.ascontiguousarray(E.imag),
