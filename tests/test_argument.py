@@ -75,3 +75,29 @@ def test_other_estimator_kinds_are_covered():
     pts = box.sample(10, 1)
     v = certified_points(box, law, pts)
     assert v.certified.all() and (v.stable == roots_verdict(box, law, pts)).all()
+
+
+def test_compiled_scan_equals_the_array_formulas():
+    """The per-point compiled pass (used by certified_points) against _combine/_passes, the
+    same bounds written as whole-array operations: every interval's test decides alike and the
+    windings agree to rounding (a few 1e-14 rad summed over ~3000 intervals)."""
+    from quietloop.analysis import argument as A
+    from quietloop.analysis.exclusion import _grid, family_cutoff
+    from quietloop.analysis.family import characteristic_family
+
+    scn = paper.table1_scenario("proposed_r5")
+    box = scn.box
+    fam = characteristic_family(box, scn.law)
+    lo = np.array([v[0] for v in box.intervals.values()])
+    hi = np.array([v[1] for v in box.intervals.values()])
+    pts = lo + (hi - lo) * np.random.default_rng(1).uniform(-0.3, 1.3, size=(60, lo.size))
+    ref = np.array([fam.reference[n] for n in fam.names])
+    delta = pts[:, [list(box.names).index(n) for n in fam.names]] - ref
+    grid = _grid(fam, family_cutoff(fam, 2.0, 0.0), 1500)
+    val, dval, b2, err, derr = A._combine(fam, delta, np.abs(delta), grid)
+    ok = A._passes(val, dval, b2, err, derr, np.diff(grid))
+    dphi = np.angle(val[:, 1:] / np.where(val[:, :-1] == 0, 1, val[:, :-1]))
+    winding = np.sum(np.where(ok, dphi, 0.0), axis=1)
+    ok_c, winding_c = A._scan_points(fam, delta, np.abs(delta), grid)
+    assert np.array_equal(ok, ok_c)
+    np.testing.assert_allclose(winding_c, winding, rtol=0, atol=1e-11)

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from ..control import OutputFeedback
 from ..plant import ParameterBox
@@ -107,6 +108,70 @@ def _passes(val, dval, bound2, err, derr, h):
     return left | right
 
 
+def _scan_points(fam: CharacteristicFamily, delta: np.ndarray, absd: np.ndarray,
+                 grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per point and grid interval: does the Taylor-disc test pass, and the summed phase
+    change over the intervals that pass; the same quantities as :func:`_combine` and
+    :func:`_passes`, computed point by point in one compiled pass (no P x grid arrays)."""
+    rows = fam.rows(1j * grid)
+    drows = 1j * fam.rows(1j * grid, derivative=True)
+    second, size, slope = _bounds(fam, grid)
+    gamma = 64.0 * (fam.order + len(fam.delays) + 4) * _EPS
+    P = delta.shape[0]
+    ok = np.zeros((P, grid.size - 1), dtype=np.bool_)
+    winding = np.zeros(P)
+    _scan_kernel(np.ascontiguousarray(rows), np.ascontiguousarray(drows),
+                 np.ascontiguousarray(second), np.ascontiguousarray(size),
+                 np.ascontiguousarray(slope), np.ascontiguousarray(delta),
+                 np.ascontiguousarray(absd), np.diff(grid), gamma, ok, winding)
+    return ok, winding
+
+
+@njit(cache=True, nogil=True)
+def _scan_kernel(rows, drows, second, size, slope, delta, absd, h, gamma, ok, winding):
+    P, p = delta.shape
+    G = rows.shape[0]
+    for k in range(P):
+        prev_v = 0j
+        prev_d = 0.0
+        prev_e = 0.0
+        prev_de = 0.0
+        prev_av2 = 0.0
+        total = 0.0
+        for g in range(G):
+            v = rows[g, 0]
+            dv = drows[g, 0]
+            b2 = second[g, 0]
+            e = size[g, 0]
+            de = slope[g, 0]
+            for i in range(p):
+                v += delta[k, i] * rows[g, 1 + i]
+                dv += delta[k, i] * drows[g, 1 + i]
+                b2 += absd[k, i] * second[g, 1 + i]
+                e += absd[k, i] * size[g, 1 + i]
+                de += absd[k, i] * slope[g, 1 + i]
+            b2 *= 1 + 1e-12
+            e *= gamma
+            de *= gamma
+            ad = math.sqrt(dv.real * dv.real + dv.imag * dv.imag)
+            av2 = v.real * v.real + v.imag * v.imag
+            if g > 0:
+                hh = h[g - 1]
+                quad = b2 * hh * hh / 2  # the bound at the right end: it grows with omega
+                # |v| > r as |v|^2 > r^2 (r >= 0): the few ulps this moves are far inside e
+                lr = (prev_d + prev_de) * hh + quad + prev_e
+                rr = (ad + de) * hh + quad + e
+                if prev_av2 > lr * lr or av2 > rr * rr:
+                    ok[k, g - 1] = True
+                    # arg(v / prev_v) = arg(v conj(prev_v)), no division
+                    re = v.real * prev_v.real + v.imag * prev_v.imag
+                    im = v.imag * prev_v.real - v.real * prev_v.imag
+                    total += math.atan2(im, re)
+            prev_v, prev_d, prev_e, prev_de, prev_av2 = v, ad, e, de, av2
+        winding[k] = total
+    return
+
+
 def certified_points(box: ParameterBox, law: OutputFeedback, points: Any, *,
                      grid_points: int = 1500, max_splits: int = 6,
                      family: CharacteristicFamily | None = None) -> PointStabilityResult:
@@ -153,10 +218,7 @@ def certified_points(box: ParameterBox, law: OutputFeedback, points: Any, *,
     grid = _grid(fam, omega_cut, grid_points)
     N = fam.order
     absd = np.abs(delta)
-    val, dval, bound2, err, derr = _combine(fam, delta, absd, grid)
-    ok = _passes(val, dval, bound2, err, derr, np.diff(grid))
-    dphi = np.angle(val[:, 1:] / np.where(val[:, :-1] == 0, 1, val[:, :-1]))
-    winding = np.sum(np.where(ok, dphi, 0.0), axis=1)
+    ok, winding = _scan_points(fam, delta, absd, grid)
     decided = np.ones(P, bool)
     for pi_, j in zip(*np.nonzero(~ok), strict=True):
         if not decided[pi_]:
