@@ -9,7 +9,7 @@ from quietloop import DelaySystem, paper
 from quietloop.control import closed_loop
 from quietloop.simulate.engine import STENCIL_NODES, input_signals, prepare_grid, run_split
 from quietloop.simulate.split import input_tones, plan_split
-from quietloop.simulate.split_batch import LoopStack, forced_stack, history_forcing_stack, split_stack
+from quietloop.simulate.split_batch import LoopStack, forced_stack, split_stack
 
 
 def _per_loop(loops, grid, signals, x0s, save_every, threshold=1e8):

@@ -33,7 +33,8 @@ sinusoids known in closed form.  So:
   the coarse steps tried once more from there (a slowly decaying transient
   of the high-frequency roots); failing that, the fine step runs throughout.
   Below ``dt = _DT_REF`` the test tightens as ``(dt / _DT_REF)^r``, so
-  refining ``dt`` refines both phases; above it the remainder's error has a floor of about ``1e-9`` of the signals' scale.
+  refining ``dt`` refines both phases; above it the remainder's error has a
+  floor of about ``1e-9`` of the signals' scale.
   Convergence studies of the stencils themselves use ``path="direct"``;
 * **outputs** on the fine grid: ``x_p`` exactly, ``x_h`` at fine points inside
   phase 2 by degree-7 Lagrange interpolation of the coarse samples (there
