@@ -36,7 +36,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from peers import LeanJitcdde, cached_references, scipy_method_of_steps
+# the peers (JiTCDDE, symengine, scipy's integrators) are imported where they run, not here:
+# the batch's worker processes re-import this module, and a user's batch would not load them
 
 import quietloop
 from quietloop import paper
@@ -101,6 +102,8 @@ def sweep_ours(name, scn, refs):
 
 
 def sweep_jitcdde(name, scn, loop, x0, signals, ref):
+    from peers import LeanJitcdde
+
     lean = LeanJitcdde(loop, signals)  # compiled here, outside every timing
     wmax = max([max(s.frequencies) for s in signals if hasattr(s, "frequencies")] + [1.0])
     curve = []
@@ -122,6 +125,8 @@ def sweep_jitcdde(name, scn, loop, x0, signals, ref):
 
 
 def sweep_scipy(name, scn, loop, x0, signals, ref):
+    from peers import scipy_method_of_steps
+
     curve = []
     methods = ("RK45", "DOP853") if loop.n_delays else ("RK45", "DOP853", "LSODA", "Radau")
     for method in methods:
@@ -160,6 +165,8 @@ def single(name, scn, with_scipy=True, dop853_fig1=False):
     x0 = scn.initial_state(loop)
     signals = [scn.w if n == "w" else scn.f for n in loop.inputs]
     second = "direct_fine" if name == "fig1" and not dop853_fig1 else "dop853"
+    from peers import cached_references
+
     refs = cached_references(name, scn, TIMES, HERE / ".cache", second=second)
     ref_gap = _err(refs["lft"][:, 0], refs["second"][:, 0])
     print(f"[{name}] max |z_ref(JiTCDDE full, 1e-11) - z_ref({second})| = {ref_gap:.1e}")

@@ -443,6 +443,27 @@ def _chunk(args: tuple) -> dict[str, Any]:
     return out
 
 
+def _share(tasks: list[tuple], workers: int) -> list[dict[str, Any]]:
+    """Run the tasks on ``workers`` cores: ``workers - 1`` processes and this one.
+
+    Every task is queued on the pool; this process takes tasks from the other end of the
+    queue, each one it can still withdraw (``Future.cancel``), while the pool starts up and
+    works from the front.  So no core waits for a worker process to import the library, and
+    the two ends meet wherever the work splits.  The results are in task order.
+    """
+    parts: list[Any] = [None] * len(tasks)
+    with ProcessPoolExecutor(workers - 1, mp_context=get_context("spawn")) as pool:
+        futures = [pool.submit(_run_chunk, t) for t in tasks]
+        for i in range(len(tasks) - 1, -1, -1):
+            if not futures[i].cancel():
+                break  # the pool has it (or has done it): the ends met
+            parts[i] = _run_chunk(tasks[i])
+        for i, fut in enumerate(futures):
+            if parts[i] is None:
+                parts[i] = fut.result()
+    return parts
+
+
 def simulate_batch(
     scenario: Any,
     box: ParameterBox | None = None,
@@ -484,7 +505,8 @@ def simulate_batch(
         Step (default :func:`default_step` of the first plant's loop).
     interpolation : {"cubic", "quintic"}
     workers : int, optional
-        Processes (default: every core); 1 runs in this process.
+        Cores (default: every core): ``workers - 1`` worker processes and this
+        one, which works while they start; 1 runs in this process only.
     chunk : int, optional
         Plants per task.  Default: the plants shared evenly over ``workers``
         with at least two tasks each (one task in this process with one worker),
@@ -563,8 +585,7 @@ def simulate_batch(
         saved = {k: os.environ.get(k) for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
         os.environ.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
         try:
-            with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-                parts = list(pool.map(_run_chunk, tasks))
+            parts = _share(tasks, workers)
         finally:
             for k, v in saved.items():
                 if v is None:
