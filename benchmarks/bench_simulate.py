@@ -4,9 +4,9 @@ Run with ``make bench`` (or ``.venv/bin/python benchmarks/bench_simulate.py``).
 Every time is the median of ``REPEATS`` runs in this process, every peer run
 side by side with ours.  Writes ``benchmarks/results.json``.
 
-Single runs, [0, 20] s, compared at every multiple of h = 0.05 s (on our grid
-for every step swept; JiTCDDE lands a step on each; the scipy method of steps
-ends a piece on each):
+Single runs, [0, 20] s, compared at every multiple of h = 0.05 s (saved points of
+ours for every step swept, and the only ones it outputs; JiTCDDE lands a step on
+each and outputs only these; the scipy method of steps ends a piece on each):
 
 * the peers and their settings are described in ``benchmarks/peers.py``; each
   is swept over its settings and the cheapest setting with
@@ -68,10 +68,10 @@ def _err(z, ref):
 
 
 def _ours_at(res):
-    """z0 of a run at TIMES, which lie on its grid (no interpolation enters)."""
-    k = np.rint(TIMES / res.dt).astype(int)
-    if np.any(np.abs(k * res.dt - TIMES) > 1e-9) or k[-1] >= res.time.size:
-        raise RuntimeError(f"comparison points are not on the grid of dt = {res.dt}")
+    """z0 of a run at TIMES, which are its saved points (no interpolation enters)."""
+    k = np.rint(TIMES / (res.dt * res.meta["save_every"])).astype(int)
+    if k[-1] >= res.time.size or np.any(np.abs(res.time[k] - TIMES) > 1e-9):
+        raise RuntimeError(f"comparison points are not saved points of dt = {res.dt}")
     return res["z0"][k]
 
 
@@ -82,11 +82,12 @@ def _best(curve):
 
 def sweep_ours(name, scn, refs):
     curve = []
-    for div in (10, 20, 25, 40, 50, 100, 200):
+    for div in (1, 2, 5, 10, 20, 25, 40, 50, 100, 200):
         dt = H / div
 
-        def run(dt=dt):
-            return scn.simulate(dt=dt, save_every=1)
+        def run(dt=dt, div=div):
+            # outputs at the comparison points only, as JiTCDDE gives them (its TIMES)
+            return scn.simulate(dt=dt, save_every=div)
 
         res = run()  # warm (numba cache, first-call costs)
         secs, res = median_time(run)
@@ -101,6 +102,11 @@ def sweep_ours(name, scn, refs):
     return curve
 
 
+#: JiTCDDE's tolerances, loose to tight, three per decade: its cheapest setting that meets
+#: TARGET is found to within a factor 2 (a decade-coarse sweep would overshoot by up to 10x)
+JITCDDE_RTOLS = (1e-5, 5e-6, 2e-6, 1e-6, 5e-7, 2e-7, 1e-7, 1e-8, 1e-9)
+
+
 def sweep_jitcdde(name, scn, loop, x0, signals, ref):
     from peers import LeanJitcdde
 
@@ -110,7 +116,7 @@ def sweep_jitcdde(name, scn, loop, x0, signals, ref):
     starts = ("adjust_diff", "step_on_discontinuities") if loop.n_delays else ("adjust_diff",)
     for start in starts:
         for max_step in (None, 2 * np.pi / wmax / 4):
-            for rtol in (1e-5, 1e-6, 1e-7, 1e-8, 1e-9):
+            for rtol in JITCDDE_RTOLS:
                 def run(rtol=rtol, start=start, max_step=max_step):
                     return lean.run(x0, TIMES, rtol, max_step=max_step, start=start)[:, 0]
                 secs, z = median_time(run)

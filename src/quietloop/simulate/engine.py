@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
+from functools import cached_property, lru_cache
 from typing import Any
 
 import numpy as np
@@ -292,18 +293,30 @@ def delay_weights(
     Phi, Gam, widths, bases
         What :func:`~quietloop.simulate.kernel.run_kernel` reads.
     """
-    n, q = B2.shape[-2:]
-    lead = np.broadcast_shapes(A.shape[:-2], B2.shape[:-2])
+    widths, bases, V = _stencil_inverses(nodes)
+    Phi, Psi = polynomial_input_integrals(A, B2, dt, nodes - 1)
+    # every stencil's Lagrange weights in one product: Gam[., var, c, j, :] =
+    # sum_p V[var, p, j] Psi_p[:, c] (V holds each stencil's inverse Vandermonde, zero-padded)
+    Gam = np.einsum("vpj,...pnq->...vqjn", V, np.stack(Psi, axis=-3))
+    return Phi, Gam, widths, bases
+
+
+@lru_cache(maxsize=8)
+def _stencil_inverses(nodes: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Widths, first variant of each width, and the zero-padded inverse Vandermonde matrices
+    ``V[var, p, j]`` of every stencil variant (see :func:`~quietloop.discretize.stencil_weights`)."""
     widths = stencil_widths(nodes)
     sets, bases = [], []
     for w in widths:
         bases.append(len(sets))
-        sets += [np.arange(off, off + w) for off in stencil_offsets(w)]
-    Phi, weights = stencil_weights(A, B2, dt, sets)
-    Gam = np.zeros((*lead, len(sets), q, nodes, n))
-    for var, W in enumerate(weights):  # W: (..., width, n, q) -> (..., q, width, n)
-        Gam[..., var, :, : W.shape[-3], :] = np.moveaxis(W, -1, -3)
-    return Phi, Gam, np.array(widths, dtype=np.int64), np.array(bases, dtype=np.int64)
+        sets += [np.arange(off, off + w, dtype=float) for off in stencil_offsets(w)]
+    V = np.zeros((len(sets), nodes, nodes))
+    for var, ns in enumerate(sets):
+        V[var, : ns.size, : ns.size] = np.linalg.inv(np.vander(ns, ns.size, increasing=True))
+    out = (np.array(widths, dtype=np.int64), np.array(bases, dtype=np.int64), V)
+    for a in out:
+        a.flags.writeable = False
+    return out
 
 
 def _piece_bounds(mask: np.ndarray, big: int) -> tuple[np.ndarray, np.ndarray]:
@@ -326,8 +339,22 @@ class Grid:
     nodes: int
     L: int
     hist: np.ndarray
-    lb: np.ndarray
-    rb: np.ndarray
+
+    @cached_property
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per grid index the last breakpoint at or before it and the first after it (the
+        direct path's stencil limits; built on first use, the split path has its own)."""
+        return _piece_bounds(breakpoint_mask(self.m, self.N + 1, self.nodes - 1), self.N + 10)
+
+    @property
+    def lb(self) -> np.ndarray:
+        """Last breakpoint <= each grid index."""
+        return self.bounds[0]
+
+    @property
+    def rb(self) -> np.ndarray:
+        """First breakpoint >= each grid index + 1."""
+        return self.bounds[1]
 
 
 def prepare_grid(system: DelaySystem, t_final: float, step: float, nodes: int, history: Any) -> Grid:
@@ -338,8 +365,7 @@ def prepare_grid(system: DelaySystem, t_final: float, step: float, nodes: int, h
     q = system.n_delays
     L = max(int(m.max()) + nodes // 2 if q else 0, nodes - 1)
     hist = _history_buffer(history, q, L, step)
-    lb, rb = _piece_bounds(breakpoint_mask(m, N + 1, nodes - 1), N + 10)
-    return Grid(step, N, step * np.arange(N + 1), m, nodes, L, hist, lb, rb)
+    return Grid(step, N, step * np.arange(N + 1), m, nodes, L, hist)
 
 
 @dataclass(frozen=True)
