@@ -82,7 +82,10 @@ def _best(curve):
 
 def sweep_ours(name, scn, refs):
     curve = []
-    for div in (1, 2, 5, 10, 20, 25, 40, 50, 100, 200):
+    # steps h/div; a loop with delays needs dt <= tau_min / 3 (h/3 here), a delay-free one
+    # is exact for these inputs at any step and is swept from h on
+    divs = (5, 10, 20, 25, 40, 50, 100, 200) if scn.loop().n_delays else (1, 2, 5, 10, 20, 40)
+    for div in divs:
         dt = H / div
 
         def run(dt=dt, div=div):

@@ -98,6 +98,7 @@ def test_compiled_scan_equals_the_array_formulas():
     ok = A._passes(val, dval, b2, err, derr, np.diff(grid))
     dphi = np.angle(val[:, 1:] / np.where(val[:, :-1] == 0, 1, val[:, :-1]))
     winding = np.sum(np.where(ok, dphi, 0.0), axis=1)
-    ok_c, winding_c = A._scan_points(fam, delta, np.abs(delta), grid)
+    tables = (fam.rows(1j * grid), 1j * fam.rows(1j * grid, derivative=True), *A._bounds(fam, grid))
+    ok_c, winding_c = A._scan_points(fam, delta, np.abs(delta), grid, tables)
     assert np.array_equal(ok, ok_c)
     np.testing.assert_allclose(winding_c, winding, rtol=0, atol=1e-11)

@@ -86,3 +86,20 @@ def test_diverging_and_rough_members_are_finished_like_single_runs():
         np.testing.assert_allclose(out.X[p, : idx.size], X, rtol=1e-11, atol=1e-11)
         np.testing.assert_allclose(out.V[p, : idx.size], V, rtol=1e-11, atol=1e-11)
         assert np.all(np.isnan(out.X[p, idx.size:]))
+
+
+def test_a_remainder_rough_at_the_switch_is_right_after_the_later_switch():
+    """Sample 2 of box.sample(12, 5) keeps high-frequency content past 5 tau_max: its run takes
+    the later switch.  Over 20 s it agrees with the direct path at dt/8 to the batch's own
+    error (the bench's 200-plant check: below 1e-5)."""
+    scn = paper.fig1_scenario()
+    p = scn.box.sample(12, 5)[2]
+    one = scn.with_(plant=scn.box.plant_at(p))
+    split = one.simulate(dt=2e-3, save_every=25)
+    fine = one.simulate(dt=2.5e-4, save_every=200, path="direct")
+    assert split.path == "split" and split.meta["t_switch"] > 0.75
+    assert split.meta["coarse_step"] == pytest.approx(0.01)
+    # z0 to the batch goal (1e-5; here 2.2e-6), every state to 1e-5 of its own scale
+    np.testing.assert_allclose(split["z0"], fine["z0"], rtol=0, atol=1e-5)
+    scale = np.max(np.abs(fine.states), axis=0)
+    assert np.all(np.max(np.abs(split.states - fine.states), axis=0) <= 1e-5 * scale)

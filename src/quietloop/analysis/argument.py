@@ -28,6 +28,7 @@ evaluated once on the grid: the cost per point is a few small matrix products.
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -37,7 +38,7 @@ from numba import njit
 
 from ..control import OutputFeedback
 from ..plant import ParameterBox
-from .exclusion import family_cutoff
+from .exclusion import _grid, family_cutoff
 from .family import CharacteristicFamily, characteristic_family
 
 __all__ = ["PointStabilityResult", "certified_points"]
@@ -108,14 +109,46 @@ def _passes(val, dval, bound2, err, derr, h):
     return left | right
 
 
+#: grids and row tables of recent families (the batch asks for the same family chunk after chunk)
+_SETUPS: dict[bytes, tuple] = {}
+
+
+def _setup(fam: CharacteristicFamily, m_max: float,
+           grid_points: int) -> tuple[float, np.ndarray, tuple[np.ndarray, ...]]:
+    """Cutoff, frequency grid and the rows' values, slopes and bounds on it.
+
+    Points inside the box (scale <= 1) share the cutoff at scale 1, valid for all of them
+    (a cutoff for a scale holds for every smaller one), so one grid serves every chunk of
+    a batch; it is kept for the family's numbers, which are the key.
+    """
+    m_cut = max(1.0, m_max)
+    tau, P = fam.coefficients()
+    key = hashlib.blake2b(b"".join([
+        np.ascontiguousarray(tau).tobytes(), np.ascontiguousarray(P).tobytes(),
+        np.asarray(fam.w_minus, float).tobytes(), np.asarray(fam.w_plus, float).tobytes(),
+        repr((m_cut, grid_points, fam.order, tuple(fam.names))).encode()])).digest()
+    hit = _SETUPS.get(key)
+    if hit is None:
+        omega_cut = family_cutoff(fam, m_cut, 0.0)
+        grid = _grid(fam, omega_cut, grid_points)
+        tables = (fam.rows(1j * grid), 1j * fam.rows(1j * grid, derivative=True),
+                  *_bounds(fam, grid))
+        for a in (grid, *tables):
+            a.flags.writeable = False
+        hit = (omega_cut, grid, tables)
+        if len(_SETUPS) >= 16:
+            _SETUPS.pop(next(iter(_SETUPS)))
+        _SETUPS[key] = hit
+    return hit
+
+
 def _scan_points(fam: CharacteristicFamily, delta: np.ndarray, absd: np.ndarray,
-                 grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                 grid: np.ndarray, tables: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray]:
     """Per point and grid interval: does the Taylor-disc test pass, and the summed phase
     change over the intervals that pass; the same quantities as :func:`_combine` and
-    :func:`_passes`, computed point by point in one compiled pass (no P x grid arrays)."""
-    rows = fam.rows(1j * grid)
-    drows = 1j * fam.rows(1j * grid, derivative=True)
-    second, size, slope = _bounds(fam, grid)
+    :func:`_passes`, computed point by point in one compiled pass (no P x grid arrays).
+    ``tables`` are the rows' values, slopes and bounds on ``grid`` (:func:`_setup`)."""
+    rows, drows, second, size, slope = tables
     gamma = 64.0 * (fam.order + len(fam.delays) + 4) * _EPS
     P = delta.shape[0]
     ok = np.zeros((P, grid.size - 1), dtype=np.bool_)
@@ -195,7 +228,6 @@ def certified_points(box: ParameterBox, law: OutputFeedback, points: Any, *,
     -------
     PointStabilityResult
     """
-    from .exclusion import _grid
 
     fam = family or characteristic_family(box, law)
     pts = np.atleast_2d(np.asarray(points, dtype=float))
@@ -214,11 +246,10 @@ def certified_points(box: ParameterBox, law: OutputFeedback, points: Any, *,
     if not np.all(np.isfinite(scale)):
         raise ValueError("a point moves a coefficient whose interval has zero width")
     m_max = float(max(np.max(scale), 1e-12))
-    omega_cut = family_cutoff(fam, m_max, 0.0)
-    grid = _grid(fam, omega_cut, grid_points)
+    omega_cut, grid, tables = _setup(fam, m_max, grid_points)
     N = fam.order
     absd = np.abs(delta)
-    ok, winding = _scan_points(fam, delta, absd, grid)
+    ok, winding = _scan_points(fam, delta, absd, grid, tables)
     decided = np.ones(P, bool)
     for pi_, j in zip(*np.nonzero(~ok), strict=True):
         if not decided[pi_]:
