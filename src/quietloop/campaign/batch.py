@@ -19,6 +19,7 @@ which decided.
 
 from __future__ import annotations
 
+import hashlib
 import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -232,6 +233,10 @@ class _Loop:
         return self.tau.size
 
 
+#: affine directions of recent loop families (see _LoopFamily)
+_DIRECTIONS: dict[bytes, Any] = {}
+
+
 class _LoopFamily:
     """Closed loops over the box: affine in the box coefficients where they are, built once.
 
@@ -259,10 +264,20 @@ class _LoopFamily:
         self.base, self.p0 = base, p0
         M0 = [np.asarray(getattr(base, k), dtype=float) for k in _MATRICES]
         self.M0 = M0
+        # the directions are the same for every task of a batch or campaign: kept, keyed by the
+        # numbers they follow from (the reference loop, the box and the law)
+        key = hashlib.blake2b(b"".join([*(m.tobytes() for m in M0), p0.tobytes(),
+                                        repr((box.names, box.intervals, law)).encode()])).digest()
+        if key in _DIRECTIONS:
+            self.dirs = _DIRECTIONS[key]
+            return
         try:
             self.dirs = self._directions(box, law, p0, base, M0)
         except ParameterError:  # a probe outside the valid plants: build every plant instead
             self.dirs = None
+        if len(_DIRECTIONS) >= 16:
+            _DIRECTIONS.pop(next(iter(_DIRECTIONS)))
+        _DIRECTIONS[key] = self.dirs
 
     @staticmethod
     def _directions(box: ParameterBox, law: Any, p0: np.ndarray, base: Any,
