@@ -50,7 +50,7 @@ __all__ = ["BatchResult", "simulate_batch", "stability_verdict"]
 
 _VERDICTS = ("auto", "certificate", "roots", "envelope")
 #: most plants per task by default
-_MAX_CHUNK = 500
+_MAX_CHUNK = 250
 
 _STATUS = {0: "ok", STATUS_DIVERGED: "diverged", STATUS_NONFINITE: "nonfinite"}
 
@@ -523,11 +523,10 @@ def simulate_batch(
         Cores (default: every core): ``workers - 1`` worker processes and this
         one, which works while they start; 1 runs in this process only.
     chunk : int, optional
-        Plants per task.  Default: the plants shared evenly over ``workers``
-        with at least two tasks each (one task in this process with one worker),
-        at most 500 a task (the stacked engine's
-        per-task costs fall with the task size; 500 plants keep a task's arrays
-        near 50 MB).
+        Plants per task.  Default: at least eight tasks a core (one task in
+        this process with one worker), at most 250 plants a task: the stacked
+        engine's per-task cost (about 6 ms) is then a few per cent, and the
+        last tasks are short enough for the cores to finish together.
     threshold : float
         Divergence threshold on max ``|x_i|``.
     save_every : int
@@ -581,7 +580,7 @@ def simulate_batch(
     step = default_step(first, t_final) if dt is None else aligned_step(first.tau, dt, dt)
     workers = os.cpu_count() or 1 if workers is None else int(workers)
     if chunk is None:
-        share = len(points) if workers <= 1 else -(-len(points) // (2 * workers))
+        share = len(points) if workers <= 1 else -(-len(points) // (8 * workers))
         chunk = int(min(_MAX_CHUNK, max(1, share)))
     elif isinstance(chunk, bool) or int(chunk) != chunk or chunk < 1:
         raise ParameterError(invalid("chunk", chunk, "must be an integer >= 1",
