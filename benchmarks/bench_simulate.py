@@ -188,6 +188,7 @@ def single(name, scn, with_scipy=True, dop853_fig1=False):
     summary = {
         "ours_s": best_o["seconds"] if best_o else None, "ours_err": best_o["err"] if best_o else None,
         "ours_dt": best_o["dt"] if best_o else None, "ours_path": best_o["path"] if best_o else None,
+        "path": best_o["path"] if best_o else None,
         "jitcdde_s": best_p["seconds"] if best_p else None,
         "jitcdde_err": best_p["err"] if best_p else None,
         "jitcdde_rtol": best_p["rtol"] if best_p else None,

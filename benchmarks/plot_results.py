@@ -20,12 +20,20 @@ def main() -> None:
     fig, axes = plt.subplots(1, len(runs), figsize=(5 * len(runs), 4), constrained_layout=True,
                              squeeze=False)
     for ax, (name, s) in zip(axes[0], runs.items(), strict=True):
-        ours = sorted(s["curve_ours"], key=lambda c: c["seconds"])
-        peer = sorted(s["curve_jitcdde"], key=lambda c: c["seconds"])
+        # ours in the order of the step (each point one dt), JiTCDDE one line per setting family
+        ours = sorted(s["curve_ours"], key=lambda c: -c["dt"])
+        steps = sorted({c["dt"] for c in ours})
         ax.loglog([c["seconds"] for c in ours], [max(c["err"], 1e-16) for c in ours], "o-",
-                  label="quietloop (dt = h/10 ... h/200)")
-        ax.loglog([c["seconds"] for c in peer], [max(c["err"], 1e-16) for c in peer], "s-",
-                  label="JiTCDDE (rtol 1e-4 ... 1e-8)")
+                  label=f"quietloop, dt = {steps[-1]:.3g} ... {steps[0]:.3g} s")
+        families: dict[tuple, list] = {}
+        for c in s["curve_jitcdde"]:
+            families.setdefault((c["start"], c["max_step"] is not None), []).append(c)
+        for (start, capped), curve in families.items():
+            curve = sorted(curve, key=lambda c: -c["rtol"])
+            rt = [c["rtol"] for c in curve]
+            ax.loglog([c["seconds"] for c in curve], [max(c["err"], 1e-16) for c in curve], "s-",
+                      ms=4, alpha=0.8, label=f"JiTCDDE {start}{', max_step' if capped else ''}, "
+                      f"rtol {rt[0]:.0e} ... {rt[-1]:.0e}")
         ax.axhline(1e-6, color="k", ls=":", lw=1, label="target 1e-6")
         ratio = s.get("ratio")
         ax.set_title(f"{name}: JiTCDDE/ours at 1e-6 = {ratio:.0f}x" if ratio else name)
