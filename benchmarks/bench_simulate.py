@@ -301,6 +301,8 @@ def main(argv=None):
     ap.add_argument("--scipy-fig1", action="store_true",
                     help="also run the scipy peer on Fig. 1 (10^4 rad/s noise: minutes per run)")
     ap.add_argument("--only", nargs="*", help="parts to run: fig1 table1_r5 table1_hgo batch campaign")
+    ap.add_argument("--campaign-points", type=int, default=400,
+                    help="points of the campaign part (and of the batch it is compared with)")
     args = ap.parse_args(argv)
     parts = set(args.only or ["fig1", "table1_r5", "table1_hgo", "batch", "campaign"])
     info = {"machine": platform.platform(), "processor": platform.processor(), "cpus": os.cpu_count(),
@@ -318,8 +320,13 @@ def main(argv=None):
     if "batch" in parts:
         out["batch"] = batch()
     if "campaign" in parts:
-        out["campaign"] = campaign()
-    (HERE / "results.json").write_text(json.dumps(out, indent=2))
+        out["campaign"] = campaign(points=args.campaign_points)
+    path = HERE / "results.json"
+    if args.only and path.exists():  # a partial run updates its parts and keeps the others
+        kept = json.loads(path.read_text())
+        kept["single"] = {**kept.get("single", {}), **out.pop("single")}
+        out = {**kept, **out}
+    path.write_text(json.dumps(out, indent=2))
     print("\nratios at equal accuracy (<= 1e-6): JiTCDDE/ours, scipy/ours")
     for name, s in out["single"].items():
         print(f"  {name:12s} {s['ratio']}  {s['ratio_scipy']}")
