@@ -204,35 +204,6 @@ def stability_verdict(box: ParameterBox, law: Any, points: np.ndarray, finished:
 _MATRICES = ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21")
 
 
-@dataclass(frozen=True)
-class _Loop:
-    """The closed loop's matrices at one box point (what the simulator's inner steps read)."""
-
-    A: np.ndarray
-    B1: np.ndarray
-    B2: np.ndarray
-    C1: np.ndarray
-    C2: np.ndarray
-    D11: np.ndarray
-    D12: np.ndarray
-    D21: np.ndarray
-    tau: np.ndarray
-    inputs: tuple[str, ...]
-    outputs: tuple[str, ...]
-
-    @property
-    def n_states(self) -> int:
-        return self.A.shape[0]
-
-    @property
-    def n_inputs(self) -> int:
-        return self.B1.shape[1]
-
-    @property
-    def n_delays(self) -> int:
-        return self.tau.size
-
-
 #: affine directions of recent loop families (see _LoopFamily)
 _DIRECTIONS: dict[bytes, Any] = {}
 
@@ -305,15 +276,6 @@ class _LoopFamily:
                     return None
         return dirs
 
-    def _matrices(self, p: np.ndarray) -> list[np.ndarray]:
-        d = np.asarray(p, dtype=float) - self.p0
-        out = [m.copy() for m in self.M0]
-        for di, dm in zip(d, self.dirs or [], strict=False):
-            if di:
-                for o, x in zip(out, dm, strict=True):
-                    o += di * x
-        return out
-
     def stack(self, pts: np.ndarray) -> LoopStack:
         """The loops at every point, matrices stacked (one array operation on the affine path)."""
         pts = np.atleast_2d(np.asarray(pts, dtype=float))
@@ -322,21 +284,20 @@ class _LoopFamily:
         d = pts - self.p0  # (P, dim)
         mats = {}
         for j, k in enumerate(_MATRICES):
-            # the same sums in the same order as _matrices (a zero step adds an exact zero), so
-            # a plant's numbers do not depend on the other plants of its task
+            # plant by plant, the same sums in the same order: a plant's numbers do not depend
+            # on the other plants of its task
             acc = np.repeat(self.M0[j][None], len(pts), axis=0)
             for i, dm in enumerate(self.dirs):
                 acc += d[:, i, None, None] * dm[j][None]
             mats[k] = acc
-        return LoopStack(**mats, tau=np.asarray(self.base.tau, dtype=float))
+        return LoopStack(**mats, tau=np.asarray(self.base.tau, dtype=float),
+                         inputs=tuple(self.base.inputs), outputs=tuple(self.base.outputs))
 
     def at(self, p: np.ndarray) -> Any:
         """The loop at ``p`` (a light matrix holder on the affine path, else a DelaySystem)."""
         if self.dirs is None:
             return closed_loop(self.box.plant_at(p), self.law)
-        mats = self._matrices(p)
-        return _Loop(*mats, tau=np.asarray(self.base.tau), inputs=self.base.inputs,
-                     outputs=self.base.outputs)
+        return self.stack(np.asarray(p, dtype=float)[None]).member(0)
 
 
 def _rows(a: np.ndarray, rows: np.ndarray, axis: int = 0) -> np.ndarray:

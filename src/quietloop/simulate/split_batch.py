@@ -59,12 +59,18 @@ _MATRICES = ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21")
 class LoopStack:
     """Closed loops of one shape, their matrices stacked along a first axis of length P.
 
+    :meth:`member` gives one of them as the same kind of object with the stack axis
+    dropped: a light holder of what the simulator's inner steps read, without building a
+    :class:`~quietloop.systems.DelaySystem`.
+
     Attributes
     ----------
     A, B1, B2, C1, C2, D11, D12, D21 : ndarray, shape (P, ., .)
-        The loops' matrices (see :class:`~quietloop.systems.DelaySystem`).
+        The loops' matrices (see :class:`~quietloop.systems.DelaySystem`); (., .) for a member.
     tau : ndarray, shape (q,)
         The delays, shared.
+    inputs, outputs : tuple of str
+        Names of the inputs and outputs (for the direct path's input plan), shared.
     """
 
     A: np.ndarray
@@ -76,13 +82,18 @@ class LoopStack:
     D12: np.ndarray
     D21: np.ndarray
     tau: np.ndarray
+    inputs: tuple[str, ...] = ()
+    outputs: tuple[str, ...] = ()
 
     @classmethod
     def of(cls, systems: list[Any]) -> LoopStack:
         """Stack loops given one by one (objects with the matrices and ``tau``)."""
         mats = {k: np.stack([np.asarray(getattr(s, k), dtype=float) for s in systems])
                 for k in _MATRICES}
-        return cls(**mats, tau=np.asarray(systems[0].tau, dtype=float))
+        first = systems[0]
+        return cls(**mats, tau=np.asarray(first.tau, dtype=float),
+                   inputs=tuple(getattr(first, "inputs", ())),
+                   outputs=tuple(getattr(first, "outputs", ())))
 
     def __len__(self) -> int:
         return self.A.shape[0]
@@ -90,7 +101,12 @@ class LoopStack:
     @property
     def n_states(self) -> int:
         """States per loop."""
-        return self.A.shape[1]
+        return self.A.shape[-1]
+
+    @property
+    def n_inputs(self) -> int:
+        """Inputs per loop."""
+        return self.B1.shape[-1]
 
     @property
     def n_delays(self) -> int:
@@ -99,7 +115,13 @@ class LoopStack:
 
     def take(self, sel: np.ndarray) -> LoopStack:
         """The loops at indices ``sel``."""
-        return LoopStack(**{k: getattr(self, k)[sel] for k in _MATRICES}, tau=self.tau)
+        return LoopStack(**{k: getattr(self, k)[sel] for k in _MATRICES}, tau=self.tau,
+                         inputs=self.inputs, outputs=self.outputs)
+
+    def member(self, p: int) -> LoopStack:
+        """Loop ``p`` alone: its matrices without the stack axis."""
+        return LoopStack(**{k: getattr(self, k)[p] for k in _MATRICES}, tau=self.tau,
+                         inputs=self.inputs, outputs=self.outputs)
 
 
 @dataclass(frozen=True)
