@@ -273,13 +273,6 @@ def input_forcing(
     return Phi, F
 
 
-def _delay_weights(
-    system: DelaySystem, dt: float, nodes: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Propagator, stencil weights (variants, q, nodes, n), widths and their first variant."""
-    return delay_weights(system.A, system.B2, dt, nodes)
-
-
 def delay_weights(
     A: np.ndarray, B2: np.ndarray, dt: float, nodes: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -385,7 +378,7 @@ def integrate(
 ) -> RawRun:
     """Discretize ``system`` on ``grid`` and run the compiled kernel (no validation here)."""
     Phi, F = input_forcing(system, plan, grid.step)
-    Phi_d, Gam, widths, bases = _delay_weights(system, grid.step, grid.nodes)
+    Phi_d, Gam, widths, bases = delay_weights(system.A, system.B2, grid.step, grid.nodes)
     Phi = Phi_d if Phi is None else Phi
     q, m, N = system.n_delays, grid.m, grid.N
     S_in = plan.U @ system.D21.T
