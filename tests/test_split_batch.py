@@ -103,3 +103,25 @@ def test_a_remainder_rough_at_the_switch_is_right_after_the_later_switch():
     np.testing.assert_allclose(split["z0"], fine["z0"], rtol=0, atol=1e-5)
     scale = np.max(np.abs(fine.states), axis=0)
     assert np.all(np.max(np.abs(split.states - fine.states), axis=0) <= 1e-5 * scale)
+
+
+def test_rough_plants_switch_on_their_own_schedule_in_any_stack():
+    """Samples 12, 22 and 24 of box.sample(200, 0) are rough at the first switch until about
+    2.0, 1.4 and 2.7 s: each gets its own later switch, the same alone as side by side."""
+    scn = paper.fig1_scenario()
+    pts = scn.box.sample(200, 0)[[12, 22, 24, 0]]
+    loops = [closed_loop(scn.box.plant_at(p), scn.law) for p in pts]
+    grid = prepare_grid(loops[0], 20.0, 2e-3, STENCIL_NODES["quintic"], None)
+    signals = input_signals(loops[0], {"w": scn.w, "f": scn.f})
+    x0s = np.array([scn.initial_state(lp) for lp in loops])
+    omegas, U, _ = input_tones(loops[0], signals)
+    stack = LoopStack.of(loops)
+    together = split_stack(stack, grid, forced_stack(stack, omegas, U), np.zeros(3), x0s, 1e8, 10)
+    switches = together.t_switch[:3]
+    assert np.all(switches > 0.75) and len(set(switches.tolist())) == 3
+    assert together.t_switch[3] == 0.75
+    for p in range(4):
+        one = stack.take([p])
+        alone = split_stack(one, grid, forced_stack(one, omegas, U), np.zeros(3), x0s[[p]], 1e8, 10)
+        assert alone.t_switch[0] == together.t_switch[p]
+        assert np.array_equal(alone.X[0], together.X[p]) and np.array_equal(alone.V[0], together.V[p])

@@ -375,8 +375,10 @@ def split_stack(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarr
 
     groups: list[_Group] = []
     lone: list[tuple[int, SplitRun]] = []  # finished one by one
-    todo = np.arange(P)
-    for attempt in range(2):
+
+    def attempt(todo: np.ndarray, K1: int) -> tuple[np.ndarray, np.ndarray]:
+        """Fine phase to K1 and the coarse steps from there for plants ``todo``; the plants
+        no coarse step suits, and the fine index of each one's last rough sample."""
         X1, S1, st1, ke1 = _fine_phase(stack, grid, todo, K1, xh0, F1, Phi, Gam, widths, bases,
                                        threshold)
         for j in np.flatnonzero((st1 != 0) | (K1 == N)):  # no coarse phase: the fine samples
@@ -406,18 +408,24 @@ def split_stack(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarr
             groups.append(_Group(K1, M, sel[a], X1, S1, a, X2, S2, np.flatnonzero(accept),
                                  st2[accept], k2[accept]))
             left = left[~accept]
-        if left.size == 0:
-            break
-        # the next switch: past the last rough sample by half again, on a coarse point of
-        # every candidate; beyond half the run the fine step runs throughout
-        nxt = int(np.ceil(1.5 * np.max(rough_until[left]) / g)) * g
-        todo = sel[left]
-        if attempt == 1 or not cands or nxt > N // 2:
-            for p in todo:
-                lone.append((int(p), _fine_throughout(stack, grid, p, xh0[p], F1[p], Phi[p], Gam[p],
-                                                      widths, bases, threshold)))
-            break
-        K1 = max(nxt, K1 + g)
+        return sel[left], rough_until[left]
+
+    def throughout(plants: np.ndarray) -> None:
+        for p in plants:
+            lone.append((int(p), _fine_throughout(stack, grid, p, xh0[p], F1[p], Phi[p], Gam[p],
+                                                  widths, bases, threshold)))
+
+    rough, until = attempt(np.arange(P), K1)
+    # each rough plant's own next switch: past its last rough sample by half again, on a coarse
+    # point of every candidate (so a plant's run does not depend on the others of its stack);
+    # beyond half the run, and after a second failure, the fine step runs throughout
+    nxt = np.maximum(np.ceil(1.5 * until / g).astype(np.int64) * g, K1 + g)
+    for K2 in np.unique(nxt):
+        plants = rough[nxt == K2]
+        if not cands or K2 > N // 2:
+            throughout(plants)
+        else:
+            throughout(attempt(plants, int(K2))[0])
     return _outputs(stack, grid, forced, hist, save_every, t_from, groups, lone)
 
 
