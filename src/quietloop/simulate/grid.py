@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 import warnings
 from fractions import Fraction
-from functools import reduce
+from functools import lru_cache, reduce
 from math import ceil, gcd
 
 import numpy as np
@@ -130,8 +130,13 @@ def _common_step(tau: np.ndarray) -> float:
 
     Each delay is approximated by a fraction with denominator <= 10^7; if that
     is off by more than a relative 1e-9, the delays have no usable common step
-    and 0 is returned.
+    and 0 is returned.  A pure function of the delays' values, kept for each set.
     """
+    return _common_step_of(tuple(float(t) for t in np.asarray(tau, dtype=float).ravel()))
+
+
+@lru_cache(maxsize=256)
+def _common_step_of(tau: tuple[float, ...]) -> float:
     fracs = []
     for t in tau:
         fr = Fraction(float(t)).limit_denominator(10**7)
@@ -219,6 +224,13 @@ def breakpoint_mask(tau_steps: np.ndarray, n_points: int, order: int = 3) -> np.
     -------
     ndarray of bool, shape (n_points,)
     """
+    return _breakpoints(tuple(int(v) for v in np.asarray(tau_steps).ravel()), int(n_points),
+                        int(order)).copy()
+
+
+@lru_cache(maxsize=16)
+def _breakpoints(tau_steps: tuple[int, ...], n_points: int, order: int) -> np.ndarray:
+    """:func:`breakpoint_mask` for hashable arguments (kept: a pure function of them)."""
     mask = np.zeros(n_points, dtype=bool)
     mask[0] = True
     level = np.zeros(1, dtype=np.int64)
