@@ -58,3 +58,23 @@ def test_stiff_matrix_stays_exact():
     assert Phi[0, 0] == pytest.approx(0.0, abs=1e-300)
     # constant input 1: x -> 1 exactly (steady state of x' = -k x + k)
     assert Psi[0][0, 0] == pytest.approx(1.0, rel=1e-12)
+
+
+@pytest.mark.parametrize("k", [1, 2, 5, 8, 25])
+def test_multiple_step_equals_the_exponential_of_the_longer_step(k):
+    """D expm(M(dt))^k D^-1 against scipy's expm of M(k dt), for a stiff stable and an unstable
+    stack: to a few units of rounding of the entries' size (k products of unit-size matrices)."""
+    from scipy.linalg import expm
+
+    from quietloop.discretize import augmented_exponential, multiple_step
+
+    rng = np.random.default_rng(k)
+    A = np.stack([rng.normal(size=(5, 5)) * 40 - 60 * np.eye(5), rng.normal(size=(5, 5)) + np.eye(5)])
+    B = rng.normal(size=(2, 5, 2))
+    dt, deg = 2e-3, 5
+    E = augmented_exponential(A, B, dt, deg)
+    got = multiple_step(E, 5, 2, deg, k)
+    ref = augmented_exponential(A, B, dt * k, deg)
+    for g, r in zip(got, ref, strict=True):
+        np.testing.assert_allclose(g, r, rtol=0, atol=1e-13 * k * np.max(np.abs(r)))
+    np.testing.assert_allclose(ref[0][:5, :5], expm(A[0] * dt * k), rtol=1e-12, atol=1e-15)

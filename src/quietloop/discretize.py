@@ -35,7 +35,8 @@ from math import factorial
 import numpy as np
 from scipy.linalg import expm
 
-__all__ = ["lagrange_step_weights", "polynomial_input_integrals", "stencil_weights"]
+__all__ = ["augmented_exponential", "lagrange_step_weights", "multiple_step",
+           "polynomial_input_integrals", "stencil_weights", "step_integrals"]
 
 
 def polynomial_input_integrals(
@@ -66,19 +67,91 @@ def polynomial_input_integrals(
     what makes the batch's per-plant discretization cheap.
     """
     n, m = B.shape[-2:]
+    return step_integrals(augmented_exponential(A, B, dt, degree), n, m, degree)
+
+
+def augmented_exponential(A: np.ndarray, B: np.ndarray, dt: float, degree: int) -> np.ndarray:
+    """``expm(M)`` of the augmented matrix of the module docstring, shape (..., size, size).
+
+    Parameters
+    ----------
+    A : ndarray, shape (..., n, n)
+    B : ndarray, shape (..., n, m)
+    dt : float
+        Step in seconds.
+    degree : int
+        Highest power of the normalised time.
+
+    Returns
+    -------
+    ndarray
+        ``size = n + (degree + 1) m``; :func:`step_integrals` reads ``Phi`` and ``Psi`` off it.
+    """
+    n, m = B.shape[-2:]
     lead = np.broadcast_shapes(A.shape[:-2], B.shape[:-2])
-    blocks = degree + 1
-    size = n + blocks * m
+    size = n + (degree + 1) * m
     M = np.zeros((*lead, size, size), dtype=np.result_type(A, B, float))
     M[..., :n, :n] = A * dt
     M[..., :n, n: n + m] = B * dt
     for p in range(degree):
         r = n + p * m
         M[..., r: r + m, r + m: r + 2 * m] = np.eye(m)
-    E = expm(M)
+    return expm(M)
+
+
+def step_integrals(E: np.ndarray, n: int, m: int, degree: int) -> tuple[np.ndarray, list[np.ndarray]]:
+    """``Phi`` and ``Psi_0..Psi_degree`` from :func:`augmented_exponential`'s result.
+
+    Parameters
+    ----------
+    E : ndarray, shape (..., size, size)
+    n, m : int
+        States and inputs.
+    degree : int
+        Highest power of the normalised time.
+
+    Returns
+    -------
+    Phi : ndarray, shape (..., n, n)
+    Psi : list of ndarray, each (..., n, m)
+    """
     Phi = E[..., :n, :n]
-    Psi = [E[..., :n, n + p * m: n + (p + 1) * m] * factorial(p) for p in range(blocks)]
+    Psi = [E[..., :n, n + p * m: n + (p + 1) * m] * factorial(p) for p in range(degree + 1)]
     return Phi, Psi
+
+
+def multiple_step(E: np.ndarray, n: int, m: int, degree: int, k: int) -> np.ndarray:
+    """:func:`augmented_exponential` for the step ``k dt`` from the one for ``dt``.
+
+    With ``S_h = diag(I_n, I_m, h I_m, h^2 I_m, ...)`` the augmented matrix is
+    ``S_h (G h) S_h^-1`` for one generator ``G`` (the chain in absolute time), so
+    ``expm(M(k dt)) = D expm(M(dt))^k D^-1`` with ``D = diag(I_n, I_m, k I_m, k^2 I_m, ...)``:
+    ``k`` a power of matrix products (by squaring), no second exponential.
+
+    Parameters
+    ----------
+    E : ndarray, shape (..., size, size)
+        ``augmented_exponential(A, B, dt, degree)``.
+    n, m : int
+        States and inputs.
+    degree : int
+        Highest power of the normalised time.
+    k : int
+        Step multiple, >= 1.
+
+    Returns
+    -------
+    ndarray, shape (..., size, size)
+    """
+    power, base, left = None, E, int(k)
+    while left:  # binary powering: each stacked product is one matrix product per loop
+        if left & 1:
+            power = base if power is None else power @ base
+        left >>= 1
+        if left:
+            base = base @ base
+    d = np.concatenate([np.ones(n)] + [np.full(m, float(k) ** p) for p in range(degree + 1)])
+    return power * d[:, None] / d[None, :]
 
 
 def lagrange_step_weights(

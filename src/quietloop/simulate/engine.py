@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from ..discretize import polynomial_input_integrals, stencil_weights
+from ..discretize import augmented_exponential, polynomial_input_integrals, stencil_weights, step_integrals
 from ..errors import ParameterError, ShapeError, invalid
 from ..signals import Signal, as_signal
 from ..systems import DelaySystem
@@ -286,8 +286,16 @@ def delay_weights(
     Phi, Gam, widths, bases
         What :func:`~quietloop.simulate.kernel.run_kernel` reads.
     """
+    return weights_from(augmented_exponential(A, B2, dt, nodes - 1), B2.shape[-2], B2.shape[-1],
+                        nodes)
+
+
+def weights_from(E: np.ndarray, n: int, q: int, nodes: int
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`delay_weights` from the augmented exponential ``E`` of the step
+    (:func:`~quietloop.discretize.augmented_exponential`, degree ``nodes - 1``)."""
     widths, bases, V = _stencil_inverses(nodes)
-    Phi, Psi = polynomial_input_integrals(A, B2, dt, nodes - 1)
+    Phi, Psi = step_integrals(E, n, q, nodes - 1)
     # every stencil's Lagrange weights in one product: Gam[., var, c, j, :] =
     # sum_p V[var, p, j] Psi_p[:, c] (V holds each stencil's inverse Vandermonde, zero-padded)
     Gam = np.einsum("vpj,...pnq->...vqjn", V, np.stack(Psi, axis=-3))

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 from scipy.linalg import expm
 
-from ..discretize import polynomial_input_integrals
+from ..discretize import augmented_exponential, multiple_step, polynomial_input_integrals
 from .grid import breakpoint_mask
 from .kernel import last_rough, run_kernel_stack, tone_sum
 from .split import (
@@ -355,7 +355,7 @@ def split_stack(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarr
     coarse sample (a transient of the high-frequency roots), and the coarse steps
     are tried again from there; failing that, the fine step runs throughout.
     """
-    from .engine import delay_weights
+    from .engine import weights_from
 
     P = len(stack)
     N, dt, nodes, m = grid.N, grid.step, grid.nodes, grid.m
@@ -363,13 +363,15 @@ def split_stack(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarr
     cands = [M for M in _coarse_candidates(m) if M > 1]
     g = int(np.gcd.reduce(m))
     K1 = min(int(np.ceil((nodes - 1) * m.max() / g)) * g, N)
-    Phi, Gam, widths, bases = delay_weights(stack.A, stack.B2, dt, nodes)
+    n, q = stack.n_states, stack.n_delays
+    E = augmented_exponential(stack.A, stack.B2, dt, nodes - 1)
+    Phi, Gam, widths, bases = weights_from(E, n, q, nodes)
     F1 = history_forcing_stack(stack, forced, hist, dt, m, K1)
     cache: dict[int, tuple] = {}
 
     def weights(M: int, sel: np.ndarray) -> tuple:
-        if M not in cache:  # every plant's weights on this step, built once
-            cache[M] = delay_weights(stack.A, stack.B2, dt * M, nodes)
+        if M not in cache:  # every plant's weights on this step, built once, from E by powers
+            cache[M] = weights_from(multiple_step(E, n, q, nodes - 1, M), n, q, nodes)
         Phi2, Gam2, w2, b2 = cache[M]
         return Phi2[sel], np.ascontiguousarray(Gam2[sel]), w2, b2
 
