@@ -244,8 +244,9 @@ def batch(plants=10_000, dt=BATCH_DT, check=200):
     err = max(float(np.max(np.abs(a[:, 0] - b[:, 0]))) for a, b in
               zip(ours.states, fine.states, strict=True))
     floor = plants * FLOOR_S_PER_PLANT / 2  # 2 cores
-    print(f"[batch] {plants} plants, dt={dt:g}: median {wall:.1f} s wall on 2 cores (a worker process and this one) "
-          f"({wall / floor:.1f}x the {floor:.0f} s floor), peak RSS {peak:.0f} MiB, max err "
+    print(f"[batch] {plants} plants, dt={dt:g}: median {wall:.1f} s wall on 2 cores (a worker "
+          f"process and this one) ({wall / floor:.1f}x the {floor:.0f} s floor), peak RSS "
+          f"{peak:.0f} MiB, max err "
           f"({len(sub)}-plant check) {err:.2e}, unstable {res.fraction_unstable:.3f} "
           f"(verdict: {res.verdict}), paths {sorted(set(res.path))}", flush=True)
     return {"plants": plants, "wall_s": wall, "walls_s": walls, "max_err": err, "checked_plants": len(sub),
