@@ -413,9 +413,7 @@ def split_stack(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarr
         return sel[left], rough_until[left]
 
     def throughout(plants: np.ndarray) -> None:
-        for p in plants:
-            lone.append((int(p), _fine_throughout(stack, grid, p, xh0[p], F1[p], Phi[p], Gam[p],
-                                                  widths, bases, threshold)))
+        attempt(plants, N)  # the fine phase to the end: no coarse phase, the fine samples
 
     rough, until = attempt(np.arange(P), K1)
     # each rough plant's own next switch: past its last rough sample by half again, on a coarse
@@ -496,21 +494,3 @@ def _outputs(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarray,
         status[p], k_end[p], n_saved[p], Mp[p] = run.status, run.k_end, got, run.M
         t_switch[p] = run.t_switch
     return StackOutputs(idx, X, V, U, status, k_end, n_saved, Mp, t_switch)
-
-
-def _fine_throughout(stack: LoopStack, grid: Any, p: int, xh0: np.ndarray, F1: np.ndarray,
-                     Phi: np.ndarray, Gam: np.ndarray, widths: np.ndarray, bases: np.ndarray,
-                     threshold: float) -> SplitRun:
-    """One plant's remainder on the fine step over the whole horizon."""
-    from .engine import _piece_bounds
-    from .kernel import run_kernel
-
-    N, n, q = grid.N, stack.n_states, stack.n_delays
-    lb, rb = _piece_bounds(breakpoint_mask(grid.m, N + 1, grid.nodes - 1), N + 10)
-    F = np.zeros((N, n))
-    F[: F1.shape[0]] = F1[:N]
-    Xf, Sf = np.zeros((N + 1, n)), np.zeros((N + 1, q))
-    status, k_end = run_kernel(np.ascontiguousarray(Phi), F, Gam, widths, bases, grid.m,
-                               np.ascontiguousarray(stack.C2[p]), np.zeros((N + 1, q)),
-                               np.zeros((grid.L + 1, q)), lb, rb, xh0, float(threshold), 1, Xf, Sf)
-    return SplitRun(status, k_end, N, 1, Xf, Sf, None, None, float(grid.t[N]))
