@@ -284,16 +284,18 @@ def _interpolate(Y: np.ndarray, offsets: np.ndarray, M: int, nodes: int) -> np.n
 
 def remainder_at(fine: np.ndarray, K1: int, M: int, Y1: np.ndarray,
                  Y2: np.ndarray | None, rows: np.ndarray | None = None,
-                 cols: slice = slice(None)) -> np.ndarray:
+                 cols: slice = slice(None), rows2: np.ndarray | None = None) -> np.ndarray:
     """Remainder samples of a stack of runs at fine grid indices, shape (runs, len(fine), cols).
 
-    ``Y1`` (runs, K1 + 1, cols) holds the fine samples, ``Y2`` (runs, N2 + 1, cols) the
-    coarse ones at fine indices ``K1 + M j``: a fine index that is a coarse point is read
-    as is, others interpolate the coarse samples (degree-7 Lagrange).  ``rows`` picks
-    runs and ``cols`` columns of both, gathering only the samples asked for.
+    ``Y1`` (., K1 + 1, cols) holds the fine samples, ``Y2`` (., N2 + 1, cols) the coarse
+    ones at fine indices ``K1 + M j``: a fine index that is a coarse point is read as is,
+    others interpolate the coarse samples (degree-7 Lagrange).  ``rows`` picks the runs'
+    rows of ``Y1`` (and of ``Y2`` unless ``rows2`` does) and ``cols`` the columns of both,
+    gathering only the samples asked for.
     """
     fine = np.asarray(fine, dtype=np.int64)
     R = np.arange(Y1.shape[0]) if rows is None else np.asarray(rows)
+    R2 = R if rows2 is None else np.asarray(rows2)
     if Y2 is None:
         return Y1[R[:, None], fine[None, :], cols]
     early = fine <= K1
@@ -301,9 +303,9 @@ def remainder_at(fine: np.ndarray, K1: int, M: int, Y1: np.ndarray,
     j, r = np.divmod(off, M)
     head = Y1[R[:, None], fine[early][None, :], cols]
     if not np.any(r):
-        tail = Y2[R[:, None], j[None, :], cols]
+        tail = Y2[R2[:, None], j[None, :], cols]
     else:
-        sub = Y2[R][:, :, cols]
+        sub = Y2[R2][:, :, cols]
         runs, count, width = sub.shape
         flat = np.moveaxis(sub, 0, 1).reshape(count, runs * width)  # runs side by side
         got = _interpolate(flat, off, M, _OUT_NODES)

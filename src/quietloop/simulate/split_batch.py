@@ -429,20 +429,6 @@ def split_stack(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarr
     return _outputs(stack, grid, forced, hist, save_every, t_from, groups, lone)
 
 
-def _remainder(fine: np.ndarray, gr: _Group, r1: np.ndarray, r2: np.ndarray, Y1: np.ndarray,
-               Y2: np.ndarray, cols: slice = slice(None)) -> np.ndarray:
-    """The remainder at fine indices for rows ``r1`` of ``Y1`` and ``r2`` of ``Y2`` (a group)."""
-    early = fine <= gr.K1
-    if not early.any():
-        return remainder_at(fine - gr.K1, 0, gr.M, Y2[:, :1], Y2, r2, cols)
-    if early.all():
-        return remainder_at(fine, gr.K1, gr.M, Y1, None, r1, cols)
-    out = np.empty((r1.size, fine.size, Y1[:, :, cols].shape[2]))
-    out[:, early] = remainder_at(fine[early], gr.K1, gr.M, Y1, None, r1, cols)
-    out[:, ~early] = remainder_at(fine[~early] - gr.K1, 0, gr.M, Y2[:, :1], Y2, r2, cols)
-    return out
-
-
 def _outputs(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarray, save_every: int,
              t_from: float, groups: list[_Group], lone: list[tuple[int, SplitRun]]) -> StackOutputs:
     """Saved samples of every plant: the groups in stacked operations, the rest one by one."""
@@ -473,13 +459,15 @@ def _outputs(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarray,
         status[sel], k_end[sel], n_saved[sel], Mp[sel] = 0, N, T, gr.M
         t_switch[sel] = grid.t[gr.K1]
         every = sel.size == P  # the groups' plants are sorted and distinct: all of them, in order
-        Xg = _real_product(E, _take(forced.X, sel), _remainder(idx, gr, r1, r2, gr.X1, gr.X2))
+        Xg = _real_product(E, _take(forced.X, sel),
+                           remainder_at(idx, gr.K1, gr.M, gr.X1, gr.X2, r1, rows2=r2))
         Vg = V if every else np.empty((sel.size, T, q))
         for c in range(q):
             j = idx - m[c]
             past = j >= 0
             Vg[:, ~past, c] = hist[c]
-            Vg[:, past, c] = _remainder(j[past], gr, r1, r2, gr.S1, gr.S2, slice(c, c + 1))[:, :, 0]
+            Vg[:, past, c] = remainder_at(j[past], gr.K1, gr.M, gr.S1, gr.S2, r1, slice(c, c + 1),
+                                          r2)[:, :, 0]
         Vp = _real_product(E, _take(forced.S, sel) * delay_phase)
         Vg += np.where((idx[:, None] >= m[None, :])[None], Vp, 0.0)
         if every:
