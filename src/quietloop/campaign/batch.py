@@ -44,7 +44,7 @@ from ..simulate.grid import aligned_step
 from ..simulate.kernel import STATUS_DIVERGED, STATUS_NONFINITE
 from ..simulate.result import envelope_growth, late_growth, late_growth_many
 from ..simulate.split import input_tones
-from ..simulate.split_batch import ForcedStack, LoopStack, forced_stack, split_stack
+from ..simulate.split_batch import ForcedStack, LoopStack, forced_stack, split_stack, take_rows
 
 __all__ = ["BatchResult", "simulate_batch", "stability_verdict"]
 
@@ -300,13 +300,6 @@ class _LoopFamily:
         return self.stack(np.asarray(p, dtype=float)[None]).member(0)
 
 
-def _rows(a: np.ndarray, rows: np.ndarray, axis: int = 0) -> np.ndarray:
-    """``a`` at indices ``rows`` along ``axis``, without a copy when they are all, in order."""
-    if rows.size == a.shape[axis] and (rows.size == 0 or (rows[0] == 0 and rows[-1] == rows.size - 1)):
-        return a
-    return np.take(a, rows, axis=axis)
-
-
 def _in_window(t: np.ndarray, window: tuple[float, float]) -> np.ndarray:
     return (t >= window[0] - 1e-12) & (t <= window[1] + 1e-12)
 
@@ -362,8 +355,8 @@ def _chunk(args: tuple) -> dict[str, Any]:
         done = np.flatnonzero(so.status == 0)
         if done.size:  # the finished runs' sups and growth in a few stacked operations
             d = sel[done]
-            Xl, Vl = (_rows(_rows(a, done), late, axis=1) for a in (so.X, so.V))
-            Y = (Xl @ np.swapaxes(C1[d], 1, 2) + _rows(so.U, late) @ np.swapaxes(D11[d], 1, 2)
+            Xl, Vl = (take_rows(take_rows(a, done), late, axis=1) for a in (so.X, so.V))
+            Y = (Xl @ np.swapaxes(C1[d], 1, 2) + take_rows(so.U, late) @ np.swapaxes(D11[d], 1, 2)
                  + Vl @ np.swapaxes(D12[d], 1, 2))
             sup_all[d] = np.max(np.abs(Y), axis=1)
             growth_all[d] = late_growth_many(t_saved[late], Xl)

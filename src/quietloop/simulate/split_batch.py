@@ -50,7 +50,7 @@ from .split import (
     split_outputs,
 )
 
-__all__ = ["ForcedStack", "LoopStack", "StackOutputs", "forced_stack", "split_stack"]
+__all__ = ["ForcedStack", "LoopStack", "StackOutputs", "forced_stack", "split_stack", "take_rows"]
 
 _MATRICES = ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21")
 
@@ -268,12 +268,12 @@ def _real_product(E: np.ndarray, Z: np.ndarray, out: np.ndarray | None = None) -
     return out
 
 
-def _take(arr: np.ndarray, rows: np.ndarray) -> np.ndarray:
-    """``arr[rows]`` (indices or a mask), without a copy when ``rows`` is every row in order."""
-    rows = np.flatnonzero(rows) if rows.dtype == bool else rows
-    if rows.size == arr.shape[0] and (rows.size == 0 or (rows[0] == 0 and rows[-1] == rows.size - 1)):
-        return arr  # sorted unique indices from 0 to len - 1: all of them
-    return arr[rows]
+def take_rows(a: np.ndarray, rows: np.ndarray, axis: int = 0) -> np.ndarray:
+    """``a`` at the sorted, distinct indices ``rows`` along ``axis``, without a copy when they
+    are all of them (in order)."""
+    if rows.size == a.shape[axis] and (rows.size == 0 or (rows[0] == 0 and rows[-1] == rows.size - 1)):
+        return a
+    return np.take(a, rows, axis=axis)
 
 
 def _coarse_candidates(m: np.ndarray) -> list[int]:
@@ -388,7 +388,7 @@ def split_stack(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarr
                                                 X1[j, : ke1[j] + 1], S1[j, : ke1[j] + 1], None,
                                                 None, float(grid.t[K1]))))
         live = np.flatnonzero((st1 == 0) & (K1 < N))
-        sel, X1, S1 = todo[live], _take(X1, live), _take(S1, live)
+        sel, X1, S1 = todo[live], take_rows(X1, live), take_rows(S1, live)
         scale = np.maximum(np.max(np.abs(S1), axis=(1, 2), initial=0.0),
                            np.max(np.abs(forced.S[sel]), axis=(1, 2), initial=0.0))
         # finer steps than _DT_REF tighten the test as dt^r (the fine stencils' own order)
@@ -398,8 +398,8 @@ def split_stack(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarr
         for M in cands:
             if left.size == 0 or -(-(N - K1) // M) < _OUT_NODES:
                 continue
-            X2, S2, st2, k2 = _coarse_phase(stack, grid, sel[left], K1, M, _take(X1, left),
-                                            _take(S1, left), threshold, weights)
+            X2, S2, st2, k2 = _coarse_phase(stack, grid, sel[left], K1, M, take_rows(X1, left),
+                                            take_rows(S1, left), threshold, weights)
             last = np.empty(left.size, np.int64)  # last coarse index of a rough r-th difference
             last_rough(S2, nodes, np.ascontiguousarray(tol[left]), last)
             accept = (st2 != 0) | (last < 0)
@@ -459,7 +459,7 @@ def _outputs(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarray,
         status[sel], k_end[sel], n_saved[sel], Mp[sel] = 0, N, T, gr.M
         t_switch[sel] = grid.t[gr.K1]
         every = sel.size == P  # the groups' plants are sorted and distinct: all of them, in order
-        Xg = _real_product(E, _take(forced.X, sel),
+        Xg = _real_product(E, take_rows(forced.X, sel),
                            remainder_at(idx, gr.K1, gr.M, gr.X1, gr.X2, r1, rows2=r2))
         Vg = V if every else np.empty((sel.size, T, q))
         for c in range(q):
@@ -468,7 +468,7 @@ def _outputs(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarray,
             Vg[:, ~past, c] = hist[c]
             Vg[:, past, c] = remainder_at(j[past], gr.K1, gr.M, gr.S1, gr.S2, r1, slice(c, c + 1),
                                           r2)[:, :, 0]
-        Vp = _real_product(E, _take(forced.S, sel) * delay_phase)
+        Vp = _real_product(E, take_rows(forced.S, sel) * delay_phase)
         Vg += np.where((idx[:, None] >= m[None, :])[None], Vp, 0.0)
         if every:
             X = Xg
