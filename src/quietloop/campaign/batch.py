@@ -44,7 +44,7 @@ from ..simulate.grid import aligned_step
 from ..simulate.kernel import STATUS_DIVERGED, STATUS_NONFINITE
 from ..simulate.result import envelope_growth, late_growth, late_growth_many
 from ..simulate.split import input_tones
-from ..simulate.split_batch import ForcedStack, LoopStack, forced_stack, split_stack, take_rows
+from ..simulate.split_batch import LoopStack, forced_stack, split_stack, take_rows
 
 __all__ = ["BatchResult", "simulate_batch", "stability_verdict"]
 
@@ -345,10 +345,9 @@ def _chunk(args: tuple) -> dict[str, Any]:
     growth_all = np.full(P, np.nan)
     if on_split.any():
         sel = np.flatnonzero(on_split)
-        sub = ForcedStack(forced.omegas, forced.X[sel], forced.S[sel], forced.U, forced.ratio[sel])
         # without kept states or outputs only the late window is formed
         t_from = 0.0 if keep or keep_outputs else window[0]
-        so = split_stack(stack.take(sel), grid, sub, np.zeros(first.n_delays), x0s[sel],
+        so = split_stack(stack.take(sel), grid, forced.take(sel), np.zeros(first.n_delays), x0s[sel],
                          threshold, save_every, t_from=t_from)
         t_saved = grid.t[so.idx]
         late = np.flatnonzero(_in_window(t_saved, window))

@@ -561,11 +561,8 @@ def run_split(system, grid, forced, hist_c, x_init, threshold, save_every):
     inputs, meta); a stack of one loop for :func:`~quietloop.simulate.split_batch.split_stack`."""
     from .split_batch import ForcedStack, LoopStack, split_stack
 
-    stack = LoopStack.of([system])
-    fs = ForcedStack(forced.omegas, forced.X[None], forced.S[None], forced.U,
-                     np.array([forced.conditioning]))
-    out = split_stack(stack, grid, fs, hist_c, np.asarray(x_init, dtype=float)[None], threshold,
-                      save_every)
+    out = split_stack(LoopStack.of([system]), grid, ForcedStack.of(forced), hist_c,
+                      np.asarray(x_init, dtype=float)[None], threshold, save_every)
     k = int(out.n_saved[0])
     meta = {"coarse_step": float(grid.step * out.M[0]), "t_switch": float(out.t_switch[0])}
     return int(out.k_end[0]), int(out.status[0]), out.idx[:k], out.X[0, :k], out.V[0, :k], \

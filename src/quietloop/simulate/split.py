@@ -64,7 +64,8 @@ import numpy as np
 from ..signals import BandLimitedNoise, Constant, Signal, Sinusoids, SumSignal, Zero
 from ..systems import DelaySystem
 
-__all__ = ["ForcedResponse", "SplitRun", "constant_history", "input_tones", "plan_split", "remainder_at",
+__all__ = ["ForcedResponse", "SplitRun", "constant_history", "forced_phasors", "input_tones", "plan_split",
+           "remainder_at",
            "signal_tones", "split_outputs"]
 
 #: ||rhs|| / ||X_w|| relative to the size of M(j w)'s terms below which w counts as resonant.
@@ -213,31 +214,59 @@ def plan_split(
     omegas, U, reason = input_tones(system, signals)
     if omegas is None or U is None:
         return None, None, reason
-    n = system.n_states
-    A, B1, B2, C2, D21 = system.A, system.B1, system.B2, system.C2, system.D21
-    X = np.zeros((omegas.size, n), dtype=complex)
-    worst = np.inf
-    # The forced response is judged by its amplification against the size of M's terms:
-    # ||rhs|| / ((w + ||A|| + sum_c ||B2_c|| ||C2_c||) ||X||) small means jw is close to a root
-    # that the input excites, and x_p and x_h would be large and cancel.
-    terms = float(resonance_terms(A, B2, C2))
-    for k, w in enumerate(omegas):
-        E = np.exp(-1j * w * system.tau)
-        M = 1j * w * np.eye(n) - A - (B2 * E[None, :]) @ C2
-        rhs = (B1 + (B2 * E[None, :]) @ D21) @ U[k]
+    X, S, ratio = forced_phasors(*(np.asarray(getattr(system, k))[None]
+                                   for k in ("A", "B1", "B2", "C2", "D21")), system.tau, omegas, U)
+    for w, r in zip(omegas, ratio[0], strict=True):
+        if not r >= _RESONANCE:
+            return None, None, resonance_reason(w, r)
+    return ForcedResponse(omegas, X[0], S[0], U, float(np.min(ratio[0], initial=np.inf))), hist, \
+        "split"
+
+
+def forced_phasors(A: np.ndarray, B1: np.ndarray, B2: np.ndarray, C2: np.ndarray,
+                   D21: np.ndarray, tau: np.ndarray, omegas: np.ndarray,
+                   U: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Forced response of a stack of loops (first axis P) to the tones ``(omegas, U)``.
+
+    ``M(j w) X_w = (B1 + B2 E(w) D21) U_w`` per loop and tone, one batched solve a tone.
+    Each tone's resonance figure is its amplification against the size of M's terms,
+    ``||rhs|| / ((w + ||A|| + sum_c ||B2_c|| ||C2_c||) ||X_w||)``: small means ``j w`` is
+    close to a root that the input excites, and ``x_p`` and ``x_h`` would be large and
+    cancel (0 where ``M(j w)`` is singular).
+
+    Returns
+    -------
+    X : ndarray, shape (P, k, n), complex
+        State phasors.
+    S : ndarray, shape (P, k, q), complex
+        Phasors of ``s_p = C2 x_p + D21 u``.
+    ratio : ndarray, shape (P, k)
+        The resonance figure of each loop and tone.
+    """
+    P, n = A.shape[0], A.shape[-1]
+    k = omegas.size
+    X = np.zeros((P, k, n), dtype=complex)
+    ratio = np.zeros((P, k))
+    terms = resonance_terms(A, B2, C2)
+    eye = np.eye(n)
+    for i, w in enumerate(omegas):
+        B2E = B2 * np.exp(-1j * w * tau)[None, None, :]
+        M = 1j * w * eye - A - B2E @ C2
+        rhs = (B1 + B2E @ D21) @ U[i]  # (P, n)
         try:
-            X[k] = np.linalg.solve(M, rhs)
-        except np.linalg.LinAlgError:
-            X[k] = np.inf
-        size = float(np.linalg.norm(X[k]))
-        ratio = float(np.linalg.norm(rhs)) / ((w + terms) * size) if size > 0 else np.inf
-        if not np.isfinite(size):
-            ratio = 0.0
-        worst = min(worst, ratio)
-        if not ratio >= _RESONANCE:
-            return None, None, resonance_reason(w, ratio)
-    S = X @ C2.T + U @ D21.T
-    return ForcedResponse(omegas, X, S, U, float(worst)), hist, "split"
+            X[:, i] = np.linalg.solve(M, rhs[..., None])[..., 0]
+        except np.linalg.LinAlgError:  # one singular member: solve them one by one
+            for p in range(P):
+                try:
+                    X[p, i] = np.linalg.solve(M[p], rhs[p])
+                except np.linalg.LinAlgError:
+                    X[p, i] = np.inf
+        size = np.linalg.norm(X[:, i], axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            r = np.where(size > 0, np.linalg.norm(rhs, axis=1) / ((w + terms) * size), np.inf)
+        ratio[:, i] = np.where(np.isfinite(size), r, 0.0)
+    S = X @ np.swapaxes(C2, 1, 2) + U @ np.swapaxes(D21, 1, 2)
+    return X, S, ratio
 
 
 @lru_cache(maxsize=64)

@@ -45,8 +45,8 @@ from .split import (
     _SMOOTH,
     ForcedResponse,
     SplitRun,
+    forced_phasors,
     remainder_at,
-    resonance_terms,
     split_outputs,
 )
 
@@ -156,39 +156,24 @@ class ForcedStack:
         """Plant ``p``'s forced response."""
         return ForcedResponse(self.omegas, self.X[p], self.S[p], self.U, float(self.ratio[p]))
 
+    def take(self, sel: np.ndarray) -> ForcedStack:
+        """The plants at indices ``sel``."""
+        return ForcedStack(self.omegas, self.X[sel], self.S[sel], self.U, self.ratio[sel])
+
+    @classmethod
+    def of(cls, forced: ForcedResponse) -> ForcedStack:
+        """A stack of one forced response."""
+        return cls(forced.omegas, forced.X[None], forced.S[None], forced.U,
+                   np.array([forced.conditioning]))
+
 
 def forced_stack(stack: LoopStack, omegas: np.ndarray, U: np.ndarray) -> ForcedStack:
-    """Forced responses of every loop of ``stack`` to the tones ``(omegas, U)``.
-
-    The same equations and resonance figure as :func:`~quietloop.simulate.split.plan_split`,
-    solved for the stack at once.
-    """
-    P, n = len(stack), stack.n_states
-    k = omegas.size
-    X = np.zeros((P, k, n), dtype=complex)
-    ratio = np.full(P, np.inf)
-    terms = resonance_terms(stack.A, stack.B2, stack.C2)
-    eye = np.eye(n)
-    for i, w in enumerate(omegas):
-        E = np.exp(-1j * w * stack.tau)
-        B2E = stack.B2 * E[None, None, :]
-        M = 1j * w * eye - stack.A - B2E @ stack.C2
-        rhs = (stack.B1 + B2E @ stack.D21) @ U[i]  # (P, n)
-        try:
-            X[:, i] = np.linalg.solve(M, rhs[..., None])[..., 0]
-        except np.linalg.LinAlgError:  # one singular member: solve them one by one
-            for p in range(P):
-                try:
-                    X[p, i] = np.linalg.solve(M[p], rhs[p])
-                except np.linalg.LinAlgError:
-                    X[p, i] = np.inf
-        size = np.linalg.norm(X[:, i], axis=1)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            r = np.where(size > 0, np.linalg.norm(rhs, axis=1) / ((w + terms) * size), np.inf)
-        r = np.where(np.isfinite(size), r, 0.0)
-        ratio = np.minimum(ratio, r)
-    S = X @ np.swapaxes(stack.C2, 1, 2) + (U @ np.swapaxes(stack.D21, 1, 2))
-    return ForcedStack(np.asarray(omegas, dtype=float), X, S, U, ratio)
+    """Forced responses of every loop of ``stack`` to the tones ``(omegas, U)``
+    (:func:`~quietloop.simulate.split.forced_phasors`; ``ratio`` is each plant's worst tone)."""
+    X, S, ratio = forced_phasors(stack.A, stack.B1, stack.B2, stack.C2, stack.D21, stack.tau,
+                                 omegas, U)
+    return ForcedStack(np.asarray(omegas, dtype=float), X, S, U,
+                       np.min(ratio, axis=1, initial=np.inf))
 
 
 def history_forcing_stack(stack: LoopStack, forced: ForcedStack, hist: np.ndarray, dt: float,
