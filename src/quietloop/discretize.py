@@ -36,7 +36,7 @@ import numpy as np
 from scipy.linalg import expm
 
 __all__ = ["augmented_exponential", "lagrange_step_weights", "multiple_step",
-           "polynomial_input_integrals", "stencil_weights", "step_integrals"]
+           "polynomial_input_integrals", "stencil_weights", "step_integrals", "vandermonde_inverse"]
 
 
 def polynomial_input_integrals(
@@ -199,14 +199,25 @@ def stencil_weights(
     P = np.stack(Psi, axis=-3)  # (..., degree + 1, n, m)
     out = []
     for ns in sets:
-        Vinv = _vandermonde_inverse(ns)  # a_p = sum_j Vinv[p, j] g_j
+        Vinv = vandermonde_inverse(ns)  # a_p = sum_j Vinv[p, j] g_j
         out.append(np.einsum("pj,...pnm->...jnm", Vinv, P[..., : len(ns), :, :]))
     return Phi, out
 
 
 @lru_cache(maxsize=256)
-def _vandermonde_inverse(nodes: tuple[float, ...]) -> np.ndarray:
-    """Inverse of the increasing Vandermonde matrix of ``nodes`` (cached: it depends on them only)."""
+def vandermonde_inverse(nodes: tuple[float, ...]) -> np.ndarray:
+    """Inverse of the increasing Vandermonde matrix of ``nodes`` (cached: it depends on them only).
+
+    Parameters
+    ----------
+    nodes : tuple of float
+        Interpolation nodes; ``a_p = sum_j inv[p, j] g_j`` are the coefficients of the
+        polynomial through the values ``g_j``.
+
+    Returns
+    -------
+    ndarray, shape (len(nodes), len(nodes)), read-only
+    """
     inv = np.linalg.inv(np.vander(np.array(nodes), len(nodes), increasing=True))
     inv.flags.writeable = False
     return inv

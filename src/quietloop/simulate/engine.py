@@ -30,7 +30,13 @@ from typing import Any
 
 import numpy as np
 
-from ..discretize import augmented_exponential, polynomial_input_integrals, stencil_weights, step_integrals
+from ..discretize import (
+    augmented_exponential,
+    polynomial_input_integrals,
+    stencil_weights,
+    step_integrals,
+    vandermonde_inverse,
+)
 from ..errors import ParameterError, ShapeError, invalid
 from ..signals import Signal, as_signal
 from ..systems import DelaySystem
@@ -305,15 +311,15 @@ def weights_from(E: np.ndarray, n: int, q: int, nodes: int
 @lru_cache(maxsize=8)
 def _stencil_inverses(nodes: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Widths, first variant of each width, and the zero-padded inverse Vandermonde matrices
-    ``V[var, p, j]`` of every stencil variant (see :func:`~quietloop.discretize.stencil_weights`)."""
+    ``V[var, p, j]`` of every stencil variant (:func:`~quietloop.discretize.vandermonde_inverse`)."""
     widths = stencil_widths(nodes)
     sets, bases = [], []
     for w in widths:
         bases.append(len(sets))
-        sets += [np.arange(off, off + w, dtype=float) for off in stencil_offsets(w)]
+        sets += [tuple(float(v) for v in range(off, off + w)) for off in stencil_offsets(w)]
     V = np.zeros((len(sets), nodes, nodes))
     for var, ns in enumerate(sets):
-        V[var, : ns.size, : ns.size] = np.linalg.inv(np.vander(ns, ns.size, increasing=True))
+        V[var, : len(ns), : len(ns)] = vandermonde_inverse(ns)
     out = (np.array(widths, dtype=np.int64), np.array(bases, dtype=np.int64), V)
     for a in out:
         a.flags.writeable = False
