@@ -343,6 +343,7 @@ def _chunk(args: tuple) -> dict[str, Any]:
     C1, D11, D12 = stack.C1[:, rows], stack.D11[:, rows], stack.D12[:, rows]
     sup_all = np.full((P, len(rows)), np.nan)
     growth_all = np.full(P, np.nan)
+    summarised = np.zeros(P, bool)  # sups and growth already formed in the stacked operations
     if on_split.any():
         sel = np.flatnonzero(on_split)
         # without kept states or outputs only the late window is formed
@@ -359,6 +360,7 @@ def _chunk(args: tuple) -> dict[str, Any]:
                  + Vl @ np.swapaxes(D12[d], 1, 2))
             sup_all[d] = np.max(np.abs(Y), axis=1)
             growth_all[d] = late_growth_many(t_saved[late], Xl)
+            summarised[d] = True
         for j, p in enumerate(sel):
             k = so.n_saved[j]
             runs[p] = (int(so.status[j]), int(so.k_end[j]), so.idx[:k], so.X[j, :k], so.V[j, :k],
@@ -379,16 +381,16 @@ def _chunk(args: tuple) -> dict[str, Any]:
         ok = status == 0
         late = _in_window(t, window)
         if ok:
-            growth = growth_all[p] if not np.isnan(sup_all[p, 0]) else late_growth(t[late], X[late])
+            growth = growth_all[p] if summarised[p] else late_growth(t[late], X[late])
         else:
             growth = envelope_growth(t, X, t[-1] / 2)
         out["envelope"].append(ok and growth <= growth_tol)
         out["finished"].append(ok)
         Y = None
-        if keep_outputs or (ok and np.isnan(sup_all[p, 0])):
+        if keep_outputs or (ok and not summarised[p]):
             Y = X @ C1[p].T + U @ D11[p].T + V @ D12[p].T
         if ok:
-            sup = sup_all[p] if not np.isnan(sup_all[p, 0]) else np.max(np.abs(Y[late]), axis=0)
+            sup = sup_all[p] if summarised[p] else np.max(np.abs(Y[late]), axis=0)
             out["sup_z"].append(sup[:g])
             out["sup_e"].append(sup[g: 2 * g])
             out["sup_u"].append(sup[2 * g])

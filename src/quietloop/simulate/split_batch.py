@@ -6,10 +6,11 @@ does per loop is done here for the whole stack in a few array operations:
 
 * the forced response ``M_p(j w) X_p = rhs_p`` for every plant and tone in one
   batched solve (with the same resonance test, per plant);
-* the step's propagator and stencil weights, and the exact contribution of the
-  remainder's initial function over the first steps, from one stacked matrix
-  exponential per step size (:func:`~quietloop.discretize.polynomial_input_integrals`
-  takes stacks);
+* the step's propagator and stencil weights from one stacked matrix exponential
+  (:func:`~quietloop.discretize.augmented_exponential` takes stacks), the coarse
+  steps' from its powers (:func:`~quietloop.discretize.multiple_step`), and the exact
+  contribution of the remainder's initial function over the first steps from one
+  more;
 * the fine phase and the coarse phase of the remainder in one compiled loop
   over the plants (:func:`~quietloop.simulate.kernel.run_kernel_stack`); the
   coarse step is chosen per plant by the same smoothness test, trying the
@@ -178,7 +179,14 @@ def forced_stack(stack: LoopStack, omegas: np.ndarray, U: np.ndarray) -> ForcedS
 
 def history_forcing_stack(stack: LoopStack, forced: ForcedStack, hist: np.ndarray, dt: float,
                           m: np.ndarray, N: int) -> np.ndarray:
-    """:func:`~quietloop.simulate.split.history_forcing` for a stack: shape (P, N, n)."""
+    """Exact contribution of the remainder's initial function over each of the first steps.
+
+    Row ``[p, k]`` is ``int_0^dt e^{A (dt - s)} sum_c B2[:, c] phi_h,c(t_k + s - tau_c) ds`` for
+    the channels with ``k < m_c`` (their delayed argument is still negative), zero after: the
+    constant part of ``phi_h`` by the step integral ``Psi_0``, its tones by one complex
+    exponential of ``[[A dt, B2 dt, ...], [0, j w_1 dt I, ...], ...]`` for all of them.
+    Shape (P, N, n).
+    """
     P, n, q = len(stack), stack.n_states, stack.n_delays
     F = np.zeros((P, N, n))
     kmax = min(int(m.max()), N)
