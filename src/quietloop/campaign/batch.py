@@ -45,6 +45,7 @@ from ..simulate.kernel import STATUS_DIVERGED, STATUS_NONFINITE
 from ..simulate.result import envelope_growth, late_growth, late_growth_many
 from ..simulate.split import input_tones
 from ..simulate.split_batch import LoopStack, forced_stack, split_stack, take_rows
+from ..validation import positive_int
 
 __all__ = ["BatchResult", "simulate_batch", "stability_verdict"]
 
@@ -537,10 +538,8 @@ def simulate_batch(
     if chunk is None:
         share = len(points) if workers <= 1 else -(-len(points) // (8 * workers))
         chunk = int(min(_MAX_CHUNK, max(1, share)))
-    elif isinstance(chunk, bool) or int(chunk) != chunk or chunk < 1:
-        raise ParameterError(invalid("chunk", chunk, "must be an integer >= 1",
-                                     "pass e.g. chunk=200, or leave it out"))
-    chunk = int(chunk)
+    else:
+        chunk = positive_int("chunk", chunk, "pass e.g. chunk=200, or leave it out")
     tasks = [(scenario, box, points[i: i + chunk], step, STENCIL_NODES[interpolation], late, late[1],
               threshold, save_every, keep_states, verdict, growth_tol, False, path)
              for i in range(0, len(points), chunk)]
