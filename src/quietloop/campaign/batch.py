@@ -368,7 +368,7 @@ def _chunk(args: tuple) -> dict[str, Any]:
                        so.U[:k])
     plan = None
     for p in np.flatnonzero(~on_split):
-        loop = family.at(pts[p])
+        loop = stack.member(p)  # built with the stack already
         if plan is None:  # the inputs' samples, shared by the plants on the direct path
             plan = plan_inputs(loop, signals, grid.t, None, cache=True)
         run = integrate(loop, grid, plan, x0s[p], threshold, save_every)
