@@ -80,3 +80,59 @@ def test_run_just_inside_the_delay_bound_is_accepted():
     with pytest.raises(GridMemoryError, match="history buffer"):
         require_grid_fits(SMALL, 10 * dt, dt / 2, 6)
     assert np.isfinite(grid_bytes(10 * dt, dt, 0.1, 1, 1, 1, 1))
+
+
+# ------------------------------------------------------------- common step of the delays
+def _loop_with_h(scn, h):
+    """The scenario's loop with the delayed differences of step ``h`` (delays h, 2h, 3h)."""
+    from dataclasses import replace
+
+    from quietloop import DelayedDifferences
+
+    law = replace(scn.law, estimator=DelayedDifferences(h=float(h), order=scn.law.estimator.order))
+    return scn.with_(law=law)
+
+
+@pytest.mark.parametrize("h", [0.0734628301, 0.1 + 1e-13, 0.9353626456371247, np.pi / 10, 1 / 3])
+def test_multiples_of_an_awkward_h_share_h_as_their_step(h):
+    """h, 2h, 3h rounded in floating point: 3 * h is not 3 times h in exact fractions, so the
+    gcd of the fractions used to be ~1e-14 s (GridAlignmentError); h itself is the step."""
+    tau = np.array([h, 2 * h, 3 * h])
+    assert grid._common_step(tau) == h
+    dt = grid.aligned_step(tau, 1e-3)
+    steps = grid.delay_steps(tau, dt)
+    assert steps is not None and dt <= 1e-3 * (1 + 1e-12)  # aligned_step allows 1e-12 above
+    assert steps.tolist() == [steps[0], 2 * steps[0], 3 * steps[0]]
+    # a few ulps of rounding in m dt (m <= ~3000): far inside 1e-12
+    np.testing.assert_allclose(steps * dt, tau, rtol=1e-12, atol=0)
+    # the step is the largest aligned one not above the target: one more step per h is too many
+    assert h / (steps[0] - 1) > 1e-3
+
+
+@pytest.mark.parametrize(("tau", "step"), [((0.03, 0.05), 0.01), ((0.5, 0.123), 0.001),
+                                           ((0.15, 0.1, 0.25), 0.05), ((0.2,), 0.2)])
+def test_genuinely_different_delays_keep_their_gcd(tau, step):
+    """Decimal delays: the largest common step is their gcd as decimals (0.5 and 0.123 need
+    the fraction route: 0.123 / 0.5 has no small divisor)."""
+    assert grid._common_step(np.array(tau)) == pytest.approx(step, rel=1e-12)
+
+
+def test_incommensurate_delays_are_refused():
+    """0.1 and 0.1 sqrt 2 have no common step above 1e-6 of the delays."""
+    from quietloop import GridAlignmentError
+
+    with pytest.raises(GridAlignmentError, match="no common step"):
+        grid.aligned_step(np.array([0.1, 0.1 * np.sqrt(2)]), 1e-3)
+
+
+def test_loops_with_random_h_all_simulate(fig1):
+    """40 h drawn in [0.02, 1] (26 of them used to fail with GridAlignmentError): every loop
+    simulates, and its delays in steps times dt are its delays, h, 2h, 3h, to 1e-12."""
+    for h in np.random.default_rng(0).uniform(0.02, 1, 40):
+        scn = _loop_with_h(fig1, h)
+        loop = scn.loop()
+        np.testing.assert_array_equal(loop.tau, [h, 2 * h, 3 * h])  # built as exact j * h
+        res = scn.simulate(t_final=0.5)
+        assert res.ok, (h, res.message)
+        steps = np.array(res.meta["delay_steps"])
+        np.testing.assert_allclose(steps * res.dt, loop.tau, rtol=1e-12, atol=0)

@@ -127,6 +127,10 @@ class DelayedDifferences(Estimator):
     def system(self, name: str = "estimator") -> DelaySystem:
         """Static system with delay channels ``yhat(t - j h)``, j = 1..order-1.
 
+        The delays are the products ``j * h`` in floating point (one rounding each), so that
+        the simulator's grid recognises them as the integer multiples of one base delay ``h``
+        that they are (:func:`quietloop.simulate.grid.aligned_step`), whatever ``h``.
+
         Parameters
         ----------
         name : str, optional
@@ -136,7 +140,7 @@ class DelayedDifferences(Estimator):
         q = self.order - 1
         return DelaySystem(
             np.zeros((0, 0)), None, None, W[:, :1],
-            D12=W[:, 1:], D21=np.ones((q, 1)), tau=self.h * np.arange(1, q + 1),
+            D12=W[:, 1:], D21=np.ones((q, 1)), tau=[j * self.h for j in range(1, q + 1)],
             inputs=["yhat"], outputs=estimate_names(self.order), name=name,
         )
 

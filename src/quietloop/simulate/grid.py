@@ -1,4 +1,11 @@
-"""Choice of a fixed time step aligned with every delay of a system."""
+"""Choice of a fixed time step aligned with every delay of a system.
+
+A delay is taken as an integer multiple of a step when it is one to a relative 1e-12
+(``_ALIGN_RTOL``): delays computed in floating point from one base delay (``h, 2h, 3h``) are
+multiples of it to a few ulps, not exactly, and must still share ``h`` as their step.  The
+largest common step is looked for among the divisors ``tau_min / k`` of the shortest delay
+(small ``k``) first, then as the gcd of the delays as exact fractions (:func:`_common_step_of`).
+"""
 
 from __future__ import annotations
 
@@ -15,7 +22,12 @@ from ..errors import GridAlignmentError, GridMemoryError, ParameterError, invali
 __all__ = ["MAX_DELAY_STEPS", "MEMORY_LIMIT", "aligned_step", "breakpoint_mask", "delay_steps", "grid_bytes",
            "memory_limit", "require_grid_fits"]
 
-_ALIGN_RTOL = 1e-9
+#: Relative tolerance to which a delay must be an integer multiple of the step: far above the
+#: few ulps by which a delay computed in floating point (``3 * h``) misses ``3`` steps of ``h``,
+#: far below any difference between delays that matters.
+_ALIGN_RTOL = 1e-12
+#: Divisors ``tau_min / k`` (k = 1..this) of the shortest delay tried before the exact fractions.
+_SMALL_DIVISORS = 1000
 
 #: Largest grid (history buffer plus trajectory arrays) a simulation may allocate, in bytes;
 #: the limit used is the smaller of this and half the machine's physical memory.  Raise it for
@@ -117,7 +129,22 @@ def require_grid_fits(system, t_final: float, step: float, nodes: int) -> None:
 
 
 def delay_steps(tau: np.ndarray, dt: float) -> np.ndarray | None:
-    """Delays as integer numbers of steps, or None if some delay is not a multiple of dt."""
+    """Delays as integer numbers of steps, or None if some delay is not a multiple of ``dt``.
+
+    Parameters
+    ----------
+    tau : ndarray
+        Delays in seconds.
+    dt : float
+        Step in seconds.
+
+    Returns
+    -------
+    ndarray of int64 or None
+        ``m`` with ``|tau / dt - m| <= 1e-12 max(tau / dt, 1)`` and every ``m >= 1``, else None.
+        A delay computed in floating point (``3 * h`` rounded) is a multiple of ``h`` to a few
+        ulps, far inside the tolerance.
+    """
     ratio = np.asarray(tau, dtype=float) / dt
     steps = np.rint(ratio)
     if np.all(np.abs(ratio - steps) <= _ALIGN_RTOL * np.maximum(ratio, 1.0)) and np.all(steps >= 1):
@@ -126,17 +153,41 @@ def delay_steps(tau: np.ndarray, dt: float) -> np.ndarray | None:
 
 
 def _common_step(tau: np.ndarray) -> float:
-    """Largest step dividing every delay: gcd of the delays as exact fractions.
-
-    Each delay is approximated by a fraction with denominator <= 10^7; if that
-    is off by more than a relative 1e-9, the delays have no usable common step
-    and 0 is returned.  A pure function of the delays' values, kept for each set.
-    """
+    """Largest step dividing every delay (see :func:`_common_step_of`); 0 when there is none."""
     return _common_step_of(tuple(float(t) for t in np.asarray(tau, dtype=float).ravel()))
+
+
+def _multiples(tau: np.ndarray, steps: np.ndarray) -> np.ndarray:
+    """Per step: every delay is an integer multiple of it to a relative ``_ALIGN_RTOL``."""
+    ratio = tau[None, :] / steps[:, None]
+    near = np.abs(ratio - np.rint(ratio)) <= _ALIGN_RTOL * np.maximum(ratio, 1.0)
+    return np.all(near, axis=1)
 
 
 @lru_cache(maxsize=256)
 def _common_step_of(tau: tuple[float, ...]) -> float:
+    """Largest step dividing every delay, to a relative ``_ALIGN_RTOL`` (a pure function, kept).
+
+    Two routes, the first that succeeds:
+
+    1. the divisors of the shortest delay, ``tau_min / k`` for ``k = 1 .. _SMALL_DIVISORS``, the
+       largest first: the delays of one base delay and its integer multiples (``h, 2h, 3h`` of
+       the delayed differences, whatever ``h`` and however they were rounded) share
+       ``tau_min`` itself, and decimal delays such as 0.03 and 0.05 share 0.03 / 3.  The common
+       step is ``tau_min / k`` for an integer ``k`` whenever there is one, so this finds the
+       largest one when ``k`` is small;
+    2. the delays as exact fractions (denominator <= 10^7, each within ``_ALIGN_RTOL`` of its
+       delay) and the gcd of those: delays on a fine decimal grid (0.5 and 0.123 share 1e-3,
+       ``k = 500``).  The gcd is then checked like a candidate of route 1.
+
+    Returns 0 when neither finds a step.
+    """
+    arr = np.asarray(tau, dtype=float)
+    tau_min = float(arr.min())
+    candidates = tau_min / np.arange(1, _SMALL_DIVISORS + 1)
+    hit = np.flatnonzero(_multiples(arr, candidates))
+    if hit.size:
+        return float(candidates[hit[0]])
     fracs = []
     for t in tau:
         fr = Fraction(float(t)).limit_denominator(10**7)
@@ -145,7 +196,8 @@ def _common_step_of(tau: tuple[float, ...]) -> float:
         fracs.append(fr)
     num = reduce(gcd, (f.numerator for f in fracs))
     den = reduce(lambda a, b: a * b // gcd(a, b), (f.denominator for f in fracs))
-    return num / den
+    step = num / den
+    return step if step > 0 and bool(_multiples(arr, np.array([step]))[0]) else 0.0
 
 
 def aligned_step(tau: np.ndarray, dt_target: float, dt: float | None = None) -> float:
@@ -172,7 +224,8 @@ def aligned_step(tau: np.ndarray, dt_target: float, dt: float | None = None) -> 
     ParameterError
         If ``dt`` is not a positive finite number.
     GridAlignmentError
-        If the delays have no common step (ratio not rational within 1e-9).
+        If the delays have no common step larger than ``1e-6 max(tau)`` (their ratios are not
+        rational within a relative 1e-12).
     """
     tau = np.asarray(tau, dtype=float)
     if dt is not None and (not np.isfinite(dt) or dt <= 0):
