@@ -6,7 +6,6 @@ saving to a file is left to the caller (the CLI).
 
 from __future__ import annotations
 
-import itertools
 from typing import Any
 
 import numpy as np
@@ -14,29 +13,86 @@ import numpy as np
 from .exclusion import family_cutoff
 from .valueset import margin_curve
 
-__all__ = ["plot_certificate", "plot_margin_curve", "value_set"]
+__all__ = ["draw_value_set", "plot_certificate", "plot_margin_curve", "value_set"]
+
+#: relative size below which a generator, a thickness or a turn counts as zero
+_FLAT = 1e-9
 
 
 def value_set(fam: Any, omega: float, m: float = 1.0, beta: float = 0.0) -> np.ndarray:
     """Vertices (complex, counter-clockwise) of the zonotope at ``-beta + j omega``, scale ``m``.
 
-    The affine part only (the bilinear part of a k-and-r family is not drawn).
-    """
-    from scipy.spatial import ConvexHull
+    The affine part only (the bilinear part of a k-and-r family is not drawn).  The polygon
+    is built from its generators sorted by direction (no hull of the ``2^p`` corners), so a
+    degenerate value set comes back as what it is: the two ends of a segment when every
+    generator is parallel (one uncertain parameter, or coefficients whose generators are
+    real multiples of each other), one point when every generator vanishes.
 
+    Parameters
+    ----------
+    fam : CharacteristicFamily
+        The family (its ``evaluate``, ``w_minus`` and ``w_plus``).
+    omega : float
+        Frequency, rad/s.
+    m : float, optional
+        Scale of the box about the family's reference point.
+    beta : float, optional
+        Shift of the line, 1/s.
+
+    Returns
+    -------
+    ndarray of complex
+        The polygon's vertices, counter-clockwise; two points (a segment, lower real part
+        first) or one point for a degenerate value set.
+    """
     vals = fam.evaluate(np.array([complex(-beta, omega)]))
-    c, g = vals["c"][0], vals["g"][0]
-    corners = []
-    for signs in itertools.product(*[(-wm, wp) for wm, wp in zip(fam.w_minus, fam.w_plus,
-                                                                   strict=True)]):
-        corners.append(c + m * np.dot(signs, g))
-    pts = np.array(corners)
-    xy = np.column_stack([pts.real, pts.imag])
-    if len(pts) < 3 or np.linalg.matrix_rank(xy - xy.mean(axis=0)) < 2:
-        order = np.argsort(pts.real + 1e-9 * pts.imag)
-        return pts[order]
-    hull = ConvexHull(xy)
-    return pts[hull.vertices]
+    c = complex(vals["c"][0])
+    g = np.asarray(vals["g"][0], dtype=complex)
+    lo, hi = -m * np.asarray(fam.w_minus, dtype=float), m * np.asarray(fam.w_plus, dtype=float)
+    centre = c + np.dot((lo + hi) / 2, g)
+    half = (hi - lo) / 2 * g  # the value set is centre + sum_i t_i half_i, t_i in [-1, 1]
+    size = float(np.abs(half).sum())
+    half = half[np.abs(half) > _FLAT * size]
+    if not half.size:
+        return np.array([centre])
+    half = np.where((half.real < 0) | ((half.real == 0) & (half.imag < 0)), -half, half)
+    lead = half[np.argmax(np.abs(half))] / np.max(np.abs(half))
+    along = (np.conj(lead) * half).real
+    if np.all(np.abs((np.conj(lead) * half).imag) <= _FLAT * size):  # every generator parallel
+        reach = float(np.abs(along).sum()) * lead
+        return np.array(sorted((centre - reach, centre + reach), key=lambda z: (z.real, z.imag)))
+    half = half[np.argsort(np.angle(half), kind="stable")]  # directions in (-pi/2, pi/2]
+    steps = np.concatenate([2 * half, -2 * half])  # edge vectors, turning counter-clockwise
+    path = centre - half.sum() + np.concatenate([[0], np.cumsum(steps)[:-1]])
+    edges_in, edges_out = steps[np.arange(len(steps)) - 1], steps
+    turn = (np.conj(edges_in) * edges_out).imag
+    return path[np.abs(turn) > _FLAT * size * np.abs(edges_out)]
+
+
+def draw_value_set(ax: Any, pts: np.ndarray, colour: str, label: str, alpha: float = 0.2) -> None:
+    """Draw :func:`value_set`'s vertices: a filled polygon, a segment as a line, a point as a dot.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+        Where to draw.
+    pts : ndarray of complex
+        Vertices from :func:`value_set` (scaled as the caller likes).
+    colour : str
+        Matplotlib colour.
+    label : str
+        Legend entry (" (a segment)" or " (a point)" is added for a degenerate set).
+    alpha : float, optional
+        Opacity of the fill.
+    """
+    pts = np.asarray(pts, dtype=complex)
+    if len(pts) >= 3:
+        closed = np.append(pts, pts[:1])
+        ax.fill(closed.real, closed.imag, color=colour, alpha=alpha, label=label)
+        ax.plot(closed.real, closed.imag, color=colour, lw=0.8)
+        return
+    shape = "a segment" if len(pts) == 2 else "a point"
+    ax.plot(pts.real, pts.imag, color=colour, lw=2.0, marker="o", ms=3, label=f"{label} ({shape})")
 
 
 def plot_margin_curve(cert: Any, ax: Any = None, omega: np.ndarray | None = None) -> Any:
@@ -100,11 +156,9 @@ def plot_certificate(cert: Any, title: str = "", fig: Any = None) -> Any:
         for m, style in ((1.0, "C0"), (min(cert.margin[0], 50.0), "C2")):
             if m <= 0:
                 continue
-            pts = value_set(fam, w, m, cert.beta) / scale
-            closed = np.append(pts, pts[:1])
-            ax.fill(closed.real, closed.imag, color=style, alpha=0.25 if m == 1.0 else 0.1,
-                    label="box (m = 1)" if m == 1.0 else f"m = {m:.3g}")
-            ax.plot(closed.real, closed.imag, color=style, lw=0.8)
+            draw_value_set(ax, value_set(fam, w, m, cert.beta) / scale, style,
+                           "box (m = 1)" if m == 1.0 else f"m = {m:.3g}",
+                           alpha=0.25 if m == 1.0 else 0.1)
         c = fam.evaluate(np.array([complex(-cert.beta, w)]))["c"][0] / scale
         ax.plot([c.real], [c.imag], "k.", ms=4)
         ax.plot([0], [0], "r+", ms=12, mew=2, label="origin")
