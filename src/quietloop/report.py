@@ -29,13 +29,14 @@ from typing import Any
 import numpy as np
 
 from .analysis.certificate import CertificateResult, robust_stability_margin
-from .analysis.certificate_plot import plot_margin_curve, value_set
+from .analysis.certificate_plot import draw_value_set, plot_margin_curve, value_set
 from .analysis.certified_margins import (
     MarginResult,
     certified_margin,
     margin_sweep,
     tunable_parameters,
 )
+from .analysis.exclusion import M_SLACK
 from .analysis.frequency import check_band, frequency_response, worst_case_band
 from .analysis.polynomial import IdealLoopResult, ideal_loop_robustness
 from .analysis.robust import RobustSearchResult, robust_stability
@@ -147,10 +148,7 @@ class CertifyReport(_JsonReport):
                                      (min(c.margin[0], 50.0), "C2", "m = lower bound")):
                 if m <= 0:
                     continue
-                pts = value_set(fam, w, m, c.beta) / ref
-                closed = np.append(pts, pts[:1])
-                ax.fill(closed.real, closed.imag, color=colour, alpha=0.2, label=label)
-                ax.plot(closed.real, closed.imag, color=colour, lw=0.8)
+                draw_value_set(ax, value_set(fam, w, m, c.beta) / ref, colour, label)
             ax.plot([0], [0], "r+", ms=12, mew=2, label="origin")
             ax.set_title(f"value set at {w:.4g} rad/s (scaled by |chi_nom|)", fontsize="small")
             ax.set_aspect("equal", adjustable="datalim")
@@ -161,13 +159,21 @@ class CertifyReport(_JsonReport):
         return fig
 
 
-def certify(designs: dict[str, Scenario] | None = None) -> CertifyReport:
+def certify(designs: dict[str, Scenario] | None = None, *, beta: float = 0.0,
+            scaling: str = "nominal", slack: float = M_SLACK) -> CertifyReport:
     """Certificates of designs (default: the paper's five).
 
     Parameters
     ----------
     designs : dict of str to Scenario, optional
         Each needs a box.
+    beta : float, optional
+        Certify ``Re lambda < -beta`` (1/s) instead of plain stability, as in
+        :func:`~quietloop.analysis.certificate.robust_stability_margin`.
+    scaling : {"nominal", "center"}, optional
+        Scale each box about its nominal point or about its centre.
+    slack : float, optional
+        Relative gap between the certified lower bound and the float estimate of m*.
 
     Returns
     -------
@@ -176,7 +182,7 @@ def certify(designs: dict[str, Scenario] | None = None) -> CertifyReport:
     Raises
     ------
     ParameterError
-        For a design without a box.
+        For a design without a box, or a bad ``beta``, ``scaling`` or ``slack``.
     DelayStructureError
         For a controller outside the certificate's conditions.
     """
@@ -184,7 +190,8 @@ def certify(designs: dict[str, Scenario] | None = None) -> CertifyReport:
     certs, labels = {}, {}
     for key, scn in designs.items():
         _require_box(key, scn)
-        certs[key] = robust_stability_margin(scn.box, scn.law)
+        certs[key] = robust_stability_margin(scn.box, scn.law, beta=beta, scaling=scaling,
+                                             slack=slack)
         labels[key] = scn.description
     return CertifyReport(certs, labels)
 

@@ -76,8 +76,11 @@ def certified_limits(scenario: Scenario, law: OutputFeedback) -> dict[str, Any]:
     -------
     dict
         ``{"h": {...}, "mu": {...}}`` for the parameters the law has, each with
-        ``design``, ``lower`` (proved robustly stable over the box) and ``upper`` (a
-        witness is unstable), from :func:`quietloop.analysis.certified_margins.certified_margin`.
+        ``design``, ``lower`` (proved robustly stable over the box; None when no value
+        was proved, not even the scan's smallest), ``upper`` (a witness is unstable;
+        ``inf`` when none was found up to the scan's limit) and ``certified``, from
+        :func:`quietloop.analysis.certified_margins.certified_margin`; or ``{"error": message}``
+        when the margin cannot be formed (a controller outside the certificate's conditions).
     """
     from ..analysis.certified_margins import certified_margin, tunable_parameters
 
