@@ -1,4 +1,5 @@
-"""The command line: reproduce, simulate FILE, and errors that name the key."""
+"""The command line: each command, errors that name the key, the numbers written before any
+printout or figure (whose failure gives exit status 3), certify options, export-c aliasing, --help."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import pytest
 from quietloop.analysis.frequency import frequency_response
 from quietloop.cli import main
 from quietloop.config import PACKAGED_SCENARIOS, load_scenario
+from test_design import BASE as TINY
 
 
 def test_reproduce_writes_json_and_figure(tmp_path, capsys):
@@ -79,3 +81,237 @@ def test_certify_paper_designs_json_and_figure(tmp_path, capsys):
         assert c["margin"][0] <= c["margin"][1]
         assert c["method"] == "zero exclusion (exact)" and c["intervals"] > 0
     assert (out / "certificate.png").stat().st_size > 30_000
+
+
+# --------------------------------------------------- numbers first, whatever the figures do
+ONLY_K = {"k": [0.5, 2.0]}
+# q0 and q2 enter chi as real multiples of one complex number on the imaginary axis: the value set
+# is a segment there, and at this box's critical frequency its four float corners are collinear to
+# round-off only (the hull of the corners failed: Qhull's "QH6154 ... initial simplex is flat")
+Q0_AND_Q2 = {"q0": [0.0, 0.5], "q2": [1.9, 2.1]}
+
+
+def two_mass(tmp_path, box=ONLY_K):
+    """Two unit masses and a spring, x2/u = k/(s^4 + 2 k s^2), under the paper's proposed r = 5
+    controller (alpha = 7, d = 0.9, 1.5, 2, 0.5, delayed differences h = 0.05, mu = 0.01), noise
+    at 500 and 2000 rad/s; written as a scenario file."""
+    from quietloop.config import dump_scenario_toml, packaged_scenario, scenario_from_dict
+
+    data = packaged_scenario("table1_proposed_r5").to_dict()
+    data.update(name="two_mass", description="two unit masses and a spring", t_final=10.0,
+                plant={"Q": [1.0, 0.0, 2.0, 0.0, 0.0], "k": 1.0}, box=box)
+    data["signals"]["w"] = {"type": "sinusoids", "amplitudes": [1.0, 0.5],
+                            "frequencies": [500.0, 2000.0]}
+    path = tmp_path / "two_mass.toml"
+    path.write_text(dump_scenario_toml(scenario_from_dict(data)))
+    return path
+
+
+@pytest.mark.parametrize("box", [ONLY_K, Q0_AND_Q2], ids=["only-k", "q0-and-q2"])
+def test_certify_a_degenerate_value_set_writes_json_and_figure(tmp_path, capsys, box):
+    from quietloop.analysis.certificate import robust_stability_margin
+
+    f = two_mass(tmp_path, box)
+    out = tmp_path / "out"
+    assert main(["certify", str(f), "--json", str(tmp_path / "c.json"), "--out", str(out)]) == 0
+    cert = json.loads((tmp_path / "c.json").read_text())["designs"]["two_mass"]["certificate"]
+    scn = load_scenario(f)
+    assert cert["margin"] == list(robust_stability_margin(scn.box, scn.law).margin)
+    assert (out / "certificate.png").stat().st_size > 20_000
+    assert "error" not in capsys.readouterr().err
+
+
+def test_a_failing_figure_keeps_the_json_and_exits_3(tmp_path, capsys, monkeypatch):
+    from quietloop.report import CertifyReport
+
+    def broken(self):
+        raise RuntimeError("no room on the canvas")
+
+    monkeypatch.setattr(CertifyReport, "figure", broken)
+    js, out = tmp_path / "c.json", tmp_path / "out"
+    assert main(["certify", str(two_mass(tmp_path)), "--json", str(js), "--out", str(out)]) == 3
+    captured = capsys.readouterr()
+    assert "no room on the canvas" in captured.err and "certificate.png" in captured.err
+    assert "robustly stable" in captured.out  # the printout after the figure still ran
+    assert json.loads(js.read_text())["designs"]["two_mass"]["certificate"]["verdict"]
+    assert not (out / "certificate.png").exists()
+
+
+def test_a_failing_printout_keeps_the_json_and_the_figure(tmp_path, capsys, monkeypatch):
+    from quietloop.report import CertifyReport
+
+    monkeypatch.setattr(CertifyReport, "format", lambda self: f"{None:.3g}")
+    js, out = tmp_path / "c.json", tmp_path / "out"
+    assert main(["certify", str(two_mass(tmp_path)), "--json", str(js), "--out", str(out)]) == 3
+    assert "NoneType" in capsys.readouterr().err
+    assert js.exists() and (out / "certificate.png").exists()
+
+
+def test_certify_passes_beta_scaling_and_slack(tmp_path):
+    from quietloop.analysis.certificate import robust_stability_margin
+
+    f = two_mass(tmp_path)
+    js = tmp_path / "c.json"
+    assert main(["certify", str(f), "--beta", "0.1", "--scaling", "center", "--slack", "0.01",
+                 "--json", str(js), "--out", str(tmp_path)]) == 0
+    cert = json.loads(js.read_text())["designs"]["two_mass"]["certificate"]
+    assert cert["beta"] == 0.1 and cert["scaling"] == "center"
+    scn = load_scenario(f)
+    ref = robust_stability_margin(scn.box, scn.law, beta=0.1, scaling="center", slack=0.01)
+    assert cert["margin"] == list(ref.margin)
+    default = robust_stability_margin(scn.box, scn.law, beta=0.1, scaling="center")
+    assert cert["margin"][0] < default.margin[0]  # the larger slack was used: a looser lower bound
+
+
+def test_certify_bad_beta_is_an_input_error(tmp_path, capsys):
+    assert main(["certify", str(two_mass(tmp_path)), "--beta", "1e6", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "beta" in err and "1000000.0" in err and "Fix:" in err
+
+
+# ------------------------------------------------------------------------------ tune
+TINY_DESIGN = """
+[design]
+band = [100.0, 300.0]
+starts = 1
+max_evaluations = 10
+polish = 0
+
+[design.free]
+filter.mu = [0.01, 1.0]
+
+[design.objective]
+outputs = { e1 = 1.0 }
+"""
+
+
+@pytest.fixture
+def fast_tune(tmp_path, monkeypatch):
+    """A tiny [design] file; tune runs with the float stand-in certifier of test_design."""
+    import importlib
+
+    from quietloop.config import dump_scenario_toml, scenario_from_dict
+    from standin_certificate import robust_stability_margin as standin
+
+    class StandIn:
+        @staticmethod
+        def robust_stability_margin(box, law, beta=0.0, scaling="nominal", rigorous=False, **_):
+            return standin(box, law, beta, points=600)
+
+    module = importlib.import_module("quietloop.design.tune")
+    real = module.tune
+    monkeypatch.setattr(module, "tune", lambda *a, **k: real(*a, **{**k, "certifier": StandIn(),
+                                                                    "workers": 1}))
+    f = tmp_path / "tiny.toml"
+    f.write_text(dump_scenario_toml(scenario_from_dict(TINY)) + TINY_DESIGN)  # test_design's tiny
+    return f
+
+
+def test_tune_prints_limits_that_were_not_certified_and_writes_everything(
+        tmp_path, capsys, monkeypatch, fast_tune):
+    import importlib
+
+    report = importlib.import_module("quietloop.design.report")
+    calls = []
+
+    def limits(scenario, law):  # what certified_limits returns when nothing is proved
+        calls.append(law)
+        return {"h": {"design": law.estimator.h, "lower": None, "upper": float("inf"),
+                      "certified": False},
+                "mu": {"design": law.filter.mu, "lower": None, "upper": 2 * law.filter.mu,
+                       "certified": False}}
+
+    monkeypatch.setattr(report, "certified_limits", limits)
+    js = tmp_path / "t.json"
+    code = main(["tune", str(fast_tune), "--out", str(tmp_path), "--json", str(js), "--quiet"])
+    data = json.loads(js.read_text())
+    assert code == (0 if data["status"] == "met" else 1)
+    assert len(calls) == 2 and data["certified_limits"]["tuned"]["h"]["lower"] is None
+    tuned = load_scenario(tmp_path / "tiny_tuned.toml")
+    assert tuned.law.filter.mu == pytest.approx(data["tuned"]["law"]["filter"]["mu"], rel=1e-15)
+    text = capsys.readouterr().out
+    assert "no h certified" in text and "no unstable witness found" in text
+    assert f"a witness is unstable at {2 * tuned.law.filter.mu:.5g}" in text
+
+
+def test_tune_keeps_toml_and_json_when_the_figure_fails(tmp_path, capsys, monkeypatch, fast_tune):
+    import importlib
+
+    from quietloop.design.result import TuneResult
+
+    def broken(self, ax=None):
+        raise RuntimeError("matplotlib is out of ink")
+
+    monkeypatch.setattr(TuneResult, "plot", broken)
+    report = importlib.import_module("quietloop.design.report")
+    monkeypatch.setattr(report, "certified_limits", lambda scenario, law: {})
+    js = tmp_path / "t.json"
+    assert main(["tune", str(fast_tune), "--out", str(tmp_path), "--json", str(js), "--quiet"]) == 3
+    assert "out of ink" in capsys.readouterr().err
+    assert json.loads(js.read_text())["status"] in ("met", "infeasible")
+    assert load_scenario(tmp_path / "tiny_tuned.toml").name == "tiny_tuned"
+
+
+# -------------------------------------------------------------------------- export-c
+def test_aliased_tones_are_the_ones_the_sampler_folds(tmp_path):
+    from quietloop.config import scenario_from_dict
+    from quietloop.deploy.cli import aliased_tones
+
+    ts = 0.05
+    scn = scenario_from_dict({**TINY, "signals": {  # test_design's tiny scenario, with tones
+        "w": {"type": "sinusoids", "amplitudes": [1.0, 0.5, 0.2, 0.0],
+              "frequencies": [500.0, 2000.0, 10.0, 900.0]},
+        "f": {"type": "sinusoids", "amplitudes": [1.0], "frequencies": [70.0]}}})
+    tones = aliased_tones(scn, ts)
+    # 10 rad/s is below pi/Ts = 62.8 rad/s; 900 rad/s has amplitude 0
+    assert [(t.signal, t.omega) for t in tones] == [("w", 500.0), ("w", 2000.0), ("f", 70.0)]
+    k = np.arange(200)
+    for t in tones:  # sampled, the tone and its alias are the same sequence, and the alias is slow
+        np.testing.assert_allclose(np.cos(t.omega * k * ts), np.cos(t.alias * k * ts), atol=1e-9)
+        assert 0 <= t.alias <= np.pi / ts
+    assert aliased_tones(scn, 1e-3) == []  # pi/Ts = 3142 rad/s: nothing folds
+
+
+def test_export_c_warns_about_aliasing(tmp_path, capsys):
+    f = two_mass(tmp_path)
+    assert main(["export-c", str(f), "--ts", "0.05", "-o", str(tmp_path / "c"),
+                 "--no-loop-check"]) == 0
+    captured = capsys.readouterr()
+    for text in (captured.err, captured.out):
+        assert "500 rad/s" in text and "2000 rad/s" in text and "pi/Ts = 62.8319" in text
+        assert "anti-aliasing" in text and "smaller Ts" in text
+    assert main(["export-c", str(f), "--ts", "0.001", "-o", str(tmp_path / "c2"),
+                 "--no-loop-check"]) == 0
+    assert "Nyquist" not in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------- --help
+def test_help_is_plain_text_and_lists_the_exit_statuses():
+    from quietloop.cli import build_parser
+
+    parser = build_parser()
+    commands = parser._subparsers._group_actions[0].choices
+    assert set(commands) == {"reproduce", "simulate", "analyze", "certify", "campaign",
+                             "export-c", "tune"}
+    for p in [parser, *commands.values()]:
+        text = p.format_help()
+        assert "`" not in text and ":func:" not in text, p.prog
+        assert "exit status:" in text and "* 3: the numbers are written" in text, p.prog
+    assert "quietloop reproduce" in parser.format_help()
+
+
+def test_simulate_keeps_json_and_csv_when_the_figure_fails(tmp_path, capsys, monkeypatch):
+    import quietloop.plots
+
+    def broken(*args, **kwargs):
+        raise MemoryError("figure too large")
+
+    monkeypatch.setattr(quietloop.plots, "simulation_figure", broken)
+    js, png, csv = tmp_path / "s.json", tmp_path / "s.png", tmp_path / "s.csv"
+    code = main(["simulate", str(PACKAGED_SCENARIOS["table1_lphgo"]), "--t-final", "2",
+                 "--json", str(js), "--png", str(png), "--csv", str(csv)])
+    assert code == 3  # an unstable loop (else 1) whose figure failed: 3, the verdict is in the JSON
+    assert "figure too large" in capsys.readouterr().err
+    data = json.loads(js.read_text())
+    assert data["stability"]["stable"] is False and data["stability"]["abscissa"] > 0
+    assert csv.read_text().startswith("t,z0") and not png.exists()

@@ -1,40 +1,105 @@
-"""Command line: ``quietloop reproduce``, ``simulate FILE``, ``analyze [FILE]``,
-``certify [FILE ...]``, ``campaign FILE``, ``export-c FILE`` and ``tune FILE``."""
+"""The ``quietloop`` command line.
+
+Commands: ``quietloop reproduce``, ``simulate FILE``, ``analyze [FILE]``, ``certify [FILE ...]``,
+``campaign FILE``, ``export-c FILE`` and ``tune FILE``; ``quietloop COMMAND --help`` describes
+each.
+
+Every command writes its numbers first (JSON, TOML, CSV, C files) and prints and draws after:
+a printout or a figure that fails is reported on stderr with the exception's message, the
+command goes on with what it can still do, and the exit status says so.
+
+Exit status:
+
+* 0: done.
+* 1: ran, and the verdict is negative (simulate: the run failed or the loop is not shown
+  stable; tune: the spec is not met).
+* 2: usage or input error; the message names the option or key, the value and the fix.
+* 3: the numbers are written, but a printout or a figure failed (stderr says which and why);
+  whatever the verdict, read it from the numbers.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
+import textwrap
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from functools import partial
 from pathlib import Path
+from typing import Any
 
+from .analysis.exclusion import M_SLACK
+from .deploy.cli import EXIT_NEGATIVE, EXIT_OK, EXIT_USAGE, OutputSteps
 from .errors import QuietloopError
 
-__all__ = ["main"]
+__all__ = ["build_parser", "main"]
+
+
+def _plain_text(text: str) -> str:
+    """reST markup of a docstring removed for the terminal: ``x`` and :role:`x` become x.
+
+    Parameters
+    ----------
+    text : str
+        A docstring (or part of one).
+
+    Returns
+    -------
+    str
+    """
+    text = re.sub(r":[\w.:-]+:`~?([^`<]*?)\s*(?:<[^>]*>)?`", r"\1", text)
+    return text.replace("``", "")
+
+
+_DOC, _, _STATUS = (__doc__ or "").partition("\nExit status:\n")  # (no docstring under -OO)
+_DESCRIPTION = _plain_text(_DOC).strip()
+#: the exit-status list of the module docstring, the epilog of every command's ``--help``
+EXIT_STATUS_HELP = "exit status:\n" + _plain_text(_STATUS).strip()
+
+
+class _HelpFormatter(argparse.HelpFormatter):
+    """Fills each paragraph of a description or epilog on its own; "* " items stay list items."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        lines: list[str] = []
+        for para in re.split(r"\n\s*\n", text.strip()):
+            for item in re.split(r"\n(?=\s*\* )", para):
+                hang = "  " if item.lstrip().startswith("* ") else ""
+                lines.append(textwrap.fill(" ".join(item.split()), width, initial_indent=indent,
+                                           subsequent_indent=indent + hang))
+            lines.append("")
+        return "\n".join(lines).rstrip()
 
 
 def _progress(msg: str) -> None:
     print(f"... {msg}", file=sys.stderr, flush=True)
 
 
+def _write_json(data: Any) -> Callable[[Path], Any]:
+    """A writer for :meth:`OutputSteps.write`: ``data`` as indented JSON."""
+    return lambda path: path.write_text(json.dumps(data, indent=2))
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .reproduce import reproduce
 
+    steps = OutputSteps("reproduce")
     start = time.perf_counter()
     rep = reproduce(progress=_progress)
-    print(rep.format())
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    if not args.no_plot:
-        png = out / "fig1.png"
-        rep.fig1_figure().savefig(png, dpi=110)
-        print(f"\nFig. 1 saved to {png}")
     if args.json:
-        print(f"numbers written to {rep.write_json(args.json)}")
+        steps.write("--json", args.json, rep.write_json)
+    steps.attempt("report printout", lambda: print(rep.format()))
+    if not args.no_plot:
+        png = Path(args.out) / "fig1.png"
+        if steps.attempt(f"figure {png}", _save, rep.fig1_figure, png):
+            print(f"\nFig. 1 saved to {png}")
+    if args.json:
+        print(f"numbers written to {args.json}")
     print(f"done in {time.perf_counter() - start:.1f} s")
-    return 0
+    return steps.status()
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -42,6 +107,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from .config import load_scenario
     from .plots import simulation_figure
 
+    steps = OutputSteps("simulate")
     scn = load_scenario(args.file)
     t_final = args.t_final or scn.t_final
     _progress(f"simulating {scn.name!r} for {t_final:g} s")
@@ -64,25 +130,33 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "sup_u": run.sup["u"],
         "growth_rate": run.growth_rate,
     }
-    print(f"{scn.name}: {res.message}")
-    print(f"  {verdict.message}")
-    if res.ok:
-        print(f"  over [{t_from:g}, {res.time[-1]:g}] s:")
-        print("  sup |z^(i)|  " + "  ".join(f"{v:.4g}" for v in summary["sup_z"]))
-        print("  sup |e^(i)|  " + "  ".join(f"{v:.4g}" for v in summary["sup_e"]))
-        print(f"  sup |u|      {summary['sup_u']:.4g}")
-    if not verdict.stable:
-        print(f"  unstable: measured growth rate {run.growth_rate:.3g} 1/s"
-              if verdict.unstable else "  not shown stable")
-    if args.png:
-        simulation_figure(res, names, title=scn.name).savefig(args.png, dpi=100)
-        print(f"  figure: {args.png}")
-    if args.csv:
-        print(f"  table: {res.to_csv(args.csv)}")
     if args.json:
-        Path(args.json).write_text(json.dumps(summary, indent=2))
+        steps.write("--json", args.json, _write_json(summary))
+    if args.csv:
+        steps.write("--csv", args.csv, res.to_csv)
+
+    def printout() -> None:
+        print(f"{scn.name}: {res.message}")
+        print(f"  {verdict.message}")
+        if res.ok:
+            print(f"  over [{t_from:g}, {res.time[-1]:g}] s:")
+            print("  sup |z^(i)|  " + "  ".join(f"{v:.4g}" for v in summary["sup_z"]))
+            print("  sup |e^(i)|  " + "  ".join(f"{v:.4g}" for v in summary["sup_e"]))
+            print(f"  sup |u|      {summary['sup_u']:.4g}")
+        if not verdict.stable:
+            print(f"  unstable: measured growth rate {run.growth_rate:.3g} 1/s"
+                  if verdict.unstable else "  not shown stable")
+
+    steps.attempt("summary printout", printout)
+    if args.png:
+        fig = partial(simulation_figure, res, names, title=scn.name)
+        if steps.attempt(f"figure {args.png}", _save, fig, Path(args.png), dpi=100):
+            print(f"  figure: {args.png}")
+    if args.csv:
+        print(f"  table: {args.csv}")
+    if args.json:
         print(f"  numbers: {args.json}")
-    return 0 if res.ok and verdict.stable else 1
+    return steps.status(EXIT_OK if res.ok and verdict.stable else EXIT_NEGATIVE)
 
 
 def _designs(files: Sequence[str]) -> dict:
@@ -99,51 +173,73 @@ def _designs(files: Sequence[str]) -> dict:
     return out
 
 
-def _save(fig, path: Path) -> Path:
-    fig.savefig(path, dpi=110)
+def _save(figure: Any, path: Path, dpi: int = 110) -> Path:
+    """Draw ``figure()`` and save it at ``path`` (its folder made if missing)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure().savefig(path, dpi=dpi)
     return path
 
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
     from .report import analyze
 
+    steps = OutputSteps("analyze")
     lo, hi = args.band
     designs = _designs([args.file] if args.file else [])
     start = time.perf_counter()
     rep = analyze(designs, band=(lo, hi), samples=args.samples, seed=args.seed,
                   margins=not args.no_margins, progress=not args.quiet)
-    print(rep.format())
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    print(f"figure: {_save(rep.frequency_figure(), out / 'analysis_frequency.png')}")
-    fig = rep.margins_figure()
-    if fig is not None:
-        print(f"figure: {_save(fig, out / 'analysis_margins.png')}")
     if args.json:
-        print(f"numbers written to {rep.write_json(args.json)}")
+        steps.write("--json", args.json, rep.write_json)
+    steps.attempt("report printout", lambda: print(rep.format()))
+    out = Path(args.out)
+    png = out / "analysis_frequency.png"
+    if steps.attempt(f"figure {png}", _save, rep.frequency_figure, png):
+        print(f"figure: {png}")
+    png = out / "analysis_margins.png"
+
+    def margins() -> Path | None:  # no figure when no design has h or mu margins
+        fig = rep.margins_figure()
+        return None if fig is None else _save(lambda: fig, png)
+
+    if steps.attempt(f"figure {png}", margins):
+        print(f"figure: {png}")
+    if args.json:
+        print(f"numbers written to {args.json}")
     print(f"done in {time.perf_counter() - start:.1f} s")
-    return 0
+    return steps.status()
 
 
 def _cmd_certify(args: argparse.Namespace) -> int:
     from .report import certify
 
+    steps = OutputSteps("certify")
     designs = _designs(args.files)
     start = time.perf_counter()
-    rep = certify(designs)
-    print(rep.format())
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    print(f"figure: {_save(rep.figure(), out / 'certificate.png')}")
+    rep = certify(designs, beta=args.beta, scaling=args.scaling, slack=args.slack)
     if args.json:
-        print(f"numbers written to {rep.write_json(args.json)}")
+        steps.write("--json", args.json, rep.write_json)
+    steps.attempt("report printout", lambda: print(rep.format()))
+    png = Path(args.out) / "certificate.png"
+    if steps.attempt(f"figure {png}", _save, rep.figure, png):
+        print(f"figure: {png}")
+    if args.json:
+        print(f"numbers written to {args.json}")
     print(f"done in {time.perf_counter() - start:.1f} s")
-    return 0
+    return steps.status()
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser (exposed for documentation and tests)."""
-    p = argparse.ArgumentParser(prog="quietloop", description=__doc__)
+    """The argument parser (exposed for documentation and tests).
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        Its description is the module docstring without reST markup; every command's
+        ``--help`` ends with the exit statuses.
+    """
+    p = argparse.ArgumentParser(prog="quietloop", description=_DESCRIPTION,
+                                epilog=EXIT_STATUS_HELP, formatter_class=_HelpFormatter)
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("reproduce", help="Table 1 and Fig. 1 of the paper, ours beside theirs")
     r.add_argument("--json", metavar="PATH", help="write every number as JSON")
@@ -177,6 +273,14 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("files", nargs="*", help="scenario files (.toml); default: the paper's designs")
     c.add_argument("--json", metavar="PATH", help="write every number as JSON")
     c.add_argument("--out", default="out", metavar="DIR", help="folder for certificate.png")
+    c.add_argument("--beta", type=float, default=0.0, metavar="B",
+                   help="certify every root left of Re s = -B [1/s] instead of plain stability "
+                        "(default 0; must stay below the controller's slowest pole)")
+    c.add_argument("--scaling", choices=("nominal", "center"), default="nominal",
+                   help="scale the box about the nominal plant (default) or about its centre")
+    c.add_argument("--slack", type=float, default=M_SLACK, metavar="S",
+                   help="relative gap between the certified lower bound of m* and its float "
+                        f"estimate (default {M_SLACK:g}; smaller: tighter, more intervals)")
     c.set_defaults(func=_cmd_certify)
     from .campaign.cli import add_campaign_parser
     from .deploy.cli import add_export_c_parser
@@ -185,11 +289,25 @@ def build_parser() -> argparse.ArgumentParser:
     add_campaign_parser(sub)
     add_export_c_parser(sub)
     add_tune_parser(sub)
+    for command in sub.choices.values():  # one exit-status list, one way of wrapping text
+        command.epilog = f"{command.epilog}\n\n{EXIT_STATUS_HELP}" if command.epilog else EXIT_STATUS_HELP
+        command.formatter_class = _HelpFormatter
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point; returns the exit status (2 on a usage or input error)."""
+    """Entry point; returns the exit status (see the module docstring: 0, 1, 2 or 3).
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        2 on a usage or input error; otherwise the command's status.
+    """
     from threadpoolctl import threadpool_limits
 
     args = build_parser().parse_args(argv)
@@ -199,7 +317,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return args.func(args)
     except QuietloopError as exc:
         print(f"quietloop {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from ..deploy.cli import OutputSteps
 from ..errors import ParameterError, invalid
 
 __all__ = ["add_campaign_parser", "cmd_campaign"]
@@ -24,12 +25,17 @@ _EPILOG = """\
 The store is written chunk by chunk; killed at any moment, the same command
 resumes it (finished chunks are not recomputed).  A store made for another
 scenario or campaign is refused: give a new --store or pass --overwrite.
-Packaged campaigns can be named instead of a FILE (e.g. `quietloop campaign fig1`).
+Packaged campaigns can be named instead of a FILE (e.g. quietloop campaign fig1).
 """
 
 
 def add_campaign_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register the ``campaign`` sub-command on an ``argparse`` sub-parsers object.
+
+    Parameters
+    ----------
+    subparsers : argparse sub-parsers action
+        From ``parser.add_subparsers(...)``.
 
     Returns
     -------
@@ -59,11 +65,23 @@ def add_campaign_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def cmd_campaign(args: argparse.Namespace) -> int:
-    """Handler of ``quietloop campaign``; returns the exit status (0)."""
+    """Handler of ``quietloop campaign``: the store and ``summary.json`` first, then printout and figures.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed by the parser of :func:`add_campaign_parser`.
+
+    Returns
+    -------
+    int
+        0, or 3 when the numbers are written but the printout or a figure failed.
+    """
     from .executors import DaskExecutor, Executor, LocalExecutor
     from .files import load_campaign
     from .runner import run_campaign
 
+    steps = OutputSteps("campaign")
     campaign = load_campaign(args.file)
     out = Path(args.out) if args.out else Path("out") / f"campaign-{campaign.name}"
     store = Path(args.store) if args.store else out / "store.sqlite"
@@ -86,18 +104,24 @@ def cmd_campaign(args: argparse.Namespace) -> int:
                                overwrite=args.overwrite)
     finally:
         executor.close()
-    print(summary.format())
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "summary.json").write_text(json.dumps(summary.to_dict(), indent=2))
-    except OSError as exc:
-        raise ParameterError(invalid("--out", str(out), f"cannot be written ({exc})",
-                                     "give a writable folder")) from exc
-    print(f"summary: {out / 'summary.json'}")
+
+    def write_summary(path: Path) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(summary.to_dict(), indent=2))
+
+    path = steps.write("--out", out / "summary.json", write_summary)
+    steps.attempt("summary printout", lambda: print(summary.format()))
+    print(f"summary: {path}")
     if not args.no_plot:
-        for key, fig in summary.figures().items():
-            path = out / f"{key}.png"
-            fig.savefig(path, dpi=110)
-            print(f"figure: {path}")
+        figures = steps.attempt("figures", summary.figures) or {}
+        for key, fig in figures.items():
+            png = out / f"{key}.png"
+            if steps.attempt(f"figure {png}", _save, fig, png):
+                print(f"figure: {png}")
     print(f"done in {time.perf_counter() - start:.1f} s")
-    return 0
+    return steps.status()
+
+
+def _save(fig: Any, png: Path) -> Path:
+    fig.savefig(png, dpi=110)
+    return png

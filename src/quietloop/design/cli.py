@@ -4,18 +4,23 @@ Wire it into the main parser with :func:`add_tune_parser`::
 
     from .design.cli import add_tune_parser
     add_tune_parser(sub)          # sub = parser.add_subparsers(...)
+
+The tuned scenario (TOML) and the JSON are written before the printout and the figure; a
+printout or figure that fails is reported and gives exit status 3
+(:class:`~quietloop.deploy.cli.OutputSteps`).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
-from ..errors import ParameterError, invalid
+from ..deploy.cli import EXIT_NEGATIVE, EXIT_OK, OutputSteps
 
 __all__ = ["add_tune_parser", "cmd_tune"]
 
@@ -50,45 +55,85 @@ def add_tune_parser(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
+def _limit_line(which: str, parameter: str, m: dict[str, Any]) -> str:
+    """One certified limit of :func:`~quietloop.design.report.certified_limits` in words.
+
+    ``lower`` is None when no value was proved (not even the scan's lowest), ``upper`` is
+    None or infinite when no witness was found up to the scan's limit, and an entry with
+    ``error`` could not be computed at all.
+    """
+    if "error" in m:
+        return f"  {which}: no certified {parameter} ({m['error']})"
+    lower, upper, design = m.get("lower"), m.get("upper"), m.get("design")
+    proved = (f"largest certified {parameter} = {lower:.5g}" if lower is not None else
+              f"no {parameter} certified (not even the smallest value tried)")
+    where = "" if design is None else f" (design {design:.5g})"
+    witness = ("no unstable witness found" if upper is None or not math.isfinite(upper) else
+               f"a witness is unstable at {upper:.5g}")
+    return f"  {which}: {proved}{where}; {witness}"
+
+
 def cmd_tune(args: argparse.Namespace) -> int:
-    """Handler of ``quietloop tune``; returns 0 when the spec is met, 1 when infeasible."""
+    """Handler of ``quietloop tune``.
+
+    Writes the tuned scenario (TOML) and, with ``--json``, the result first, then the
+    printout and the convergence figure (:class:`~quietloop.deploy.cli.OutputSteps`).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed by the parser of :func:`add_tune_parser`.
+
+    Returns
+    -------
+    int
+        0 when the spec is met, 1 when not, 3 when the results are written but a
+        printout or the figure failed.
+    """
     from ..config import dump_scenario_toml
     from .files import load_design
+    from .report import certified_limits
     from .tune import tune
 
+    steps = OutputSteps("tune")
     scenario, spec = load_design(args.file)
     start = time.perf_counter()
     res = tune(scenario, spec, seed=args.seed, method=args.method, workers=args.workers,
                progress=not args.quiet)
-    print(res.format())
-    from .report import certified_limits
-
     limits = {"start": certified_limits(scenario, scenario.law),
               "tuned": certified_limits(scenario, res.tuned.law)}
-    for which in ("start", "tuned"):
-        for p, m in limits[which].items():
-            if "error" not in m:
-                print(f"  {which}: largest certified {p} = {m['lower']:.5g} (design {m['design']:.5g}; "
-                      f"a witness is unstable at {m['upper']:.5g})")
     out = Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        toml = out / f"{res.tuned.name}.toml"
-        toml.write_text(dump_scenario_toml(res.tuned))
-    except OSError as exc:
-        raise ParameterError(invalid("--out", str(out), f"cannot be written ({exc})",
-                                     "give a writable folder")) from exc
+
+    def write_toml(path: Path) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(dump_scenario_toml(res.tuned))
+
+    toml = steps.write("--out", out / f"{res.tuned.name}.toml", write_toml)
+    if args.json:
+        data = {**res.to_dict(), "certified_limits": limits}
+        steps.write("--json", args.json,
+                    lambda path: path.write_text(json.dumps(data, indent=2, default=float)))
+    steps.attempt("result printout", lambda: print(res.format()))
+    lines = [(which, p, m) for which in ("start", "tuned") for p, m in limits[which].items()]
+    steps.attempt("printout of the certified limits",
+                  lambda: print("\n".join(_limit_line(*line) for line in lines)))
     print(f"tuned scenario: {toml}")
+    png = out / f"{res.tuned.name}_convergence.png"
+    if steps.attempt(f"figure {png}", _convergence_figure, res, png):
+        print(f"figure: {png}")
+    if args.json:
+        print(f"numbers written to {args.json}")
+    print(f"done in {time.perf_counter() - start:.1f} s", file=sys.stderr)
+    return steps.status(EXIT_OK if res.status == "met" else EXIT_NEGATIVE)
+
+
+def _convergence_figure(res: Any, png: Path) -> Path:
+    """Save the tuner's convergence plot."""
     import matplotlib.pyplot as plt
 
     ax = res.plot()
-    png = out / f"{res.tuned.name}_convergence.png"
-    ax.figure.savefig(png, dpi=120, bbox_inches="tight")
-    plt.close(ax.figure)
-    print(f"figure: {png}")
-    if args.json:
-        Path(args.json).write_text(json.dumps({**res.to_dict(), "certified_limits": limits},
-                                              indent=2, default=float))
-        print(f"numbers written to {args.json}")
-    print(f"done in {time.perf_counter() - start:.1f} s", file=sys.stderr)
-    return 0 if res.status == "met" else 1
+    try:
+        ax.figure.savefig(png, dpi=120, bbox_inches="tight")
+    finally:
+        plt.close(ax.figure)
+    return png
