@@ -22,9 +22,11 @@ from quietloop.signals import (
     Constant,
     Exosystem,
     FunctionSignal,
+    Impulse,
     SampledSignal,
     Signal,
     Sinusoids,
+    Step,
     SumSignal,
     Zero,
     as_signal,
@@ -354,6 +356,8 @@ def test_every_registered_signal_round_trips_through_its_dict():
         "zero": Zero(),
         "band_limited": BandLimitedNoise(1.0, 10.0, rms=0.2, seed=4, components=3),
         "sampled": SampledSignal([0.0, 0.5, 1.0], [1.0, 2.0, 0.0], kind="linear"),
+        "impulse": Impulse(-1.5, time=0.25),
+        "step": Step(2.0, time=1.0),
     }
     assert set(signal_types()) == set(examples)  # a new type must get an example here
     for name, sig in examples.items():
@@ -403,3 +407,36 @@ def test_exosystem_validation():
     bad = Exosystem(np.zeros((2, 2)), np.zeros(2), lambda t: np.zeros((t.size, 3)))
     with pytest.raises(ShapeError, match="state_function"):
         bad.states([0.0])
+
+
+# ------------------------------------------------------------- impulse and step
+@pytest.mark.parametrize("cls", [Impulse, Step])
+def test_events_round_trip_and_leave_out_a_zero_time(cls):
+    at_zero, later = cls(3.0), cls(-0.5, time=2.5)
+    assert at_zero.to_dict() == {"type": cls.type_name, "amplitude": 3.0}
+    assert later.to_dict() == {"type": cls.type_name, "amplitude": -0.5, "time": 2.5}
+    for sig in (at_zero, later):
+        assert signal_from_dict(json.loads(json.dumps(sig.to_dict()))) == sig
+    # the scenario loader reads every key of the schema: amplitude required, time optional
+    assert cls.schema == (("amplitude", "number", True), ("time", "number", False))
+    assert signal_from_dict({"type": cls.type_name, "amplitude": 1}).time == 0.0
+
+
+@pytest.mark.parametrize("cls", [Impulse, Step])
+@pytest.mark.parametrize(("kwargs", "name"), [(dict(amplitude=float("nan")), "amplitude"),
+                                              (dict(amplitude=True), "amplitude"),
+                                              (dict(amplitude=1.0, time=-0.1), "time"),
+                                              (dict(amplitude=1.0, time="1"), "time")])
+def test_events_refuse_bad_parameters_by_name(cls, kwargs, name):
+    with pytest.raises(ParameterError, match=f"^{name}="):
+        cls(**kwargs)
+
+
+def test_step_values_and_an_impulse_that_has_none():
+    t = np.array([-1.0, 0.0, 0.999, 1.0, 3.0])
+    np.testing.assert_array_equal(Step(2.0, time=1.0)(t), [0.0, 0.0, 0.0, 2.0, 2.0])
+    assert Step(2.0).exosystem() is None  # 0 before its time: no generator over all t
+    with pytest.raises(ParameterError, match="Dirac impulse"):
+        Impulse(1.0, time=0.5)(t)  # its samples would lose it
+    with pytest.raises(ParameterError, match="Dirac impulse"):
+        (Impulse(1.0) + Sinusoids([1.0], [2.0]))(t)
