@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -83,7 +85,7 @@ def test_delay_loop_converges_at_the_stencil_order(interpolation, order, ks):
 
 
 #: README figures (section "How the simulator works"): max |z - z_ref| over [0, 20] s at the
-#: default step, against JiTCDDE at rtol 1e-11.
+#: step the README quotes, against JiTCDDE at rtol 1e-11.
 README_ERROR = {"fig1": 4.2e-10, "table1_r2": 1.7e-9}
 
 
@@ -98,29 +100,32 @@ def stored_references():
 
 
 @pytest.mark.parametrize("name", list(README_ERROR))
-def test_default_step_accuracy_pins_the_readme(name, stored_references):
-    """Our max |z - z_ref| over [0, 20] s at the default step, as the README states it.
+def test_readme_accuracy_at_the_step_it_quotes(name, stored_references, monkeypatch):
+    """Our max |z - z_ref| over [0, 20] s at the README's step, as the README states it.
+
+    The README's figures and the stored references are on the grid of the default step
+    before the accuracy target (2.1e-4 s on Fig. 1, 2.5e-4 s on r = 2; the step model at
+    rtol ~2.4e-10): the run takes that step explicitly (``dt``), and the file's fingerprint,
+    which hashes the default step of the day it was made, is checked with that step.
 
     The tolerance is the README figure plus the error of the reference itself. That is
     estimated from the file: the rtol-1e-9 solution is off the rtol-1e-11 one by E9 (8.7e-10 on
     Fig. 1, 1.4e-8 on r = 2); the global error of the adaptive solver scales about like its
     tolerance, so the rtol-1e-11 reference is off by about E9 / 100, counted 10x for safety.
     That gives 5.1e-10 (Fig. 1) and 3.2e-9 (r = 2): a regression by 1.2x (Fig. 1) or 1.8x (r = 2)
-    fails, and a 10x one fails by far.  The bound 1e-6 of the issue that introduced the
-    default step is far above both.
+    fails, and a 10x one fails by far.
     """
     scn = REFS.cases()[name]
     ref = {k.removeprefix(f"{name}_"): v for k, v in stored_references.items()
            if k.startswith(f"{name}_")}
+    dt = float(ref["dt"])
+    monkeypatch.setattr(REFS, "default_step", lambda loop, t_final: dt)
     assert str(ref["scenario"]) == REFS.fingerprint(scn), (
         "the scenario changed since tests/data/jitcdde_refs.npz was made: regenerate it with "
         "`python tests/make_jitcdde_refs.py`")
     loop = scn.loop()
-    res = scn.simulate(t_final=20.0)
-    assert res.ok and res.dt == default_step(loop, 20.0)
-    assert res.dt == float(ref["dt"]), (
-        f"default_step changed ({res.dt:.6g} s, the file has {float(ref['dt']):.6g} s): "
-        "regenerate tests/data/jitcdde_refs.npz with `python tests/make_jitcdde_refs.py`")
+    res = scn.simulate(t_final=20.0, dt=dt)
+    assert res.ok and res.dt == dt
     z = res.states[::REFS.EVERY, loop.states.index("plant.z0")]
     np.testing.assert_allclose(res.time[::REFS.EVERY], ref["times"], rtol=0, atol=1e-12)
     assert res.time[-1] >= 20.0  # the claimed interval, all of it
@@ -178,7 +183,9 @@ def test_fast_kernel_matches_the_slow_reference_on_random_systems(seed):
     sinusoid + constant inputs, constant history with a jump at t = 0.
 
     The reference (method of steps, DOP853 at rtol 1e-11) shares nothing with the fast path;
-    1e-7 leaves room for its own error and for the fast path's O(dt^6) at the default step.
+    1e-7 leaves room for its own error and for the fast path's O(dt^6) at rtol = 1e-9 (the
+    precision of the default step before the accuracy target, which this bound was set for;
+    the default rtol = 1e-6 is checked in test_default_rtol_is_met).
     """
     from quietloop.signals import Constant
     from quietloop.simulate.reference import simulate_reference
@@ -194,7 +201,7 @@ def test_fast_kernel_matches_the_slow_reference_on_random_systems(seed):
     inputs = {"a": Sinusoids([1.0, 0.2], [3.0, 17.0], [0.1, 0.7]), "b": Constant(0.4)}
     x0 = rng.normal(size=n)
     hist = rng.normal(size=q)
-    fast = simulate(sys, 3.0, inputs=inputs, x0=x0, history=hist)
+    fast = simulate(sys, 3.0, inputs=inputs, x0=x0, history=hist, rtol=1e-9)
     times = fast.time[:: max(1, fast.time.size // 200)]
     ref = simulate_reference(sys, 3.0, times, inputs=inputs, x0=x0, history=hist)
     idx = np.searchsorted(fast.time, times)
@@ -228,3 +235,126 @@ def test_summary_of_a_growing_run_measures_its_rate():
     s = diverged.summary((50.0, 100.0))
     assert s.status == "diverged" and not s.ok and np.isnan(s.sup["y"])
     assert s.growth_rate == pytest.approx(0.5, rel=1e-6)  # least-squares fit of an exact exponential
+
+
+# ------------------------------------------------------------------ accuracy target (rtol)
+def _law(order, h, r, alpha, d):
+    from quietloop import DelayedDifferences, LowPassCascade, OutputFeedback
+
+    return OutputFeedback(alpha, d, DelayedDifferences(h=h, order=order), LowPassCascade(r, 0.01, 1.0))
+
+
+def _other_loops():
+    """Loops beside the paper's, each closed by the law (certified stable, spectral abscissa
+    in brackets): order 2 (-0.96), a lightly damped plant s^2 + 0.02 s + 4 under a weak law
+    (-0.029 1/s), and the unstable plant s^3 - 0.5 s^2 + s - 1 (-0.57)."""
+    from quietloop import Plant, Scenario
+
+    def scn(name, Q, law):
+        return Scenario(name=name, plant=Plant(Q=Q), law=law, w=Sinusoids([1.0], [500.0]),
+                        f=Sinusoids([1.0], [1.0]), z0=(1.0,), t_final=20.0)
+
+    return {"order2": scn("order2", (1.0, 1.0, 2.0), _law(2, 0.05, 3, 5.0, (1.0, 1.4))),
+            "lightly_damped": scn("light", (1.0, 0.02, 4.0), _law(2, 0.03, 2, 0.3, (1.0, 0.15))),
+            "unstable_plant": scn("unstable", (1.0, -0.5, 1.0, -1.0),
+                                  _law(3, 0.04, 3, 8.0, (1.0, 2.0, 2.0)))}
+
+
+def _peak_relative_error(res, ref):
+    """max over the states of max_t |x - x_ref| / max_t |x_ref| on the common grid points."""
+    k = round(res.dt / ref.dt)
+    assert abs(res.dt - k * ref.dt) < 1e-12 * res.dt  # ref's grid holds every point of res
+    n = min(res.time.size, ref.time[::k].size)
+    np.testing.assert_allclose(res.time[:n], ref.time[::k][:n], rtol=0, atol=1e-12)
+    err = np.max(np.abs(res.states[:n] - ref.states[::k][:n]), axis=0)
+    return float(np.max(err / np.max(np.abs(ref.states), axis=0)))
+
+
+def _accuracy_case(name):
+    from quietloop import paper
+
+    if name == "fig1":
+        return paper.fig1_scenario()
+    if name.startswith("table1"):
+        return paper.table1_scenario(name.removeprefix("table1_"))
+    return _other_loops()[name]
+
+
+@pytest.mark.parametrize(("name", "interpolation"),
+                         [("fig1", "quintic"), ("table1_proposed_r2", "quintic"),
+                          ("table1_proposed_r5", "quintic"), ("order2", "quintic"),
+                          ("lightly_damped", "quintic"), ("unstable_plant", "quintic"),
+                          ("table1_proposed_r2", "cubic")])
+def test_default_rtol_is_met(name, interpolation):
+    """At the default rtol (1e-6) every state's max error over [0, 20] s is below rtol times
+    that state's peak (the scale the target is relative to).
+
+    Reference: the direct path at a quarter of the step.  At that step (about h / 200) its
+    own error is below 1e-9 of the peaks (measured against the direct path at h / 1680, and
+    the Fig. 1 and Table 1 ones against the stored JiTCDDE solutions, checked here too where
+    the grids meet), three decades under the target; the model leaves the worst of these
+    loops (Table 1, r = 2) at 0.2 (quintic) and 0.4 (cubic) of it.
+    """
+    from quietloop.simulate.accuracy import DEFAULT_RTOL
+
+    scn = _accuracy_case(name)
+    res = scn.simulate(interpolation=interpolation)
+    assert res.ok and res.meta["rtol"] == DEFAULT_RTOL
+    assert res.dt == default_step(scn.loop(), scn.t_final, interpolation=interpolation)
+    ref = scn.simulate(dt=res.dt / 4, path="direct")
+    err = _peak_relative_error(res, ref)
+    print(f"{name} ({interpolation}): dt = {res.dt:.4g} s ({res.path}), max error / peak = {err:.3g}")
+    assert err <= DEFAULT_RTOL, (res.dt, err)
+
+
+@pytest.mark.parametrize("name", ["fig1", "table1_r2"])
+def test_the_rtol_references_agree_with_jitcdde(name, stored_references):
+    """The references of test_default_rtol_is_met (direct path, a quarter of the default
+    step) against the stored JiTCDDE solutions where their grids meet (every 0.25 s on
+    Fig. 1, every 1 s on r = 2): within 5e-9, two and a half decades under the accuracy
+    target.  Measured: 4e-10 on Fig. 1 (JiTCDDE's own error at rtol 1e-11), 1.0e-9 on
+    r = 2 (the direct path interpolates the 500 rad/s tone, filtered only twice, in the
+    delay channel)."""
+    scn = REFS.cases()[name]
+    ref = {k.removeprefix(f"{name}_"): v for k, v in stored_references.items()
+           if k.startswith(f"{name}_")}
+    fine = scn.simulate(t_final=20.0, dt=default_step(scn.loop(), 20.0) / 4, path="direct")
+    k = ref["times"] / fine.dt
+    on_grid = np.abs(k - np.rint(k)) < 1e-6
+    assert on_grid.sum() >= 20
+    z = fine.states[np.rint(k[on_grid]).astype(int), scn.loop().states.index("plant.z0")]
+    assert np.max(np.abs(z - ref["z0_rtol1e-11"][on_grid])) < 5e-9
+
+
+def test_tighter_rtol_gives_a_smaller_step_and_a_smaller_error():
+    """The step falls with rtol as rtol^(1/6) (quintic), and the error with it; each error
+    stays below its target.  Reference: the direct path at a quarter of the smallest step."""
+    scn = _accuracy_case("table1_proposed_r2").with_(t_final=5.0)
+    loop = scn.loop()
+    rtols = (1e-4, 1e-6, 1e-8)
+    steps = [default_step(loop, 5.0, rtol=r) for r in rtols]
+    assert steps[0] > steps[1] > steps[2]
+    # each step is the model's, rounded down to divide h (0.05 s) into a 5-smooth count:
+    # the ratio of two steps is 100^(1/6) = 2.15 up to that rounding (within 25% each way)
+    assert all(1.6 < a / b < 2.7 for a, b in itertools.pairwise(steps))
+    runs = [scn.simulate(rtol=r) for r in rtols]
+    assert [r.dt for r in runs] == steps
+    ref = scn.simulate(dt=steps[-1] / 4, path="direct")
+    errs = [_peak_relative_error(r, ref) for r in runs]
+    assert errs[0] > errs[1] > errs[2], errs
+    assert all(e <= r for e, r in zip(errs, rtols, strict=True)), errs
+
+
+def test_explicit_dt_wins_over_rtol():
+    res = simulate(delayed_decay(), 2.0, x0=[1.0], history=1.0, dt=0.01, rtol=1e-3)
+    assert res.dt == 0.01 and res.meta["rtol"] is None
+    auto = simulate(delayed_decay(), 2.0, x0=[1.0], history=1.0, rtol=1e-3)
+    assert auto.dt != 0.01 and auto.meta["rtol"] == 1e-3
+
+
+@pytest.mark.parametrize("rtol", [0.0, -1e-6, 1.0, float("nan"), True, "1e-6"])
+def test_bad_rtol_is_refused_by_name(rtol):
+    with pytest.raises(ParameterError, match=r"^rtol="):
+        simulate(delayed_decay(), 1.0, rtol=rtol)
+    with pytest.raises(ParameterError, match=r"^rtol="):
+        default_step(delayed_decay(), 1.0, rtol=rtol)

@@ -37,14 +37,16 @@ from ..discretize import (
     step_integrals,
     vandermonde_inverse,
 )
-from ..errors import ParameterError, ShapeError, invalid
-from ..signals import Signal, as_signal
+from ..errors import GridAlignmentError, ParameterError, ShapeError, invalid
+from ..signals import Constant, Signal, Zero, as_signal
 from ..systems import DelaySystem
+from .accuracy import check_rtol, step_target, tone_weights
 from .arguments import check_run_arguments
+from .events import Event, split_events
 from .grid import aligned_step, breakpoint_mask, delay_steps, require_grid_fits
-from .kernel import run_kernel, stencil_offsets, stencil_widths
+from .kernel import STATUS_OK, run_kernel, stencil_offsets, stencil_widths
 from .result import SimulationResult, Status
-from .split import plan_split
+from .split import forced_phasors, input_tones, plan_split
 
 __all__ = ["STENCIL_NODES", "default_step", "delay_weights", "input_signals", "run_split", "simulate"]
 
@@ -56,39 +58,51 @@ _EXO_CHUNK = 16384
 _PATHS = ("auto", "split", "direct")
 
 
-def default_step(system: DelaySystem, t_final: float) -> float:
-    """Step the library picks when ``dt`` is not given.
+def default_step(system: DelaySystem, t_final: float, rtol: float | None = None,
+                 interpolation: str = "quintic") -> float:
+    """Step the library picks when ``dt`` is not given: the step model for ``rtol``.
 
-    Only the delayed signals (and inputs without a generator) are
-    interpolated, so the step is set by how fast they move: it is
-    ``min(1e-3 s, t_final / 1000, tau_min / 200, 0.025 / rho)``, with ``rho``
-    the spectral radius of ``A`` (a proxy for the bandwidth of the delayed
-    signals, used only when there are delays and never below
-    ``tau_min / 1000``), rounded down to divide every delay.  It is chosen
-    for the default quintic interpolation: on the paper's Fig. 1 loop it
-    gives dt = 2.1e-4 s and a measured ``max |z - z_ref|`` of 4.2e-10 over
-    [0, 20] s against JiTCDDE at rtol 1e-11, on Table 1's r = 2 loop 1.7e-9
-    (``tests/test_simulate.py`` pins both against stored references).  The interpolation error
-    falls as O(dt^6) (O(dt^4) with ``interpolation="cubic"``).
+    Only the delayed signals (and inputs without a generator) are interpolated, so the step
+    is set by how fast they move: ``omega dt = rtol^(1/p)`` with ``p = 6`` (quintic) or 4
+    (cubic) and ``omega`` the loop's bandwidth (the spectral radius of ``A``, clipped to
+    ``[5, 25] / tau_min``), at most ``t_final / 1000``, rounded down to divide every delay
+    (into a 5-smooth number of steps, so that the split path finds coarse steps);
+    ``min(1e-3, t_final / 1000)`` without delays (where generator inputs are exact).  The
+    model, its calibration on the paper's loops and on random systems, and its limits are
+    in :mod:`quietloop.simulate.accuracy`.  At the default ``rtol = 1e-6`` the paper's
+    Fig. 1 loop gets ``dt = h / 60 = 8.3e-4 s``, measured 5.7e-9 from the exact solution
+    relative to each state's peak (the default before the accuracy target, 2.1e-4 s, is
+    about this model at ``rtol = 2.4e-10``).  :func:`simulate` tightens the step
+    further for a direct-path run whose delayed signals carry input tones, and aligns it
+    with the times of later impulses and steps.
 
     Parameters
     ----------
     system : DelaySystem
+        The system to run.
     t_final : float
         Horizon in seconds.
+    rtol : float, optional
+        Accuracy target relative to each signal's peak (default
+        :data:`~quietloop.simulate.accuracy.DEFAULT_RTOL`, 1e-6).
+    interpolation : {"quintic", "cubic"}, optional
+        Stencil of the delayed signals.
 
     Returns
     -------
     float
         Step in seconds.
+
+    Raises
+    ------
+    ParameterError
+        For an ``rtol`` outside (0, 1) or an unknown ``interpolation``.
     """
-    target = min(1e-3, t_final / 1000.0)
-    if system.n_delays:
-        tau_min = float(system.tau.min())
-        rho = float(np.max(np.abs(np.linalg.eigvals(system.A)))) if system.n_states else 0.0
-        bandwidth_step = 0.025 / rho if rho > 0 else np.inf
-        target = min(target, tau_min / 200.0, max(bandwidth_step, tau_min / 1000.0))
-    return aligned_step(system.tau, target)
+    if interpolation not in STENCIL_NODES:
+        raise ParameterError(invalid("interpolation", interpolation, "is not a known scheme",
+                                     f"use one of {sorted(STENCIL_NODES)}"))
+    return aligned_step(system.tau, step_target(system, float(t_final), check_rtol(rtol),
+                                                interpolation), smooth=True)
 
 
 def _state_vector(system: DelaySystem, x0: Any) -> np.ndarray:
@@ -439,6 +453,7 @@ def simulate(
     exact_inputs: bool | None = None,
     interpolation: str = "quintic",
     path: str = "auto",
+    rtol: float | None = None,
 ) -> SimulationResult:
     """Simulate a retarded delay system on a fixed grid aligned with its delays.
 
@@ -451,26 +466,30 @@ def simulate(
     inputs : mapping, optional
         ``{input name: signal}``; a signal is a :class:`~quietloop.signals.Signal`,
         a number (constant) or a callable of a time array.  Missing inputs are 0.
+        :class:`~quietloop.signals.Impulse` and :class:`~quietloop.signals.Step` (alone or
+        in sums) are applied exactly, as jumps of the state and by superposition
+        (:mod:`quietloop.simulate.events`); an impulse needs an input without feedthrough
+        (zero columns of ``D11`` and ``D21``).
     x0 : array_like or mapping, optional
         Initial state, a vector or ``{state name: value}`` (others 0).
     history : None, float, array_like (q,), or callable, optional
         Values of the delay-channel signals ``s(t)`` for ``t < 0`` (default 0).
         A callable takes a time array (t <= 0) and returns shape (len(t), q).
     dt : float, optional
-        Step in seconds; default :func:`default_step`.  A step that does not
-        divide every delay is replaced by the nearest smaller one that does,
-        with a ``UserWarning``.
+        Step in seconds; it wins over ``rtol``.  A step that does not divide every delay is
+        replaced by the nearest smaller one that does, with a ``UserWarning``; one that
+        does not divide the time of a later impulse or step is refused.
     save_every : int, optional
         Keep every ``save_every``-th grid point.
     threshold : float, optional
-        The run stops with status ``"diverged"`` when ``max |x_i|`` exceeds it.
+        The run stops with status ``"diverged"`` when ``max |x_i|`` exceeds it (judged on
+        each part of a run with later impulses or steps).
     exact_inputs : bool, optional
         Integrate inputs that have a generator exactly (default: yes when the
         generators have at most 256 states in all).
     interpolation : {"cubic", "quintic"}, optional
         Polynomial through which delayed signals are interpolated (4 or 6
-        nodes): O(dt^4) or O(dt^6) accuracy; the default step
-        :func:`default_step` is chosen for "quintic" (the default).
+        nodes): O(dt^4) or O(dt^6) accuracy.
     path : {"auto", "split", "direct"}, optional
         ``"split"`` takes the exact forced response of sinusoid/constant
         inputs out of the step and integrates only the homogeneous remainder,
@@ -481,17 +500,28 @@ def simulate(
         inputs that are sums of tones, a constant history, and no input
         frequency near a characteristic root.  The result's ``path`` says
         which ran, ``meta["path_reason"]`` why.
+    rtol : float, optional
+        Accuracy target when ``dt`` is not given (default
+        :data:`~quietloop.simulate.accuracy.DEFAULT_RTOL`, 1e-6): the step is chosen so
+        that every state's max error over the run is about ``rtol`` times that state's
+        peak or less (the scale of each signal is its own peak;
+        :mod:`quietloop.simulate.accuracy` gives the step model, its calibration and
+        its limits); see :func:`default_step`.
 
     Returns
     -------
     SimulationResult
+        ``meta["rtol"]`` is the target the step was chosen for (None with an explicit
+        ``dt``), ``meta["events"]`` the impulses and steps applied.
 
     Raises
     ------
     DelayStructureError
         If ``D22 != 0``.
     ParameterError
-        For a bad horizon, input name, initial state, history or step.
+        For a bad horizon, input name, initial state, history, step or ``rtol``, an
+        impulse on an input with feedthrough, or an explicit ``dt`` off the time of a later
+        impulse or step.
     """
     if not isinstance(system, DelaySystem):
         raise ParameterError(invalid("system", type(system).__name__, "is not a DelaySystem",
@@ -499,66 +529,202 @@ def simulate(
     system.require_retarded("simulate()")
     t_final, dt, save_every, threshold = check_run_arguments(t_final, dt, save_every, threshold,
                                                              x0, history)
-    if not np.isfinite(t_final) or t_final <= 0:
-        raise ParameterError(invalid("t_final", t_final, "must be a positive finite time",
-                                     "pass the horizon in seconds, e.g. 20.0"))
-    if int(save_every) != save_every or save_every < 1:
-        raise ParameterError(invalid("save_every", save_every, "must be an integer >= 1",
-                                     "pass e.g. 1 or 10"))
-    if not threshold > 0:
-        raise ParameterError(invalid("threshold", threshold, "must be > 0", "pass e.g. 1e8"))
-    save_every = int(save_every)
+    target_rtol = check_rtol(rtol)
     if interpolation not in STENCIL_NODES:
         raise ParameterError(invalid("interpolation", interpolation, "is not a known scheme",
                                      f"use one of {sorted(STENCIL_NODES)}"))
     nodes = STENCIL_NODES[interpolation]
     if path not in _PATHS:
         raise ParameterError(invalid("path", path, "is not a known path", f"use one of {list(_PATHS)}"))
-    step = default_step(system, t_final) if dt is None else aligned_step(system.tau, dt, dt)
-    signals = input_signals(system, inputs)
+    regular, events = split_events(system, input_signals(system, inputs))
     x_init = _state_vector(system, x0)
-    coarse: dict[str, Any] = {}
+    if system.n_delays and history is not None and not callable(history):
+        _history_buffer(history, system.n_delays, 0, 1.0)  # its shape and values, before any use
+    for event in events:
+        if event.time == 0.0:
+            x_init = x_init + event.jump(system)
+    later = [e for e in events if e.time > 0.0]
+    applied = [e.describe(system) for e in events if e.time == 0.0]
     with single_threaded_blas():
-        grid = prepare_grid(system, t_final, step, nodes, history)  # validates the history
-        forced, reason = None, "path='direct' asked for"
-        if path != "direct":
-            if exact_inputs is False:
-                reason = "exact_inputs=False asked for interpolated inputs"
-            else:
-                forced, hist_c, reason = plan_split(system, signals, history)
-            if forced is None and path == "split":
-                raise ParameterError(invalid("path", path, f"cannot run here: {reason}",
-                                             'use path="auto" or "direct"'))
-        if forced is not None:
-            run = run_split(system, grid, forced, hist_c, x_init, threshold, save_every)
-            t, k_end, status, idx, X, V, U_idx, coarse = grid.t, *run
-            how = {name: "exact (forced response)" for name in system.inputs}
+        plan = _split_plan(system, regular, history, path, exact_inputs)
+        if dt is None:
+            step = _automatic_step(system, t_final, target_rtol, interpolation, later, plan,
+                                   regular, x_init, history)
         else:
-            plan = plan_inputs(system, signals, grid.t, exact_inputs)
-            run = integrate(system, grid, plan, x_init, threshold, save_every)
-            t, k_end, status = grid.t, run.k_end, run.status
-            X, idx, V = run.X, run.idx, run.V
-            U_idx = plan.U[idx]
-            how = plan.how
-        Y = X @ system.C1.T + U_idx @ system.D11.T + V @ system.D12.T
-    status_name = Status.from_code(status)
-    if status_name is Status.NONFINITE:
-        keep = np.all(np.isfinite(X), axis=1)
-        X, Y, idx = X[keep], Y[keep], idx[keep]
+            step = aligned_step(system.tau, dt, dt)
+            _require_on_grid(system, later, step)
+        base = _run(system, t_final, regular, x_init, history, step, nodes, threshold,
+                    save_every, exact_inputs, plan)
+        t_last = float(base.t[-1])
+        shifted = []
+        for event in later:
+            if event.time > t_last * (1 + 1e-12):
+                continue  # after the end of the grid: nothing of it is seen
+            k0 = round(event.time / step)
+            signals: list[Signal] = [Zero()] * system.n_inputs
+            if event.kind == "step":
+                signals[event.input] = Constant(event.amplitude)
+            horizon = max((base.N - k0) * step, step)
+            part = _run(system, horizon, signals, event.jump(system), None, step, nodes, threshold,
+                        1, exact_inputs, _split_plan(system, signals, None, path, exact_inputs))
+            shifted.append((k0, part))
+            applied.append({**event.describe(system), "path": part.path})
+    return _result(system, base, shifted, t_final, step, threshold, save_every, interpolation,
+                   None if dt is not None else target_rtol, applied)
+
+
+@dataclass(frozen=True)
+class _Part:
+    """One run on the grid: what :func:`_result` needs of it."""
+
+    t: np.ndarray  # the grid
+    N: int  # steps of the grid
+    k_end: int
+    status: int
+    idx: np.ndarray  # saved grid indices
+    X: np.ndarray
+    Y: np.ndarray
+    how: dict[str, str]
+    path: str
+    reason: str
+    coarse: dict[str, Any]
+    delay_steps: list[int]
+
+
+def _split_plan(system: DelaySystem, signals: list[Signal], history: Any, path: str,
+                exact_inputs: bool | None) -> tuple[Any, Any, str]:
+    """(forced response or None, constant history, why): the path a run will take."""
+    if path == "direct":
+        return None, None, "path='direct' asked for"
+    if exact_inputs is False:
+        forced, hist_c, reason = None, None, "exact_inputs=False asked for interpolated inputs"
+    else:
+        forced, hist_c, reason = plan_split(system, signals, history)
+    if forced is None and path == "split":
+        raise ParameterError(invalid("path", path, f"cannot run here: {reason}",
+                                     'use path="auto" or "direct"'))
+    return forced, hist_c, reason
+
+
+def _run_scale(signals: list[Signal], U: np.ndarray | None, x_init: np.ndarray, history: Any) -> float:
+    """``max(|x0|, largest sum of an input's tone amplitudes, |history|)``: the scale of a run."""
+    parts = [float(np.max(np.abs(x_init), initial=0.0))]
+    if U is not None and U.size:
+        parts.append(float(np.max(np.sum(np.abs(U), axis=0))))
+    if history is not None and not callable(history):
+        parts.append(float(np.max(np.abs(np.asarray(history, dtype=float)), initial=0.0)))
+    return max(parts)
+
+
+def _automatic_step(system: DelaySystem, t_final: float, rtol: float, interpolation: str,
+                    later: list[Event], plan: tuple[Any, Any, str], signals: list[Signal],
+                    x_init: np.ndarray, history: Any) -> float:
+    """The step for ``rtol``: :func:`default_step`'s, tightened for the forced tones that a
+    direct-path run interpolates, and aligned with the delays and the later events' times."""
+    tones = None
+    if plan[0] is None and system.n_delays:
+        omegas, U, _ = input_tones(system, signals)
+        if omegas is not None and U is not None and omegas.size:
+            _, S, _ = forced_phasors(*(np.asarray(getattr(system, k))[None]
+                                       for k in ("A", "B1", "B2", "C2", "D21")), system.tau,
+                                     omegas, U)
+            S = np.where(np.isfinite(S), S, np.inf)
+            tones = (omegas, tone_weights(S[0], _run_scale(signals, U, x_init, history)))
+    target = step_target(system, t_final, rtol, interpolation, tones)
+    times = [e.time for e in later if e.time < t_final]
+    try:
+        return aligned_step(system.tau, target, times=times, smooth=True)
+    except GridAlignmentError as exc:
+        if not times:
+            raise
+        raise ParameterError(invalid(
+            "time", times, f"of the impulses/steps share no step with the delays {system.tau.tolist()} "
+            f"({exc})", "put the events on a common grid with the delays (e.g. multiples of "
+            "1e-3 s)")) from exc
+
+
+def _require_on_grid(system: DelaySystem, later: list[Event], step: float) -> None:
+    for event in later:
+        k = event.time / step
+        if abs(k - round(k)) > 1e-9 * max(k, 1.0):
+            raise ParameterError(invalid(
+                "time", event.time, f"of the {event.kind} on input {system.inputs[event.input]!r} "
+                f"is not on the grid of dt={step!r} (time / dt = {k:.9g})",
+                "pass a dt that divides the time (e.g. dt = time / n), or dt=None for a step "
+                "chosen to land on it"))
+
+
+def _run(system: DelaySystem, t_final: float, signals: list[Signal], x_init: np.ndarray,
+         history: Any, step: float, nodes: int, threshold: float, save_every: int,
+         exact_inputs: bool | None, plan: tuple[Any, Any, str]) -> _Part:
+    """One run on the grid of ``step`` (inside :func:`single_threaded_blas`)."""
+    grid = prepare_grid(system, t_final, step, nodes, history)  # validates the history
+    forced, hist_c, reason = plan
+    coarse: dict[str, Any] = {}
+    if forced is not None:
+        run = run_split(system, grid, forced, hist_c, x_init, threshold, save_every)
+        k_end, status, idx, X, V, U_idx, coarse = run
+        how = {name: "exact (forced response)" for name in system.inputs}
+    else:
+        inputs_plan = plan_inputs(system, signals, grid.t, exact_inputs)
+        raw = integrate(system, grid, inputs_plan, x_init, threshold, save_every)
+        k_end, status, X, idx, V = raw.k_end, raw.status, raw.X, raw.idx, raw.V
+        U_idx = inputs_plan.U[idx]
+        how = inputs_plan.how
+    Y = X @ system.C1.T + U_idx @ system.D11.T + V @ system.D12.T
+    return _Part(grid.t, grid.N, int(k_end), int(status), idx, X, Y, how,
+                 "split" if forced is not None else "direct", reason, coarse, grid.m.tolist())
+
+
+_SEVERITY = {Status.OK: 0, Status.DIVERGED: 1, Status.NONFINITE: 2}
+
+
+def _result(system: DelaySystem, base: _Part, shifted: list[tuple[int, _Part]], t_final: float,
+            step: float, threshold: float, save_every: int, interpolation: str,
+            rtol: float | None, events: list[dict[str, Any]]) -> SimulationResult:
+    """The base run plus the shifted event responses, as one result (the worst status wins,
+    the arrays stop where the first part stopped)."""
+    status = Status.from_code(base.status)
+    k_end = base.k_end
+    for k0, part in shifted:
+        k_end = min(k_end, k0 + part.k_end)
+        st = Status.from_code(part.status)
+        if part.status != STATUS_OK and _SEVERITY[st] >= _SEVERITY[status]:
+            status = st
+    if status is Status.OK and k_end < base.N:  # a part stopped early: cannot be OK
+        status = Status.DIVERGED
+    n_kept = int(np.searchsorted(base.idx, k_end, side="right"))  # saved indices increase
+    idx, X, Y = base.idx[:n_kept], base.X[:n_kept], base.Y[:n_kept]
+    if shifted:
+        X, Y = X.copy(), Y.copy()
+    for k0, part in shifted:
+        rows = idx >= k0
+        X[rows] += part.X[idx[rows] - k0]
+        Y[rows] += part.Y[idx[rows] - k0]
+    if status is Status.NONFINITE:
+        good = np.all(np.isfinite(X), axis=1)
+        X, Y, idx = X[good], Y[good], idx[good]
+    how = dict(base.how)
+    for ev in events:
+        how[ev["input"]] = f"{how[ev['input']]} + {ev['kind']} at t = {ev['time']:g} (exact)"
+    meta: dict[str, Any] = {
+        "inputs": how, "steps": base.N, "delay_steps": base.delay_steps, "save_every": save_every,
+        "interpolation": interpolation, "path": base.path, "path_reason": base.reason,
+        "rtol": rtol, **base.coarse}
+    if events:
+        meta["events"] = events
     return SimulationResult(
-        time=t[idx],
+        time=base.t[idx],
         outputs={name: Y[:, i] for i, name in enumerate(system.outputs)},
         states=X,
         state_names=system.states,
-        status=status_name,
-        t_end=float(t[k_end]),
+        status=status,
+        t_end=float(base.t[k_end]),
         t_final=float(t_final),
         dt=float(step),
         threshold=float(threshold),
-        meta={"inputs": how, "steps": grid.N, "delay_steps": grid.m.tolist(),
-              "save_every": save_every, "interpolation": interpolation,
-              "path": "split" if forced is not None else "direct", "path_reason": reason, **coarse},
-        path="split" if forced is not None else "direct",
+        meta=meta,
+        path=base.path,
     )
 
 

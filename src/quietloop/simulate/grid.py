@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import warnings
+from collections.abc import Sequence
 from fractions import Fraction
 from functools import lru_cache, reduce
 from math import ceil, gcd
@@ -200,7 +201,8 @@ def _common_step_of(tau: tuple[float, ...]) -> float:
     return step if step > 0 and bool(_multiples(arr, np.array([step]))[0]) else 0.0
 
 
-def aligned_step(tau: np.ndarray, dt_target: float, dt: float | None = None) -> float:
+def aligned_step(tau: np.ndarray, dt_target: float, dt: float | None = None,
+                 times: Sequence[float] = (), smooth: bool = False) -> float:
     """Step that divides every delay, as close to (and not above) the target as possible.
 
     Parameters
@@ -212,12 +214,21 @@ def aligned_step(tau: np.ndarray, dt_target: float, dt: float | None = None) -> 
     dt : float, optional
         A step requested by the user.  If it does not divide every delay, the
         nearest smaller step that does is used and a ``UserWarning`` says so.
+    times : sequence of float, optional
+        Times (> 0, s) that the automatic step must also divide, so that they lie on the
+        grid (impulses and steps in the inputs); ignored with ``dt``.
+    smooth : bool, optional
+        Round the number of steps per common step up to a number with no prime factor
+        above 5 (59 -> 60), so that multiples of the step divide the delays too: the split
+        path's coarse phase needs one (a prime count leaves it the fine step throughout).
+        Ignored with ``dt``.
 
     Returns
     -------
     float
         The step, with every delay an integer number >= 3 of steps (so the
-        cubic interpolation of delayed signals uses known values only).
+        cubic interpolation of delayed signals uses known values only), and every
+        time of ``times`` an integer number of steps.
 
     Raises
     ------
@@ -232,17 +243,21 @@ def aligned_step(tau: np.ndarray, dt_target: float, dt: float | None = None) -> 
         raise ParameterError(invalid("dt", dt, "must be a positive finite step in seconds",
                                      "pass e.g. dt=1e-4, or dt=None to choose automatically"))
     wanted = dt_target if dt is None else float(dt)
-    if tau.size == 0:
+    marks = np.asarray(times if dt is None else (), dtype=float).reshape(-1)
+    aligned = np.concatenate([tau.reshape(-1), marks])
+    if aligned.size == 0:
         return wanted
-    g = _common_step(tau)
-    if g <= 1e-6 * tau.max():
+    g = _common_step(aligned)
+    if g <= 1e-6 * aligned.max():
+        what = "the delays" if not marks.size else "the delays and the times"
         raise GridAlignmentError(
-            f"tau={tau.tolist()}: the delays have no common step larger than {g:.3g} s, so no "
-            "grid is aligned with all of them. Fix: round the delays to a common grid "
-            "(e.g. multiples of 1e-3 s)."
+            f"tau={tau.tolist()}{f', times={marks.tolist()}' if marks.size else ''}: {what} have "
+            f"no common step larger than {g:.3g} s, so no grid is aligned with all of them. "
+            "Fix: round them to a common grid (e.g. multiples of 1e-3 s)."
         )
-    limit = min(wanted, tau.min() / 3.0)
-    step = g / ceil(g / limit * (1 - 1e-12))
+    limit = min(wanted, tau.min() / 3.0) if tau.size else wanted
+    count = ceil(g / limit * (1 - 1e-12))
+    step = g / (_smooth_count(count) if smooth and dt is None else count)
     if dt is not None and delay_steps(tau, float(dt)) is not None and dt <= tau.min() / 3.0:
         return float(dt)
     if dt is not None:
@@ -253,6 +268,19 @@ def aligned_step(tau: np.ndarray, dt_target: float, dt: float | None = None) -> 
             stacklevel=3,
         )
     return step
+
+
+def _smooth_count(count: int) -> int:
+    """Smallest integer >= ``count`` whose prime factors are 2, 3 and 5 only."""
+    n = max(int(count), 1)
+    while True:
+        m = n
+        for p in (2, 3, 5):
+            while m % p == 0:
+                m //= p
+        if m == 1:
+            return n
+        n += 1
 
 
 def breakpoint_mask(tau_steps: np.ndarray, n_points: int, order: int = 3) -> np.ndarray:
