@@ -15,7 +15,8 @@ import numpy as np
 from ..errors import ParameterError, invalid
 from .kernel import STATUS_DIVERGED, STATUS_NONFINITE, STATUS_OK
 
-__all__ = ["RunSummary", "SimulationResult", "Status", "envelope_growth", "late_growth", "summarize"]
+__all__ = ["RunSummary", "SimulationResult", "Status", "StepInfo", "envelope_growth", "late_growth",
+           "step_info", "summarize"]
 
 
 class Status(StrEnum):
@@ -208,6 +209,158 @@ def summarize(time: np.ndarray, states: np.ndarray, signals: Mapping[str, np.nda
 
 
 @dataclass(frozen=True)
+class StepInfo:
+    """Step-response figures of one signal over a window (:func:`step_info`).
+
+    Times are measured from the start of the window (the time of the step).
+
+    Attributes
+    ----------
+    signal : str
+        The output or state measured.
+    t_start : float
+        Start of the window, s (absolute time of the run).
+    peak : float
+        ``max |y|`` over the window.
+    peak_time : float
+        When ``|y|`` is largest (the first such sample), s after ``t_start``.
+    settling_time : float
+        First time after which ``|y - final_value| <= band`` until the end of the window, s
+        after ``t_start`` (the crossing of the band's edge, linearly interpolated between
+        the samples around it; 0 when the signal never leaves the band); ``inf`` when the
+        signal ends outside the band.
+    settled : bool
+        True when the signal is inside the band from ``settling_time`` to the end of the
+        window and entered it before that end.
+    overshoot : float
+        Percent by which ``y`` goes beyond ``final_value`` in the direction of the step,
+        relative to the step's size ``|final_value - initial_value|``; NaN for a step of
+        size 0.
+    undershoot : float
+        Percent by which ``y`` goes below ``initial_value`` against the direction of the
+        step, relative to the same size; NaN for a step of size 0.
+    final_value : float
+        The steady-state value measured against (the last sample unless given).
+    initial_value : float
+        The value at the start of the window.
+    band : float
+        The absolute half-width of the settling band used.
+    """
+
+    signal: str
+    t_start: float
+    peak: float
+    peak_time: float
+    settling_time: float
+    settled: bool
+    overshoot: float
+    undershoot: float
+    final_value: float
+    initial_value: float
+    band: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every field, as JSON-able Python values (``inf`` and NaN as floats).
+
+        Returns
+        -------
+        dict
+        """
+        return {"signal": self.signal, "t_start": self.t_start, "peak": self.peak,
+                "peak_time": self.peak_time, "settling_time": self.settling_time,
+                "settled": self.settled, "overshoot": self.overshoot,
+                "undershoot": self.undershoot, "final_value": self.final_value,
+                "initial_value": self.initial_value, "band": self.band}
+
+
+def _real_option(name: str, value: Any, fix: str) -> float:
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ParameterError(invalid(name, value, "is not a real number", fix))
+    if not np.isfinite(value):
+        raise ParameterError(invalid(name, value, "is not finite", fix))
+    return float(value)
+
+
+def step_info(time: np.ndarray, y: np.ndarray, signal: str = "y", band: float = 0.02,
+              relative: bool = True, final: float | None = None) -> StepInfo:
+    """Peak, settling time and overshoot of a sampled step response (as MATLAB's stepinfo).
+
+    Parameters
+    ----------
+    time : ndarray, shape (N,)
+        Increasing sample times, s; the first is the time of the step.
+    y : ndarray, shape (N,)
+        The response at those times.
+    signal : str, optional
+        Name of the signal, for the result.
+    band : float, optional
+        Half-width of the settling band (default 0.02), > 0.
+    relative : bool, optional
+        True (default): ``band`` is a fraction of ``|final|`` (of the peak ``max |y|`` when
+        ``final`` is 0, as MATLAB's stepinfo does); False: in the units of ``y``.
+    final : float, optional
+        Steady-state value to settle to (default: the last sample, so that a response still
+        moving at the end shows a settling time near the end; give the known steady state
+        to test settling against it).
+
+    Returns
+    -------
+    StepInfo
+
+    Raises
+    ------
+    ParameterError
+        For fewer than 2 samples, non-finite samples, a ``band`` that is not a positive
+        number, a non-bool ``relative`` or a non-finite ``final``.
+    """
+    t = np.asarray(time, dtype=float).reshape(-1)
+    v = np.asarray(y, dtype=float).reshape(-1)
+    if t.size < 2 or t.size != v.size:
+        raise ParameterError(invalid("time, y", (t.size, v.size), "need at least 2 samples each, "
+                                     "as many of one as of the other",
+                                     "give a window holding several saved points"))
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
+        raise ParameterError(invalid(signal, "non-finite samples", "cannot be measured",
+                                     "measure a run that stayed finite (status 'ok')"))
+    width = _real_option("band", band, "pass e.g. band=0.02 (2 %)")
+    if width <= 0:
+        raise ParameterError(invalid("band", band, "must be > 0", "pass e.g. band=0.02 (2 %)"))
+    if not isinstance(relative, bool | np.bool_):
+        raise ParameterError(invalid("relative", relative, "is not a bool",
+                                     "pass relative=True (band as a fraction) or False (absolute)"))
+    y_final = float(v[-1]) if final is None else _real_option("final", final,
+                                                               "pass the steady-state value")
+    y_init = float(v[0])
+    mag = np.abs(v)
+    k_peak = int(np.argmax(mag))
+    peak = float(mag[k_peak])
+    if relative:
+        width *= abs(y_final) if y_final != 0 else peak
+    outside = np.flatnonzero(np.abs(v - y_final) > width)
+    if outside.size == 0:
+        settling = 0.0
+    elif outside[-1] == v.size - 1:
+        settling = float("inf")
+    else:
+        j = int(outside[-1])  # last sample outside; j + 1 is inside, and all after it
+        edge = y_final + width * np.sign(v[j] - y_final)
+        frac = (v[j] - edge) / (v[j] - v[j + 1])
+        settling = float(t[j] + frac * (t[j + 1] - t[j]) - t[0])
+    size = y_final - y_init
+    if size == 0:
+        over = under = float("nan")
+    else:
+        direction = np.sign(size)
+        over = 100.0 * max(0.0, float(np.max(direction * (v - y_final)))) / abs(size)
+        under = 100.0 * max(0.0, float(np.max(-direction * (v - y_init)))) / abs(size)
+    return StepInfo(signal=signal, t_start=float(t[0]), peak=peak, peak_time=float(t[k_peak] - t[0]),
+                    settling_time=settling, settled=bool(np.isfinite(settling) and
+                                                         t[0] + settling < t[-1]),
+                    overshoot=over, undershoot=under, final_value=y_final, initial_value=y_init,
+                    band=float(width))
+
+
+@dataclass(frozen=True)
 class SimulationResult:
     """Named signals of a simulation on a fixed grid.
 
@@ -313,6 +466,52 @@ class SimulationResult:
         if not np.any(mask):
             return float("nan")
         return float(np.max(np.abs(self[name][mask])))
+
+    def stepinfo(self, signal: str, band: float = 0.02, relative: bool = True,
+                 final: float | None = None,
+                 window: tuple[float, float | None] | None = None) -> StepInfo:
+        """Peak, settling time and overshoot of one signal's step response (:class:`StepInfo`).
+
+        As MATLAB's ``stepinfo``: the settling time is the first time after which
+        ``|y - final| <= band`` until the end of the window, the band relative to
+        ``|final|`` (to the peak when ``final`` is 0) or absolute.  On the saved samples
+        (``save_every`` coarsens them), the band's crossing interpolated linearly.
+
+        Parameters
+        ----------
+        signal : str
+            Output or state name.
+        band : float, optional
+            Half-width of the settling band (default 0.02: 2 % of ``|final|``).
+        relative : bool, optional
+            True (default): ``band`` is a fraction of ``|final|``; False: absolute.
+        final : float, optional
+            Steady-state value (default: the signal's last saved value in the window).
+        window : (float, float or None), optional
+            ``(t_start, t_stop)`` in seconds (default the whole run); ``t_start`` is the time
+            of the step, and the times reported are measured from it (for a
+            :class:`~quietloop.signals.Step` at ``t0``, pass ``window=(t0, None)``).
+
+        Returns
+        -------
+        StepInfo
+
+        Raises
+        ------
+        ParameterError
+            For an unknown signal, a window holding fewer than 2 saved points, or a bad
+            ``band``, ``relative`` or ``final``.
+        """
+        values = self[signal]
+        if window is not None and (isinstance(window, str) or np.ndim(window) != 1 or len(window) != 2):
+            raise ParameterError(invalid("window", window, "is not a (t_start, t_stop) pair",
+                                         "pass e.g. window=(1.0, None) for a step at t = 1 s"))
+        t0, t1 = (float(self.time[0]), None) if window is None else window
+        mask = self.window(t0, t1)
+        if np.count_nonzero(mask) < 2:
+            raise ParameterError(invalid("window", window, "holds fewer than 2 saved points",
+                                         f"use a window inside [0, {self.t_end:g}] s"))
+        return step_info(self.time[mask], values[mask], signal, band, relative, final)
 
     def growth_rate(self, t_start: float | None = None) -> float:
         """Exponential growth rate of ``max |x_i|`` (1/s), by a least-squares fit of its log.
