@@ -24,8 +24,8 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from quietloop.control import OutputFeedback
-from quietloop.plant import ParameterBox
 from quietloop.systems import DelaySystem, interconnect
+from quietloop.uncertainty import ParameterBox
 
 
 @lru_cache(maxsize=256)

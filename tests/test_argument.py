@@ -12,7 +12,8 @@ from quietloop.analysis.roots import spectral_abscissa
 from quietloop.control import OutputFeedback, closed_loop
 from quietloop.estimators import DelayedDifferences, HighGainObserver
 from quietloop.filters import LowPassCascade
-from quietloop.plant import ParameterBox, Plant
+from quietloop.plant import Plant
+from quietloop.uncertainty import ParameterBox
 
 
 def roots_verdict(box, law, pts):

@@ -28,9 +28,10 @@ from quietloop.control import OutputFeedback, closed_loop
 from quietloop.deploy import DiscreteController, SamplePolicy
 from quietloop.estimators import DelayedDifferences, HighGainObserver, LowPowerHighGainObserver
 from quietloop.filters import LowPassCascade
-from quietloop.plant import ParameterBox, Plant
+from quietloop.plant import Plant
 from quietloop.signals import BandLimitedNoise, Constant, SampledSignal, Sinusoids
 from quietloop.simulate import simulate
+from quietloop.uncertainty import ParameterBox
 
 NAN, INF = math.nan, math.inf
 

@@ -8,7 +8,7 @@ import pytest
 from quietloop import ParameterError, paper
 from quietloop.campaign import batch as batch_module
 from quietloop.campaign import simulate_batch
-from quietloop.plant import ParameterBox
+from quietloop.uncertainty import ParameterBox
 
 
 @pytest.fixture(scope="module")

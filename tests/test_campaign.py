@@ -201,7 +201,7 @@ def test_diverged_runs_are_unstable_with_their_growth_rate():
 def test_invalid_plant_points_are_recorded_not_fatal(tmp_path):
     data = scenario_to_dict(packaged_scenario("fig1").with_(t_final=1.0, dt=1e-3))
     data["plant"].update(R=[1.0, 1.0], z0=[1.0])  # m = 1, gamma = 3: R(p) = p + r0
-    data["controller"]["d"] = [0.9, 1.5, 2.0]
+    data["controller"]["D"] = [2.0, 1.5, 0.9]
     del data["box"]
     c = Campaign.build(data, samples=4, seed=0, box={"r0": [-1.0, 1.0]})  # r0 < 0: not Hurwitz
     s = run_campaign(c, tmp_path / "s.sqlite", SerialExecutor(), progress=False)

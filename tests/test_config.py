@@ -34,7 +34,7 @@ def minimal() -> dict[str, Any]:
         "plant": {"Q": [1, 0, 1, 1, 0]},
         "controller": {
             "alpha": 7,
-            "d": [0.9, 1.5, 2, 0.5],
+            "D": [0.5, 2, 1.5, 0.9],
             "estimator": {"type": "delayed_differences", "h": 0.05},
             "filter": {"r": 2, "mu": 0.01},
         },
@@ -133,7 +133,7 @@ def test_round_trip_of_every_signal_and_option(tmp_path):
     data["description"] = 'quotes " and \\ backslash\tand a tab, ü'
     data["dt"] = 1e-4
     data["plant"].update({"R": [1, 2], "k": 2.5, "z0": [0.5]})
-    data["controller"]["d"] = [0.9, 1.5, 2]  # gamma = 4 - 1
+    data["controller"]["D"] = [2, 1.5, 0.9]  # gamma = 4 - 1
     data["controller"]["estimator"] = {"type": "low_power_high_gain", "ell": 50,
                                        "gains": [[0.5, 0.16], [0.5, 0.0525]],
                                        "inject_input": True, "k": 3}
@@ -243,8 +243,11 @@ def test_wrong_type_nested():
     data["controller"]["filter"]["r"] = 2.5
     bad(data, "controller.filter.r", "2.5", "integer")
     data = minimal()
+    data["plant"]["Q"] = [1, [2]]
+    bad(data, "plant.Q", "array of numbers or expression strings")
+    data = minimal()  # a string is an expression, and its names must be declared parameters
     data["plant"]["Q"] = [1, "a"]
-    bad(data, "plant.Q", "array of numbers")
+    bad(data, "plant.Q[1]", "'a'", "not a declared parameter", "[parameters]")
     data = minimal()
     data["controller"] = 3
     bad(data, "controller", "table")
@@ -276,7 +279,7 @@ def test_constructor_error_names_the_key_path():
     ("plant", "k", -1, "plant.k"),
     ("plant", "z0", [1, 2, 3, 4, 5], "plant.z0"),
     ("controller", "alpha", 0, "controller.alpha"),
-    ("controller", "d", [1, -1, 1, 1], "controller.d"),
+    ("controller", "D", [1, 1, -1, 1], "controller.D"),
 ])
 def test_other_constructor_errors(section, key, value, path):
     data = minimal()
@@ -300,8 +303,8 @@ def test_box_unknown_coefficient_and_bad_shape():
 
 def test_d_length_must_match_relative_degree():
     data = minimal()
-    data["controller"]["d"] = [0.9, 1.5, 2]
-    bad(data, "controller.d", "gamma = n - m = 4")
+    data["controller"]["D"] = [2, 1.5, 0.9]
+    bad(data, "controller.D", "gamma = n - m = 4")
 
 
 def test_estimator_order_mismatch():

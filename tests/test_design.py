@@ -22,7 +22,7 @@ from quietloop.filters import LowPassCascade
 
 BASE = {"name": "tiny", "t_final": 5.0, "plant": {"Q": [1.0, 1.0, 1.0]},
         "box": {"q1": [0.5, 1.5], "q0": [0.5, 1.5]},
-        "controller": {"alpha": 2.0, "d": [1.0, 1.0],
+        "controller": {"alpha": 2.0, "D": [1.0, 1.0],
                        "estimator": {"type": "delayed_differences", "h": 0.05},
                        "filter": {"r": 1, "mu": 0.05}}}
 SPEC = {"band": [100.0, 300.0], "free": {"filter": {"mu": [0.01, 1.0]}},
@@ -66,7 +66,7 @@ def test_factor_parameters_round_trip_and_every_point_hurwitz():
 
 
 def test_space_decodes_the_start_design(tiny):
-    spec = spec_of(tiny, free={"alpha": [0.5, 8], "d": [0.5, 2], "estimator": {"h": [0.01, 0.2]},
+    spec = spec_of(tiny, free={"alpha": [0.5, 8], "D": [0.5, 2], "estimator": {"h": [0.01, 0.2]},
                                "filter": {"mu": [0.01, 1], "sigma": [0.5, 2]}})
     space = SearchSpace(tiny.law, spec)
     law = space.decode(space.encode())

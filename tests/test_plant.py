@@ -16,7 +16,8 @@ import pytest
 from scipy.linalg import expm
 
 from quietloop.errors import ParameterError, ShapeError
-from quietloop.plant import ParameterBox, Plant
+from quietloop.plant import Plant
+from quietloop.uncertainty import ParameterBox
 
 OMEGA = np.array([0.05, 0.7, 1.3, 4.0, 25.0])
 

@@ -17,8 +17,8 @@ from quietloop.analysis.margins import design_margin
 from quietloop.analysis.robust import loop_abscissa, robust_stability, with_design
 from quietloop.cli import main
 from quietloop.config import dump_scenario_toml
-from quietloop.plant import ParameterBox
 from quietloop.report import analyze
+from quietloop.uncertainty import ParameterBox
 
 WITNESS = {"q3": -1.0, "q2": -2.0, "q1": 3.0, "q0": 1.0}
 

@@ -53,8 +53,9 @@ from .errors import (
     ShapeError,
 )
 from .estimators import DelayedDifferences, Estimator, HighGainObserver, LowPowerHighGainObserver
+from .expressions import Expression
 from .filters import LowPassCascade
-from .plant import ParameterBox, Plant
+from .plant import Plant
 from .scenario import Scenario
 from .signals import (
     BandLimitedNoise,
@@ -67,6 +68,7 @@ from .signals import (
 )
 from .simulate import RunSummary, SimulationResult, Status, simulate
 from .systems import DelaySystem, feedback, interconnect, series
+from .uncertainty import ParameterBox, PlantModel
 
 #: names that land from later work, imported on first use: name -> module
 _LAZY = {
@@ -120,6 +122,7 @@ __all__ = [
     "DelaySystem",
     "DelayedDifferences",
     "Estimator",
+    "Expression",
     "FunctionSignal",
     "GridAlignmentError",
     "GridMemoryError",
@@ -132,6 +135,7 @@ __all__ = [
     "ParameterBox",
     "ParameterError",
     "Plant",
+    "PlantModel",
     "QuietloopError",
     "RootSearchError",
     "RootsResult",

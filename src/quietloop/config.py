@@ -8,14 +8,21 @@ allowed keys of its table; anything else is an error)::
     t_final = 20.0                # required, > 0 (seconds)
     dt = 2.5e-4                   # optional integration step (> 0); default: library's choice
 
-    [plant]                       # required
-    Q = [1, 0.1, 2, 3, 1]         # required: Q(p), descending powers, monic
-    R = [1]                       # optional (default [1]): R(p), descending, monic, Hurwitz
+    [parameters]                  # optional: named (physical) parameters of the plant
+    ks = { nominal = 1.0, range = [0.5, 2.0] }  # uncertain: part of the set Xi
+    m1 = { nominal = 1.0 }        # fixed (no range); nominal defaults to the range's middle
+
+    [plant]                       # required; every polynomial is written highest power first
+    Q = [1, 0.1, 2, 3, 1]         # required: Q(p), monic; entries are numbers or expressions
+    R = [1]                       # optional (default [1]): R(p), monic, Hurwitz
     k = 1.0                       # optional (default 1), > 0
     z0 = [1, 0, 0, -1]            # optional: z(0), z'(0), ... (missing ones are 0)
+    # with [parameters], any entry may be an expression in them: Q = [1, 0, "2*ks", 0, 0],
+    # k = "ks", z0 = [0, 1, 0, "-ks"] (numbers, names, + - * / ^ and parentheses only)
 
-    [box]                         # optional: the set Xi, coefficient = [lower, upper]
-    q3 = [-1, 0.1]                # names q0.., r0.., k as in Plant.coefficients
+    [box]                         # optional: independent coefficients of Xi, name = [lower, upper]
+    q3 = [-1, 0.1]                # names q0.., r0.., k as in Plant.coefficients (their
+                                  # [plant] entries must be numbers)
 
     [signals.w]                   # optional (default zero); the same for [signals.f]
     type = "sinusoids"            # amplitudes, frequencies (rad/s), phases (optional, rad)
@@ -28,9 +35,10 @@ allowed keys of its table; anything else is an error)::
 
     [controller]                  # required
     alpha = 7
-    d = [0.9, 1.5, 2, 0.5]        # d_0 .. d_{g-1}, g = relative degree of the plant
+    D = [0.5, 2, 1.5, 0.9]        # D(lambda) of (20), highest power first like Q and R:
+                                  # [d_{g-1}, ..., d_1, d_0], g = relative degree of the plant
 
-    [controller.estimator]        # required; its order is len(d)
+    [controller.estimator]        # required; its order is len(D)
     type = "delayed_differences"  # h (required)
     # type = "high_gain"          # ell (default 110), coefficients a_1..a_g (optional)
     # type = "low_power_high_gain"  # ell (default 110), gains = [[k1, k2], ...]
@@ -71,11 +79,13 @@ from typing import Any
 from .control import OutputFeedback
 from .errors import ParameterError, ScenarioError, invalid
 from .estimators import Estimator, estimator_types
+from .expressions import Expression, is_identifier
 from .filters import LowPassCascade
-from .plant import ParameterBox, Plant
+from .plant import Plant
 from .scenario import Scenario
 from .signals import Signal, Zero, signal_types
 from .toml_writer import dumps
+from .uncertainty import ParameterBox, PlantModel
 
 __all__ = [
     "PACKAGED_SCENARIOS",
@@ -89,11 +99,12 @@ __all__ = [
 _NAME_RE = re.compile(r"[A-Za-z0-9_.\-]+")
 _LEADING_NAME_RE = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)")
 
-_TOP_KEYS = ("name", "description", "t_final", "dt", "plant", "box", "signals", "controller",
-             "design")  # [design] is read by quietloop.design.spec (ignored here)
+_TOP_KEYS = ("name", "description", "t_final", "dt", "parameters", "plant", "box", "signals",
+             "controller", "design")  # [design] is read by quietloop.design.spec (ignored here)
 _PLANT_KEYS = ("Q", "R", "k", "z0")
 _SIGNALS_KEYS = ("w", "f")
-_CONTROLLER_KEYS = ("alpha", "d", "estimator", "filter")
+_CONTROLLER_KEYS = ("alpha", "D", "estimator", "filter")
+_PARAMETER_KEYS = ("nominal", "range")
 _FILTER_KEYS = ("r", "mu", "sigma")
 
 
@@ -150,6 +161,10 @@ def _is_numbers(value: Any) -> bool:
     return isinstance(value, list | tuple) and all(_is_number(v) for v in value)
 
 
+def _is_coefficient(value: Any) -> bool:
+    return _is_number(value) or isinstance(value, str)
+
+
 _KINDS: dict[str, tuple[Any, str, str]] = {
     # kind: (predicate, description, example)
     "string": (lambda v: isinstance(v, str), "a string", '"text"'),
@@ -165,6 +180,10 @@ _KINDS: dict[str, tuple[Any, str, str]] = {
               "an array of [number, number] pairs", "[[0.5, 0.16], [0.5, 0.0525]]"),
     "interval": (lambda v: _is_numbers(v) and len(v) == 2, "a pair [lower, upper]",
                  "[-1.0, 0.1]"),
+    "coefficient": (_is_coefficient, "a number or an expression string", '1.0 or "2*ks"'),
+    "coefficients": (lambda v: isinstance(v, list | tuple) and all(_is_coefficient(x) for x in v),
+                     "an array of numbers or expression strings, highest power first",
+                     '[1.0, 0.0, "2*ks", 0.0, 0.0]'),
 }
 
 
@@ -224,15 +243,102 @@ class _Table:
         return None if value is None else _Table(self.ctx, value, self.key(name))
 
 
-def _plant(t: _Table) -> tuple[Plant, tuple[float, ...]]:
+def _parameters(t: _Table | None) -> dict[str, tuple[float, ...]]:
+    """``[parameters]``: ``{name: (value,)}`` for fixed ones, ``(nominal, lo, hi)`` for uncertain ones."""
+    if t is None:
+        return {}
+    if not t.data:
+        raise t.ctx.error(f"{t.path}: the table is empty. Fix: declare a parameter, e.g. "
+                          "ks = { nominal = 1.0, range = [0.5, 2.0] }, or remove the table.")
+    out: dict[str, tuple[float, ...]] = {}
+    for name in t.data:
+        key = t.key(str(name))
+        if not is_identifier(name):
+            raise t.ctx.error(invalid(key, name, "is not a valid parameter name",
+                                      "use letters, digits and '_', starting with a letter"))
+        entry = t.required(str(name), "table", hint=" with nominal and/or range")
+        sub = _Table(t.ctx, entry, key)
+        sub.only(_PARAMETER_KEYS)
+        rng = sub.optional("range", "interval")
+        nominal = sub.optional("nominal", "number")
+        if rng is None and nominal is None:
+            raise t.ctx.error(f"{key}: has neither nominal nor range. Fix: write e.g. "
+                              f"{name} = {{ nominal = 1.0, range = [0.5, 2.0] }}.")
+        if rng is not None:
+            lo, hi = float(rng[0]), float(rng[1])
+            if lo > hi:
+                raise t.ctx.error(invalid(f"{key}.range", rng, "is inverted (lower > upper)",
+                                          f"write [{hi:g}, {lo:g}]"))
+            nom = 0.5 * (lo + hi) if nominal is None else float(nominal)
+            if not lo <= nom <= hi:
+                raise t.ctx.error(invalid(f"{key}.nominal", nominal, f"lies outside the range "
+                                          f"[{lo:g}, {hi:g}]", "put the nominal value inside the range"))
+            out[str(name)] = (nom, lo, hi)
+        else:
+            out[str(name)] = (float(nominal),)
+    return out
+
+
+def _expressions(t: _Table, key: str, values: list, names: list[str]) -> list[Expression]:
+    out = []
+    for i, v in enumerate(values):
+        try:
+            out.append(Expression.parse(v, names=names, label=f"{t.key(key)}[{i}]"))
+        except ParameterError as exc:  # the message starts with the key path already
+            raise t.ctx.error(str(exc)) from exc
+    return out
+
+
+def _plant(t: _Table, params: dict[str, tuple[float, ...]], box_table: _Table | None
+           ) -> tuple[Plant, ParameterBox | None, tuple[float | Expression, ...]]:
+    """The plant, the box (from [parameters] and/or [box]) and z0."""
     t.only(_PLANT_KEYS)
-    Q = t.required("Q", "numbers")
-    R = t.optional("R", "numbers", [1.0])
-    k = t.optional("k", "number", 1.0)
-    z0 = t.optional("z0", "numbers", [])
-    with t.ctx.building(t.path, {"Q": t.key("Q"), "R": t.key("R"), "k": t.key("k")}):
-        plant = Plant(Q=tuple(Q), R=tuple(R), k=k)
-    return plant, tuple(float(v) for v in z0)
+    names = list(params)
+    Q = _expressions(t, "Q", t.required("Q", "coefficients"), names)
+    R = _expressions(t, "R", t.optional("R", "coefficients", [1.0]), names)
+    k = _expressions(t, "k", [t.optional("k", "coefficient", 1.0)], names)[0]
+    # z0 entries in fixed parameters only are numbers; those in uncertain ones vary over the box
+    fixed = {name: p[0] for name, p in params.items() if len(p) == 1}
+    z0 = tuple(e(fixed) if e.names <= set(fixed) else e
+               for e in _expressions(t, "z0", t.optional("z0", "coefficients", []), names))
+    fields = {"Q": t.key("Q"), "R": t.key("R"), "k": t.key("k")}
+    if not params:
+        with t.ctx.building(t.path, fields):
+            plant = Plant(Q=tuple(e() for e in Q), R=tuple(e() for e in R), k=k())
+        return plant, None if box_table is None else _box(box_table, plant), z0
+    # a model in named parameters; [box] entries become parameters named like their coefficient
+    spec: dict[str, Any] = {name: p if len(p) == 3 else p[0] for name, p in params.items()}
+    if box_table is not None:
+        if not box_table.data:
+            raise box_table.ctx.error(f"{box_table.path}: the table is empty. Fix: give at least "
+                                      "one interval, or remove the [box] table.")
+        n, m = len(Q) - 1, len(R) - 1
+        where = {f"q{i}": ("Q", n - i) for i in range(n)} | {f"r{i}": ("R", m - i) for i in range(m)}
+        where["k"] = ("k", 0)
+        lists = {"Q": Q, "R": R, "k": [k]}
+        for name in box_table.data:
+            key = box_table.key(str(name))
+            lo, hi = box_table.required(str(name), "interval")
+            if name not in where:
+                raise t.ctx.error(invalid(key, [lo, hi], "is not a coefficient of the plant",
+                                          f"use names among {list(where)}"))
+            if name in params:
+                raise t.ctx.error(invalid(key, [lo, hi], f"is also declared in [parameters] "
+                                          f"as {name!r}", "keep one of the two"))
+            label, idx = where[name]
+            expr = lists[label][idx]
+            if not expr.is_constant:
+                raise t.ctx.error(invalid(key, [lo, hi], f"is uncertain, but plant.{label} already "
+                                          f"writes it as {expr.text!r}", "give its uncertainty "
+                                          "through the parameters it depends on"))
+            spec[str(name)] = (expr(), float(lo), float(hi))
+            lists[label][idx] = Expression(str(name), ("name", str(name)))
+        k = lists["k"][0]
+    with t.ctx.building(t.path, fields):
+        model = PlantModel(Q=tuple(Q), R=tuple(R), k=k, parameters=tuple(spec))
+    with t.ctx.building("parameters"):
+        box = ParameterBox.from_model(model, spec)
+    return box.plant, (box if box.dimension else None), z0
 
 
 def _box(t: _Table, plant: Plant) -> ParameterBox:
@@ -334,7 +440,7 @@ def _estimator(t: _Table, order: int, plant: Plant) -> Estimator:
     keys = ("type", *(key for key, _, _ in cls.schema))
     t.only(keys, f' for type = "{kind}"')
     fields = {name: t.key(name) for name in keys}
-    fields["order"] = "controller.d"  # the order is len(d)
+    fields["order"] = "controller.D"  # the order is len(D)
     values = _read_table(t, cls.schema)
     with t.ctx.building(t.path, fields):
         est = cls.from_dict(values, order=order, k=plant.k)
@@ -342,7 +448,7 @@ def _estimator(t: _Table, order: int, plant: Plant) -> Estimator:
         key = cls.order_key
         raise t.ctx.error(invalid(
             t.key(key), t.data[key], f"gives an estimator of order {est.order}, "
-            f"but controller.d has {order} entries",
+            f"but controller.D has {order} entries",
             f"give {key} for an estimator of order {order}, one entry per estimated derivative"))
     return est
 
@@ -360,18 +466,25 @@ def _filter(t: _Table | None) -> LowPassCascade | None:
 
 
 def _controller(t: _Table, plant: Plant) -> OutputFeedback:
+    if "d" in t.data and "D" not in t.data:
+        raise t.ctx.error(invalid(
+            t.key("d"), t.data["d"], "is not a key of [controller]: the law's polynomial is "
+            "written D, highest power first like Q and R",
+            f"write D = {list(t.data['d'])[::-1] if isinstance(t.data['d'], list) else '[...]'} "
+            "(d_{g-1} first, d_0 last)"))
     t.only(_CONTROLLER_KEYS)
     alpha = t.required("alpha", "number")
-    d = t.required("d", "numbers")
-    if len(d) != plant.gamma:
+    D = t.required("D", "numbers")
+    if len(D) != plant.gamma:
         raise t.ctx.error(invalid(
-            t.key("d"), d, f"has {len(d)} entries, but the plant's relative degree is "
+            t.key("D"), D, f"has {len(D)} entries, but the plant's relative degree is "
             f"gamma = n - m = {plant.gamma}",
-            f"give d_0..d_{plant.gamma - 1} ({plant.gamma} numbers)"))
+            f"give {plant.gamma} coefficients of D, highest power first: [d_{plant.gamma - 1}, ..., d_0]"))
+    d = list(D)[::-1]
     est_table = t.table("estimator", hint=f" with type = one of {list(estimator_types())}")
     estimator = _estimator(est_table, len(d), plant)
     lp_filter = _filter(t.optional_table("filter"))
-    fields = {"alpha": t.key("alpha"), "d": t.key("d"), "estimator": t.key("estimator"),
+    fields = {"alpha": t.key("alpha"), "d": t.key("D"), "estimator": t.key("estimator"),
               "filter": t.key("filter")}
     with t.ctx.building(t.path, fields):
         return OutputFeedback(alpha=alpha, d=tuple(d), estimator=estimator, filter=lp_filter)
@@ -419,9 +532,9 @@ def scenario_from_dict(
     if dt is not None and not (math.isfinite(dt) and dt > 0):
         raise ctx.error(invalid("dt", dt, "must be a finite step > 0 (seconds)",
                                 "write e.g. dt = 2.5e-4, or omit it for the default step"))
-    plant, z0 = _plant(top.table("plant", hint=" with Q = [1, q_{n-1}, ..., q_0]"))
-    box_table = top.optional_table("box")
-    box = None if box_table is None else _box(box_table, plant)
+    params = _parameters(top.optional_table("parameters"))
+    plant, box, z0 = _plant(top.table("plant", hint=" with Q = [1, q_{n-1}, ..., q_0] (highest "
+                                      "power first)"), params, top.optional_table("box"))
     signals_table = top.optional_table("signals")
     w = f = Zero()
     if signals_table is not None:

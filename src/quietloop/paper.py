@@ -19,9 +19,10 @@ from .estimators import (
     LowPowerHighGainObserver,
 )
 from .filters import LowPassCascade
-from .plant import ParameterBox, Plant
+from .plant import Plant
 from .scenario import Scenario
 from .signals import Sinusoids, Zero
+from .uncertainty import ParameterBox
 
 __all__ = [
     "ALPHA",

@@ -7,8 +7,8 @@ The plant is
     Q(p) z(t) = k R(p) u(t) + f(t), \\qquad y(t) = z(t) + w(t), \\qquad p = d/dt,
 
 with monic ``Q`` (degree ``n``), monic Hurwitz ``R`` (degree ``m < n``) and
-``k > 0``.  :class:`Plant` is one such plant; :class:`ParameterBox` is the
-known compact set Ξ of its uncertain coefficients, a box of intervals.
+``k > 0``.  :class:`Plant` is one such plant; the known compact set Ξ of its
+uncertain coefficients is a :class:`~quietloop.uncertainty.ParameterBox`.
 
 Coefficient names: in ``Q(λ) = λ^n + q_{n-1} λ^{n-1} + … + q_0`` the
 coefficient of ``λ^i`` is ``q<i>``; likewise ``r<i>`` for ``R``; and ``k``.
@@ -18,11 +18,9 @@ The tuples :attr:`Plant.Q`, :attr:`Plant.R` are in *descending* powers (as
 
 from __future__ import annotations
 
-import itertools
 import math
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
-from types import MappingProxyType
+from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -31,7 +29,7 @@ from .errors import ParameterError, ShapeError, invalid
 from .systems import DelaySystem
 from .validation import real_number, reject_bool
 
-__all__ = ["ParameterBox", "Plant"]
+__all__ = ["Plant"]
 
 _MONIC_TOL = 1e-12
 
@@ -60,10 +58,17 @@ def _coefficients(value: Any, label: str) -> tuple[float, ...]:
         raise _bad(label, value, "is empty", "give at least the leading coefficient 1.0")
     if not np.all(np.isfinite(arr)):
         raise _bad(label, value, "contains NaN or infinity", "use finite coefficients")
+    if arr[0] == 0:
+        raise _bad(label, arr.tolist(), "has a leading zero (coefficients are written highest "
+                   "power first, so the first one must be the nonzero leading coefficient)",
+                   "remove the leading zeros")
     if abs(arr[0] - 1.0) > _MONIC_TOL:
-        raise _bad(label, arr.tolist(), f"is not monic (leading coefficient {arr[0]:g})",
-                   f"divide every coefficient by {arr[0]:g} and multiply the gain k by the "
-                   "ratio of the leading coefficients (Plant.from_transfer_function does this)")
+        scaled = (arr / arr[0]).tolist()
+        raise _bad(label, arr.tolist(), f"is not monic (leading coefficient {arr[0]:g}; "
+                   "coefficients are written highest power first)",
+                   f"divide every coefficient by {arr[0]:g}, {label} = {scaled}, and divide the "
+                   f"gain k by the same {arr[0]:g} for Q (multiply it for R); "
+                   "Plant.from_transfer_function does this for a transfer function")
     return (1.0, *(float(x) for x in arr[1:]))
 
 
@@ -372,237 +377,3 @@ class Plant:
             # z^(i) = x_{i+1} + Σ_{j=γ}^{i} h_j u^(i-j)
             x[i] -= sum(h[j - 1] * u[i - j] for j in range(self.gamma, i + 1))
         return x
-
-
-def _as_interval(name: str, value: Any) -> tuple[float, float]:
-    label = f"intervals[{name!r}]"
-    reject_bool(label, value, "give (lower, upper) as numbers")
-    if value is None or isinstance(value, str | bytes):
-        raise _bad(label, value, "is not a pair of numbers", "give (lower, upper)")
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise _bad(label, value, "is not a pair of numbers", "give (lower, upper)") from exc
-    if arr.shape != (2,):
-        raise _bad(label, value, f"has shape {arr.shape}, not a pair", "give (lower, upper)",
-                   ShapeError)
-    lo, hi = float(arr[0]), float(arr[1])
-    if not (math.isfinite(lo) and math.isfinite(hi)):
-        raise _bad(label, (lo, hi), "is not finite", "give finite bounds: Ξ must be compact")
-    if lo > hi:
-        raise _bad(label, (lo, hi), f"has lower bound {lo:g} > upper bound {hi:g}",
-                   f"swap them: ({hi:g}, {lo:g})")
-    if name == "k" and lo <= 0:
-        raise _bad(label, (lo, hi), "reaches k <= 0, but the method needs k > 0",
-                   "give a lower bound > 0")
-    return lo, hi
-
-
-@dataclass(frozen=True, eq=False)
-class ParameterBox:
-    """Box Ξ of uncertain plant coefficients: one interval per named coefficient.
-
-    Parameters
-    ----------
-    plant : Plant
-        Nominal plant; coefficients not in ``intervals`` keep its values.
-    intervals : mapping of str to (float, float)
-        ``{name: (lower, upper)}`` for any subset of ``plant.coefficients``
-        (``q0``, …, ``r0``, …, ``k``).  The order of the mapping is the order
-        of :attr:`names` and of the columns of :meth:`vertices` and
-        :meth:`sample`.
-
-    Raises
-    ------
-    ParameterError
-        If a name is not a coefficient of ``plant``, a bound is not finite, a
-        lower bound exceeds its upper bound, or the ``k`` interval reaches
-        ``k <= 0``.
-
-    Examples
-    --------
-    The box of Section 5 of the paper:
-
-    >>> box = ParameterBox(Plant(Q=(1, 0, 0, 0, 0)),
-    ...                    {"q3": (-1, 0.1), "q2": (-2, 2), "q1": (-3, 3), "q0": (-1, 1)})
-    >>> box.vertices().shape
-    (16, 4)
-    """
-
-    plant: Plant
-    intervals: Mapping[str, tuple[float, float]] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.plant, Plant):
-            raise _bad("plant", type(self.plant).__name__, "is not a Plant",
-                       "pass Plant(Q=..., R=..., k=...)")
-        if not isinstance(self.intervals, Mapping):
-            raise _bad("intervals", self.intervals, "is not a mapping",
-                       "give a dict {name: (lower, upper)}")
-        valid = list(self.plant.coefficients)
-        unknown = [name for name in self.intervals if name not in valid]
-        if unknown:
-            raise _bad("intervals", unknown, "are not coefficients of the plant (n = "
-                       f"{self.plant.n}, m = {self.plant.m})", f"use names among {valid}")
-        clean = {str(name): _as_interval(name, v) for name, v in self.intervals.items()}
-        object.__setattr__(self, "intervals", MappingProxyType(clean))
-
-    def __reduce__(self) -> tuple:
-        """Pickle as (plant, plain dict of intervals); a mapping proxy does not pickle."""
-        return (ParameterBox, (self.plant, dict(self.intervals)))
-
-    def __eq__(self, other: object) -> bool:
-        if not isinstance(other, ParameterBox):
-            return NotImplemented
-        return self.plant == other.plant and tuple(self.intervals.items()) == tuple(
-            other.intervals.items())
-
-    def __hash__(self) -> int:
-        return hash((self.plant, tuple(self.intervals.items())))
-
-    def __repr__(self) -> str:
-        return f"ParameterBox(plant={self.plant!r}, intervals={dict(self.intervals)!r})"
-
-    # ------------------------------------------------------------ properties
-    @property
-    def names(self) -> tuple[str, ...]:
-        """Names of the uncertain coefficients, in the order given."""
-        return tuple(self.intervals)
-
-    @property
-    def dimension(self) -> int:
-        """Number ``p`` of uncertain coefficients."""
-        return len(self.intervals)
-
-    def _bounds(self, side: int) -> np.ndarray:
-        out = np.array([b[side] for b in self.intervals.values()], dtype=float)
-        out.setflags(write=False)
-        return out
-
-    @property
-    def lower(self) -> np.ndarray:
-        """Lower bounds, shape (p,), read-only."""
-        return self._bounds(0)
-
-    @property
-    def upper(self) -> np.ndarray:
-        """Upper bounds, shape (p,), read-only."""
-        return self._bounds(1)
-
-    # --------------------------------------------------------------- points
-    def _point(self, values: Mapping[str, float] | Any, label: str = "values") -> np.ndarray:
-        """A point as an array in :attr:`names` order (from a mapping or an array)."""
-        if isinstance(values, Mapping):
-            unknown = [k for k in values if k not in self.intervals]
-            missing = [k for k in self.names if k not in values]
-            if unknown or missing:
-                problem = " and ".join(
-                    ([f"has names {unknown} that are not in the box"] if unknown else [])
-                    + ([f"lacks the names {missing}"] if missing else []))
-                raise _bad(label, dict(values), problem,
-                           f"give exactly the names {list(self.names)}")
-            arr = np.array([float(values[k]) for k in self.names], dtype=float)
-        else:
-            try:
-                arr = np.atleast_1d(np.asarray(values, dtype=float))
-            except (TypeError, ValueError) as exc:
-                raise _bad(label, values, "is neither a mapping nor a numeric array",
-                           f"give {{name: value}} or an array in the order {list(self.names)}"
-                           ) from exc
-            if arr.shape != (self.dimension,):
-                raise _bad(label, arr.tolist(), f"has shape {arr.shape}, but the box has "
-                           f"dimension {self.dimension}", f"give {self.dimension} values in "
-                           f"the order {list(self.names)}", ShapeError)
-        if not np.all(np.isfinite(arr)):
-            raise _bad(label, arr.tolist(), "contains NaN or infinity", "use finite values")
-        return arr
-
-    def vertices(self) -> np.ndarray:
-        """All ``2^p`` corners of the box.
-
-        Returns
-        -------
-        numpy.ndarray, shape (2**p, p)
-            One corner per row, columns in :attr:`names` order; the first
-            name varies slowest (``itertools.product`` order).  Degenerate
-            intervals still give two (equal) entries.
-        """
-        corners = list(itertools.product(*self.intervals.values()))
-        return np.array(corners, dtype=float).reshape(2**self.dimension, self.dimension)
-
-    def centre(self) -> dict[str, float]:
-        """Midpoint of every interval, ``{name: (lower + upper) / 2}``."""
-        return {name: 0.5 * (lo + hi) for name, (lo, hi) in self.intervals.items()}
-
-    def contains(self, values: Mapping[str, float] | Any, tol: float = 0.0) -> bool:
-        """Whether a point lies in the box (bounds widened by ``tol``).
-
-        Parameters
-        ----------
-        values : mapping or array_like
-            ``{name: value}`` with exactly the box names, or an array of
-            length ``p`` in :attr:`names` order.
-        tol : float, optional
-            Absolute tolerance, >= 0.
-
-        Returns
-        -------
-        bool
-
-        Raises
-        ------
-        ParameterError
-            If names are missing or unknown, values are not finite, ``tol < 0``,
-            or (``ShapeError``) an array has the wrong length.
-        """
-        if not (math.isfinite(tol) and tol >= 0):
-            raise _bad("tol", tol, "must be finite and >= 0", "give a non-negative tolerance")
-        x = self._point(values)
-        return bool(np.all(x >= self.lower - tol) and np.all(x <= self.upper + tol))
-
-    def sample(self, n: int, seed: int) -> np.ndarray:
-        """Points drawn uniformly in the box.
-
-        Parameters
-        ----------
-        n : int
-            Number of points, >= 1.
-        seed : int
-            Seed of ``numpy.random.default_rng`` (same seed, same points).
-
-        Returns
-        -------
-        numpy.ndarray, shape (n, p)
-            Columns in :attr:`names` order.
-
-        Raises
-        ------
-        ParameterError
-            If ``n`` is not a positive integer.
-        """
-        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n <= 0:
-            raise _bad("n", n, "must be a positive integer", "ask for at least one sample")
-        unit = np.random.default_rng(seed).random((int(n), self.dimension))
-        return self.lower + (self.upper - self.lower) * unit
-
-    def plant_at(self, values: Mapping[str, float] | Any) -> Plant:
-        """The plant with the box coefficients set to ``values``.
-
-        Parameters
-        ----------
-        values : mapping or array_like
-            As in :meth:`contains`.  The point need not lie in the box.
-
-        Returns
-        -------
-        Plant
-            Coefficients outside the box are those of the nominal plant.
-
-        Raises
-        ------
-        ParameterError
-            As :meth:`contains`, or if the plant there is invalid (e.g. ``R``
-            not Hurwitz).
-        """
-        x = self._point(values)
-        return self.plant.with_coefficients(**dict(zip(self.names, x.tolist(), strict=True)))

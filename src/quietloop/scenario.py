@@ -13,10 +13,12 @@ import numpy as np
 
 from .control import OutputFeedback, closed_loop, closed_loop_state
 from .errors import ParameterError, ScenarioError, invalid
-from .plant import ParameterBox, Plant
+from .expressions import Expression
+from .plant import Plant
 from .signals import Signal, Zero, as_signal
 from .simulate import SimulationResult, simulate
 from .systems import DelaySystem
+from .uncertainty import ParameterBox
 
 __all__ = ["Scenario"]
 
@@ -37,8 +39,10 @@ class Scenario:
         Measurement noise (default zero).
     f : Signal, optional
         Disturbance (default zero).
-    z0 : tuple of float, optional
-        ``z(0), z'(0), ...`` of the plant (filter and estimator start at zero).
+    z0 : tuple of float or Expression, optional
+        ``z(0), z'(0), ...`` of the plant (filter and estimator start at zero).  With a
+        physical box an entry may be an expression in its parameters (e.g. ``"-ks"``);
+        :meth:`z0_values` evaluates them.
     t_final : float, optional
         Horizon in seconds.
     box : ParameterBox, optional
@@ -54,7 +58,7 @@ class Scenario:
     law: OutputFeedback
     w: Signal = field(default_factory=Zero)
     f: Signal = field(default_factory=Zero)
-    z0: tuple[float, ...] = ()
+    z0: tuple[float | Expression, ...] = ()
     t_final: float = 20.0
     box: ParameterBox | None = None
     dt: float | None = None
@@ -69,11 +73,16 @@ class Scenario:
                                          "OutputFeedback", "pass quietloop.control.OutputFeedback"))
         object.__setattr__(self, "w", as_signal(self.w))
         object.__setattr__(self, "f", as_signal(self.f))
-        z0 = tuple(float(v) for v in np.atleast_1d(np.asarray(self.z0, dtype=float)))
+        z0 = _initial_values(self.z0, self.box)
         if len(z0) > self.plant.n:
-            raise ParameterError(invalid("z0", list(z0), f"has more than n = {self.plant.n} "
-                                         "values", "give z(0), z'(0), ... up to z^(n-1)(0)"))
+            raise ParameterError(invalid("z0", [str(v) for v in z0], f"has more than n = "
+                                         f"{self.plant.n} values", "give z(0), z'(0), ... up to "
+                                         "z^(n-1)(0)"))
         object.__setattr__(self, "z0", z0)
+        if self.box is not None and self.box.is_physical and self.box.plant != self.plant:
+            raise ParameterError(invalid("plant", self.plant, "differs from the nominal plant of the "
+                                         "physical box", "pass plant=box.plant (the model at the "
+                                         "parameters' nominal values)"))
         if not np.isfinite(self.t_final) or self.t_final <= 0:
             raise ParameterError(invalid("t_final", self.t_final, "must be > 0",
                                          "give the horizon in seconds"))
@@ -83,6 +92,26 @@ class Scenario:
                 f"gamma = {self.plant.gamma}. Fix: give d and the estimator {self.plant.gamma} "
                 "entries/order."
             )
+
+    def z0_values(self, point: Any = None) -> tuple[float, ...]:
+        """``z(0), z'(0), ...`` as numbers, at the nominal parameters or at a box point.
+
+        Parameters
+        ----------
+        point : mapping or array_like, optional
+            A point of the box (``box.names`` order); default the nominal point.  Only
+            entries of ``z0`` written as expressions in the parameters depend on it.
+
+        Returns
+        -------
+        tuple of float
+        """
+        if all(isinstance(v, float) for v in self.z0):
+            return self.z0  # type: ignore[return-value]
+        values = dict(self.box.nominal)
+        if point is not None:
+            values.update(self.box.point_dict(point))
+        return tuple(v if isinstance(v, float) else float(v(values)) for v in self.z0)
 
     def loop(self) -> DelaySystem:
         """The closed loop as a DelaySystem (inputs ``w``, ``f``); built once per scenario."""
@@ -108,11 +137,11 @@ class Scenario:
         if loop is None or loop is self.__dict__.get("_loop"):
             cached = self.__dict__.get("_x0")
             if cached is None:
-                cached = closed_loop_state(self.loop(), self.plant, list(self.z0))
+                cached = closed_loop_state(self.loop(), self.plant, list(self.z0_values()))
                 cached.flags.writeable = False
                 object.__setattr__(self, "_x0", cached)  # immutable result of immutable fields
             return cached
-        return closed_loop_state(loop, self.plant, list(self.z0))
+        return closed_loop_state(loop, self.plant, list(self.z0_values()))
 
     def simulate(self, t_final: float | None = None, **kwargs: Any) -> SimulationResult:
         """Simulate the scenario (keyword arguments go to :func:`quietloop.simulate.simulate`).
@@ -168,12 +197,16 @@ class Scenario:
         out["t_final"] = float(self.t_final)
         if self.dt is not None:
             out["dt"] = float(self.dt)
-        out["plant"] = {"Q": list(plant.Q), "R": list(plant.R), "k": plant.k}
+        box = {} if self.box is None else self.box.to_dict()
+        if "parameters" in box:  # the plant is the model at the parameters' nominal values
+            out["parameters"] = box["parameters"]
+            out["plant"] = box["plant"]
+        else:
+            out["plant"] = {"Q": list(plant.Q), "R": list(plant.R), "k": plant.k}
+        if "box" in box:
+            out["box"] = box["box"]
         if self.z0:
-            out["plant"]["z0"] = list(self.z0)
-        if self.box is not None:
-            out["box"] = {name: [float(lo), float(hi)]
-                          for name, (lo, hi) in self.box.intervals.items()}
+            out["plant"]["z0"] = [v if isinstance(v, float) else v.text for v in self.z0]
         signals = {}
         for key in ("w", "f"):
             try:
@@ -181,7 +214,7 @@ class Scenario:
             except ScenarioError as exc:
                 raise ScenarioError(f"signals.{key}: {exc}") from exc
         out["signals"] = signals
-        controller: dict[str, Any] = {"alpha": law.alpha, "d": list(law.d),
+        controller: dict[str, Any] = {"alpha": law.alpha, "D": list(law.d)[::-1],
                                       "estimator": law.estimator.to_dict(plant.k)}
         if law.filter is not None:
             sigma = list(law.filter.sigma)
@@ -193,3 +226,20 @@ class Scenario:
     def describe(self) -> dict[str, Any]:
         """JSON-able record of the scenario: the same dictionary as :meth:`to_dict`."""
         return self.to_dict()
+
+
+def _initial_values(z0: Any, box: ParameterBox | None) -> tuple[float | Expression, ...]:
+    """``z0`` as floats, keeping expressions in the box's parameters (checked against them)."""
+    items = list(z0) if isinstance(z0, list | tuple) else np.atleast_1d(np.asarray(z0)).tolist()
+    names = set(box.nominal) if box is not None and box.is_physical else set()
+    out: list[float | Expression] = []
+    for i, v in enumerate(items):
+        e = v if isinstance(v, Expression) else Expression.parse(
+            v if isinstance(v, str) else float(v), names=sorted(names), label=f"z0[{i}]")
+        unknown = sorted(e.names - names)
+        if unknown:
+            raise ParameterError(invalid(f"z0[{i}]", e.text, f"uses {unknown}, which are not "
+                                         "parameters of a physical box", "give a number, or a box "
+                                         "built with ParameterBox.from_model"))
+        out.append(e() if e.is_constant else e)
+    return tuple(out)

@@ -37,7 +37,7 @@ import numpy as np
 from numba import njit
 
 from ..control import OutputFeedback
-from ..plant import ParameterBox
+from ..uncertainty import ParameterBox
 from .exclusion import _grid, family_cutoff
 from .family import CharacteristicFamily, characteristic_family
 

@@ -28,7 +28,7 @@ import numpy as np
 from ..control import OutputFeedback
 from ..errors import ParameterError, invalid
 from ..estimators import DelayedDifferences, HighGainObserver, LowPowerHighGainObserver
-from ..plant import ParameterBox
+from ..uncertainty import ParameterBox
 from .exclusion import decay_bounds, margin_bounds, prove
 from .family import CharacteristicFamily, characteristic_family
 

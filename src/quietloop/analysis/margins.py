@@ -18,7 +18,7 @@ import numpy as np
 from ..control import OutputFeedback
 from ..errors import ParameterError, invalid
 from ..estimators import DelayedDifferences
-from ..plant import ParameterBox
+from ..uncertainty import ParameterBox
 from .robust import STABILITY_TOL, loop_abscissa, robust_stability, with_design
 
 __all__ = ["SearchMarginResult", "abscissa_curve", "design_margin", "has_parameter"]

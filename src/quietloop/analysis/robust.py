@@ -26,7 +26,7 @@ from scipy.optimize import minimize
 
 from ..control import OutputFeedback, closed_loop
 from ..errors import ParameterError, invalid
-from ..plant import ParameterBox
+from ..uncertainty import ParameterBox
 from .progress import progress_bar
 from .stability import STABILITY_TOL, loop_stability
 

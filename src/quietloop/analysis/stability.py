@@ -23,8 +23,8 @@ import numpy as np
 
 from ..control import OutputFeedback, closed_loop
 from ..errors import ParameterError, QuietloopError, invalid
-from ..plant import ParameterBox
 from ..systems import DelaySystem
+from ..uncertainty import ParameterBox
 from .roots import RootSearchError, spectral_abscissa
 
 __all__ = ["STABILITY_TOL", "StabilityResult", "loop_stability", "points_stability"]

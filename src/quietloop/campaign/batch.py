@@ -30,7 +30,6 @@ import numpy as np
 
 from ..control import closed_loop
 from ..errors import ParameterError, invalid
-from ..plant import ParameterBox
 from ..simulate.engine import (
     STENCIL_NODES,
     default_step,
@@ -45,6 +44,7 @@ from ..simulate.kernel import STATUS_DIVERGED, STATUS_NONFINITE
 from ..simulate.result import envelope_growth, late_growth, late_growth_many
 from ..simulate.split import input_tones
 from ..simulate.split_batch import LoopStack, forced_stack, split_stack, take_rows
+from ..uncertainty import ParameterBox
 from ..validation import positive_int
 
 __all__ = ["BatchResult", "simulate_batch", "stability_verdict"]

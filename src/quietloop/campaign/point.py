@@ -137,7 +137,7 @@ def run_points(scenario: Mapping[str, Any], points: Sequence[Point],
 
 def _point_box(scn: Any) -> Any:
     """A one-point box at the scenario's own plant, for points without box coordinates."""
-    from ..plant import ParameterBox
+    from ..uncertainty import ParameterBox
 
     return ParameterBox(scn.plant, {"k": (scn.plant.k, scn.plant.k)})
 

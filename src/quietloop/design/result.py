@@ -16,7 +16,7 @@ __all__ = ["StartRun", "TuneResult"]
 
 def law_dict(law: OutputFeedback) -> dict[str, Any]:
     """JSON-able parameters of a law."""
-    return {"alpha": law.alpha, "d": list(law.d), "estimator": law.estimator.describe(),
+    return {"alpha": law.alpha, "D": list(law.d)[::-1], "estimator": law.estimator.describe(),
             "filter": None if law.filter is None else {"r": law.filter.r, "mu": law.filter.mu,
                                                        "sigma": list(law.filter.sigma)}}
 

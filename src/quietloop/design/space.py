@@ -58,7 +58,7 @@ def from_factor_parameters(params: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class _Coord:
-    name: str  # display name, e.g. "alpha", "d[0]", "filter.sigma[2]"
+    name: str  # display name, e.g. "alpha", "D[0]", "filter.sigma[2]"
     lo: float
     hi: float
 
@@ -96,7 +96,7 @@ class SearchSpace:
         free = spec.free
         if "alpha" in free:
             coords.append(_Coord("alpha", *free["alpha"]))
-        for name, base in (("d", self._d_params), ("estimator.coefficients", self._a_params),
+        for name, base in (("D", self._d_params), ("estimator.coefficients", self._a_params),
                            ("estimator.gains", self._gains)):
             if name in free:
                 f_lo, f_hi = free[name]
@@ -143,7 +143,7 @@ class SearchSpace:
         est, flt = law.estimator, law.filter
         if base == "alpha":
             return law.alpha
-        if base == "d":
+        if base == "D":
             d = np.asarray(law.d)
             return float(factor_parameters(d[::-1] / d[-1])[i])
         if base == "estimator.coefficients":
@@ -168,8 +168,8 @@ class SearchSpace:
         law = self.start
         alpha = vals.get("alpha", law.alpha)
         d = np.asarray(law.d)
-        if "d[0]" in vals:
-            params = np.array([vals[f"d[{i}]"] for i in range(self._d_params.size)])
+        if "D[0]" in vals:
+            params = np.array([vals[f"D[{i}]"] for i in range(self._d_params.size)])
             d = (self._d_lead * from_factor_parameters(params))[::-1]
         est = law.estimator
         if isinstance(est, DelayedDifferences) and "estimator.h" in vals:

@@ -13,7 +13,7 @@ Schema (every key listed is the complete set of allowed keys of its table)::
 
     [design.free]                  # required, at least one entry: name = [lower, upper]
     alpha = [1.0, 60.0]
-    d = [0.25, 4.0]                # factors on the root parameters of D (D stays Hurwitz)
+    D = [0.25, 4.0]                # factors on the root parameters of D (D stays Hurwitz)
     "estimator.h" = [0.005, 0.1]   # delayed differences only
     "estimator.ell" = [20, 400]    # observers only
     "estimator.coefficients" = [0.25, 4.0]  # high-gain observer: factors on the roots
@@ -59,7 +59,7 @@ __all__ = ["FREE_PARAMETERS", "DesignSpec", "design_spec_from_dict"]
 #: every tunable name, with the estimator type that has it (None: any law)
 FREE_PARAMETERS: dict[str, type | None] = {
     "alpha": None,
-    "d": None,
+    "D": None,
     "estimator.h": DelayedDifferences,
     "estimator.ell": (HighGainObserver, LowPowerHighGainObserver),  # type: ignore[dict-item]
     "estimator.coefficients": HighGainObserver,
@@ -238,7 +238,7 @@ def _free(rd: _Reader, data: Mapping[str, Any], scenario: Scenario) -> dict[str,
         if name == "filter.r":
             if not all(isinstance(x, int) and not isinstance(x, bool) for x in v) or lo < 1:
                 raise rd.err(key, v, "must be integer bounds >= 1", "write e.g. [1, 8]")
-        elif name in ("d", "estimator.coefficients", "estimator.gains") and not (0 < lo <= 1 <= hi):
+        elif name in ("D", "estimator.coefficients", "estimator.gains") and not (0 < lo <= 1 <= hi):
             raise rd.err(key, v, "are factors on the start design's parameters and must satisfy "
                          "0 < lower <= 1 <= upper", "write e.g. [0.25, 4.0]")
         elif lo <= 0:
