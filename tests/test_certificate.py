@@ -29,7 +29,8 @@ from quietloop.control import OutputFeedback, closed_loop
 from quietloop.errors import ParameterError
 from quietloop.estimators import DelayedDifferences
 from quietloop.filters import LowPassCascade
-from quietloop.plant import ParameterBox, Plant
+from quietloop.plant import Plant
+from quietloop.uncertainty import ParameterBox
 
 # the bounds are certified to a relative gap `slack`; 1e-8 leaves room for the 1e-6 the closed
 # forms are compared to

@@ -24,7 +24,8 @@ from quietloop.analysis.polynomial import (
 )
 from quietloop.control import OutputFeedback
 from quietloop.estimators import DelayedDifferences
-from quietloop.plant import ParameterBox, Plant
+from quietloop.plant import Plant
+from quietloop.uncertainty import ParameterBox
 
 LAW = OutputFeedback(paper.ALPHA, paper.D, DelayedDifferences(0.05, 4))
 
@@ -305,3 +306,26 @@ def test_bad_arguments_are_rejected():
         ideal_loop_robustness(paper.BOX_INTERVALS, LAW)
     with pytest.raises(ParameterError, match="OutputFeedback"):
         ideal_loop_robustness(paper.box(), (7.0, paper.D))
+
+
+def test_physical_parameters_ideal_loop_by_zero_exclusion():
+    # F = s^4 + 2 ks s^2 + 7 ks (0.5 s^3 + 2 s^2 + 1.5 s + 0.9): affine in ks (exact test); its
+    # Hurwitz range, by the Routh array on a sweep (an independent test), starts near ks = 0.216
+    from quietloop.uncertainty import PlantModel
+
+    model = PlantModel(Q=[1, 0, "2*ks", 0, 0], k="ks", parameters=["ks"])
+    law = OutputFeedback(paper.ALPHA, paper.D, DelayedDifferences(0.05, 4))
+
+    def hurwitz_at(ks: float) -> bool:
+        return routh_hurwitz(np.polyadd([1, 0, 2 * ks, 0, 0], 7 * ks * np.array([0.5, 2, 1.5, 0.9])))
+
+    good = ParameterBox.from_model(model, {"ks": (1.0, 0.5, 2.0)})
+    res = ideal_loop_robustness(good, law)
+    assert res.hurwitz and res.details["method"] == "zero exclusion (exact)"
+    assert all(hurwitz_at(k) for k in np.linspace(0.5, 2.0, 61))
+    wide = ParameterBox.from_model(model, {"ks": (1.0, 0.05, 2.0)})
+    res = ideal_loop_robustness(wide, law)
+    assert not res.hurwitz and res.details["conclusive"]
+    ks = res.witness["ks"]
+    assert 0.05 <= ks <= 2.0 and not hurwitz_at(ks)
+    assert hurwitz_at(ks + 1e-3) and not hurwitz_at(ks - 1e-3)  # the witness is the boundary

@@ -7,9 +7,12 @@ import pytest
 
 from quietloop import paper
 from quietloop.analysis.worst_gain import worst_case_curve, worst_case_gain
-from quietloop.control import closed_loop
+from quietloop.control import OutputFeedback, closed_loop
 from quietloop.errors import ParameterError
-from quietloop.plant import ParameterBox
+from quietloop.estimators import DelayedDifferences
+from quietloop.filters import LowPassCascade
+from quietloop.plant import Plant
+from quietloop.uncertainty import ParameterBox, PlantModel
 
 PAIRS = [("z0", "f"), ("e3", "w"), ("u", "w"), ("z1", "w"), ("e0", "f"), ("u", "f")]
 
@@ -55,8 +58,74 @@ def test_refusals():
         worst_case_gain(scn.box, scn.law, "e7", "w")
     with pytest.raises(ParameterError, match="input"):
         worst_case_gain(scn.box, scn.law, "e0", "v")
-    kbox = ParameterBox(scn.plant, {"k": (0.5, 2.0)})
-    with pytest.raises(ParameterError, match="exact only for uncertain Q"):
-        worst_case_gain(kbox, scn.law, "e0", "w")
+    p2 = Plant(Q=scn.plant.Q, R=(1.0, 2.0))
+    law2 = OutputFeedback(alpha=7, d=(0.9, 1.5, 2.0), estimator=DelayedDifferences(h=0.05, order=3),
+                          filter=LowPassCascade(r=2, mu=0.01))
+    krbox = ParameterBox(p2, {"k": (0.5, 2.0), "r0": (1.5, 2.5)})  # k R bilinear: not affine
+    with pytest.raises(ParameterError, match="not affine"):
+        worst_case_gain(krbox, law2, "e0", "w")
     with pytest.raises(ParameterError, match="band"):
         worst_case_gain(scn.box, scn.law, "e0", "w", (600.0, 400.0))
+
+
+# ---------------------------------------------------------------- uncertain k, physical parameters
+def _grid_max(box, law, pairs, w, n):
+    """Per (output, input), the max of |H| over an n-point-per-axis grid of the box (a lower
+    bound of the true maximum), from the closed loop's own frequency response."""
+    axes = [np.linspace(lo, hi, n) for lo, hi in box.intervals.values()]
+    best = {pair: np.zeros(len(w)) for pair in pairs}
+    for pt in np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, box.dimension):
+        loop = closed_loop(box.plant_at(pt), law)
+        H = np.abs(loop.transfer_matrix(w))
+        for out, inp in pairs:
+            best[(out, inp)] = np.maximum(best[(out, inp)], H[:, loop.outputs.index(out),
+                                                              loop.inputs.index(inp)])
+    return best
+
+
+def test_uncertain_gain_against_a_dense_sweep():
+    # k alone: H is a Moebius map of the real k, the maximum is on the segment in closed form
+    scn = paper.table1_scenario("proposed_r2")
+    box = ParameterBox(scn.plant, {"k": (0.6, 1.6)})
+    w = np.array([0.5, 3.0, 437.5])
+    dense = _grid_max(box, scn.law, PAIRS, w, 1001)
+    for out, inp in PAIRS:
+        worst = worst_case_curve(box, scn.law, out, inp, w)
+        # never below a sampled value (rounding); a 1001-point sweep of a smooth function of k is
+        # within (spacing / 2)^2 x curvature of the maximum: 1e-4 relative covers it with room
+        assert np.all(worst >= dense[(out, inp)] * (1 - 1e-9)), (out, inp)
+        assert np.all(worst <= dense[(out, inp)] * (1 + 1e-4)), (out, inp)
+
+
+def test_q_and_k_together_interior_maxima_of_two_faces():
+    # (q0, k) together: |H| is not a function of one complex variable; its maximum over the
+    # face is still on an edge (the argument of _worst_affine), which an 81 x 81 sweep of the
+    # whole face, interior included, checks
+    scn = paper.table1_scenario("proposed_r2")
+    box = ParameterBox(scn.plant, {"q0": (-1.0, 1.0), "k": (0.7, 1.4)})
+    w = np.array([0.3, 1.0, 2.5])
+    pairs = [("z0", "f"), ("e3", "w"), ("u", "w")]
+    dense = _grid_max(box, scn.law, pairs, w, 81)
+    for out, inp in pairs:
+        worst = worst_case_curve(box, scn.law, out, inp, w)
+        assert np.all(worst >= dense[(out, inp)] * (1 - 1e-9)), (out, inp)
+        # a grid of spacing 1/80 of each width is within ~(1/160)^2 x curvature: 1e-3 relative
+        assert np.all(worst <= dense[(out, inp)] * (1 + 1e-3)), (out, inp, worst / dense[(out, inp)])
+
+
+def test_physical_parameter_two_mass_spring():
+    # x2/u = ks / (s^4 + 2 ks s^2): ks enters q2 and the gain together (one parameter, affine)
+    model = PlantModel(Q=[1, 0, "2*ks", 0, 0], k="ks", parameters=["ks"])
+    box = ParameterBox.from_model(model, {"ks": (1.0, 0.5, 2.0)})
+    law = paper.table1_scenario("proposed_r2").law
+    w = np.array([0.7, 2.0, 500.0, 2000.0])
+    pairs = [("z0", "f"), ("e3", "w"), ("u", "w")]
+    dense = _grid_max(box, law, pairs, w, 1001)
+    for out, inp in pairs:
+        worst = worst_case_curve(box, law, out, inp, w)
+        # as for the uncertain gain above: a 1001-point sweep of one smooth parameter
+        assert np.all(worst >= dense[(out, inp)] * (1 - 1e-9))
+        assert np.all(worst <= dense[(out, inp)] * (1 + 1e-4))
+    wc = worst_case_gain(box, law, "u", "w", (400.0, 2500.0))
+    assert box.contains(wc.params) and set(wc.params) == {"ks"}
+    assert gain(box, law, wc.params, "u", "w", wc.omega)[0] == pytest.approx(wc.gain, rel=1e-9)

@@ -60,7 +60,7 @@ import numpy as np
 
 from ..control import OutputFeedback, closed_loop
 from ..errors import ParameterError, invalid
-from ..plant import ParameterBox
+from ..uncertainty import ParameterBox
 from .exclusion import M_SLACK, decay_bounds, margin_bounds
 from .family import CharacteristicFamily, characteristic_family
 from .quasipoly import controller_polynomials
@@ -109,7 +109,7 @@ def loop_abscissa_at(box: ParameterBox, law: OutputFeedback):
         from .stability import loop_stability
 
         try:
-            loop = closed_loop(box.plant.with_coefficients(**dict(params)), law)
+            loop = closed_loop(box.plant_at(dict(params)), law)
         except ParameterError:  # e.g. a scaled box reaching k <= 0: no plant to check there
             return math.nan
         with threadpool_limits(1):
@@ -161,7 +161,8 @@ class CertificateResult:
     Attributes
     ----------
     verdict : str
-        ``"robustly stable"`` (proved: ``margin[0] > 1``), ``"unstable"``
+        ``"robustly stable"`` (proved: ``margin[0] >= 1``, every member of the closed box
+        stable), ``"unstable"``
         (a witness in the box: ``margin[1] < 1`` with its roots confirming), or
         ``"inconclusive"`` with :attr:`reason`.
     margin : (float, float)
@@ -187,6 +188,14 @@ class CertificateResult:
         Why the verdict is inconclusive (empty otherwise).
     rigorous : bool
         False when computed with ``rigorous=False`` (floats only: not a proof).
+    family : CharacteristicFamily or None
+        The family the verdict is about (not part of comparisons).
+    scale_limit : float
+        Largest scale of the box at which every member is a valid plant (``inf`` when
+        unlimited); the margin cannot exceed it.
+    notes : tuple of str
+        What else the verdict rests on (e.g. that the geometry caps the scaling, or that
+        ``m* >= 1`` follows from the proved decay rate).
     """
 
     verdict: str
@@ -203,6 +212,8 @@ class CertificateResult:
     reason: str = ""
     rigorous: bool = True
     family: CharacteristicFamily | None = field(default=None, repr=False, compare=False)
+    scale_limit: float = math.inf
+    notes: tuple[str, ...] = ()
 
     @property
     def robust(self) -> bool:
@@ -220,6 +231,8 @@ class CertificateResult:
             text += f"; decay rate beta* in [{self.decay_rate.lower:.5g}, {self.decay_rate.upper:.5g}] 1/s"
         if self.reason:
             text += f" ({self.reason})"
+        for note in self.notes:
+            text += f"; {note}"
         if not self.rigorous:
             text += " [float estimate, not a proof]"
         return text
@@ -234,6 +247,7 @@ class CertificateResult:
             "omega_cutoff": self.omega_cutoff, "intervals": self.intervals,
             "seconds": self.seconds, "method": self.method, "beta": self.beta,
             "scaling": self.scaling, "reason": self.reason, "rigorous": self.rigorous,
+            "scale_limit": self.scale_limit, "notes": list(self.notes),
         }
 
     def plot(self, ax: Any = None, omega: np.ndarray | None = None) -> Any:
@@ -245,7 +259,8 @@ class CertificateResult:
 
 def certify_family(fam: CharacteristicFamily, beta: float = 0.0, *, rigorous: bool = True,
                    decay_rate: bool = True, slack: float = M_SLACK, abscissa: Any = None,
-                   beta_limit: float = math.inf, scaling: str = "nominal") -> CertificateResult:
+                   beta_limit: float = math.inf, scaling: str = "nominal",
+                   scale_limit: float = math.inf) -> CertificateResult:
     """CertificateResult of any :class:`CharacteristicFamily` (see :func:`robust_stability_margin`).
 
     Parameters
@@ -266,6 +281,9 @@ def certify_family(fam: CharacteristicFamily, beta: float = 0.0, *, rigorous: bo
         Largest shift of the decay-rate search.
     scaling : str
         Recorded in the result.
+    scale_limit : float
+        Largest scale at which every member is a valid plant (the box's geometry, e.g. where
+        an uncertain gain reaches 0); the margin is capped there.
 
     Returns
     -------
@@ -274,18 +292,26 @@ def certify_family(fam: CharacteristicFamily, beta: float = 0.0, *, rigorous: bo
     start = time.perf_counter()
     beta = _finite("beta", beta, "give a finite decay rate in 1/s (0 for plain stability)")
     slack = _slack(slack)
-    core = margin_bounds(fam, beta, rigorous=rigorous, slack=slack, abscissa=abscissa)
+    core = margin_bounds(fam, beta, rigorous=rigorous, slack=slack, abscissa=abscissa,
+                         scale_limit=scale_limit)
     dec = None
     if decay_rate:
         d = decay_bounds(fam, limit=beta_limit, rigorous=rigorous, tol=max(1e-10, 0.1 * slack),
                          slack=slack, abscissa=abscissa)
         dec = DecayRateResult(d["lower"], d["upper"], d["witness"], d["certified"], d["reason"])
     lo, hi, reason, wit = core["lower"], core["upper"], core["reason"], core["witness"]
+    notes = [core["note"]] if core["note"] else []
+    if rigorous and dec is not None and dec.certified and dec.lower > beta and lo < 1.0:
+        # every member of the box (scale 1) has its roots left of -beta*, -beta* < -beta: that
+        # is the proof of m* >= 1 on this line, whatever the margin's own sweep managed
+        lo = 1.0
+        notes.append(f"m* >= 1 follows from the proved decay rate beta* >= {dec.lower:.6g} 1/s")
+        reason = ""
     confirmed = wit is not None and (wit.get("abscissa") is None or wit["abscissa"] >= -beta - 1e-9)
     if not rigorous:
         verdict = "unstable" if hi < 1.0 and confirmed else "inconclusive"
         reason = reason or "float estimate only (rigorous=False)"
-    elif lo > 1.0:
+    elif lo >= 1.0:
         verdict = "robustly stable"
     elif hi < 1.0 and confirmed:
         verdict = "unstable"
@@ -299,14 +325,14 @@ def certify_family(fam: CharacteristicFamily, beta: float = 0.0, *, rigorous: bo
         witness=wit, decay_rate=dec, omega_cutoff=float(core["omega_cut"]),
         intervals=int(core["intervals"]), seconds=time.perf_counter() - start,
         method=core["method"], beta=beta, scaling=scaling, reason=reason,
-        rigorous=rigorous, family=fam,
+        rigorous=rigorous, family=fam, scale_limit=float(scale_limit), notes=tuple(notes),
     )
 
 
 def robust_stability_margin(box: ParameterBox, law: OutputFeedback, beta: float = 0.0,
                             scaling: str = "nominal", *, rigorous: bool = True,
                             decay_rate: bool = True, witness_roots: bool = True,
-                            slack: float = M_SLACK) -> CertificateResult:
+                            slack: float = M_SLACK, splits: int = 1) -> CertificateResult:
     """Certified stability margin of the closed loop over the box.
 
     Parameters
@@ -331,6 +357,10 @@ def robust_stability_margin(box: ParameterBox, law: OutputFeedback, beta: float 
         Confirm the witness with its rightmost characteristic roots.
     slack : float, optional
         Relative gap between the certified lower bound and the float estimate.
+    splits : int, optional
+        For a family whose parameters enter nonlinearly (``k`` and some ``r_i`` together, or
+        physical parameters in products or powers): pieces per nonlinear parameter of the
+        Bernstein enclosure (more pieces, a tighter sufficient test, more work).
 
     Returns
     -------
@@ -347,7 +377,7 @@ def robust_stability_margin(box: ParameterBox, law: OutputFeedback, beta: float 
         own states).
     """
     beta = _finite("beta", beta, "give a finite decay rate in 1/s (0 for plain stability)")
-    fam = characteristic_family(box, law, scaling)
+    fam = characteristic_family(box, law, scaling, splits=splits)
     limit = slowest_controller_pole(law)
     if beta >= limit:
         raise ParameterError(invalid(
@@ -356,7 +386,7 @@ def robust_stability_margin(box: ParameterBox, law: OutputFeedback, beta: float 
             "shifts left of the controller's own poles", f"ask for beta < {limit:.6g}"))
     return certify_family(fam, beta, rigorous=rigorous, decay_rate=decay_rate, slack=slack,
                           abscissa=loop_abscissa_at(box, law) if witness_roots else None,
-                          beta_limit=limit, scaling=scaling)
+                          beta_limit=limit, scaling=scaling, scale_limit=box.scale_limit(scaling))
 
 
 def robust_decay_rate(box: ParameterBox, law: OutputFeedback, *, scaling: str = "nominal",

@@ -82,16 +82,32 @@ def float_margin(fam: CharacteristicFamily, beta: float, top: float,
                    key=lambda i: m[i])[:4]
     best_m, best_w = float(m[cands[0]]), float(w[cands[0]])
     # where the value set is (close to) a segment, m*(omega) is finite only near the frequencies at
-    # which 0 lies on the segment's line: the sign changes of cross(g_i, c); evaluate there too
+    # which 0 lies on the segment's line: the sign changes of cross(g_i, c).  Rounding makes the
+    # sign flicker where c and g_i are nearly parallel (near omega = 0, where both are real), so
+    # the sign changes are ranked by the scale that the offset along g_i alone would need there,
+    # and the most promising ones are refined
     vals = fam.evaluate(-beta + 1j * w)
     for i in range(vals["g"].shape[1]):
-        cross = (np.conj(vals["g"][:, i]) * vals["c"]).imag
-        for j in np.flatnonzero(np.sign(cross[:-1]) * np.sign(cross[1:]) < 0)[:64]:
+        g = vals["g"][:, i]
+        cross = (np.conj(g) * vals["c"]).imag
+        idx = np.flatnonzero(np.sign(cross[:-1]) * np.sign(cross[1:]) < 0)
+        if not idx.size:
+            continue
+        with np.errstate(divide="ignore", invalid="ignore"):
+            along = -(vals["c"] / g).real
+            need = np.where(along >= 0, along / fam.w_plus[i], -along / fam.w_minus[i])
+        need = np.nan_to_num(need, nan=np.inf)
+        rank = np.minimum(need[idx], need[idx + 1])
+        for j in idx[np.argsort(rank, kind="stable")[:64]]:
             def f(x: float, i: int = i) -> float:
                 v = fam.evaluate(np.array([complex(-beta, x)]))
                 return float((np.conj(v["g"][0, i]) * v["c"][0]).imag)
 
-            x = brentq(f, w[j], w[j + 1], xtol=1e-14 * max(1.0, w[j + 1]))
+            fa, fb = f(w[j]), f(w[j + 1])
+            if fa == 0.0 or fb == 0.0 or np.sign(fa) == np.sign(fb):
+                x = w[j] if abs(fa) <= abs(fb) else w[j + 1]  # no bracket in the single-point rounding
+            else:
+                x = brentq(f, w[j], w[j + 1], xtol=1e-14 * max(1.0, w[j + 1]))
             mx = float(margin_curve(fam, np.array([x]), beta, cap)[0])
             if mx < best_m:
                 best_m, best_w = mx, float(x)
@@ -210,8 +226,14 @@ def _witness(fam: CharacteristicFamily, beta: float, omega: float,
 
 
 def margin_bounds(fam: CharacteristicFamily, beta: float, *, rigorous: bool = True,
-                  slack: float = M_SLACK, abscissa: AbscissaFn = None) -> dict[str, Any]:
+                  slack: float = M_SLACK, abscissa: AbscissaFn = None,
+                  scale_limit: float = math.inf) -> dict[str, Any]:
     """Float estimate, certified lower bound and witness of ``m*`` on the line ``-beta``.
+
+    The lower bound is proved at ``estimate (1 - slack)``, backing off twice (10 and 100
+    times the slack).  When the bounds would then straddle 1, the verdict is refined
+    instead of left open: a scale of 1 (the box itself, or just above it) is proved when
+    the estimate is above 1, and a witness is pushed just short of scale 1 when it is below.
 
     Parameters
     ----------
@@ -224,47 +246,73 @@ def margin_bounds(fam: CharacteristicFamily, beta: float, *, rigorous: bool = Tr
         The lower bound tried first is ``estimate (1 - slack)``.
     abscissa : callable, optional
         ``params -> spectral abscissa`` used to confirm the witness.
+    scale_limit : float
+        The largest scale at which every member is a valid plant (e.g. ``k > 0``; see
+        :meth:`~quietloop.uncertainty.ParameterBox.scale_limit`): the margin is capped there,
+        and a witness past it is no witness.
 
     Returns
     -------
     dict
-        ``estimate, lower, upper, omega_c, omega_cut, intervals, witness, reason, method``.
+        ``estimate, lower, upper, omega_c, omega_cut, intervals, witness, reason, method,
+        capped, note``.
     """
     omega0 = family_cutoff(fam, 0.0, beta)
     count0 = zero_count(fam, beta, omega0)
-    method = "zero exclusion (exact)" if fam.affine else "mapping theorem (sufficient)"
-    out: dict[str, Any] = {"method": method, "intervals": 0, "reason": ""}
+    out: dict[str, Any] = {"method": fam.method, "intervals": 0, "reason": "", "capped": False,
+                           "note": ""}
     if not abs(count0) < 0.5:  # the reference member itself has a root right of the line
         params = dict(fam.reference)
         out.update(estimate=0.0, omega_c=float("nan"), omega_cut=omega0, lower=0.0, upper=0.0,
                    witness={"params": params, "root": None, "scale": 0.0,
                             "abscissa": abscissa(params) if abscissa else None})
         return out
+    cap = min(M_CAP, scale_limit)
     top_cap = math.sqrt(max(family_cutoff(fam, M_CAP, beta) ** 2 - beta**2, 1.0))
     est, w_c = float_margin(fam, beta, top_cap, M_CAP)
+    if est >= scale_limit * (1 - 1e-9):
+        est = scale_limit
+        out.update(capped=True, note=f"the box's geometry caps the scaling at m = {scale_limit:.6g} "
+                   "(the gain k reaches 0 there)")
     m_lo = est * (1 - slack) if est < M_CAP else M_CAP
     # without a proof the "lower bound" is the float estimate itself (it is not a bound)
     out.update(estimate=est, omega_c=w_c, omega_cut=family_cutoff(fam, m_lo, beta),
                lower=est if not rigorous else 0.0, upper=math.inf, witness=None)
     if rigorous:
-        proof = prove(fam, m_lo, beta)
-        total = proof["intervals"]
-        for attempt in range(2):  # back off twice, by 10 and 100 times the slack
-            if proof["ok"]:
+        total, proved, reason = 0, None, ""
+        # the estimate less the slack, backing off twice (10 and 100 times the slack); then, if
+        # that leaves the bounds straddling 1, the box itself (or just above it): a verdict
+        # needs m* >= 1 proved, and a margin a little above 1 needs a proof at 1, not below it
+        rounds = [[m_lo, est * (1 - slack * 10), est * (1 - slack * 100)],
+                  [1.0 + 0.5 * (est - 1.0), 1.0] if est > 1.0 else []]
+        for tries in rounds:
+            if proved is not None and (proved >= 1.0 or not tries):
                 break
-            m_lo = est * (1 - slack * 10 ** (attempt + 1))
-            proof = prove(fam, m_lo, beta)
-            total += proof["intervals"]
+            for m_try in tries:
+                if m_try <= 0 or (proved is not None and m_try <= proved):
+                    continue
+                proof = prove(fam, m_try, beta)
+                total += proof["intervals"]
+                if proof["ok"]:
+                    proved = m_try
+                    out["omega_cut"] = proof["omega_cut"]
+                    break
+                reason = reason or proof["reason"]
         out["intervals"] = total
-        if proof["ok"]:
-            out.update(lower=m_lo, omega_cut=proof["omega_cut"])
+        if proved is not None:
+            out["lower"] = proved
         else:
-            out.update(reason=proof["reason"])
-    if est < M_CAP:
-        wit = _witness(fam, beta, w_c, (1 + slack * 1e-3, 1 + slack * 1e-1, 1 + slack * 10))
-        if wit is not None:
+            out["reason"] = reason
+    if est < cap:
+        pushes = [1 + slack * 1e-3, 1 + slack * 1e-1, 1 + slack * 10]
+        if est < 1.0:  # a witness inside the box (scale < 1) decides "unstable": push short of 1
+            pushes = sorted({min(p, 1 + 0.5 * (1 / est - 1)) for p in pushes} | {1 + 0.5 * (1 / est - 1)})
+        wit = _witness(fam, beta, w_c, tuple(pushes))
+        if wit is not None and wit["scale"] < scale_limit:
             wit["abscissa"] = abscissa(wit["params"]) if abscissa else None
             out.update(upper=wit["scale"], witness=wit)
+    if out["capped"] and out["upper"] == math.inf:
+        out["upper"] = scale_limit
     return out
 
 

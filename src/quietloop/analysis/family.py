@@ -1,24 +1,31 @@
 """The uncertain characteristic function of a loop over a box, as value sets.
 
-Over a box of plant coefficients the characteristic function of
+Over a box of parameters ``p`` (plant coefficients, or physical parameters the
+coefficients are polynomials in) the characteristic function of
 :mod:`~quietloop.analysis.quasipoly` is
 
 .. math::  \\chi(\\lambda; p) = c(\\lambda) + \\sum_i \\delta_i g_i(\\lambda)
-           + v(\\lambda; \\delta_{k,r}),
+           + v(\\lambda; \\delta_{nl}),
 
 where ``c`` is the characteristic function at the reference point (the
-nominal plant, or the box centre), ``delta_i`` is the offset of the i-th
-coefficient from it and ``g_i`` its generator: ``lambda^i a`` for ``q_i``,
-``R b`` for ``k`` (when no ``r_i`` is uncertain) and ``k lambda^i b`` for
-``r_i`` (when ``k`` is fixed).  With ``k`` and some ``r_i`` uncertain together
-the dependence is bilinear; that part ``v`` is kept as the images of the
-vertices of the (k, r) sub-box, whose convex hull contains its value set
-(the mapping theorem), so the test is then sufficient only.
+nominal point, or the box centre), ``delta_i`` is the offset of the i-th
+parameter from it and ``g_i`` its generator, for every parameter that enters
+``chi`` affinely (e.g. ``lambda^i a`` for a coefficient ``q_i``; ``2 lambda^2 a + b``
+for a stiffness ``k_s`` with ``q2 = 2 k_s`` and ``k = k_s``).  The parameters that
+enter nonlinearly (in a product or a power: ``k`` and some ``r_i`` uncertain
+together, or any polynomial model) form ``v``, a polynomial in their offsets.
+With ``delta = m s`` (scale ``m``, ``s`` in the box of one-sided widths) ``v`` is
+written in the Bernstein basis of that box: its values are convex
+combinations of the *control points* ``v_I(m) = sum_k m^k V_{I,k}``, so its value
+set lies in their convex hull (for a multilinear ``v`` the control points are
+the images of the vertices: the mapping theorem).  The box of ``s`` may be split
+into pieces, each with its own control points, which tightens the hull; the
+test is then sufficient only, which :attr:`CharacteristicFamily.method` says.
 
-At a point ``lambda`` and scale ``m`` (offsets ``delta_i`` in
-``[-m w_i^-, m w_i^+]``) the value set is a zonotope (plus the hull), and 0
-lies outside it iff some direction ``n`` separates:
-``-n.c > h(n) = m sum_i max(w_i^+ n.g_i, -w_i^- n.g_i) + max_j n.v_j``.
+At a point ``lambda`` and scale ``m`` the value set is a zonotope (plus a hull
+per piece), and 0 lies outside it iff, for every piece, some direction ``n``
+separates:
+``-n.c > h(n) = m sum_i max(w_i^+ n.g_i, -w_i^- n.g_i) + max_I n.v_I(m)``.
 For the affine part the largest excluded scale has the closed form
 ``m*(lambda) = max_n (-n.c) / sum_i max(...)``, attained at an edge normal
 (perpendicular to some ``g_i``), or along a generator when all are parallel.
@@ -28,19 +35,23 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
+from fractions import Fraction
 from functools import cached_property
 
 import numpy as np
-from flint import acb, arb, fmpq_poly
+from flint import acb, arb, fmpq, fmpq_poly
 
 from ..control import OutputFeedback
 from ..errors import ParameterError, invalid
-from ..plant import ParameterBox
+from ..expressions import bernstein_monomial, polynomial_degrees, polynomial_shift
+from ..uncertainty import ParameterBox
 from .quasipoly import QuasiPolynomial, check_law, controller_polynomials, exact
 
-__all__ = ["CharacteristicFamily", "characteristic_family"]
+__all__ = ["CharacteristicFamily", "characteristic_family", "ideal_family"]
 
 SCALINGS = ("nominal", "center")
+#: largest number of pieces the nonlinear part's box is split into
+MAX_PIECES = 256
 
 
 @dataclass(frozen=True)
@@ -57,14 +68,18 @@ class CharacteristicFamily:
         Their parameter names.
     w_minus, w_plus : ndarray
         One-sided widths of the affine parameters about the reference.
-    bilinear : tuple of (QuasiPolynomial, QuasiPolynomial)
-        ``(u_j, w_j)`` per vertex of the (k, r) sub-box: its image at scale
-        ``m`` is ``m u_j + m^2 w_j``.  Empty when the family is affine.
-    bilinear_names : tuple of str
+    nonlinear : tuple of tuple of tuple of QuasiPolynomial
+        ``nonlinear[j][I][k - 1] = V_{I,k}`` of piece ``j``: control point ``I`` at scale
+        ``m`` is ``sum_k m^k V_{I,k}``.  Empty when the family is affine.
+    nonlinear_names : tuple of str
+        The parameters of the nonlinear part.
     reference : dict of str to float
         The point that scale 0 stands for.
     order : int
         ``N``, degree of the principal term ``lambda^N`` (coefficient 1).
+    multilinear : bool
+        Whether the nonlinear part has degree <= 1 in each parameter (its control
+        points are the vertex images).
     """
 
     nominal: QuasiPolynomial
@@ -72,28 +87,44 @@ class CharacteristicFamily:
     names: tuple[str, ...]
     w_minus: np.ndarray
     w_plus: np.ndarray
-    bilinear: tuple[tuple[QuasiPolynomial, QuasiPolynomial], ...]
-    bilinear_names: tuple[str, ...]
+    nonlinear: tuple[tuple[tuple[QuasiPolynomial, ...], ...], ...]
+    nonlinear_names: tuple[str, ...]
     reference: dict[str, float]
     order: int
+    multilinear: bool = True
 
     @property
     def affine(self) -> bool:
         """True when the value set is a zonotope (closed-form margins, exact test)."""
-        return not self.bilinear
+        return not self.nonlinear
+
+    @property
+    def method(self) -> str:
+        """Which test the value sets support: exact for an affine family, sufficient otherwise."""
+        if self.affine:
+            return "zero exclusion (exact)"
+        kind = "mapping theorem" if self.multilinear else "Bernstein enclosure"
+        pieces = f", {len(self.nonlinear)} pieces" if len(self.nonlinear) > 1 else ""
+        return f"{kind} (sufficient{pieces})"
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        """``(pieces, control points per piece, powers of m)`` of the nonlinear part."""
+        if not self.nonlinear:
+            return (0, 0, 0)
+        return (len(self.nonlinear), len(self.nonlinear[0]), len(self.nonlinear[0][0]))
 
     @cached_property
     def delays(self) -> np.ndarray:
         """All delays that occur, increasing (0 first)."""
-        ts = set(self.nominal.delays)
-        for g in self.generators:
-            ts |= set(g.delays)
-        for u, w in self.bilinear:
-            ts |= set(u.delays) | set(w.delays)
+        ts = set()
+        for q in self._all():
+            ts |= set(q.delays)
         return np.array(sorted(ts | {0.0}))
 
     def _all(self) -> list[QuasiPolynomial]:
-        return [self.nominal, *self.generators, *(q for pair in self.bilinear for q in pair)]
+        return [self.nominal, *self.generators,
+                *(q for piece in self.nonlinear for point in piece for q in point)]
 
     # ------------------------------------------------------------- floats
     @cached_property
@@ -106,7 +137,7 @@ class CharacteristicFamily:
     def coefficients(self) -> tuple[np.ndarray, np.ndarray]:
         """``(delays, P)``: float coefficients, ``P`` of shape (rows, delays, N + 1).
 
-        Rows: nominal, generators, then ``u_j, w_j`` pairs.
+        Rows: nominal, generators, then the nonlinear part (piece, control point, power).
         """
         return self._float_coefficients
 
@@ -133,11 +164,35 @@ class CharacteristicFamily:
         return v[:, 0] + v[:, 1:1 + p] @ np.asarray(offsets, dtype=float)
 
     def evaluate(self, s: np.ndarray) -> dict[str, np.ndarray]:
-        """Float values at complex points ``s`` (1-D): keys ``c``, ``g`` (len, p), ``u``, ``w``."""
+        """Float values at complex points ``s`` (1-D).
+
+        Returns
+        -------
+        dict
+            ``c`` (len,), ``g`` (len, p) and ``v`` (len, pieces, points, powers) for the
+            nonlinear part (see :meth:`hull`).
+        """
         vals = self.rows(s)
         p = len(self.generators)
-        return {"c": vals[:, 0], "g": vals[:, 1:1 + p], "u": vals[:, 1 + p::2],
-                "w": vals[:, 2 + p::2]}
+        return {"c": vals[:, 0], "g": vals[:, 1:1 + p],
+                "v": vals[:, 1 + p:].reshape(len(vals), *self.shape)}
+
+    @staticmethod
+    def hull(v: np.ndarray, m: np.ndarray | float) -> np.ndarray:
+        """Control points at scale ``m``: ``sum_k m^k v[..., k - 1]``, shape (len, pieces, points).
+
+        Parameters
+        ----------
+        v : ndarray
+            The ``"v"`` entry of :meth:`evaluate`.
+        m : float or ndarray
+            One scale, or one per evaluation point.
+        """
+        m = np.asarray(m, dtype=float).reshape(-1, *([1] * (v.ndim - 2)))
+        out = np.zeros(v.shape[:-1], dtype=complex)
+        for k in range(1, v.shape[-1] + 1):
+            out = out + (m**k) * v[..., k - 1]
+        return out
 
     # -------------------------------------------------------------- balls
     def arb_coefficients(self) -> tuple[list[float], list[list[list[arb]]]]:
@@ -158,13 +213,15 @@ class CharacteristicFamily:
         """Upper bounds ``C_i`` (i < N) with ``|chi - lambda^N| <= sum_i C_i |lambda|^i``.
 
         Valid for every member at scale <= ``m`` and every ``Re lambda >= -beta``
-        (there ``|e^{-lambda tau}| <= e^{beta tau}``).  Returned as arb upper
-        bounds converted to floats rounded up.
+        (there ``|e^{-lambda tau}| <= e^{beta tau}``): the nonlinear part's
+        coefficients are convex combinations of its control points'.  Returned as arb
+        upper bounds.
         """
         tau, rows = self.arb_coefficients()
         N = self.order
         p = len(self.generators)
         wmax = [arb(max(a, b)) for a, b in zip(self.w_minus, self.w_plus, strict=True)]
+        pieces, points, D = self.shape
         out = []
         mm = arb(m)
         for i in range(N):
@@ -175,10 +232,12 @@ class CharacteristicFamily:
                 for j in range(p):
                     c += mm * wmax[j] * _coef(rows[1 + j][k], i).abs_upper()
                 vmax = arb(0)
-                for j in range(len(self.bilinear)):
-                    u = _coef(rows[1 + p + 2 * j][k], i).abs_upper()
-                    w = _coef(rows[2 + p + 2 * j][k], i).abs_upper()
-                    vmax = _max_upper(vmax, mm * u + mm * mm * w)
+                for point in range(pieces * points):
+                    first = 1 + p + point * D
+                    y = arb(0)
+                    for power in range(D, 0, -1):
+                        y = (y + _coef(rows[first + power - 1][k], i).abs_upper()) * mm
+                    vmax = _max_upper(vmax, y)
                 total += (c + vmax) * e
             out.append(total)
         return out
@@ -199,18 +258,63 @@ def _check_scaling(scaling: str) -> str:
     return scaling
 
 
-def characteristic_family(box: ParameterBox, law: OutputFeedback,
-                          scaling: str = "nominal") -> CharacteristicFamily:
+def _fmpq(x: Fraction) -> fmpq:
+    return fmpq(x.numerator, x.denominator)
+
+
+def _lam(i: int, c: Fraction) -> fmpq_poly:
+    """``c lambda^i`` as an exact polynomial."""
+    return fmpq_poly([0] * i + [_fmpq(c)])
+
+
+def _control_points(terms: dict[tuple[int, ...], QuasiPolynomial], lower: list[Fraction],
+                    upper: list[Fraction], splits: int
+                    ) -> tuple[tuple[tuple[QuasiPolynomial, ...], ...], ...]:
+    """Bernstein control points of ``sum_a s^a G_a`` (``|a| >= 1``) per piece of the s-box.
+
+    Each point is ``(V_1, ..., V_D)``: its value at scale ``m`` is ``sum_k m^k V_k``
+    (the term ``s^a`` of total degree ``|a|`` scales as ``m^|a|``).
+    """
+    q = len(lower)
+    deg = polynomial_degrees(dict.fromkeys(terms, Fraction(1)), q)
+    D = max(sum(a) for a in terms)
+    pieces = []
+    cuts = [[lower[i] + (upper[i] - lower[i]) * Fraction(j, splits) for j in range(splits + 1)]
+            for i in range(q)]
+    for cell in itertools.product(range(splits), repeat=q):
+        lo = [cuts[i][cell[i]] for i in range(q)]
+        hi = [cuts[i][cell[i] + 1] for i in range(q)]
+        points = []
+        for index in itertools.product(*(range(d + 1) for d in deg)):
+            by_power: list[QuasiPolynomial] = [QuasiPolynomial.from_terms({}) for _ in range(D)]
+            for a, G in terms.items():
+                beta = Fraction(1)
+                for i in range(q):
+                    beta *= bernstein_monomial(a[i], index[i], deg[i], lo[i], hi[i])
+                if beta:
+                    by_power[sum(a) - 1] = by_power[sum(a) - 1] + G.scaled(_fmpq(beta))
+            points.append(tuple(by_power))
+        pieces.append(tuple(points))
+    return tuple(pieces)
+
+
+def characteristic_family(box: ParameterBox, law: OutputFeedback, scaling: str = "nominal",
+                          splits: int = 1) -> CharacteristicFamily:
     """The family ``chi(lambda; p)`` of the closed loop over ``box``.
 
     Parameters
     ----------
     box : ParameterBox
-        The uncertain coefficients; its plant is the nominal point.
+        The uncertain parameters (coefficients, or physical parameters whose
+        coefficients are polynomials); its nominal point is the plant's.
     law : OutputFeedback
         The controller (any estimator).
     scaling : {"nominal", "center"}
         The point the scale ``m`` is taken about.
+    splits : int
+        Pieces per nonlinear parameter the Bernstein enclosure is formed on
+        (``splits ** q`` pieces for ``q`` nonlinear parameters; ignored for an
+        affine family).
 
     Returns
     -------
@@ -219,76 +323,122 @@ def characteristic_family(box: ParameterBox, law: OutputFeedback,
     Raises
     ------
     ParameterError
-        For an empty box, a nominal point outside the box, or a bad scaling.
+        For an empty box, a nominal point outside the box, a bad scaling, a
+        coefficient that is not a polynomial in the parameters, or too many pieces.
     DelayStructureError
         If the controller's delays feed its states (see
         :func:`~quietloop.analysis.quasipoly.controller_polynomials`).
     """
     check_law(law)
+    a, N = controller_polynomials(law)
+    return _family(box, a, N.scaled(-1), scaling, splits)  # b = -N
+
+
+def ideal_family(box: ParameterBox, law: OutputFeedback, scaling: str = "nominal",
+                 splits: int = 1) -> CharacteristicFamily:
+    """The family of the *ideal* loop ``F = Q + alpha k R D`` (exact derivatives, no delays).
+
+    The same value-set machinery as :func:`characteristic_family`, with ``a = 1`` and
+    ``b = alpha D``: a polynomial family, certified by zero exclusion for any box.
+
+    Parameters
+    ----------
+    box : ParameterBox
+    law : OutputFeedback
+        Supplies ``alpha`` and ``d``.
+    scaling : {"nominal", "center"}
+    splits : int
+        As in :func:`characteristic_family`.
+
+    Returns
+    -------
+    CharacteristicFamily
+    """
+    check_law(law)
+    D = fmpq_poly([exact(c) for c in law.d]) * exact(law.alpha)
+    return _family(box, fmpq_poly([1]), QuasiPolynomial.from_terms({0.0: D}), scaling, splits)
+
+
+def _family(box: ParameterBox, a: fmpq_poly, B: QuasiPolynomial, scaling: str,
+            splits: int) -> CharacteristicFamily:
+    """``chi = Q a + k R B`` over the box (see :func:`characteristic_family`)."""
     if not isinstance(box, ParameterBox):
         raise ParameterError(invalid("box", type(box).__name__, "is not a ParameterBox",
                                      "pass ParameterBox(plant, {name: (lo, hi)})"))
     scaling = _check_scaling(scaling)
     if box.dimension == 0:
-        raise ParameterError(invalid("box", dict(box.intervals), "is empty: no coefficient is "
+        raise ParameterError(invalid("box", dict(box.intervals), "is empty: no parameter is "
                                      "uncertain", "give at least one interval, e.g. {'q0': (-1, 1)}"))
-    plant = box.plant
-    coeffs = plant.coefficients
-    nominal = np.array([coeffs[name] for name in box.names])
+    nominal = box.nominal_point
     if not box.contains(nominal, tol=1e-12 * (1 + float(np.max(np.abs(nominal))))):
-        outside = {nm: coeffs[nm] for nm, lo, hi in zip(box.names, box.lower, box.upper,
-                                                         strict=True)
-                   if not lo <= coeffs[nm] <= hi}
+        outside = {nm: float(v) for nm, v, lo, hi in zip(box.names, nominal, box.lower, box.upper,
+                                                           strict=True) if not lo <= v <= hi}
         raise ParameterError(invalid("box", dict(box.intervals), f"does not contain the nominal "
-                                     f"plant (outside: {outside})", "widen the box or move the "
-                                     "nominal plant inside it"))
-    ref = nominal if scaling == "nominal" else 0.5 * (box.lower + box.upper)
-    ref_point = dict(zip(box.names, ref.tolist(), strict=True))
-    ref_plant = box.plant_at(ref)
-    a, N = controller_polynomials(law)
-    B = N.scaled(-1)  # b = -N
-    Q = fmpq_poly([exact(c) for c in ref_plant.Q[::-1]])
-    R = fmpq_poly([exact(c) for c in ref_plant.R[::-1]])
-    k = exact(ref_plant.k)
-    nominal_qp = QuasiPolynomial.from_terms({0.0: Q * a}) + B.times(R * k)
-    order = plant.n + (a.degree())
+                                     f"point (outside: {outside})", "widen the box or move the "
+                                     "nominal point inside it"))
+    polys = box.coefficient_polynomials()
+    kR = box.gain_times_r()
+    if kR is None or any(v is None for v in polys.values()):
+        bad = [nm for nm, v in polys.items() if v is None]
+        raise ParameterError(invalid(
+            "box", {nm: box.plant_model.coefficients()[nm].text for nm in bad}, "makes plant "
+            "coefficients non-polynomial in the parameters (a division by a parameter), which the "
+            "certificate cannot enclose", "write the coefficients as polynomials in the parameters, "
+            "e.g. introduce a parameter for a reciprocal (inv_m for 1/m)"))
+    ref = box.reference(scaling)
     names = list(box.names)
-    kr = [nm for nm in names if nm == "k" or nm.startswith("r")]
-    bilinear_set = kr if ("k" in kr and len(kr) > 1) else []
+    dim = len(names)
+    origin = [Fraction(float(x)) for x in ref]
+    n = box.plant.n
+    # Q(lambda; delta) and k R(lambda; delta), coefficient by coefficient, shifted to the reference
+    q_polys = [polynomial_shift(polys[f"q{i}"], origin) for i in range(n)]
+    q_polys.append({(0,) * dim: Fraction(1)})
+    kr_polys = [polynomial_shift(p, origin) for p in kR]
+    monomials = sorted({mono for p in (*q_polys, *kr_polys) for mono in p})
+    terms: dict[tuple[int, ...], QuasiPolynomial] = {}
+    for mono in monomials:
+        qa = fmpq_poly([])
+        for i, p in enumerate(q_polys):
+            if mono in p:
+                qa += _lam(i, p[mono])
+        rb = fmpq_poly([])
+        for i, p in enumerate(kr_polys):
+            if mono in p:
+                rb += _lam(i, p[mono])
+        terms[mono] = QuasiPolynomial.from_terms({0.0: qa * a}) + B.times(rb)
+    zero = (0,) * dim
+    nominal_qp = terms.pop(zero, QuasiPolynomial.from_terms({}))
+    nonlinear_idx = sorted({i for mono in terms if sum(mono) >= 2 for i in range(dim) if mono[i]})
+    order = n + a.degree()
     gens, gnames, wm, wp = [], [], [], []
-    for nm, lo, hi, r0 in zip(names, box.lower, box.upper, ref, strict=True):
-        if nm in bilinear_set:
+    for i, (nm, lo, hi, r0) in enumerate(zip(names, box.lower, box.upper, ref, strict=True)):
+        if i in nonlinear_idx:
             continue
-        i = int(nm[1:]) if nm != "k" else -1
-        if nm.startswith("q"):
-            g = QuasiPolynomial.from_terms({0.0: a * fmpq_poly([0] * i + [1])})
-        elif nm == "k":
-            g = B.times(R)
-        else:
-            g = B.times(fmpq_poly([0] * i + [1]) * k)
-        gens.append(g)
+        unit = tuple(int(j == i) for j in range(dim))
+        gens.append(terms.get(unit, QuasiPolynomial.from_terms({})))
         gnames.append(nm)
         wm.append(r0 - lo)
         wp.append(hi - r0)
-    pairs = []
-    if bilinear_set:
-        idx = [names.index(nm) for nm in bilinear_set]
-        lo = [box.lower[i] - ref[i] for i in idx]
-        hi = [box.upper[i] - ref[i] for i in idx]
-        for corner in itertools.product(*zip(lo, hi, strict=True)):
-            dk = exact(corner[bilinear_set.index("k")])
-            dR = fmpq_poly([])
-            for nm, d in zip(bilinear_set, corner, strict=True):
-                if nm != "k":
-                    dR += fmpq_poly([0] * int(nm[1:]) + [exact(d)])
-            u = B.times(R * dk + dR * k)
-            w = B.times(dR * dk)
-            pairs.append((u, w))
+    pieces: tuple = ()
+    multilinear = True
+    if nonlinear_idx:
+        if not isinstance(splits, int) or splits < 1 or splits ** len(nonlinear_idx) > MAX_PIECES:
+            raise ParameterError(invalid("splits", splits, f"must be an integer >= 1 with at most "
+                                         f"{MAX_PIECES} pieces for {len(nonlinear_idx)} nonlinear "
+                                         "parameter(s)", "use a smaller number of splits"))
+        sub = {tuple(mono[i] for i in nonlinear_idx): G for mono, G in terms.items()
+               if any(mono[i] for i in nonlinear_idx)}
+        lower = [-Fraction(float(ref[i] - box.lower[i])) for i in nonlinear_idx]
+        upper = [Fraction(float(box.upper[i] - ref[i])) for i in nonlinear_idx]
+        pieces = _control_points(sub, lower, upper, splits)
+        multilinear = all(d <= 1 for d in polynomial_degrees(dict.fromkeys(sub, Fraction(1)),
+                                                             len(nonlinear_idx)))
+    ref_point = dict(zip(names, ref.tolist(), strict=True))
     return CharacteristicFamily(
         nominal=nominal_qp, generators=tuple(gens), names=tuple(gnames),
         w_minus=np.array(wm, dtype=float), w_plus=np.array(wp, dtype=float),
-        bilinear=tuple(pairs), bilinear_names=tuple(bilinear_set), reference=ref_point,
-        order=order,
+        nonlinear=pieces, nonlinear_names=tuple(names[i] for i in nonlinear_idx),
+        reference=ref_point, order=order, multilinear=multilinear,
     )
 
 
@@ -409,4 +559,4 @@ def quasi_polynomial_family(nominal: dict, parameters: dict) -> CharacteristicFa
         ref[str(name)] = p0
     return CharacteristicFamily(
         nominal=c, generators=tuple(gens), names=tuple(names), w_minus=np.array(wm),
-        w_plus=np.array(wp), bilinear=(), bilinear_names=(), reference=ref, order=N)
+        w_plus=np.array(wp), nonlinear=(), nonlinear_names=(), reference=ref, order=N)

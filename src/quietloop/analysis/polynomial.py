@@ -45,7 +45,7 @@ import numpy as np
 
 from ..control import OutputFeedback
 from ..errors import ParameterError, ShapeError, invalid
-from ..plant import ParameterBox
+from ..uncertainty import ParameterBox
 
 __all__ = ["IdealLoopResult", "ideal_loop_robustness", "kharitonov_polynomials", "routh_hurwitz"]
 
@@ -466,6 +466,44 @@ def _kharitonov(box: ParameterBox, law: OutputFeedback) -> IdealLoopResult:
     return IdealLoopResult(not failing, "kharitonov", details, witness)
 
 
+def _physical(box: ParameterBox, law: OutputFeedback) -> IdealLoopResult:
+    """A box of physical parameters: zero exclusion on the polynomial family of ``F``.
+
+    The coefficients are polynomials in the parameters, so the certificate's value-set test
+    (:func:`~quietloop.analysis.family.ideal_family`) decides: exact when ``F`` is affine in
+    them, sufficient otherwise (``details["method"]``).
+    """
+    from .certificate import certify_family
+    from .family import ideal_family
+
+    def abscissa(params: dict[str, float]) -> float:
+        try:
+            roots = np.roots(_f_descending_plant(box.plant_at(params), law))
+        except ParameterError:
+            return float("nan")
+        return float(np.max(roots.real))
+
+    cert = certify_family(ideal_family(box, law), 0.0, decay_rate=False, abscissa=abscissa,
+                          scale_limit=box.scale_limit())
+    details = {"dependence": "affine" if cert.family.affine else "polynomial",
+               "method": cert.method, "conclusive": cert.verdict != "inconclusive",
+               "margin": list(cert.margin), "critical_omega": cert.critical_omega,
+               "reason": cert.reason, "notes": list(cert.notes)}
+    witness = None
+    if cert.verdict == "unstable" and cert.witness is not None:
+        witness = {nm: float(v) for nm, v in cert.witness["params"].items()}
+    return IdealLoopResult(cert.verdict == "robustly stable", "zero-exclusion", details, witness)
+
+
+def _f_descending_plant(plant: Any, law: OutputFeedback) -> np.ndarray:
+    """Descending coefficients of ``F = Q + alpha k R D`` for one plant."""
+    f = np.asarray(plant.Q, dtype=float)[::-1].copy()
+    rd = law.alpha * plant.k * np.convolve(np.asarray(plant.R, dtype=float)[::-1],
+                                           np.asarray(law.d, dtype=float))
+    f[:rd.size] += rd
+    return f[::-1]
+
+
 def ideal_loop_robustness(box: ParameterBox, law: OutputFeedback) -> IdealLoopResult:
     """Whether ``F(λ) = Q(λ) + α k R(λ) D(λ)`` is Hurwitz for every point of the box.
 
@@ -483,7 +521,8 @@ def ideal_loop_robustness(box: ParameterBox, law: OutputFeedback) -> IdealLoopRe
         ``method="kharitonov"`` when only ``q_i`` vary (exact), otherwise
         ``"zero-exclusion"`` (exact for affine dependence; for ``k`` together
         with ``r_i`` a subdivision of the ``k`` interval, reported in
-        ``details["pieces"]``).
+        ``details["pieces"]``; for a box of physical parameters the certificate's
+        value-set test on ``F``, ``details["method"]`` saying exact or sufficient).
 
     Raises
     ------
@@ -510,6 +549,8 @@ def ideal_loop_robustness(box: ParameterBox, law: OutputFeedback) -> IdealLoopRe
                                      f"relative degree is {box.plant.gamma}, so F is not monic of "
                                      f"degree n = {box.plant.n}", f"give {box.plant.gamma} gains d_i"))
     varying = [name for name, (a, b) in box.intervals.items() if b > a]
+    if box.is_physical and varying:
+        return _physical(box, law)
     if not varying:
         raise ParameterError(invalid("box", dict(box.intervals), "has no width at all: it is a single "
                                      "point, not a box", "check the single polynomial with "

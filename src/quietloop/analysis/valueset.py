@@ -31,13 +31,22 @@ __all__ = ["LineCertificate", "certify_line", "margin_curve", "support_candidate
 
 
 def support_candidates(c: np.ndarray, g: np.ndarray, extra: np.ndarray | None = None) -> np.ndarray:
-    """Unit directions to try, shape (len(c), K): edge normals, generator directions, -c, 1, j."""
+    """Unit directions to try, shape (len(c), K), with their negatives.
+
+    The normals of every edge of the value set are among them, so that the test "some
+    direction separates" is exact: the zonotope's edges are normal to its generators ``g``,
+    and the edges of the hull of the control points ``extra`` are normal to differences of
+    two of them (the value set is their Minkowski sum, whose edges are the parts' edges).
+    Also tried: the generators and points themselves, ``-c``, 1 and j.
+    """
     cols = [np.ones_like(c), 1j * np.ones_like(c), -c]
     for i in range(g.shape[1]):
         cols += [1j * g[:, i], g[:, i]]
     if extra is not None:
         for i in range(extra.shape[1]):
             cols += [1j * extra[:, i], extra[:, i]]
+        for i, j in itertools.combinations(range(extra.shape[1]), 2):
+            cols.append(1j * (extra[:, i] - extra[:, j]))
     n = np.stack(cols, axis=1)
     mag = np.abs(n)
     n = np.where(mag > 0, n / np.where(mag > 0, mag, 1), 1.0)
@@ -67,17 +76,30 @@ def _affine_margin(vals: dict, fam: CharacteristicFamily) -> tuple[np.ndarray, n
     return m, n[np.arange(len(c)), best]
 
 
+def _pieces(vals: dict, fam: CharacteristicFamily, m: np.ndarray | float) -> list[np.ndarray]:
+    """The nonlinear part's control points at scale ``m``, one (len, points) array per piece.
+
+    An affine family has one piece with no points.
+    """
+    if fam.affine:
+        return [np.zeros((len(vals["c"]), 0), dtype=complex)]
+    hull = fam.hull(vals["v"], m)
+    return [hull[:, j, :] for j in range(hull.shape[1])]
+
+
 def _excluded(vals: dict, fam: CharacteristicFamily, m: np.ndarray) -> np.ndarray:
-    """Float test at per-point scale ``m``: some candidate direction separates."""
-    c, g, u, w = vals["c"], vals["g"], vals["u"], vals["w"]
-    v = m[:, None] * u + (m**2)[:, None] * w
-    n = support_candidates(c, g, v)
-    num = -_proj(n, c[:, None])
-    pr = _proj(n[:, :, None], g[:, None, :])
-    h = m[:, None] * np.maximum(fam.w_plus * pr, -fam.w_minus * pr).sum(axis=2)
-    if v.shape[1]:
-        h = h + np.max(_proj(n[:, :, None], v[:, None, :]), axis=2)
-    return np.any(num > h, axis=1)
+    """Float test at per-point scale ``m``: for every piece some candidate direction separates."""
+    c, g = vals["c"], vals["g"]
+    out = np.ones(len(c), dtype=bool)
+    for v in _pieces(vals, fam, m):
+        n = support_candidates(c, g, v)
+        num = -_proj(n, c[:, None])
+        pr = _proj(n[:, :, None], g[:, None, :])
+        h = m[:, None] * np.maximum(fam.w_plus * pr, -fam.w_minus * pr).sum(axis=2)
+        if v.shape[1]:
+            h = h + np.max(_proj(n[:, :, None], v[:, None, :]), axis=2)
+        out &= np.any(num > h, axis=1)
+    return out
 
 
 def margin_curve(fam: CharacteristicFamily, omega: np.ndarray, beta: float = 0.0,
@@ -115,19 +137,21 @@ def margin_curve(fam: CharacteristicFamily, omega: np.ndarray, beta: float = 0.0
     return np.where(ok0, out, 0.0)
 
 
-def best_direction(fam: CharacteristicFamily, s: complex, m: float) -> complex:
-    """The candidate direction with the most slack at one point (float)."""
+def best_direction(fam: CharacteristicFamily, s: complex, m: float) -> list[complex]:
+    """Per piece, the candidate direction with the most slack at one point (float)."""
     vals = fam.evaluate(np.array([s]))
-    c, g, u, w = vals["c"], vals["g"], vals["u"], vals["w"]
-    v = m * u + m * m * w
-    n = support_candidates(c, g, v)[0]
-    num = -_proj(n, c[0])
-    pr = _proj(n[:, None], g[0][None, :])
-    h = m * np.maximum(fam.w_plus * pr, -fam.w_minus * pr).sum(axis=1)
-    if v.shape[1]:
-        h = h + np.max(_proj(n[:, None], v[0][None, :]), axis=1)
-    scale = np.abs(c[0]) + m * np.sum(np.abs(g[0]) * np.maximum(fam.w_plus, fam.w_minus)) + 1e-300
-    return complex(n[np.argmax((num - h) / scale)])
+    c, g = vals["c"], vals["g"]
+    out = []
+    for v in _pieces(vals, fam, m):
+        n = support_candidates(c, g, v)[0]
+        num = -_proj(n, c[0])
+        pr = _proj(n[:, None], g[0][None, :])
+        h = m * np.maximum(fam.w_plus * pr, -fam.w_minus * pr).sum(axis=1)
+        if v.shape[1]:
+            h = h + np.max(_proj(n[:, None], v[0][None, :]), axis=1)
+        scale = np.abs(c[0]) + m * np.sum(np.abs(g[0]) * np.maximum(fam.w_plus, fam.w_minus)) + 1e-300
+        out.append(complex(n[np.argmax((num - h) / scale)]))
+    return out
 
 
 @dataclass(frozen=True)
@@ -162,36 +186,46 @@ def _ball_interval(lo: float, hi: float) -> arb:
 
 
 def _lower_separation(fam: CharacteristicFamily, tau: list[float], rows: list, beta: float,
-                      lo: float, hi: float, n: complex, m: float) -> arb:
-    """Rigorous lower bound of ``-n.c - h(n, m)`` over ``omega in [lo, hi]``."""
+                      lo: float, hi: float, directions: list[complex], m: float) -> arb:
+    """Rigorous lower bound of ``min over pieces of -n_j.c - h_j(n_j, m)`` over ``omega in [lo, hi]``."""
     mid = 0.5 * (lo + hi)
     half = arb(0, 0.5 * (hi - lo) * (1 + 1e-15))
     s_mid = acb(arb(-beta), arb(mid))
     s_box = acb(arb(-beta), _ball_interval(lo, hi))
     at_mid = ball_values(rows, tau, s_mid)
     slope = ball_values(rows, tau, s_box, derivative=True)
-    nr, ni = arb(n.real), arb(n.imag)
-
-    def dot(z: acb) -> arb:
-        return nr * z.real + ni * z.imag
-
-    # d/d omega = j d/d lambda: the mean-value enclosure of n.f over the interval
-    vals = [dot(f) + dot(acb(0, 1) * d) * half for f, d in zip(at_mid, slope, strict=True)]
     p = len(fam.generators)
+    _, points, D = fam.shape
     mm = arb(m)
-    total = -vals[0]
-    for i in range(p):
-        x = vals[1 + i]
-        t1, t2 = arb(fam.w_plus[i]) * x, -arb(fam.w_minus[i]) * x
-        total -= mm * (t1 if t1.upper() >= t2.upper() else t2)
-    worst = None
-    for j in range(len(fam.bilinear)):
-        y = mm * vals[1 + p + 2 * j] + mm * mm * vals[2 + p + 2 * j]
-        if worst is None or y.upper() > worst.upper():
-            worst = y
-    if worst is not None:
-        total -= worst
-    return total
+    worst_total = None
+    for j, n in enumerate(directions):
+        nr, ni = arb(n.real), arb(n.imag)
+
+        def dot(z: acb, nr: arb = nr, ni: arb = ni) -> arb:
+            return nr * z.real + ni * z.imag
+
+        # d/d omega = j d/d lambda: the mean-value enclosure of n.f over the interval
+        def val(r: int, dot=dot) -> arb:
+            return dot(at_mid[r]) + dot(acb(0, 1) * slope[r]) * half
+
+        total = -val(0)
+        for i in range(p):
+            x = val(1 + i)
+            t1, t2 = arb(fam.w_plus[i]) * x, -arb(fam.w_minus[i]) * x
+            total -= mm * (t1 if t1.upper() >= t2.upper() else t2)
+        worst = None
+        for point in range(points):
+            first = 1 + p + (j * points + point) * D
+            y = mm * val(first)
+            for k in range(2, D + 1):
+                y += mm**k * val(first + k - 1)
+            if worst is None or y.upper() > worst.upper():
+                worst = y
+        if worst is not None:
+            total -= worst
+        if worst_total is None or total.lower() < worst_total.lower():
+            worst_total = total
+    return worst_total
 
 
 def certify_line(fam: CharacteristicFamily, m: float, beta: float, omega_top: float, *,

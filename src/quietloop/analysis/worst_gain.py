@@ -19,18 +19,26 @@ Over a box of Q's coefficients, ``Q(j omega)`` fills an axis-aligned rectangle
 (even coefficients move the real part, odd ones the imaginary part).  A
 Moebius map is analytic where ``chi != 0``, so ``|H|`` is largest on the
 rectangle's boundary (maximum modulus), and on each edge ``|H|^2`` is a ratio
-of two quadratics in the edge parameter, maximised in closed form.  So the
-worst case per frequency is exact (up to float rounding), unlike bounds of the
-``wcgain`` kind; over a band it is found on a dense grid refined by bounded
-Brent at the largest local maxima.  It assumes the family is stable at every
-point (certify first): where ``chi`` vanishes on the rectangle the gain is
-unbounded and is reported as ``inf``.
+of two quadratics in the edge parameter, maximised in closed form.
+
+With ``k`` (or ``R``) uncertain too, or a box of physical parameters that
+``Q(j omega)`` and ``k R(j omega)`` depend on affinely, ``H = n/d`` with ``n`` and
+``d`` affine in the parameters, and the maximum over the box is still attained
+on one of its edges (at an interior critical point of ``|H|`` some direction
+leaves ``H`` constant, see :func:`_worst_affine`), where the same closed form
+applies.  So the worst case per frequency is exact (up to float rounding),
+unlike bounds of the ``wcgain`` kind; over a band it is found on a dense grid
+refined by bounded Brent at the largest local maxima.  It assumes the family is
+stable at every point (certify first): where ``chi`` vanishes on the box the
+gain is unbounded and is reported as ``inf``.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
+from fractions import Fraction
 from typing import Any
 
 import numpy as np
@@ -39,7 +47,8 @@ from scipy.optimize import minimize_scalar
 from ..control import OutputFeedback
 from ..errors import ParameterError, invalid
 from ..estimators import estimate_names
-from ..plant import ParameterBox
+from ..expressions import polynomial_shift
+from ..uncertainty import ParameterBox
 from .frequency import check_band
 from .quasipoly import check_law, controller_polynomials, controller_system
 
@@ -72,17 +81,13 @@ def _parse_output(output: str, gamma: int) -> tuple[str, int]:
 
 def _pieces(box: ParameterBox, law: OutputFeedback, output: str, input: str,
             omega: np.ndarray) -> _Pieces:
+    """The rectangle form (a box of Q's coefficients only)."""
     check_law(law)
     if input not in ("w", "f"):
         raise ParameterError(invalid("input", input, "is not an input of the loop",
                                      "use 'w' (noise) or 'f' (disturbance)"))
     plant = box.plant
     kind, i = _parse_output(output, plant.gamma)
-    other = [nm for nm in box.names if not nm.startswith("q")]
-    if other:
-        raise ParameterError(invalid("box", dict(box.intervals), f"makes {other} uncertain: the "
-                                     "worst-case gain is exact only for uncertain Q "
-                                     "coefficients", "fix k and R at their nominal values"))
     s = 1j * omega
     a, N = controller_polynomials(law)
     av = np.polyval([float(c) for c in a.coeffs()][::-1], s)
@@ -116,6 +121,128 @@ def _pieces(box: ParameterBox, law: OutputFeedback, output: str, input: str,
     else:
         A, B = (zero, Nv) if input == "w" else (Nv, zero)
     return _Pieces(omega, Qref, re_lo, re_hi, im_lo, im_hi, A, B, -kR * Nv, av)
+
+
+def _rectangle_box(box: ParameterBox) -> bool:
+    """A coefficient box of Q's coefficients only: ``Q(j omega)`` fills an axis-aligned rectangle."""
+    return not box.is_physical and all(nm.startswith("q") for nm in box.names)
+
+
+def _loop_parts(box: ParameterBox, law: OutputFeedback, output: str, input: str,
+                omega: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``(alpha_X, alpha_Y, alpha_0, a, N)`` with ``H = (alpha_X X + alpha_Y Y + alpha_0) / (a X - N Y)``.
+
+    ``X = Q(j omega)`` and ``Y = k R(j omega)`` of the plant; see the module docstring.
+    """
+    check_law(law)
+    if input not in ("w", "f"):
+        raise ParameterError(invalid("input", input, "is not an input of the loop",
+                                     "use 'w' (noise) or 'f' (disturbance)"))
+    kind, i = _parse_output(output, box.plant.gamma)
+    s = 1j * omega
+    a, N = controller_polynomials(law)
+    av = np.polyval([float(c) for c in a.coeffs()][::-1], s)
+    Nv = N(s)
+    zero = np.zeros_like(s)
+    if kind in ("z", "e"):
+        M = (controller_system(law, estimate_names(box.plant.gamma)).transfer_matrix(omega)[:, i, 0]
+             if kind == "e" else zero)
+        if input == "w":
+            return (-M * av if kind == "e" else zero), s**i * Nv, zero, av, Nv
+        return zero, zero, ((s**i - M) * av if kind == "e" else s**i * av), av, Nv
+    return (Nv, zero, zero, av, Nv) if input == "w" else (zero, zero, Nv, av, Nv)
+
+
+@dataclass(frozen=True)
+class _Affine:
+    """``H = (n0 + sum_p delta_p n_p) / (d0 + sum_p delta_p d_p)`` over the box of offsets."""
+
+    omega: np.ndarray
+    n0: np.ndarray  # (F,)
+    n: np.ndarray  # (F, p)
+    d0: np.ndarray
+    d: np.ndarray
+    lower: np.ndarray  # (p,) offsets of the box from the nominal point
+    upper: np.ndarray
+
+
+def _affine(box: ParameterBox, law: OutputFeedback, output: str, input: str,
+            omega: np.ndarray) -> _Affine:
+    """The general form: ``Q(j omega)`` and ``k R(j omega)`` affine in the parameters."""
+    polys = box.coefficient_polynomials()
+    kR = box.gain_times_r()
+    dim = box.dimension
+    origin = [Fraction(float(x)) for x in box.nominal_point]
+    shifted = {nm: None if p is None else polynomial_shift(p, origin) for nm, p in polys.items()}
+    kr_shift = None if kR is None else [polynomial_shift(p, origin) for p in kR]
+    if kr_shift is None or any(p is None or any(sum(m) > 1 for m in p) for p in
+                               (*shifted.values(), *kr_shift)):
+        raise ParameterError(invalid(
+            "box", dict(box.intervals), "makes Q(j omega) or k R(j omega) depend on the parameters "
+            "in a way that is not affine (e.g. k and a coefficient of R uncertain together, or a "
+            "product of parameters)", "the exact worst case needs affine dependence: fix k or R, "
+            "or write the coefficients as affine functions of the parameters"))
+    s = 1j * omega
+    n, m = box.plant.n, box.plant.m
+    zero = (0,) * dim
+
+    def series(coeffs: list[dict]) -> tuple[np.ndarray, np.ndarray]:
+        """Values at s of sum_i c_i(delta) s^i: the constant part (F,) and the slopes (F, p)."""
+        const = np.zeros_like(s)
+        slope = np.zeros((s.size, dim), dtype=complex)
+        for i, p in enumerate(coeffs):
+            si = s**i
+            const += float(p.get(zero, 0)) * si
+            for j in range(dim):
+                unit = tuple(int(k == j) for k in range(dim))
+                if unit in p:
+                    slope[:, j] += float(p[unit]) * si
+        return const, slope
+
+    X0, Xd = series([*(shifted[f"q{i}"] for i in range(n)), {zero: Fraction(1)}])
+    Y0, Yd = series(kr_shift)
+    del m
+    aX, aY, a0, av, Nv = _loop_parts(box, law, output, input, omega)
+    n0 = aX * X0 + aY * Y0 + a0
+    d0 = av * X0 - Nv * Y0
+    nd = aX[:, None] * Xd + aY[:, None] * Yd
+    dd = av[:, None] * Xd - Nv[:, None] * Yd
+    ref = box.nominal_point
+    return _Affine(omega, n0, nd, d0, dd, box.lower - ref, box.upper - ref)
+
+
+def _worst_affine(p: _Affine) -> tuple[np.ndarray, np.ndarray]:
+    """Worst |H| per frequency over the box of offsets, and the worst offsets (F, p).
+
+    The maximum of ``|H| = |n/d|`` (``n``, ``d`` affine in the offsets, ``d != 0`` on the box)
+    is attained on an edge of the box.  At a critical point of ``|H|`` inside a face, the
+    derivative ``v -> dH(v)`` is real-linear with its image in the real line ``i H R`` (that is
+    what ``d|H|^2 = 2 Re(conj(H) dH) = 0`` says), so it has a kernel: a direction ``v0`` with
+    ``dH(v0) = 0``.  Along ``x + t v0``, ``H`` is a Moebius map of ``t`` with zero derivative,
+    hence constant (``n_v0 d = n d_v0`` gives ``n(t) d = n d(t)``), up to the face's boundary.
+    So the maximum over each face is taken on its boundary, and by induction on an edge,
+    where ``|H|^2`` is a ratio of quadratics in the edge parameter, maximised in closed form.
+    """
+    F, dim = p.n.shape
+    corners = np.array(list(itertools.product(*zip(p.lower, p.upper, strict=True)))).reshape(-1, dim)
+    best = np.full(F, -1.0)
+    arg = np.zeros((F, dim))
+    for v in corners:
+        base_n = p.n0 + p.n @ v
+        base_d = p.d0 + p.d @ v
+        for j in range(dim):
+            if v[j] != p.lower[j]:
+                continue  # each edge once: from its lower end
+            width = p.upper[j] - p.lower[j]
+            val, t = _edge_max(base_n, p.n[:, j] * width, base_d, p.d[:, j] * width)
+            better = val > best
+            best = np.where(better, val, best)
+            pt = np.repeat(v[None], F, axis=0)
+            pt[:, j] += t * width
+            arg[better] = pt[better]
+    if dim == 0:
+        best = np.abs(p.n0 / p.d0) ** 2
+    return np.sqrt(best), arg
 
 
 def _edge_max(alpha: np.ndarray, beta: np.ndarray, gamma: np.ndarray,
@@ -180,6 +307,24 @@ def _params_at(box: ParameterBox, omega: float, Q: complex) -> dict[str, float]:
     return {nm: out[nm] for nm in box.names}
 
 
+def _evaluate(box: ParameterBox, law: OutputFeedback, output: str, input: str,
+              omega: np.ndarray) -> tuple[np.ndarray, np.ndarray, Any]:
+    """``(worst, nominal, where)`` per frequency; ``where(i)`` is a box point attaining ``worst[i]``."""
+    if _rectangle_box(box):
+        p = _pieces(box, law, output, input, omega)
+        worst, q = _worst(p)
+        nominal = np.abs((p.A + p.B * p.Qref) / (p.C + p.D * p.Qref))
+        return worst, nominal, lambda i: _params_at(box, float(omega[i]), complex(q[i]))
+    if box.dimension == 0:
+        raise ParameterError(invalid("box", dict(box.intervals), "has no uncertain parameter",
+                                     "give at least one interval"))
+    a = _affine(box, law, output, input, omega)
+    worst, arg = _worst_affine(a)
+    nominal = np.abs(a.n0 / a.d0)
+    ref = box.nominal_point
+    return worst, nominal, lambda i: dict(zip(box.names, (ref + arg[i]).tolist(), strict=True))
+
+
 def worst_case_curve(box: ParameterBox, law: OutputFeedback, output: str, input: str,
                      omega: Any) -> np.ndarray:
     """``max over the box of |H_{input -> output}(j omega)|`` at each frequency (rad/s).
@@ -187,7 +332,9 @@ def worst_case_curve(box: ParameterBox, law: OutputFeedback, output: str, input:
     Parameters
     ----------
     box : ParameterBox
-        Uncertain Q coefficients only.
+        Any box whose plant has ``Q(j omega)`` and ``k R(j omega)`` affine in the parameters
+        (a coefficient box with k or R uncertain, not both; a physical box with affine
+        coefficients).
     law : OutputFeedback
     output : str
         ``z<i>``, ``e<i>`` or ``u``.
@@ -204,7 +351,7 @@ def worst_case_curve(box: ParameterBox, law: OutputFeedback, output: str, input:
     if w.size == 0 or not np.all(np.isfinite(w)) or np.any(w < 0):
         raise ParameterError(invalid("omega", np.asarray(omega).tolist(), "must be finite "
                                      "frequencies >= 0", "give rad/s values"))
-    return _worst(_pieces(box, law, output, input, w))[0]
+    return _evaluate(box, law, output, input, w)[0]
 
 
 @dataclass(frozen=True)
@@ -258,7 +405,7 @@ def worst_case_gain(box: ParameterBox, law: OutputFeedback, output: str, input: 
     Parameters
     ----------
     box : ParameterBox
-        Uncertain Q coefficients only (see the module docstring).
+        As in :func:`worst_case_curve`.
     law : OutputFeedback
     output : str
         ``z<i>``, ``e<i>`` or ``u``.
@@ -280,17 +427,12 @@ def worst_case_gain(box: ParameterBox, law: OutputFeedback, output: str, input: 
         single = False
     if single:  # one frequency: the exact worst case over the box there
         w = float(band[0])
-        q = _pieces(box, law, output, input, np.array([w]))
-        worst, where = _worst(q)
-        nominal = float(np.abs((q.A + q.B * q.Qref) / (q.C + q.D * q.Qref))[0])
+        worst, nominal, where = _evaluate(box, law, output, input, np.array([w]))
         return WorstCaseGainResult(output=output, input=input, band=(w, w), gain=float(worst[0]),
-                             omega=w, params=_params_at(box, w, complex(where[0])),
-                             nominal_gain=nominal)
+                                   omega=w, params=where(0), nominal_gain=float(nominal[0]))
     lo, hi = check_band(band)
     grid = _band_grid(law, lo, hi, points)
-    p = _pieces(box, law, output, input, grid)
-    worst, _ = _worst(p)
-    nominal = np.abs((p.A + p.B * p.Qref) / (p.C + p.D * p.Qref))
+    worst, nominal, _ = _evaluate(box, law, output, input, grid)
 
     def refine(values: np.ndarray, f) -> tuple[float, float]:
         i_best = int(np.argmax(values))
@@ -307,19 +449,13 @@ def worst_case_gain(box: ParameterBox, law: OutputFeedback, output: str, input: 
         return best_w, best_v
 
     def worst_at(x: float) -> float:
-        return float(_worst(_pieces(box, law, output, input, np.array([x])))[0][0])
+        return float(_evaluate(box, law, output, input, np.array([x]))[0][0])
 
     def nominal_at(x: float) -> float:
-        q = _pieces(box, law, output, input, np.array([x]))
-        return float(np.abs((q.A + q.B * q.Qref) / (q.C + q.D * q.Qref))[0])
+        return float(_evaluate(box, law, output, input, np.array([x]))[1][0])
 
     w_star, g_star = refine(worst, worst_at)
     _, g_nom = refine(nominal, nominal_at)
-    q = _pieces(box, law, output, input, np.array([w_star]))
-    _, where = _worst(q)
+    where = _evaluate(box, law, output, input, np.array([w_star]))[2]
     return WorstCaseGainResult(output=output, input=input, band=(lo, hi), gain=g_star, omega=w_star,
-                         params=_params_at(box, w_star, complex(where[0])), nominal_gain=g_nom)
-
-
-#: the former name of :class:`WorstCaseGainResult`, kept so that existing code runs
-WorstCaseGain = WorstCaseGainResult
+                               params=where(0), nominal_gain=g_nom)
