@@ -76,6 +76,12 @@ class Constraint:
         0 when met, else the normalised excess.
     certified : bool or None
         For ``decay_rate``: whether the certifier's verdict was "robustly stable"; None otherwise.
+    basis : str
+        What the value rests on: ``"proved"`` (a checked certificate), ``"estimate"`` (a float
+        evaluation of a closed form), ``"simulation"`` (one run) or ``"search"`` (the worst of
+        the box points tried: not a bound).
+    where : dict or None
+        The box point a search found the value at.
     """
 
     name: str
@@ -84,6 +90,8 @@ class Constraint:
     sense: str
     violation: float
     certified: bool | None = None
+    basis: str = "estimate"
+    where: dict[str, float] | None = None
 
     @property
     def met(self) -> bool:
@@ -126,8 +134,16 @@ class Evaluation:
         return {"objective": self.objective, "gains": dict(self.gains), "merit": self.merit,
                 "feasible": self.feasible, "error": self.error,
                 "constraints": [{"name": c.name, "value": c.value, "limit": c.limit,
-                                 "sense": c.sense, "met": c.met, "certified": c.certified}
+                                 "sense": c.sense, "met": c.met, "certified": c.certified,
+                                 "basis": c.basis, "where": c.where}
                                 for c in self.constraints]}
+
+
+def _log_excess(value: float, limit: float) -> float:
+    """``max(0, log(value / limit))``; a diverged run (inf) is a large finite violation."""
+    if not math.isfinite(value):
+        return 50.0
+    return max(0.0, math.log(max(value, 1e-300) / limit))
 
 
 def band_rms(loop: Any, band: tuple[float, float], input: str, output: str) -> float:
@@ -230,14 +246,47 @@ class Evaluator:
             # violation by how far its rightmost root is right of -beta (continuous)
             viol += self._nominal_excess(law, beta)
         return Constraint(f"margin at beta = {beta:g}", m, 1.0, ">=", viol,
-                          certified=bool(cert.robust) if rigorous else None)
+                          certified=bool(cert.robust) if rigorous else None,
+                          basis="proved" if rigorous else "estimate")
+
+    def time_domain(self, law: OutputFeedback, thorough: bool) -> list[Constraint]:
+        """The peak and settling constraints of the scenario's own run (time domain).
+
+        Parameters
+        ----------
+        law : OutputFeedback
+        thorough : bool
+            Over the box: vertices, seeded samples and a local search (a reported design);
+            else the vertices and the nominal point (inside the optimiser).
+
+        Returns
+        -------
+        list of Constraint
+        """
+        from .timedomain import peak_search, settling_search
+
+        out = []
+        spec = self.spec
+        if spec.peak is not None:
+            for o, lim in spec.peak["limits"].items():
+                got = peak_search(self.scenario, law, o, spec.peak["over"], spec.peak["samples"],
+                                  thorough, spec.seed)
+                out.append(Constraint(f"peak |{o}| {spec.peak['over']}", got.value, lim, "<=",
+                                      _log_excess(got.value, lim), basis=got.basis, where=got.point))
+        if spec.settling is not None:
+            st = spec.settling
+            got = settling_search(self.scenario, law, st, st["over"], st["samples"], thorough,
+                                  spec.seed)
+            out.append(Constraint(f"settling {st['output']} to +-{st['band']:g} {st['over']}",
+                                  got.value, st["time"], "<=", _log_excess(got.value, st["time"]),
+                                  basis=got.basis, where=got.point))
+        return out
 
     def _nominal_excess(self, law: OutputFeedback, beta: float) -> float:
         from ..analysis.robust import loop_abscissa
 
         box = self.scenario.box
-        nominal = np.array([box.plant.coefficients[n] for n in box.names])
-        return max(0.0, loop_abscissa(box, law, nominal) + beta)
+        return max(0.0, loop_abscissa(box, law, box.nominal_point) + beta)
 
     # ----------------------------------------------------------------- whole
     def evaluate(self, law: OutputFeedback, rigorous: bool = False) -> Evaluation:
@@ -268,6 +317,7 @@ class Evaluator:
                 for o, lim in self.limits.items():
                     g = float(wc.gain_worst[o])
                     cons.append(Constraint(f"band |w->{o}|", g, lim, "<=", max(0.0, math.log(g / lim))))
+            cons += self.time_domain(law, thorough=rigorous)
         except (QuietloopError, np.linalg.LinAlgError, ValueError, ZeroDivisionError) as exc:
             return Evaluation(math.inf, {}, (), math.inf, error=f"{type(exc).__name__}: {exc}")
         obj = max(self.spec.objective_outputs[o] * g for o, g in gains.items())

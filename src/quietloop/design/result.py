@@ -104,6 +104,28 @@ class TuneResult:
         return out
 
     @property
+    def binding(self) -> list[dict[str, Any]]:
+        """The constraints that bound the tuned design, tightest first.
+
+        Returns
+        -------
+        list of dict
+            ``{"name", "value", "limit", "sense", "ratio", "met", "basis", "where"}`` for every
+            constraint, sorted by how close it is to (or how far past) its limit: ``ratio`` is
+            ``value / limit`` for ``<=`` and ``limit / value`` for ``>=`` (above 1: violated by
+            that factor).
+        """
+        out = []
+        for c in self.evaluation.constraints:
+            if c.sense == "<=":
+                ratio = c.value / c.limit if c.limit else math.inf
+            else:
+                ratio = c.limit / c.value if c.value > 0 else math.inf
+            out.append({"name": c.name, "value": c.value, "limit": c.limit, "sense": c.sense,
+                        "ratio": ratio, "met": c.met, "basis": c.basis, "where": c.where})
+        return sorted(out, key=lambda d: -d["ratio"] if math.isfinite(d["ratio"]) else -math.inf)
+
+    @property
     def evaluations(self) -> int:
         """Merit evaluations over all runs."""
         return sum(len(r.history) for r in self.runs)
@@ -111,7 +133,8 @@ class TuneResult:
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form (laws, evaluations, histories, timing)."""
         return {
-            "status": self.status, "violated": self.violated, "spec": self.spec.to_dict(),
+            "status": self.status, "violated": self.violated, "binding": self.binding,
+            "spec": self.spec.to_dict(),
             "start": {"law": law_dict(self.start.law), **self.start_evaluation.to_dict()},
             "tuned": {"law": law_dict(self.tuned.law), **self.evaluation.to_dict()},
             "limits": self.limits, "seconds": self.seconds, "cpu_seconds": self.cpu_seconds,
@@ -133,9 +156,19 @@ class TuneResult:
             lines.append(f"{'objective ' + o:28s}{s.gains.get(o, float('nan')):14.5g}"
                          f"{t.gains.get(o, float('nan')):14.5g}{'':>12s}")
         for cs, ct in zip(s.constraints, t.constraints, strict=False):
-            mark = "ok" if ct.met else "VIOLATED"
+            mark = ("ok" if ct.met else "VIOLATED") + f" ({ct.basis})"
             lines.append(f"{ct.name:28s}{cs.value:14.5g}{ct.value:14.5g}{ct.sense:>4s}{ct.limit:8.4g}"
                          f"  {mark}")
+            if ct.where:
+                where = ", ".join(f"{k} = {v:.6g}" for k, v in ct.where.items())
+                lines.append(f"{'':28s}worst point found: {where}")
+        if self.binding:
+            top = self.binding[0]
+            ratio = top["ratio"]
+            how = (f"violated by {100 * (ratio - 1):.3g} %" if ratio > 1 else
+                   f"{100 * (1 - ratio):.3g} % from its limit")
+            lines.append(f"binding constraint: {top['name']} = {top['value']:.5g} "
+                         f"{top['sense']} {top['limit']:.5g} ({how}; {top['basis']})")
         if self.table:
             a, b = self.table["start"], self.table["tuned"]
             lines.append("certificate over the box (rigorous, beta = 0):")

@@ -37,6 +37,17 @@ Schema (every key listed is the complete set of allowed keys of its table)::
     over = "nominal"               # or "box"
     [design.constraints.band_gain] # band-worst |w -> output| (nominal) <= value
     u = "start"                    # a number, or "start": no larger than the start design's
+    [design.constraints.peak]      # time domain: max |output| over the scenario's own run
+    u = 40.0                       # (its signals, z0, impulses, t_final); outputs z_i, e_i, u
+    over = "nominal"               # or "box": vertices, seeded samples and a local search
+    samples = 16                   # box samples of the search (over = "box")
+    [design.constraints.settling]  # time domain: |z - final| <= band from `time` to t_final
+    time = 8.0                     # seconds
+    band = 0.05                    # absolute half-width of the band
+    output = "z0"                  # optional (default z0)
+    final = 0.0                    # optional (default 0: regulation to the origin)
+    over = "nominal"               # or "box", as for peak
+    samples = 16
 
 Dotted names may also be written as nested tables (``[design.free.filter] mu = [...]``).
 Every problem raises :class:`~quietloop.errors.ScenarioError` naming the key path
@@ -71,7 +82,10 @@ FREE_PARAMETERS: dict[str, type | None] = {
 _TOP = ("band", "seed", "starts", "screen", "polish", "method", "max_evaluations", "free",
         "objective", "constraints")
 _OBJECTIVE = ("type", "outputs", "over")
-_CONSTRAINTS = ("decay_rate", "Ts", "disturbance", "band_gain")
+_CONSTRAINTS = ("decay_rate", "Ts", "disturbance", "band_gain", "peak", "settling")
+_SETTLING = ("time", "band", "output", "final", "over", "samples")
+#: box samples of a time-domain search (over = "box") when the spec gives none
+SEARCH_SAMPLES = 16
 _DISTURBANCE = ("max", "omega", "band", "over")
 METHODS = ("nelder-mead", "bfgs")
 
@@ -104,6 +118,12 @@ class DesignSpec:
         Output -> largest band-worst nominal gain, or ``"start"``.
     Ts : float or None
         Sample time that ``h`` must be a multiple of (s).
+    peak : dict or None
+        ``{"limits": {output: max |output|}, "over": "nominal" | "box", "samples": n}``:
+        the largest ``|output|`` of the scenario's own run (time domain).
+    settling : dict or None
+        ``{"output", "time", "band", "final", "over", "samples"}``: ``|output - final| <= band``
+        from ``time`` to the end of the run.
     seed, starts, max_evaluations : int
         Seed of the extra starts, starts per filter order, evaluations per start.
     screen : int
@@ -123,6 +143,8 @@ class DesignSpec:
     disturbance: dict[str, Any] | None = None
     band_gain: dict[str, Any] = field(default_factory=dict)
     Ts: float | None = None
+    peak: dict[str, Any] | None = None
+    settling: dict[str, Any] | None = None
     seed: int = 0
     starts: int = 4
     max_evaluations: int = 600
@@ -146,7 +168,8 @@ class DesignSpec:
                 "constraints": {"decay_rate": self.decay_rate, "disturbance": None if
                                 self.disturbance is None else {**self.disturbance,
                                                                "band": list(self.disturbance["band"])},
-                                "band_gain": dict(self.band_gain), "Ts": self.Ts},
+                                "band_gain": dict(self.band_gain), "Ts": self.Ts,
+                                "peak": self.peak, "settling": self.settling},
                 "seed": self.seed, "starts": self.starts, "screen": self.screen, "polish": self.polish,
                 "max_evaluations": self.max_evaluations,
                 "method": self.method}
@@ -269,6 +292,68 @@ def _check_start_inside(rd: _Reader, free: dict[str, tuple[float, float]], scena
                              f"widen the bounds to include {val:g}, or change the start design")
 
 
+def _over(rd: _Reader, table: Mapping[str, Any], key: str, scenario: Scenario) -> tuple[str, int]:
+    over = table.get("over", "nominal")
+    if over not in ("nominal", "box"):
+        raise rd.err(f"{key}.over", over, "is not known", 'use "nominal" or "box"')
+    if over == "box" and scenario.box is None:
+        raise rd.err(f"{key}.over", over, "needs the scenario's box", "add a [box] or [parameters] "
+                     'table, or use over = "nominal"')
+    samples = rd.integer(f"{key}.samples", table.get("samples", SEARCH_SAMPLES), 0,
+                         "write e.g. samples = 16")
+    return over, samples
+
+
+def _peak(rd: _Reader, cons: Mapping[str, Any], outputs: list[str],
+          scenario: Scenario) -> dict[str, Any] | None:
+    if "peak" not in cons:
+        return None
+    key = "design.constraints.peak"
+    table = rd.table(cons, "peak", "design.constraints")
+    limits = {}
+    for name, lim in table.items():
+        if name in ("over", "samples"):
+            continue
+        if name not in outputs or name in ("y", "yhat"):
+            raise rd.err(f"{key}.{name}", lim, "is not an output of the loop",
+                         f"use outputs among {[n for n in outputs if n not in ('y', 'yhat')]}, "
+                         "or the keys over and samples")
+        limits[name] = rd.positive(f"{key}.{name}", lim, f"write e.g. {name} = 40.0")
+    if not limits:
+        raise rd.err(key, dict(table), "bounds no output", "write e.g. u = 40.0 (largest |u|)")
+    over, samples = _over(rd, table, key, scenario)
+    return {"limits": limits, "over": over, "samples": samples}
+
+
+def _settling(rd: _Reader, cons: Mapping[str, Any], outputs: list[str],
+              scenario: Scenario) -> dict[str, Any] | None:
+    if "settling" not in cons:
+        return None
+    key = "design.constraints.settling"
+    table = rd.table(cons, "settling", "design.constraints")
+    rd.only(table, _SETTLING, key)
+    for needed in ("time", "band"):
+        if needed not in table:
+            raise ScenarioError(f"{rd.source}: {key}.{needed}: required key is missing. Fix: add "
+                                f"{needed} = {8.0 if needed == 'time' else 0.05}.")
+    time = rd.positive(f"{key}.time", table["time"], "write e.g. time = 8.0 (s)")
+    if time >= scenario.t_final:
+        raise rd.err(f"{key}.time", time, f"is not before the end of the run (t_final = "
+                     f"{scenario.t_final:g} s)", "ask for a settling time below t_final, or "
+                     "lengthen the scenario's t_final")
+    band = rd.positive(f"{key}.band", table["band"], "write e.g. band = 0.05")
+    output = table.get("output", "z0")
+    if output not in outputs or output in ("y", "yhat"):
+        raise rd.err(f"{key}.output", output, "is not an output of the loop",
+                     f"use one of {[n for n in outputs if n not in ('y', 'yhat')]}")
+    final = table.get("final", 0.0)
+    if not _num(final):
+        raise rd.err(f"{key}.final", final, "is not a finite number", "write e.g. final = 0.0")
+    over, samples = _over(rd, table, key, scenario)
+    return {"output": output, "time": time, "band": band, "final": float(final), "over": over,
+            "samples": samples}
+
+
 def design_spec_from_dict(data: Any, scenario: Scenario, source: str = "<dict>") -> DesignSpec:
     """Validate a ``[design]`` table against the scenario it tunes.
 
@@ -362,6 +447,8 @@ def design_spec_from_dict(data: Any, scenario: Scenario, source: str = "<dict>")
         if o not in outputs_valid:
             raise rd.err(key, lim, "is not an output of the loop", f"use outputs among {outputs_valid}")
         bg[o] = "start" if lim == "start" else rd.positive(key, lim, 'use a number > 0 or "start"')
+    peak = _peak(rd, cons, outputs_valid, scenario)
+    settling = _settling(rd, cons, outputs_valid, scenario)
     if scenario.box is None:
         raise ScenarioError(f"{source}: design: every tuned design is certified robustly stable "
                             "over the box Xi, but the scenario has no [box]. Fix: add a [box] table.")
@@ -376,6 +463,7 @@ def design_spec_from_dict(data: Any, scenario: Scenario, source: str = "<dict>")
                        "write e.g. max_evaluations = 600")
     return DesignSpec(band=band, free=free, objective_outputs=weights, objective_type=otype,
                       objective_over=over, decay_rate=None if decay is None else float(decay),
-                      disturbance=dist, band_gain=bg, Ts=ts, seed=seed, starts=starts,
+                      disturbance=dist, band_gain=bg, Ts=ts, peak=peak, settling=settling,
+                      seed=seed, starts=starts,
                       max_evaluations=maxev, method=method, screen=screen,
                       polish=polish)

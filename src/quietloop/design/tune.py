@@ -148,6 +148,15 @@ def tune(scenario: Scenario, spec: DesignSpec, *, seed: int | None = None, metho
     handle = certifier_name(certifier)
     base = Evaluator(scenario, spec, handle)
     limits = base.limits
+    # the whole spec is evaluated once on the start design before any run, so that a part that
+    # cannot be computed (e.g. a worst case over a box it does not support) fails now, not as
+    # "infeasible" after every evaluation of every run
+    probe = base.evaluate(scenario.law)
+    if probe.error is not None:
+        raise ParameterError(invalid(
+            "spec", scenario.name, f"cannot be evaluated on the start design: {probe.error}",
+            "change the [design] table (or the scenario) so that every objective and constraint "
+            "can be computed for the start design"))
     rs: tuple[int | None, ...] = spec.r_range or (None,)
     jobs = [(scenario, spec, r, k, spec.method, handle, limits) for r in rs for k in range(spec.starts)]
     bar = progress_bar(len(jobs) + spec.polish, f"tune {scenario.name} ({spec.method})", progress)

@@ -1,0 +1,128 @@
+"""Time-domain specs of the tuner (peak, settling), the search over the box, and early validation.
+
+The references are direct simulations of the closed loop (:func:`quietloop.simulate`) at the
+points the search reports, and the stand-in certifier of ``test_design`` keeps the tunes fast.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from quietloop.config import scenario_from_dict
+from quietloop.control import closed_loop, closed_loop_state
+from quietloop.design import design_spec_from_dict, tune
+from quietloop.design.timedomain import peak_search, run_at, settling_search
+from quietloop.errors import ParameterError, ScenarioError
+from quietloop.simulate import simulate
+from test_design import BASE, CERT, SPEC
+
+KICK = {**BASE, "plant": {**BASE["plant"], "z0": [1.0, 0.0]},
+        "signals": {"f": {"type": "impulse", "amplitude": 0.5}}}
+
+
+@pytest.fixture(scope="module")
+def kicked():
+    return scenario_from_dict(KICK)
+
+
+def direct(scn, law, point=None):
+    """The run, built by hand from the closed loop (independent of timedomain.run_at)."""
+    plant = scn.plant if point is None else scn.box.plant_at(point)
+    loop = closed_loop(plant, law)
+    x0 = closed_loop_state(loop, plant, list(scn.z0))
+    return simulate(loop, scn.t_final, inputs={"w": scn.w, "f": scn.f}, x0=x0)
+
+
+def test_nominal_peak_and_settling_are_those_of_the_run(kicked):
+    res = direct(kicked, kicked.law)
+    got = peak_search(kicked, kicked.law, "u")
+    assert got.basis == "simulation" and got.point is None and got.runs == 1
+    assert got.value == np.max(np.abs(res["u"]))
+    st = settling_search(kicked, kicked.law, {"output": "z0", "band": 0.05, "final": 0.0})
+    z = np.abs(res["z0"])
+    outside = res.time[z > 0.05]
+    # the run leaves the band for the last time at the last outside sample (the crossing is
+    # interpolated between it and the next one)
+    assert outside[-1] <= st.value <= res.time[np.searchsorted(res.time, outside[-1]) + 1]
+
+
+def test_box_search_reports_its_worst_point_and_beats_every_vertex(kicked):
+    got = peak_search(kicked, kicked.law, "u", over="box", samples=6)
+    assert got.basis == "search" and set(got.point) == set(kicked.box.names)
+    point = np.array([got.point[n] for n in kicked.box.names])
+    assert kicked.box.contains(point)
+    # the value is the peak of the run at the reported point (an independent simulation)
+    assert np.max(np.abs(direct(kicked, kicked.law, point)["u"])) == pytest.approx(got.value, rel=1e-12)
+    for v in kicked.box.vertices():
+        assert np.max(np.abs(direct(kicked, kicked.law, v)["u"])) <= got.value * (1 + 1e-12)
+    # inside an optimiser only the vertices and the nominal point are tried
+    quick = peak_search(kicked, kicked.law, "u", over="box", thorough=False)
+    assert quick.runs == 1 + len(kicked.box.vertices()) and quick.value <= got.value
+
+
+def test_spec_parses_and_refuses_the_time_domain_tables(kicked):
+    cons = {**SPEC["constraints"], "peak": {"u": 20.0, "over": "box", "samples": 3},
+            "settling": {"time": 3.0, "band": 0.05}}
+    spec = design_spec_from_dict({**SPEC, "constraints": cons}, kicked)
+    assert spec.peak == {"limits": {"u": 20.0}, "over": "box", "samples": 3}
+    assert spec.settling == {"output": "z0", "time": 3.0, "band": 0.05, "final": 0.0,
+                             "over": "nominal", "samples": 16}
+    bad = [({"peak": {"w": 1.0}}, "design.constraints.peak.w"),
+           ({"peak": {"over": "box"}}, "bounds no output"),
+           ({"peak": {"u": -1.0}}, "design.constraints.peak.u"),
+           ({"settling": {"band": 0.1}}, "design.constraints.settling.time"),
+           ({"settling": {"time": 9.0, "band": 0.1}}, "t_final"),
+           ({"settling": {"time": 1.0, "band": 0.1, "output": "q"}}, "settling.output"),
+           ({"settling": {"time": 1.0, "band": 0.1, "over": "all"}}, "settling.over")]
+    for extra, needle in bad:
+        with pytest.raises(ScenarioError, match=needle.replace(".", r"\.")):
+            design_spec_from_dict({**SPEC, "constraints": {**SPEC["constraints"], **extra}}, kicked)
+
+
+def test_tune_reports_each_line_with_its_basis_and_the_binding_constraint(kicked):
+    cons = {**SPEC["constraints"], "peak": {"u": 1e6, "over": "box", "samples": 2},
+            "settling": {"time": 4.5, "band": 0.2}}
+    spec = design_spec_from_dict({**SPEC, "constraints": cons, "max_evaluations": 12}, kicked)
+    res = tune(kicked, spec, certifier=CERT, workers=1, progress=False)
+    lines = {c.name: c for c in res.evaluation.constraints}
+    assert lines["peak |u| box"].basis == "search" and lines["peak |u| box"].where is not None
+    assert lines["settling z0 to +-0.2 nominal"].basis == "simulation"
+    binding = res.binding
+    assert binding[0]["ratio"] == max(b["ratio"] for b in binding)  # tightest first
+    text = res.format()
+    assert "binding constraint:" in text and "(search)" in text and "worst point found" in text
+    d = res.to_dict()
+    assert d["binding"][0]["name"] == binding[0]["name"]
+    # an impossible peak bound: infeasible, and the report says by how much it is violated
+    cons["peak"] = {"u": 1e-6, "over": "nominal"}
+    spec = design_spec_from_dict({**SPEC, "constraints": cons, "max_evaluations": 10}, kicked)
+    res = tune(kicked, spec, certifier=CERT, workers=1, progress=False)
+    assert res.status == "infeasible" and "peak |u| nominal" in res.violated
+    assert res.binding[0]["name"] == "peak |u| nominal" and res.binding[0]["ratio"] > 1
+    assert "violated by" in res.format()
+
+
+def test_a_spec_that_cannot_be_evaluated_fails_before_the_first_run():
+    # k and r0 uncertain together: the exact worst case over the box is not available, and
+    # the tuner says so at once instead of "infeasible (evaluation failed)" after every run
+    data = {**BASE, "plant": {"Q": [1.0, 1.0, 1.0], "R": [1.0, 2.0]},
+            "box": {"k": [0.8, 1.2], "r0": [1.5, 2.5]},
+            "controller": {**BASE["controller"], "D": [1.0]}}
+    data["controller"]["estimator"] = {"type": "delayed_differences", "h": 0.05}
+    scn = scenario_from_dict(data)
+    spec = design_spec_from_dict({**SPEC, "objective": {"outputs": {"e0": 1.0}, "over": "box"}}, scn)
+    calls = []
+
+    class Counting:
+        @staticmethod
+        def robust_stability_margin(box, law, **kwargs):
+            calls.append(1)
+            return CERT.robust_stability_margin(box, law, **kwargs)
+
+        from quietloop.analysis.worst_gain import worst_case_gain
+
+    with pytest.raises(ParameterError, match="cannot be evaluated on the start design"):
+        tune(scn, spec, certifier=Counting(), workers=1, progress=False)
+    assert len(calls) <= 1  # one probe of the start design, no run
+    assert run_at(scn, scn.law).ok
