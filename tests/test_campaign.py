@@ -137,7 +137,7 @@ def test_apply_overrides_sets_dotted_keys_on_a_copy(tiny):
     ('scenario = "nope"\nsamples = 2\n', ["campaign.scenario='nope'", "packaged"]),
     ('scenario_file = "missing.toml"\nsamples = 2\n', ["campaign.scenario_file", "does not exist"]),
     ('scenario = "fig1"\nsamples = 2\n[campaign.box]\nq9 = [0.0, 1.0]\n',
-     ["campaign.box.q9", "not a coefficient", "'q0'"]),
+     ["campaign.box.q9", "neither a coefficient", "'q0'"]),
     ('scenario = "fig1"\nsamples = 2\n[campaign.box]\nq3 = [1.0, 0.0]\n',
      ["campaign.box.q3", "lower <= upper"]),
     ('scenario = "fig1"\nsamples = 2\nlate_window = [10, 30]\n',

@@ -416,9 +416,12 @@ def analyze(
                 mu_m = _with_sweep(certified_margin(scn.box, scn.law, "mu"), scn, progress)
         bw = worst_case_band(loop, band, "w", errs)
         box_worst = None  # a gain over the box means something only if every member is stable
-        if cert is not None and cert.robust and all(nm.startswith("q") for nm in scn.box.names):
-            box_worst = [float(worst_case_gain(scn.box, scn.law, e, "w", band).gain)
-                         for e in errs]
+        if cert is not None and cert.robust:
+            try:
+                box_worst = [float(worst_case_gain(scn.box, scn.law, e, "w", band).gain)
+                             for e in errs]
+            except ParameterError:  # the box enters H non-affinely: no exact worst case
+                box_worst = None
         fr = frequency_response(loop, omega, "w", errs)
         responses[key] = (omega, np.abs(fr.response[:, :, 0]))
         out[key] = DesignAnalysis(

@@ -190,11 +190,17 @@ def newton_root(fam: CharacteristicFamily, offsets: np.ndarray, s0: complex) -> 
     return None
 
 
-def prove(fam: CharacteristicFamily, m: float, beta: float) -> dict[str, Any]:
+#: intervals a first proof at the estimate less the slack may take before backing off (a proof
+#: that succeeds takes a few hundred; one that cannot succeed would otherwise take 20,000)
+FIRST_TRY_INTERVALS = 4000
+
+
+def prove(fam: CharacteristicFamily, m: float, beta: float,
+          max_intervals: int = 20000) -> dict[str, Any]:
     """Rigorous: every member at scale <= ``m`` has all roots in ``Re < -beta``."""
     omega_cut = family_cutoff(fam, m, beta)
     top = math.sqrt(max(omega_cut**2 - beta**2, 0.0))
-    line = certify_line(fam, m, beta, top)
+    line = certify_line(fam, m, beta, top, max_intervals=max_intervals)
     out = {"ok": False, "intervals": line.intervals, "omega_cut": omega_cut, "reason": ""}
     if not line.excluded:
         out["reason"] = (f"zero exclusion could not be proved near omega = {line.failed_at:.6g} "
@@ -291,7 +297,8 @@ def margin_bounds(fam: CharacteristicFamily, beta: float, *, rigorous: bool = Tr
             for m_try in tries:
                 if m_try <= 0 or (proved is not None and m_try <= proved):
                     continue
-                proof = prove(fam, m_try, beta)
+                last = m_try == [x for r in rounds for x in r][-1]  # the last resort gets more
+                proof = prove(fam, m_try, beta, 20000 if last else FIRST_TRY_INTERVALS)
                 total += proof["intervals"]
                 if proof["ok"]:
                     proved = m_try

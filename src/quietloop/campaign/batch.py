@@ -329,9 +329,14 @@ def _chunk(args: tuple) -> dict[str, Any]:
     plant_idx = [first.states.index(f"plant.{st}") for st in box.plant.realization("plant").states]
     signals = input_signals(first, {"w": scenario.w, "f": scenario.f})
     # closed_loop_state: the plant at z0, the rest at zero.  With u and its derivatives zero at
-    # t = 0 the plant's state is z0 padded, whatever its coefficients: one for every plant
+    # t = 0 the plant's state is z0 padded, whatever its coefficients: one for every plant,
+    # unless z0 is written in the box's parameters (e.g. "-ks" after an impulse on a mass)
     x0s = np.zeros((P, first.n_states))
-    x0s[:, plant_idx] = box.plant_at(pts[0]).initial_state(list(scenario.z0))
+    if all(isinstance(v, float) for v in scenario.z0):
+        x0s[:, plant_idx] = box.plant_at(pts[0]).initial_state(list(scenario.z0))
+    else:
+        for j, p in enumerate(pts):
+            x0s[j, plant_idx] = box.plant_at(p).initial_state(list(scenario.z0_values(p)))
     stack = family.stack(pts)
     on_split = np.zeros(P, bool)
     if path != "direct" and first.n_delays:

@@ -19,7 +19,8 @@ complete list of allowed keys; anything else is an error)::
     keep_trajectories = false     # optional: store z^(i), e^(i), u of every point
 
     [campaign.box]                # optional: intervals to sample, added to / overriding
-    q3 = [-1.0, 0.1]              # the scenario's [box] (default: the scenario's box)
+    q3 = [-1.0, 0.1]              # the scenario's [box] or the ranges of its [parameters]
+                                  # (default: the scenario's box)
 
     [campaign.grid]               # optional: design / signal values, cartesian product
     "signals.w.frequencies" = [[400.0], [500.0], [600.0]]   # dotted key into the scenario

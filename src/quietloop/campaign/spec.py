@@ -290,23 +290,31 @@ class Campaign:
             base["dt"] = float(dt)
         base_scn = _validated(base, source, "scenario")
         merged = dict(base.get("box") or {})
+        params = {name: dict(entry) for name, entry in (base.get("parameters") or {}).items()}
         coefficients = list(base_scn.plant.coefficients)
         for pname, interval in (box or {}).items():
-            if pname not in coefficients:
-                raise bad(f"box.{pname}", interval, "is not a coefficient of the scenario's plant",
-                          f"use names among {coefficients}")
+            if pname not in coefficients and pname not in params:
+                raise bad(f"box.{pname}", interval, "is neither a coefficient of the scenario's "
+                          "plant nor one of its [parameters]",
+                          f"use names among {coefficients + list(params)}")
             if not (isinstance(interval, Sequence) and len(interval) == 2
                     and all(_is_num(v) and math.isfinite(v) for v in interval)
                     and interval[0] <= interval[1]):
                 raise bad(f"box.{pname}", interval, "is not a finite interval [lower, upper] with "
                           "lower <= upper", f"write e.g. {pname} = [-1.0, 0.1]")
-            merged[str(pname)] = [float(interval[0]), float(interval[1])]
+            if pname in params:  # a physical parameter: its range is sampled
+                params[pname]["range"] = [float(interval[0]), float(interval[1])]
+            else:
+                merged[str(pname)] = [float(interval[0]), float(interval[1])]
+        if params:
+            base["parameters"] = params
         if merged:
             base["box"] = merged
         else:
             base.pop("box", None)
-        canonical = scenario_to_dict(_validated(base, source, "box"))
-        if not merged and samples != 1:
+        validated = _validated(base, source, "box")
+        canonical = scenario_to_dict(validated)
+        if validated.box is None and samples != 1:
             raise bad("samples", samples, "must be 1: the scenario has no box to sample",
                       "add a [campaign.box] table, or set samples = 1 for a pure grid sweep")
         frozen_grid = _check_grid(grid or {}, source, bad)

@@ -157,7 +157,7 @@ def simulate_sampled(
     Phi, Gam, F, how = _plant_step(plant, scenario.f, ts, t)
     w = np.asarray(scenario.w(t), dtype=float)
     c0 = plant.realization().C1[0]
-    x = plant.initial_state(list(scenario.z0))
+    x = plant.initial_state(list(scenario.z0_values()))
     X = np.empty((steps + 1, plant.n))
     Y, U = np.empty(steps + 1), np.empty(steps + 1)
     flags = np.zeros(steps + 1, dtype=np.int64)
