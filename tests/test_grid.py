@@ -136,3 +136,22 @@ def test_loops_with_random_h_all_simulate(fig1):
         assert res.ok, (h, res.message)
         steps = np.array(res.meta["delay_steps"])
         np.testing.assert_allclose(steps * res.dt, loop.tau, rtol=1e-12, atol=0)
+
+
+def test_smooth_count_is_the_next_5_smooth_integer():
+    """Against a brute-force search: the automatic step's count of steps per common step is
+    rounded up to the next 2^a 3^b 5^c (so coarse steps exist), never by more than 25 %."""
+    def brute(n):
+        while True:
+            m = n
+            for p in (2, 3, 5):
+                while m % p == 0:
+                    m //= p
+            if m == 1:
+                return n
+            n += 1
+
+    for n in [*range(1, 3000), 59, 51, 1_000_003, 10**9 + 7]:
+        got = grid._smooth_count(n)
+        assert got == brute(n) and got <= 1.25 * n
+    assert grid._smooth_count(10**300) == 10**300  # far beyond any grid: left to the guard

@@ -543,7 +543,8 @@ def simulate(
     for event in events:
         if event.time == 0.0:
             x_init = x_init + event.jump(system)
-    later = [e for e in events if e.time > 0.0]
+    # later events inside the horizon (one after t_final acts on nothing that is asked for)
+    later = [e for e in events if 0.0 < e.time <= t_final]
     applied = [e.describe(system) for e in events if e.time == 0.0]
     with single_threaded_blas():
         plan = _split_plan(system, regular, history, path, exact_inputs)
@@ -555,11 +556,8 @@ def simulate(
             _require_on_grid(system, later, step)
         base = _run(system, t_final, regular, x_init, history, step, nodes, threshold,
                     save_every, exact_inputs, plan)
-        t_last = float(base.t[-1])
         shifted = []
         for event in later:
-            if event.time > t_last * (1 + 1e-12):
-                continue  # after the end of the grid: nothing of it is seen
             k0 = round(event.time / step)
             signals: list[Signal] = [Zero()] * system.n_inputs
             if event.kind == "step":
@@ -631,7 +629,7 @@ def _automatic_step(system: DelaySystem, t_final: float, rtol: float, interpolat
             S = np.where(np.isfinite(S), S, np.inf)
             tones = (omegas, tone_weights(S[0], _run_scale(signals, U, x_init, history)))
     target = step_target(system, t_final, rtol, interpolation, tones)
-    times = [e.time for e in later if e.time < t_final]
+    times = [e.time for e in later]
     try:
         return aligned_step(system.tau, target, times=times, smooth=True)
     except GridAlignmentError as exc:

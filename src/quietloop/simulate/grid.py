@@ -271,16 +271,24 @@ def aligned_step(tau: np.ndarray, dt_target: float, dt: float | None = None,
 
 
 def _smooth_count(count: int) -> int:
-    """Smallest integer >= ``count`` whose prime factors are 2, 3 and 5 only."""
+    """Smallest integer >= ``count`` whose prime factors are 2, 3 and 5 only (at most 25 %
+    above it).  Counts beyond any grid that fits (over 1e12) are returned as they are, for
+    the memory guard to refuse."""
     n = max(int(count), 1)
-    while True:
-        m = n
-        for p in (2, 3, 5):
-            while m % p == 0:
-                m //= p
-        if m == 1:
-            return n
-        n += 1
+    if n > 10**12:
+        return n
+    best = 5 * n
+    p2 = 1
+    while p2 < best:
+        p23 = p2
+        while p23 < best:
+            v = p23
+            while v < n:
+                v *= 5
+            best = min(best, v)
+            p23 *= 3
+        p2 *= 2
+    return best
 
 
 def breakpoint_mask(tau_steps: np.ndarray, n_points: int, order: int = 3) -> np.ndarray:
