@@ -345,3 +345,45 @@ def test_errors_from_a_file_name_the_file(tmp_path):
     with pytest.raises(ScenarioError) as info:
         load_scenario(path)
     assert str(path) in str(info.value) and "controller.filter.mu" in str(info.value)
+
+
+def test_the_law_polynomial_is_written_highest_power_first_like_q_and_r():
+    data = minimal()
+    d_ascending = list(data["controller"]["D"])[::-1]
+    assert scenario_from_dict(data).law.d == tuple(float(x) for x in d_ascending)
+    # the old key d (lowest power first) is refused with the rewritten key as the fix
+    data["controller"]["d"] = data["controller"].pop("D")[::-1]
+    message = bad(data, "controller.d", "highest power first", "D = ")
+    assert str(list(data["controller"]["d"])[::-1]) in message
+    data = minimal()
+    data["controller"]["D"] = [1.0, 2.0]
+    bad(data, "controller.D", "highest power first")
+
+
+def test_parameters_table_and_expressions():
+    data = minimal()
+    data["parameters"] = {"ks": {"nominal": 1.0, "range": [0.5, 2.0]}, "m": {"nominal": 1.0}}
+    data["plant"] = {"Q": [1, 0, "2*ks/m", 0, 0], "k": "ks/m", "z0": [0, 1, 0, "-ks"]}
+    data.pop("box", None)
+    scn = scenario_from_dict(data)
+    assert scn.box.names == ("ks",) and scn.box.is_physical
+    assert scn.plant.Q == (1.0, 0.0, 2.0, 0.0, 0.0) and scn.plant.k == 1.0
+    assert scn.z0_values() == (0.0, 1.0, 0.0, -1.0) and scn.z0_values([2.0])[3] == -2.0
+    assert scn.box.plant_at([0.5]).Q == (1.0, 0.0, 1.0, 0.0, 0.0)
+    assert scenario_from_dict(tomllib.loads(dump_scenario_toml(scn))) == scn  # round trip
+    # a [box] entry beside [parameters] becomes a parameter named like its coefficient
+    data["box"] = {"q0": [-0.1, 0.1]}
+    both = scenario_from_dict(data)
+    assert both.box.names == ("ks", "q0") and both.box.plant_at([1.0, 0.1]).Q[-1] == 0.1
+    for change, needle in [
+        ({"plant": {**data["plant"], "Q": [1, 0, "2*kz", 0, 0]}}, "plant.Q[2]"),
+        ({"plant": {**data["plant"], "Q": [1, 0, "2*(ks", 0, 0]}}, "position"),
+        ({"plant": {**data["plant"], "Q": [1, 0, "__import__('os')", 0, 0]}}, "plant.Q[2]"),
+        ({"parameters": {"ks": {"nominal": 3.0, "range": [0.5, 2.0]}}}, "parameters.ks.nominal"),
+        ({"parameters": {"ks": {"range": [2.0, 0.5]}}}, "parameters.ks.range"),
+        ({"parameters": {"2ks": {"nominal": 1.0}}}, "parameters.2ks"),
+        ({"parameters": {"ks": {"value": 1.0}}}, "parameters.ks.value"),
+        ({"box": {"q2": [1.0, 3.0]}}, "box.q2"),  # q2 is already written as "2*ks/m"
+        ({"plant": {**data["plant"], "Q": ["m", 0, "2*ks", 0, 0]}}, "monic"),
+    ]:
+        bad({**data, **change}, needle)

@@ -381,3 +381,15 @@ def test_box_plant_at_non_hurwitz_R():
 def test_box_requires_plant():
     with pytest.raises(ParameterError, match="plant"):
         ParameterBox("not a plant", {})  # type: ignore[arg-type]
+
+
+def test_non_monic_and_leading_zero_messages_give_the_fix():
+    # before: a leading zero was told to "divide every coefficient by 0"
+    with pytest.raises(ParameterError) as info:
+        Plant(Q=(0.0, 1.0, 2.0))
+    assert "leading zero" in str(info.value) and "divide every coefficient by 0" not in str(info.value)
+    assert "highest power first" in str(info.value)
+    with pytest.raises(ParameterError) as info:
+        Plant(Q=(2.0, 1.0, 4.0))
+    text = str(info.value)
+    assert "Q = [1.0, 0.5, 2.0]" in text and "highest power first" in text

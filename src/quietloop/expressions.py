@@ -239,6 +239,8 @@ def _polynomial(node: tuple, order: Sequence[str]) -> Polynomial | None:
     if kind == "num":
         return {zero: Fraction(node[1])} if node[1] else {}
     if kind == "name":
+        if node[1] not in order:
+            return None  # a name outside the order: not a polynomial in those parameters
         return {tuple(int(n == node[1]) for n in order): Fraction(1)}
     if kind == "neg":
         inner = _polynomial(node[1], order)
@@ -376,8 +378,8 @@ class Expression:
         Parameters
         ----------
         order : sequence of str
-            The parameters, in the order of the exponent tuples (must include
-            every name used).
+            The parameters, in the order of the exponent tuples; an expression that uses
+            another name is not a polynomial in them (None).
 
         Returns
         -------
@@ -388,6 +390,21 @@ class Expression:
             exact rational value of its float.
         """
         return _polynomial(self.tree, tuple(order))
+
+    def substitute(self, values: Mapping[str, float]) -> Expression:
+        """The expression with the named parameters replaced by numbers.
+
+        Parameters
+        ----------
+        values : mapping of str to float
+            Names to fix (others stay names).
+
+        Returns
+        -------
+        Expression
+            Same text (for messages), a tree in which those names are constants.
+        """
+        return Expression(self.text, _substitute(self.tree, values))
 
     def to_toml(self) -> float | str:
         """The value as written in a scenario file: a float when constant, else the text.
@@ -400,6 +417,14 @@ class Expression:
 
     def __str__(self) -> str:
         return self.text
+
+
+def _substitute(node: tuple, values: Mapping[str, float]) -> tuple:
+    if node[0] == "name":
+        return ("num", float(values[node[1]])) if node[1] in values else node
+    if node[0] == "num":
+        return node
+    return (node[0], *(_substitute(child, values) for child in node[1:]))
 
 
 def _walk(node: tuple) -> Iterable[tuple]:

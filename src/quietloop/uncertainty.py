@@ -376,7 +376,7 @@ class ParameterBox:
 
     def _check_gain(self) -> None:
         """Raise unless ``k > 0`` on the whole box (proved on the Bernstein form when polynomial)."""
-        poly = self.model.k.polynomial(self.names)
+        poly = self.coefficient_polynomials()["k"]
         if poly is not None:
             low = polynomial_range(poly, self.lower, self.upper)[0]
             ok = low > 0
@@ -482,24 +482,9 @@ class ParameterBox:
             order; None for a coefficient that is not polynomial in the parameters.
         """
         model = self.plant_model
-        fixed = [p for p in model.parameters if p not in self.intervals]
-        order = (*self.names, *fixed)
-        out: dict[str, Polynomial | None] = {}
-        values = [Fraction(self.nominal[p]) for p in fixed] if fixed else []
-        for name, poly in model.polynomials(order).items():
-            if poly is None or not fixed:
-                out[name] = poly
-                continue
-            # substitute the fixed parameters: shift by their values, keep the zero-power terms
-            shifted = polynomial_shift(poly, [Fraction(0)] * self.dimension + values)
-            reduced: Polynomial = {}
-            for mono, c in shifted.items():
-                if any(mono[self.dimension:]):
-                    continue
-                key = mono[: self.dimension]
-                reduced[key] = reduced.get(key, Fraction(0)) + c
-            out[name] = {m: c for m, c in reduced.items() if c != 0}
-        return out
+        fixed = {p: self.nominal[p] for p in model.parameters if p not in self.intervals}
+        return {name: e.substitute(fixed).polynomial(self.names)
+                for name, e in model.coefficients().items()}
 
     def gain_times_r(self) -> list[Polynomial] | None:
         """The coefficients of ``k R(lambda)``, ascending powers, as polynomials (None if not).
