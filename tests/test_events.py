@@ -36,8 +36,9 @@ def test_impulse_response_of_a_delay_free_system_is_c_expm_b(t0):
     motion is the matrix exponential of each step, so only round-off remains (1e-12)."""
     res = simulate(_free(), 3.0, inputs={"u": Impulse(2.0, time=t0)})
     assert res.ok and res.time[round(t0 / res.dt)] == pytest.approx(t0, abs=1e-12)
-    exact = np.array([2.0 * expm(A_FREE * (t - t0)) @ B_FREE if t >= t0 - 1e-12 else np.zeros(2)
-                      for t in res.time])
+    after = res.time >= t0 - 1e-12
+    exact = np.zeros((res.time.size, 2))
+    exact[after] = 2.0 * expm(A_FREE[None] * (res.time[after] - t0)[:, None, None]) @ B_FREE
     np.testing.assert_allclose(res.states, exact, rtol=0, atol=1e-12)
     assert res.meta["events"][0] | {"path": None} == {"kind": "impulse", "input": "u",
                                                       "amplitude": 2.0, "time": t0, "path": None}

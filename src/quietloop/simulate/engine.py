@@ -19,6 +19,11 @@ are represented between grid points:
 The error is therefore O(dt^6) (O(dt^4)) in the smooth parts, and zero for
 delay-free systems driven by sinusoids.  The exponential handles stiff loops
 (observer gains ~1e8) without any step restriction.
+
+Unless ``dt`` is given, the step comes from an accuracy target ``rtol`` (default 1e-6,
+relative to each signal's peak) through the step model of :mod:`quietloop.simulate.accuracy`.
+Impulses and steps in the inputs are applied exactly, as jumps of the state and by
+superposition of shifted zero-state runs (:mod:`quietloop.simulate.events`).
 """
 
 from __future__ import annotations
