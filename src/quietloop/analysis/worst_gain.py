@@ -79,19 +79,77 @@ def _parse_output(output: str, gamma: int) -> tuple[str, int]:
     return (output, 0) if output == "u" else (output[0], int(output[1:]))
 
 
-def _pieces(box: ParameterBox, law: OutputFeedback, output: str, input: str,
-            omega: np.ndarray) -> _Pieces:
-    """The rectangle form (a box of Q's coefficients only)."""
+@dataclass(frozen=True)
+class _Loop:
+    """What a worst-case computation needs that does not depend on the frequency (built once).
+
+    ``X_coef`` and ``Y_coef`` (general form only) hold, per ascending power of ``lambda``, the
+    nominal coefficient of ``Q`` and of ``k R`` and their slopes in each parameter.
+    """
+
+    box: ParameterBox
+    kind: str
+    index: int
+    input: str
+    a_desc: list[float]
+    N: Any
+    M: Any
+    X_coef: np.ndarray | None
+    Y_coef: np.ndarray | None
+
+
+def _prepare(box: ParameterBox, law: OutputFeedback, output: str, input: str) -> _Loop:
+    """Check the arguments and build the frequency-independent parts (see :class:`_Loop`)."""
     check_law(law)
     if input not in ("w", "f"):
         raise ParameterError(invalid("input", input, "is not an input of the loop",
                                      "use 'w' (noise) or 'f' (disturbance)"))
-    plant = box.plant
-    kind, i = _parse_output(output, plant.gamma)
-    s = 1j * omega
+    kind, i = _parse_output(output, box.plant.gamma)
     a, N = controller_polynomials(law)
-    av = np.polyval([float(c) for c in a.coeffs()][::-1], s)
-    Nv = N(s)
+    M = controller_system(law, estimate_names(box.plant.gamma)) if kind == "e" else None
+    X_coef = Y_coef = None
+    if not _rectangle_box(box):
+        if box.dimension == 0:
+            raise ParameterError(invalid("box", dict(box.intervals), "has no uncertain parameter",
+                                         "give at least one interval"))
+        X_coef, Y_coef = _affine_coefficients(box)
+    return _Loop(box, kind, i, input, [float(c) for c in a.coeffs()][::-1], N, M, X_coef, Y_coef)
+
+
+def _affine_coefficients(box: ParameterBox) -> tuple[np.ndarray, np.ndarray]:
+    """``Q`` and ``k R`` as ``c0 + sum_p delta_p c_p`` per power: arrays (power, 1 + p)."""
+    polys = box.coefficient_polynomials()
+    kR = box.gain_times_r()
+    dim = box.dimension
+    origin = [Fraction(float(x)) for x in box.nominal_point]
+    shifted = {nm: None if p is None else polynomial_shift(p, origin) for nm, p in polys.items()}
+    kr_shift = None if kR is None else [polynomial_shift(p, origin) for p in kR]
+    if kr_shift is None or any(p is None or any(sum(m) > 1 for m in p) for p in
+                               (*shifted.values(), *kr_shift)):
+        raise ParameterError(invalid(
+            "box", dict(box.intervals), "makes Q(j omega) or k R(j omega) depend on the parameters "
+            "in a way that is not affine (e.g. k and a coefficient of R uncertain together, or a "
+            "product of parameters)", "the exact worst case needs affine dependence: fix k or R, "
+            "or write the coefficients as affine functions of the parameters"))
+    zero = (0,) * dim
+    units = [tuple(int(k == j) for k in range(dim)) for j in range(dim)]
+
+    def table(coeffs: list[dict]) -> np.ndarray:
+        return np.array([[float(p.get(zero, 0))] + [float(p.get(u, 0)) for u in units]
+                         for p in coeffs])
+
+    n = box.plant.n
+    return table([*(shifted[f"q{i}"] for i in range(n)), {zero: Fraction(1)}]), table(kr_shift)
+
+
+def _pieces(loop: _Loop, omega: np.ndarray) -> _Pieces:
+    """The rectangle form (a box of Q's coefficients only)."""
+    box = loop.box
+    plant = box.plant
+    kind, i, input = loop.kind, loop.index, loop.input
+    s = 1j * omega
+    av = np.polyval(loop.a_desc, s)
+    Nv = loop.N(s)
     kR = plant.k * np.polyval(plant.R, s)
     Qref = np.polyval(plant.Q, s)
     # rectangle of Q(j omega) over the box: each q_i moves Re (i even) or Im (i odd)
@@ -111,7 +169,7 @@ def _pieces(box: ParameterBox, law: OutputFeedback, output: str, input: str,
     zero = np.zeros_like(s)
     if kind in ("z", "e"):
         if kind == "e":
-            M = controller_system(law, estimate_names(plant.gamma)).transfer_matrix(omega)[:, i, 0]
+            M = loop.M.transfer_matrix(omega)[:, i, 0]
         if input == "w":
             A = s**i * kR * Nv
             B = -M * av if kind == "e" else zero
@@ -128,31 +186,6 @@ def _rectangle_box(box: ParameterBox) -> bool:
     return not box.is_physical and all(nm.startswith("q") for nm in box.names)
 
 
-def _loop_parts(box: ParameterBox, law: OutputFeedback, output: str, input: str,
-                omega: np.ndarray) -> tuple[np.ndarray, ...]:
-    """``(alpha_X, alpha_Y, alpha_0, a, N)`` with ``H = (alpha_X X + alpha_Y Y + alpha_0) / (a X - N Y)``.
-
-    ``X = Q(j omega)`` and ``Y = k R(j omega)`` of the plant; see the module docstring.
-    """
-    check_law(law)
-    if input not in ("w", "f"):
-        raise ParameterError(invalid("input", input, "is not an input of the loop",
-                                     "use 'w' (noise) or 'f' (disturbance)"))
-    kind, i = _parse_output(output, box.plant.gamma)
-    s = 1j * omega
-    a, N = controller_polynomials(law)
-    av = np.polyval([float(c) for c in a.coeffs()][::-1], s)
-    Nv = N(s)
-    zero = np.zeros_like(s)
-    if kind in ("z", "e"):
-        M = (controller_system(law, estimate_names(box.plant.gamma)).transfer_matrix(omega)[:, i, 0]
-             if kind == "e" else zero)
-        if input == "w":
-            return (-M * av if kind == "e" else zero), s**i * Nv, zero, av, Nv
-        return zero, zero, ((s**i - M) * av if kind == "e" else s**i * av), av, Nv
-    return (Nv, zero, zero, av, Nv) if input == "w" else (zero, zero, Nv, av, Nv)
-
-
 @dataclass(frozen=True)
 class _Affine:
     """``H = (n0 + sum_p delta_p n_p) / (d0 + sum_p delta_p d_p)`` over the box of offsets."""
@@ -166,49 +199,33 @@ class _Affine:
     upper: np.ndarray
 
 
-def _affine(box: ParameterBox, law: OutputFeedback, output: str, input: str,
-            omega: np.ndarray) -> _Affine:
-    """The general form: ``Q(j omega)`` and ``k R(j omega)`` affine in the parameters."""
-    polys = box.coefficient_polynomials()
-    kR = box.gain_times_r()
-    dim = box.dimension
-    origin = [Fraction(float(x)) for x in box.nominal_point]
-    shifted = {nm: None if p is None else polynomial_shift(p, origin) for nm, p in polys.items()}
-    kr_shift = None if kR is None else [polynomial_shift(p, origin) for p in kR]
-    if kr_shift is None or any(p is None or any(sum(m) > 1 for m in p) for p in
-                               (*shifted.values(), *kr_shift)):
-        raise ParameterError(invalid(
-            "box", dict(box.intervals), "makes Q(j omega) or k R(j omega) depend on the parameters "
-            "in a way that is not affine (e.g. k and a coefficient of R uncertain together, or a "
-            "product of parameters)", "the exact worst case needs affine dependence: fix k or R, "
-            "or write the coefficients as affine functions of the parameters"))
+def _affine(loop: _Loop, omega: np.ndarray) -> _Affine:
+    """The general form: ``Q(j omega)`` and ``k R(j omega)`` affine in the parameters.
+
+    With ``X = Q(j omega)``, ``Y = k R(j omega)``: ``H = (alpha_X X + alpha_Y Y + alpha_0) /
+    (a X - N Y)`` (the table of the module docstring).
+    """
     s = 1j * omega
-    n, m = box.plant.n, box.plant.m
-    zero = (0,) * dim
-
-    def series(coeffs: list[dict]) -> tuple[np.ndarray, np.ndarray]:
-        """Values at s of sum_i c_i(delta) s^i: the constant part (F,) and the slopes (F, p)."""
-        const = np.zeros_like(s)
-        slope = np.zeros((s.size, dim), dtype=complex)
-        for i, p in enumerate(coeffs):
-            si = s**i
-            const += float(p.get(zero, 0)) * si
-            for j in range(dim):
-                unit = tuple(int(k == j) for k in range(dim))
-                if unit in p:
-                    slope[:, j] += float(p[unit]) * si
-        return const, slope
-
-    X0, Xd = series([*(shifted[f"q{i}"] for i in range(n)), {zero: Fraction(1)}])
-    Y0, Yd = series(kr_shift)
-    del m
-    aX, aY, a0, av, Nv = _loop_parts(box, law, output, input, omega)
-    n0 = aX * X0 + aY * Y0 + a0
-    d0 = av * X0 - Nv * Y0
-    nd = aX[:, None] * Xd + aY[:, None] * Yd
-    dd = av[:, None] * Xd - Nv[:, None] * Yd
-    ref = box.nominal_point
-    return _Affine(omega, n0, nd, d0, dd, box.lower - ref, box.upper - ref)
+    powers = s[:, None] ** np.arange(max(len(loop.X_coef), len(loop.Y_coef)))[None, :]
+    X = powers[:, : len(loop.X_coef)] @ loop.X_coef  # (F, 1 + p): value and slopes
+    Y = powers[:, : len(loop.Y_coef)] @ loop.Y_coef
+    av = np.polyval(loop.a_desc, s)
+    Nv = loop.N(s)
+    i = loop.index
+    zero = np.zeros_like(s)
+    if loop.kind in ("z", "e"):
+        M = loop.M.transfer_matrix(omega)[:, i, 0] if loop.kind == "e" else zero
+        if loop.input == "w":
+            aX, aY, a0 = (-M * av if loop.kind == "e" else zero), s**i * Nv, zero
+        else:
+            aX, aY, a0 = zero, zero, ((s**i - M) * av if loop.kind == "e" else s**i * av)
+    else:
+        aX, aY, a0 = (Nv, zero, zero) if loop.input == "w" else (zero, zero, Nv)
+    num = aX[:, None] * X + aY[:, None] * Y
+    den = av[:, None] * X - Nv[:, None] * Y
+    ref = loop.box.nominal_point
+    return _Affine(omega, num[:, 0] + a0, num[:, 1:], den[:, 0], den[:, 1:],
+                   loop.box.lower - ref, loop.box.upper - ref)
 
 
 def _worst_affine(p: _Affine) -> tuple[np.ndarray, np.ndarray]:
@@ -307,18 +324,15 @@ def _params_at(box: ParameterBox, omega: float, Q: complex) -> dict[str, float]:
     return {nm: out[nm] for nm in box.names}
 
 
-def _evaluate(box: ParameterBox, law: OutputFeedback, output: str, input: str,
-              omega: np.ndarray) -> tuple[np.ndarray, np.ndarray, Any]:
+def _evaluate(loop: _Loop, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray, Any]:
     """``(worst, nominal, where)`` per frequency; ``where(i)`` is a box point attaining ``worst[i]``."""
-    if _rectangle_box(box):
-        p = _pieces(box, law, output, input, omega)
+    box = loop.box
+    if loop.X_coef is None:
+        p = _pieces(loop, omega)
         worst, q = _worst(p)
         nominal = np.abs((p.A + p.B * p.Qref) / (p.C + p.D * p.Qref))
         return worst, nominal, lambda i: _params_at(box, float(omega[i]), complex(q[i]))
-    if box.dimension == 0:
-        raise ParameterError(invalid("box", dict(box.intervals), "has no uncertain parameter",
-                                     "give at least one interval"))
-    a = _affine(box, law, output, input, omega)
+    a = _affine(loop, omega)
     worst, arg = _worst_affine(a)
     nominal = np.abs(a.n0 / a.d0)
     ref = box.nominal_point
@@ -351,7 +365,7 @@ def worst_case_curve(box: ParameterBox, law: OutputFeedback, output: str, input:
     if w.size == 0 or not np.all(np.isfinite(w)) or np.any(w < 0):
         raise ParameterError(invalid("omega", np.asarray(omega).tolist(), "must be finite "
                                      "frequencies >= 0", "give rad/s values"))
-    return _evaluate(box, law, output, input, w)[0]
+    return _evaluate(_prepare(box, law, output, input), w)[0]
 
 
 @dataclass(frozen=True)
@@ -425,14 +439,15 @@ def worst_case_gain(box: ParameterBox, law: OutputFeedback, output: str, input: 
         single = float(band[0]) == float(band[1]) and float(band[0]) > 0
     except (TypeError, ValueError, IndexError):
         single = False
+    loop = _prepare(box, law, output, input)
     if single:  # one frequency: the exact worst case over the box there
         w = float(band[0])
-        worst, nominal, where = _evaluate(box, law, output, input, np.array([w]))
+        worst, nominal, where = _evaluate(loop, np.array([w]))
         return WorstCaseGainResult(output=output, input=input, band=(w, w), gain=float(worst[0]),
                                    omega=w, params=where(0), nominal_gain=float(nominal[0]))
     lo, hi = check_band(band)
     grid = _band_grid(law, lo, hi, points)
-    worst, nominal, _ = _evaluate(box, law, output, input, grid)
+    worst, nominal, _ = _evaluate(loop, grid)
 
     def refine(values: np.ndarray, f) -> tuple[float, float]:
         i_best = int(np.argmax(values))
@@ -449,13 +464,13 @@ def worst_case_gain(box: ParameterBox, law: OutputFeedback, output: str, input: 
         return best_w, best_v
 
     def worst_at(x: float) -> float:
-        return float(_evaluate(box, law, output, input, np.array([x]))[0][0])
+        return float(_evaluate(loop, np.array([x]))[0][0])
 
     def nominal_at(x: float) -> float:
-        return float(_evaluate(box, law, output, input, np.array([x]))[1][0])
+        return float(_evaluate(loop, np.array([x]))[1][0])
 
     w_star, g_star = refine(worst, worst_at)
     _, g_nom = refine(nominal, nominal_at)
-    where = _evaluate(box, law, output, input, np.array([w_star]))[2]
+    where = _evaluate(loop, np.array([w_star]))[2]
     return WorstCaseGainResult(output=output, input=input, band=(lo, hi), gain=g_star, omega=w_star,
                                params=where(0), nominal_gain=g_nom)
