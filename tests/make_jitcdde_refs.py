@@ -12,7 +12,7 @@ default grid, at two tolerances:
 * ``rtol 1e-11``: a tighter one, so that the tests can measure the rtol-1e-9 reference's own
   error instead of assuming it.
 
-Regenerate it whenever ``default_step`` or a scenario in ``quietloop.paper`` changes
+Regenerate it whenever a scenario in ``quietloop.paper`` changes
 (``tests/test_simulate_accuracy.py`` refuses a stale file and says so).
 """
 
@@ -31,13 +31,17 @@ sys.path.insert(0, str(HERE))
 
 from quietloop import paper  # noqa: E402
 from quietloop.signals import Sinusoids  # noqa: E402
-from quietloop.simulate import default_step  # noqa: E402
 from reference import jitcdde_solve  # noqa: E402
 
 OUT = HERE / "data" / "jitcdde_refs.npz"
 T_FINAL = 20.0
 EVERY = 20
 RTOLS = (1e-9, 1e-11)
+
+
+#: the step of each reference's grid: the delay h = 0.05 s in 236 and 201 steps (the library's
+#: default step before the accuracy target, kept fixed so that the file does not depend on it)
+STEPS = {"fig1": 0.05 / 236, "table1_r2": 0.05 / 201}
 
 
 def cases():
@@ -54,7 +58,7 @@ def symbolic(signal):
     return expr
 
 
-def fingerprint(scn) -> str:
+def fingerprint(name: str, scn) -> str:
     """Hash of what the reference solved: a changed scenario makes the stored file stale.
 
     The numbers, not a description: the loop's matrices and delays, the initial state, the
@@ -65,16 +69,16 @@ def fingerprint(scn) -> str:
     for m in ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21", "D22", "tau"):
         h.update(np.ascontiguousarray(getattr(loop, m), dtype=float).tobytes())
     h.update(np.ascontiguousarray(scn.initial_state(loop), dtype=float).tobytes())
-    h.update(np.float64(default_step(loop, T_FINAL)).tobytes())
+    h.update(np.float64(STEPS[name]).tobytes())
     t = np.linspace(0.0, T_FINAL, 64)
     for k in ("w", "f"):
         h.update(np.ascontiguousarray(getattr(scn, k)(t), dtype=float).tobytes())
     return h.hexdigest()[:16]
 
 
-def reference_times(loop) -> tuple[float, np.ndarray]:
-    """Default step on [0, T_FINAL] and every EVERY-th point of its grid."""
-    dt = default_step(loop, T_FINAL)
+def reference_times(name: str) -> tuple[float, np.ndarray]:
+    """The case's step on [0, T_FINAL] and every EVERY-th point of its grid."""
+    dt = STEPS[name]
     n = int(np.ceil(T_FINAL / dt - 1e-9))
     return dt, dt * np.arange(0, n + 1, EVERY)
 
@@ -85,11 +89,11 @@ def main() -> None:
         loop = scn.loop()
         x0 = scn.initial_state(loop)
         iz = loop.states.index("plant.z0")
-        dt, times = reference_times(loop)
+        dt, times = reference_times(name)
         inputs = {k: symbolic(getattr(scn, k)) for k in ("w", "f")
                   if isinstance(getattr(scn, k), Sinusoids)}
         data[f"{name}_dt"] = np.array(dt)
-        data[f"{name}_scenario"] = np.array(fingerprint(scn))
+        data[f"{name}_scenario"] = np.array(fingerprint(name, scn))
         data[f"{name}_times"] = times
         for rtol in RTOLS:
             tic = time.perf_counter()

@@ -100,13 +100,13 @@ def stored_references():
 
 
 @pytest.mark.parametrize("name", list(README_ERROR))
-def test_readme_accuracy_at_the_step_it_quotes(name, stored_references, monkeypatch):
+def test_readme_accuracy_at_the_step_it_quotes(name, stored_references):
     """Our max |z - z_ref| over [0, 20] s at the README's step, as the README states it.
 
     The README's figures and the stored references are on the grid of the default step
     before the accuracy target (2.1e-4 s on Fig. 1, 2.5e-4 s on r = 2; the step model at
-    rtol ~2.4e-10): the run takes that step explicitly (``dt``), and the file's fingerprint,
-    which hashes the default step of the day it was made, is checked with that step.
+    rtol ~2.4e-10), pinned in ``make_jitcdde_refs.STEPS``: the run takes that step explicitly
+    (``dt``), and the file's fingerprint hashes it.
 
     The tolerance is the README figure plus the error of the reference itself. That is
     estimated from the file: the rtol-1e-9 solution is off the rtol-1e-11 one by E9 (8.7e-10 on
@@ -119,8 +119,8 @@ def test_readme_accuracy_at_the_step_it_quotes(name, stored_references, monkeypa
     ref = {k.removeprefix(f"{name}_"): v for k, v in stored_references.items()
            if k.startswith(f"{name}_")}
     dt = float(ref["dt"])
-    monkeypatch.setattr(REFS, "default_step", lambda loop, t_final: dt)
-    assert str(ref["scenario"]) == REFS.fingerprint(scn), (
+    assert dt == REFS.STEPS[name]
+    assert str(ref["scenario"]) == REFS.fingerprint(name, scn), (
         "the scenario changed since tests/data/jitcdde_refs.npz was made: regenerate it with "
         "`python tests/make_jitcdde_refs.py`")
     loop = scn.loop()

@@ -111,7 +111,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     scn = load_scenario(args.file)
     t_final = args.t_final or scn.t_final
     _progress(f"simulating {scn.name!r} for {t_final:g} s")
-    res = scn.simulate(t_final=t_final)
+    res = scn.simulate(t_final=t_final, **({} if args.rtol is None else {"rtol": args.rtol}))
     verdict = loop_stability(scn.loop())
     g = scn.plant.gamma
     t_from = args.window_start if args.window_start is not None else t_final / 2
@@ -249,6 +249,9 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("simulate", help="simulate a TOML scenario file")
     s.add_argument("file", help="scenario file (.toml)")
     s.add_argument("--t-final", type=float, default=None, help="override the horizon [s]")
+    s.add_argument("--rtol", type=float, default=None,
+                   help="accuracy target, relative to each state's peak (default: the file's, "
+                        "else 1e-6); the file's dt wins")
     s.add_argument("--window-start", type=float, default=None,
                    help="start of the reported window [s] (default: half the horizon)")
     s.add_argument("--json", metavar="PATH", help="write the summary as JSON")

@@ -6,7 +6,9 @@ allowed keys of its table; anything else is an error)::
     name = "fig1"                 # required, string of letters, digits, '_', '-', '.'
     description = "..."           # optional string
     t_final = 20.0                # required, > 0 (seconds)
-    dt = 2.5e-4                   # optional integration step (> 0); default: library's choice
+    dt = 2.5e-4                   # optional integration step (> 0); default: chosen from rtol
+    rtol = 1e-6                   # optional accuracy target of the simulations, relative to
+                                  # each state's peak (default 1e-6); dt wins when both are given
 
     [parameters]                  # optional: named (physical) parameters of the plant
     ks = { nominal = 1.0, range = [0.5, 2.0] }  # uncertain: part of the set Xi
@@ -29,6 +31,8 @@ allowed keys of its table; anything else is an error)::
     # type = "constant"           # value
     # type = "zero"               # (no other key)
     # type = "band_limited"       # low, high (rad/s), rms, seed, components (optional)
+    # type = "impulse"            # amplitude, time (optional, s; default 0): a state jump
+    # type = "step"               # amplitude, time (optional, s; default 0)
     # type = "sampled"            # file = "w.csv" (columns t,value; relative to the TOML
     #                             # file's folder) or t = [...] and values = [...];
     #                             # kind = "cubic" | "linear" (optional)
@@ -84,6 +88,7 @@ from .filters import LowPassCascade
 from .plant import Plant
 from .scenario import Scenario
 from .signals import Signal, Zero, signal_types
+from .simulate.accuracy import check_rtol
 from .toml_writer import dumps
 from .uncertainty import ParameterBox, PlantModel
 
@@ -99,7 +104,7 @@ __all__ = [
 _NAME_RE = re.compile(r"[A-Za-z0-9_.\-]+")
 _LEADING_NAME_RE = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)")
 
-_TOP_KEYS = ("name", "description", "t_final", "dt", "parameters", "plant", "box", "signals",
+_TOP_KEYS = ("name", "description", "t_final", "dt", "rtol", "parameters", "plant", "box", "signals",
              "controller", "design")  # [design] is read by quietloop.design.spec (ignored here)
 _PLANT_KEYS = ("Q", "R", "k", "z0")
 _SIGNALS_KEYS = ("w", "f")
@@ -532,6 +537,10 @@ def scenario_from_dict(
     if dt is not None and not (math.isfinite(dt) and dt > 0):
         raise ctx.error(invalid("dt", dt, "must be a finite step > 0 (seconds)",
                                 "write e.g. dt = 2.5e-4, or omit it for the default step"))
+    rtol = top.optional("rtol", "number")
+    if rtol is not None:
+        with ctx.building("rtol"):
+            rtol = check_rtol(rtol)
     params = _parameters(top.optional_table("parameters"))
     plant, box, z0 = _plant(top.table("plant", hint=" with Q = [1, q_{n-1}, ..., q_0] (highest "
                                       "power first)"), params, top.optional_table("box"))
@@ -546,7 +555,7 @@ def scenario_from_dict(
     with ctx.building("", {"z0": "plant.z0", "t_final": "t_final", "name": "name"}):
         return Scenario(name=name, plant=plant, law=law, w=w, f=f, z0=z0,
                         t_final=float(t_final), box=box,
-                        dt=None if dt is None else float(dt), description=description)
+                        dt=None if dt is None else float(dt), description=description, rtol=rtol)
 
 
 def load_scenario(path: str | PathLike) -> Scenario:

@@ -17,6 +17,7 @@ from .expressions import Expression
 from .plant import Plant
 from .signals import Signal, Zero, as_signal
 from .simulate import SimulationResult, simulate
+from .simulate.accuracy import check_rtol
 from .systems import DelaySystem
 from .uncertainty import ParameterBox
 
@@ -48,9 +49,12 @@ class Scenario:
     box : ParameterBox, optional
         The uncertainty set Xi the design must cope with.
     dt : float, optional
-        Integration step (default: the library's choice).
+        Integration step (default: chosen from ``rtol``).
     description : str, optional
         Free text.
+    rtol : float, optional
+        Accuracy target of the simulations, relative to each state's peak (default
+        :data:`quietloop.simulate.accuracy.DEFAULT_RTOL`); an explicit ``dt`` wins.
     """
 
     name: str
@@ -63,6 +67,7 @@ class Scenario:
     box: ParameterBox | None = None
     dt: float | None = None
     description: str = ""
+    rtol: float | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.plant, Plant):
@@ -86,6 +91,8 @@ class Scenario:
         if not np.isfinite(self.t_final) or self.t_final <= 0:
             raise ParameterError(invalid("t_final", self.t_final, "must be > 0",
                                          "give the horizon in seconds"))
+        if self.rtol is not None:
+            object.__setattr__(self, "rtol", check_rtol(self.rtol))
         if self.law.order != self.plant.gamma:
             raise ParameterError(
                 f"law order {self.law.order} does not match the plant's relative degree "
@@ -155,6 +162,7 @@ class Scenario:
         """
         loop = self.loop()
         kwargs.setdefault("dt", self.dt)
+        kwargs.setdefault("rtol", self.rtol)
         return simulate(loop, self.t_final if t_final is None else t_final,
                         inputs={"w": self.w, "f": self.f}, x0=self.initial_state(loop), **kwargs)
 
@@ -197,6 +205,8 @@ class Scenario:
         out["t_final"] = float(self.t_final)
         if self.dt is not None:
             out["dt"] = float(self.dt)
+        if self.rtol is not None:
+            out["rtol"] = float(self.rtol)
         box = {} if self.box is None else self.box.to_dict()
         if "parameters" in box:  # the plant is the model at the parameters' nominal values
             out["parameters"] = box["parameters"]

@@ -440,6 +440,21 @@ def _share(tasks: list[tuple], workers: int) -> list[dict[str, Any]]:
     return parts
 
 
+def _refuse_events(scenario: Any) -> None:
+    """The batch runs sums of tones and constants: an impulse or a later step is refused by name."""
+    from ..signals import Impulse, Step
+
+    for key in ("w", "f"):
+        sig = getattr(scenario, key)
+        parts = getattr(sig, "parts", (sig,))
+        if any(isinstance(p, Impulse) or (isinstance(p, Step) and p.time > 0) for p in parts):
+            raise ParameterError(invalid(
+                f"scenario.{key}", type(sig).__name__, "holds an impulse or a step after t = 0, "
+                "which the batch (one stacked run per task) does not superpose",
+                "simulate such plants one by one with Scenario.simulate (exact superposition), or "
+                "write an impulse at t = 0 as the jump of the initial state z0"))
+
+
 def simulate_batch(
     scenario: Any,
     box: ParameterBox | None = None,
@@ -449,6 +464,7 @@ def simulate_batch(
     seed: int = 0,
     late_window: tuple[float, float] | None = None,
     dt: float | None = None,
+    rtol: float | None = None,
     interpolation: str = "quintic",
     workers: int | None = None,
     chunk: int | None = None,
@@ -478,7 +494,10 @@ def simulate_batch(
     late_window : (float, float), optional
         Window of the summaries (default: the last half of the horizon).
     dt : float, optional
-        Step (default :func:`default_step` of the first plant's loop).
+        Step (default :func:`default_step` of the first plant's loop for ``rtol``).
+    rtol : float, optional
+        Accuracy target of the default step (default: the scenario's, else
+        :data:`quietloop.simulate.accuracy.DEFAULT_RTOL`); ``dt`` wins.
     interpolation : {"cubic", "quintic"}
     workers : int, optional
         Cores (default: every core): ``workers - 1`` worker processes and this
@@ -537,8 +556,13 @@ def simulate_batch(
     t_final = scenario.t_final if late_window is None else late_window[1]
     late = (t_final / 2, t_final) if late_window is None else (float(late_window[0]),
                                                                float(late_window[1]))
+    _refuse_events(scenario)
     first = closed_loop(box.plant_at(points[0]), scenario.law)
-    step = default_step(first, t_final) if dt is None else aligned_step(first.tau, dt, dt)
+    if dt is None:
+        rtol = scenario.rtol if rtol is None else rtol
+        step = default_step(first, t_final, rtol=rtol, interpolation=interpolation)
+    else:
+        step = aligned_step(first.tau, dt, dt)
     workers = os.cpu_count() or 1 if workers is None else int(workers)
     if chunk is None:
         share = len(points) if workers <= 1 else -(-len(points) // (8 * workers))

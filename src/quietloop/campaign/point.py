@@ -77,7 +77,7 @@ def run_points(scenario: Mapping[str, Any], points: Sequence[Point],
     """
     from ..simulate.engine import STENCIL_NODES, default_step
     from ..simulate.grid import aligned_step
-    from .batch import _chunk
+    from .batch import _chunk, _refuse_events
 
     options = PointOptions() if options is None else options
     groups: dict[str, list[int]] = {}
@@ -89,6 +89,7 @@ def run_points(scenario: Mapping[str, Any], points: Sequence[Point],
         overrides = points[members[0]].grid_overrides()
         scn = scenario_from_dict(apply_overrides(scenario, overrides),
                                  source=f"point {points[members[0]].index}")
+        _refuse_events(scn)
         order = scn.plant.gamma
         valid, coords = [], []
         for i in members:
@@ -111,7 +112,7 @@ def run_points(scenario: Mapping[str, Any], points: Sequence[Point],
         box = scn.box if points[valid[0]].box else _point_box(scn)
         pts = np.array(coords, dtype=float).reshape(len(valid), box.dimension)
         first = closed_loop_of(scn, box, pts[0])
-        step = (default_step(first, scn.t_final) if scn.dt is None else
+        step = (default_step(first, scn.t_final, rtol=scn.rtol) if scn.dt is None else
                 aligned_step(first.tau, scn.dt, scn.dt))
         t0, t1 = options.late_window or (scn.t_final / 2, scn.t_final)
         out = _chunk((scn, box, pts, step, STENCIL_NODES["quintic"], (t0, t1), scn.t_final, 1e8,
