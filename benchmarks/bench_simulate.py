@@ -274,6 +274,17 @@ def campaign(points=400, dt=BATCH_DT):
             t0 = time.perf_counter()
             run_campaign(camp, Path(tmp) / f"c{rep}.sqlite", LocalExecutor(2), progress=False)
             walls.append(time.perf_counter() - t0)
+        # the shipped campaign file as `quietloop campaign fig1` runs it: its own settings and
+        # the library's default step (the accuracy target), not the benchmark's dt
+        from quietloop.campaign.files import load_campaign
+
+        shipped = load_campaign("fig1")
+        swalls = []
+        for rep in range(REPEATS):
+            t0 = time.perf_counter()
+            run_campaign(shipped, Path(tmp) / f"s{rep}.sqlite", LocalExecutor(2), progress=False)
+            swalls.append(time.perf_counter() - t0)
+    swall = float(np.median(swalls)) / shipped.n_points
     wall = float(np.median(walls))
     bwalls = []
     for _ in range(REPEATS):
@@ -282,10 +293,12 @@ def campaign(points=400, dt=BATCH_DT):
         bwalls.append(time.perf_counter() - t0)
     bwall = float(np.median(bwalls))
     out = {"points": points, "wall_s": wall, "per_point_s": wall / points,
-           "batch_per_plant_s": bwall / points, "ratio": (wall / points) / (bwall / points), "dt": dt}
+           "batch_per_plant_s": bwall / points, "ratio": (wall / points) / (bwall / points), "dt": dt,
+           "shipped_per_point_s": swall, "shipped_ratio": swall / (wall / points)}
     print(f"[campaign] {points} points: {wall:.2f} s ({out['per_point_s'] * 1e3:.2f} ms/point) vs "
           f"simulate_batch {bwall:.2f} s ({out['batch_per_plant_s'] * 1e3:.2f} ms/plant): "
-          f"{out['ratio']:.2f}x", flush=True)
+          f"{out['ratio']:.2f}x; the shipped fig1 campaign at the default step "
+          f"{swall * 1e3:.2f} ms/point ({out['shipped_ratio']:.2f}x the benchmark's)", flush=True)
     return out
 
 
