@@ -156,3 +156,25 @@ def test_polynomial_dependence_is_a_sufficient_test_that_tightens_with_splits():
             width = np.where(off < 0, ref - box.lower, box.upper - ref)
             point = ref + m * off * width
             assert loop_stability(closed_loop(box.plant_at(point), law)).abscissa < 0
+
+
+def test_an_unproved_decay_rate_is_flagged_wherever_it_goes(monkeypatch):
+    # make every proof at scale 1 fail: the decay rate's lower end is then the float estimate,
+    # and the result, its message, its dict and the tuner's table all say so
+    from quietloop.analysis import exclusion
+
+    real = exclusion.prove
+
+    def failing(fam, m, beta, max_intervals=20000):
+        out = real(fam, m, beta, max_intervals)
+        if m == 1.0:
+            out.update(ok=False, reason="forced failure")
+        return out
+
+    monkeypatch.setattr(exclusion, "prove", failing)
+    cert = robust_stability_margin(two_mass_box(), LAW)
+    dec = cert.decay_rate
+    assert not dec.certified and "float estimate" in dec.reason
+    assert "not proved" in dec.message and "not proved" in cert.message
+    assert cert.to_dict()["decay_rate"]["certified"] is False
+    assert cert.margin[0] > 1.0  # the margin's own proof (m = 1.3539 > 1) is untouched

@@ -133,13 +133,16 @@ class DecayRateResult:
     Attributes
     ----------
     lower : float
-        Proved: every root of every member has ``Re lambda < -lower``.
+        When :attr:`certified`: proved, every root of every member has ``Re lambda < -lower``.
+        Otherwise the float estimate (not a bound), and every printout says so.
     upper : float
         From the witness: a member has a root with ``Re lambda >= -upper``.
     witness : dict or None
         ``{"params": {...}, "abscissa": float}`` at the upper bound.
     certified : bool
         False when the lower bound could not be proved (it is then the float estimate).
+    reason : str
+        Why it is not certified (empty otherwise).
     """
 
     lower: float
@@ -152,6 +155,12 @@ class DecayRateResult:
         """JSON-able form."""
         return {"lower": self.lower, "upper": self.upper, "witness": self.witness,
                 "certified": self.certified, "reason": self.reason}
+
+    @property
+    def message(self) -> str:
+        """``beta* in [lower, upper] 1/s``, with the lower end marked when it is an estimate."""
+        mark = "" if self.certified else " (lower end a float estimate, not proved)"
+        return f"beta* in [{self.lower:.5g}, {self.upper:.5g}] 1/s{mark}"
 
 
 @dataclass(frozen=True)
@@ -228,7 +237,7 @@ class CertificateResult:
         if self.critical_omega == self.critical_omega:
             text += f", critical at {self.critical_omega:.5g} rad/s"
         if self.decay_rate is not None:
-            text += f"; decay rate beta* in [{self.decay_rate.lower:.5g}, {self.decay_rate.upper:.5g}] 1/s"
+            text += f"; decay rate {self.decay_rate.message}"
         if self.reason:
             text += f" ({self.reason})"
         for note in self.notes:
@@ -242,8 +251,9 @@ class CertificateResult:
         return {
             "verdict": self.verdict, "margin": list(self.margin),
             "critical_omega": self.critical_omega, "witness": self.witness,
-            "decay_rate": ([self.decay_rate.lower, self.decay_rate.upper]
-                           if self.decay_rate else None),
+            "decay_rate": None if self.decay_rate is None else {
+                "lower": self.decay_rate.lower, "upper": self.decay_rate.upper,
+                "certified": self.decay_rate.certified, "reason": self.decay_rate.reason},
             "omega_cutoff": self.omega_cutoff, "intervals": self.intervals,
             "seconds": self.seconds, "method": self.method, "beta": self.beta,
             "scaling": self.scaling, "reason": self.reason, "rigorous": self.rigorous,

@@ -381,14 +381,21 @@ def decay_bounds(fam: CharacteristicFamily, *, limit: float = math.inf, rigorous
     out: dict[str, Any] = {"lower": lo, "upper": hi, "certified": False, "witness": None,
                            "reason": ""}
     if rigorous:
-        # prove at a shift whose float margin has a little slack, so that few intervals suffice
+        # prove at a shift whose float margin has a little slack, so that few intervals suffice;
+        # when that proof fails, back off twice before giving up.  Without a proof ``lower`` is
+        # the float estimate, and ``certified`` (False) says so wherever the number goes
         target = lo
         for _ in range(30):
             if excess(target) >= slack:
                 break
             target -= max(tol, 0.5 * (hi - target))
-        proof = prove(fam, 1.0, target)
-        out.update(lower=target, certified=proof["ok"], reason=proof["reason"])
+        for back in (0.0, 2.0, 10.0):
+            shift = target - back * max(tol, hi - lo)
+            proof = prove(fam, 1.0, shift)
+            if proof["ok"]:
+                out.update(lower=shift, certified=True, reason="")
+                break
+            out.update(reason=f"the lower bound is a float estimate: {proof['reason']}")
     # the witness: a member at scale <= 1 with a root on the line -hi (m*(hi) < 1)
     top = math.sqrt(max(family_cutoff(fam, 1.0, hi) ** 2 - hi**2, 1.0))
     m_hi, w_hi = float_margin(fam, hi, top, 2.0)

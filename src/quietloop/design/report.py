@@ -34,7 +34,8 @@ def design_report(scenario: Scenario, law: OutputFeedback, spec: DesignSpec,
     -------
     dict
         ``verdict``, ``margin`` ([lo, hi] of m* at beta = 0), ``decay_rate`` ([lo, hi] of
-        beta*, 1/s, or None), ``band_worst`` (nominal, per output ``e0..``, ``u``),
+        beta*, 1/s, or None) and ``decay_rate_certified`` (whether ``lo`` is proved),
+        ``band_worst`` (nominal, per output ``e0..``, ``u``),
         ``disturbance`` (nominal |f -> z0| over the spec's disturbance band, when given).
     """
     cert = resolve_certifier(certifier)
@@ -46,8 +47,10 @@ def design_report(scenario: Scenario, law: OutputFeedback, spec: DesignSpec,
         out["margin"] = [float(c.margin[0]), float(c.margin[1])]
         dec = getattr(c, "decay_rate", None)
         out["decay_rate"] = None if dec is None else [float(dec.lower), float(dec.upper)]
+        out["decay_rate_certified"] = None if dec is None else bool(dec.certified)
     except QuietloopError as exc:
-        out.update(verdict=f"not certified ({exc})", margin=None, decay_rate=None)
+        out.update(verdict=f"not certified ({exc})", margin=None, decay_rate=None,
+                   decay_rate_certified=None)
     loop = closed_loop(scenario.plant, law)
     outs = [f"e{i}" for i in range(scenario.plant.gamma)] + ["u"]
     wc = worst_case_band(loop, spec.band, "w", outs)

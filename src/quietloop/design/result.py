@@ -178,6 +178,10 @@ class TuneResult:
                 va, vb = a.get(key), b.get(key)
                 lines.append(f"{label:28s}{(va[0] if va else float('nan')):14.5g}"
                              f"{(vb[0] if vb else float('nan')):14.5g}")
+            for which, row in (("start", a), ("tuned", b)):
+                if row.get("decay_rate_certified") is False:
+                    lines.append(f"  ({which}: the decay rate's lower end is a float estimate, "
+                                 "not proved)")
             lo, hi = self.spec.band
             lines.append(f"band-worst gains over {lo:g}-{hi:g} rad/s (nominal):")
             for o in a["band_worst"]:
