@@ -423,6 +423,29 @@ def test_hgo_order_zero():
     _assert_message(exc, "order=0")
 
 
+@pytest.mark.parametrize(("coefficients", "order"), [
+    ((1, 0.35), 4),                    # once became an order-2 observer without a word
+    ((3.0, 3.0, 1.0), 2),
+    ((1.0, 0.35, 0.05, 0.0024), 3),
+])
+def test_hgo_coefficients_that_disagree_with_order_are_refused(coefficients, order):
+    with pytest.raises(ParameterError) as exc:
+        HighGainObserver(110.0, coefficients, order=order)
+    msg = str(exc.value)
+    # the name and the value first (as the scenario reader maps them to a key path), then
+    # both orders and the fix
+    shown = ", ".join(f"{float(c)!r}" for c in coefficients)
+    assert msg.startswith(f"coefficients=[{shown}]"), msg
+    _assert_message(exc, f"order {len(coefficients)}", f"order={order}",
+                    f"Fix: give {order} coefficients", "omit order")
+
+
+def test_hgo_order_follows_the_coefficients_when_omitted():
+    assert HighGainObserver(110.0, (1, 0.35)).order == 2
+    assert HighGainObserver(110.0, (1, 0.35), order=2).coefficients == (1.0, 0.35)
+    assert HighGainObserver().order == 4 and HighGainObserver().coefficients == PAPER_HGO_COEFFICIENTS
+
+
 @pytest.mark.parametrize("coefficients", [(1.0, -1.0), (2.0, -3.0), (-1.0, 1.0)])
 def test_hgo_non_hurwitz_coefficients(coefficients):
     # the roots are checked independently here first: each polynomial has a root in Re >= 0

@@ -39,7 +39,16 @@ class HighGainObserver(Estimator):
         Hurwitz.  Default: the paper's ``(1, 0.35, 0.05, 0.0024)`` when
         ``order == 4``, else the binomial coefficients of ``(lambda + 1)^n``.
     order : int, optional
-        Needed only when ``coefficients`` is omitted (default 4).
+        Number of estimates.  Needed only when ``coefficients`` is omitted (then
+        default 4); when both are given, ``coefficients`` must hold ``order``
+        values, else a :class:`~quietloop.errors.ShapeError` (a ParameterError)
+        names both.
+
+    Raises
+    ------
+    ParameterError
+        For ``ell <= 0``, an order out of range, empty or non-Hurwitz
+        coefficients, or coefficients whose number is not ``order``.
     """
 
     type_name = "high_gain"
@@ -48,12 +57,14 @@ class HighGainObserver(Estimator):
 
     ell: float = PAPER_HGO_ELL
     coefficients: tuple[float, ...] | None = None
-    order: int = 4
+    order: int | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "ell", positive("ell", self.ell, "use a positive gain, e.g. 110"))
-        n = positive_int("order", self.order, "use the relative degree", maximum=MAX_ORDER)
+        n = None if self.order is None else positive_int("order", self.order,
+                                                         "use the relative degree", maximum=MAX_ORDER)
         if self.coefficients is None:
+            n = 4 if n is None else n
             coeffs: Sequence[float] = (
                 PAPER_HGO_COEFFICIENTS if n == 4 else [comb(n, i) for i in range(1, n + 1)]
             )
@@ -63,14 +74,16 @@ class HighGainObserver(Estimator):
         if a.size < 1:
             raise ParameterError(invalid("coefficients", list(coeffs), "is empty",
                                          "give a_1..a_n, one per estimated derivative"))
+        if n is not None and a.size != n:
+            # an observer of another order than the one asked for is never built quietly
+            raise ShapeError(invalid(
+                "coefficients", a.tolist(),
+                f"has {a.size} value(s), an observer of order {a.size}, but order={self.order!r}",
+                f"give {n} coefficients a_1..a_{n}, one per estimated derivative, or omit order "
+                "(it then follows from the coefficients)"))
         require_hurwitz("coefficients", [1.0, *a.tolist()],
                         "lambda^n + a_1 lambda^(n-1) + ... + a_n", shown=a.tolist())
         object.__setattr__(self, "coefficients", tuple(float(x) for x in a))
-        if self.coefficients is not None and n not in (4, a.size):
-            raise ShapeError(
-                f"coefficients has {a.size} value(s), i.e. order {a.size}, but order={self.order!r}. "
-                "Fix: give one coefficient per estimated derivative, or omit order."
-            )
         object.__setattr__(self, "order", a.size)
         gain_powers_fit("ell", self.ell, a.size, float(np.max(np.abs(a))))
 
