@@ -21,46 +21,60 @@ import quietloop
 
 ROOT = Path(quietloop.__file__).parent
 
-#: layer of each module or package prefix (longest prefix wins)
-LAYERS: dict[str, int] = {
-    "quietloop._version": 0,
-    "quietloop.errors": 0,
-    "quietloop.systems": 1,
-    "quietloop.validation": 1,
-    "quietloop.discretize": 1,
-    "quietloop.expressions": 1,
-    "quietloop.signals": 2,
-    "quietloop.plant": 2,
-    "quietloop.uncertainty": 2,
-    "quietloop.filters": 2,
-    "quietloop.estimators": 2,
-    "quietloop.control": 3,
-    "quietloop.simulate": 4,
-    "quietloop.scenario": 5,
-    "quietloop.config": 5,
-    "quietloop.toml_writer": 5,
-    "quietloop.analysis": 6,
-    "quietloop.deploy": 6,
-    "quietloop.campaign": 6,
-    "quietloop.design": 6,
-    "quietloop.plots": 6,
-    "quietloop.paper": 7,
-    "quietloop.paper_figures": 7,
-    "quietloop.reproduce": 7,
-    "quietloop.report": 7,
-    "quietloop.cli": 8,
-    "quietloop": 9,
+#: every module of the package by layer, lowest first: a module listed nowhere fails
+#: test_the_layer_map_covers_every_module (no prefix rule assigns it a layer silently)
+MODULES: dict[int, tuple[str, ...]] = {
+    0: ("_version", "errors"),
+    1: ("systems", "validation", "discretize", "expressions"),
+    2: ("signals", "plant", "uncertainty", "filters",
+        "estimators", "estimators.base", "estimators.delayed_differences", "estimators.high_gain",
+        "estimators.low_power"),
+    3: ("control",),
+    4: ("simulate", "simulate.accuracy", "simulate.arguments", "simulate.engine", "simulate.events",
+        "simulate.grid", "simulate.kernel", "simulate.reference", "simulate.result", "simulate.split",
+        "simulate.split_batch"),
+    5: ("scenario", "config", "toml_writer"),
+    6: ("analysis", "analysis.argument", "analysis.certificate", "analysis.certificate_plot",
+        "analysis.certified_gain", "analysis.certified_margins", "analysis.exclusion",
+        "analysis.family", "analysis.frequency", "analysis.margins", "analysis.noise",
+        "analysis.polynomial", "analysis.progress", "analysis.quasipoly", "analysis.report",
+        "analysis.robust", "analysis.roots", "analysis.stability", "analysis.valueset",
+        "analysis.worst_gain",
+        "deploy", "deploy.cli", "deploy.codegen", "deploy.controller", "deploy.design",
+        "deploy.native", "deploy.sampled",
+        "campaign", "campaign.batch", "campaign.cli", "campaign.executors", "campaign.files",
+        "campaign.point", "campaign.runner", "campaign.spec", "campaign.store", "campaign.summary",
+        "design", "design.cli", "design.files", "design.objective", "design.optimise",
+        "design.pareto", "design.report", "design.result", "design.space", "design.spec",
+        "design.timedomain", "design.tune",
+        "plots"),
+    7: ("paper", "paper_figures", "reproduce", "report"),
+    8: ("cli",),
+    9: ("",),  # the package facade, quietloop/__init__
 }
 
-#: Known upward imports still to be removed, (importer, imported).  Only one: the batch imports
-#: the scenario reader and the stability verdict; it moves up to quietloop.campaign.batch on the
-#: speed branch, and this entry goes when that merges.
-ALLOWED: set[tuple[str, str]] = set()  # no upward import is allowed
+LAYERS: dict[str, int] = {}
+for _level, _names in MODULES.items():
+    for _name in _names:
+        _full = f"quietloop.{_name}" if _name else "quietloop"
+        assert _full not in LAYERS, f"{_full} is listed in two layers of MODULES"
+        LAYERS[_full] = _level
+
+#: Known upward imports still to be removed, (importer, imported); none is allowed today.
+ALLOWED: set[tuple[str, str]] = set()
 
 
 def layer(module: str) -> int:
-    best = max((p for p in LAYERS if module == p or module.startswith(p + ".")), key=len)
-    return LAYERS[best]
+    """The layer of ``module``, exactly as MODULES lists it (a package's layer is not inherited)."""
+    if module not in LAYERS:
+        package = module.rsplit(".", 1)[0]
+        hint = (f"the layer of its package {package} is {LAYERS[package]}"
+                if package in LAYERS and package != "quietloop" else "see the layers in README 'Layout'")
+        raise AssertionError(
+            f"{module} has no layer. Fix: add {module.removeprefix('quietloop.')!r} to MODULES in "
+            f"tests/test_layers.py, at the layer it belongs to ({hint}), and to README 'Layout' "
+            "if it starts a new part of the package.")
+    return LAYERS[module]
 
 
 def module_name(path: Path) -> str:
@@ -101,8 +115,29 @@ SOURCES = sorted(ROOT.rglob("*.py"))
 
 
 def test_the_layer_map_covers_every_module():
-    for path in SOURCES:
-        assert layer(module_name(path)) is not None
+    modules = {module_name(path) for path in SOURCES}
+    missing = sorted(modules - set(LAYERS))
+    assert not missing, "\n".join(_missing_message(m) for m in missing)
+    # and lists nothing that is not there (a module removed or renamed takes its line with it)
+    stale = sorted(set(LAYERS) - modules)
+    assert not stale, f"MODULES in tests/test_layers.py lists {stale}, which do not exist. Fix: delete them."
+
+
+def _missing_message(module: str) -> str:
+    try:
+        layer(module)
+    except AssertionError as exc:
+        return str(exc)
+    raise AssertionError(f"{module} is missing from LAYERS, yet layer() found it")
+
+
+def test_a_module_without_a_layer_is_refused_by_name():
+    with pytest.raises(AssertionError, match=r"quietloop\.analysis\.brand_new has no layer\. "
+                                             r"Fix: add 'analysis\.brand_new' to MODULES.*"
+                                             r"its package quietloop\.analysis is 6"):
+        layer("quietloop.analysis.brand_new")
+    with pytest.raises(AssertionError, match=r"quietloop\.brand_new has no layer"):
+        layer("quietloop.brand_new")
 
 
 @pytest.mark.parametrize("path", SOURCES, ids=lambda p: str(p.relative_to(ROOT)))
