@@ -94,14 +94,18 @@ def test_reaches_the_optimum_of_a_dense_scan(tiny):
         e = ev.evaluate(replace(tiny.law, filter=LowPassCascade(r=1, mu=float(mu))))
         objs.append(e.objective if e.feasible else math.inf)
     k = int(np.argmin(objs))
-    assert 0 < k < mus.size - 1 or math.isinf(objs[-1]) is False
+    # the objective falls with mu until the margin constraint cuts it off (measured: feasible up
+    # to mu = 0.50, then not): the best grid point is interior and its right neighbour is
+    # infeasible, so the optimum lies on the constraint boundary, between the two
+    assert 0 < k < mus.size - 1
+    assert all(math.isfinite(o) for o in objs[: k + 1]) and math.isinf(objs[k + 1])
     res = tune(tiny, spec, certifier=CERT, workers=1, progress=False)
     # the scan's grid is 12 % apart in mu; the tuner must do at least as well as the best
     # feasible grid point (it may do better: the optimum lies on the constraint boundary)
     assert res.runs[res.best_run].evaluation.feasible
     assert res.runs[res.best_run].evaluation.objective <= objs[k] * (1 + 1e-9)
     mu_t = res.tuned.law.filter.mu
-    assert mus[k] * 0.999 <= mu_t <= mus[min(k + 1, mus.size - 1)] * 1.001
+    assert mus[k] * 0.999 <= mu_t <= mus[k + 1] * 1.001
 
 
 # ------------------------------------------------------------ constraints
@@ -133,7 +137,10 @@ def test_an_impossible_spec_ends_infeasible(tiny):
     res = tune(tiny, spec, certifier=CERT, workers=1, progress=False)
     assert res.status == "infeasible"
     assert any(name.startswith("margin at beta = 3") for name in res.violated)
-    assert res.tuned.law is not None and "infeasible" in res.format().lower()
+    # the design reported is the best found, and it really violates the margin constraint
+    margin = next(c for c in res.evaluation.constraints if c.name.startswith("margin at beta = 3"))
+    assert margin.value < margin.limit and margin.violation > 0
+    assert "infeasible" in res.format().lower()
 
 
 def test_same_seed_same_design(tiny):
@@ -154,7 +161,10 @@ def test_bfgs_runs_and_is_deterministic(tiny):
     a = tune(tiny, spec, certifier=CERT, workers=1, progress=False)
     b = tune(tiny, spec, certifier=CERT, workers=1, progress=False)
     assert a.tuned.law == b.tuned.law
-    assert a.runs[0].history[-1] <= a.runs[0].history[0]
+    # the history is the best merit so far, so it cannot rise: BFGS must actually lower it
+    assert a.runs[0].history[0] == pytest.approx(a.start_evaluation.merit, rel=1e-12)
+    assert a.runs[0].history[-1] < a.runs[0].history[0]
+    assert a.runs[0].evaluation.objective < a.start_evaluation.objective
 
 
 def test_result_plot_and_dict(tiny):
@@ -162,7 +172,10 @@ def test_result_plot_and_dict(tiny):
     ax = res.plot()
     assert ax.get_xlabel().startswith("merit evaluations")
     d = res.to_dict()
-    assert d["status"] in ("met", "infeasible") and len(d["runs"]) == 1
+    # the start design already meets this spec, so the tuner cannot end infeasible
+    assert d["status"] == res.status == "met" and d["violated"] == list(res.violated) == []
+    assert len(d["runs"]) == len(res.runs) == 1
+    assert d["runs"][0]["history"] == list(res.runs[0].history)
 
 
 # ------------------------------------------------------------ bad input
@@ -200,13 +213,18 @@ def test_stand_in_agrees_with_the_certificate_float_margin():
 
     for name in ("table1_proposed_r2", "table1_proposed_r5"):
         scn = packaged_scenario(name)
-        real = robust_stability_margin(scn.box, scn.law, 0.05, rigorous=False, decay_rate=False,
+        estimate = robust_stability_margin(scn.box, scn.law, 0.05, rigorous=False,
+                                           decay_rate=False, witness_roots=False).margin[0]
+        real = robust_stability_margin(scn.box, scn.law, 0.05, decay_rate=False,
                                        witness_roots=False)
-        ours = sc.robust_stability_margin(scn.box, scn.law, 0.05)
-        # the certificate brackets m* (its float lower bound sits a certified gap below the
-        # estimate); the stand-in's refined float minimum must fall inside, to 1e-6 relative
+        ours = sc.robust_stability_margin(scn.box, scn.law, 0.05).margin[0]
+        # two float minimisations of the same m*(omega): measured 1e-8 apart
+        assert ours == pytest.approx(estimate, rel=1e-6)
+        # the rigorous certificate brackets m*: its lower bound is proved, a certified gap (the
+        # slack, 1e-3) below the estimate, its upper bound a witness; the stand-in falls inside
+        assert real.rigorous and real.witness is not None
         lo, hi = real.margin
-        assert lo * (1 - 1e-6) <= ours.margin[0] <= hi * (1 + 1e-6)
+        assert lo < estimate * (1 - 5e-4) and lo <= ours <= hi * (1 + 1e-6)
         assert hi - lo <= 2e-3 * hi  # and the bracket is tight enough for this to mean something
 
 
@@ -238,14 +256,17 @@ decay_rate = 0.5
     import json
 
     data = json.loads((tmp_path / "t.json").read_text())
-    assert code == (0 if data["status"] == "met" else 1)
+    # decay rate 0.5 is within easy reach of the start design: the spec is met, exit status 0
+    assert data["status"] == "met" and code == 0
     tuned = load_scenario(tmp_path / "tiny_tuned.toml")
     assert tuned.law.filter.mu == pytest.approx(data["tuned"]["law"]["filter"]["mu"], rel=1e-15)
     assert (tmp_path / "tiny_tuned_convergence.png").exists()
     lim = data["certified_limits"]["tuned"]
-    assert lim["mu"]["lower"] >= data["tuned"]["law"]["filter"]["mu"] or data["status"] != "met"
-    # ready for simulate: h was kept on a grid the simulator can align with its delays
-    assert main(["simulate", str(tmp_path / "tiny_tuned.toml"), "--t-final", "1"]) in (0, 1)
+    # a met design is certified at its own mu: the certified mu margin reaches at least that far
+    assert lim["mu"]["certified"] and lim["mu"]["lower"] >= data["tuned"]["law"]["filter"]["mu"]
+    # ready for simulate: h was kept on a grid the simulator can align with its delays, and the
+    # certified loop simulates as stable (exit status 0; 1 would be a failed or unstable run)
+    assert main(["simulate", str(tmp_path / "tiny_tuned.toml"), "--t-final", "1"]) == 0
     bad = tmp_path / "bad.toml"
     bad.write_text(text.replace("[100.0, 300.0]", "[300.0, 100.0]"))
     assert main(["tune", str(bad), "--out", str(tmp_path), "--quiet"]) == 2
