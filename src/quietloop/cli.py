@@ -216,7 +216,8 @@ def _cmd_certify(args: argparse.Namespace) -> int:
     steps = OutputSteps("certify")
     designs = _designs(args.files)
     start = time.perf_counter()
-    rep = certify(designs, beta=args.beta, scaling=args.scaling, slack=args.slack)
+    rep = certify(designs, beta=args.beta, scaling=args.scaling, slack=args.slack,
+                  band=None if args.band is None else tuple(args.band))
     if args.json:
         steps.write("--json", args.json, rep.write_json)
     steps.attempt("report printout", lambda: print(rep.format()))
@@ -281,6 +282,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default 0; must stay below the controller's slowest pole)")
     c.add_argument("--scaling", choices=("nominal", "center"), default="nominal",
                    help="scale the box about the nominal plant (default) or about its centre")
+    c.add_argument("--band", nargs=2, type=float, default=None, metavar=("LO", "HI"),
+                   help="also prove, per output, an upper bound of the worst |w -> output| over "
+                        "the box and this noise band (rad/s); added to the JSON as gains")
     c.add_argument("--slack", type=float, default=M_SLACK, metavar="S",
                    help="relative gap between the certified lower bound of m* and its float "
                         f"estimate (default {M_SLACK:g}; smaller: tighter, more intervals)")

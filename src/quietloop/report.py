@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -102,11 +102,24 @@ class CertifyReport(_JsonReport):
 
     certificates: dict[str, CertificateResult]
     labels: dict[str, str]
+    gains: dict[str, dict[str, Any]] = field(default_factory=dict)
+    band: tuple[float, float] | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        """``{"designs": {id: {"label", "certificate"}}}``."""
-        return {"designs": {k: {"label": self.labels[k], "certificate": c.to_dict()}
-                            for k, c in self.certificates.items()}}
+        """``{"designs": {id: {"label", "certificate", "gains"?}}}``.
+
+        With a band, ``gains`` holds per output ``{lower, upper, omega, params, certified}``:
+        ``upper`` a proved bound of the worst ``|w -> output|`` over the box and the band,
+        ``lower`` attained at ``omega`` and ``params``.
+        """
+        out: dict[str, Any] = {"designs": {}}
+        for k, c in self.certificates.items():
+            entry: dict[str, Any] = {"label": self.labels[k], "certificate": c.to_dict()}
+            if k in self.gains:
+                entry["gains"] = self.gains[k]
+                entry["band"] = list(self.band) if self.band else None
+            out["designs"][k] = entry
+        return out
 
     def format(self) -> str:
         """Text report, one block per design."""
@@ -116,6 +129,13 @@ class CertifyReport(_JsonReport):
             lines.append(f"  {c.message}")
             lines.append(f"  method: {c.method}; Omega = {c.omega_cutoff:.5g} rad/s, "
                          f"{c.intervals} intervals, {c.seconds:.2f} s")
+            for o, g in self.gains.get(k, {}).items():
+                if "error" in g:
+                    lines.append(f"  |w -> {o}| over the box and {self.band}: {g['error']}")
+                    continue
+                proved = (f"proved <= {g['upper']:.6g}" if g["certified"] else "upper bound not proved")
+                lines.append(f"  worst |w -> {o}| over the box and {self.band[0]:g}-{self.band[1]:g} "
+                             f"rad/s: {g['lower']:.6g} at {g['omega']:.6g} rad/s ({proved})")
             if c.witness is not None:
                 where = ", ".join(f"{n} = {v:.6g}" for n, v in c.witness["params"].items())
                 absc = c.witness.get("abscissa")
@@ -160,7 +180,8 @@ class CertifyReport(_JsonReport):
 
 
 def certify(designs: dict[str, Scenario] | None = None, *, beta: float = 0.0,
-            scaling: str = "nominal", slack: float = M_SLACK) -> CertifyReport:
+            scaling: str = "nominal", slack: float = M_SLACK,
+            band: tuple[float, float] | None = None) -> CertifyReport:
     """Certificates of designs (default: the paper's five).
 
     Parameters
@@ -174,6 +195,10 @@ def certify(designs: dict[str, Scenario] | None = None, *, beta: float = 0.0,
         Scale each box about its nominal point or about its centre.
     slack : float, optional
         Relative gap between the certified lower bound and the float estimate of m*.
+    band : (float, float), optional
+        A noise band (rad/s): each design also gets, per output ``z_i``, ``e_i``, ``u``, the
+        worst ``|w -> output|`` over the box and the band with a proved upper bound
+        (:func:`~quietloop.analysis.worst_gain.worst_case_gain` with ``rigorous=True``).
 
     Returns
     -------
@@ -187,13 +212,31 @@ def certify(designs: dict[str, Scenario] | None = None, *, beta: float = 0.0,
         For a controller outside the certificate's conditions.
     """
     designs = designs or paper_designs()
-    certs, labels = {}, {}
+    band = None if band is None else check_band(band)
+    certs, labels, gains = {}, {}, {}
     for key, scn in designs.items():
         _require_box(key, scn)
         certs[key] = robust_stability_margin(scn.box, scn.law, beta=beta, scaling=scaling,
                                              slack=slack)
         labels[key] = scn.description
-    return CertifyReport(certs, labels)
+        if band is not None:
+            gains[key] = _proved_gains(scn, band)
+    return CertifyReport(certs, labels, gains, band)
+
+
+def _proved_gains(scn: Scenario, band: tuple[float, float]) -> dict[str, Any]:
+    """Per output, the worst ``|w -> output|`` over the box and the band, with a proved upper bound."""
+    g = scn.plant.gamma
+    out: dict[str, Any] = {}
+    for o in [f"z{i}" for i in range(g)] + [f"e{i}" for i in range(g)] + ["u"]:
+        try:
+            wc = worst_case_gain(scn.box, scn.law, o, "w", band, rigorous=True)
+        except ParameterError as exc:  # a box the gain is not affine on: no exact worst case
+            out[o] = {"error": str(exc)}
+            continue
+        out[o] = {"lower": wc.gain, "upper": wc.upper, "omega": wc.omega, "params": wc.params,
+                  "certified": wc.certified}
+    return out
 
 
 # ------------------------------------------------------------------- analyze

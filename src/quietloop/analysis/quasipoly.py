@@ -37,7 +37,8 @@ from ..control import OutputFeedback
 from ..errors import DelayStructureError, ParameterError, invalid
 from ..systems import DelaySystem, interconnect
 
-__all__ = ["QuasiPolynomial", "controller_polynomials", "controller_system", "exact"]
+__all__ = ["QuasiPolynomial", "controller_numerators", "controller_polynomials", "controller_system",
+           "exact"]
 
 
 def exact(x: float) -> fmpq:
@@ -156,7 +157,32 @@ def controller_polynomials(law: OutputFeedback) -> tuple[fmpq_poly, QuasiPolynom
         If a delay of the controller feeds its states or another delay
         (``B2 != 0`` or ``D22 != 0``): the closed form above does not hold.
     """
-    K = controller_system(law)
+    a, numerators = controller_numerators(law, ("u",))
+    return a, numerators["u"]
+
+
+def controller_numerators(law: OutputFeedback, outputs: Sequence[str]
+                          ) -> tuple[fmpq_poly, dict[str, QuasiPolynomial]]:
+    """``(a, {output: N_o})``: every controller output ``o`` (``u``, ``ybar0 ..``) is ``N_o / a`` of ``y``.
+
+    One system for all the outputs asked for, so that they share the denominator ``a``.
+
+    Parameters
+    ----------
+    law : OutputFeedback
+    outputs : sequence of str
+        Outputs of :func:`controller_system`.
+
+    Returns
+    -------
+    (fmpq_poly, dict of str to QuasiPolynomial)
+
+    Raises
+    ------
+    DelayStructureError
+        As :func:`controller_polynomials`.
+    """
+    K = controller_system(law, outputs)
     if np.any(K.D22) or np.any(K.B2):
         raise DelayStructureError(
             "the controller's delays feed back into its own states (B2 != 0 or D22 != 0); the "
@@ -176,15 +202,19 @@ def controller_polynomials(law: OutputFeedback) -> tuple[fmpq_poly, QuasiPolynom
         desc = [(C * M * B)[0, 0] for M in mats]  # coefficient of s^(r-1-k)
         return fmpq_poly(desc[::-1])
 
-    terms: dict[float, fmpq_poly] = {0.0: through(np.asarray(K.C1)[0]) + a * exact(K.D11[0, 0])}
-    for c in range(K.n_delays):
-        t = float(K.tau[c])
-        g = exact(K.D12[0, c])
-        if g == 0:
-            continue
-        p = through(np.asarray(K.C2)[c]) * g + a * (g * exact(K.D21[c, 0]))
-        terms[t] = terms.get(t, fmpq_poly([])) + p
-    return a, QuasiPolynomial.from_terms(terms)
+    out = {}
+    for row, name in enumerate(outputs):
+        terms: dict[float, fmpq_poly] = {0.0: through(np.asarray(K.C1)[row])
+                                         + a * exact(K.D11[row, 0])}
+        for c in range(K.n_delays):
+            t = float(K.tau[c])
+            g = exact(K.D12[row, c])
+            if g == 0:
+                continue
+            p = through(np.asarray(K.C2)[c]) * g + a * (g * exact(K.D21[c, 0]))
+            terms[t] = terms.get(t, fmpq_poly([])) + p
+        out[name] = QuasiPolynomial.from_terms(terms)
+    return a, out
 
 
 def check_law(law: OutputFeedback) -> None:

@@ -49,6 +49,7 @@ from ..errors import ParameterError, invalid
 from ..estimators import estimate_names
 from ..expressions import polynomial_shift
 from ..uncertainty import ParameterBox
+from .family import ball_values
 from .frequency import check_band
 from .quasipoly import check_law, controller_polynomials, controller_system
 
@@ -385,6 +386,13 @@ class WorstCaseGainResult:
         A box point attaining it.
     nominal_gain : float
         The nominal plant's largest gain over the band (same grid and refinement).
+    upper : float
+        With ``rigorous=True``: a proved upper bound of the gain over the whole box and the
+        whole band (``inf`` when the proof did not succeed); NaN when not asked for.
+    certified : bool
+        True when ``upper`` is proved.
+    cells : int
+        Frequency-phase cells of the proof.
     """
 
     output: str
@@ -394,12 +402,21 @@ class WorstCaseGainResult:
     omega: float
     params: dict[str, float]
     nominal_gain: float
+    upper: float = math.nan
+    certified: bool = False
+    cells: int = 0
+
+    @property
+    def lower(self) -> float:
+        """The attained gain (at :attr:`omega` and :attr:`params`): a lower bound of the worst case."""
+        return self.gain
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form."""
         return {"output": self.output, "input": self.input, "band": list(self.band),
                 "gain": self.gain, "omega": self.omega, "params": self.params,
-                "nominal_gain": self.nominal_gain}
+                "nominal_gain": self.nominal_gain, "lower": self.gain, "upper": self.upper,
+                "certified": self.certified, "cells": self.cells}
 
 
 def _band_grid(law: OutputFeedback, lo: float, hi: float, points: int) -> np.ndarray:
@@ -413,7 +430,7 @@ def _band_grid(law: OutputFeedback, lo: float, hi: float, points: int) -> np.nda
 
 def worst_case_gain(box: ParameterBox, law: OutputFeedback, output: str, input: str = "w",
                     band: tuple[float, float] = (400.0, 600.0), *, points: int = 400,
-                    tol: float = 1e-6) -> WorstCaseGainResult:
+                    tol: float = 1e-6, rigorous: bool = False) -> WorstCaseGainResult:
     """Largest ``|H_{input -> output}(j omega)|`` over the whole box and a band together.
 
     Parameters
@@ -430,11 +447,56 @@ def worst_case_gain(box: ParameterBox, law: OutputFeedback, output: str, input: 
         Log grid size (a linear grid dense against the delays' phase is added).
     tol : float
         Relative tolerance of the refined frequency.
+    rigorous : bool
+        Also prove an upper bound over the whole box and band
+        (:func:`~quietloop.analysis.certified_gain.prove_gain_bound`), tried at
+        ``PROOF_SLACKS`` above the attained gain (0.5 %, then 2 %, then 10 %).
 
     Returns
     -------
     WorstCaseGainResult
+        ``gain`` is attained (a lower bound of the worst case, float); with ``rigorous``,
+        ``upper`` is proved and ``certified`` says whether the proof succeeded.
     """
+    result = _search(box, law, output, input, band, points, tol)
+    return _proved(box, law, result) if rigorous else result
+
+
+#: relative margins above the attained gain at which an upper bound is tried, in turn
+PROOF_SLACKS = (5e-3, 2e-2, 1e-1)
+
+
+def _proved(box: ParameterBox, law: OutputFeedback, res: WorstCaseGainResult) -> WorstCaseGainResult:
+    """``res`` with a proved upper bound (see :mod:`~quietloop.analysis.certified_gain`)."""
+    from dataclasses import replace
+
+    from flint import acb, arb
+
+    from .certified_gain import gain_family, prove_gain_bound
+
+    fam = gain_family(box, law, res.output, res.input)
+    offsets = np.array([res.params[n] for n in box.names]) - box.nominal_point
+    tau, rows = fam.arb_rows
+    at = ball_values(rows, tau, acb(0, arb(res.omega)))
+    p = fam.dimension
+    n = at[0] + sum((arb(float(o)) * at[1 + k] for k, o in enumerate(offsets)), acb(0))
+    d = at[p + 1] + sum((arb(float(o)) * at[p + 2 + k] for k, o in enumerate(offsets)), acb(0))
+    cells = 0
+    for slack in PROOF_SLACKS:
+        gamma = res.gain * (1 + slack)
+        # the attained point must lie strictly inside: |n| < gamma |d| there, in balls
+        if not (abs(n) - arb(gamma) * abs(d)).upper() < 0:
+            continue
+        proof = prove_gain_bound(fam, res.band, gamma)
+        cells += proof.cells
+        if proof.proved:
+            return replace(res, upper=gamma, certified=True, cells=cells)
+    return replace(res, upper=math.inf, certified=False, cells=cells)
+
+
+def _search(box: ParameterBox, law: OutputFeedback, output: str, input: str,
+            band: tuple[float, float], points: int, tol: float) -> WorstCaseGainResult:
+    """The float search of :func:`worst_case_gain`: the attained worst case and its point."""
     try:
         single = float(band[0]) == float(band[1]) and float(band[0]) > 0
     except (TypeError, ValueError, IndexError):

@@ -28,6 +28,7 @@ from ..analysis.frequency import worst_case_band
 from ..control import OutputFeedback, closed_loop
 from ..errors import ParameterError, QuietloopError, invalid
 from ..scenario import Scenario
+from ..uncertainty import ParameterBox
 from .spec import DesignSpec
 
 __all__ = ["Constraint", "Evaluation", "Evaluator", "resolve_certifier"]
@@ -116,6 +117,9 @@ class Evaluation:
         What the optimisers minimise.
     error : str or None
         Why the design could not be evaluated.
+    objective_upper : dict of str to float
+        For a reported design (rigorous evaluation): per objective output, a proved upper bound
+        of its gain (``inf`` where the proof did not succeed); empty otherwise.
     """
 
     objective: float
@@ -123,6 +127,7 @@ class Evaluation:
     constraints: tuple[Constraint, ...]
     merit: float
     error: str | None = None
+    objective_upper: dict[str, float] = field(default_factory=dict)
 
     @property
     def feasible(self) -> bool:
@@ -133,6 +138,7 @@ class Evaluation:
         """JSON-able form."""
         return {"objective": self.objective, "gains": dict(self.gains), "merit": self.merit,
                 "feasible": self.feasible, "error": self.error,
+                "objective_upper": dict(self.objective_upper),
                 "constraints": [{"name": c.name, "value": c.value, "limit": c.limit,
                                  "sense": c.sense, "met": c.met, "certified": c.certified,
                                  "basis": c.basis, "where": c.where}
@@ -218,6 +224,27 @@ class Evaluator:
             return {o: band_rms(loop, spec.band, "w", o) for o in outs}
         wc = worst_case_band(loop, spec.band, "w", outs)
         return {o: float(wc.gain_worst[o]) for o in outs}
+
+    def _proved_gain(self, law: OutputFeedback, output: str, input: str, band: tuple[float, float],
+                     over: str) -> Any:
+        """The certifier's worst case with a proved upper bound, or None if it has none."""
+        wcg = getattr(self._cert, "worst_case_gain", None)
+        if wcg is None:
+            return None
+        box = self.scenario.box if over == "box" else ParameterBox(self.scenario.plant, {})
+        try:
+            return wcg(box, law, output=output, input=input, band=band, rigorous=True)
+        except TypeError:  # a stand-in certifier without the rigorous option
+            return None
+
+    def _gain_line(self, name: str, value: float, limit: float, proof: Any) -> Constraint:
+        """A gain constraint: from its proved upper bound when there is one (a reported design)."""
+        if proof is None:
+            return Constraint(name, value, limit, "<=", _log_excess(value, limit))
+        upper = float(proof.upper) if proof.certified else math.inf
+        shown = upper if proof.certified else value
+        return Constraint(name, shown, limit, "<=", _log_excess(upper, limit), certified=proof.certified,
+                          basis="proved" if proof.certified else "estimate")
 
     def _disturbance(self, law: OutputFeedback, loop: Any) -> float:
         d = self.spec.disturbance
@@ -307,16 +334,25 @@ class Evaluator:
             loop = closed_loop(self.scenario.plant, law)
             cons = [self.decay_constraint(law, rigorous)]
             gains = self._objective(law, loop)
+            upper: dict[str, float] = {}
+            if rigorous and self.spec.objective_type == "band_peak":
+                for o in gains:
+                    proof = self._proved_gain(law, o, "w", self.spec.band, self.spec.objective_over)
+                    if proof is not None:
+                        upper[o] = float(proof.upper) if proof.certified else math.inf
             if self.spec.disturbance is not None:
+                d = self.spec.disturbance
                 g = self._disturbance(law, loop)
-                lim = self.spec.disturbance["max"]
-                cons.append(Constraint(f"|f->z0| {self.spec.disturbance['over']}", g, lim, "<=",
-                                       max(0.0, math.log(g / lim))))
+                proof = (self._proved_gain(law, "z0", "f", tuple(d["band"]), d["over"])
+                         if rigorous else None)
+                cons.append(self._gain_line(f"|f->z0| {d['over']}", g, d["max"], proof))
             if self.limits:
                 wc = worst_case_band(loop, self.spec.band, "w", list(self.limits))
                 for o, lim in self.limits.items():
                     g = float(wc.gain_worst[o])
-                    cons.append(Constraint(f"band |w->{o}|", g, lim, "<=", max(0.0, math.log(g / lim))))
+                    proof = (self._proved_gain(law, o, "w", self.spec.band, "nominal")
+                             if rigorous else None)
+                    cons.append(self._gain_line(f"band |w->{o}|", g, lim, proof))
             cons += self.time_domain(law, thorough=rigorous)
         except (QuietloopError, np.linalg.LinAlgError, ValueError, ZeroDivisionError) as exc:
             return Evaluation(math.inf, {}, (), math.inf, error=f"{type(exc).__name__}: {exc}")
@@ -324,4 +360,4 @@ class Evaluator:
         merit = math.log(max(obj, 1e-300)) + RHO * sum(c.violation for c in cons)
         if not math.isfinite(merit):
             merit = math.inf
-        return Evaluation(obj, gains, tuple(cons), merit)
+        return Evaluation(obj, gains, tuple(cons), merit, objective_upper=upper)

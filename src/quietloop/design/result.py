@@ -153,8 +153,12 @@ class TuneResult:
                  + ("" if self.status == "met" else f" (violated: {', '.join(self.violated)})"),
                  f"{'':28s}{'start':>14s}{'tuned':>14s}{'limit':>12s}"]
         for o in self.spec.objective_outputs:
+            note = ""
+            if o in t.objective_upper:
+                up = t.objective_upper[o]
+                note = f"  (proved <= {up:.5g})" if math.isfinite(up) else "  (not proved)"
             lines.append(f"{'objective ' + o:28s}{s.gains.get(o, float('nan')):14.5g}"
-                         f"{t.gains.get(o, float('nan')):14.5g}{'':>12s}")
+                         f"{t.gains.get(o, float('nan')):14.5g}{'':>12s}{note}")
         for cs, ct in zip(s.constraints, t.constraints, strict=False):
             mark = ("ok" if ct.met else "VIOLATED") + f" ({ct.basis})"
             lines.append(f"{ct.name:28s}{cs.value:14.5g}{ct.value:14.5g}{ct.sense:>4s}{ct.limit:8.4g}"
