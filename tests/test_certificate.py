@@ -171,9 +171,16 @@ def test_certified_h_margin_brackets_the_crossing():
 
     at_lo = robust_stability_margin(scn.box, law_with(scn.law, "h", m.lower), decay_rate=False)
     assert at_lo.verdict == "robustly stable"
-    at_hi = robust_stability_margin(scn.box, law_with(scn.law, "h", m.upper * 1.01),
-                                    decay_rate=False)
-    assert at_hi.verdict == "unstable"
+    # the upper end itself, not 1.01 times it: the witness is a member of the box whose
+    # certified rightmost root is right of the axis at h = upper
+    assert m.upper_confirmed and m.witness["scale"] <= 1.0 and m.witness["abscissa"] > 0
+    assert scn.box.contains(m.witness["params"], tol=1e-12)
+    from quietloop.analysis.stability import loop_stability
+
+    member = closed_loop(scn.box.plant_at(m.witness["params"]), law_with(scn.law, "h", m.upper))
+    verdict = loop_stability(member)
+    assert verdict.certified and verdict.abscissa > 0
+    assert "its roots confirm it" in m.upper_text
 
 
 def _random_design(rng: np.random.Generator):

@@ -326,8 +326,8 @@ class AnalysisReport(_JsonReport):
                     continue
                 val = ("none certified" if m.lower is None else
                        f"{m.lower:.4g} (certified m* > 1)")
-                lines.append(f"  largest {m.parameter}: {val}; a witness is unstable at "
-                             f"{m.upper:.4g} (design {m.design_value:g})")
+                lines.append(f"  largest {m.parameter}: {val}; {m.upper_text} "
+                             f"(design {m.design_value:g})")
             lines.append(f"  worst |w -> e^(i)| over {d.band[0]:g}-{d.band[1]:g} rad/s, nominal: "
                          + "  ".join(f"{g:.4g} @ {w:.1f}" for g, w in
                                      zip(d.band_worst, d.band_worst_omega, strict=True)))

@@ -7,8 +7,10 @@ then proves the result:
 * ``lower`` is a value at which the certificate (ball arithmetic, see
   :mod:`~quietloop.analysis.certificate`) proves ``m* > 1``: the family is
   robustly stable over the whole box there;
-* ``upper`` is a value at which a witness in the box has a root at or right
-  of the axis.
+* ``upper`` is a value at which a member of the box (the witness) has a root
+  right of the axis: confirmed by its certified rightmost roots when a root
+  function is given (``upper_confirmed``), else only the float estimate of the
+  crossing, and labelled so.
 
 Between them lies the crossing.  The margin assumes one crossing between the
 design value and ``upper``; :func:`margin_sweep` gives ``m*`` and ``beta*``
@@ -100,9 +102,13 @@ class MarginResult:
         Proved robustly stable at this value (None: not even at the design value's
         lower scan limit).
     upper : float
-        A witness in the box is unstable at this value (``inf``: none up to ``limit``).
+        The float estimate puts the crossing below this value (``inf``: none up to
+        ``limit``); with :attr:`upper_confirmed` a witness in the box is unstable there.
     certified : bool
         True when ``lower`` carries a proof (False for ``rigorous=False``).
+    upper_confirmed : bool
+        True when the witness at ``upper`` lies in the box and its certified rightmost
+        root is right of the axis.
     limit : float
         Largest value tried.
     curve : list of (float, float)
@@ -124,6 +130,16 @@ class MarginResult:
     witness: dict | None = None
     seconds: float = 0.0
     sweep: list[dict[str, float]] = field(default_factory=list)
+    upper_confirmed: bool = False
+
+    @property
+    def upper_text(self) -> str:
+        """``upper`` in words: a confirmed witness, or an estimate."""
+        if not math.isfinite(self.upper):
+            return "no unstable witness found"
+        if self.upper_confirmed:
+            return f"a witness is unstable at {self.upper:.4g} (its roots confirm it)"
+        return f"unstable at {self.upper:.4g} by the float estimate (not confirmed by roots)"
 
     @property
     def value(self) -> float | None:
@@ -134,6 +150,7 @@ class MarginResult:
         """JSON-able form."""
         return {"parameter": self.parameter, "design_value": self.design_value,
                 "lower": self.lower, "upper": self.upper, "certified": self.certified,
+                "upper_confirmed": self.upper_confirmed,
                 "limit": self.limit, "curve": [list(c) for c in sorted(self.curve)],
                 "witness": self.witness, "seconds": self.seconds, "sweep": self.sweep}
 
@@ -179,7 +196,8 @@ def _estimate(fam: CharacteristicFamily) -> tuple[float, dict]:
 def largest_certified(build: Callable[[float], CharacteristicFamily], design: float, *,
                       parameter: str = "value", limit: float | None = None,
                       floor: float | None = None, growth: float = 1.5, rtol: float = 1e-4,
-                      slack: float = 1e-3, rigorous: bool = True) -> MarginResult:
+                      slack: float = 1e-3, rigorous: bool = True,
+                      abscissa: Callable[[float, dict], float] | None = None) -> MarginResult:
     """Largest parameter value with a certified ``m* > 1``, for any family builder.
 
     Parameters
@@ -200,6 +218,9 @@ def largest_certified(build: Callable[[float], CharacteristicFamily], design: fl
         The proof is made where the estimate of m* is at least ``1 + 2 slack``.
     rigorous : bool
         Prove the lower bound.
+    abscissa : callable, optional
+        ``(value, params) -> certified spectral abscissa`` (NaN when the roots cannot be
+        certified) of the member ``params`` at parameter ``value``: confirms the witness.
 
     Returns
     -------
@@ -251,13 +272,20 @@ def largest_certified(build: Callable[[float], CharacteristicFamily], design: fl
         certified = prove(fam, est * (1 - slack), 0.0)["ok"] and est * (1 - slack) > 1
         if not certified:
             lower = None
-    witness = None
+    witness, confirmed = None, False
     if math.isfinite(upper):
         core = margin_bounds(build(upper), 0.0, rigorous=False, slack=slack)
         witness = core["witness"]
+        # a witness confirms "unstable at upper" only inside the box (scale <= 1) and with a
+        # certified root right of the axis
+        if witness is not None and abscissa is not None and witness["scale"] <= 1.0:
+            a = abscissa(upper, witness["params"])
+            witness = {**witness, "abscissa": a}
+            confirmed = bool(a > 0)
     return MarginResult(parameter=parameter, design_value=design, lower=lower, upper=upper,
-                           certified=certified, limit=limit, curve=sorted(curve.items()),
-                           witness=witness, seconds=time.perf_counter() - start)
+                        certified=certified, limit=limit, curve=sorted(curve.items()),
+                        witness=witness, seconds=time.perf_counter() - start,
+                        upper_confirmed=confirmed)
 
 
 def certified_margin(box: ParameterBox, law: OutputFeedback, parameter: str, *,
@@ -288,10 +316,15 @@ def certified_margin(box: ParameterBox, law: OutputFeedback, parameter: str, *,
     """
     _require_parameter(law, parameter)
     design = _current(law, parameter)
+    from .certificate import loop_abscissa_at
+
+    def abscissa(value: float, params: dict) -> float:
+        return loop_abscissa_at(box, law_with(law, parameter, value))(params)
+
     return largest_certified(lambda v: characteristic_family(box, law_with(law, parameter, v),
                                                              scaling),
                              design, parameter=parameter, limit=limit, rtol=rtol, slack=slack,
-                             rigorous=rigorous)
+                             rigorous=rigorous, abscissa=abscissa)
 
 
 def _current(law: OutputFeedback, parameter: str) -> float:

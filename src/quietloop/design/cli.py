@@ -68,8 +68,12 @@ def _limit_line(which: str, parameter: str, m: dict[str, Any]) -> str:
     proved = (f"largest certified {parameter} = {lower:.5g}" if lower is not None else
               f"no {parameter} certified (not even the smallest value tried)")
     where = "" if design is None else f" (design {design:.5g})"
-    witness = ("no unstable witness found" if upper is None or not math.isfinite(upper) else
-               f"a witness is unstable at {upper:.5g}")
+    if upper is None or not math.isfinite(upper):
+        witness = "no unstable witness found"
+    elif m.get("upper_confirmed"):
+        witness = f"a witness is unstable at {upper:.5g} (its roots confirm it)"
+    else:
+        witness = f"unstable at {upper:.5g} by the float estimate (not confirmed by roots)"
     return f"  {which}: {proved}{where}; {witness}"
 
 

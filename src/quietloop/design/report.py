@@ -97,5 +97,5 @@ def certified_limits(scenario: Scenario, law: OutputFeedback) -> dict[str, Any]:
             out[p] = {"error": str(exc)}
             continue
         out[p] = {"design": m.design_value, "lower": m.lower, "upper": m.upper,
-                  "certified": m.certified}
+                  "certified": m.certified, "upper_confirmed": m.upper_confirmed}
     return out
