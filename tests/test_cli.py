@@ -231,7 +231,7 @@ def test_tune_prints_limits_that_were_not_certified_and_writes_everything(
     assert tuned.law.filter.mu == pytest.approx(data["tuned"]["law"]["filter"]["mu"], rel=1e-15)
     text = capsys.readouterr().out
     assert "no h certified" in text and "no unstable witness found" in text
-    assert f"a witness is unstable at {2 * tuned.law.filter.mu:.5g}" in text
+    assert f"unstable at {2 * tuned.law.filter.mu:.5g} by the float estimate" in text
 
 
 def test_tune_keeps_toml_and_json_when_the_figure_fails(tmp_path, capsys, monkeypatch, fast_tune):
