@@ -59,8 +59,9 @@ class TuneResult:
     Attributes
     ----------
     status : str
-        ``"met"`` (the design passed every constraint with the rigorous certificate) or
-        ``"infeasible"`` (the best design found violates ``violated``).
+        ``"met"`` (every constraint holds in the final check: the provable lines -- the decay
+        margin, the gain bounds -- proved, the time-domain lines by their search, each line's
+        ``basis`` says which) or ``"infeasible"`` (the best design found violates ``violated``).
     spec : DesignSpec
     start, tuned : Scenario
         The start scenario and the same scenario with the tuned law.
@@ -149,8 +150,13 @@ class TuneResult:
     def format(self) -> str:
         """A text table of the start design against the tuned one."""
         s, t = self.start_evaluation, self.evaluation
+        kinds = {}
+        for c in t.constraints:
+            kinds.setdefault(c.basis, []).append(c.name)
+        how = "; ".join(f"{basis}: {', '.join(names)}" for basis, names in sorted(kinds.items()))
         lines = [f"tune {self.start.name}: {self.status.upper()}"
                  + ("" if self.status == "met" else f" (violated: {', '.join(self.violated)})"),
+                 f"  what each line rests on -- {how}",
                  f"{'':28s}{'start':>14s}{'tuned':>14s}{'limit':>12s}"]
         for o in self.spec.objective_outputs:
             note = ""
