@@ -80,7 +80,7 @@ def test_other_estimator_kinds_are_covered():
 
 def test_compiled_scan_equals_the_array_formulas():
     """The per-point compiled pass (used by certified_points) against _combine/_passes, the
-    same bounds written as whole-array operations: every interval's test decides alike and the
+    same bounds written as whole-array operations: every interval's state is alike and the
     windings agree to rounding (a few 1e-14 rad summed over ~3000 intervals)."""
     from quietloop.analysis import argument as A
     from quietloop.analysis.exclusion import _grid, family_cutoff
@@ -96,10 +96,11 @@ def test_compiled_scan_equals_the_array_formulas():
     delta = pts[:, [list(box.names).index(n) for n in fam.names]] - ref
     grid = _grid(fam, family_cutoff(fam, 2.0, 0.0), 1500)
     val, dval, b2, err, derr = A._combine(fam, delta, np.abs(delta), grid)
-    ok = A._passes(val, dval, b2, err, derr, np.diff(grid))
-    dphi = np.angle(val[:, 1:] / np.where(val[:, :-1] == 0, 1, val[:, :-1]))
-    winding = np.sum(np.where(ok, dphi, 0.0), axis=1)
-    tables = (fam.rows(1j * grid), 1j * fam.rows(1j * grid, derivative=True), *A._bounds(fam, grid))
-    ok_c, winding_c = A._scan_points(fam, delta, np.abs(delta), grid, tables)
-    assert np.array_equal(ok, ok_c)
+    state = A._passes(val, dval, b2, err, derr, np.diff(grid))
+    steps, _ = A._steps(val, err)
+    winding = np.sum(np.where(state == 1, steps, 0.0), axis=1)
+    state_c, winding_c, _, count = A._scan_points(fam, delta, np.abs(delta), grid,
+                                                  A._row_tables(fam, grid))
+    assert np.array_equal(state, state_c)
+    assert np.array_equal(count, np.sum(state == 1, axis=1))
     np.testing.assert_allclose(winding_c, winding, rtol=0, atol=1e-11)
