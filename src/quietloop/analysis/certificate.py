@@ -97,10 +97,22 @@ def _slack(value: Any) -> float:
 
 
 def loop_abscissa_at(box: ParameterBox, law: OutputFeedback):
-    """``params -> spectral abscissa`` of the closed loop, from the package's one verdict.
+    """``params -> certified spectral abscissa`` of the closed loop, from the package's one verdict.
 
     Used to confirm witnesses (:func:`~quietloop.analysis.stability.loop_stability`, with one
     BLAS thread: small dense eigenproblems only lose from threads).
+
+    Parameters
+    ----------
+    box : ParameterBox
+    law : OutputFeedback
+
+    Returns
+    -------
+    callable
+        ``params -> float``: the certified abscissa in 1/s, or NaN where it is unknown (the
+        root search could not certify it, or there is no valid plant, e.g. ``k <= 0``).  NaN
+        fails every comparison, so it confirms no witness.
     """
 
     def abscissa(params: dict[str, float]) -> float:
@@ -113,7 +125,8 @@ def loop_abscissa_at(box: ParameterBox, law: OutputFeedback):
         except ParameterError:  # e.g. a scaled box reaching k <= 0: no plant to check there
             return math.nan
         with threadpool_limits(1):
-            return loop_stability(loop).abscissa
+            res = loop_stability(loop)
+        return float(res.abscissa) if res.certified else math.nan
 
     return abscissa
 

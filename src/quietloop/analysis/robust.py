@@ -34,7 +34,7 @@ __all__ = ["STABILITY_TOL", "RobustSearchResult", "loop_abscissa", "robust_stabi
 
 
 def loop_abscissa(box: ParameterBox, law: OutputFeedback, point: np.ndarray) -> float:
-    """Spectral abscissa (1/s) of the closed loop at one point of the box.
+    """Certified spectral abscissa (1/s) of the closed loop at one point of the box.
 
     Parameters
     ----------
@@ -46,10 +46,18 @@ def loop_abscissa(box: ParameterBox, law: OutputFeedback, point: np.ndarray) -> 
     Returns
     -------
     float
-        ``inf`` when the plant itself is invalid there (e.g. R not Hurwitz).
+        NaN when the root search could not certify the rightmost root: the value is
+        unknown, and a caller must decide neither "stable" nor "unstable" from it (NaN
+        fails every comparison; take maxima with ``np.nanmax`` and count the NaNs).
+
+    Raises
+    ------
+    ParameterError
+        When the plant itself is invalid there (e.g. R not Hurwitz).
     """
     loop = closed_loop(box.plant_at(np.asarray(point, dtype=float)), law)
-    return loop_stability(loop).abscissa  # the package's one verdict and its tolerance
+    res = loop_stability(loop)  # the package's one verdict and its tolerance
+    return float(res.abscissa) if res.certified else float("nan")
 
 
 @dataclass(frozen=True)
@@ -59,19 +67,23 @@ class RobustSearchResult:
     Attributes
     ----------
     verdict : str
-        ``"unstable"`` or ``"no instability found"``.
+        ``"unstable"`` (a certified abscissa above ``STABILITY_TOL``), ``"no instability
+        found"``, or ``"undecided"`` when no point's abscissa could be certified.
     worst_params : dict of str to float
-        Parameter point with the largest abscissa found (the witness when unstable).
+        Parameter point with the largest certified abscissa found (the witness when
+        unstable; the first point when none was certified).
     worst_abscissa : float
-        Its spectral abscissa in 1/s.
+        Its spectral abscissa in 1/s (NaN when none was certified).
     vertices, samples, search_evaluations : int
         How many points each stage evaluated.
     points : ndarray, shape (N, p)
         Every point evaluated, in ``names`` order.
     abscissae : ndarray, shape (N,)
-        Their abscissae.
+        Their abscissae (NaN where the root search failed: unknown).
     names : tuple of str
         Parameter names.
+    undecided : int
+        Points whose abscissa could not be certified; they decide nothing.
     """
 
     verdict: str
@@ -83,6 +95,7 @@ class RobustSearchResult:
     points: np.ndarray = field(repr=False)
     abscissae: np.ndarray = field(repr=False)
     names: tuple[str, ...] = ()
+    undecided: int = 0
 
     @property
     def unstable(self) -> bool:
@@ -93,18 +106,24 @@ class RobustSearchResult:
     def message(self) -> str:
         """The verdict in words, claiming no more than was checked."""
         where = ", ".join(f"{k} = {v:.6g}" for k, v in self.worst_params.items())
+        total = self.vertices + self.samples + self.search_evaluations
+        unknown = (f"; {self.undecided} of {total} points undecided (root search not certified)"
+                   if self.undecided else "")
         if self.unstable:
-            return f"unstable at {where} (abscissa {self.worst_abscissa:.4g} 1/s)"
+            return f"unstable at {where} (abscissa {self.worst_abscissa:.4g} 1/s){unknown}"
+        if self.verdict == "undecided":
+            return (f"undecided: no abscissa of the {total} points evaluated could be certified "
+                    "(root search failed)")
         return (f"no instability found in {self.vertices} vertices + {self.samples} samples + "
-                f"{self.search_evaluations} search evaluations (worst abscissa "
-                f"{self.worst_abscissa:.4g} 1/s at {where})")
+                f"{self.search_evaluations} search evaluations (worst certified abscissa "
+                f"{self.worst_abscissa:.4g} 1/s at {where}){unknown}")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able summary (without the cloud of points)."""
         return {"verdict": self.verdict, "worst_params": self.worst_params,
                 "worst_abscissa": self.worst_abscissa, "vertices": self.vertices,
                 "samples": self.samples, "search_evaluations": self.search_evaluations,
-                "message": self.message}
+                "undecided": self.undecided, "message": self.message}
 
     def plot(self, ax: Any = None, x: str | None = None, y: str | None = None) -> Any:
         """Scatter of the evaluated points over two parameters, coloured by abscissa."""
@@ -157,11 +176,14 @@ def robust_stability(
     progress : bool, optional
         Show a progress bar on stderr.
     evaluate : callable, optional
-        Replaces :func:`loop_abscissa` (point -> abscissa), e.g. for another design.
+        Replaces :func:`loop_abscissa` (point -> abscissa, NaN when unknown), e.g. for
+        another design.
 
     Returns
     -------
     RobustSearchResult
+        An unknown (NaN) abscissa decides nothing: only a certified abscissa above
+        ``STABILITY_TOL`` makes the verdict "unstable".
 
     Raises
     ------
@@ -192,7 +214,7 @@ def robust_stability(
     n_search = 0
     lo, hi = box.lower, box.upper
     free = width > 0
-    order = np.argsort(-values_arr)
+    order = np.argsort(-values_arr)  # NaN (unknown) last: no search starts from it
     for start in cloud[order[:search_starts]]:
         seen_p, seen_v = _local_search(f, start, free, lo, hi, search_budget, bar)
         n_search += len(seen_v)
@@ -201,12 +223,16 @@ def robust_stability(
             evaluated_vals.append(np.array(seen_v))
     bar.close()
     P = np.vstack(evaluated_pts)
-    V = np.concatenate(evaluated_vals)
-    k = int(np.argmax(V))
+    V = np.concatenate(evaluated_vals).astype(float)
+    known = ~np.isnan(V)
+    k = int(np.nanargmax(V)) if known.any() else 0
     worst = {n: float(v) for n, v in zip(box.names, P[k], strict=True)}
-    verdict = "unstable" if V[k] > STABILITY_TOL else "no instability found"
+    if known.any() and V[k] > STABILITY_TOL:
+        verdict = "unstable"
+    else:
+        verdict = "no instability found" if known.any() else "undecided"
     return RobustSearchResult(verdict, worst, float(V[k]), len(verts), int(samples), n_search, P, V,
-                            tuple(box.names))
+                            tuple(box.names), undecided=int(np.sum(~known)))
 
 
 def _local_search(

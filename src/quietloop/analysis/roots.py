@@ -35,7 +35,14 @@ import scipy.optimize
 from ..errors import ParameterError, QuietloopError, invalid
 from ..systems import DelaySystem
 
-__all__ = ["RootSearchError", "RootsResult", "rightmost_roots", "spectral_abscissa"]
+__all__ = ["STABILITY_TOL", "RootSearchError", "RootsResult", "rightmost_roots", "spectral_abscissa"]
+
+#: A loop is called stable only when its certified spectral abscissa is below
+#: ``-STABILITY_TOL`` (1/s), and unstable only when a certified root lies right of
+#: ``+STABILITY_TOL``.  The roots are refined to a relative step of 1e-10 with backward
+#: errors below 1e-12, so an abscissa within 1e-9 of the imaginary axis cannot be told from
+#: zero; such a loop is neither.  (Re-exported by :mod:`~quietloop.analysis.stability`.)
+STABILITY_TOL = 1e-9
 
 #: largest discretization matrix the default ``max_degree`` allows, rows
 MAX_MATRIX_SIZE = 2000
@@ -126,8 +133,18 @@ class RootsResult:
 
     @property
     def stable(self) -> bool:
-        """True when the abscissa is certified and < 0 (every root has real part < 0)."""
-        return self.abscissa_certified and self.abscissa < 0
+        """True when the abscissa is certified and below ``-STABILITY_TOL`` (every root has
+        real part below it)."""
+        return self.abscissa_certified and self.abscissa < -STABILITY_TOL
+
+    @property
+    def unstable(self) -> bool:
+        """True when the set is certified and a converged root lies right of ``+STABILITY_TOL``.
+
+        An approximation that did not converge confirms nothing: neither ``stable`` nor
+        ``unstable`` holds then (the verdict is unknown).
+        """
+        return bool(self.certified and np.any(self.converged & (self.roots.real > STABILITY_TOL)))
 
     def to_list(self) -> list[list[float]]:
         """The roots as JSON-able ``[[re, im], ...]``."""

@@ -25,15 +25,9 @@ from ..control import OutputFeedback, closed_loop
 from ..errors import ParameterError, QuietloopError, invalid
 from ..systems import DelaySystem
 from ..uncertainty import ParameterBox
-from .roots import RootSearchError, spectral_abscissa
+from .roots import STABILITY_TOL, RootSearchError, spectral_abscissa
 
 __all__ = ["STABILITY_TOL", "StabilityResult", "loop_stability", "points_stability"]
-
-#: A loop is called stable only when its certified spectral abscissa is below
-#: ``-STABILITY_TOL`` (1/s).  The roots are refined to a relative step of 1e-10
-#: with backward errors below 1e-12, so an abscissa within 1e-9 of the
-#: imaginary axis cannot be told from zero; such a loop is not called stable.
-STABILITY_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -46,11 +40,12 @@ class StabilityResult:
         True only when the abscissa is certified and below ``-STABILITY_TOL``.
     abscissa : float
         Rightmost real part of the characteristic roots, 1/s (``-inf`` for a
-        loop without states, ``inf`` where the plant is invalid, NaN when the
-        search failed).
+        loop without states, ``inf`` where the plant is invalid); NaN when the
+        search failed (its uncertified estimate is in ``message`` only) and for
+        argument-principle verdicts.
     certified : bool
         False when the root search could not certify the rightmost root; then
-        ``stable`` is False ("not shown stable", not "unstable").
+        ``stable`` and ``unstable`` are both False: the verdict is unknown.
     method : str
         ``"spectral"`` (certified rightmost roots).
     message : str
@@ -81,9 +76,10 @@ class StabilityResult:
 
 
 def _verdict(abscissa: float, certified: bool, why: str = "") -> StabilityResult:
-    if not certified:
-        return StabilityResult(False, abscissa, False,
-                                message=f"not certified: the root search failed ({why})")
+    if not certified:  # an uncertified estimate decides nothing: it is not the abscissa
+        return StabilityResult(False, float("nan"), False,
+                                message=f"unknown: the root search failed ({why}); its uncertified "
+                                f"estimate of the abscissa was {abscissa:.6g} 1/s")
     if abscissa < -STABILITY_TOL:
         text = f"stable: certified spectral abscissa {abscissa:.6g} 1/s"
     elif abscissa > STABILITY_TOL:

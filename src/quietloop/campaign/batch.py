@@ -75,20 +75,29 @@ class BatchResult:
         Growth rate of max ``|x|`` (1/s) for unstable plants, NaN otherwise.
     t_end : ndarray, shape (P,)
     abscissa : ndarray, shape (P,)
-        Spectral abscissa (1/s) of each loop with ``verdict="roots"``, else NaN.
+        Certified spectral abscissa (1/s) of each loop with ``verdict="roots"`` (NaN where
+        the root search failed: unknown), else NaN.
     late_window : tuple of float
     dt : float
     states : list of ndarray or None
         Saved states per plant when asked for.
     verdict : str
-        What decided ``stable``: ``"certificate"`` (certified argument-principle test),
-        ``"roots"`` (rightmost roots) or ``"envelope"`` (a simulation search result).
+        The test asked for: ``"certificate"`` (the certified test: the argument principle,
+        the certified roots where it cannot decide), ``"roots"`` (rightmost roots) or
+        ``"envelope"`` (a simulation search result).  ``decided_by`` says which decided
+        each plant.
     path : ndarray of str, shape (P,)
         ``"split"`` or ``"direct"`` per plant.
     sup_u : ndarray, shape (P,)
         sup ``|u|`` over the late window (NaN when unstable).
     envelope_stable : ndarray of bool, shape (P,)
         The envelope test's own verdict, kept beside a certified one.
+    decided_by : ndarray of str, shape (P,), optional
+        What decided each plant (:func:`stability_verdict` with ``per_plant=True``):
+        ``"argument principle"``, ``"roots"``, ``"envelope (search)"``, ``"certificate"`` (a
+        test that reports booleans only), ``"invalid plant"``, ``"simulation diverged"``, or
+        ``"undecided"``: neither stable nor unstable was shown (``stable`` is False there,
+        and the plant is not counted unstable).
     """
 
     names: tuple[str, ...]
@@ -107,21 +116,39 @@ class BatchResult:
     path: np.ndarray | None = None
     sup_u: np.ndarray | None = None
     envelope_stable: np.ndarray | None = None
+    decided_by: np.ndarray | None = None
+
+    @property
+    def undecided(self) -> np.ndarray:
+        """Per plant: neither stable nor unstable was shown (all False without ``decided_by``)."""
+        if self.decided_by is None:
+            return np.zeros(self.stable.shape, bool)
+        return np.asarray(self.decided_by) == "undecided"
 
     @property
     def fraction_unstable(self) -> float:
-        """Share of plants found unstable."""
-        return float(np.mean(~self.stable)) if self.stable.size else float("nan")
+        """Share of plants found unstable (not stable, and not undecided)."""
+        return float(np.mean(~self.stable & ~self.undecided)) if self.stable.size else float("nan")
+
+    @property
+    def fraction_undecided(self) -> float:
+        """Share of plants that no test decided."""
+        return float(np.mean(self.undecided)) if self.stable.size else float("nan")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able summary statistics (not the per-plant arrays)."""
         ok = self.stable
-        return {
+        out = {
             "plants": int(self.points.shape[0]), "fraction_unstable": self.fraction_unstable,
             "late_window": list(self.late_window), "dt": self.dt, "verdict": self.verdict,
             "max_sup_z": np.nanmax(self.sup_z[ok], axis=0).tolist() if ok.any() else None,
             "max_sup_e": np.nanmax(self.sup_e[ok], axis=0).tolist() if ok.any() else None,
         }
+        if self.decided_by is not None:
+            labels, counts = np.unique(np.asarray(self.decided_by, dtype=str), return_counts=True)
+            out["fraction_undecided"] = self.fraction_undecided
+            out["decided_by"] = {str(k): int(n) for k, n in zip(labels, counts, strict=True)}
+        return out
 
     def plot(self, ax: Any = None) -> Any:
         """Histograms of log10 sup ``|e^(i)|`` over the stable plants.
@@ -158,7 +185,7 @@ def _certified_test() -> Any:
 
 
 def stability_verdict(box: ParameterBox, law: Any, points: np.ndarray, finished: np.ndarray,
-                      envelope: np.ndarray, verdict: str) -> tuple[np.ndarray, np.ndarray, str]:
+                      envelope: np.ndarray, verdict: str, *, per_plant: bool = False) -> tuple:
     """Stability of each plant: ``(stable, abscissa, what decided)``.
 
     Parameters
@@ -172,34 +199,77 @@ def stability_verdict(box: ParameterBox, law: Any, points: np.ndarray, finished:
         The envelope test: no growth over the late window.
     verdict : {"auto", "certificate", "roots", "envelope"}
         ``"certificate"``: certified argument-principle test
-        (``quietloop.analysis.certificate.point_stability``); ``"roots"``: the
-        rightmost characteristic root of each loop (about 0.1 s a plant);
-        ``"envelope"``: the simulation only; ``"auto"``: the certificate where
-        it is installed, else the envelope.
+        (``quietloop.analysis.certificate.point_stability``: the certified roots where the
+        argument principle cannot decide); ``"roots"``: the certified rightmost characteristic
+        root of each loop (about 0.1 s a plant): stable only below ``-STABILITY_TOL``, unstable
+        only above ``+STABILITY_TOL``, otherwise (or where the search failed) undecided;
+        ``"envelope"``: the simulation only; ``"auto"``: the certificate where it is
+        installed, else the envelope.
+    per_plant : bool
+        Also return the per-plant labels of what decided.
 
     Returns
     -------
     stable : ndarray of bool
+        Shown stable (and the run finished); False also where undecided.
     abscissa : ndarray of float
-        Rightmost root per plant with ``"roots"``, else NaN.
+        Certified rightmost root per plant with ``"roots"`` (NaN where unknown), else NaN.
     decided : str
-        The test that decided.
+        The test asked for (``"certificate"``, ``"roots"`` or ``"envelope"``).
+    labels : ndarray of str
+        Only with ``per_plant``: what decided each plant (see :class:`BatchResult`'s
+        ``decided_by``; ``"undecided"`` where nothing did).
     """
-    abscissa = np.full(len(points), np.nan)
+    P = len(points)
+    abscissa = np.full(P, np.nan)
+    finished = np.asarray(finished, dtype=bool)
+
+    def label(result: Any) -> str:  # which part of the certified test decided one plant
+        if result.method == "argument principle":
+            return "argument principle"
+        if result.certified and result.abscissa == np.inf:
+            return "invalid plant"
+        if result.stable or result.unstable:
+            return "roots"
+        return "undecided"  # the root search failed, or a certified abscissa within the tolerance
+
+    def done(ok: np.ndarray, bad: np.ndarray, labels: Any, decided: str) -> tuple:
+        labels = np.array(labels, dtype=object)
+        # a run that diverged is unstable whatever the test, unless the test showed it first
+        labels[~finished & ~bad] = "simulation diverged"
+        stable = finished & ok
+        out = (stable, abscissa, decided)
+        return (*out, labels.astype(str)) if per_plant else out
+
     if verdict in ("auto", "certificate"):
         test = _certified_test()
         if test is not None:
-            return finished & np.asarray(test(box, law, points), dtype=bool), abscissa, "certificate"
+            from ..analysis import certificate
+
+            if test is getattr(certificate, "point_stability", None):
+                from ..analysis.stability import points_stability
+
+                # the installed test's own per-plant results, to say which part decided
+                results = points_stability(box, law, points)
+                ok = np.array([r.stable for r in results], dtype=bool)
+                bad = np.array([r.unstable for r in results], dtype=bool)
+                return done(ok, bad, [label(r) for r in results], "certificate")
+            ok = np.asarray(test(box, law, points), dtype=bool)  # booleans only
+            return done(ok, ~ok, ["certificate"] * P, "certificate")
         if verdict == "certificate":
             raise ParameterError(invalid("verdict", verdict, "needs quietloop.analysis.certificate."
                                          "point_stability, which is not installed",
                                          'use verdict="roots" or "envelope"'))
     if verdict == "roots":
         from ..analysis.robust import loop_abscissa
+        from ..analysis.stability import STABILITY_TOL
 
-        abscissa = np.array([loop_abscissa(box, law, p) for p in points])
-        return finished & (abscissa < 0), abscissa, "roots"
-    return finished & envelope, abscissa, "envelope"
+        abscissa = np.array([loop_abscissa(box, law, p) for p in points], dtype=float)
+        ok = abscissa < -STABILITY_TOL  # NaN (unknown) is neither
+        bad = abscissa > STABILITY_TOL
+        return done(ok, bad, np.where(ok | bad, "roots", "undecided"), "roots")
+    envelope = np.asarray(envelope, dtype=bool)
+    return done(envelope, ~envelope, ["envelope (search)"] * P, "envelope")
 
 
 _MATRICES = ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21")
