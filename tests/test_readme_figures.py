@@ -223,7 +223,8 @@ def test_certified_h_and_mu_margins(label, column, parameter, margins, scenarios
     m = margins[(row, parameter)]
     text = cell(table(ANALYSIS), label, column)
     what = f"analysis table, {label}, largest {parameter}"
-    assert m.certified, what
+    # the lower end proved (m* > 1 there), the upper one a witness confirmed by its roots
+    assert m.certified and m.upper_confirmed, what
     lower, upper = figures(text)
     check(f"{what}, certified", m.lower, lower)
     check(f"{what}, unstable at", m.upper, upper)
@@ -478,7 +479,7 @@ def test_the_tuned_table_certified_h_and_mu(tuned, margins):
         check(f"tuned table, start {parameter} design", m5.design_value, design,  # 0.05, 0.01
               second=design_of[parameter](start.law), rel=0)
         m = certified_margin(scn.box, scn.law, parameter)
-        assert m.certified
+        assert m.certified and m5.certified
         value, design = figures(tuned_text)
         check(f"tuned table, tuned largest {parameter}", m.lower, value)
         check(f"tuned table, tuned {parameter} design", m.design_value, design,
