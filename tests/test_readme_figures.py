@@ -38,19 +38,6 @@ from quietloop.reproduce import STEADY, STEADY_STOP, WINDOW
 README = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
 TUNED_TOML = Path(__file__).resolve().parents[1] / "src/quietloop/scenarios/tune_paper_tuned.toml"
 
-#: README figures the code does not reproduce at their printed digits: reported, not loosened.
-#: what -> the value the code gives.  A listed figure is still checked both ways: the test
-#: fails if the code moves away from the value here (1e-6 relative), and if the figure starts
-#: to agree (then delete its line).
-NOT_REPRODUCED: dict[str, float] = {
-    # sup |e3| over [30, 40] s and |H_{w->e3}(j500)|, both 0.725466: the README prints 0.726
-    "reproduction table, proposed, r = 2, ours e3": 0.7254661976,
-    "band table, proposed, r = 2, at 500 rad/s (Table 1)": 0.7254661976,
-    # both 2.014715: the README prints 2.02
-    "reproduction table, (44) with k·u injected (not in paper), ours e3": 2.014714763,
-    "band table, (44) injected, at 500 rad/s (Table 1)": 2.014714763,
-}
-
 #: a printed figure whose half unit is above this fraction of it cannot catch a 1 % error alone
 COARSE = 0.0049
 
@@ -121,10 +108,6 @@ def check(what: str, value: float, token: str, *, second: float | None = None,
             f"{what} = {token} is printed too coarsely to catch a 1 % error on its own: "
             "give a second computation")
     agrees = abs(value - p) <= half * (1 + 1e-9)
-    if what in NOT_REPRODUCED:
-        assert value == pytest.approx(NOT_REPRODUCED[what], rel=1e-6), (what, value)
-        assert not agrees, f"{what}: the README's {token} now agrees; delete it from NOT_REPRODUCED"
-        return
     assert agrees, f"{what}: README prints {token}, the code gives {value:.8g}"
 
 
