@@ -557,3 +557,13 @@ def test_every_registered_estimator_round_trips_through_its_dict():
     lp = LowPowerHighGainObserver(ell=20.0, order=3, k=2.0, gains=((2.0, 1.0), (2.0, 1.0)))
     assert "k" not in lp.to_dict(plant_k=2.0)
     assert estimator_from_dict(lp.to_dict(plant_k=2.0), order=3, k=2.0) == lp
+
+
+def test_low_power_observer_never_changes_its_order_quietly():
+    # before: gains for order 2 with order=4 quietly built an order-2 observer
+    with pytest.raises(ShapeError, match="order=4"):
+        LowPowerHighGainObserver(gains=((2.0, 1.0),), order=4)
+    assert LowPowerHighGainObserver(gains=((2.0, 1.0),)).order == 2
+    assert LowPowerHighGainObserver().order == 4  # the paper's gains
+    with pytest.raises(ParameterError, match="no default for order=3"):
+        LowPowerHighGainObserver(order=3)

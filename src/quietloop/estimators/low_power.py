@@ -47,9 +47,10 @@ class LowPowerHighGainObserver(Estimator):
         High-gain parameter (> 0).
     gains : sequence of (float, float), optional
         ``K_i = (k_i1, k_i2)`` for each of the ``n - 1`` blocks.  Default: the
-        paper's gains when ``order == 4``; other orders must give them.
+        paper's gains (order 4); other orders must give them.
     order : int, optional
-        Number of estimates (>= 2); inferred from ``gains`` when given.
+        Number of estimates (>= 2); inferred from ``gains`` when omitted.  When both are
+        given they must agree (never silently changed).
     inject_input : bool, optional
         Feed ``k u`` into the last block (input ``"u"``).
     k : float, optional
@@ -69,17 +70,18 @@ class LowPowerHighGainObserver(Estimator):
 
     ell: float = PAPER_LPHGO_ELL
     gains: tuple[tuple[float, float], ...] | None = None
-    order: int = 4
+    order: int | None = None
     inject_input: bool = False
     k: float = 1.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "ell", positive("ell", self.ell, "use a positive gain, e.g. 110"))
         object.__setattr__(self, "k", positive("k", self.k, "use the plant's nominal k > 0"))
-        positive_int("order", self.order, "use the relative degree (>= 2)", minimum=2,
-                     maximum=MAX_ORDER)
+        if self.order is not None:
+            positive_int("order", self.order, "use the relative degree (>= 2)", minimum=2,
+                         maximum=MAX_ORDER)
         if self.gains is None:
-            if self.order != 4:
+            if self.order not in (None, 4):
                 raise ParameterError(invalid(
                     "gains", None, f"has no default for order={self.order!r} (only the paper's "
                     "order 4 has printed gains)", f"pass {max(self.order - 1, 1)} pairs (k1, k2)"))
@@ -94,7 +96,8 @@ class LowPowerHighGainObserver(Estimator):
             )
         K = K.reshape(-1, 2)
         order = K.shape[0] + 1
-        if self.gains is not None and self.order not in (4, order):
+        # an observer of another order than the one asked for is never built quietly
+        if self.order is not None and self.order != order:
             raise ShapeError(
                 f"gains has {K.shape[0]} pair(s), i.e. order {order}, but order={self.order!r}. "
                 "Fix: give order - 1 pairs, or omit order."
