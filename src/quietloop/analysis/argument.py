@@ -336,7 +336,7 @@ def _scan_points(fam: CharacteristicFamily, delta: np.ndarray, absd: np.ndarray,
     return state, winding, worst, count
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")  # x / 0 is inf (an unbounded error), not a raise
 def _scan_kernel(rows, drows, second, err, derr, delta, absd, h, kappa, state, winding, worst,
                  count):
     P, p = delta.shape
