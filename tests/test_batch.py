@@ -145,3 +145,15 @@ def test_a_plants_numbers_do_not_depend_on_its_task(fig1):
     for other in runs[1:]:
         for name in ("sup_z", "sup_e", "sup_u", "growth_rate"):
             assert np.array_equal(getattr(runs[0], name), getattr(other, name), equal_nan=True), name
+
+
+def test_the_batch_says_what_decided_each_plant():
+    scn = paper.fig1_scenario(t_final=2.0)
+    res = simulate_batch(scn, samples=6, seed=0, dt=1e-3, workers=1)
+    assert res.decided_by is not None and len(res.decided_by) == 6
+    assert set(res.decided_by) <= {"argument principle", "roots", "envelope (search)",
+                                   "certificate", "invalid plant", "simulation diverged",
+                                   "undecided"}
+    assert res.to_dict()["decided_by"] == {str(k): int(v) for k, v in
+                                           zip(*np.unique(res.decided_by, return_counts=True),
+                                               strict=True)}

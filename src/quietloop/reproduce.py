@@ -12,6 +12,7 @@ independent check.
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -219,6 +220,8 @@ class Reproduction:
             if not r.stable:
                 lines.append(f"  ours             unstable: max |x| grows at {r.growth_rate:.3g} 1/s"
                              + (f" (certified rightmost root real part {r.abscissa:.4g} 1/s)"
+                                if r.abscissa is not None and math.isfinite(r.abscissa) else
+                                " (its rightmost roots could not be certified)"
                                 if r.abscissa is not None else ""))
             else:
                 lines.append(f"  ours [8, 20] s   {fmt(r.window)}")

@@ -10,11 +10,12 @@ sup ``|e^(i)|`` and sup ``|u|`` over the late window, growth rate when unstable)
 unless ``keep_states`` asks for the saved states too.
 
 The stability verdict per plant comes from one function,
-:func:`stability_verdict`: the certified spectral test
-``quietloop.analysis.certificate.point_stability`` where it is installed,
-else (or with ``verdict="envelope"``) the simulated envelope, which is a
-search result and misses slowly growing modes.  ``BatchResult.verdict`` says
-which decided.
+:func:`stability_verdict`: the certified argument-principle test
+``quietloop.analysis.certificate.point_stability`` where it is installed (the
+certified roots where it cannot decide), else (or with ``verdict="envelope"``)
+the simulated envelope, which is a search result and misses slowly growing
+modes.  ``BatchResult.verdict`` names the test asked for and
+``BatchResult.decided_by`` what decided each plant.
 """
 
 from __future__ import annotations
@@ -480,12 +481,13 @@ def _chunk(args: tuple) -> dict[str, Any]:
         out["states"].append(X if keep else None)
         out["path"].append("split" if on_split[p] else "direct")
         out["outputs"].append((t, Y) if keep_outputs else None)
-    stable, abscissa, decided = stability_verdict(
+    stable, abscissa, decided, labels = stability_verdict(
         box, scenario.law, pts, np.array(out["finished"], dtype=bool),
-        np.array(out["envelope"], dtype=bool), verdict)
+        np.array(out["envelope"], dtype=bool), verdict, per_plant=True)
     out["stable"] = stable.tolist()
     out["abscissa"] = abscissa.tolist()
     out["verdict"] = [decided]
+    out["decided_by"] = labels.tolist()
     return out
 
 
@@ -670,5 +672,5 @@ def simulate_batch(
         late_window=late, dt=step,
         states=[s for part in parts for s in part["states"]] if keep_states else None,
         verdict=parts[0]["verdict"][0], path=cat("path"), sup_u=cat("sup_u").astype(float),
-        envelope_stable=cat("envelope").astype(bool),
+        envelope_stable=cat("envelope").astype(bool), decided_by=cat("decided_by").astype(str),
     )

@@ -313,7 +313,10 @@ class Evaluator:
         from ..analysis.robust import loop_abscissa
 
         box = self.scenario.box
-        return max(0.0, loop_abscissa(box, law, box.nominal_point) + beta)
+        a = loop_abscissa(box, law, box.nominal_point)
+        if not math.isfinite(a):  # the roots could not be certified: grade it as far off
+            return 1.0
+        return max(0.0, a + beta)
 
     # ----------------------------------------------------------------- whole
     def evaluate(self, law: OutputFeedback, rigorous: bool = False) -> Evaluation:
