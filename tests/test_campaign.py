@@ -26,6 +26,7 @@ from quietloop.campaign import (
     run_campaign,
     run_point,
 )
+from quietloop.campaign.batch import ENVELOPE_GROWTH
 from quietloop.campaign.point import run_points
 from quietloop.cli import main as quietloop_main
 from quietloop.config import dump_scenario_toml, packaged_scenario, scenario_to_dict
@@ -183,7 +184,7 @@ def test_run_point_summarises_stable_and_unstable_runs(tiny):
         # the loop loses stability as q3 goes below about -1 (see the big campaign in the README)
         # stability is the spectral verdict of the point's loop; here no mode is slow enough
         # to hide, so the run's measured growth agrees with it (two methods)
-        assert r["stable"] == (r["growth_rate"] <= opts.growth_tol)
+        assert r["stable"] == (r["growth_rate"] <= ENVELOPE_GROWTH)
     assert any(r["stable"] for r in rows) and not all(r["stable"] for r in rows)
     stable = [r for r in rows if r["stable"]]
     assert all(np.isfinite(r["sup_e3"]) and r["t_end"] >= 2.0 - 1e-9 for r in stable)
@@ -326,13 +327,17 @@ def test_summary_reports_and_plots(tiny_store, tmp_path):
     json.dumps(summary.to_dict(), allow_nan=False)
     text = summary.format()
     assert "unstable" in text and "sup_e3" in text and "largest growth rates" in text
-    axes = summary.plot()  # axes of figures not registered with pyplot; nothing written
-    assert axes["errors_hist"].shape == (2 * 4,) and axes["margin_scatter"].get_xlabel()
-    with pytest.warns(DeprecationWarning, match="figures"):
-        files = summary.plot(tmp_path / "figs")
-    for name in ("errors_hist", "margin_scatter"):
-        assert files[name].name == f"{name}.png"
-        assert files[name].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    ax = summary.plot()  # the margin scatter on a figure not registered with pyplot
+    assert ax.get_xlabel().startswith("q3") and "unstable" in ax.get_title()
+    figs = summary.figures()
+    assert len(figs["errors_hist"].axes) == 2 * 4 and figs["margin_scatter"].axes[0].get_xlabel()
+    import matplotlib.figure
+
+    own = matplotlib.figure.Figure().subplots()
+    assert summary.plot(ax=own) is own  # one convention: .plot(ax=None) returns the axes
+    for name, fig in figs.items():
+        fig.savefig(tmp_path / f"{name}.png")
+        assert (tmp_path / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_cli_on_the_local_cores_matches_this_process(tiny_store, tmp_path, capsys):

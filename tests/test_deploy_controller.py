@@ -264,15 +264,3 @@ def test_coefficients_are_immutable():
     with pytest.raises(AttributeError):
         c.ts = 1.0  # type: ignore[misc]
     assert replace(c).fingerprint() == c.fingerprint()
-
-
-def test_old_spelling_names_the_new_one():
-    import quietloop.deploy as deploy
-    import quietloop.deploy.design as design
-    from quietloop.errors import MovedError
-
-    for mod in (deploy, design):
-        with pytest.raises(MovedError, match="discretize_law"):
-            mod.discretise_law  # noqa: B018
-        with pytest.raises(MovedError, match="DiscretizationWarning"):
-            mod.DiscretisationWarning  # noqa: B018

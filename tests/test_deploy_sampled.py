@@ -17,7 +17,6 @@ from quietloop.deploy import (
     sampled_loop,
     simulate_sampled,
 )
-from quietloop.errors import MovedError
 from quietloop.signals import FunctionSignal, Zero
 
 H = paper.H
@@ -159,10 +158,3 @@ def test_controller_sample_time_must_match(fig1):
     ctrl = DiscreteController(fig1.law, H / 10)
     with pytest.raises(ParameterError, match=r"controller\.ts"):
         simulate_sampled(fig1, H / 20, controller=ctrl)
-
-
-def test_from_scenario_with_the_loop_check_names_its_new_place():
-    scn = paper.table1_scenario("proposed_r5")
-    with pytest.raises(MovedError, match="controller_from_scenario"):
-        DiscreteController.from_scenario(scn, 0.05)
-    assert DiscreteController.from_scenario(scn, 0.05, check_loop=False).ts == 0.05

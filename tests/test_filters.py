@@ -15,7 +15,6 @@ import pytest
 
 from quietloop import ParameterError, ShapeError
 from quietloop.analysis.noise import condition4_lhs
-from quietloop.errors import MovedError
 from quietloop.filters import LowPassCascade
 from quietloop.signals import Constant, FunctionSignal, Sinusoids
 from quietloop.simulate import simulate
@@ -275,8 +274,3 @@ def test_theorem2_bound_rejects_non_sinusoids():
     with pytest.raises(ParameterError) as exc:
         filt.theorem2_bound(Constant(1.0))
     _assert_message(exc, "noise=", "Constant")
-
-
-def test_condition4_lhs_on_the_filter_names_its_new_place():
-    with pytest.raises(MovedError, match=r"quietloop\.analysis\.condition4_lhs"):
-        LowPassCascade(r=2, mu=0.01).condition4_lhs(Sinusoids([1.0], [100.0]), t_final=1.0)

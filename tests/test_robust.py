@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from quietloop import ParameterError, paper
-from quietloop.analysis.margins import design_margin
-from quietloop.analysis.robust import loop_abscissa, robust_stability, with_design
+from quietloop.analysis.certified_margins import certified_margin
+from quietloop.analysis.robust import robust_stability
 from quietloop.cli import main
 from quietloop.config import dump_scenario_toml
 from quietloop.report import analyze
@@ -62,23 +62,12 @@ def test_stable_design_claims_only_what_was_checked():
     assert rep.message.startswith("no instability found in 4 vertices + 2 samples + 0 search")
 
 
-def test_h_margin_brackets_the_crossing(r5, small_box):
-    m = design_margin(small_box, r5.law, "h", rtol=1e-2, confirm_samples=2)
-    assert m.value is not None and m.value < r5.law.estimator.h  # the design itself is unstable here
-    lo, hi = m.bracket
-    assert (hi - lo) <= 1e-2 * lo * 1.0001
-    worst_at = [max(loop_abscissa(small_box, with_design(r5.law, h=v), p)
-                    for p in small_box.vertices()) for v in (lo, hi)]
-    assert worst_at[0] < 0 < worst_at[1]
-    assert "no instability found" in m.confirmed
-
-
 def test_margin_needs_the_parameter_in_the_design(small_box):
     hgo = paper.table1_scenario("hgo")
-    with pytest.raises(ParameterError, match="does not exist in this design"):
-        design_margin(small_box, hgo.law, "h")
-    with pytest.raises(ParameterError, match="parameter"):
-        design_margin(small_box, hgo.law, "ell")
+    with pytest.raises(ParameterError, match="is not a parameter of this design"):
+        certified_margin(small_box, hgo.law, "h")
+    with pytest.raises(ParameterError, match="is not a parameter of this design"):
+        certified_margin(small_box, hgo.law, "mu")
 
 
 def test_box_without_width_and_bad_samples(r5):

@@ -194,11 +194,3 @@ def test_pickle_round_trip_keeps_everything_and_immutability():
     with pytest.raises(AttributeError):
         sys2.name = "x"
     assert not sys2.A.flags.writeable
-
-
-def test_frequency_response_method_names_its_replacements():
-    from quietloop.errors import MovedError
-
-    g = DelaySystem([[-1.0]], [[1.0]], [[1.0]])
-    with pytest.raises(MovedError, match=r"transfer_matrix.*analysis\.frequency\.frequency_response"):
-        g.frequency_response([1.0])

@@ -35,8 +35,6 @@ from .analysis import (
     rightmost_roots,
     spectral_abscissa,
 )
-from .analysis import Spectrum as Spectrum  # the former name of RootsResult
-from .analysis import StabilityVerdict as StabilityVerdict  # the former name of StabilityResult
 from .analysis.frequency import frequency_response, steady_state_amplitude, worst_case_band
 from .analysis.polynomial import ideal_loop_robustness
 from .config import dump_scenario_toml, load_scenario, packaged_scenario
@@ -45,8 +43,6 @@ from .errors import (
     DelayStructureError,
     GridAlignmentError,
     GridMemoryError,
-    MovedError,
-    NotAvailableError,
     ParameterError,
     QuietloopError,
     ScenarioError,
@@ -70,16 +66,15 @@ from .simulate import RunSummary, SimulationResult, Status, simulate
 from .systems import DelaySystem, feedback, interconnect, series
 from .uncertainty import ParameterBox, PlantModel
 
-#: names that land from later work, imported on first use: name -> module
+#: the heavier entry points (ball arithmetic, the tuner, deployment, campaigns), imported on
+#: first use: name -> module
 _LAZY = {
     "robust_stability_margin": "quietloop.analysis.certificate",
     "robust_decay_rate": "quietloop.analysis.certificate",
     "worst_case_gain": "quietloop.analysis.worst_gain",
     "CertificateResult": "quietloop.analysis.certificate",
-    "Certificate": "quietloop.analysis.certificate",  # the former name of CertificateResult
     "tune": "quietloop.design",
     "robust_stability": "quietloop.analysis.robust",
-    "design_margin": "quietloop.analysis.margins",
     "DiscreteController": "quietloop.deploy",
     "controller_from_scenario": "quietloop.deploy",
     "export_c": "quietloop.deploy",
@@ -94,19 +89,8 @@ def __getattr__(name: str) -> Any:
     """Import the entry points of :data:`_LAZY` on first use (PEP 562)."""
     if name not in _LAZY:
         raise AttributeError(f"module 'quietloop' has no attribute {name!r}")
-    where = _LAZY[name]
-    try:
-        module = import_module(where)
-    except ModuleNotFoundError as exc:
-        if exc.name is not None and where.startswith(exc.name):
-            raise NotAvailableError(
-                f"quietloop.{name} needs the module {where}, which this installation does not "
-                f"have yet. Fix: install a quietloop version that ships {where}.") from exc
-        raise
-    value = module if name == "paper" else getattr(module, name, None)
-    if value is None:
-        raise NotAvailableError(f"quietloop.{name} is not defined in {where} of this installation. "
-                             f"Fix: install a quietloop version whose {where} defines {name}.")
+    module = import_module(_LAZY[name])
+    value = module if name == "paper" else getattr(module, name)
     globals()[name] = value
     return value
 
@@ -129,8 +113,6 @@ __all__ = [
     "HighGainObserver",
     "LowPassCascade",
     "LowPowerHighGainObserver",
-    "MovedError",
-    "NotAvailableError",
     "OutputFeedback",
     "ParameterBox",
     "ParameterError",

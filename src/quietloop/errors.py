@@ -13,14 +13,11 @@ from typing import Any
 __all__ = [
     "DelayStructureError",
     "GridAlignmentError",
-    "MovedError",
-    "NotAvailableError",
     "ParameterError",
     "QuietloopError",
     "ScenarioError",
     "ShapeError",
     "invalid",
-    "moved",
 ]
 
 
@@ -78,34 +75,3 @@ def invalid(name: str, value: Any, problem: str, fix: str) -> str:
     """
     return f"{name}={value!r}: {problem}. Fix: {fix}."
 
-
-class MovedError(QuietloopError, AttributeError):
-    """A name that was public has moved; the message names the new place.
-
-    Raised instead of importing the new place from a lower layer (imports go
-    one way, see the package layout).
-    """
-
-
-class NotAvailableError(QuietloopError, AttributeError):
-    """A public entry point whose module this installation does not ship (yet)."""
-
-
-def moved(old: str, new: str, how: str = "") -> MovedError:
-    """The :class:`MovedError` for ``old``, now ``new``.
-
-    Parameters
-    ----------
-    old : str
-        The former spelling, e.g. ``"LowPassCascade.condition4_lhs"``.
-    new : str
-        Where it lives now, e.g. ``"quietloop.analysis.condition4_lhs"``.
-    how : str, optional
-        How to call it there.
-
-    Returns
-    -------
-    MovedError
-    """
-    fix = how or "import it from there"
-    return MovedError(f"{old} has moved to {new}. Fix: {fix}.")

@@ -10,11 +10,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
-from .errors import ParameterError, invalid, moved
+from .errors import ParameterError, invalid
 from .signals import Sinusoids
 from .systems import DelaySystem
 from .validation import MAX_ORDER, positive, positive_int, real_vector
@@ -129,18 +128,3 @@ class LowPassCascade:
         amps = np.abs(np.asarray(noise.amplitudes, dtype=float))
         return float(np.sum(amps * self.magnitude(np.asarray(noise.frequencies))) + delta4)
 
-    def condition4_lhs(self, *args: Any, **kwargs: Any) -> float:
-        """Moved: it runs a simulation, so it lives in :func:`quietloop.analysis.condition4_lhs`.
-
-        Parameters
-        ----------
-        *args, **kwargs
-            Ignored.
-
-        Raises
-        ------
-        MovedError
-            Always, naming the new place.
-        """
-        raise moved("LowPassCascade.condition4_lhs", "quietloop.analysis.condition4_lhs",
-                    "call condition4_lhs(filter, noise, t_final, window=None, dt=None)")

@@ -7,30 +7,14 @@ the command line saves what these return.  Paper-specific figures live in
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from matplotlib.figure import Figure
-
-from .errors import moved
 
 if TYPE_CHECKING:
     from .simulate import SimulationResult
 
 __all__ = ["simulation_figure"]
-
-_MOVED = {
-    "plot_fig1": ("quietloop.paper_figures.fig1_figure",
-                  "fig1_figure(run, fig1_result).savefig(path), or Reproduction.plot_fig1(path)"),
-    "plot_simulation": ("quietloop.plots.simulation_figure",
-                        "simulation_figure(res, signals, title).savefig(path)"),
-}
-
-
-def __getattr__(name: str) -> Any:
-    if name in _MOVED:
-        raise moved(f"quietloop.plots.{name}", *_MOVED[name])
-    raise AttributeError(f"module 'quietloop.plots' has no attribute {name!r}")
-
 
 def simulation_figure(res: SimulationResult, signals: list[str], title: str = "") -> Figure:
     """Chosen signals of a run, one panel each.

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import DelayStructureError, ParameterError, ShapeError, invalid, moved
+from .errors import DelayStructureError, ParameterError, ShapeError, invalid
 from .validation import reject_bool
 
 __all__ = ["DelaySystem", "feedback", "interconnect", "series"]
@@ -427,28 +427,6 @@ class DelaySystem:
         )
 
     # ------------------------------------------------------------ frequency
-    def frequency_response(self, omega: Any) -> np.ndarray:
-        """Renamed: the raw array is :meth:`transfer_matrix`.
-
-        ``frequency_response`` is the name of
-        :func:`quietloop.analysis.frequency.frequency_response`, which returns a
-        ``FrequencyResult``; one name, one return type.
-
-        Parameters
-        ----------
-        omega : array_like
-            Ignored.
-
-        Raises
-        ------
-        MovedError
-            Always, naming both replacements.
-        """
-        raise moved("DelaySystem.frequency_response", "DelaySystem.transfer_matrix",
-                    "call sys.transfer_matrix(omega) for the (len(omega), p, m) array, or "
-                    "quietloop.analysis.frequency.frequency_response(sys, omega) for a "
-                    "FrequencyResult with .plot()")
-
     def transfer_matrix(self, omega: Any) -> np.ndarray:
         """Complex frequency response ``H(j omega)`` with exact delays ``e^{-j omega tau}``.
 

@@ -6,14 +6,12 @@ rightmost characteristic roots of retarded delay loops (delays exact).
 
 from .noise import condition4_lhs
 from .roots import RootSearchError, RootsResult, rightmost_roots, spectral_abscissa
-from .roots import Spectrum as Spectrum  # the former name of RootsResult
 from .stability import (
     STABILITY_TOL,
     StabilityResult,
     loop_stability,
     points_stability,
 )
-from .stability import StabilityVerdict as StabilityVerdict
 
 __all__ = [
     "STABILITY_TOL",

@@ -598,7 +598,3 @@ def certified_points(box: ParameterBox, law: OutputFeedback, points: Any, *,
     zeros = np.where(certified, np.round(Z), np.nan)
     return PointStabilityResult(stable=certified & (np.round(Z) == 0), certified=certified,
                                 zeros=zeros, rechecked=rechecked, phase_error=error)
-
-
-#: the former name of :class:`PointStabilityResult`, kept so that existing code runs
-PointVerdicts = PointStabilityResult

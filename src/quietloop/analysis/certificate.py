@@ -462,11 +462,3 @@ def point_stability(box: ParameterBox, law: OutputFeedback, points: Any) -> np.n
     from .stability import points_stability
 
     return np.array([v.stable for v in points_stability(box, law, points)], dtype=bool)
-
-
-#: the former name of :class:`CertificateResult`, kept so that existing code runs
-Certificate = CertificateResult
-
-
-#: the former name of :class:`DecayRateResult`, kept so that existing code runs
-DecayRate = DecayRateResult

@@ -372,7 +372,3 @@ def margin_sweep(box: ParameterBox, law: OutputFeedback, parameter: str,
         out.append(row)
     bar.close()
     return out
-
-
-#: the former name of :class:`MarginResult`, kept so that existing code runs
-ParameterMargin = MarginResult

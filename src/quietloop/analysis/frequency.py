@@ -576,11 +576,3 @@ def worst_case_band(
         w_min[o], g_min[o] = _refine(ev, j, grid, m2[:, j], 1.0, float(tol))
     return BandWorstCaseResult((lo, hi), input, tuple(outs), w_max, g_max, w_min, g_min,
                          ev.calls, int(grid.size), float(tol))
-
-
-#: the former name of :class:`BandWorstCaseResult`, kept so that existing code runs
-BandWorstCase = BandWorstCaseResult
-
-
-#: the former name of :class:`SteadyStateResult`, kept so that existing code runs
-SteadyState = SteadyStateResult

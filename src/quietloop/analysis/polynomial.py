@@ -618,7 +618,3 @@ def ideal_loop_robustness(box: ParameterBox, law: OutputFeedback) -> IdealLoopRe
                "margin": worst["margin"], "pieces": len(done), "subdivided": len(done) > 1,
                "evaluations": evaluations}
     return IdealLoopResult(True, "zero-exclusion", details, None)
-
-
-#: the former name of :class:`IdealLoopResult`, kept so that existing code runs
-PolynomialVerdict = IdealLoopResult

@@ -47,10 +47,6 @@ def exact(x: float) -> fmpq:
     return fmpq(p, q)
 
 
-def _poly(coeffs_ascending: Sequence[float]) -> fmpq_poly:
-    return fmpq_poly([exact(c) for c in coeffs_ascending])
-
-
 @dataclass(frozen=True)
 class QuasiPolynomial:
     """``sum_k e^{-lambda tau_k} p_k(lambda)`` with exact rational coefficients.

@@ -18,7 +18,7 @@ the exact verdict is :func:`quietloop.analysis.polynomial.ideal_loop_robustness`
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -272,17 +272,3 @@ def _simplex(x0: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         p[i] = p[i] + step[i] if p[i] + step[i] <= hi[i] else p[i] - step[i]
         simplex.append(p)
     return np.array(simplex)
-
-
-def with_design(law: OutputFeedback, h: float | None = None, mu: float | None = None) -> OutputFeedback:
-    """The same law with another difference step ``h`` and/or filter ``mu``."""
-    est, flt = law.estimator, law.filter
-    if h is not None:
-        est = replace(est, h=h)
-    if mu is not None and flt is not None:
-        flt = replace(flt, mu=mu)
-    return replace(law, estimator=est, filter=flt)
-
-
-#: the former name of :class:`RobustSearchResult`, kept so that existing code runs
-RobustnessReport = RobustSearchResult

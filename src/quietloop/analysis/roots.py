@@ -614,7 +614,3 @@ def _failure_message(system: DelaySystem, k: int, spec: RootsResult, history: li
         "for fewer roots (k), or pass strict=False to get the uncertified RootsResult."
     )
     return text
-
-
-#: the former name of :class:`RootsResult`, kept so that existing code runs
-Spectrum = RootsResult

@@ -191,7 +191,3 @@ def points_stability(box: ParameterBox, law: OutputFeedback, points: Any,
             continue
         out.append((verdict or loop_stability)(closed_loop(plant, law)))
     return out
-
-
-#: the former name of :class:`StabilityResult`, kept so that existing code runs
-StabilityVerdict = StabilityResult

@@ -10,7 +10,7 @@ points chunk by chunk on an executor (:class:`LocalExecutor`,
 :class:`DaskExecutor`, :class:`SerialExecutor`) into a SQLite store
 (:mod:`quietloop.campaign.store`) that a rerun resumes, and returns a
 :class:`CampaignSummary` (fraction unstable, worst points, error quantiles,
-``.plot(dir)``).
+``.figures()``, ``.plot(ax=None)``).
 
 Example
 -------

@@ -273,6 +273,10 @@ def stability_verdict(box: ParameterBox, law: Any, points: np.ndarray, finished:
     return done(envelope, ~envelope, ["envelope (search)"] * P, "envelope")
 
 
+#: the envelope test's largest growth rate (1/s) over the late window for a run called stable
+#: (a search result; the verdict of record is the certified test, see stability_verdict)
+ENVELOPE_GROWTH = 0.05
+
 _MATRICES = ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21")
 
 
@@ -545,7 +549,7 @@ def simulate_batch(
     keep_states: bool = False,
     certify: bool = False,
     verdict: str = "auto",
-    growth_tol: float = 0.05,
+    growth_tol: float = ENVELOPE_GROWTH,
     path: str = "auto",
 ) -> BatchResult:
     """Simulate one design on many plants of the box.

@@ -15,7 +15,6 @@ complete list of allowed keys; anything else is an error)::
     t_final = 20.0                # optional: override the scenario's horizon
     dt = 2.5e-4                   # optional: override the scenario's step
     save_every = 1                # optional: keep every n-th grid point (memory vs. accuracy)
-    growth_tol = 0.05             # optional, kept for old files: decides nothing (the verdict is spectral)
     keep_trajectories = false     # optional: store z^(i), e^(i), u of every point
 
     [campaign.box]                # optional: intervals to sample, added to / overriding
@@ -53,8 +52,7 @@ from .spec import Campaign
 __all__ = ["PACKAGED_CAMPAIGNS", "campaign_from_dict", "load_campaign"]
 
 _KEYS = ("name", "description", "scenario", "scenario_file", "samples", "seed", "chunk_size",
-         "late_window", "t_final", "dt", "save_every", "growth_tol", "keep_trajectories", "grid",
-         "box")
+         "late_window", "t_final", "dt", "save_every", "keep_trajectories", "grid", "box")
 
 
 def campaign_from_dict(data: Mapping[str, Any], source: str = "<dict>", *,
@@ -126,7 +124,7 @@ def campaign_from_dict(data: Mapping[str, Any], source: str = "<dict>", *,
         raise ScenarioError(f"{source}: campaign.samples: required key is missing from "
                             "[campaign]. Fix: add samples = 1000 (box points per grid point).")
     kwargs = {k: table[k] for k in ("samples", "seed", "chunk_size", "late_window", "t_final",
-                                    "dt", "save_every", "growth_tol", "keep_trajectories",
+                                    "dt", "save_every", "keep_trajectories",
                                     "grid", "box", "description") if k in table}
     return Campaign.build(scenario, name=table.get("name", default_name), source=source, **kwargs)
 

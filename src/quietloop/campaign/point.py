@@ -61,7 +61,7 @@ def run_points(scenario: Mapping[str, Any], points: Sequence[Point],
     of ``simulate_batch`` per plant.  The step is the scenario's ``dt`` or the
     library's default for the group's first plant; the verdict is
     :func:`quietloop.campaign.batch.stability_verdict` (the certified test
-    where installed, else the envelope with ``options.growth_tol``).
+    where installed, else the envelope).
 
     Parameters
     ----------
@@ -77,7 +77,7 @@ def run_points(scenario: Mapping[str, Any], points: Sequence[Point],
     """
     from ..simulate.engine import STENCIL_NODES, default_step
     from ..simulate.grid import aligned_step
-    from .batch import _chunk, _refuse_events
+    from .batch import ENVELOPE_GROWTH, _chunk, _refuse_events
 
     options = PointOptions() if options is None else options
     groups: dict[str, list[int]] = {}
@@ -116,7 +116,7 @@ def run_points(scenario: Mapping[str, Any], points: Sequence[Point],
                 aligned_step(first.tau, scn.dt, scn.dt))
         t0, t1 = options.late_window or (scn.t_final / 2, scn.t_final)
         out = _chunk((scn, box, pts, step, STENCIL_NODES["quintic"], (t0, t1), scn.t_final, 1e8,
-                      options.save_every, False, "auto", options.growth_tol,
+                      options.save_every, False, "auto", ENVELOPE_GROWTH,
                       options.keep_trajectories, "auto"))
         for j, i in enumerate(valid):
             row = rows[i]
@@ -182,8 +182,6 @@ def run_point(scenario: Mapping[str, Any], point: Point,
     (:func:`quietloop.analysis.stability.loop_stability`), not a property of
     the run: a slowly growing mode can hide under the forced response.  The
     run's ``growth_rate`` is reported beside it as a measurement.
-    ``options.growth_tol`` no longer decides anything (it is kept so that
-    existing campaign files load).
     """
     options = PointOptions() if options is None else options
     overrides = point.grid_overrides()

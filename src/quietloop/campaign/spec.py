@@ -122,17 +122,12 @@ class PointOptions:
     save_every : int
         Keep every n-th integration point (1: all; larger saves memory but
         the sups then miss peaks between saved points).
-    growth_tol : float
-        Kept so that existing campaign files load; it decides nothing: a
-        point's ``stable`` is the spectral verdict of its loop
-        (:func:`quietloop.analysis.stability.loop_stability`).
     keep_trajectories : bool
         Return ``z^(i)``, ``e^(i)`` and ``u`` of the run (compressed).
     """
 
     late_window: tuple[float, float] | None = None
     save_every: int = 1
-    growth_tol: float = 0.05
     keep_trajectories: bool = False
 
 
@@ -221,7 +216,6 @@ class Campaign:
         t_final: float | None = None,
         dt: float | None = None,
         save_every: int = 1,
-        growth_tol: float = 0.05,
         keep_trajectories: bool = False,
         name: str | None = None,
         description: str = "",
@@ -247,7 +241,7 @@ class Campaign:
             Window of the sups (default: last half of the horizon).
         t_final, dt : float, optional
             Override the scenario's horizon and step.
-        save_every, growth_tol, keep_trajectories
+        save_every, keep_trajectories
             See :class:`PointOptions`.
         name, description : str, optional
         source : str, optional
@@ -277,9 +271,6 @@ class Campaign:
                           if key != "save_every" else "write e.g. save_every = 1")
         if not _is_int(seed) or seed < 0:
             raise bad("seed", seed, "must be an integer >= 0", "write e.g. seed = 0")
-        if not (_is_num(growth_tol) and math.isfinite(growth_tol) and growth_tol >= 0):
-            raise bad("growth_tol", growth_tol, "must be a finite number >= 0 (1/s)",
-                      "write e.g. growth_tol = 0.05")
         for key, value in (("t_final", t_final), ("dt", dt)):
             if value is not None and not (_is_num(value) and math.isfinite(value) and value > 0):
                 raise bad(key, value, "must be a finite number > 0 (seconds)",
@@ -327,7 +318,6 @@ class Campaign:
                           "0 <= start < stop", "write e.g. late_window = [10.0, 20.0]")
             window = (float(late_window[0]), float(late_window[1]))
         options = PointOptions(late_window=window, save_every=int(save_every),
-                               growth_tol=float(growth_tol),
                                keep_trajectories=bool(keep_trajectories))
         out = cls(name=name, scenario_json=_canonical_json(canonical), samples=int(samples),
                   seed=int(seed), chunk_size=int(chunk_size), grid=frozen_grid, options=options,
@@ -469,8 +459,7 @@ class Campaign:
             "box": [[n, list(b)] for n, b in (self.base_scenario.box.intervals.items()
                                               if self.base_scenario.box else [])],
             "late_window": None if opts.late_window is None else list(opts.late_window),
-            "save_every": opts.save_every, "growth_tol": opts.growth_tol,
-            "keep_trajectories": opts.keep_trajectories,
+            "save_every": opts.save_every, "keep_trajectories": opts.keep_trajectories,
         }
 
     @property

@@ -4,17 +4,14 @@ from __future__ import annotations
 
 import json
 import math
-import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from os import PathLike
-from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
-from ..errors import ParameterError, invalid
 from .store import StoreContents, read_store
 
 __all__ = ["QUANTILES", "CampaignSummary"]
@@ -254,40 +251,21 @@ class CampaignSummary:
         dict
             ``{"errors_hist": Figure, "margin_scatter": Figure}``.
         """
-        return {"errors_hist": self._hist(), "margin_scatter": self._scatter()}
+        return {"errors_hist": self._hist(), "margin_scatter": self._scatter().figure}
 
-    def plot(self, directory: str | PathLike | None = None) -> Any:
-        """Draw the figures of :meth:`figures`; returns their axes.
+    def plot(self, ax: Any = None) -> Any:
+        """The margin scatter of :meth:`figures` on ``ax``; returns the axes.
 
         Parameters
         ----------
-        directory : path, optional
-            Deprecated: also write the two PNG files there (and return their
-            paths, as before).  Save ``figures()`` yourself instead.
+        ax : matplotlib Axes, optional
+            Where to draw (default: a new figure, not registered with pyplot).
 
         Returns
         -------
-        dict
-            ``{"errors_hist": ndarray of Axes, "margin_scatter": Axes}``, or the
-            written paths when ``directory`` is given.
+        matplotlib Axes
         """
-        figs = self.figures()
-        if directory is None:
-            return {"errors_hist": np.array(figs["errors_hist"].axes),
-                    "margin_scatter": figs["margin_scatter"].axes[0]}
-        warnings.warn("CampaignSummary.plot(directory) is deprecated: save figures() instead",
-                      DeprecationWarning, stacklevel=2)
-        out = Path(directory)
-        try:
-            out.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise ParameterError(invalid("directory", str(out), f"cannot be created ({exc})",
-                                         "give a writable folder")) from exc
-        paths = {}
-        for key, fig in figs.items():
-            paths[key] = out / f"{key}.png"
-            fig.savefig(paths[key], dpi=110)
-        return paths
+        return self._scatter(ax)
 
     def _hist(self) -> Any:
         from matplotlib.figure import Figure
@@ -319,7 +297,7 @@ class CampaignSummary:
                      f"({self.unstable} unstable left out)", fontsize="medium")
         return fig
 
-    def _scatter(self) -> Any:
+    def _scatter(self, ax: Any = None) -> Any:
         from matplotlib.colors import TwoSlopeNorm
         from matplotlib.figure import Figure
 
@@ -328,8 +306,9 @@ class CampaignSummary:
         margin = -cols["growth_rate"]
         finite = valid & np.isfinite(margin)
         unstable = valid & ~cols["stable"]
-        fig = Figure(figsize=(7, 5.4), layout="constrained")
-        ax = fig.subplots()
+        if ax is None:
+            ax = Figure(figsize=(7, 5.4), layout="constrained").subplots()
+        fig = ax.figure
         top = self.most_influential[:2]
 
         def values(p: str) -> np.ndarray:
@@ -375,4 +354,4 @@ class CampaignSummary:
                 else f"{100 * self.fraction_unstable:.1f} %")
         ax.set_title(f"{self.name}: stability margin, {self.completed} points, {frac} unstable",
                      fontsize="medium")
-        return fig
+        return ax

@@ -9,9 +9,6 @@
   policy; :class:`NativeController` runs the compiled code from Python.
 """
 
-from typing import Any
-
-from ..errors import moved
 from .codegen import CExport, export_c, validate_c_name
 from .controller import (
     FLAG_CLAMPED,
@@ -63,12 +60,3 @@ __all__ = [
     "validate_c_name",
 ]
 
-
-_RENAMED = {"discretise_law": "discretize_law", "DiscretisationWarning": "DiscretizationWarning"}
-
-
-def __getattr__(name: str) -> Any:
-    if name in _RENAMED:
-        raise moved(f"quietloop.deploy.{name}", f"quietloop.deploy.{_RENAMED[name]}",
-                    "the package spells it with a z throughout")
-    raise AttributeError(f"module 'quietloop.deploy' has no attribute {name!r}")

@@ -43,8 +43,7 @@ from typing import Any
 import numpy as np
 
 from ..control import OutputFeedback
-from ..errors import ParameterError, ShapeError, invalid, moved
-from ..scenario import Scenario
+from ..errors import ParameterError, ShapeError, invalid
 from ..validation import positive_int, real_number, reject_bool
 from .design import HOLD_CONVENTION, ControllerCoefficients, discretize_law
 
@@ -223,43 +222,6 @@ class DiscreteController:
                              for m, g, w in zip(c.lags, c.signal, c.D12, strict=True))
         self.reset()
 
-    @classmethod
-    def from_scenario(cls, scenario: Scenario, ts: float, policy: SamplePolicy | None = None,
-                      warn: bool = True, check_loop: bool = True) -> DiscreteController:
-        """The controller of a :class:`~quietloop.scenario.Scenario` (its ``law``), unchecked.
-
-        Checking the sampled loop needs the plant, which this leaf module does
-        not know about: that is :func:`quietloop.deploy.controller_from_scenario`.
-
-        Parameters
-        ----------
-        scenario : Scenario
-            The scenario whose ``law`` is discretized.
-        ts : float
-            Sample time in seconds.
-        policy : SamplePolicy, optional
-            Bad-sample policy.
-        warn : bool, optional
-            Warn when the sampled controller alone is unstable.
-        check_loop : bool, optional
-            Must be False here; True (the former default) raises
-            :class:`~quietloop.errors.MovedError` naming the new place.
-
-        Returns
-        -------
-        DiscreteController
-
-        Raises
-        ------
-        MovedError
-            When ``check_loop`` is True.
-        """
-        if check_loop:
-            raise moved("DiscreteController.from_scenario(check_loop=True)",
-                        "quietloop.deploy.controller_from_scenario",
-                        "call controller_from_scenario(scenario, ts, policy, warn) to check the "
-                        "sampled loop, or pass check_loop=False")
-        return cls(scenario.law, ts, policy, warn)
 
     # ------------------------------------------------------------------ sizes
     @property

@@ -41,7 +41,7 @@ import numpy as np
 
 from ..control import OutputFeedback
 from ..discretize import polynomial_input_integrals
-from ..errors import ParameterError, invalid, moved
+from ..errors import ParameterError, invalid
 from ..estimators import estimate_names
 from ..systems import DelaySystem, interconnect
 from ..validation import real_number
@@ -401,12 +401,3 @@ def check_discrete_poles(A: np.ndarray, ts: float, what: str, stacklevel: int = 
         )
     return z
 
-
-_RENAMED = {"discretise_law": "discretize_law", "DiscretisationWarning": "DiscretizationWarning"}
-
-
-def __getattr__(name: str) -> Any:
-    if name in _RENAMED:
-        raise moved(f"quietloop.deploy.design.{name}", f"quietloop.deploy.design.{_RENAMED[name]}",
-                    "the package spells it with a z throughout")
-    raise AttributeError(f"module 'quietloop.deploy.design' has no attribute {name!r}")

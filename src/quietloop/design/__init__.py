@@ -6,7 +6,6 @@
 
 from .files import load_design
 from .objective import Evaluation, Evaluator
-from .pareto import ParetoFront as ParetoFront  # the former name of ParetoResult
 from .pareto import ParetoResult, pareto_front
 from .result import TuneResult
 from .space import SearchSpace

@@ -146,7 +146,3 @@ def pareto_front(scenario: Scenario, spec: DesignSpec, levels: Any, constraint: 
             start = scenario.with_(law=results[i].tuned.law)
     return ParetoResult(constraint, tuple(levels), tuple(r.evaluation.objective for r in results),
                        tuple(r.status == "met" for r in results), tuple(results))
-
-
-#: the former name of :class:`ParetoResult`, kept so that existing code runs
-ParetoFront = ParetoResult
