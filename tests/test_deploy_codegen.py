@@ -6,13 +6,19 @@ import argparse
 import math
 import re
 import shutil
+from pathlib import Path
 
+import jinja2
+import jinja2.meta
 import numpy as np
 import pytest
 
 from quietloop import paper
-from quietloop.cli import main
-from quietloop.config import PACKAGED_SCENARIOS
+from quietloop._control import OutputFeedback
+from quietloop._errors import ParameterError
+from quietloop._scenario_file import PACKAGED_SCENARIOS
+from quietloop.app._cli import main
+from quietloop.app._cli_export import add_export_c_parser, export_c_command
 from quietloop.deploy import (
     DiscreteController,
     NativeController,
@@ -22,9 +28,8 @@ from quietloop.deploy import (
     run_driver,
     validate_c_name,
 )
-from quietloop.deploy.cli import add_export_c_parser, export_c_command
-from quietloop.deploy.codegen import c_sources
-from quietloop.errors import ParameterError
+from quietloop.deploy._codegen import _context, _environment, _render, c_sources
+from quietloop.estimators import DelayedDifferences
 
 needs_cc = pytest.mark.skipif(shutil.which("cc") is None,
                               reason="no system C compiler 'cc' on PATH: the C export cannot be "
@@ -152,6 +157,56 @@ def test_generated_code_shape():
     assert not re.search(r"^static (?!const)[^(\n]*[=;]", source, re.M)  # no hidden mutable state
     _, dsrc = c_sources(ctrl, "ql", "double")
     assert "-33816.29999" in dsrc and "95410.0f" not in dsrc
+
+
+#: NAME.h / NAME.c written by the f-string generator that the templates replaced (0.2), for
+#: three designs: filter + delayed differences, the injected observer, differences without state
+GOLDEN = Path(__file__).parent / "data" / "c_export"
+GOLDEN_CASES = {
+    "proposed_r5": (lambda: paper.table1_scenario("proposed_r5").law, 1e-4,
+                    dict(y_min=-10.0, y_max=10.0, u_min=-1e4, u_max=1e4, max_consecutive_bad=40),
+                    ""),
+    "lphgo_injected": (lambda: paper.table1_scenario("lphgo_injected").law, 1e-3,
+                       dict(y_min=-10.0, y_max=10.0, out_of_range="clip", u_min=-50.0, u_max=50.0),
+                       "From scenario 'table1_lphgo_injected'"),
+    "no_filter": (lambda: OutputFeedback(paper.ALPHA, paper.D, DelayedDifferences(paper.H, 4)), 1e-3,
+                  dict(on_bad="hold", y_min=-10.0, u_min=0.5), ""),
+}
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+@pytest.mark.parametrize("case", sorted(GOLDEN_CASES))
+def test_sources_match_the_stored_reference(case, precision):
+    law, ts, policy, note = GOLDEN_CASES[case]
+    ctrl = DiscreteController(law(), ts, SamplePolicy(**policy), warn=False)
+    header, source = c_sources(ctrl, f"ql_{case}", precision, note)
+    # byte for byte: the layout is part of what the templates must keep
+    assert header.encode() == (GOLDEN / f"{case}_{precision}.h").read_bytes()
+    assert source.encode() == (GOLDEN / f"{case}_{precision}.c").read_bytes()
+
+
+def test_a_missing_template_variable_raises():
+    context = _context(_controller("lphgo_injected"), "ql", "double", "")
+    header, source = _render("controller.h.j2", context), _render("controller.c.j2", context)
+    assert (header, source) == c_sources(_controller("lphgo_injected"), "ql", "double")
+    # printed, tested in an {% if %}, or a number of the coefficients: never silently empty
+    for template, key in [("controller.h.j2", "real"), ("controller.c.j2", "injects_u"),
+                          ("controller.c.j2", "has_u_max")]:
+        with pytest.raises(jinja2.UndefinedError, match=f"'{key}' is undefined"):
+            _render(template, {k: v for k, v in context.items() if k != key})
+    numbers = {k: v for k, v in context["k"].items() if k != "gu"}
+    with pytest.raises(jinja2.UndefinedError, match="'gu'"):
+        _render("controller.c.j2", {**context, "k": numbers})
+
+
+def test_templates_use_exactly_the_context():
+    env = _environment()
+    used = set()
+    for template in env.list_templates():
+        source = env.loader.get_source(env, template)[0]
+        used |= jinja2.meta.find_undeclared_variables(env.parse(source))
+    assert sorted(env.list_templates()) == ["controller.c.j2", "controller.h.j2", "step.c.j2"]
+    assert used == set(_context(_controller("proposed_r5"), "ql", "float", ""))
 
 
 @pytest.mark.parametrize("name", ["2ctrl", "my-ctrl", "", "int", "_ql", "a" * 22, None, "ctrl x"])
