@@ -26,8 +26,8 @@ from threadpoolctl import threadpool_limits
 
 import quietloop
 from quietloop import paper
-from quietloop.analysis.certificate import robust_stability_margin
-from quietloop.analysis.robust import robust_stability
+from quietloop.analysis._certificate import robust_stability_margin
+from quietloop.analysis._robust import robust_stability
 
 REPEATS = 3
 HERE = Path(__file__).resolve().parent

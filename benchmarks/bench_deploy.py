@@ -29,7 +29,7 @@ import numpy as np
 
 from quietloop import paper
 from quietloop.deploy import DiscreteController, SamplePolicy, export_c
-from quietloop.deploy.native import bench_driver, compile_driver, find_cc
+from quietloop.deploy._native import bench_driver, compile_driver, find_cc
 
 ROWS = ("proposed_r5", "proposed_r2", "hgo", "lphgo_injected")
 TS = 1e-4

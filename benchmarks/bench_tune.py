@@ -5,7 +5,7 @@ Run ``python benchmarks/bench_tune.py`` (``make tune-compare``); it reads the pa
 ``benchmarks/tune_pareto.png``.
 
 1. **Estimators.**  ``tune`` on each spec (the same box, band, objective and constraints).
-2. **Methods.**  Both optimisers on the paper problem at one filter order (``--r``, default
+2. **Methods.**  Both optimizers on the paper problem at one filter order (``--r``, default
    the best order of ``make tune``), the same starts (the printed design and the same seeded
    screens) and the same budget of merit evaluations per start; reported side by side: the
    certified objective, the evaluations and the CPU seconds.
@@ -23,8 +23,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from quietloop.design import load_design, pareto_front, tune
-from quietloop.design.result import law_dict
+from quietloop.tuning import load_design, pareto_front, tune
+from quietloop.tuning._result import law_dict
 
 HERE = Path(__file__).resolve().parent
 

@@ -34,8 +34,8 @@ import numpy as np
 import symengine
 from scipy.integrate import solve_ivp
 
-from quietloop.signals import Constant, Sinusoids, Zero
-from quietloop.simulate.reference import _cut_points
+from quietloop._signals import Constant, Sinusoids, Zero
+from quietloop.simulation._reference import _cut_points
 
 
 def _terms(signal):

@@ -12,7 +12,7 @@ default grid, at two tolerances:
 * ``rtol 1e-11``: a tighter one, so that the tests can measure the rtol-1e-9 reference's own
   error instead of assuming it.
 
-Regenerate it whenever a scenario in ``quietloop.paper`` changes
+Regenerate it whenever a scenario in ``quietloop.app._paper`` changes
 (``tests/test_simulate_accuracy.py`` refuses a stale file and says so).
 """
 
@@ -30,7 +30,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 from quietloop import paper  # noqa: E402
-from quietloop.signals import Sinusoids  # noqa: E402
+from quietloop._signals import Sinusoids  # noqa: E402
 from reference import jitcdde_solve  # noqa: E402
 
 OUT = HERE / "data" / "jitcdde_refs.npz"

@@ -1,4 +1,4 @@
-"""A float value-set sweep with the interface of ``quietloop.analysis.certificate``, for tests.
+"""A float value-set sweep with the interface of ``quietloop.analysis._certificate``, for tests.
 
 It is a second, independent and deliberately simple implementation (dense float grid, no
 rounding control, no adaptive bisection): the tuner's tests inject it as ``certifier`` so
@@ -23,13 +23,13 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from quietloop.control import OutputFeedback
-from quietloop.systems import DelaySystem, interconnect
-from quietloop.uncertainty import ParameterBox
+from quietloop._control import OutputFeedback
+from quietloop._systems import DelaySystem, interconnect
+from quietloop._uncertainty import ParameterBox
 
 
 @lru_cache(maxsize=256)
-def controller_system(law: OutputFeedback) -> DelaySystem:
+def controller_y_to_u(law: OutputFeedback) -> DelaySystem:
     """Filter + estimator + law with inputs ``y`` (and ``u`` when the estimator reads it)."""
     est = law.estimator.system("estimator")
     blocks = [law.gain_block().with_names(outputs={"u": "ucmd"})]
@@ -65,7 +65,7 @@ def evaluate(system: DelaySystem, s: np.ndarray) -> np.ndarray:
 
 def _c_nominal(box: ParameterBox, law: OutputFeedback, s: np.ndarray) -> np.ndarray:
     plant = box.plant
-    ctrl = controller_system(law)
+    ctrl = controller_y_to_u(law)
     H = evaluate(ctrl, s)
     K = H[:, 0, 0] if H.shape[2] == 1 else H[:, 0, 0] / (1.0 - H[:, 0, 1])
     return np.polyval(plant.Q, s) - plant.k * np.polyval(plant.R, s) * K

@@ -13,8 +13,8 @@ import tomllib
 
 import pytest
 
-from quietloop.cli import main
-from quietloop.config import PACKAGED_SCENARIOS, load_scenario
+from quietloop._scenario_file import PACKAGED_SCENARIOS, load_scenario
+from quietloop.app._cli import main
 
 PACKAGED = PACKAGED_SCENARIOS["two_mass_spring"]
 

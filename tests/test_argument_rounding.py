@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 from flint import acb, arb
 
-from quietloop.analysis import argument as A
-from quietloop.analysis.exclusion import _grid, family_cutoff
-from quietloop.analysis.family import quasi_polynomial_family
+from quietloop.analysis import _argument as A
+from quietloop.analysis._exclusion import family_cutoff
+from quietloop.analysis._family import quasi_polynomial_family
 
 TAU = 5.0
 #: certified_points reads only the parameter names from the box when it is given the family
@@ -44,7 +44,7 @@ def test_the_rounding_bound_covers_the_float_error_at_large_omega_tau(fam):
     their 128-bit ball values from the closed form (not from the family's tables): every error
     is within its bound.  The former constant bound ``64 (N + K + 4) u sum|terms|`` had no
     ``u omega tau`` term and fell short at 201 of these values and 599 of the slopes."""
-    grid = _grid(fam, family_cutoff(fam, 1.0, 0.0), 1500)
+    grid = fam.frequency_grid(family_cutoff(fam, 1.0, 0.0), 1500)
     w = grid[-800:]
     assert w[-1] * TAU > 3000
     a, b = 540.3, 497.1

@@ -23,15 +23,15 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from quietloop import DelaySystem, ParameterError, QuietloopError
-from quietloop.analysis.frequency import frequency_response
-from quietloop.control import OutputFeedback, closed_loop
+from quietloop._control import OutputFeedback, closed_loop
+from quietloop._filters import LowPassCascade
+from quietloop._plant import Plant
+from quietloop._signals import BandLimitedNoise, Constant, SampledSignal, Sinusoids
+from quietloop._uncertainty import ParameterBox
+from quietloop.analysis._frequency import frequency_response
 from quietloop.deploy import DiscreteController, SamplePolicy
 from quietloop.estimators import DelayedDifferences, HighGainObserver, LowPowerHighGainObserver
-from quietloop.filters import LowPassCascade
-from quietloop.plant import Plant
-from quietloop.signals import BandLimitedNoise, Constant, SampledSignal, Sinusoids
-from quietloop.simulate import simulate
-from quietloop.uncertainty import ParameterBox
+from quietloop.simulation import simulate
 
 NAN, INF = math.nan, math.inf
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from quietloop import ParameterError, paper
-from quietloop.campaign import batch as batch_module
+from quietloop._uncertainty import ParameterBox
+from quietloop.campaign import _batch as batch_module
 from quietloop.campaign import simulate_batch
-from quietloop.uncertainty import ParameterBox
 
 
 @pytest.fixture(scope="module")
@@ -123,15 +123,17 @@ def test_campaign_points_run_on_the_batch_path(fig1):
 
 
 def test_loop_family_equals_closed_loop_at_every_point(fig1):
-    from quietloop.control import closed_loop
+    from quietloop._control import closed_loop
 
     pts = fig1.box.sample(5, seed=8)
-    fam = batch_module._LoopFamily(fig1.box, fig1.law, pts)
+    from quietloop.simulation import _batch as stacked
+
+    fam = stacked.LoopFamily(fig1.box, fig1.law, pts)
     assert fam.dirs is not None  # the paper loop is affine in q0..q3
     for p in pts:
         ref = closed_loop(fig1.box.plant_at(p), fig1.law)
         got = fam.at(p)
-        for k in batch_module._MATRICES:
+        for k in stacked._MATRICES:
             # affine in the coefficients: M(p0) + sum d_i dM_i reproduces them to rounding
             np.testing.assert_allclose(getattr(got, k), getattr(ref, k), rtol=0, atol=1e-12)
 

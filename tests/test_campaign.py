@@ -11,6 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from quietloop._errors import ParameterError, QuietloopError, ScenarioError
+from quietloop._scenario_file import dump_scenario_toml, packaged_scenario, scenario_to_dict
+from quietloop.app._cli import main as quietloop_main
 from quietloop.campaign import (
     PACKAGED_CAMPAIGNS,
     Campaign,
@@ -26,11 +29,8 @@ from quietloop.campaign import (
     run_campaign,
     run_point,
 )
-from quietloop.campaign.batch import ENVELOPE_GROWTH
-from quietloop.campaign.point import run_points
-from quietloop.cli import main as quietloop_main
-from quietloop.config import dump_scenario_toml, packaged_scenario, scenario_to_dict
-from quietloop.errors import ParameterError, QuietloopError, ScenarioError
+from quietloop.campaign._point import run_points
+from quietloop.simulation._batch import ENVELOPE_GROWTH
 
 TINY = Path(__file__).with_name("campaign_tiny.toml")
 

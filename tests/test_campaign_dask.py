@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from quietloop._errors import ParameterError
+from quietloop.app._cli import main as quietloop_main
 from quietloop.campaign import (
     DaskExecutor,
     LocalExecutor,
@@ -19,8 +21,6 @@ from quietloop.campaign import (
     run_campaign,
     run_point,
 )
-from quietloop.cli import main as quietloop_main
-from quietloop.errors import ParameterError
 
 distributed = pytest.importorskip("distributed")
 cloudpickle = pytest.importorskip("cloudpickle")

@@ -15,22 +15,22 @@ import pytest
 from scipy.special import lambertw
 
 from quietloop import paper
-from quietloop.analysis.certificate import (
+from quietloop._control import OutputFeedback, closed_loop
+from quietloop._errors import ParameterError
+from quietloop._filters import LowPassCascade
+from quietloop._plant import Plant
+from quietloop._uncertainty import ParameterBox
+from quietloop.analysis._certificate import (
     certify_family,
     robust_decay_rate,
     robust_stability_margin,
 )
-from quietloop.analysis.certified_margins import certified_margin, largest_certified
-from quietloop.analysis.exclusion import prove
-from quietloop.analysis.family import characteristic_family, quasi_polynomial_family
-from quietloop.analysis.polynomial import kharitonov_polynomials, routh_hurwitz
-from quietloop.analysis.roots import spectral_abscissa
-from quietloop.control import OutputFeedback, closed_loop
-from quietloop.errors import ParameterError
+from quietloop.analysis._certified_margins import certified_margin, largest_certified
+from quietloop.analysis._exclusion import prove
+from quietloop.analysis._family import characteristic_family, quasi_polynomial_family
+from quietloop.analysis._polynomial import kharitonov_polynomials, routh_hurwitz
+from quietloop.analysis._roots import spectral_abscissa
 from quietloop.estimators import DelayedDifferences
-from quietloop.filters import LowPassCascade
-from quietloop.plant import Plant
-from quietloop.uncertainty import ParameterBox
 
 # the bounds are certified to a relative gap `slack`; 1e-8 leaves room for the 1e-6 the closed
 # forms are compared to
@@ -141,8 +141,8 @@ def test_paper_r5_is_unstable_with_a_witness_whose_roots_and_growth_agree(r5_cer
     # an independent check of the decay witness: simulate it and fit the envelope's growth
     dw = d.witness
     loop = closed_loop(scn.box.plant_at(dw["params"]), scn.law)
-    from quietloop.control import closed_loop_state
-    from quietloop.simulate import simulate
+    from quietloop._control import closed_loop_state
+    from quietloop.simulation import simulate
 
     x0 = closed_loop_state(loop, scn.box.plant_at(dw["params"]), [1.0, 0.0, 0.0, -1.0])
     res = simulate(loop, 60.0, x0=x0)
@@ -167,7 +167,7 @@ def test_certified_h_margin_brackets_the_crossing():
     scn = paper.table1_scenario("proposed_r5")
     m = certified_margin(scn.box, scn.law, "h")
     assert m.certified and 0.0454 < m.lower < m.upper < 0.0458
-    from quietloop.analysis.certified_margins import law_with
+    from quietloop.analysis._certified_margins import law_with
 
     at_lo = robust_stability_margin(scn.box, law_with(scn.law, "h", m.lower), decay_rate=False)
     assert at_lo.verdict == "robustly stable"
@@ -175,7 +175,7 @@ def test_certified_h_margin_brackets_the_crossing():
     # certified rightmost root is right of the axis at h = upper
     assert m.upper_confirmed and m.witness["scale"] <= 1.0 and m.witness["abscissa"] > 0
     assert scn.box.contains(m.witness["params"], tol=1e-12)
-    from quietloop.analysis.stability import loop_stability
+    from quietloop.analysis._stability import loop_stability
 
     member = closed_loop(scn.box.plant_at(m.witness["params"]), law_with(scn.law, "h", m.upper))
     verdict = loop_stability(member)

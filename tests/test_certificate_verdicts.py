@@ -1,7 +1,7 @@
 """How the certificate's verdict follows from what it proved, on plants other than the paper's.
 
 References independent of the value-set code: the loop's rightmost roots along a one-parameter
-sweep (spectral discretization, :mod:`quietloop.analysis.stability`), and Lambert-free closed
+sweep (spectral discretization, :mod:`quietloop.analysis._stability`), and Lambert-free closed
 forms where the geometry alone decides.
 """
 
@@ -14,15 +14,15 @@ import numpy as np
 import pytest
 
 from quietloop import paper
-from quietloop.analysis import certificate
-from quietloop.analysis.certificate import robust_stability_margin
-from quietloop.analysis.roots import rightmost_roots
-from quietloop.analysis.stability import loop_stability
-from quietloop.control import OutputFeedback, closed_loop
+from quietloop._control import OutputFeedback, closed_loop
+from quietloop._filters import LowPassCascade
+from quietloop._plant import Plant
+from quietloop._uncertainty import ParameterBox, PlantModel
+from quietloop.analysis import _certificate as certificate
+from quietloop.analysis._certificate import robust_stability_margin
+from quietloop.analysis._roots import rightmost_roots
+from quietloop.analysis._stability import loop_stability
 from quietloop.estimators import DelayedDifferences
-from quietloop.filters import LowPassCascade
-from quietloop.plant import Plant
-from quietloop.uncertainty import ParameterBox, PlantModel
 
 LAW = OutputFeedback(alpha=7, d=(0.9, 1.5, 2, 0.5), estimator=DelayedDifferences(h=0.05, order=4),
                      filter=LowPassCascade(r=5, mu=0.01))
@@ -161,7 +161,7 @@ def test_polynomial_dependence_is_a_sufficient_test_that_tightens_with_splits():
 def test_an_unproved_decay_rate_is_flagged_wherever_it_goes(monkeypatch):
     # make every proof at scale 1 fail: the decay rate's lower end is then the float estimate,
     # and the result, its message, its dict and the tuner's table all say so
-    from quietloop.analysis import exclusion
+    from quietloop.analysis import _exclusion as exclusion
 
     real = exclusion.prove
 

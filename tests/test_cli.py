@@ -10,9 +10,9 @@ import sys
 import numpy as np
 import pytest
 
-from quietloop.analysis.frequency import frequency_response
-from quietloop.cli import main
-from quietloop.config import PACKAGED_SCENARIOS, load_scenario
+from quietloop._scenario_file import PACKAGED_SCENARIOS, load_scenario
+from quietloop.analysis._frequency import frequency_response
+from quietloop.app._cli import main
 from test_design import BASE as TINY
 
 
@@ -60,7 +60,7 @@ def test_bad_file_names_the_key(tmp_path):
     text = PACKAGED_SCENARIOS["fig1"].read_text().replace("mu = 0.01", "mu = -0.01")
     bad = tmp_path / "bad.toml"
     bad.write_text(text)
-    proc = subprocess.run([sys.executable, "-m", "quietloop.cli", "simulate", str(bad)],
+    proc = subprocess.run([sys.executable, "-m", "quietloop.app._cli", "simulate", str(bad)],
                           capture_output=True, text=True)
     assert proc.returncode == 2
     assert "controller.filter.mu" in proc.stderr and "-0.01" in proc.stderr
@@ -95,7 +95,7 @@ def two_mass(tmp_path, box=ONLY_K):
     """Two unit masses and a spring, x2/u = k/(s^4 + 2 k s^2), under the paper's proposed r = 5
     controller (alpha = 7, d = 0.9, 1.5, 2, 0.5, delayed differences h = 0.05, mu = 0.01), noise
     at 500 and 2000 rad/s; written as a scenario file."""
-    from quietloop.config import dump_scenario_toml, packaged_scenario, scenario_from_dict
+    from quietloop._scenario_file import dump_scenario_toml, packaged_scenario, scenario_from_dict
 
     data = packaged_scenario("table1_proposed_r5").to_dict()
     data.update(name="two_mass", description="two unit masses and a spring", t_final=10.0,
@@ -109,7 +109,7 @@ def two_mass(tmp_path, box=ONLY_K):
 
 @pytest.mark.parametrize("box", [ONLY_K, Q0_AND_Q2], ids=["only-k", "q0-and-q2"])
 def test_certify_a_degenerate_value_set_writes_json_and_figure(tmp_path, capsys, box):
-    from quietloop.analysis.certificate import robust_stability_margin
+    from quietloop.analysis._certificate import robust_stability_margin
 
     f = two_mass(tmp_path, box)
     out = tmp_path / "out"
@@ -122,7 +122,7 @@ def test_certify_a_degenerate_value_set_writes_json_and_figure(tmp_path, capsys,
 
 
 def test_a_failing_figure_keeps_the_json_and_exits_3(tmp_path, capsys, monkeypatch):
-    from quietloop.report import CertifyReport
+    from quietloop.app._reports import CertifyReport
 
     def broken(self):
         raise RuntimeError("no room on the canvas")
@@ -138,7 +138,7 @@ def test_a_failing_figure_keeps_the_json_and_exits_3(tmp_path, capsys, monkeypat
 
 
 def test_a_failing_printout_keeps_the_json_and_the_figure(tmp_path, capsys, monkeypatch):
-    from quietloop.report import CertifyReport
+    from quietloop.app._reports import CertifyReport
 
     monkeypatch.setattr(CertifyReport, "format", lambda self: f"{None:.3g}")
     js, out = tmp_path / "c.json", tmp_path / "out"
@@ -148,7 +148,7 @@ def test_a_failing_printout_keeps_the_json_and_the_figure(tmp_path, capsys, monk
 
 
 def test_certify_passes_beta_scaling_and_slack(tmp_path):
-    from quietloop.analysis.certificate import robust_stability_margin
+    from quietloop.analysis._certificate import robust_stability_margin
 
     f = two_mass(tmp_path)
     js = tmp_path / "c.json"
@@ -190,7 +190,7 @@ def fast_tune(tmp_path, monkeypatch):
     """A tiny [design] file; tune runs with the float stand-in certifier of test_design."""
     import importlib
 
-    from quietloop.config import dump_scenario_toml, scenario_from_dict
+    from quietloop._scenario_file import dump_scenario_toml, scenario_from_dict
     from standin_certificate import robust_stability_margin as standin
 
     class StandIn:
@@ -198,7 +198,7 @@ def fast_tune(tmp_path, monkeypatch):
         def robust_stability_margin(box, law, beta=0.0, scaling="nominal", rigorous=False, **_):
             return standin(box, law, beta, points=600)
 
-    module = importlib.import_module("quietloop.design.tune")
+    module = importlib.import_module("quietloop.tuning._tune")
     real = module.tune
     monkeypatch.setattr(module, "tune", lambda *a, **k: real(*a, **{**k, "certifier": StandIn(),
                                                                     "workers": 1}))
@@ -211,7 +211,7 @@ def test_tune_prints_limits_that_were_not_certified_and_writes_everything(
         tmp_path, capsys, monkeypatch, fast_tune):
     import importlib
 
-    report = importlib.import_module("quietloop.design.report")
+    report = importlib.import_module("quietloop.tuning._table")
     calls = []
 
     def limits(scenario, law):  # what certified_limits returns when nothing is proved
@@ -237,13 +237,13 @@ def test_tune_prints_limits_that_were_not_certified_and_writes_everything(
 def test_tune_keeps_toml_and_json_when_the_figure_fails(tmp_path, capsys, monkeypatch, fast_tune):
     import importlib
 
-    from quietloop.design.result import TuneResult
+    from quietloop.tuning._result import TuneResult
 
     def broken(self, ax=None):
         raise RuntimeError("matplotlib is out of ink")
 
     monkeypatch.setattr(TuneResult, "plot", broken)
-    report = importlib.import_module("quietloop.design.report")
+    report = importlib.import_module("quietloop.tuning._table")
     monkeypatch.setattr(report, "certified_limits", lambda scenario, law: {})
     js = tmp_path / "t.json"
     assert main(["tune", str(fast_tune), "--out", str(tmp_path), "--json", str(js), "--quiet"]) == 3
@@ -254,8 +254,8 @@ def test_tune_keeps_toml_and_json_when_the_figure_fails(tmp_path, capsys, monkey
 
 # -------------------------------------------------------------------------- export-c
 def test_aliased_tones_are_the_ones_the_sampler_folds(tmp_path):
-    from quietloop.config import scenario_from_dict
-    from quietloop.deploy.cli import aliased_tones
+    from quietloop._scenario_file import scenario_from_dict
+    from quietloop.app._cli_export import aliased_tones
 
     ts = 0.05
     scn = scenario_from_dict({**TINY, "signals": {  # test_design's tiny scenario, with tones
@@ -287,7 +287,7 @@ def test_export_c_warns_about_aliasing(tmp_path, capsys):
 
 # ---------------------------------------------------------------------------- --help
 def test_help_is_plain_text_and_lists_the_exit_statuses():
-    from quietloop.cli import build_parser
+    from quietloop.app._cli import build_parser
 
     parser = build_parser()
     commands = parser._subparsers._group_actions[0].choices
@@ -301,12 +301,12 @@ def test_help_is_plain_text_and_lists_the_exit_statuses():
 
 
 def test_simulate_keeps_json_and_csv_when_the_figure_fails(tmp_path, capsys, monkeypatch):
-    import quietloop.plots
+    import quietloop.app._plots
 
     def broken(*args, **kwargs):
         raise MemoryError("figure too large")
 
-    monkeypatch.setattr(quietloop.plots, "simulation_figure", broken)
+    monkeypatch.setattr(quietloop.app._plots, "simulation_figure", broken)
     js, png, csv = tmp_path / "s.json", tmp_path / "s.png", tmp_path / "s.csv"
     code = main(["simulate", str(PACKAGED_SCENARIOS["table1_lphgo"]), "--t-final", "2",
                  "--json", str(js), "--png", str(png), "--csv", str(csv)])
@@ -315,3 +315,17 @@ def test_simulate_keeps_json_and_csv_when_the_figure_fails(tmp_path, capsys, mon
     data = json.loads(js.read_text())
     assert data["stability"]["stable"] is False and data["stability"]["abscissa"] > 0
     assert csv.read_text().startswith("t,z0") and not png.exists()
+
+
+def test_version_prints_the_package_version(capsys):
+    import quietloop
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"quietloop {quietloop.__version__}"
+    import tomllib
+    from pathlib import Path
+
+    project = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())["project"]
+    assert quietloop.__version__ == project["version"]  # one version, said twice

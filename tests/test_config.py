@@ -8,7 +8,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from quietloop.config import (
+from quietloop._errors import ParameterError, ScenarioError
+from quietloop._scenario import Scenario
+from quietloop._scenario_file import (
     PACKAGED_SCENARIOS,
     dump_scenario_toml,
     load_scenario,
@@ -16,10 +18,8 @@ from quietloop.config import (
     scenario_from_dict,
     scenario_to_dict,
 )
-from quietloop.errors import ParameterError, ScenarioError
+from quietloop._signals import BandLimitedNoise, FunctionSignal, SampledSignal, Sinusoids, Zero
 from quietloop.estimators import DelayedDifferences, HighGainObserver, LowPowerHighGainObserver
-from quietloop.scenario import Scenario
-from quietloop.signals import BandLimitedNoise, FunctionSignal, SampledSignal, Sinusoids, Zero
 
 PAPER_BOX = {"q3": (-1.0, 0.1), "q2": (-2.0, 2.0), "q1": (-3.0, 3.0), "q0": (-1.0, 1.0)}
 EXPECTED = ["fig1", "table1_hgo", "table1_lphgo", "table1_lphgo_injected",

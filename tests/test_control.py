@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from quietloop import ParameterError
-from quietloop.control import OutputFeedback, closed_loop, closed_loop_state, ideal_polynomial
+from quietloop._control import OutputFeedback, closed_loop, closed_loop_state, ideal_polynomial
+from quietloop._filters import LowPassCascade
+from quietloop._plant import Plant
 from quietloop.estimators import DelayedDifferences, HighGainObserver
-from quietloop.filters import LowPassCascade
-from quietloop.plant import Plant
 
 D = (0.9, 1.5, 2.0, 0.5)
 PLANT = Plant(Q=(1.0, 0.1, 2.0, 3.0, 1.0))

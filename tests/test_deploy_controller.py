@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from quietloop import paper
-from quietloop.control import OutputFeedback
+from quietloop._control import OutputFeedback
+from quietloop._errors import ParameterError, ShapeError
 from quietloop.deploy import (
     FLAG_CLAMPED,
     FLAG_NONFINITE,
@@ -21,9 +22,8 @@ from quietloop.deploy import (
     SamplePolicy,
     discretize_law,
 )
-from quietloop.errors import ParameterError, ShapeError
 from quietloop.estimators import DelayedDifferences
-from quietloop.simulate import simulate
+from quietloop.simulation import simulate
 
 H = paper.H
 ROWS = ("proposed_r5", "proposed_r2", "hgo", "lphgo", "lphgo_injected")

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from quietloop import paper
+from quietloop._signals import FunctionSignal, Zero
 from quietloop.deploy import (
     DiscreteController,
     DiscretizationWarning,
@@ -17,7 +18,6 @@ from quietloop.deploy import (
     sampled_loop,
     simulate_sampled,
 )
-from quietloop.signals import FunctionSignal, Zero
 
 H = paper.H
 
@@ -153,7 +153,7 @@ def test_bursts_of_bad_samples_in_the_loop(fig1):
 
 
 def test_controller_sample_time_must_match(fig1):
-    from quietloop.errors import ParameterError
+    from quietloop._errors import ParameterError
 
     ctrl = DiscreteController(fig1.law, H / 10)
     with pytest.raises(ParameterError, match=r"controller\.ts"):

@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 
 import standin_certificate as sc
-from quietloop.config import scenario_from_dict
-from quietloop.design import SearchSpace, design_spec_from_dict, tune
-from quietloop.design.objective import MARGIN_SAFETY, Evaluator
-from quietloop.design.space import factor_parameters, from_factor_parameters
-from quietloop.errors import ScenarioError
-from quietloop.filters import LowPassCascade
+from quietloop._errors import ScenarioError
+from quietloop._filters import LowPassCascade
+from quietloop._scenario_file import scenario_from_dict
+from quietloop.tuning import SearchSpace, design_spec_from_dict, tune
+from quietloop.tuning._objective import MARGIN_SAFETY, Evaluator
+from quietloop.tuning._space import factor_parameters, from_factor_parameters
 
 BASE = {"name": "tiny", "t_final": 5.0, "plant": {"Q": [1.0, 1.0, 1.0]},
         "box": {"q1": [0.5, 1.5], "q0": [0.5, 1.5]},
@@ -208,8 +208,8 @@ def test_a_spec_without_a_box_is_refused():
 
 # ------------------------------------------------------------ the real certificate
 def test_stand_in_agrees_with_the_certificate_float_margin():
-    from quietloop.analysis.certificate import robust_stability_margin
-    from quietloop.config import packaged_scenario
+    from quietloop._scenario_file import packaged_scenario
+    from quietloop.analysis._certificate import robust_stability_margin
 
     for name in ("table1_proposed_r2", "table1_proposed_r5"):
         scn = packaged_scenario(name)
@@ -218,7 +218,7 @@ def test_stand_in_agrees_with_the_certificate_float_margin():
         real = robust_stability_margin(scn.box, scn.law, 0.05, decay_rate=False,
                                        witness_roots=False)
         ours = sc.robust_stability_margin(scn.box, scn.law, 0.05).margin[0]
-        # two float minimisations of the same m*(omega): measured 1e-8 apart
+        # two float minimizations of the same m*(omega): measured 1e-8 apart
         assert ours == pytest.approx(estimate, rel=1e-6)
         # the rigorous certificate brackets m*: its lower bound is proved, a certified gap (the
         # slack, 1e-3) below the estimate, its upper bound a witness; the stand-in falls inside
@@ -229,8 +229,8 @@ def test_stand_in_agrees_with_the_certificate_float_margin():
 
 
 def test_cli_tune_writes_a_loadable_scenario(tmp_path):
-    from quietloop.cli import main
-    from quietloop.config import dump_scenario_toml, load_scenario
+    from quietloop._scenario_file import dump_scenario_toml, load_scenario
+    from quietloop.app._cli import main
 
     scn = scenario_from_dict(BASE)
     text = dump_scenario_toml(scn) + """
@@ -273,8 +273,8 @@ decay_rate = 0.5
 
 
 def test_pareto_front_tightening_the_disturbance_bound_never_helps(tiny):
-    from quietloop.design import pareto_front
-    from quietloop.errors import ParameterError
+    from quietloop._errors import ParameterError
+    from quietloop.tuning import pareto_front
 
     spec = spec_of(tiny, free={"alpha": [0.5, 8], "filter": {"mu": [0.01, 1.0]}}, max_evaluations=25)
     front = pareto_front(tiny, spec, [0.3, 0.6], certifier=CERT, workers=1, progress=False)
@@ -288,7 +288,7 @@ def test_pareto_front_tightening_the_disturbance_bound_never_helps(tiny):
 
 
 def test_over_the_box_needs_a_worst_case_gain(tiny):
-    from quietloop.errors import ParameterError
+    from quietloop._errors import ParameterError
 
     spec = spec_of(tiny, objective={"outputs": {"e1": 1.0}, "over": "box"})
     with pytest.raises(ParameterError, match="worst_case_gain"):
@@ -297,7 +297,7 @@ def test_over_the_box_needs_a_worst_case_gain(tiny):
 
 @pytest.mark.parametrize("name", ["tune_paper", "tune_hgo", "tune_lphgo"])
 def test_packaged_design_problems_load_with_the_issue_spec(name):
-    from quietloop.design import load_design
+    from quietloop.tuning import load_design
 
     scn, spec = load_design(name)
     assert spec.band == (400.0, 600.0) and spec.decay_rate == 0.05
@@ -314,10 +314,10 @@ def test_packaged_design_problems_load_with_the_issue_spec(name):
 
 # ------------------------------------------------------------ the shipped tuned design
 def test_shipped_tuned_design_meets_the_paper_spec_with_the_rigorous_certificate():
-    from quietloop.analysis.certificate import robust_stability_margin
-    from quietloop.analysis.frequency import worst_case_band
-    from quietloop.config import packaged_scenario
-    from quietloop.design import load_design
+    from quietloop._scenario_file import packaged_scenario
+    from quietloop.analysis._certificate import robust_stability_margin
+    from quietloop.analysis._frequency import worst_case_band
+    from quietloop.tuning import load_design
 
     start, spec = load_design("tune_paper")
     tuned = packaged_scenario("tune_paper_tuned")
@@ -335,9 +335,9 @@ def test_shipped_tuned_design_meets_the_paper_spec_with_the_rigorous_certificate
 
 @pytest.mark.slow
 def test_shipped_tuned_design_simulates_to_its_band_worst_gain():
-    from quietloop.analysis.frequency import worst_case_band
-    from quietloop.config import packaged_scenario
-    from quietloop.signals import Sinusoids, Zero
+    from quietloop._scenario_file import packaged_scenario
+    from quietloop._signals import Sinusoids, Zero
+    from quietloop.analysis._frequency import worst_case_band
 
     tuned = packaged_scenario("tune_paper_tuned")
     wc = worst_case_band(tuned.loop(), (400.0, 600.0), "w", ["e3"])
@@ -350,7 +350,7 @@ def test_shipped_tuned_design_simulates_to_its_band_worst_gain():
 
 
 def test_over_the_box_uses_the_exact_worst_case_gain(tiny):
-    import quietloop.analysis.certificate as certificate
+    import quietloop.analysis._certificate as certificate
 
     spec = spec_of(tiny, objective={"outputs": {"e1": 1.0}, "over": "box"})
     e = Evaluator(tiny, spec, certificate).evaluate(tiny.law)

@@ -1,6 +1,6 @@
 """Time-domain specs of the tuner (peak, settling), the search over the box, and early validation.
 
-The references are direct simulations of the closed loop (:func:`quietloop.simulate`) at the
+The references are direct simulations of the closed loop (:func:`quietloop.simulation`) at the
 points the search reports, and the stand-in certifier of ``test_design`` keeps the tunes fast.
 """
 
@@ -9,12 +9,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quietloop.config import scenario_from_dict
-from quietloop.control import closed_loop, closed_loop_state
-from quietloop.design import design_spec_from_dict, tune
-from quietloop.design.timedomain import peak_search, run_at, settling_search
-from quietloop.errors import ParameterError, ScenarioError
-from quietloop.simulate import simulate
+from quietloop._control import closed_loop, closed_loop_state
+from quietloop._errors import ParameterError, ScenarioError
+from quietloop._scenario_file import scenario_from_dict
+from quietloop.simulation import simulate
+from quietloop.tuning import design_spec_from_dict, tune
+from quietloop.tuning._timedomain import peak_search, run_at, settling_search
 from test_design import BASE, CERT, SPEC
 
 KICK = {**BASE, "plant": {**BASE["plant"], "z0": [1.0, 0.0]},
@@ -56,7 +56,7 @@ def test_box_search_reports_its_worst_point_and_beats_every_vertex(kicked):
     assert np.max(np.abs(direct(kicked, kicked.law, point)["u"])) == pytest.approx(got.value, rel=1e-12)
     for v in kicked.box.vertices():
         assert np.max(np.abs(direct(kicked, kicked.law, v)["u"])) <= got.value * (1 + 1e-12)
-    # inside an optimiser only the vertices and the nominal point are tried
+    # inside an optimizer only the vertices and the nominal point are tried
     quick = peak_search(kicked, kicked.law, "u", over="box", thorough=False)
     assert quick.runs == 1 + len(kicked.box.vertices()) and quick.value <= got.value
 
@@ -120,7 +120,7 @@ def test_a_spec_that_cannot_be_evaluated_fails_before_the_first_run():
             calls.append(1)
             return CERT.robust_stability_margin(box, law, **kwargs)
 
-        from quietloop.analysis.worst_gain import worst_case_gain
+        from quietloop.analysis._worst_gain import worst_case_gain
 
     with pytest.raises(ParameterError, match="cannot be evaluated on the start design"):
         tune(scn, spec, certifier=Counting(), workers=1, progress=False)

@@ -1,7 +1,7 @@
 """Every public function and method documents each of its parameters (numpydoc), as python-control does.
 
-"Public" is what a user reaches: the ``__all__`` of the package and of its subpackages and model
-modules, and the public methods of the classes listed there.
+"Public" is what a user reaches: the ``__all__`` of the package and of its subpackages, and the
+public methods of the classes listed there.
 """
 
 from __future__ import annotations
@@ -14,10 +14,8 @@ import pytest
 from numpydoc.docscrape import FunctionDoc
 
 PUBLIC_MODULES = [
-    "quietloop", "quietloop.analysis", "quietloop.simulate", "quietloop.deploy",
-    "quietloop.campaign", "quietloop.estimators", "quietloop.config", "quietloop.signals",
-    "quietloop.plant", "quietloop.control", "quietloop.scenario", "quietloop.systems",
-    "quietloop.filters", "quietloop.errors", "quietloop.toml_writer",
+    "quietloop", "quietloop.analysis", "quietloop.simulation", "quietloop.estimators",
+    "quietloop.tuning", "quietloop.campaign", "quietloop.deploy", "quietloop.app",
 ]
 
 

@@ -20,6 +20,7 @@ from numpy.polynomial import Polynomial
 from scipy.linalg import expm
 
 from quietloop import ParameterError, ShapeError
+from quietloop._signals import FunctionSignal, Sinusoids
 from quietloop.estimators import (
     PAPER_HGO_COEFFICIENTS,
     PAPER_HGO_ELL,
@@ -29,8 +30,7 @@ from quietloop.estimators import (
     HighGainObserver,
     LowPowerHighGainObserver,
 )
-from quietloop.signals import FunctionSignal, Sinusoids
-from quietloop.simulate import simulate
+from quietloop.simulation import simulate
 
 EPS = np.finfo(float).eps
 

@@ -1,5 +1,5 @@
 """Impulses and steps in simulate(): exact jumps and superposition, against closed forms and
-the method of steps (quietloop.simulate.reference, DOP853 at rtol 1e-11)."""
+the method of steps (quietloop.simulation._reference, DOP853 at rtol 1e-11)."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import pytest
 from scipy.linalg import expm
 
 from quietloop import DelaySystem, ParameterError, paper
-from quietloop.signals import Constant, Impulse, Sinusoids, Step
-from quietloop.simulate import simulate
-from quietloop.simulate.reference import simulate_reference
+from quietloop._signals import Constant, Impulse, Sinusoids, Step
+from quietloop.simulation import simulate
+from quietloop.simulation._reference import simulate_reference
 
 #: damped oscillator x'' + 0.4 x' + 9 x = u, states (p, v), no delay
 A_FREE = np.array([[0.0, 1.0], [-9.0, -0.4]])

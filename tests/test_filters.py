@@ -1,6 +1,6 @@
 """Tests of the low-pass cascade (3) and the bounds of Theorems 1 and 2, eqs. (4), (14)-(15).
 
-Every reference is computed here independently of ``quietloop.filters``: the
+Every reference is computed here independently of ``quietloop._filters``: the
 closed-form gain of a chain of first-order lags, a linear solve of
 ``(j omega I - A) x = B``, the exact steady state of an LTI system driven by a
 sinusoid, and the paper's matrices typed in by hand.
@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 from quietloop import ParameterError, ShapeError
-from quietloop.analysis.noise import condition4_lhs
-from quietloop.filters import LowPassCascade
-from quietloop.signals import Constant, FunctionSignal, Sinusoids
-from quietloop.simulate import simulate
+from quietloop._filters import LowPassCascade
+from quietloop._signals import Constant, FunctionSignal, Sinusoids
+from quietloop.analysis._noise import condition4_lhs
+from quietloop.simulation import simulate
 
 EPS = np.finfo(float).eps
 

@@ -1,4 +1,4 @@
-"""Tests of quietloop.analysis.frequency against independent references."""
+"""Tests of quietloop.analysis._frequency against independent references."""
 
 from __future__ import annotations
 
@@ -8,16 +8,16 @@ import numpy as np
 import pytest
 
 from quietloop import paper
-from quietloop.analysis.frequency import (
+from quietloop._errors import ParameterError
+from quietloop._signals import Constant, Sinusoids, Zero
+from quietloop._systems import DelaySystem
+from quietloop.analysis._frequency import (
     FrequencyResult,
     frequency_response,
     steady_state_amplitude,
     worst_case_band,
 )
-from quietloop.errors import ParameterError
 from quietloop.estimators import DelayedDifferences
-from quietloop.signals import Constant, Sinusoids, Zero
-from quietloop.systems import DelaySystem
 
 ERRORS = [f"e{i}" for i in range(4)]
 

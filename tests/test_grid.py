@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from quietloop import DelaySystem, GridMemoryError, QuietloopError
-from quietloop.simulate import grid, simulate
-from quietloop.simulate.grid import grid_bytes, require_grid_fits
+from quietloop.simulation import _grid as grid
+from quietloop.simulation import simulate
+from quietloop.simulation._grid import grid_bytes, require_grid_fits
 
 SMALL = DelaySystem([[-1.0]], [[1.0]], [[1.0]], B2=[[0.5]], C2=[[1.0]], tau=[0.1],
                     inputs=["u"], outputs=["x"])

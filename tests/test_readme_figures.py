@@ -26,14 +26,14 @@ import numpy as np
 import pytest
 
 from quietloop import paper
-from quietloop.analysis.certificate import point_stability, robust_stability_margin
-from quietloop.analysis.certified_margins import certified_margin
-from quietloop.analysis.frequency import worst_case_band
-from quietloop.analysis.roots import spectral_abscissa
-from quietloop.config import packaged_scenario
-from quietloop.control import closed_loop
-from quietloop.design import load_design
-from quietloop.reproduce import STEADY, STEADY_STOP, WINDOW
+from quietloop._control import closed_loop
+from quietloop._scenario_file import packaged_scenario
+from quietloop.analysis._certificate import point_stability, robust_stability_margin
+from quietloop.analysis._certified_margins import certified_margin
+from quietloop.analysis._frequency import worst_case_band
+from quietloop.analysis._roots import spectral_abscissa
+from quietloop.app._reproduce import STEADY, STEADY_STOP, WINDOW
+from quietloop.tuning import load_design
 
 README = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
 TUNED_TOML = Path(__file__).resolve().parents[1] / "src/quietloop/scenarios/tune_paper_tuned.toml"
@@ -472,7 +472,7 @@ def test_the_tuned_table_certified_h_and_mu(tuned, margins):
 def test_the_tuned_design_simulates_to_its_band_worst_gain(tuned):
     """"a 60 s simulation at the worst frequency gives sup |e3| over [50, 60] s of 0.0128670,
     equal to the exact gain to 3e-8"."""
-    from quietloop.signals import Sinusoids, Zero
+    from quietloop._signals import Sinusoids, Zero
 
     sup_text, gap_text = sentence(r"A 60 s simulation at the worst frequency gives sup \|e3\| over "
                                   r"\[50, 60\] s of ([\d.]+), equal to the exact gain to ([\d.e-]+) ")

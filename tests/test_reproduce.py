@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from quietloop import paper
-from quietloop.reproduce import reproduce
+from quietloop.app._reproduce import reproduce
 
 
 @pytest.fixture(scope="module")

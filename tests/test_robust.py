@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 
 from quietloop import ParameterError, paper
-from quietloop.analysis.certified_margins import certified_margin
-from quietloop.analysis.robust import robust_stability
-from quietloop.cli import main
-from quietloop.config import dump_scenario_toml
-from quietloop.report import analyze
-from quietloop.uncertainty import ParameterBox
+from quietloop._scenario_file import dump_scenario_toml
+from quietloop._uncertainty import ParameterBox
+from quietloop.analysis._certified_margins import certified_margin
+from quietloop.analysis._robust import robust_stability
+from quietloop.app._cli import main
+from quietloop.app._reports import analyze
 
 WITNESS = {"q3": -1.0, "q2": -2.0, "q1": 3.0, "q0": 1.0}
 

@@ -17,8 +17,8 @@ from scipy.special import lambertw
 
 from quietloop import DelayStructureError, DelaySystem, ParameterError, QuietloopError, paper
 from quietloop.analysis import RootSearchError, RootsResult, rightmost_roots, spectral_abscissa
-from quietloop.analysis.roots import _refine_all, delay_matrices, generator_matrix
-from quietloop.simulate import simulate
+from quietloop.analysis._roots import _refine_all, delay_matrices, generator_matrix
+from quietloop.simulation import simulate
 
 
 def scalar_dde(a: float, tau: float) -> DelaySystem:

@@ -1,4 +1,4 @@
-"""Tests of quietloop.signals.
+"""Tests of quietloop._signals.
 
 References: explicit formulas written out in the tests, the matrix exponential
 (``scipy.linalg.expm``) for the exosystems — closed form vs. propagation, which
@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from quietloop.errors import ParameterError, ScenarioError, ShapeError
-from quietloop.signals import (
+from quietloop._errors import ParameterError, ScenarioError, ShapeError
+from quietloop._signals import (
     BandLimitedNoise,
     Constant,
     Exosystem,
@@ -375,7 +375,7 @@ def test_signals_without_a_file_form_and_unknown_types_say_so():
 def test_a_new_signal_type_registers_itself_and_a_taken_name_is_refused():
     from dataclasses import dataclass
 
-    from quietloop import signals as mod
+    from quietloop import _signals as mod
 
     @dataclass(frozen=True)
     class Ramp(mod.Signal):

@@ -9,8 +9,8 @@ import pytest
 
 import make_jitcdde_refs as REFS
 from quietloop import DelayStructureError, DelaySystem, ParameterError
-from quietloop.signals import FunctionSignal, Sinusoids
-from quietloop.simulate import default_step, simulate
+from quietloop._signals import FunctionSignal, Sinusoids
+from quietloop.simulation import default_step, simulate
 
 
 def delayed_decay(history=1.0):
@@ -187,8 +187,8 @@ def test_fast_kernel_matches_the_slow_reference_on_random_systems(seed):
     precision of the default step before the accuracy target, which this bound was set for;
     the default rtol = 1e-6 is checked in test_default_rtol_is_met).
     """
-    from quietloop.signals import Constant
-    from quietloop.simulate.reference import simulate_reference
+    from quietloop._signals import Constant
+    from quietloop.simulation._reference import simulate_reference
 
     rng = np.random.default_rng(seed)
     n, q = int(rng.integers(1, 6)), int(rng.integers(1, 4))
@@ -211,7 +211,7 @@ def test_fast_kernel_matches_the_slow_reference_on_random_systems(seed):
 
 # ------------------------------------------------------------------ summary and status
 def test_summary_matches_sup_and_status_is_one_enum():
-    from quietloop.simulate import RunSummary, Status
+    from quietloop.simulation import RunSummary, Status
 
     sys_ = DelaySystem([[-1.0]], [[1.0]], [[1.0]], inputs=["u"], outputs=["y"])
     # x' = -x + 2 sin 3t from x(0) = -0.6 is exactly 2/sqrt(10) sin(3t - atan 3): no transient
@@ -295,7 +295,7 @@ def test_default_rtol_is_met(name, interpolation):
     the grids meet), three decades under the target; the model leaves the worst of these
     loops (Table 1, r = 2) at 0.2 (quintic) and 0.4 (cubic) of it.
     """
-    from quietloop.simulate.accuracy import DEFAULT_RTOL
+    from quietloop.simulation._accuracy import DEFAULT_RTOL
 
     scn = _accuracy_case(name)
     res = scn.simulate(interpolation=interpolation)

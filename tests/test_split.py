@@ -9,11 +9,11 @@ from scipy.integrate import quad_vec
 from scipy.linalg import expm
 
 from quietloop import DelaySystem, ParameterError, paper
-from quietloop.signals import BandLimitedNoise, FunctionSignal, Sinusoids
-from quietloop.simulate import simulate
-from quietloop.simulate.reference import simulate_reference
-from quietloop.simulate.split import plan_split
-from quietloop.simulate.split_batch import ForcedStack, LoopStack, history_forcing_stack
+from quietloop._signals import BandLimitedNoise, FunctionSignal, Sinusoids
+from quietloop.simulation import simulate
+from quietloop.simulation._reference import simulate_reference
+from quietloop.simulation._split import plan_split
+from quietloop.simulation._stack import ForcedStack, LoopStack, history_forcing_stack
 from reference import jitcdde_solve
 
 

@@ -16,13 +16,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from quietloop._control import closed_loop, closed_loop_state
 from quietloop.campaign import simulate_batch
-from quietloop.control import closed_loop, closed_loop_state
-from quietloop.design.files import load_design
-from quietloop.simulate import simulate
-from quietloop.simulate.engine import STENCIL_NODES, input_signals, prepare_grid
-from quietloop.simulate.split import input_tones, plan_split
-from quietloop.simulate.split_batch import LoopStack, forced_stack, split_stack
+from quietloop.simulation import simulate
+from quietloop.simulation._engine import STENCIL_NODES, input_signals, prepare_grid
+from quietloop.simulation._split import input_tones, plan_split
+from quietloop.simulation._stack import LoopStack, forced_stack, split_stack
+from quietloop.tuning._file import load_design
 
 ZOO = Path(__file__).parent / "zoo"
 T_FINAL = 20.0

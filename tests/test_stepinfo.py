@@ -9,9 +9,9 @@ import pytest
 from scipy.optimize import brentq
 
 from quietloop import DelaySystem, ParameterError
-from quietloop.signals import Impulse, Sinusoids, Step
-from quietloop.simulate import simulate
-from quietloop.simulate.result import StepInfo, step_info
+from quietloop._signals import Impulse, Sinusoids, Step
+from quietloop.simulation import simulate
+from quietloop.simulation._result import StepInfo, step_info
 
 ZETA, OMEGA = 0.3, 2.0
 OMEGA_D = OMEGA * np.sqrt(1 - ZETA**2)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from quietloop import DelayStructureError, DelaySystem, ParameterError, ShapeError
-from quietloop.systems import feedback, interconnect, series
+from quietloop._systems import feedback, interconnect, series
 
 OMEGA = np.array([0.1, 1.0, 3.0, 20.0])
 
@@ -89,7 +89,7 @@ def test_frequency_response_with_delay_closed_forms():
 
 
 def test_chained_delays_are_not_retarded_and_engines_refuse():
-    from quietloop.simulate import simulate
+    from quietloop.simulation import simulate
 
     chain = series(DelaySystem.delay(0.1, "a", "b"), DelaySystem.delay(0.2, "b", "c"))
     assert not chain.is_retarded
@@ -158,10 +158,10 @@ def test_singular_algebraic_loop_refused():
 
 def test_large_feedthrough_gains_are_not_mistaken_for_a_singular_loop():
     # h = 0.01 puts 1/h^3 = 1e6 into D11; the loop is triangular and perfectly solvable
-    from quietloop.control import OutputFeedback, closed_loop
+    from quietloop._control import OutputFeedback, closed_loop
+    from quietloop._filters import LowPassCascade
+    from quietloop._plant import Plant
     from quietloop.estimators import DelayedDifferences
-    from quietloop.filters import LowPassCascade
-    from quietloop.plant import Plant
 
     alpha, d, h, mu = 7.0, (0.9, 1.5, 2.0, 0.5), 0.001, 0.01
     Q = (1.0, 0.0, 1.0, 1.0, 0.0)

@@ -11,11 +11,14 @@ import numpy as np
 import pytest
 
 from quietloop import paper
-from quietloop.analysis import argument, certificate, robust, stability
-from quietloop.analysis.roots import STABILITY_TOL, RootSearchError, RootsResult
-from quietloop.campaign import batch as batch_module
-from quietloop.campaign.batch import BatchResult, stability_verdict
-from quietloop.uncertainty import ParameterBox
+from quietloop._uncertainty import ParameterBox
+from quietloop.analysis import _argument as argument
+from quietloop.analysis import _certificate as certificate
+from quietloop.analysis import _robust as robust
+from quietloop.analysis import _stability as stability
+from quietloop.analysis._roots import STABILITY_TOL, RootSearchError, RootsResult
+from quietloop.campaign import _batch as batch_module
+from quietloop.campaign._batch import BatchResult, stability_verdict
 
 WITNESS = {"q3": -1.0, "q2": -2.0, "q1": 3.0, "q0": 1.0}
 

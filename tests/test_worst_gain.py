@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 from quietloop import paper
-from quietloop.analysis.worst_gain import worst_case_curve, worst_case_gain
-from quietloop.control import OutputFeedback, closed_loop
-from quietloop.errors import ParameterError
+from quietloop._control import OutputFeedback, closed_loop
+from quietloop._errors import ParameterError
+from quietloop._filters import LowPassCascade
+from quietloop._plant import Plant
+from quietloop._uncertainty import ParameterBox, PlantModel
+from quietloop.analysis._worst_gain import worst_case_curve, worst_case_gain
 from quietloop.estimators import DelayedDifferences
-from quietloop.filters import LowPassCascade
-from quietloop.plant import Plant
-from quietloop.uncertainty import ParameterBox, PlantModel
 
 PAIRS = [("z0", "f"), ("e3", "w"), ("u", "w"), ("z1", "w"), ("e0", "f"), ("u", "f")]
 

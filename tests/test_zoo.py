@@ -14,14 +14,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quietloop.analysis.certificate import robust_stability_margin
-from quietloop.config import dump_scenario_toml, scenario_from_dict
-from quietloop.control import closed_loop, closed_loop_state
+from quietloop._control import closed_loop, closed_loop_state
+from quietloop._scenario_file import dump_scenario_toml, scenario_from_dict
+from quietloop._uncertainty import ParameterBox
+from quietloop.analysis._certificate import robust_stability_margin
 from quietloop.deploy import DiscreteController, SamplePolicy, compile_driver, export_c, run_driver
-from quietloop.design import tune
-from quietloop.design.files import load_design
-from quietloop.simulate import simulate
-from quietloop.uncertainty import ParameterBox
+from quietloop.simulation import simulate
+from quietloop.tuning import tune
+from quietloop.tuning._file import load_design
 
 ZOO = sorted((Path(__file__).parent / "zoo").glob("*.toml"))
 needs_cc = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler 'cc' on PATH")

@@ -17,29 +17,18 @@ Everything a first design needs is reachable from the package:
 >>> scn.simulate().status
 <Status.OK: 'ok'>
 
-The certificate (:func:`robust_stability_margin`) and the tuner (:func:`tune`)
-are imported on first use.
+The subpackages hold the rest, each with its own curated names:
+:mod:`quietloop.analysis` (roots, certificates, margins, noise gains),
+:mod:`quietloop.simulation`, :mod:`quietloop.estimators`, :mod:`quietloop.tuning`,
+:mod:`quietloop.campaign`, :mod:`quietloop.deploy` and :mod:`quietloop.app` (the paper's
+example, its reproduction, reports and the command line).  The heavier ones, and the entry
+points listed in ``_LAZY``, are imported on first use (``ql.tune``, ``ql.paper``, ...).
 """
 
-from importlib import import_module
-from typing import Any
+import lazy_loader as _lazy
 
-from ._version import __version__
-from .analysis import (
-    RootSearchError,
-    RootsResult,
-    StabilityResult,
-    condition4_lhs,
-    loop_stability,
-    points_stability,
-    rightmost_roots,
-    spectral_abscissa,
-)
-from .analysis.frequency import frequency_response, steady_state_amplitude, worst_case_band
-from .analysis.polynomial import ideal_loop_robustness
-from .config import dump_scenario_toml, load_scenario, packaged_scenario
-from .control import OutputFeedback, closed_loop, closed_loop_state
-from .errors import (
+from ._control import OutputFeedback, closed_loop, closed_loop_state, summary_outputs
+from ._errors import (
     DelayStructureError,
     GridAlignmentError,
     GridMemoryError,
@@ -48,59 +37,74 @@ from .errors import (
     ScenarioError,
     ShapeError,
 )
-from .estimators import DelayedDifferences, Estimator, HighGainObserver, LowPowerHighGainObserver
-from .expressions import Expression
-from .filters import LowPassCascade
-from .plant import Plant
-from .scenario import Scenario
-from .signals import (
+from ._expressions import Expression
+from ._filters import LowPassCascade
+from ._plant import Plant
+from ._scenario import Scenario
+from ._scenario_file import (
+    PACKAGED_SCENARIOS,
+    dump_scenario_toml,
+    load_scenario,
+    packaged_scenario,
+    scenario_from_dict,
+    scenario_to_dict,
+)
+from ._signals import (
     BandLimitedNoise,
     Constant,
     FunctionSignal,
+    Impulse,
     SampledSignal,
     Signal,
     Sinusoids,
+    Step,
+    SumSignal,
     Zero,
 )
-from .simulate import RunSummary, SimulationResult, Status, simulate
-from .systems import DelaySystem, feedback, interconnect, series
-from .uncertainty import ParameterBox, PlantModel
+from ._systems import DelaySystem, feedback, interconnect, series
+from ._uncertainty import ParameterBox, PlantModel
+from ._version import __version__
+from .analysis import (
+    CertificateResult,
+    RootSearchError,
+    RootsResult,
+    StabilityResult,
+    certified_margin,
+    condition4_lhs,
+    frequency_response,
+    ideal_loop_robustness,
+    loop_stability,
+    point_stability,
+    points_stability,
+    rightmost_roots,
+    robust_decay_rate,
+    robust_stability,
+    robust_stability_margin,
+    spectral_abscissa,
+    steady_state_amplitude,
+    worst_case_band,
+    worst_case_gain,
+)
+from .estimators import DelayedDifferences, Estimator, HighGainObserver, LowPowerHighGainObserver
+from .simulation import RunSummary, SimulationResult, Status, StepInfo, simulate
 
-#: the heavier entry points (ball arithmetic, the tuner, deployment, campaigns), imported on
-#: first use: name -> module
+#: imported on first use (PEP 562, via lazy_loader): the subpackages that pull in more of the
+#: scientific stack (the tuner, deployment, campaigns and dask, the application layer), and
+#: their entry points reached from here
 _LAZY = {
-    "robust_stability_margin": "quietloop.analysis.certificate",
-    "robust_decay_rate": "quietloop.analysis.certificate",
-    "worst_case_gain": "quietloop.analysis.worst_gain",
-    "CertificateResult": "quietloop.analysis.certificate",
-    "tune": "quietloop.design",
-    "robust_stability": "quietloop.analysis.robust",
-    "DiscreteController": "quietloop.deploy",
-    "controller_from_scenario": "quietloop.deploy",
-    "export_c": "quietloop.deploy",
-    "simulate_batch": "quietloop.campaign",
-    "certified_margin": "quietloop.analysis.certified_margins",
-    "point_stability": "quietloop.analysis.certificate",
-    "paper": "quietloop.paper",
+    "tuning": ["tune"],
+    "deploy": ["DiscreteController", "controller_from_scenario", "export_c"],
+    "campaign": ["simulate_batch"],
+    "app": ["paper"],
 }
-
-
-def __getattr__(name: str) -> Any:
-    """Import the entry points of :data:`_LAZY` on first use (PEP 562)."""
-    if name not in _LAZY:
-        raise AttributeError(f"module 'quietloop' has no attribute {name!r}")
-    module = import_module(_LAZY[name])
-    value = module if name == "paper" else getattr(module, name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
-
+__getattr__, __dir__, _lazy_names = _lazy.attach(
+    __name__, submodules=["analysis", "app", "campaign", "deploy", "estimators", "simulation", "tuning"],
+    submod_attrs=_LAZY)
 
 __all__ = [
+    "PACKAGED_SCENARIOS",
     "BandLimitedNoise",
+    "CertificateResult",
     "Constant",
     "DelayStructureError",
     "DelaySystem",
@@ -111,6 +115,7 @@ __all__ = [
     "GridAlignmentError",
     "GridMemoryError",
     "HighGainObserver",
+    "Impulse",
     "LowPassCascade",
     "LowPowerHighGainObserver",
     "OutputFeedback",
@@ -131,8 +136,12 @@ __all__ = [
     "Sinusoids",
     "StabilityResult",
     "Status",
+    "Step",
+    "StepInfo",
+    "SumSignal",
     "Zero",
     "__version__",
+    "certified_margin",
     "closed_loop",
     "closed_loop_state",
     "condition4_lhs",
@@ -144,11 +153,20 @@ __all__ = [
     "load_scenario",
     "loop_stability",
     "packaged_scenario",
+    "point_stability",
     "points_stability",
     "rightmost_roots",
+    "robust_decay_rate",
+    "robust_stability",
+    "robust_stability_margin",
+    "scenario_from_dict",
+    "scenario_to_dict",
     "series",
     "simulate",
     "spectral_abscissa",
     "steady_state_amplitude",
+    "summary_outputs",
     "worst_case_band",
+    "worst_case_gain",
+    *_lazy_names,
 ]

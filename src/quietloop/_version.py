@@ -1,3 +1,4 @@
 """The package version (a leaf, so that any layer may read it)."""
 
-__version__ = "0.1.0"
+#: the package version (the same as pyproject.toml's)
+__version__ = "0.2.0"

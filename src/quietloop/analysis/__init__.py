@@ -1,26 +1,91 @@
-"""Analyses of closed loops: characteristic roots, robust stability, margins.
+"""Analyses of closed loops: roots, stability over the box, margins, noise gains.
 
-:func:`rightmost_roots` and :func:`spectral_abscissa` compute certified
-rightmost characteristic roots of retarded delay loops (delays exact).
+Each answer says what it rests on: a proof (a certificate whose conditions are checked in
+ball arithmetic, rounding included), a certified root computation, or a search.
+
+Stability of one loop or of given plants
+    :func:`loop_stability`, :func:`points_stability` (:class:`StabilityResult`);
+    :func:`rightmost_roots`, :func:`spectral_abscissa` (:class:`RootsResult`), certified
+    rightmost characteristic roots of retarded delay loops.
+Stability over the whole box Xi
+    :func:`robust_stability_margin` (:class:`CertificateResult`, the value-set
+    certificate), :func:`robust_decay_rate` (:class:`DecayRateResult`),
+    :func:`point_stability`, :func:`robust_stability` (a search over the box,
+    :class:`RobustSearchResult`), :func:`ideal_loop_robustness` (the delay-free ideal
+    loop, Kharitonov / Routh-Hurwitz).
+Margins
+    :func:`certified_margin` and :func:`margin_sweep` (:class:`MarginResult`): how far a
+    design parameter (h, mu, alpha, ...) can move with the certificate still proving it.
+Noise and frequency responses
+    :func:`worst_case_gain` (:class:`WorstCaseGainResult`, over the box and a band, proved
+    with ``rigorous=True``), :func:`frequency_response`, :func:`steady_state_amplitude`,
+    :func:`worst_case_band`, :func:`condition4_lhs` (Theorem 2's condition).
+Figures
+    :func:`plot_certificate`, :func:`plot_margin_curve`, :func:`value_set`,
+    :func:`draw_value_set`.
 """
 
-from .noise import condition4_lhs
-from .roots import RootSearchError, RootsResult, rightmost_roots, spectral_abscissa
-from .stability import (
-    STABILITY_TOL,
-    StabilityResult,
-    loop_stability,
-    points_stability,
+from ._certificate import (
+    CertificateResult,
+    DecayRateResult,
+    point_stability,
+    robust_decay_rate,
+    robust_stability_margin,
 )
+from ._certificate_plot import draw_value_set, plot_certificate, plot_margin_curve, value_set
+from ._certified_margins import MarginResult, certified_margin, margin_sweep, tunable_parameters
+from ._frequency import (
+    BandWorstCaseResult,
+    FrequencyResult,
+    SteadyStateResult,
+    frequency_response,
+    steady_state_amplitude,
+    worst_case_band,
+)
+from ._noise import condition4_lhs
+from ._polynomial import IdealLoopResult, ideal_loop_robustness, kharitonov_polynomials, routh_hurwitz
+from ._robust import RobustSearchResult, loop_abscissa, robust_stability
+from ._roots import RootSearchError, RootsResult, rightmost_roots, spectral_abscissa
+from ._stability import STABILITY_TOL, StabilityResult, loop_stability, points_stability
+from ._worst_gain import WorstCaseGainResult, worst_case_curve, worst_case_gain
 
 __all__ = [
     "STABILITY_TOL",
+    "BandWorstCaseResult",
+    "CertificateResult",
+    "DecayRateResult",
+    "FrequencyResult",
+    "IdealLoopResult",
+    "MarginResult",
+    "RobustSearchResult",
     "RootSearchError",
     "RootsResult",
     "StabilityResult",
+    "SteadyStateResult",
+    "WorstCaseGainResult",
+    "certified_margin",
     "condition4_lhs",
+    "draw_value_set",
+    "frequency_response",
+    "ideal_loop_robustness",
+    "kharitonov_polynomials",
+    "loop_abscissa",
     "loop_stability",
+    "margin_sweep",
+    "plot_certificate",
+    "plot_margin_curve",
+    "point_stability",
     "points_stability",
     "rightmost_roots",
+    "robust_decay_rate",
+    "robust_stability",
+    "robust_stability_margin",
+    "routh_hurwitz",
     "spectral_abscissa",
+    "steady_state_amplitude",
+    "tunable_parameters",
+    "value_set",
+    "worst_case_band",
+    "worst_case_curve",
+    "worst_case_gain",
 ]

@@ -4,31 +4,31 @@
 grid (the fast path every campaign point goes through).
 
 A campaign (:class:`Campaign`, from a TOML file with :func:`load_campaign`;
-format in :mod:`quietloop.campaign.files`) samples the box Xi with a seed and
+format in :mod:`quietloop.campaign._file`) samples the box Xi with a seed and
 sweeps any scenario entry on a grid.  :func:`run_campaign` computes its
 points chunk by chunk on an executor (:class:`LocalExecutor`,
 :class:`DaskExecutor`, :class:`SerialExecutor`) into a SQLite store
-(:mod:`quietloop.campaign.store`) that a rerun resumes, and returns a
+(:mod:`quietloop.campaign._store`) that a rerun resumes, and returns a
 :class:`CampaignSummary` (fraction unstable, worst points, error quantiles,
 ``.figures()``, ``.plot(ax=None)``).
 
 Example
 -------
 >>> from quietloop.campaign import Campaign, SerialExecutor, run_campaign
->>> from quietloop.config import packaged_scenario
+>>> from quietloop._scenario_file import packaged_scenario
 >>> c = Campaign.build(packaged_scenario("fig1"), samples=4, seed=1, chunk_size=2,
 ...                    t_final=2.0, dt=1e-3)                       # doctest: +SKIP
 >>> run_campaign(c, "out/c.sqlite", SerialExecutor()).fraction_unstable  # doctest: +SKIP
 """
 
-from .batch import BatchResult, simulate_batch, stability_verdict
-from .executors import DaskExecutor, Executor, LocalExecutor, SerialExecutor
-from .files import PACKAGED_CAMPAIGNS, campaign_from_dict, load_campaign
-from .point import result_fields, run_chunk, run_point
-from .runner import run_campaign
-from .spec import Campaign, Chunk, Point, PointOptions, apply_overrides
-from .store import CampaignStore, StoreContents, check_store, load_trajectory, read_store
-from .summary import CampaignSummary
+from ._batch import BatchResult, simulate_batch, stability_verdict
+from ._executors import DaskExecutor, Executor, LocalExecutor, SerialExecutor
+from ._file import PACKAGED_CAMPAIGNS, campaign_from_dict, load_campaign
+from ._point import result_fields, run_chunk, run_point
+from ._runner import run_campaign
+from ._spec import Campaign, Chunk, Point, PointOptions, apply_overrides
+from ._store import CampaignStore, StoreContents, check_store, load_trajectory, read_store
+from ._summary import CampaignSummary
 
 __all__ = [
     "PACKAGED_CAMPAIGNS",

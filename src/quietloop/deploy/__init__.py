@@ -9,8 +9,8 @@
   policy; :class:`NativeController` runs the compiled code from Python.
 """
 
-from .codegen import CExport, export_c, validate_c_name
-from .controller import (
+from ._codegen import CExport, export_c, validate_c_name
+from ._controller import (
     FLAG_CLAMPED,
     FLAG_NONFINITE,
     FLAG_OUT_OF_RANGE,
@@ -19,9 +19,9 @@ from .controller import (
     DiscreteController,
     SamplePolicy,
 )
-from .design import HOLD_CONVENTION, ControllerCoefficients, DiscretizationWarning, discretize_law
-from .native import CompileError, NativeController, compile_c, compile_driver, run_driver
-from .sampled import (
+from ._law import HOLD_CONVENTION, ControllerCoefficients, DiscretizationWarning, discretize_law
+from ._native import CompileError, NativeController, compile_c, compile_driver, run_driver
+from ._sampled_loop import (
     SampledLoop,
     SampledResult,
     StableTs,

@@ -1,0 +1,401 @@
+"""The zero-exclusion engine behind the certificate, independent of plants and laws.
+
+Works on a :class:`~quietloop.analysis._family.CharacteristicFamily` only; the
+proof it implements is described in :mod:`quietloop.analysis._certificate`.
+
+* :func:`family_cutoff` -- ``Omega`` beyond which no member has a root (ball-checked);
+* :func:`float_margin` -- the float estimate of ``m*`` and its critical frequency;
+* :func:`zero_count` -- the reference member's zeros right of ``-beta`` (argument principle);
+* :func:`prove` -- the rigorous check at one scale and shift;
+* :func:`margin_bounds` -- estimate, certified lower bound and witness together;
+* :func:`decay_bounds` -- the same for the decay rate ``beta*``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from flint import arb
+from scipy.optimize import brentq, linprog, minimize_scalar
+
+from .._errors import QuietloopError
+from ._family import CharacteristicFamily
+from ._valueset import certify_line, margin_curve
+
+__all__ = ["decay_bounds", "family_cutoff", "float_margin", "margin_bounds", "prove",
+           "zero_count"]
+
+#: largest scale searched; a family whose value sets never reach 0 reports this as a lower bound
+M_CAP = 100.0
+#: default relative gap between the certified lower bound and the float estimate of m*
+M_SLACK = 1e-3
+
+AbscissaFn = Callable[[dict[str, float]], float] | None
+
+def family_cutoff(fam: CharacteristicFamily, m: float, beta: float) -> float:
+    """``Omega``: no member at scale <= ``m`` has a root with ``Re >= -beta``, ``|lambda| >= Omega``.
+
+    The inequality ``Omega^N > sum_i C_i Omega^i`` is checked in ball arithmetic.
+    """
+    C = fam.coefficient_bounds(m, beta)
+    N = fam.order
+    Cf = np.array([float(c.upper()) for c in C])
+    # R^N - sum C_i R^i has one positive root (one sign change); bracket it on a log scale
+    def excess(logR: float) -> float:
+        R = math.exp(logR)
+        return 1.0 - float(np.sum(Cf * R ** (np.arange(N) - N)))
+
+    lo, hi = -50.0, 1.0
+    while excess(hi) <= 0:
+        hi += 2.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if excess(mid) > 0 else (mid, hi)
+    omega = math.exp(hi) * 1.001 + 1e-9
+    R = arb(omega)
+    rest = sum((C[i] * R**i for i in range(N)), arb(0))
+    if not (R**N - rest).lower() > 0:  # pragma: no cover - the bracket above guarantees it
+        raise QuietloopError(f"cutoff check failed at Omega={omega:g}")
+    return omega
+
+
+def float_margin(fam: CharacteristicFamily, beta: float, top: float,
+                  cap: float) -> tuple[float, float]:
+    """``(min m*(omega), argmin)`` over ``[0, top]``: a grid, then Brent at the lowest minima."""
+    w = fam.frequency_grid(top)
+    m = margin_curve(fam, w, beta, cap)
+    interior = np.flatnonzero((m[1:-1] <= m[:-2]) & (m[1:-1] <= m[2:])) + 1
+    cands = sorted(set(interior.tolist()) | {0, int(np.argmin(m)), len(w) - 1},
+                   key=lambda i: m[i])[:4]
+    best_m, best_w = float(m[cands[0]]), float(w[cands[0]])
+    # where the value set is (close to) a segment, m*(omega) is finite only near the frequencies at
+    # which 0 lies on the segment's line: the sign changes of cross(g_i, c).  Rounding makes the
+    # sign flicker where c and g_i are nearly parallel (near omega = 0, where both are real), so
+    # the sign changes are ranked by the scale that the offset along g_i alone would need there,
+    # and the most promising ones are refined
+    vals = fam.evaluate(-beta + 1j * w)
+    for i in range(vals["g"].shape[1]):
+        g = vals["g"][:, i]
+        cross = (np.conj(g) * vals["c"]).imag
+        idx = np.flatnonzero(np.sign(cross[:-1]) * np.sign(cross[1:]) < 0)
+        if not idx.size:
+            continue
+        with np.errstate(divide="ignore", invalid="ignore"):
+            along = -(vals["c"] / g).real
+            need = np.where(along >= 0, along / fam.w_plus[i], -along / fam.w_minus[i])
+        need = np.nan_to_num(need, nan=np.inf)
+        rank = np.minimum(need[idx], need[idx + 1])
+        for j in idx[np.argsort(rank, kind="stable")[:64]]:
+            def f(x: float, i: int = i) -> float:
+                v = fam.evaluate(np.array([complex(-beta, x)]))
+                return float((np.conj(v["g"][0, i]) * v["c"][0]).imag)
+
+            fa, fb = f(w[j]), f(w[j + 1])
+            if fa == 0.0 or fb == 0.0 or np.sign(fa) == np.sign(fb):
+                x = w[j] if abs(fa) <= abs(fb) else w[j + 1]  # no bracket in the single-point rounding
+            else:
+                x = brentq(f, w[j], w[j + 1], xtol=1e-14 * max(1.0, w[j + 1]))
+            mx = float(margin_curve(fam, np.array([x]), beta, cap)[0])
+            if mx < best_m:
+                best_m, best_w = mx, float(x)
+    for i in cands:
+        a, b = w[max(i - 1, 0)], w[min(i + 1, len(w) - 1)]
+        if b <= a:
+            continue
+        res = minimize_scalar(lambda x: float(margin_curve(fam, np.array([x]), beta, cap)[0]),
+                              bounds=(a, b), method="bounded",
+                              options={"xatol": 1e-9 * max(1.0, b)})
+        if res.fun < best_m:
+            best_m, best_w = float(res.fun), float(res.x)
+    return best_m, best_w
+
+
+def winding_count(fam: CharacteristicFamily, beta: float, omega_cut: float,
+                   winding: float, top_value: complex) -> float:
+    """Zeros of the reference member in ``Re > -beta`` (argument principle, see module doc)."""
+    N = fam.order
+    top = math.sqrt(max(omega_cut**2 - beta**2, 0.0))
+    theta = math.asin(max(-1.0, min(1.0, beta / omega_cut)))
+    s_top = complex(-beta, top)
+    phi = float(np.angle(top_value / s_top**N))
+    return N * (math.pi + 2 * theta) / (2 * math.pi) + (phi - winding) / math.pi
+
+
+def zero_count(fam: CharacteristicFamily, beta: float, omega_cut: float) -> float:
+    """Float zero count of the reference member right of ``-beta`` (fine grid)."""
+    top = math.sqrt(max(omega_cut**2 - beta**2, 0.0))
+    w = fam.frequency_grid(top, 3000)
+    c = fam.nominal(-beta + 1j * w)
+    if np.any(c == 0):
+        return float("nan")
+    return winding_count(fam, beta, omega_cut, float(np.sum(np.angle(c[1:] / c[:-1]))),
+                          complex(c[-1]))
+
+
+def witness_offsets(fam: CharacteristicFamily, beta: float, omega: float) -> dict | None:
+    """The parameter offsets at the smallest scale where 0 enters the value set at one point.
+
+    A linear programme: minimize m subject to ``c + sum delta_i g_i = 0``,
+    ``-m w_i^- <= delta_i <= m w_i^+`` (affine part; the bilinear part is held
+    at the nominal).  Returns ``{"scale": m, "offsets": {name: delta}}``.
+    """
+    vals = fam.evaluate(np.array([complex(-beta, omega)]))
+    c, g = vals["c"][0], vals["g"][0]
+    p = g.size
+    if p == 0:
+        return None
+    # variables: delta (p), m; minimize m
+    A_eq = np.vstack([np.concatenate([g.real, [0.0]]), np.concatenate([g.imag, [0.0]])])
+    b_eq = -np.array([c.real, c.imag])
+    scale = np.max(np.abs(A_eq)) or 1.0
+    A_ub = np.zeros((2 * p, p + 1))
+    A_ub[:p, :p] = np.eye(p)
+    A_ub[:p, p] = -fam.w_plus
+    A_ub[p:, :p] = -np.eye(p)
+    A_ub[p:, p] = -fam.w_minus
+    res = linprog(np.concatenate([np.zeros(p), [1.0]]), A_ub=A_ub, b_ub=np.zeros(2 * p),
+                  A_eq=A_eq / scale, b_eq=b_eq / scale, bounds=[(None, None)] * p + [(0, None)],
+                  method="highs")
+    if not res.success:
+        return None
+    return {"scale": float(res.x[p]), "offsets": dict(zip(fam.names, res.x[:p].tolist(),
+                                                          strict=True))}
+
+
+def newton_root(fam: CharacteristicFamily, offsets: np.ndarray, s0: complex) -> complex | None:
+    """A root of the affine member ``c + offsets.g`` near ``s0`` (Newton), or None."""
+    s = complex(s0)
+    for _ in range(50):
+        f = fam.member(offsets, np.array([s]))[0]
+        d = fam.member(offsets, np.array([s]), derivative=True)[0]
+        if d == 0:
+            return None
+        step = f / d
+        s -= step
+        if abs(step) <= 1e-13 * max(1.0, abs(s)):
+            return s
+    return None
+
+
+#: intervals a first proof at the estimate less the slack may take before backing off (a proof
+#: that succeeds takes a few hundred; one that cannot succeed would otherwise take 20,000)
+FIRST_TRY_INTERVALS = 4000
+
+
+def prove(fam: CharacteristicFamily, m: float, beta: float,
+          max_intervals: int = 20000) -> dict[str, Any]:
+    """Rigorous: every member at scale <= ``m`` has all roots in ``Re < -beta``."""
+    omega_cut = family_cutoff(fam, m, beta)
+    top = math.sqrt(max(omega_cut**2 - beta**2, 0.0))
+    line = certify_line(fam, m, beta, top, max_intervals=max_intervals)
+    out = {"ok": False, "intervals": line.intervals, "omega_cut": omega_cut, "reason": ""}
+    if not line.excluded:
+        out["reason"] = (f"zero exclusion could not be proved near omega = {line.failed_at:.6g} "
+                         "rad/s")
+        return out
+    count = winding_count(fam, beta, omega_cut, line.winding, line.top_value)
+    if abs(count) > 0.25:
+        out["reason"] = f"the reference member's zero count right of -beta is {count:.3f}, not 0"
+        return out
+    out["ok"] = True
+    return out
+
+
+def _witness(fam: CharacteristicFamily, beta: float, omega: float,
+             pushes: tuple[float, ...]) -> dict[str, Any] | None:
+    """Witness offsets at the critical point, pushed outward until a root reaches the line."""
+    wit = witness_offsets(fam, beta, omega) if fam.affine else None
+    if wit is None:
+        return None
+    delta = np.array([wit["offsets"][nm] for nm in fam.names])
+    for push in pushes:
+        root = newton_root(fam, push * delta, complex(-beta, omega))
+        if root is not None and root.real >= -beta:
+            ref = fam.reference
+            params = {nm: ref[nm] + push * wit["offsets"].get(nm, 0.0) for nm in ref}
+            return {"params": params, "root": [float(root.real), float(root.imag)],
+                    "scale": wit["scale"] * push}
+    return None
+
+
+def margin_bounds(fam: CharacteristicFamily, beta: float, *, rigorous: bool = True,
+                  slack: float = M_SLACK, abscissa: AbscissaFn = None,
+                  scale_limit: float = math.inf) -> dict[str, Any]:
+    """Float estimate, certified lower bound and witness of ``m*`` on the line ``-beta``.
+
+    The lower bound is proved at ``estimate (1 - slack)``, backing off twice (10 and 100
+    times the slack).  When the bounds would then straddle 1, the verdict is refined
+    instead of left open: a scale of 1 (the box itself, or just above it) is proved when
+    the estimate is above 1, and a witness is pushed just short of scale 1 when it is below.
+
+    Parameters
+    ----------
+    fam : CharacteristicFamily
+    beta : float
+        Shift of the line, 1/s.
+    rigorous : bool
+        Prove the lower bound (else it is the float estimate).
+    slack : float
+        The lower bound tried first is ``estimate (1 - slack)``.
+    abscissa : callable, optional
+        ``params -> spectral abscissa`` used to confirm the witness.
+    scale_limit : float
+        The largest scale at which every member is a valid plant (e.g. ``k > 0``; see
+        :meth:`~quietloop._uncertainty.ParameterBox.scale_limit`): the margin is capped there,
+        and a witness past it is no witness.
+
+    Returns
+    -------
+    dict
+        ``estimate, lower, upper, omega_c, omega_cut, intervals, witness, reason, method,
+        capped, note``.
+    """
+    omega0 = family_cutoff(fam, 0.0, beta)
+    count0 = zero_count(fam, beta, omega0)
+    out: dict[str, Any] = {"method": fam.method, "intervals": 0, "reason": "", "capped": False,
+                           "note": ""}
+    if not abs(count0) < 0.5:  # the reference member itself has a root right of the line
+        params = dict(fam.reference)
+        out.update(estimate=0.0, omega_c=float("nan"), omega_cut=omega0, lower=0.0, upper=0.0,
+                   witness={"params": params, "root": None, "scale": 0.0,
+                            "abscissa": abscissa(params) if abscissa else None})
+        return out
+    cap = min(M_CAP, scale_limit)
+    top_cap = math.sqrt(max(family_cutoff(fam, M_CAP, beta) ** 2 - beta**2, 1.0))
+    est, w_c = float_margin(fam, beta, top_cap, M_CAP)
+    if est >= scale_limit * (1 - 1e-9):
+        est = scale_limit
+        out.update(capped=True, note=f"the box's geometry caps the scaling at m = {scale_limit:.6g} "
+                   "(the gain k reaches 0 there)")
+    m_lo = est * (1 - slack) if est < M_CAP else M_CAP
+    # without a proof the "lower bound" is the float estimate itself (it is not a bound)
+    out.update(estimate=est, omega_c=w_c, omega_cut=family_cutoff(fam, m_lo, beta),
+               lower=est if not rigorous else 0.0, upper=math.inf, witness=None)
+    if rigorous:
+        total, proved, reason = 0, None, ""
+        # the estimate less the slack, backing off twice (10 and 100 times the slack); then, if
+        # that leaves the bounds straddling 1, the box itself (or just above it): a verdict
+        # needs m* >= 1 proved, and a margin a little above 1 needs a proof at 1, not below it
+        rounds = [[m_lo, est * (1 - slack * 10), est * (1 - slack * 100)],
+                  [1.0 + 0.5 * (est - 1.0), 1.0] if est > 1.0 else []]
+        for tries in rounds:
+            if proved is not None and (proved >= 1.0 or not tries):
+                break
+            for m_try in tries:
+                if m_try <= 0 or (proved is not None and m_try <= proved):
+                    continue
+                last = m_try == [x for r in rounds for x in r][-1]  # the last resort gets more
+                proof = prove(fam, m_try, beta, 20000 if last else FIRST_TRY_INTERVALS)
+                total += proof["intervals"]
+                if proof["ok"]:
+                    proved = m_try
+                    out["omega_cut"] = proof["omega_cut"]
+                    break
+                reason = reason or proof["reason"]
+        out["intervals"] = total
+        if proved is not None:
+            out["lower"] = proved
+        else:
+            out["reason"] = reason
+    if est < cap:
+        pushes = [1 + slack * 1e-3, 1 + slack * 1e-1, 1 + slack * 10]
+        if est < 1.0:  # a witness inside the box (scale < 1) decides "unstable": push short of 1
+            pushes = sorted({min(p, 1 + 0.5 * (1 / est - 1)) for p in pushes} | {1 + 0.5 * (1 / est - 1)})
+        wit = _witness(fam, beta, w_c, tuple(pushes))
+        if wit is not None and wit["scale"] < scale_limit:
+            wit["abscissa"] = abscissa(wit["params"]) if abscissa else None
+            out.update(upper=wit["scale"], witness=wit)
+    if out["capped"] and out["upper"] == math.inf:
+        out["upper"] = scale_limit
+    return out
+
+
+def decay_bounds(fam: CharacteristicFamily, *, limit: float = math.inf, rigorous: bool = True,
+                 tol: float = 1e-4, slack: float = M_SLACK,
+                 abscissa: AbscissaFn = None) -> dict[str, Any]:
+    """Bounds on ``beta*``: all roots of all members (scale 1) lie left of ``-beta*``.
+
+    Parameters
+    ----------
+    fam : CharacteristicFamily
+    limit : float
+        Largest shift considered (the controller's slowest pole).
+    rigorous : bool
+        Prove the lower bound.
+    tol : float
+        Width of the bracketing in beta, 1/s.
+    slack : float
+        The lower bound is proved at a shift whose float margin is at least ``1 + slack``.
+    abscissa : callable, optional
+        Confirms the witness.
+
+    Returns
+    -------
+    dict
+        ``lower, upper, certified, witness, reason``.
+    """
+    cache: dict[float, float] = {}
+
+    def excess(beta: float) -> float:
+        """m*(beta) - 1 (float), -1 when the reference member has a root right of -beta."""
+        if beta not in cache:
+            if not abs(zero_count(fam, beta, family_cutoff(fam, 0.0, beta))) < 0.5:
+                cache[beta] = -1.0
+            else:
+                top = math.sqrt(max(family_cutoff(fam, 1.0, beta) ** 2 - beta**2, 1.0))
+                cache[beta] = float_margin(fam, beta, top, 2.0)[0] - 1.0
+        return cache[beta]
+
+    limit = limit * (1 - 1e-9)
+    lo, step = 0.0, 0.25
+    if excess(lo) > 0:
+        hi = min(step, limit)
+        while excess(hi) > 0:
+            if hi >= limit:
+                return {"lower": hi, "upper": math.inf, "certified": False, "witness": None,
+                        "reason": "stable up to the controller's slowest pole"}
+            lo, hi = hi, min(2 * hi + step, limit)
+    else:
+        hi, lo = lo, -step
+        while excess(lo) <= 0:
+            hi, lo = lo, 2 * lo - step
+    # m*(beta) is continuous (a minimum over omega of continuous functions): bracket its sign
+    while hi - lo > tol:
+        f_lo, f_hi = excess(lo), excess(hi)
+        frac = 0.5 if hi - lo < 4 * tol else min(0.9, max(0.1, f_lo / (f_lo - f_hi)))
+        mid = lo + (hi - lo) * frac
+        lo, hi = (mid, hi) if excess(mid) > 0 else (lo, mid)
+    out: dict[str, Any] = {"lower": lo, "upper": hi, "certified": False, "witness": None,
+                           "reason": ""}
+    if rigorous:
+        # prove at a shift whose float margin has a little slack, so that few intervals suffice;
+        # when that proof fails, back off twice before giving up.  Without a proof ``lower`` is
+        # the float estimate, and ``certified`` (False) says so wherever the number goes
+        target = lo
+        for _ in range(30):
+            if excess(target) >= slack:
+                break
+            target -= max(tol, 0.5 * (hi - target))
+        for back in (0.0, 2.0, 10.0):
+            shift = target - back * max(tol, hi - lo)
+            proof = prove(fam, 1.0, shift)
+            if proof["ok"]:
+                out.update(lower=shift, certified=True, reason="")
+                break
+            out.update(reason=f"the lower bound is a float estimate: {proof['reason']}")
+    # the witness: a member at scale <= 1 with a root on the line -hi (m*(hi) < 1)
+    top = math.sqrt(max(family_cutoff(fam, 1.0, hi) ** 2 - hi**2, 1.0))
+    m_hi, w_hi = float_margin(fam, hi, top, 2.0)
+    if m_hi <= 0.0:
+        params = dict(fam.reference)
+        out["witness"] = {"params": params, "root": None, "scale": 0.0,
+                          "abscissa": abscissa(params) if abscissa else None}
+    else:
+        wit = _witness(fam, hi, w_hi, (1.0, 1.0 + 1e-9, 1.0 + 1e-7))
+        if wit is not None and wit["scale"] <= 1.0:
+            wit["abscissa"] = abscissa(wit["params"]) if abscissa else None
+            out.update(witness=wit, upper=-wit["root"][0])
+    return out

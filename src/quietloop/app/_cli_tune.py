@@ -1,0 +1,143 @@
+"""``quietloop tune FILE``: the command line of the tuner.
+
+Wire it into the main parser with :func:`add_tune_parser`::
+
+    from ..tuning.design.cli import add_tune_parser
+    add_tune_parser(sub)          # sub = parser.add_subparsers(...)
+
+The tuned scenario (TOML) and the JSON are written before the printout and the figure; a
+printout or figure that fails is reported and gives exit status 3
+(:class:`~quietloop.app._cli_export.OutputSteps`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from ._cli_export import EXIT_NEGATIVE, EXIT_OK, OutputSteps
+
+__all__ = ["add_tune_parser", "cmd_tune"]
+
+_HELP = "tune a design for the box Xi and a noise band ([design] table), then certify it"
+
+
+def add_tune_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register the ``tune`` sub-command on an ``argparse`` sub-parsers object.
+
+    Parameters
+    ----------
+    subparsers : argparse sub-parsers action
+        From ``parser.add_subparsers(...)``.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The sub-parser (its handler is :func:`cmd_tune`, set as ``func``).
+    """
+    p = subparsers.add_parser("tune", help=_HELP, description=_HELP)
+    p.add_argument("file", help="scenario file with a [design] table, or a packaged name "
+                   "(e.g. tune_paper)")
+    p.add_argument("--json", metavar="PATH", help="write the result (designs, checks, history) as JSON")
+    p.add_argument("--out", metavar="DIR", default="out",
+                   help="folder for the tuned scenario and the convergence figure (default out)")
+    p.add_argument("--seed", type=int, default=None, help="override design.seed")
+    p.add_argument("--method", choices=["nelder-mead", "bfgs"], default=None,
+                   help="override design.method")
+    p.add_argument("--workers", type=int, default=None, help="worker processes (default: every core)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_tune)
+    return p
+
+
+def _limit_line(which: str, parameter: str, m: dict[str, Any]) -> str:
+    """One certified limit of :func:`~quietloop.tuning._table.certified_limits` in words.
+
+    ``lower`` is None when no value was proved (not even the scan's lowest), ``upper`` is
+    None or infinite when no witness was found up to the scan's limit, and an entry with
+    ``error`` could not be computed at all.
+    """
+    if "error" in m:
+        return f"  {which}: no certified {parameter} ({m['error']})"
+    lower, upper, design = m.get("lower"), m.get("upper"), m.get("design")
+    proved = (f"largest certified {parameter} = {lower:.5g}" if lower is not None else
+              f"no {parameter} certified (not even the smallest value tried)")
+    where = "" if design is None else f" (design {design:.5g})"
+    if upper is None or not math.isfinite(upper):
+        witness = "no unstable witness found"
+    elif m.get("upper_confirmed"):
+        witness = f"a witness is unstable at {upper:.5g} (its roots confirm it)"
+    else:
+        witness = f"unstable at {upper:.5g} by the float estimate (not confirmed by roots)"
+    return f"  {which}: {proved}{where}; {witness}"
+
+
+def cmd_tune(args: argparse.Namespace) -> int:
+    """Handler of ``quietloop tune``.
+
+    Writes the tuned scenario (TOML) and, with ``--json``, the result first, then the
+    printout and the convergence figure (:class:`~quietloop.app._cli_export.OutputSteps`).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed by the parser of :func:`add_tune_parser`.
+
+    Returns
+    -------
+    int
+        0 when the spec is met, 1 when not, 3 when the results are written but a
+        printout or the figure failed.
+    """
+    from .._scenario_file import dump_scenario_toml
+    from ..tuning._file import load_design
+    from ..tuning._table import certified_limits
+    from ..tuning._tune import tune
+
+    steps = OutputSteps("tune")
+    scenario, spec = load_design(args.file)
+    start = time.perf_counter()
+    res = tune(scenario, spec, seed=args.seed, method=args.method, workers=args.workers,
+               progress=not args.quiet)
+    limits = {"start": certified_limits(scenario, scenario.law),
+              "tuned": certified_limits(scenario, res.tuned.law)}
+    out = Path(args.out)
+
+    def write_toml(path: Path) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(dump_scenario_toml(res.tuned))
+
+    toml = steps.write("--out", out / f"{res.tuned.name}.toml", write_toml)
+    if args.json:
+        data = {**res.to_dict(), "certified_limits": limits}
+        steps.write("--json", args.json,
+                    lambda path: path.write_text(json.dumps(data, indent=2, default=float)))
+    steps.attempt("result printout", lambda: print(res.format()))
+    lines = [(which, p, m) for which in ("start", "tuned") for p, m in limits[which].items()]
+    steps.attempt("printout of the certified limits",
+                  lambda: print("\n".join(_limit_line(*line) for line in lines)))
+    print(f"tuned scenario: {toml}")
+    png = out / f"{res.tuned.name}_convergence.png"
+    if steps.attempt(f"figure {png}", _convergence_figure, res, png):
+        print(f"figure: {png}")
+    if args.json:
+        print(f"numbers written to {args.json}")
+    print(f"done in {time.perf_counter() - start:.1f} s", file=sys.stderr)
+    return steps.status(EXIT_OK if res.status == "met" else EXIT_NEGATIVE)
+
+
+def _convergence_figure(res: Any, png: Path) -> Path:
+    """Save the tuner's convergence plot."""
+    import matplotlib.pyplot as plt
+
+    ax = res.plot()
+    try:
+        ax.figure.savefig(png, dpi=120, bbox_inches="tight")
+    finally:
+        plt.close(ax.figure)
+    return png

@@ -1,0 +1,479 @@
+"""``quietloop analyze`` and ``quietloop certify``: verdicts for a set of designs.
+
+For each design (by default the paper's Table 1 rows: the proposed loop with
+r = 2 and r = 5, observer (43), (44) as printed and with input injection):
+
+* **the certificate** over the box (:func:`~quietloop.analysis._certificate.robust_stability_margin`):
+  certified bounds on the stability margin m* and the robust decay rate beta*,
+  a witness when unstable; a proof or a witness, never a sampled guess;
+* the exact verdict for the ideal loop F = Q + alpha k R D (Kharitonov);
+* certified margins in h and mu (largest values with a proof of m* > 1);
+* the rightmost characteristic roots at the nominal plant;
+* the worst ``|w -> e^(i)|`` over a noise band at the nominal plant and over the
+  whole box (exact), and the figures.
+
+Only where the certificate cannot be formed (a controller outside its
+conditions) or stays inconclusive does ``analyze`` fall back to the sampled
+search of :func:`~quietloop.analysis._robust.robust_stability`, and it says so.
+Figures are returned as matplotlib Figures; the CLI saves them.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._control import summary_outputs
+from .._errors import DelayStructureError, ParameterError, invalid
+from .._scenario import Scenario
+from ..analysis._certificate import CertificateResult, robust_stability_margin
+from ..analysis._certificate_plot import draw_value_set, plot_margin_curve, value_set
+from ..analysis._certified_margins import (
+    MarginResult,
+    certified_margin,
+    margin_sweep,
+    tunable_parameters,
+)
+from ..analysis._exclusion import M_SLACK
+from ..analysis._frequency import check_band, frequency_response, worst_case_band
+from ..analysis._polynomial import IdealLoopResult, ideal_loop_robustness
+from ..analysis._robust import RobustSearchResult, robust_stability
+from ..analysis._roots import rightmost_roots
+from ..analysis._worst_gain import worst_case_gain
+
+__all__ = ["AnalysisReport", "CertifyReport", "DesignAnalysis", "analyze", "certify",
+           "paper_designs"]
+
+PLOT_BAND = (1e2, 2e4)
+PAPER_NOISE = (500.0, 1000.0, 1e4)
+
+
+def paper_designs() -> dict[str, Scenario]:
+    """The paper's designs (Table 1 rows) with the box Xi, keyed by the reproduce row ids."""
+    from . import _paper as paper
+
+    return {row: paper.table1_scenario(row) for row in
+            ("proposed_r2", "proposed_r5", "hgo", "lphgo", "lphgo_injected")}
+
+
+class _JsonReport:
+    """What both reports share: ``to_dict()`` written as JSON."""
+
+    def to_dict(self) -> dict[str, Any]:  # pragma: no cover - every report defines it
+        raise NotImplementedError
+
+    def write_json(self, path: str | Path) -> Path:
+        """Write :meth:`to_dict` as JSON.
+
+        Parameters
+        ----------
+        path : str or Path
+
+        Returns
+        -------
+        Path
+        """
+        path = Path(path)
+        path.write_text(json.dumps(self.to_dict(), indent=2))
+        return path
+
+
+def _require_box(key: str, scn: Scenario) -> None:
+    if scn.box is None:
+        raise ParameterError(invalid(f"designs[{key!r}].box", None, "is missing",
+                                     "give the scenario a box (the uncertainty set)"))
+
+
+def _certificate(scn: Scenario) -> tuple[CertificateResult | None, str]:
+    try:
+        return robust_stability_margin(scn.box, scn.law), ""
+    except DelayStructureError as exc:
+        return None, str(exc)
+
+
+# ------------------------------------------------------------------- certify
+@dataclass(frozen=True)
+class CertifyReport(_JsonReport):
+    """Certificates of several designs."""
+
+    certificates: dict[str, CertificateResult]
+    labels: dict[str, str]
+    gains: dict[str, dict[str, Any]] = field(default_factory=dict)
+    band: tuple[float, float] | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"designs": {id: {"label", "certificate", "gains"?}}}``.
+
+        With a band, ``gains`` holds per output ``{lower, upper, omega, params, certified}``:
+        ``upper`` a proved bound of the worst ``|w -> output|`` over the box and the band,
+        ``lower`` attained at ``omega`` and ``params``.
+        """
+        out: dict[str, Any] = {"designs": {}}
+        for k, c in self.certificates.items():
+            entry: dict[str, Any] = {"label": self.labels[k], "certificate": c.to_dict()}
+            if k in self.gains:
+                entry["gains"] = self.gains[k]
+                entry["band"] = list(self.band) if self.band else None
+            out["designs"][k] = entry
+        return out
+
+    def format(self) -> str:
+        """Text report, one block per design."""
+        lines = []
+        for k, c in self.certificates.items():
+            lines.append(f"[{k}] {self.labels[k]}")
+            lines.append(f"  {c.message}")
+            lines.append(f"  method: {c.method}; Omega = {c.omega_cutoff:.5g} rad/s, "
+                         f"{c.intervals} intervals, {c.seconds:.2f} s")
+            for o, g in self.gains.get(k, {}).items():
+                if "error" in g:
+                    lines.append(f"  |w -> {o}| over the box and {self.band}: {g['error']}")
+                    continue
+                proved = (f"proved <= {g['upper']:.6g}" if g["certified"] else "upper bound not proved")
+                lines.append(f"  worst |w -> {o}| over the box and {self.band[0]:g}-{self.band[1]:g} "
+                             f"rad/s: {g['lower']:.6g} at {g['omega']:.6g} rad/s ({proved})")
+            if c.witness is not None:
+                where = ", ".join(f"{n} = {v:.6g}" for n, v in c.witness["params"].items())
+                absc = c.witness.get("abscissa")
+                lines.append(f"  witness: {where}" + (f" (abscissa {absc:.4g} 1/s)"
+                                                      if absc is not None else ""))
+            lines.append("")
+        return "\n".join(lines)
+
+    def figure(self) -> Any:
+        """``certificate.png``: per design, m*(omega) and the value set at the critical frequency."""
+        import matplotlib.figure
+
+        n = len(self.certificates)
+        fig = matplotlib.figure.Figure(figsize=(12, 3.0 * n), constrained_layout=True)
+        axes = fig.subplots(n, 2, squeeze=False, gridspec_kw={"width_ratios": [2.4, 1]})
+        for row, (k, c) in enumerate(self.certificates.items()):
+            plot_margin_curve(c, ax=axes[row, 0])
+            axes[row, 0].set_title(f"{k}: {c.verdict}, m* in [{c.margin[0]:.4g}, "
+                                   f"{c.margin[1]:.4g}]", fontsize="small")
+            ax = axes[row, 1]
+            fam = c.family
+            if fam is None or not np.isfinite(c.critical_omega) or not len(fam.generators):
+                ax.text(0.5, 0.5, "the nominal member is already unstable:\nno margin to draw",
+                        ha="center", va="center", transform=ax.transAxes, fontsize="small")
+                ax.set_axis_off()
+                continue
+            w = c.critical_omega
+            ref = abs(fam.evaluate(np.array([complex(-c.beta, w)]))["c"][0]) or 1.0
+            for m, colour, label in ((1.0, "C0", "box (m = 1)"),
+                                     (min(c.margin[0], 50.0), "C2", "m = lower bound")):
+                if m <= 0:
+                    continue
+                draw_value_set(ax, value_set(fam, w, m, c.beta) / ref, colour, label)
+            ax.plot([0], [0], "r+", ms=12, mew=2, label="origin")
+            ax.set_title(f"value set at {w:.4g} rad/s (scaled by |chi_nom|)", fontsize="small")
+            ax.set_aspect("equal", adjustable="datalim")
+            ax.grid(True, alpha=0.3)
+            ax.legend(loc="best", fontsize="x-small")
+        fig.suptitle("Certified stability over the box: the design holds while the origin stays "
+                     "outside every value set (m* > 1)", fontsize="medium")
+        return fig
+
+
+def certify(designs: dict[str, Scenario] | None = None, *, beta: float = 0.0,
+            scaling: str = "nominal", slack: float = M_SLACK,
+            band: tuple[float, float] | None = None) -> CertifyReport:
+    """Certificates of designs (default: the paper's five).
+
+    Parameters
+    ----------
+    designs : dict of str to Scenario, optional
+        Each needs a box.
+    beta : float, optional
+        Certify ``Re lambda < -beta`` (1/s) instead of plain stability, as in
+        :func:`~quietloop.analysis._certificate.robust_stability_margin`.
+    scaling : {"nominal", "center"}, optional
+        Scale each box about its nominal point or about its centre.
+    slack : float, optional
+        Relative gap between the certified lower bound and the float estimate of m*.
+    band : (float, float), optional
+        A noise band (rad/s): each design also gets, per output ``z_i``, ``e_i``, ``u``, the
+        worst ``|w -> output|`` over the box and the band with a proved upper bound
+        (:func:`~quietloop.analysis._worst_gain.worst_case_gain` with ``rigorous=True``).
+
+    Returns
+    -------
+    CertifyReport
+
+    Raises
+    ------
+    ParameterError
+        For a design without a box, or a bad ``beta``, ``scaling`` or ``slack``.
+    DelayStructureError
+        For a controller outside the certificate's conditions.
+    """
+    designs = designs or paper_designs()
+    band = None if band is None else check_band(band)
+    certs, labels, gains = {}, {}, {}
+    for key, scn in designs.items():
+        _require_box(key, scn)
+        certs[key] = robust_stability_margin(scn.box, scn.law, beta=beta, scaling=scaling,
+                                             slack=slack)
+        labels[key] = scn.description
+        if band is not None:
+            gains[key] = _proved_gains(scn, band)
+    return CertifyReport(certs, labels, gains, band)
+
+
+def _proved_gains(scn: Scenario, band: tuple[float, float]) -> dict[str, Any]:
+    """Per output, the worst ``|w -> output|`` over the box and the band, with a proved upper bound."""
+    g = scn.plant.gamma
+    out: dict[str, Any] = {}
+    for o in summary_outputs(g):
+        try:
+            wc = worst_case_gain(scn.box, scn.law, o, "w", band, rigorous=True)
+        except ParameterError as exc:  # a box the gain is not affine on: no exact worst case
+            out[o] = {"error": str(exc)}
+            continue
+        out[o] = {"lower": wc.gain, "upper": wc.upper, "omega": wc.omega, "params": wc.params,
+                  "certified": wc.certified}
+    return out
+
+
+# ------------------------------------------------------------------- analyze
+@dataclass(frozen=True)
+class DesignAnalysis:
+    """Everything :func:`analyze` finds about one design."""
+
+    id: str
+    label: str
+    nominal_rightmost: list[list[float]]
+    nominal_abscissa: float
+    certificate: CertificateResult | None
+    search: RobustSearchResult | None
+    kharitonov: IdealLoopResult
+    h_margin: MarginResult | None
+    mu_margin: MarginResult | None
+    band: tuple[float, float]
+    band_worst: list[float]
+    band_worst_omega: list[float]
+    band_worst_box: list[float] | None
+    note: str = ""
+
+    @property
+    def verdict(self) -> str:
+        """The certificate's verdict, or the search's (labelled as such)."""
+        if self.certificate is not None and self.certificate.verdict != "inconclusive":
+            return self.certificate.verdict
+        if self.search is not None:
+            return f"{self.search.verdict} (search, not a proof)"
+        return "inconclusive"
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able form (the schema of ``quietloop analyze --json``)."""
+        return {
+            "label": self.label,
+            "verdict": self.verdict,
+            "certificate": self.certificate.to_dict() if self.certificate else None,
+            "search": self.search.to_dict() if self.search else None,
+            "nominal_rightmost": self.nominal_rightmost,
+            "nominal_abscissa": self.nominal_abscissa,
+            "kharitonov_hurwitz": self.kharitonov.hurwitz,
+            "ideal_loop": self.kharitonov.to_dict(),
+            "h_margin": self.h_margin.lower if self.h_margin else None,
+            "mu_margin": self.mu_margin.lower if self.mu_margin else None,
+            "h_margin_detail": self.h_margin.to_dict() if self.h_margin else None,
+            "mu_margin_detail": self.mu_margin.to_dict() if self.mu_margin else None,
+            "band": list(self.band),
+            "band_worst": self.band_worst,
+            "band_worst_omega": self.band_worst_omega,
+            "band_worst_box": self.band_worst_box,
+            "note": self.note,
+        }
+
+
+@dataclass(frozen=True)
+class AnalysisReport(_JsonReport):
+    """Analyses of several designs, with their frequency responses for the figure."""
+
+    designs: dict[str, DesignAnalysis]
+    responses: dict[str, tuple[np.ndarray, np.ndarray]]  # id -> (omega, |w -> e_i|, (N, g))
+    seconds: float = 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"designs": {id: {...}}}``."""
+        return {"designs": {k: d.to_dict() for k, d in self.designs.items()},
+                "seconds": self.seconds}
+
+    def format(self) -> str:
+        """Text report."""
+        lines = []
+        for d in self.designs.values():
+            lines.append(f"[{d.id}] {d.label}")
+            kh = d.kharitonov
+            lines.append(f"  ideal loop F = Q + alpha k R D over the box ({kh.method}): "
+                         + ("robustly Hurwitz" if kh.hurwitz else
+                            f"NOT robustly Hurwitz, witness {kh.witness}"))
+            if d.certificate is not None:
+                lines.append(f"  real loop over the box, certificate: {d.certificate.message}")
+            if d.search is not None:
+                lines.append(f"  real loop over the box, search (not a proof): {d.search.message}")
+            if d.note:
+                lines.append(f"  note: {d.note}")
+            roots = ", ".join(f"{r[0]:.4g}{r[1]:+.4g}j" for r in d.nominal_rightmost[:4])
+            lines.append(f"  nominal rightmost roots: {roots}  (abscissa {d.nominal_abscissa:.4g})")
+            for m in (d.h_margin, d.mu_margin):
+                if m is None:
+                    continue
+                val = ("none certified" if m.lower is None else
+                       f"{m.lower:.4g} (certified m* > 1)")
+                lines.append(f"  largest {m.parameter}: {val}; {m.upper_text} "
+                             f"(design {m.design_value:g})")
+            lines.append(f"  worst |w -> e^(i)| over {d.band[0]:g}-{d.band[1]:g} rad/s, nominal: "
+                         + "  ".join(f"{g:.4g} @ {w:.1f}" for g, w in
+                                     zip(d.band_worst, d.band_worst_omega, strict=True)))
+            if d.band_worst_box is not None:
+                lines.append("  ... and over the whole box: "
+                             + "  ".join(f"{g:.4g}" for g in d.band_worst_box))
+            lines.append("")
+        return "\n".join(lines)
+
+    def frequency_figure(self) -> Any:
+        """``|w -> e^(i)(j omega)|``, one panel per i, all designs, paper noise frequencies marked."""
+        import matplotlib.figure
+
+        g = next(iter(self.responses.values()))[1].shape[1]
+        fig = matplotlib.figure.Figure(figsize=(13, 8), constrained_layout=True)
+        axes = fig.subplots(2, (g + 1) // 2, squeeze=False)
+        for i, ax in enumerate(axes.flat[:g]):
+            for k, (w, mag) in self.responses.items():
+                d = self.designs[k]
+                style = "--" if d.nominal_abscissa >= 0 else "-"
+                note = " (unstable at nominal)" if d.nominal_abscissa >= 0 else ""
+                ax.loglog(w, mag[:, i], style, lw=0.9, label=f"{k}{note}")
+            for wn in PAPER_NOISE:
+                ax.axvline(wn, color="0.4", ls=":", lw=1)
+            band = next(iter(self.designs.values())).band
+            ax.axvspan(*band, color="C8", alpha=0.12, lw=0)
+            ax.set_title(f"|w -> e{i}(j omega)|  (dotted: the paper's noise 500, 1000, 10^4 rad/s; "
+                         f"shaded: band {band[0]:g}-{band[1]:g})", fontsize="small")
+            ax.set_xlabel("omega [rad/s]")
+            ax.set_ylabel(f"|e{i}| per unit noise")
+            ax.grid(True, which="both", alpha=0.3)
+            ax.legend(fontsize="x-small", loc="lower left")
+        for ax in axes.flat[g:]:
+            ax.set_visible(False)
+        fig.suptitle("Noise to estimation error, exact delays, nominal plant of Table 1")
+        return fig
+
+    def margins_figure(self) -> Any | None:
+        """m* against h and against mu for each design that has them (None if none)."""
+        import matplotlib.figure
+
+        margins = [(d.id, m) for d in self.designs.values() for m in (d.h_margin, d.mu_margin)
+                   if m]
+        if not margins:
+            return None
+        fig = matplotlib.figure.Figure(figsize=(4.5 * len(margins), 3.8),
+                                       constrained_layout=True)
+        axes = fig.subplots(1, len(margins), squeeze=False)
+        for ax, (key, m) in zip(axes[0], margins, strict=True):
+            m.plot(ax)
+            ax.set_title(f"{key}: margin over the box against {m.parameter}", fontsize="small")
+        fig.suptitle("How small is small? Certified stability margin m* against h and mu")
+        return fig
+
+
+def _with_sweep(m: MarginResult, scn: Scenario, progress: bool) -> MarginResult:
+    """Add m* and beta* from a quarter to twice the design value (for the figure)."""
+    values = np.geomspace(m.design_value / 4, 2 * m.design_value, 7)
+    return replace(m, sweep=margin_sweep(scn.box, scn.law, m.parameter, values,
+                                         progress=progress))
+
+
+def _nominal_abscissa(spec: Any, loop: Any) -> float:
+    if len(spec):
+        return float(spec.abscissa)
+    return float(np.max(np.linalg.eigvals(loop.A).real)) if loop.n_states else -np.inf
+
+
+def analyze(
+    designs: dict[str, Scenario] | None = None,
+    *,
+    band: tuple[float, float] = (400.0, 600.0),
+    margins: bool = True,
+    samples: int = 32,
+    seed: int = 0,
+    plot_points: int = 6000,
+    progress: bool = False,
+) -> AnalysisReport:
+    """Analyse designs (default: the paper's five).
+
+    Parameters
+    ----------
+    designs : dict of str to Scenario, optional
+        Each scenario's ``box`` is the uncertainty set; its plant the nominal point.
+    band : (float, float)
+        Noise band in rad/s for the worst case ``|w -> e^(i)|``.
+    margins : bool
+        Compute the certified h and mu margins.
+    samples, seed : int
+        Budget of the fallback search, used only where the certificate cannot decide.
+    plot_points : int
+        Frequencies of the figure (log-spaced over 1e2..2e4 rad/s).
+    progress : bool
+        Progress lines on stderr.
+
+    Returns
+    -------
+    AnalysisReport
+    """
+    import sys
+
+    start = time.perf_counter()
+    band = check_band(band)  # before any costly step
+    designs = designs or paper_designs()
+    out, responses = {}, {}
+    omega = np.geomspace(*PLOT_BAND, plot_points)
+    for key, scn in designs.items():
+        _require_box(key, scn)
+        if progress:
+            print(f"... analysing {key}", file=sys.stderr, flush=True)
+        loop = scn.loop()
+        g = scn.plant.gamma
+        errs = [f"e{i}" for i in range(g)]
+        spec = rightmost_roots(loop, k=6, strict=False)
+        cert, why = _certificate(scn)
+        search = None
+        note = ""
+        if cert is None or cert.verdict == "inconclusive":
+            note = why or f"certificate inconclusive ({cert.reason}); search added"
+            search = robust_stability(scn.box, scn.law, samples=samples, seed=seed,
+                                      progress=progress)
+        kh = ideal_loop_robustness(scn.box, scn.law)
+        h_m = mu_m = None
+        if margins and cert is not None:
+            names = tunable_parameters(scn.law)
+            if "h" in names:
+                h_m = _with_sweep(certified_margin(scn.box, scn.law, "h"), scn, progress)
+            if "mu" in names:
+                mu_m = _with_sweep(certified_margin(scn.box, scn.law, "mu"), scn, progress)
+        bw = worst_case_band(loop, band, "w", errs)
+        box_worst = None  # a gain over the box means something only if every member is stable
+        if cert is not None and cert.robust:
+            try:
+                box_worst = [float(worst_case_gain(scn.box, scn.law, e, "w", band).gain)
+                             for e in errs]
+            except ParameterError:  # the box enters H non-affinely: no exact worst case
+                box_worst = None
+        fr = frequency_response(loop, omega, "w", errs)
+        responses[key] = (omega, np.abs(fr.response[:, :, 0]))
+        out[key] = DesignAnalysis(
+            id=key, label=scn.description, nominal_rightmost=spec.to_list(),
+            nominal_abscissa=_nominal_abscissa(spec, loop), certificate=cert, search=search,
+            kharitonov=kh, h_margin=h_m, mu_margin=mu_m, band=tuple(band),
+            band_worst=[float(bw.gain_worst[e]) for e in errs],
+            band_worst_omega=[float(bw.omega_worst[e]) for e in errs],
+            band_worst_box=box_worst, note=note,
+        )
+    return AnalysisReport(out, responses, time.perf_counter() - start)

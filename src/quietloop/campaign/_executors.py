@@ -1,0 +1,391 @@
+"""Where the chunks run: in this process, on the local cores, or on a Dask cluster.
+
+Every executor takes chunk tasks ``(chunk, points)`` and yields
+``(chunk, {"rows": [...], "worker": ...})`` as chunks complete, in any order.
+All run the same pure :func:`~quietloop.campaign._point.run_chunk`, so the
+same campaign gives identical rows on each.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import socket
+import threading
+import time
+from collections import deque
+from collections.abc import Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any
+from urllib.parse import urlsplit
+
+from .._errors import ParameterError, QuietloopError, invalid
+from .._validation import positive_int
+from .._version import __version__
+from ._point import PointFunction, run_chunk
+from ._spec import Chunk, Point, PointOptions
+
+__all__ = ["DaskExecutor", "Executor", "LocalExecutor", "SerialExecutor"]
+
+Task = tuple[Chunk, list[Point]]
+Outcome = tuple[Chunk, dict[str, Any]]
+
+
+def _failed(chunk: Chunk, where: str, exc: BaseException) -> QuietloopError:
+    return QuietloopError(f"chunk {chunk.id} (points {chunk.start}..{chunk.stop - 1}) failed "
+                          f"{where}: {type(exc).__name__}: {exc}. Fix: correct the cause; the "
+                          "chunks already stored are kept, rerun the same command to resume.")
+
+
+class Executor:
+    """Base class: ``start()``, ``run(...)``, ``close()``; usable as a context manager."""
+
+    #: short description recorded in the store's ``runs`` table
+    description = "executor"
+
+    def start(self) -> None:
+        """Acquire resources (idempotent)."""
+
+    def run(self, function: PointFunction, scenario: str, tasks: Iterable[Task],
+            options: PointOptions) -> Iterator[Outcome]:  # pragma: no cover - interface
+        """Run every task; yield each as it completes.
+
+        Parameters
+        ----------
+        function : callable
+            The point function, ``(scenario dict, point, options) -> row``.
+        scenario : str
+            The campaign's scenario as JSON (sent to every worker once).
+        tasks : iterable of Task
+            The chunks to run.
+        options : PointOptions
+            Late window, save stride, trajectories.
+        """
+        raise NotImplementedError
+
+    def close(self) -> None:
+        """Release resources (idempotent)."""
+
+    def __enter__(self) -> Executor:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class SerialExecutor(Executor):
+    """Run the chunks one after the other in this process (debugging, tiny campaigns)."""
+
+    description = "serial (this process)"
+
+    def run(self, function: PointFunction, scenario: str, tasks: Iterable[Task],
+            options: PointOptions) -> Iterator[Outcome]:
+        """Run every task; yield each as it completes (see :meth:`Executor.run`).
+
+        Parameters
+        ----------
+        function : callable
+            The point function, ``(scenario dict, point, options) -> row``.
+        scenario : str
+            The campaign's scenario as JSON (sent to every worker once).
+        tasks : iterable of Task
+            The chunks to run.
+        options : PointOptions
+            Late window, save stride, trajectories.
+        """
+        for chunk, points in tasks:
+            try:
+                out = run_chunk(function, scenario, points, options)
+            except QuietloopError:
+                raise
+            except Exception as exc:
+                raise _failed(chunk, "in this process", exc) from exc
+            yield chunk, out
+
+
+def _init_worker(parent: int) -> None:
+    """In a worker process: one BLAS thread (the processes share the cores), and exit when
+    the parent is gone (e.g. killed with SIGKILL) instead of lingering as an orphan."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - optional
+        pass
+    else:
+        threadpool_limits(1)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(3)
+
+    threading.Thread(target=watch, name="quietloop-parent-watch", daemon=True).start()
+
+
+class LocalExecutor(Executor):
+    """Worker processes on this machine (``concurrent.futures``, ``spawn`` start method).
+
+    Parameters
+    ----------
+    workers : int, optional
+        Number of processes (default: ``os.cpu_count()``).
+    context : str, optional
+        Multiprocessing start method; ``"spawn"`` (default) and
+        ``"forkserver"`` are safe with numba and threads.
+    retries : int, optional
+        How many times a pool whose process died is restarted (its
+        unfinished chunks resubmitted) before giving up.
+    """
+
+    def __init__(self, workers: int | None = None, context: str = "spawn", retries: int = 2):
+        self.workers = positive_int("workers", (os.cpu_count() or 1) if workers is None else workers,
+                                     "give the number of worker processes, e.g. --workers 2")
+        if context not in multiprocessing.get_all_start_methods():
+            raise ParameterError(invalid("context", context, "is not a start method here",
+                                         f"use one of {multiprocessing.get_all_start_methods()}"))
+        self.context = context
+        self.retries = int(retries)
+        self._pool: ProcessPoolExecutor | None = None
+
+    @property
+    def description(self) -> str:  # type: ignore[override]
+        return f"local ({self.workers} {self.context} processes)"
+
+    def start(self) -> None:
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(self.workers,
+                                             mp_context=multiprocessing.get_context(self.context),
+                                             initializer=_init_worker, initargs=(os.getpid(),))
+
+    def run(self, function: PointFunction, scenario: str, tasks: Iterable[Task],
+            options: PointOptions) -> Iterator[Outcome]:
+        """Run every task; yield each as it completes (see :meth:`Executor.run`).
+
+        Parameters
+        ----------
+        function : callable
+            The point function, ``(scenario dict, point, options) -> row``.
+        scenario : str
+            The campaign's scenario as JSON (sent to every worker once).
+        tasks : iterable of Task
+            The chunks to run.
+        options : PointOptions
+            Late window, save stride, trajectories.
+        """
+        self.start()
+        source = iter(tasks)
+        retry: deque[Task] = deque()
+        pending: dict[Future, Task] = {}
+        window = 2 * self.workers
+        restarts = 0
+
+        def fill() -> None:
+            while len(pending) < window:
+                task = retry.popleft() if retry else next(source, None)
+                if task is None:
+                    return
+                pending[self._submit(run_chunk, function, scenario, task[1], options)] = task
+
+        try:
+            fill()
+            while pending:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                broken: list[Task] = []
+                for fut in done:
+                    task = pending.pop(fut)
+                    try:
+                        out = fut.result()
+                    except BrokenProcessPool:
+                        broken.append(task)
+                        continue
+                    except QuietloopError:
+                        raise
+                    except Exception as exc:
+                        raise _failed(task[0], "in a local worker process", exc) from exc
+                    yield task[0], out
+                if broken:
+                    restarts += 1
+                    if restarts > self.retries:
+                        raise QuietloopError(
+                            f"a local worker process died {restarts} times (last while computing "
+                            f"chunk {broken[0][0].id}). Fix: look for the cause (memory: try fewer "
+                            "--workers or a larger save_every); the chunks already stored are "
+                            "kept, rerun the same command to resume.")
+                    retry.extend(sorted([*broken, *pending.values()], key=lambda t: t[0].id))
+                    pending.clear()
+                    self._shutdown(wait=False)
+                    self.start()
+                fill()
+        finally:
+            for fut in pending:
+                fut.cancel()
+
+    def _submit(self, *args: Any) -> Future:
+        self.start()
+        pool = self._pool
+        if pool is None:  # pragma: no cover - start() always sets it
+            raise QuietloopError("the local process pool could not be started")
+        return pool.submit(*args)
+
+    def _shutdown(self, wait: bool) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=wait, cancel_futures=True)
+            self._pool = None
+
+    def close(self) -> None:
+        self._shutdown(wait=True)
+
+
+def _worker_version() -> str:
+    from quietloop._version import __version__ as version
+
+    return version
+
+
+def _probe(address: str, timeout: float) -> None:
+    """Wait up to ``timeout`` s for a TCP scheduler address to accept a connection."""
+    parts = urlsplit(address if "://" in address else f"tcp://{address}")
+    if parts.scheme not in ("tcp", "tls") or parts.hostname is None or parts.port is None:
+        return  # other protocols: leave it to distributed
+    deadline = time.monotonic() + timeout
+    while True:
+        left = deadline - time.monotonic()
+        try:
+            with socket.create_connection((parts.hostname, parts.port), timeout=max(left, 0.05)):
+                return
+        except OSError as exc:
+            if time.monotonic() + 0.1 >= deadline:
+                raise ParameterError(invalid(
+                    "scheduler", address, f"did not answer within {timeout:g} s ({exc})",
+                    "start a scheduler there (`dask scheduler`, then `dask worker ADDRESS` on each"
+                    " machine), check the address, or leave out --scheduler to use the local "
+                    "cores")) from exc
+            time.sleep(0.1)
+
+
+class DaskExecutor(Executor):
+    """Chunks as tasks of a Dask distributed cluster.
+
+    Parameters
+    ----------
+    address : str
+        Scheduler address, e.g. ``tcp://10.0.0.5:8786``.
+    timeout : float, optional
+        Seconds to wait for the scheduler to answer (default 10).
+    retries : int, optional
+        Reruns of a chunk whose task raised (``Client.submit(retries=...)``).
+        A chunk whose *worker died* is rescheduled by the scheduler itself (up
+        to ``distributed.scheduler.allowed-failures`` times, default 3).
+
+    Notes
+    -----
+    The workers need the same quietloop version installed; :meth:`start`
+    checks it.  Results are sent back to this process, which alone writes
+    the store.
+    """
+
+    def __init__(self, address: str, timeout: float = 10.0, retries: int = 2):
+        if not isinstance(address, str) or not address.strip():
+            raise ParameterError(invalid("scheduler", address, "is not an address",
+                                         "give e.g. tcp://127.0.0.1:8786"))
+        if not (isinstance(timeout, int | float) and timeout > 0):
+            raise ParameterError(invalid("timeout", timeout, "must be > 0 (seconds)",
+                                         "give e.g. 10"))
+        self.address = address.strip()
+        self.timeout = float(timeout)
+        self.retries = int(retries)
+        self._client: Any = None
+
+    @property
+    def description(self) -> str:  # type: ignore[override]
+        return f"dask {self.address}"
+
+    def start(self) -> None:
+        if self._client is not None:
+            return
+        try:
+            from distributed import Client
+        except ImportError as exc:
+            raise QuietloopError("--scheduler needs Dask: pip install 'dask[distributed]>=2024.1'."
+                                 " Fix: install it, or leave out --scheduler.") from exc
+        _probe(self.address, self.timeout)
+        try:
+            client = Client(self.address, timeout=self.timeout, set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ParameterError(invalid(
+                "scheduler", self.address, f"did not answer as a Dask scheduler within "
+                f"{self.timeout:g} s ({exc})", "check the address, or leave out --scheduler "
+                "to use the local cores")) from exc
+        try:
+            versions = client.run(_worker_version)
+        except Exception as exc:
+            client.close()
+            raise QuietloopError(f"the Dask workers at {self.address} cannot run quietloop "
+                                 f"({type(exc).__name__}: {exc}). Fix: install quietloop "
+                                 f"{__version__} on every worker.") from exc
+        wrong = {w: v for w, v in versions.items() if v != __version__}
+        if wrong:
+            client.close()
+            raise QuietloopError(f"Dask workers run other quietloop versions {wrong}, this is "
+                                 f"{__version__}. Fix: install the same version on every worker.")
+        self._client = client
+
+    def run(self, function: PointFunction, scenario: str, tasks: Iterable[Task],
+            options: PointOptions) -> Iterator[Outcome]:
+        """Run every task; yield each as it completes (see :meth:`Executor.run`).
+
+        Parameters
+        ----------
+        function : callable
+            The point function, ``(scenario dict, point, options) -> row``.
+        scenario : str
+            The campaign's scenario as JSON (sent to every worker once).
+        tasks : iterable of Task
+            The chunks to run.
+        options : PointOptions
+            Late window, save stride, trajectories.
+        """
+        from distributed import as_completed
+
+        self.start()
+        client = self._client
+        tag = f"{os.getpid()}-{time.time_ns()}"
+        source = iter(tasks)
+        window = max(32, 4 * sum(client.nthreads().values()))
+        pending: dict[Any, Task] = {}
+        ac = as_completed(loop=client.loop)
+
+        def submit() -> bool:
+            task = next(source, None)
+            if task is None:
+                return False
+            fut = client.submit(run_chunk, function, scenario, task[1], options,
+                                key=f"quietloop-chunk-{task[0].id}-{tag}", retries=self.retries,
+                                pure=False)
+            pending[fut] = task
+            ac.add(fut)
+            return True
+
+        try:
+            while len(pending) < window and submit():
+                pass
+            for fut in ac:
+                task = pending.pop(fut)
+                try:
+                    out = fut.result()
+                except QuietloopError:
+                    raise
+                except Exception as exc:
+                    raise _failed(task[0], f"on the Dask cluster {self.address}", exc) from exc
+                fut.release()
+                yield task[0], out
+                submit()
+        finally:
+            if pending:
+                client.cancel(list(pending))
+
+    def close(self) -> None:
+        if self._client is not None:
+            self._client.close()
+            self._client = None

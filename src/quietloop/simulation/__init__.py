@@ -1,0 +1,18 @@
+"""Time-domain simulation of retarded delay systems, one loop or a stack of loops.
+
+:func:`simulate` integrates a :class:`~quietloop.DelaySystem` exactly between grid points
+(the inputs' tones taken out in closed form where it can, the step chosen for an accuracy
+target :data:`DEFAULT_RTOL` by :func:`default_step`) and returns a
+:class:`SimulationResult` (:class:`Status`, :class:`RunSummary`, :meth:`~SimulationResult.stepinfo`
+giving :class:`StepInfo`).  :func:`simulate_reference` is the slow, readable method of steps
+(scipy's DOP853 between delay breakpoints) that the fast engine is checked against.
+Many plants of one box run as one stack: :func:`quietloop.campaign.simulate_batch`.
+"""
+
+from ._accuracy import DEFAULT_RTOL
+from ._engine import STENCIL_NODES, default_step, simulate
+from ._reference import simulate_reference
+from ._result import RunSummary, SimulationResult, Status, StepInfo
+
+__all__ = ["DEFAULT_RTOL", "STENCIL_NODES", "RunSummary", "SimulationResult", "Status", "StepInfo",
+           "default_step", "simulate", "simulate_reference"]

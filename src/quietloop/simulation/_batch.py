@@ -1,0 +1,376 @@
+"""Many plants of the box, one design: stacked simulation tasks and their summaries.
+
+A task (:class:`StackTask`) is a set of box points simulated together: their closed
+loops, affine in the box coefficients where they are (:class:`LoopFamily`), are built as
+one :class:`~quietloop.simulation._stack.LoopStack`; the grid and the inputs' samples are
+shared.  Each plant runs on the split path where it applies (the forced response of the
+tone inputs taken out exactly, the remainder on a coarse step after the first delay
+intervals; see :mod:`quietloop.simulation._split`), else on the direct path.  Only
+summaries are kept (sup ``|z^(i)|``, sup ``|e^(i)|`` and sup ``|u|`` over the late window,
+the envelope's growth) unless the task asks for the states or outputs too.
+
+:func:`run_task` runs one task; :func:`share_tasks` runs many on every core.  The
+stability verdict of record is not made here (it needs the analysis layer): the
+campaign's ``simulate_batch`` adds it to each task's summaries.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from multiprocessing import get_context
+from typing import Any, TypeVar
+
+import numpy as np
+
+from .._control import closed_loop, summary_outputs
+from .._errors import ParameterError, invalid
+from .._signals import Impulse, Step
+from .._uncertainty import ParameterBox
+from ._engine import input_signals, integrate, plan_inputs, prepare_grid
+from ._kernel import STATUS_DIVERGED, STATUS_NONFINITE
+from ._result import envelope_growth, late_growth, late_growth_many
+from ._split import input_tones
+from ._stack import LoopStack, forced_stack, split_stack, take_rows
+
+__all__ = ["ENVELOPE_GROWTH", "LoopFamily", "StackTask", "refuse_events", "run_task", "share_tasks"]
+
+T = TypeVar("T")
+
+#: the envelope test's largest growth rate (1/s) over the late window for a run called stable
+#: (a search result; the verdict of record is the certified test, see
+#: quietloop.campaign.stability_verdict)
+ENVELOPE_GROWTH = 0.05
+
+_MATRICES = ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21")
+
+
+#: affine directions of recent loop families (see LoopFamily)
+_DIRECTIONS: dict[bytes, Any] = {}
+
+
+class LoopFamily:
+    """Closed loops over the box: affine in the box coefficients where they are, built once.
+
+    The loop's matrices at ``p`` are ``M(p0) + sum_i (p_i - p0_i) dM_i`` when the interconnection
+    is affine in the coefficients (the plant's companion rows are); this is verified at a second
+    point to 1e-12 of the matrices' size, else every plant is built by ``closed_loop``.
+    ``p0`` is the box's centre, whatever the points: a plant's matrices (and so its
+    numbers, to the last bit) do not depend on which other plants share its task.
+    Where the centre is not a valid plant, the first point is the reference.
+    """
+
+    def __init__(self, box: ParameterBox, law: Any, pts: np.ndarray) -> None:
+        self.box, self.law = box, law
+        p0 = np.asarray(pts[0], dtype=float)
+        base = None
+        if box.dimension:
+            lo, hi = (np.array(v, dtype=float) for v in zip(*box.intervals.values(), strict=True))
+            try:
+                base = closed_loop(box.plant_at((lo + hi) / 2), law)
+                p0 = (lo + hi) / 2
+            except ParameterError:
+                base = None
+        if base is None:
+            base = closed_loop(box.plant_at(p0), law)
+        self.base, self.p0 = base, p0
+        M0 = [np.asarray(getattr(base, k), dtype=float) for k in _MATRICES]
+        self.M0 = M0
+        # the directions are the same for every task of a batch or campaign: kept, keyed by the
+        # numbers they follow from (the reference loop, the box and the law)
+        key = hashlib.blake2b(b"".join([*(m.tobytes() for m in M0), p0.tobytes(),
+                                        repr((box.names, box.intervals, law)).encode()])).digest()
+        if key in _DIRECTIONS:
+            self.dirs = _DIRECTIONS[key]
+            return
+        try:
+            self.dirs = self._directions(box, law, p0, base, M0)
+        except ParameterError:  # a probe outside the valid plants: build every plant instead
+            self.dirs = None
+        if len(_DIRECTIONS) >= 16:
+            _DIRECTIONS.pop(next(iter(_DIRECTIONS)))
+        _DIRECTIONS[key] = self.dirs
+
+    @staticmethod
+    def _directions(box: ParameterBox, law: Any, p0: np.ndarray, base: Any,
+                    M0: list[np.ndarray]) -> list[list[np.ndarray]] | None:
+        dirs: list[list[np.ndarray]] = []
+        lo, hi = (np.array(v) for v in zip(*box.intervals.values(), strict=True)) if box.dimension \
+            else (np.zeros(0), np.zeros(0))
+        for i in range(box.dimension):
+            step = np.zeros(box.dimension)
+            step[i] = 1.0 if hi[i] == lo[i] else (hi[i] - lo[i]) / 2
+            other = closed_loop(box.plant_at(p0 + step), law)
+            if other.states != base.states or other.outputs != base.outputs:
+                return None
+            dirs.append([(np.asarray(getattr(other, k)) - m) / step[i]
+                         for k, m in zip(_MATRICES, M0, strict=True)])
+        if box.dimension:
+            probe = (lo + hi) / 2 + (hi - lo) * 0.3137
+            true = closed_loop(box.plant_at(probe), law)
+            d = probe - p0
+            for j, k in enumerate(_MATRICES):
+                pred = M0[j] + sum(d[i] * dirs[i][j] for i in range(box.dimension))
+                ref = np.asarray(getattr(true, k))
+                if ref.shape != pred.shape or np.max(np.abs(ref - pred), initial=0.0) > 1e-12 * max(
+                        1.0, np.max(np.abs(ref), initial=0.0)):
+                    return None
+        return dirs
+
+    def stack(self, pts: np.ndarray) -> LoopStack:
+        """The loops at every point, matrices stacked (one array operation on the affine path)."""
+        pts = np.atleast_2d(np.asarray(pts, dtype=float))
+        if self.dirs is None:
+            return LoopStack.of([self.at(p) for p in pts])
+        d = pts - self.p0  # (P, dim)
+        mats = {}
+        for j, k in enumerate(_MATRICES):
+            # plant by plant, the same sums in the same order: a plant's numbers do not depend
+            # on the other plants of its task
+            acc = np.repeat(self.M0[j][None], len(pts), axis=0)
+            for i, dm in enumerate(self.dirs):
+                acc += d[:, i, None, None] * dm[j][None]
+            mats[k] = acc
+        return LoopStack(**mats, tau=np.asarray(self.base.tau, dtype=float),
+                         inputs=tuple(self.base.inputs), outputs=tuple(self.base.outputs))
+
+    def at(self, p: np.ndarray) -> Any:
+        """The loop at ``p`` (a light matrix holder on the affine path, else a DelaySystem)."""
+        if self.dirs is None:
+            return closed_loop(self.box.plant_at(p), self.law)
+        return self.stack(np.asarray(p, dtype=float)[None]).member(0)
+
+
+def _in_window(t: np.ndarray, window: tuple[float, float]) -> np.ndarray:
+    return (t >= window[0] - 1e-12) & (t <= window[1] + 1e-12)
+
+
+_STATUS = {0: "ok", STATUS_DIVERGED: "diverged", STATUS_NONFINITE: "nonfinite"}
+
+
+@dataclass(frozen=True)
+class StackTask:
+    """One task of a batch: box points simulated together on one grid.
+
+    Attributes
+    ----------
+    scenario : Scenario or dict
+        Design, signals and initial condition (its plain data when sent to a worker
+        process, see ``scenario_to_dict``).
+    box : ParameterBox
+        The box the points are in.
+    points : ndarray, shape (P, p)
+        The task's points in ``box.names`` order.
+    dt : float
+        Step, aligned with the delays.
+    nodes : int
+        Stencil width of the delayed-signal interpolation
+        (:data:`~quietloop.simulation._engine.STENCIL_NODES`).
+    window : (float, float)
+        The late window of the summaries.
+    t_final : float
+        Horizon (s).
+    threshold : float
+        Divergence threshold on max ``|x_i|``.
+    save_every : int
+        Stride of the saved states the summaries read.
+    keep_states : bool
+        Also return each plant's saved states.
+    growth_tol : float
+        Envelope growth (1/s) above which the envelope test calls a finished run unstable.
+    keep_outputs : bool
+        Also return each plant's saved ``(t, outputs)`` (:func:`summary_outputs` order).
+    path : {"auto", "direct"}
+        ``"direct"`` keeps every plant off the split path.
+    """
+
+    scenario: Any
+    box: ParameterBox
+    points: np.ndarray
+    dt: float
+    nodes: int
+    window: tuple[float, float]
+    t_final: float
+    threshold: float = 1e8
+    save_every: int = 10
+    keep_states: bool = False
+    growth_tol: float = ENVELOPE_GROWTH
+    keep_outputs: bool = False
+    path: str = "auto"
+
+
+def run_task(task: StackTask) -> dict[str, Any]:
+    """Simulate one task's plants on one stack: per-plant summaries, lists in point order.
+
+    Parameters
+    ----------
+    task : StackTask
+        Its ``scenario`` must be a Scenario (not the plain data sent to a worker).
+
+    Returns
+    -------
+    dict of str to list
+        ``status``, ``envelope`` (the envelope test), ``finished``, ``sup_z``, ``sup_e``,
+        ``sup_u``, ``growth``, ``t_end``, ``states``, ``path`` and ``outputs``, one entry
+        per plant.
+    """
+    scenario, box, dt, nodes, window, t_final = (task.scenario, task.box, task.dt, task.nodes,
+                                                 task.window, task.t_final)
+    threshold, save_every, keep, keep_outputs, path = (task.threshold, task.save_every,
+                                                       task.keep_states, task.keep_outputs,
+                                                       task.path)
+    growth_tol = task.growth_tol
+    g = scenario.plant.gamma
+    names = summary_outputs(g)
+    pts = np.atleast_2d(np.asarray(task.points, dtype=float))
+    P = len(pts)
+    family = LoopFamily(box, scenario.law, pts)
+    first = family.base
+    grid = prepare_grid(first, t_final, dt, nodes, None)
+    rows = [first.outputs.index(n) for n in names]
+    plant_idx = [first.states.index(f"plant.{st}") for st in box.plant.realization("plant").states]
+    signals = input_signals(first, {"w": scenario.w, "f": scenario.f})
+    # closed_loop_state: the plant at z0, the rest at zero.  With u and its derivatives zero at
+    # t = 0 the plant's state is z0 padded, whatever its coefficients: one for every plant,
+    # unless z0 is written in the box's parameters (e.g. "-ks" after an impulse on a mass)
+    x0s = np.zeros((P, first.n_states))
+    if all(isinstance(v, float) for v in scenario.z0):
+        x0s[:, plant_idx] = box.plant_at(pts[0]).initial_state(list(scenario.z0))
+    else:
+        for j, p in enumerate(pts):
+            x0s[j, plant_idx] = box.plant_at(p).initial_state(list(scenario.z0_values(p)))
+    stack = family.stack(pts)
+    on_split = np.zeros(P, bool)
+    if path != "direct" and first.n_delays:
+        omegas, U, _ = input_tones(first, signals)
+        if omegas is not None:
+            forced = forced_stack(stack, omegas, U)
+            on_split = forced.split_ok
+    # per plant: (t, X, V, U) up to where the run stopped, and the kernel status / last index
+    runs: list[Any] = [None] * P
+    C1, D11, D12 = stack.C1[:, rows], stack.D11[:, rows], stack.D12[:, rows]
+    sup_all = np.full((P, len(rows)), np.nan)
+    growth_all = np.full(P, np.nan)
+    summarised = np.zeros(P, bool)  # sups and growth already formed in the stacked operations
+    if on_split.any():
+        sel = np.flatnonzero(on_split)
+        # without kept states or outputs only the late window is formed
+        t_from = 0.0 if keep or keep_outputs else window[0]
+        so = split_stack(stack.take(sel), grid, forced.take(sel), np.zeros(first.n_delays), x0s[sel],
+                         threshold, save_every, t_from=t_from)
+        t_saved = grid.t[so.idx]
+        late = np.flatnonzero(_in_window(t_saved, window))
+        done = np.flatnonzero(so.status == 0)
+        if done.size:  # the finished runs' sups and growth in a few stacked operations
+            d = sel[done]
+            Xl, Vl = (take_rows(take_rows(a, done), late, axis=1) for a in (so.X, so.V))
+            Y = (Xl @ np.swapaxes(C1[d], 1, 2) + take_rows(so.U, late) @ np.swapaxes(D11[d], 1, 2)
+                 + Vl @ np.swapaxes(D12[d], 1, 2))
+            sup_all[d] = np.max(np.abs(Y), axis=1)
+            growth_all[d] = late_growth_many(t_saved[late], Xl)
+            summarised[d] = True
+        for j, p in enumerate(sel):
+            k = so.n_saved[j]
+            runs[p] = (int(so.status[j]), int(so.k_end[j]), so.idx[:k], so.X[j, :k], so.V[j, :k],
+                       so.U[:k])
+    plan = None
+    for p in np.flatnonzero(~on_split):
+        loop = stack.member(p)  # built with the stack already
+        if plan is None:  # the inputs' samples, shared by the plants on the direct path
+            plan = plan_inputs(loop, signals, grid.t, None, cache=True)
+        run = integrate(loop, grid, plan, x0s[p], threshold, save_every)
+        runs[p] = (run.status, run.k_end, run.idx, run.X, run.V, plan.U[run.idx])
+    keys = ("status", "envelope", "finished", "sup_z", "sup_e", "sup_u", "growth", "t_end",
+            "states", "path", "outputs")
+    out: dict[str, list] = {k: [] for k in keys}
+    for p in range(P):
+        status, k_end, idx, X, V, U = runs[p]
+        t = grid.t[idx]
+        ok = status == 0
+        late = _in_window(t, window)
+        if ok:
+            growth = growth_all[p] if summarised[p] else late_growth(t[late], X[late])
+        else:
+            growth = envelope_growth(t, X, t[-1] / 2)
+        out["envelope"].append(ok and growth <= growth_tol)
+        out["finished"].append(ok)
+        Y = None
+        if keep_outputs or (ok and not summarised[p]):
+            Y = X @ C1[p].T + U @ D11[p].T + V @ D12[p].T
+        if ok:
+            sup = sup_all[p] if summarised[p] else np.max(np.abs(Y[late]), axis=0)
+            out["sup_z"].append(sup[:g])
+            out["sup_e"].append(sup[g: 2 * g])
+            out["sup_u"].append(sup[2 * g])
+        else:
+            out["sup_z"].append(np.full(g, np.nan))
+            out["sup_e"].append(np.full(g, np.nan))
+            out["sup_u"].append(np.nan)
+        out["growth"].append(growth)
+        out["status"].append(_STATUS.get(status, "ok"))
+        out["t_end"].append(float(grid.t[k_end]))
+        out["states"].append(X if keep else None)
+        out["path"].append("split" if on_split[p] else "direct")
+        out["outputs"].append((t, Y) if keep_outputs else None)
+    return out
+
+
+def share_tasks(function: Callable[[Any], T], tasks: Sequence[Any], workers: int) -> list[T]:
+    """``[function(t) for t in tasks]`` on ``workers`` cores: ``workers - 1`` processes and this one.
+
+    ``function`` must be importable at module level (the processes are spawned) and the
+    tasks picklable.  The processes, and this one meanwhile, use single-threaded BLAS.
+
+    Every task is queued on the pool; this process takes tasks from the other end of the
+    queue, each one it can still withdraw (``Future.cancel``), while the pool starts up and
+    works from the front.  So no core waits for a worker process to import the library, and
+    the two ends meet wherever the work splits.  The results are in task order.
+    """
+    parts: list[Any] = [None] * len(tasks)
+    saved = {k: os.environ.get(k) for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
+    os.environ.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    try:
+        with ProcessPoolExecutor(workers - 1, mp_context=get_context("spawn")) as pool:
+            futures = [pool.submit(function, t) for t in tasks]
+            for i in range(len(tasks) - 1, -1, -1):
+                if not futures[i].cancel():
+                    break  # the pool has it (or has done it): the ends met
+                parts[i] = function(tasks[i])
+            for i, fut in enumerate(futures):
+                if parts[i] is None:
+                    parts[i] = fut.result()
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    return parts
+
+
+def refuse_events(scenario: Any) -> None:
+    """The batch runs sums of tones and constants: an impulse or a later step is refused by name.
+
+    Parameters
+    ----------
+    scenario : Scenario
+
+    Raises
+    ------
+    ParameterError
+        If ``scenario.w`` or ``scenario.f`` holds an impulse or a step after t = 0.
+    """
+    for key in ("w", "f"):
+        sig = getattr(scenario, key)
+        parts = getattr(sig, "parts", (sig,))
+        if any(isinstance(p, Impulse) or (isinstance(p, Step) and p.time > 0) for p in parts):
+            raise ParameterError(invalid(
+                f"scenario.{key}", type(sig).__name__, "holds an impulse or a step after t = 0, "
+                "which the batch (one stacked run per task) does not superpose",
+                "simulate such plants one by one with Scenario.simulate (exact superposition), or "
+                "write an impulse at t = 0 as the jump of the initial state z0"))
+
+

@@ -1,0 +1,67 @@
+"""The step's propagator and the delayed-signal stencil weights, for one loop or a stack.
+
+Over one step the loop ``x' = A x + B2 v`` with the delayed signals ``v`` interpolated
+through ``nodes`` grid points integrates exactly: the propagator ``Phi = exp(A dt)`` and,
+per stencil variant, the weights of each node.  Both come from one augmented matrix
+exponential (:func:`~quietloop._exponentials.augmented_exponential`); the single-run engine
+and the stacked engine read them from here.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+from .._exponentials import augmented_exponential, step_integrals, vandermonde_inverse
+from ._kernel import stencil_offsets, stencil_widths
+
+__all__ = ["delay_weights", "weights_from"]
+
+
+def delay_weights(
+    A: np.ndarray, B2: np.ndarray, dt: float, nodes: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Propagator and delayed-signal stencil weights of ``x' = A x + B2 v`` on step ``dt``.
+
+    ``A`` (..., n, n) and ``B2`` (..., n, q) may be stacks of loops; the weights are then
+    (..., variants, q, nodes, n), one exponential per loop in one call.
+
+    Returns
+    -------
+    Phi, Gam, widths, bases
+        What :func:`~quietloop.simulation._kernel.run_kernel` reads.
+    """
+    return weights_from(augmented_exponential(A, B2, dt, nodes - 1), B2.shape[-2], B2.shape[-1],
+                        nodes)
+
+
+def weights_from(E: np.ndarray, n: int, q: int, nodes: int
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`delay_weights` from the augmented exponential ``E`` of the step
+    (:func:`~quietloop._exponentials.augmented_exponential`, degree ``nodes - 1``)."""
+    widths, bases, V = _stencil_inverses(nodes)
+    Phi, Psi = step_integrals(E, n, q, nodes - 1)
+    # every stencil's Lagrange weights in one product: Gam[., var, c, j, :] =
+    # sum_p V[var, p, j] Psi_p[:, c] (V holds each stencil's inverse Vandermonde, zero-padded)
+    Gam = np.einsum("vpj,...pnq->...vqjn", V, np.stack(Psi, axis=-3))
+    return Phi, Gam, widths, bases
+
+
+@lru_cache(maxsize=8)
+def _stencil_inverses(nodes: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Widths, first variant of each width, and the zero-padded inverse Vandermonde matrices
+    ``V[var, p, j]`` of every stencil variant (:func:`~quietloop._exponentials.vandermonde_inverse`)."""
+    widths = stencil_widths(nodes)
+    sets, bases = [], []
+    for w in widths:
+        bases.append(len(sets))
+        sets += [tuple(float(v) for v in range(off, off + w)) for off in stencil_offsets(w)]
+    V = np.zeros((len(sets), nodes, nodes))
+    for var, ns in enumerate(sets):
+        V[var, : len(ns), : len(ns)] = vandermonde_inverse(ns)
+    out = (np.array(widths, dtype=np.int64), np.array(bases, dtype=np.int64), V)
+    for a in out:
+        a.flags.writeable = False
+    return out
+

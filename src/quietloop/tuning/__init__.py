@@ -1,0 +1,17 @@
+"""Robust design: tune a control law for a box Xi and a noise band, then certify it.
+
+``load_design(path)`` reads a scenario file with a ``[design]`` table (see
+:mod:`quietloop.tuning._spec`); ``tune(scenario, spec)`` searches and certifies.
+"""
+
+from ._file import load_design
+from ._objective import Constraint, Evaluation, Evaluator
+from ._pareto import ParetoResult, pareto_front
+from ._result import TuneResult
+from ._space import SearchSpace
+from ._spec import DesignSpec, design_spec_from_dict
+from ._table import design_report
+from ._tune import tune
+
+__all__ = ["Constraint", "DesignSpec", "Evaluation", "Evaluator", "ParetoResult", "SearchSpace", "TuneResult",
+           "design_report", "design_spec_from_dict", "load_design", "pareto_front", "tune"]

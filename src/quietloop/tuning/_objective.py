@@ -1,0 +1,379 @@
+"""What a design is worth: the objective, the constraints and the merit the optimizers see.
+
+Gains come from the exact frequency response of the closed loop (delays as
+``e^{-j omega tau}``): the band peak from
+:func:`quietloop.analysis._frequency.worst_case_band`, the RMS gain from the trapezoidal
+rule on a grid fine enough for the delay phase.  The robust constraints come from the
+injected certifier (by default :mod:`quietloop.analysis._certificate`): a float sweep
+(``rigorous=False``) inside the optimizer, the rigorous one for a design that is reported.
+
+The merit is ``log(objective) + RHO * sum(violations)``, each violation a log ratio
+(``max(0, log(value / limit))``) or, for the decay rate, ``max(0, MARGIN_SAFETY - m*)``
+with ``m*`` the certified margin of the box at the shift ``beta_min``; when ``m* = 0``
+(the nominal loop itself is too slow) the nominal spectral abscissa plus ``beta_min`` is
+added, so that the merit still points back to the feasible region.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+from dataclasses import dataclass, field
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+
+from .._control import OutputFeedback, closed_loop
+from .._errors import ParameterError, QuietloopError, invalid
+from .._scenario import Scenario
+from .._uncertainty import ParameterBox
+from ..analysis._frequency import worst_case_band
+from ._spec import DesignSpec
+
+__all__ = ["Constraint", "Evaluation", "Evaluator", "resolve_certifier"]
+
+#: weight of a unit violation against one e-fold of the objective
+RHO = 30.0
+#: the float sweep must show m* >= this inside the optimizer, so that the rigorous check
+#: (whose lower bound sits a little below the float value) still passes at the end
+MARGIN_SAFETY = 1.01
+_DEFAULT_CERTIFIER = "quietloop.analysis._certificate"
+
+
+def resolve_certifier(certifier: Any) -> Any:
+    """The certifier object: a module name (imported), a module or any object with the API."""
+    if certifier is None:
+        certifier = _DEFAULT_CERTIFIER
+    if isinstance(certifier, str):
+        return importlib.import_module(certifier)
+    return certifier
+
+
+def certifier_name(certifier: Any) -> Any:
+    """A picklable handle: the module's name for a module, else the object itself."""
+    if certifier is None:
+        return _DEFAULT_CERTIFIER
+    if isinstance(certifier, ModuleType):
+        return certifier.__name__
+    return certifier
+
+
+@dataclass(frozen=True)
+class Constraint:
+    """One constraint at one design.
+
+    Attributes
+    ----------
+    name : str
+        What is bounded, e.g. ``"decay_rate"``, ``"|f->z0|"``, ``"band |w->u|"``.
+    value : float
+        Its value at the design (for ``decay_rate``: the margin ``m*`` at ``beta_min``).
+    limit : float
+        The bound (``decay_rate``: 1, the margin needed).
+    sense : str
+        ``"<="`` or ``">="``.
+    violation : float
+        0 when met, else the normalised excess.
+    certified : bool or None
+        For ``decay_rate``: whether the certifier's verdict was "robustly stable"; None otherwise.
+    basis : str
+        What the value rests on: ``"proved"`` (a checked certificate), ``"estimate"`` (a float
+        evaluation of a closed form), ``"simulation"`` (one run) or ``"search"`` (the worst of
+        the box points tried: not a bound).
+    where : dict or None
+        The box point a search found the value at.
+    """
+
+    name: str
+    value: float
+    limit: float
+    sense: str
+    violation: float
+    certified: bool | None = None
+    basis: str = "estimate"
+    where: dict[str, float] | None = None
+
+    @property
+    def met(self) -> bool:
+        """Whether the constraint holds (for the certified one: the certificate says so)."""
+        if self.certified is not None:
+            return bool(self.certified) and self.violation == 0.0
+        return self.violation == 0.0
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """A design's objective, gains and constraints.
+
+    Attributes
+    ----------
+    objective : float
+        ``max_o weight_o gain_o`` (inf when the design cannot be built).
+    gains : dict of str to float
+        The objective's gain per output.
+    constraints : tuple of Constraint
+    merit : float
+        What the optimizers minimize.
+    error : str or None
+        Why the design could not be evaluated.
+    objective_upper : dict of str to float
+        For a reported design (rigorous evaluation): per objective output, a proved upper bound
+        of its gain (``inf`` where the proof did not succeed); empty otherwise.
+    """
+
+    objective: float
+    gains: dict[str, float]
+    constraints: tuple[Constraint, ...]
+    merit: float
+    error: str | None = None
+    objective_upper: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def feasible(self) -> bool:
+        """Every constraint met."""
+        return self.error is None and all(c.met for c in self.constraints)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able form."""
+        return {"objective": self.objective, "gains": dict(self.gains), "merit": self.merit,
+                "feasible": self.feasible, "error": self.error,
+                "objective_upper": dict(self.objective_upper),
+                "constraints": [{"name": c.name, "value": c.value, "limit": c.limit,
+                                 "sense": c.sense, "met": c.met, "certified": c.certified,
+                                 "basis": c.basis, "where": c.where}
+                                for c in self.constraints]}
+
+
+def _log_excess(value: float, limit: float) -> float:
+    """``max(0, log(value / limit))``; a diverged run (inf) is a large finite violation."""
+    if not math.isfinite(value):
+        return 50.0
+    return max(0.0, math.log(max(value, 1e-300) / limit))
+
+
+def band_rms(loop: Any, band: tuple[float, float], input: str, output: str) -> float:
+    """RMS gain ``sqrt(int_band |H|^2 d omega / (omega2 - omega1))`` (trapezoidal rule).
+
+    The grid has at least 400 points and 40 per ``2 pi / tau_max`` of delay phase, so the
+    comb of the delayed differences is resolved.
+    """
+    lo, hi = band
+    n = 400
+    if loop.n_delays:
+        n = max(n, math.ceil((hi - lo) * 40 * float(np.max(loop.tau)) / (2 * math.pi)) + 1)
+    w = np.linspace(lo, hi, n)
+    sel = loop.select(inputs=[input], outputs=[output])
+    m2 = np.abs(sel.transfer_matrix(w)[:, 0, 0]) ** 2
+    return math.sqrt(float(np.trapezoid(m2, w)) / (hi - lo))
+
+
+@dataclass
+class Evaluator:
+    """Evaluates designs of one problem.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Plant (nominal), box and start design.
+    spec : DesignSpec
+    certifier : module, str or object, optional
+        Provides ``robust_stability_margin``, ``robust_decay_rate`` and ``worst_case_gain``
+        with the API of :mod:`quietloop.analysis._certificate` (the default).
+    limits : dict, optional
+        Resolved band-gain limits (``"start"`` replaced by the start design's value);
+        computed on first use when omitted.
+    """
+
+    scenario: Scenario
+    spec: DesignSpec
+    certifier: Any = None
+    limits: dict[str, float] = field(default_factory=dict)
+    evaluations: int = 0
+
+    def __post_init__(self) -> None:
+        self._cert = resolve_certifier(self.certifier)
+        over_box = self.spec.objective_over == "box" or (
+            self.spec.disturbance is not None and self.spec.disturbance["over"] == "box")
+        if over_box and not hasattr(self._cert, "worst_case_gain"):
+            raise ParameterError(invalid(
+                "over", "box", f"needs the exact worst case over the box, which the certifier "
+                f"{getattr(self._cert, '__name__', type(self._cert).__name__)} does not provide "
+                "(no worst_case_gain)", 'use over = "nominal" for the objective and the disturbance'))
+        if not self.limits:
+            self.limits = self.resolve_limits()
+
+    def resolve_limits(self) -> dict[str, float]:
+        """Band-gain limits with ``"start"`` replaced by the start design's nominal band worst."""
+        start = [o for o, v in self.spec.band_gain.items() if v == "start"]
+        out = {o: float(v) for o, v in self.spec.band_gain.items() if v != "start"}
+        if start:
+            loop = closed_loop(self.scenario.plant, self.scenario.law)
+            wc = worst_case_band(loop, self.spec.band, "w", start)
+            out.update({o: float(wc.gain_worst[o]) for o in start})
+        return out
+
+    # ----------------------------------------------------------------- pieces
+    def _objective(self, law: OutputFeedback, loop: Any) -> dict[str, float]:
+        spec = self.spec
+        outs = list(spec.objective_outputs)
+        if spec.objective_over == "box":
+            return {o: float(self._cert.worst_case_gain(self.scenario.box, law, output=o, input="w",
+                                                         band=spec.band).gain) for o in outs}
+        if spec.objective_type == "band_rms":
+            return {o: band_rms(loop, spec.band, "w", o) for o in outs}
+        wc = worst_case_band(loop, spec.band, "w", outs)
+        return {o: float(wc.gain_worst[o]) for o in outs}
+
+    def _proved_gain(self, law: OutputFeedback, output: str, input: str, band: tuple[float, float],
+                     over: str) -> Any:
+        """The certifier's worst case with a proved upper bound, or None if it has none."""
+        wcg = getattr(self._cert, "worst_case_gain", None)
+        if wcg is None:
+            return None
+        box = self.scenario.box if over == "box" else ParameterBox(self.scenario.plant, {})
+        try:
+            return wcg(box, law, output=output, input=input, band=band, rigorous=True)
+        except TypeError:  # a stand-in certifier without the rigorous option
+            return None
+
+    def _gain_line(self, name: str, value: float, limit: float, proof: Any) -> Constraint:
+        """A gain constraint: from its proved upper bound when there is one (a reported design)."""
+        if proof is None:
+            return Constraint(name, value, limit, "<=", _log_excess(value, limit))
+        upper = float(proof.upper) if proof.certified else math.inf
+        shown = upper if proof.certified else value
+        return Constraint(name, shown, limit, "<=", _log_excess(upper, limit), certified=proof.certified,
+                          basis="proved" if proof.certified else "estimate")
+
+    def _disturbance(self, law: OutputFeedback, loop: Any) -> float:
+        d = self.spec.disturbance
+        lo, hi = d["band"]
+        if d["over"] == "box":
+            return float(self._cert.worst_case_gain(self.scenario.box, law, output="z0", input="f",
+                                                     band=(lo, hi)).gain)
+        if lo == hi:
+            sel = loop.select(inputs=["f"], outputs=["z0"])
+            return float(abs(sel.transfer_matrix([lo])[0, 0, 0]))
+        return float(worst_case_band(loop, (lo, hi), "f", "z0").gain_worst["z0"])
+
+    def decay_constraint(self, law: OutputFeedback, rigorous: bool) -> Constraint:
+        """Certified margin of the box at ``beta_min``: ``m* >= 1`` means every member decays
+        at least at ``beta_min`` (inside the optimizer ``m* >= MARGIN_SAFETY`` is asked).
+
+        Parameters
+        ----------
+        law : OutputFeedback
+            The design.
+        rigorous : bool
+            Ball arithmetic and witness roots (a design that is reported), else the float
+            sweep (inside the optimizer).
+
+        Returns
+        -------
+        Constraint
+        """
+        beta = 0.0 if self.spec.decay_rate is None else self.spec.decay_rate
+        cert = self._cert.robust_stability_margin(self.scenario.box, law, beta=beta,
+                                                  scaling="nominal", rigorous=rigorous,
+                                                  decay_rate=False, witness_roots=rigorous)
+        m = float(cert.margin[0])
+        need = 1.0 if rigorous else MARGIN_SAFETY
+        ok = m >= need and (cert.robust or not rigorous)  # a float sweep is never "robust"
+        viol = 0.0 if ok else max(need - min(m, need), 1e-6)
+        if m <= 0.0 and not rigorous:
+            # the nominal loop itself decays slower than beta: m* = 0 is flat, so grade the
+            # violation by how far its rightmost root is right of -beta (continuous)
+            viol += self._nominal_excess(law, beta)
+        return Constraint(f"margin at beta = {beta:g}", m, 1.0, ">=", viol,
+                          certified=bool(cert.robust) if rigorous else None,
+                          basis="proved" if rigorous else "estimate")
+
+    def time_domain(self, law: OutputFeedback, thorough: bool) -> list[Constraint]:
+        """The peak and settling constraints of the scenario's own run (time domain).
+
+        Parameters
+        ----------
+        law : OutputFeedback
+        thorough : bool
+            Over the box: vertices, seeded samples and a local search (a reported design);
+            else the vertices and the nominal point (inside the optimizer).
+
+        Returns
+        -------
+        list of Constraint
+        """
+        from ._timedomain import peak_search, settling_search
+
+        out = []
+        spec = self.spec
+        if spec.peak is not None:
+            for o, lim in spec.peak["limits"].items():
+                got = peak_search(self.scenario, law, o, spec.peak["over"], spec.peak["samples"],
+                                  thorough, spec.seed)
+                out.append(Constraint(f"peak |{o}| {spec.peak['over']}", got.value, lim, "<=",
+                                      _log_excess(got.value, lim), basis=got.basis, where=got.point))
+        if spec.settling is not None:
+            st = spec.settling
+            got = settling_search(self.scenario, law, st, st["over"], st["samples"], thorough,
+                                  spec.seed)
+            out.append(Constraint(f"settling {st['output']} to +-{st['band']:g} {st['over']}",
+                                  got.value, st["time"], "<=", _log_excess(got.value, st["time"]),
+                                  basis=got.basis, where=got.point))
+        return out
+
+    def _nominal_excess(self, law: OutputFeedback, beta: float) -> float:
+        from ..analysis._robust import loop_abscissa
+
+        box = self.scenario.box
+        a = loop_abscissa(box, law, box.nominal_point)
+        if not math.isfinite(a):  # the roots could not be certified: grade it as far off
+            return 1.0
+        return max(0.0, a + beta)
+
+    # ----------------------------------------------------------------- whole
+    def evaluate(self, law: OutputFeedback, rigorous: bool = False) -> Evaluation:
+        """Objective, constraints and merit of one design.
+
+        Parameters
+        ----------
+        law : OutputFeedback
+        rigorous : bool, optional
+            Certify the decay constraint rigorously (for a reported design).
+
+        Returns
+        -------
+        Evaluation
+        """
+        self.evaluations += 1
+        try:
+            loop = closed_loop(self.scenario.plant, law)
+            cons = [self.decay_constraint(law, rigorous)]
+            gains = self._objective(law, loop)
+            upper: dict[str, float] = {}
+            if rigorous and self.spec.objective_type == "band_peak":
+                for o in gains:
+                    proof = self._proved_gain(law, o, "w", self.spec.band, self.spec.objective_over)
+                    if proof is not None:
+                        upper[o] = float(proof.upper) if proof.certified else math.inf
+            if self.spec.disturbance is not None:
+                d = self.spec.disturbance
+                g = self._disturbance(law, loop)
+                proof = (self._proved_gain(law, "z0", "f", tuple(d["band"]), d["over"])
+                         if rigorous else None)
+                cons.append(self._gain_line(f"|f->z0| {d['over']}", g, d["max"], proof))
+            if self.limits:
+                wc = worst_case_band(loop, self.spec.band, "w", list(self.limits))
+                for o, lim in self.limits.items():
+                    g = float(wc.gain_worst[o])
+                    proof = (self._proved_gain(law, o, "w", self.spec.band, "nominal")
+                             if rigorous else None)
+                    cons.append(self._gain_line(f"band |w->{o}|", g, lim, proof))
+            cons += self.time_domain(law, thorough=rigorous)
+        except (QuietloopError, np.linalg.LinAlgError, ValueError, ZeroDivisionError) as exc:
+            return Evaluation(math.inf, {}, (), math.inf, error=f"{type(exc).__name__}: {exc}")
+        obj = max(self.spec.objective_outputs[o] * g for o, g in gains.items())
+        merit = math.log(max(obj, 1e-300)) + RHO * sum(c.violation for c in cons)
+        if not math.isfinite(merit):
+            merit = math.inf
+        return Evaluation(obj, gains, tuple(cons), merit, objective_upper=upper)

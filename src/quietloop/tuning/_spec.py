@@ -1,0 +1,402 @@
+"""The ``[design]`` table of a scenario file: what to tune, what to minimize, what must hold.
+
+Schema (every key listed is the complete set of allowed keys of its table)::
+
+    [design]
+    band = [400.0, 600.0]          # required: noise band [omega1, omega2] in rad/s
+    seed = 0                       # optional (default 0): seeds the extra starts
+    starts = 4                     # optional (default 4): starts per filter order r
+    screen = 30                    # optional (default 30): random points screened per extra start
+    polish = 1                     # optional (default 1): best runs continued (2x the budget)
+    method = "nelder-mead"         # optional: "nelder-mead" (default) or "bfgs"
+    max_evaluations = 600          # optional (default 600): merit evaluations per start
+
+    [design.free]                  # required, at least one entry: name = [lower, upper]
+    alpha = [1.0, 60.0]
+    D = [0.25, 4.0]                # factors on the root parameters of D (D stays Hurwitz)
+    "estimator.h" = [0.005, 0.1]   # delayed differences only
+    "estimator.ell" = [20, 400]    # observers only
+    "estimator.coefficients" = [0.25, 4.0]  # high-gain observer: factors on the roots
+    "estimator.gains" = [0.25, 4.0]         # low-power observer: factors on every gain
+    "filter.mu" = [0.001, 0.05]
+    "filter.sigma" = [0.2, 5.0]    # each sigma_j
+    "filter.r" = [1, 8]            # integers >= 1, searched as an outer loop
+
+    [design.objective]
+    type = "band_peak"             # or "band_rms" (RMS gain over the band, white noise)
+    outputs = { e3 = 1.0 }         # weights: the objective is max_o weight_o * gain_o
+    over = "nominal"               # or "box" (the exact worst case over Xi)
+
+    [design.constraints]           # all optional
+    decay_rate = 0.05              # certified beta* >= this over Xi (1/s); default 0:
+                                   # robust stability over Xi is always required
+    Ts = 0.001                     # h must be a multiple of this sample time (s)
+    [design.constraints.disturbance]
+    max = 0.086                    # |f -> z0(j omega)| <= max ...
+    omega = 1.0                    # ... at this frequency, or band = [lo, hi]
+    over = "nominal"               # or "box"
+    [design.constraints.band_gain] # band-worst |w -> output| (nominal) <= value
+    u = "start"                    # a number, or "start": no larger than the start design's
+    [design.constraints.peak]      # time domain: max |output| over the scenario's own run
+    u = 40.0                       # (its signals, z0, impulses, t_final); outputs z_i, e_i, u
+    over = "nominal"               # or "box": vertices, seeded samples and a local search
+    samples = 16                   # box samples of the search (over = "box")
+    [design.constraints.settling]  # time domain: |z - final| <= band from `time` to t_final
+    time = 8.0                     # seconds
+    band = 0.05                    # absolute half-width of the band
+    output = "z0"                  # optional (default z0)
+    final = 0.0                    # optional (default 0: regulation to the origin)
+    over = "nominal"               # or "box", as for peak
+    samples = 16
+
+Dotted names may also be written as nested tables (``[design.free.filter] mu = [...]``).
+Every problem raises :class:`~quietloop._errors.ScenarioError` naming the key path
+(``design.free.filter.mu``), the value as given and the fix.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from .._scenario import Scenario
+from .._schema import Table, flatten, is_integer, is_number
+from ..estimators import DelayedDifferences, HighGainObserver, LowPowerHighGainObserver
+
+__all__ = ["FREE_PARAMETERS", "DesignSpec", "design_spec_from_dict"]
+
+#: every tunable name, with the estimator type that has it (None: any law)
+FREE_PARAMETERS: dict[str, type | None] = {
+    "alpha": None,
+    "D": None,
+    "estimator.h": DelayedDifferences,
+    "estimator.ell": (HighGainObserver, LowPowerHighGainObserver),  # type: ignore[dict-item]
+    "estimator.coefficients": HighGainObserver,
+    "estimator.gains": LowPowerHighGainObserver,
+    "filter.mu": None,
+    "filter.sigma": None,
+    "filter.r": None,
+}
+_TOP = ("band", "seed", "starts", "screen", "polish", "method", "max_evaluations", "free",
+        "objective", "constraints")
+_OBJECTIVE = ("type", "outputs", "over")
+_CONSTRAINTS = ("decay_rate", "Ts", "disturbance", "band_gain", "peak", "settling")
+_SETTLING = ("time", "band", "output", "final", "over", "samples")
+#: box samples of a time-domain search (over = "box") when the spec gives none
+SEARCH_SAMPLES = 16
+_DISTURBANCE = ("max", "omega", "band", "over")
+METHODS = ("nelder-mead", "bfgs")
+
+
+@dataclass(frozen=True)
+class DesignSpec:
+    """A validated design problem (see the module docstring for the file form).
+
+    Parameters
+    ----------
+    band : tuple of float
+        Noise band ``(omega1, omega2)`` in rad/s.
+    free : dict of str to (float, float)
+        Tuned parameters and their bounds (``filter.r``: integer bounds).
+    objective_outputs : dict of str to float
+        Output name -> weight; the objective is ``max_o weight_o * gain_o``.
+    objective_type : str
+        ``"band_peak"`` (worst gain over the band) or ``"band_rms"``.
+    objective_over : str
+        ``"nominal"`` or ``"box"``.
+    decay_rate : float or None
+        Required certified robust decay rate beta_min over the box (1/s); None means 0.
+    disturbance : dict or None
+        ``{"max": g, "band": (lo, hi), "over": "nominal" | "box"}`` (``lo == hi`` for one frequency).
+    band_gain : dict of str to float or str
+        Output -> largest band-worst nominal gain, or ``"start"``.
+    Ts : float or None
+        Sample time that ``h`` must be a multiple of (s).
+    peak : dict or None
+        ``{"limits": {output: max |output|}, "over": "nominal" | "box", "samples": n}``:
+        the largest ``|output|`` of the scenario's own run (time domain).
+    settling : dict or None
+        ``{"output", "time", "band", "final", "over", "samples"}``: ``|output - final| <= band``
+        from ``time`` to the end of the run.
+    seed, starts, max_evaluations : int
+        Seed of the extra starts, starts per filter order, evaluations per start.
+    screen : int
+        Seeded random points screened for each start after the first (its start is the best).
+    polish : int
+        Number of best runs continued with twice ``max_evaluations``.
+    method : str
+        ``"nelder-mead"`` or ``"bfgs"``.
+    """
+
+    band: tuple[float, float]
+    free: dict[str, tuple[float, float]]
+    objective_outputs: dict[str, float]
+    objective_type: str = "band_peak"
+    objective_over: str = "nominal"
+    decay_rate: float | None = None
+    disturbance: dict[str, Any] | None = None
+    band_gain: dict[str, Any] = field(default_factory=dict)
+    Ts: float | None = None
+    peak: dict[str, Any] | None = None
+    settling: dict[str, Any] | None = None
+    seed: int = 0
+    starts: int = 4
+    max_evaluations: int = 600
+    method: str = "nelder-mead"
+    screen: int = 30
+    polish: int = 1
+
+    @property
+    def r_range(self) -> tuple[int, ...] | None:
+        """The filter orders searched, or None when r is not free."""
+        if "filter.r" not in self.free:
+            return None
+        lo, hi = self.free["filter.r"]
+        return tuple(range(int(lo), int(hi) + 1))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able form."""
+        return {"band": list(self.band), "free": {k: list(v) for k, v in self.free.items()},
+                "objective": {"type": self.objective_type, "outputs": dict(self.objective_outputs),
+                              "over": self.objective_over},
+                "constraints": {"decay_rate": self.decay_rate, "disturbance": None if
+                                self.disturbance is None else {**self.disturbance,
+                                                               "band": list(self.disturbance["band"])},
+                                "band_gain": dict(self.band_gain), "Ts": self.Ts,
+                                "peak": self.peak, "settling": self.settling},
+                "seed": self.seed, "starts": self.starts, "screen": self.screen, "polish": self.polish,
+                "max_evaluations": self.max_evaluations,
+                "method": self.method}
+
+
+def _band(t: Table, name: str, v: Any, allow_point: bool = False) -> tuple[float, float]:
+    lo, hi = t.interval(name, v, "write e.g. [400.0, 600.0] (rad/s)")
+    if lo <= 0:
+        raise t.invalid(name, v, "starts at or below 0 rad/s", "use a band of positive frequencies")
+    if lo == hi and not allow_point:
+        raise t.invalid(name, v, "is empty (lower == upper)", "give omega1 < omega2")
+    return lo, hi
+
+
+def _free(t: Table, scenario: Scenario) -> dict[str, tuple[float, float]]:
+    flat = flatten(t.data)
+    if not flat:
+        raise t.invalid(None, {}, "is empty", "name at least one parameter, e.g. alpha = [1, 50]")
+    law = scenario.law
+    out: dict[str, tuple[float, float]] = {}
+    for name, v in flat.items():
+        if name not in FREE_PARAMETERS:
+            raise t.invalid(name, v, "is not a tunable parameter",
+                            f"use names among {list(FREE_PARAMETERS)}")
+        owner = FREE_PARAMETERS[name]
+        if name.startswith("filter.") and law.filter is None:
+            raise t.invalid(name, v, "names a filter parameter, but the controller has no filter",
+                            "add a [controller.filter] table or remove the entry")
+        if owner is not None and not isinstance(law.estimator, owner):
+            raise t.invalid(name, v, f"is not a parameter of the estimator "
+                            f"{type(law.estimator).__name__}",
+                            "remove it, or use the parameters of the estimator in [controller.estimator]")
+        lo, hi = t.interval(name, v, "write name = [lower, upper]")
+        if name == "filter.r":
+            if not all(is_integer(x) for x in v) or lo < 1:
+                raise t.invalid(name, v, "must be integer bounds >= 1", "write e.g. [1, 8]")
+        elif name in ("D", "estimator.coefficients", "estimator.gains") and not (0 < lo <= 1 <= hi):
+            raise t.invalid(name, v, "are factors on the start design's parameters and must satisfy "
+                            "0 < lower <= 1 <= upper", "write e.g. [0.25, 4.0]")
+        elif lo <= 0:
+            raise t.invalid(name, v, "has a lower bound <= 0, but the parameter must be > 0",
+                            "use positive bounds")
+        out[name] = (lo, hi)
+    _check_start_inside(t, out, scenario)
+    return out
+
+
+def _check_start_inside(t: Table, free: dict[str, tuple[float, float]], scenario: Scenario) -> None:
+    law = scenario.law
+    current: dict[str, Any] = {"alpha": law.alpha}
+    if law.filter is not None:
+        current.update({"filter.mu": law.filter.mu, "filter.r": law.filter.r,
+                        "filter.sigma": law.filter.sigma})
+    for attr in ("h", "ell"):
+        if hasattr(law.estimator, attr):
+            current[f"estimator.{attr}"] = getattr(law.estimator, attr)
+    for name, (lo, hi) in free.items():
+        if name not in current:
+            continue
+        vals = current[name] if isinstance(current[name], tuple) else (current[name],)
+        for val in vals:
+            if not lo <= val <= hi:
+                raise t.invalid(name, [lo, hi], f"does not contain the start design's "
+                                f"value {val:g} (from [controller])",
+                                f"widen the bounds to include {val:g}, or change the start design")
+
+
+def _over(t: Table, scenario: Scenario) -> tuple[str, int]:
+    over = t.get("over", default="nominal")
+    if over not in ("nominal", "box"):
+        raise t.invalid("over", over, "is not known", 'use "nominal" or "box"')
+    if over == "box" and scenario.box is None:
+        raise t.invalid("over", over, "needs the scenario's box", "add a [box] or [parameters] "
+                        'table, or use over = "nominal"')
+    samples = t.integer("samples", t.get("samples", default=SEARCH_SAMPLES), 0,
+                        "write e.g. samples = 16")
+    return over, samples
+
+
+def _peak(cons: Table, outputs: list[str], scenario: Scenario) -> dict[str, Any] | None:
+    if "peak" not in cons.data:
+        return None
+    t = cons.sub("peak")
+    limits = {}
+    for name, lim in t.data.items():
+        if name in ("over", "samples"):
+            continue
+        if name not in outputs or name in ("y", "yhat"):
+            raise t.invalid(name, lim, "is not an output of the loop",
+                            f"use outputs among {[n for n in outputs if n not in ('y', 'yhat')]}, "
+                            "or the keys over and samples")
+        limits[name] = t.positive(name, lim, f"write e.g. {name} = 40.0")
+    if not limits:
+        raise t.invalid(None, dict(t.data), "bounds no output", "write e.g. u = 40.0 (largest |u|)")
+    over, samples = _over(t, scenario)
+    return {"limits": limits, "over": over, "samples": samples}
+
+
+def _settling(cons: Table, outputs: list[str], scenario: Scenario) -> dict[str, Any] | None:
+    if "settling" not in cons.data:
+        return None
+    t = cons.sub("settling")
+    t.only(_SETTLING)
+    for needed in ("time", "band"):
+        if needed not in t.data:
+            raise t.missing(needed, f"add {needed} = {8.0 if needed == 'time' else 0.05}",
+                            located=False)
+    time = t.positive("time", t.data["time"], "write e.g. time = 8.0 (s)")
+    if time >= scenario.t_final:
+        raise t.invalid("time", time, f"is not before the end of the run (t_final = "
+                        f"{scenario.t_final:g} s)", "ask for a settling time below t_final, or "
+                        "lengthen the scenario's t_final")
+    band = t.positive("band", t.data["band"], "write e.g. band = 0.05")
+    output = t.get("output", default="z0")
+    if output not in outputs or output in ("y", "yhat"):
+        raise t.invalid("output", output, "is not an output of the loop",
+                        f"use one of {[n for n in outputs if n not in ('y', 'yhat')]}")
+    final = t.get("final", default=0.0)
+    if not is_number(final, finite=True):
+        raise t.invalid("final", final, "is not a finite number", "write e.g. final = 0.0")
+    over, samples = _over(t, scenario)
+    return {"output": output, "time": time, "band": band, "final": float(final), "over": over,
+            "samples": samples}
+
+
+def design_spec_from_dict(data: Any, scenario: Scenario, source: str = "<dict>") -> DesignSpec:
+    """Validate a ``[design]`` table against the scenario it tunes.
+
+    Parameters
+    ----------
+    data : mapping
+        The raw ``[design]`` table.
+    scenario : Scenario
+        The start design, plant and box (the table is checked against its estimator,
+        its outputs and its box).
+    source : str, optional
+        Where the table comes from; starts every error message.
+
+    Returns
+    -------
+    DesignSpec
+
+    Raises
+    ------
+    ScenarioError
+        For an unknown key or parameter, an empty or inverted band or bound, ``r`` bounds
+        below 1, a parameter the estimator does not have, a start point outside the bounds,
+        an objective output that the loop does not have, or a constraint over the box
+        without a ``[box]``.
+    """
+    top = Table(data, "design", source)
+    if not isinstance(data, Mapping):
+        raise top.invalid(None, data, "is not a table", "write a [design] table")
+    top.only(_TOP)
+    if "band" not in data:
+        raise top.missing("band", "add band = [omega1, omega2] (rad/s)", located=False)
+    band = _band(top, "band", data["band"])
+    free = _free(top.sub("free", required=True), scenario)
+    outputs_valid = list(scenario.loop().outputs)
+    obj = top.sub("objective", required=True)
+    obj.only(_OBJECTIVE)
+    otype = obj.get("type", default="band_peak")
+    if otype not in ("band_peak", "band_rms"):
+        raise obj.invalid("type", otype, "is not a known objective", 'use "band_peak" or "band_rms"')
+    over = obj.get("over", default="nominal")
+    if over not in ("nominal", "box"):
+        raise obj.invalid("over", over, "is not known", 'use "nominal" or "box"')
+    outs = obj.get("outputs")
+    if isinstance(outs, str):
+        outs = {outs: 1.0}
+    if not isinstance(outs, Mapping) or not outs:
+        raise obj.invalid("outputs", outs, "is not a non-empty table of weights",
+                          "write e.g. outputs = { e3 = 1.0 }")
+    out_t = obj.at("outputs", outs)
+    weights: dict[str, float] = {}
+    for o, wgt in outs.items():
+        if o not in outputs_valid or o in ("y", "yhat"):
+            raise out_t.invalid(o, wgt, "is not an output of the loop",
+                                f"use outputs among {[n for n in outputs_valid if n not in ('y', 'yhat')]}")
+        weights[o] = out_t.positive(o, wgt, "use a weight > 0, e.g. 1.0")
+    cons = top.sub("constraints")
+    cons.only(_CONSTRAINTS)
+    decay = cons.get("decay_rate")
+    if decay is not None and not is_number(decay, finite=True):
+        raise cons.invalid("decay_rate", decay, "is not a finite number",
+                           "write e.g. decay_rate = 0.05 (1/s)")
+    ts = None if "Ts" not in cons.data else cons.positive("Ts", cons.data["Ts"],
+                                                          "write e.g. Ts = 0.001 (s)")
+    if ts is not None and "estimator.h" not in free and not isinstance(scenario.law.estimator,
+                                                                       DelayedDifferences):
+        raise cons.invalid("Ts", ts, "applies to the step h of the delayed differences, which "
+                           "this estimator does not have", "remove it")
+    dist = None
+    if "disturbance" in cons.data:
+        dt = cons.sub("disturbance")
+        dt.only(_DISTURBANCE)
+        gmax = dt.positive("max", dt.get("max"), "write e.g. max = 0.086")
+        if ("omega" in dt.data) == ("band" in dt.data):
+            raise dt.invalid(None, dict(dt.data), "needs exactly one of omega or band",
+                             "write omega = 1.0 or band = [0.1, 1.0]")
+        if "omega" in dt.data:
+            om = dt.positive("omega", dt.data["omega"], "write e.g. omega = 1.0")
+            dband = (om, om)
+        else:
+            dband = _band(dt, "band", dt.data["band"], allow_point=True)
+        dover = dt.get("over", default="nominal")
+        if dover not in ("nominal", "box"):
+            raise dt.invalid("over", dover, "is not known", 'use "nominal" or "box"')
+        dist = {"max": gmax, "band": dband, "over": dover}
+    bg: dict[str, Any] = {}
+    bgt = cons.sub("band_gain")
+    for o, lim in bgt.data.items():
+        if o not in outputs_valid:
+            raise bgt.invalid(o, lim, "is not an output of the loop", f"use outputs among {outputs_valid}")
+        bg[o] = "start" if lim == "start" else bgt.positive(o, lim, 'use a number > 0 or "start"')
+    peak = _peak(cons, outputs_valid, scenario)
+    settling = _settling(cons, outputs_valid, scenario)
+    if scenario.box is None:
+        raise top.error("design: every tuned design is certified robustly stable over the box Xi, "
+                        "but the scenario has no [box]. Fix: add a [box] table.")
+    method = top.get("method", default="nelder-mead")
+    if method not in METHODS:
+        raise top.invalid("method", method, "is not a known method", f"use one of {list(METHODS)}")
+    seed = top.integer("seed", top.get("seed", default=0), 0, "write e.g. seed = 0")
+    starts = top.integer("starts", top.get("starts", default=4), 1, "write e.g. starts = 4")
+    screen = top.integer("screen", top.get("screen", default=30), 1, "write e.g. screen = 30")
+    polish = top.integer("polish", top.get("polish", default=1), 0, "write e.g. polish = 1")
+    maxev = top.integer("max_evaluations", top.get("max_evaluations", default=600), 10,
+                        "write e.g. max_evaluations = 600")
+    return DesignSpec(band=band, free=free, objective_outputs=weights, objective_type=otype,
+                      objective_over=over, decay_rate=None if decay is None else float(decay),
+                      disturbance=dist, band_gain=bg, Ts=ts, peak=peak, settling=settling,
+                      seed=seed, starts=starts,
+                      max_evaluations=maxev, method=method, screen=screen,
+                      polish=polish)

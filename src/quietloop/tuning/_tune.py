@@ -1,0 +1,194 @@
+"""``tune``: multi-start search for a design that meets a :class:`DesignSpec`, then certify it.
+
+For every filter order ``r`` in the spec (or the start design's), ``starts`` local runs
+begin at the start design and, for the others, at the best of ``screen`` seeded points of
+the cube (``numpy.random.default_rng([seed, r, k])``), drawn around the start for odd ``k``
+and uniformly for even ``k``: the comb of the delayed differences makes the band peak
+multimodal, so a local method alone stays in the start's basin.  Then the ``polish`` runs
+of lowest merit continue from their best point with twice the budget.  The runs go to the
+local cores (``concurrent.futures.ProcessPoolExecutor``) and are collected in a fixed order,
+so the result depends only on the seed.  Inside the runs the robust constraint uses the
+certifier's float sweep; the candidates are then re-checked, best first, with the rigorous
+certificate, and only a design that passes every constraint there is reported as meeting
+the spec.  Otherwise the status is ``"infeasible"`` with the best design found and the
+constraints it violates.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import resource
+import time
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any
+
+import numpy as np
+
+from .._control import OutputFeedback
+from .._errors import ParameterError, invalid
+from .._scenario import Scenario
+from ._objective import Evaluation, Evaluator, certifier_name
+from ._optimize import OptimizeResult, bfgs, nelder_mead
+from ._result import StartRun, TuneResult
+from ._space import SearchSpace
+from ._spec import METHODS, DesignSpec
+from ._table import design_report
+
+__all__ = ["tune"]
+
+#: rigorous re-checks tried (best float candidates first) before giving up
+_CANDIDATES = 4
+#: spread (cube units) of the screened points around the start design (odd starts)
+_LOCAL_SPREAD = 0.2
+
+
+def _cpu() -> float:
+    a, b = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
+
+
+def _run_start(scenario: Scenario, spec: DesignSpec, r: int | None, k: int, method: str,
+               certifier: Any, limits: dict[str, float], from_law: OutputFeedback | None = None,
+               budget: int | None = None) -> tuple[StartRun, OptimizeResult]:
+    """One local run: start ``k`` at filter order ``r`` (or a polish from ``from_law``)."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1):
+        space = SearchSpace(scenario.law, spec, r)
+        ev = Evaluator(scenario, spec, certifier, limits=limits)
+
+        def merit(u: np.ndarray) -> float:
+            try:
+                law = space.decode(u)
+            except ParameterError:
+                return math.inf
+            return ev.evaluate(law).merit
+
+        u_start = space.encode()
+        if from_law is not None:
+            u0 = space.encode(from_law)
+        elif k == 0:
+            u0 = u_start
+        else:  # exploration: the best of `screen` seeded points, near the start (odd k) or anywhere
+            rng = np.random.default_rng([spec.seed, 0 if r is None else r, k])
+            n = max(spec.screen, 1)
+            pts = (np.clip(u_start + _LOCAL_SPREAD * rng.standard_normal((n, space.dimension)), 0, 1)
+                   if k % 2 else rng.random((n, space.dimension)))
+            u0 = pts[int(np.argmin([merit(p) for p in pts]))] if n > 1 else pts[0]
+        run = (bfgs if method == "bfgs" else nelder_mead)(merit, u0, budget or spec.max_evaluations)
+        law = space.decode(run.u)
+        return StartRun(r, k, law, ev.evaluate(law), run.history, run.message,
+                        polished=from_law is not None), run
+
+
+def _run_all(jobs: list[tuple], workers: int, in_process: bool, bar: Any) -> list[StartRun]:
+    """Run ``_run_start(*job)`` for every job; results in job order (deterministic)."""
+    out: list[StartRun] = []
+    if workers == 1 or in_process:
+        for job in jobs:
+            out.append(_run_start(*job)[0])
+            bar.update()
+        return out
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futs = [pool.submit(_run_start, *job) for job in jobs]
+        for f in futs:  # collected in submission order
+            out.append(f.result()[0])
+            bar.update()
+    return out
+
+
+def tune(scenario: Scenario, spec: DesignSpec, *, seed: int | None = None, method: str | None = None,
+         certifier: Any = None, workers: int | None = None, progress: bool = True) -> TuneResult:
+    """Search for a design meeting ``spec``, starting from ``scenario.law``, and certify it.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Plant (nominal point), box Xi and start design.
+    spec : DesignSpec
+        The problem (see :mod:`quietloop.tuning._spec`).
+    seed : int, optional
+        Overrides ``spec.seed``.
+    method : str, optional
+        ``"nelder-mead"`` or ``"bfgs"``; overrides ``spec.method``.
+    certifier : module, str or object, optional
+        CertificateResult functions (default :mod:`quietloop.analysis._certificate`); a stand-in
+        with the same API may be injected (tests).  A non-module object runs in-process.
+    workers : int, optional
+        Worker processes (default: every core; 1 runs in this process).
+    progress : bool, optional
+        Show a progress bar on stderr.
+
+    Returns
+    -------
+    TuneResult
+
+    Raises
+    ------
+    ParameterError
+        For an unknown ``method`` or ``workers < 1``.
+    """
+    from dataclasses import replace
+
+    from .._progress import progress_bar
+
+    if seed is not None:
+        spec = replace(spec, seed=int(seed))
+    if method is not None:
+        if method not in METHODS:
+            raise ParameterError(invalid("method", method, "is not known", f"use one of {list(METHODS)}"))
+        spec = replace(spec, method=method)
+    if workers is None:
+        workers = max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else
+                      (os.cpu_count() or 1))
+    if not isinstance(workers, int) or workers < 1:
+        raise ParameterError(invalid("workers", workers, "must be an integer >= 1", "use e.g. 2"))
+    t0, c0 = time.perf_counter(), _cpu()
+    handle = certifier_name(certifier)
+    base = Evaluator(scenario, spec, handle)
+    limits = base.limits
+    # the whole spec is evaluated once on the start design before any run, so that a part that
+    # cannot be computed (e.g. a worst case over a box it does not support) fails now, not as
+    # "infeasible" after every evaluation of every run
+    probe = base.evaluate(scenario.law)
+    if probe.error is not None:
+        raise ParameterError(invalid(
+            "spec", scenario.name, f"cannot be evaluated on the start design: {probe.error}",
+            "change the [design] table (or the scenario) so that every objective and constraint "
+            "can be computed for the start design"))
+    rs: tuple[int | None, ...] = spec.r_range or (None,)
+    jobs = [(scenario, spec, r, k, spec.method, handle, limits) for r in rs for k in range(spec.starts)]
+    bar = progress_bar(len(jobs) + spec.polish, f"tune {scenario.name} ({spec.method})", progress)
+    in_process = not isinstance(handle, str)
+    runs = _run_all(jobs, workers, in_process, bar)
+    if spec.polish:  # continue the most promising runs with a fresh budget
+        top = sorted(range(len(runs)), key=lambda i: runs[i].evaluation.merit)[: spec.polish]
+        more = [(scenario, spec, runs[i].r, runs[i].start, spec.method, handle, limits, runs[i].law,
+                 2 * spec.max_evaluations) for i in top]
+        runs += _run_all(more, workers, in_process, bar)
+    bar.close()
+    order = sorted(range(len(runs)), key=lambda i: (not runs[i].evaluation.feasible,
+                                                    runs[i].evaluation.merit))
+    start_eval = base.evaluate(scenario.law, rigorous=True)
+    best_i, best_eval = order[0], None
+    tried: list[tuple[int, Evaluation]] = []
+    for i in order[:_CANDIDATES]:
+        ev = base.evaluate(runs[i].law, rigorous=True)
+        tried.append((i, ev))
+        if ev.feasible:
+            best_i, best_eval = i, ev
+            break
+    if best_eval is None:
+        best_i, best_eval = min(tried, key=lambda t: t[1].merit)
+    status = "met" if best_eval.feasible else "infeasible"
+    best = runs[best_i]
+    tuned = scenario.with_(law=best.law, name=f"{scenario.name}_tuned",
+                           description=f"tuned from {scenario.name} by quietloop tune "
+                           f"({spec.method}, seed {spec.seed}): {status}")
+    table = {"start": design_report(scenario, scenario.law, spec, handle),
+             "tuned": design_report(scenario, best.law, spec, handle)}
+    return TuneResult(status=status, spec=spec, start=scenario, tuned=tuned, start_evaluation=start_eval,
+                      evaluation=best_eval, runs=tuple(runs), best_run=best_i, limits=dict(limits),
+                      seconds=time.perf_counter() - t0, cpu_seconds=_cpu() - c0, workers=workers,
+                      table=table)
