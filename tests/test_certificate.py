@@ -119,7 +119,7 @@ def test_delay_free_interval_polynomial_agrees_with_kharitonov(seed):
 @pytest.fixture(scope="module")
 def r5_cert():
     scn = paper.table1_scenario("proposed_r5")
-    return scn, robust_stability_margin(scn.box, scn.law)
+    return scn, robust_stability_margin(scn.box, scn.law, witness_roots=True)
 
 
 def test_paper_r5_is_unstable_with_a_witness_whose_roots_and_growth_agree(r5_cert):
@@ -131,8 +131,12 @@ def test_paper_r5_is_unstable_with_a_witness_whose_roots_and_growth_agree(r5_cer
     assert scn.box.contains(w["params"])
     root = complex(*w["root"])
     assert root.real >= 0 and root.imag == pytest.approx(cert.critical_omega, rel=1e-6)
-    # the witness is pushed just past the axis: its rightmost root confirms a crossing there
+    # the witness is pushed just past the axis: its zero there is proved in ball arithmetic
+    # (a square of half-side root_radius, right of the axis), and the rightmost root of the
+    # loop's own state-space model (witness_roots=True, an independent check) agrees
+    assert w["proved"] and 0 < w["root_radius"] < root.real
     assert 0 <= w["abscissa"] < 1e-4
+    assert w["abscissa"] == pytest.approx(root.real, rel=1e-6, abs=1e-12)
     # the decay rate: the worst member has abscissa +0.0677 (the corner (-1, -2, 3, 1))
     d = cert.decay_rate
     corner = closed_loop(scn.box.plant_at({"q3": -1, "q2": -2, "q1": 3, "q0": 1}), scn.law)
@@ -201,7 +205,7 @@ def _random_design(rng: np.random.Generator):
 def test_property_no_sample_beats_the_certified_decay_rate_and_witnesses_are_unstable(seed):
     rng = np.random.default_rng(100 + seed)
     box, law = _random_design(rng)
-    cert = robust_stability_margin(box, law)
+    cert = robust_stability_margin(box, law, witness_roots=True)
     d = cert.decay_rate
     assert d.certified, d.reason
     for x in box.sample(6, seed):
@@ -209,6 +213,7 @@ def test_property_no_sample_beats_the_certified_decay_rate_and_witnesses_are_uns
         assert absc < -d.lower + 1e-9
     if cert.margin[1] < 1:
         assert cert.verdict == "unstable" and cert.witness["abscissa"] >= -1e-9
+        assert cert.witness["proved"]  # its zero right of the axis, proved in balls
     else:
         assert cert.verdict == "robustly stable"
 

@@ -331,8 +331,9 @@ def certify_family(fam: CharacteristicFamily, beta: float = 0.0, *, rigorous: bo
                          scale_limit=scale_limit)
     dec = None
     if decay_rate:
+        known = {beta: (core["estimate"], core["omega_c"])} if core["estimate"] > 0 else None
         d = decay_bounds(fam, limit=beta_limit, rigorous=rigorous, tol=max(1e-10, 0.1 * slack),
-                         slack=slack, abscissa=abscissa)
+                         slack=slack, abscissa=abscissa, known=known)
         dec = DecayRateResult(d["lower"], d["upper"], d["witness"], d["certified"], d["reason"])
     lo, hi, reason, wit = core["lower"], core["upper"], core["reason"], core["witness"]
     notes = [core["note"]] if core["note"] else []
@@ -342,7 +343,12 @@ def certify_family(fam: CharacteristicFamily, beta: float = 0.0, *, rigorous: bo
         lo = 1.0
         notes.append(f"m* >= 1 follows from the proved decay rate beta* >= {dec.lower:.6g} 1/s")
         reason = ""
-    confirmed = wit is not None and (wit.get("abscissa") is None or wit["abscissa"] >= -beta - 1e-9)
+    # a witness confirms when its unstable zero is proved (ball arithmetic), or when its
+    # rightmost roots (witness_roots=True) put it right of the line; roots that put it left
+    # of the line refute it
+    absc = None if wit is None else wit.get("abscissa")
+    confirmed = (wit is not None and not (absc is not None and absc < -beta - 1e-9)
+                 and (bool(wit.get("proved")) or absc is not None))
     if not rigorous:
         verdict = "unstable" if hi < 1.0 and confirmed else "inconclusive"
         reason = reason or "float estimate only (rigorous=False)"
@@ -366,7 +372,7 @@ def certify_family(fam: CharacteristicFamily, beta: float = 0.0, *, rigorous: bo
 
 def robust_stability_margin(box: ParameterBox, law: OutputFeedback, beta: float = 0.0,
                             scaling: str = "nominal", *, rigorous: bool = True,
-                            decay_rate: bool = True, witness_roots: bool = True,
+                            decay_rate: bool = True, witness_roots: bool = False,
                             slack: float = M_SLACK, splits: int = 1) -> CertificateResult:
     """Certified stability margin of the closed loop over the box.
 
@@ -389,7 +395,11 @@ def robust_stability_margin(box: ParameterBox, law: OutputFeedback, beta: float 
     decay_rate : bool, optional
         Also bound the robust decay rate ``beta*`` (:func:`robust_decay_rate`).
     witness_roots : bool, optional
-        Confirm the witness with its rightmost characteristic roots.
+        Also confirm the witness with its rightmost characteristic roots (eigenvalues of the
+        loop at the witness, :func:`~quietloop.analysis.loop_stability`; ~0.1 s each): an
+        independent check beside the proof that always runs, the unstable zero of the
+        witness's characteristic function proved in ball arithmetic (``witness["proved"]``,
+        ``witness["root_radius"]``).
     slack : float, optional
         Relative gap between the certified lower bound and the float estimate.
     splits : int, optional
@@ -425,7 +435,7 @@ def robust_stability_margin(box: ParameterBox, law: OutputFeedback, beta: float 
 
 
 def robust_decay_rate(box: ParameterBox, law: OutputFeedback, *, scaling: str = "nominal",
-                      rigorous: bool = True, witness_roots: bool = True,
+                      rigorous: bool = True, witness_roots: bool = False,
                       tol: float = 1e-4) -> DecayRateResult:
     """Certified bounds on ``beta*``: every root of every member has ``Re < -beta*``.
 
@@ -437,7 +447,8 @@ def robust_decay_rate(box: ParameterBox, law: OutputFeedback, *, scaling: str = 
     rigorous : bool
         Prove the lower bound with ball arithmetic (else a float estimate).
     witness_roots : bool
-        Confirm the upper bound with the witness's rightmost roots.
+        Also confirm the upper bound with the witness's rightmost roots (the witness's zero
+        is proved in ball arithmetic in any case).
     tol : float
         Width of the bracketing in beta, 1/s.
 

@@ -18,12 +18,13 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from flint import arb
+from flint import acb, arb
 from scipy.optimize import brentq, linprog, minimize_scalar
 
 from .._errors import QuietloopError
 from ._family import CharacteristicFamily
-from ._valueset import certify_line, margin_curve
+from ._margin_kernel import bounded_minimum, margins_at, refine_crossings, rows_at, sweep
+from ._valueset import _affine_margin, certify_line, margin_curve
 
 __all__ = ["decay_bounds", "family_cutoff", "float_margin", "margin_bounds", "prove",
            "zero_count"]
@@ -42,17 +43,19 @@ def family_cutoff(fam: CharacteristicFamily, m: float, beta: float) -> float:
     """
     C = fam.coefficient_bounds(m, beta)
     N = fam.order
-    Cf = np.array([float(c.upper()) for c in C])
+    Cf = [float(c.upper()) for c in C]
     # R^N - sum C_i R^i has one positive root (one sign change); bracket it on a log scale
     def excess(logR: float) -> float:
         R = math.exp(logR)
-        return 1.0 - float(np.sum(Cf * R ** (np.arange(N) - N)))
+        return 1.0 - math.fsum(c * R ** (i - N) for i, c in enumerate(Cf))
 
     lo, hi = -50.0, 1.0
     while excess(hi) <= 0:
         hi += 2.0
     for _ in range(200):
         mid = 0.5 * (lo + hi)
+        if mid in (lo, hi):  # adjacent floats: later steps change nothing
+            break
         lo, hi = (lo, mid) if excess(mid) > 0 else (mid, hi)
     omega = math.exp(hi) * 1.001 + 1e-9
     R = arb(omega)
@@ -62,21 +65,72 @@ def family_cutoff(fam: CharacteristicFamily, m: float, beta: float) -> float:
     return omega
 
 
-def float_margin(fam: CharacteristicFamily, beta: float, top: float,
-                  cap: float) -> tuple[float, float]:
-    """``(min m*(omega), argmin)`` over ``[0, top]``: a grid, then Brent at the lowest minima."""
+def search_cutoff(fam: CharacteristicFamily, m: float, beta: float) -> float:
+    """``Omega`` as :func:`family_cutoff` bounds it, in floats: for the float searches.
+
+    The bound of :meth:`~._family.CharacteristicFamily.coefficient_bounds` evaluated in
+    floats (each coefficient's magnitude, the widths at scale ``m``, ``e^{beta tau}``), its
+    root found by bisection and raised by 0.1 %: the frequency range the float sweeps scan.
+    It is not ball-checked (the proofs use :func:`family_cutoff`).
+    """
+    tau, P = fam.coefficients()
+    N = fam.order
+    p = len(fam.generators)
+    A = np.abs(P[..., :N])  # (rows, delays, N)
+    e = np.exp(beta * tau)[None, :, None]
+    wmax = np.maximum(fam.w_minus, fam.w_plus)
+    C = A[0] * e[0] + m * np.tensordot(wmax, A[1:1 + p], axes=1) * e[0] if p else A[0] * e[0]
+    pieces, points, D = fam.shape
+    if D:
+        V = A[1 + p:].reshape(pieces * points, D, len(tau), N)
+        powers = m ** np.arange(1, D + 1)
+        C = C + np.max(np.tensordot(powers, V, axes=(0, 1)) * e[0], axis=0)
+    Cf = C.sum(axis=0)
+    # R^N - sum C_i R^i has one positive root (one sign change of its coefficients)
+    roots = np.roots(np.concatenate([[1.0], -Cf[::-1]]))
+    real = roots[np.abs(roots.imag) <= 1e-9 * np.maximum(1.0, np.abs(roots))].real
+    top = float(np.max(real, initial=0.0))
+    return top * 1.001 + 1e-9
+
+
+def float_margin(fam: CharacteristicFamily, beta: float, top: float, cap: float,
+                 winding: list | None = None) -> tuple[float, float]:
+    """``(min m*(omega), argmin)`` over ``[0, top]``: a grid, then Brent at the lowest minima.
+
+    An affine family runs through the compiled sweep of :mod:`._margin_kernel`; a family with a
+    nonlinear part through the numpy one of :func:`~._valueset.margin_curve`.  ``winding``, a
+    list, receives ``(phase change of the reference member over the grid, its value at top)``
+    (the reference member's values are part of the sweep).
+    """
     w = fam.frequency_grid(top)
-    m = margin_curve(fam, w, beta, cap)
+    if fam.affine:
+        tau, P = fam.coefficients()
+        wp, wm = fam.w_plus, fam.w_minus
+        m, vals_rows = sweep(P, tau, wp, wm, beta, w, cap)
+        vals = {"c": vals_rows[:, 0], "g": vals_rows[:, 1:]}
+
+        def at(x: float) -> float:
+            return float(margins_at(P, tau, wp, wm, beta, np.array([x]), cap)[0])
+    else:
+        m = margin_curve(fam, w, beta, cap)
+        vals = fam.evaluate(-beta + 1j * w)
+
+        def at(x: float) -> float:
+            return float(margin_curve(fam, np.array([x]), beta, cap)[0])
+    if winding is not None:
+        c = vals["c"]
+        winding[:] = [float(np.sum(np.angle(c[1:] / c[:-1]))) if np.all(c != 0) else math.nan,
+                      complex(c[-1])]
     interior = np.flatnonzero((m[1:-1] <= m[:-2]) & (m[1:-1] <= m[2:])) + 1
-    cands = sorted(set(interior.tolist()) | {0, int(np.argmin(m)), len(w) - 1},
-                   key=lambda i: m[i])[:4]
+    pool = np.unique(np.concatenate([interior, [0, int(np.argmin(m)), len(w) - 1]]))
+    cands = pool[np.argsort(m[pool], kind="stable")[:4]].tolist()  # lowest first, ties by omega
     best_m, best_w = float(m[cands[0]]), float(w[cands[0]])
     # where the value set is (close to) a segment, m*(omega) is finite only near the frequencies at
     # which 0 lies on the segment's line: the sign changes of cross(g_i, c).  Rounding makes the
     # sign flicker where c and g_i are nearly parallel (near omega = 0, where both are real), so
     # the sign changes are ranked by the scale that the offset along g_i alone would need there,
     # and the most promising ones are refined
-    vals = fam.evaluate(-beta + 1j * w)
+    brackets: list[tuple[int, np.ndarray]] = []
     for i in range(vals["g"].shape[1]):
         g = vals["g"][:, i]
         cross = (np.conj(g) * vals["c"]).imag
@@ -88,7 +142,15 @@ def float_margin(fam: CharacteristicFamily, beta: float, top: float,
             need = np.where(along >= 0, along / fam.w_plus[i], -along / fam.w_minus[i])
         need = np.nan_to_num(need, nan=np.inf)
         rank = np.minimum(need[idx], need[idx + 1])
-        for j in idx[np.argsort(rank, kind="stable")[:64]]:
+        brackets.append((i, idx[np.argsort(rank, kind="stable")[:64]]))
+    if fam.affine and brackets:
+        gen = np.concatenate([np.full(j.size, i, dtype=np.int64) for i, j in brackets])
+        js = np.concatenate([j for _, j in brackets])
+        mx, x = refine_crossings(P, tau, wp, wm, beta, cap, gen, w[js], w[js + 1])
+        if mx < best_m:
+            best_m, best_w = float(mx), float(x)
+    for i, js in ([] if fam.affine else brackets):
+        for j in js:
             def f(x: float, i: int = i) -> float:
                 v = fam.evaluate(np.array([complex(-beta, x)]))
                 return float((np.conj(v["g"][0, i]) * v["c"][0]).imag)
@@ -98,18 +160,21 @@ def float_margin(fam: CharacteristicFamily, beta: float, top: float,
                 x = w[j] if abs(fa) <= abs(fb) else w[j + 1]  # no bracket in the single-point rounding
             else:
                 x = brentq(f, w[j], w[j + 1], xtol=1e-14 * max(1.0, w[j + 1]))
-            mx = float(margin_curve(fam, np.array([x]), beta, cap)[0])
+            mx = at(x)
             if mx < best_m:
                 best_m, best_w = mx, float(x)
     for i in cands:
         a, b = w[max(i - 1, 0)], w[min(i + 1, len(w) - 1)]
         if b <= a:
             continue
-        res = minimize_scalar(lambda x: float(margin_curve(fam, np.array([x]), beta, cap)[0]),
-                              bounds=(a, b), method="bounded",
-                              options={"xatol": 1e-9 * max(1.0, b)})
-        if res.fun < best_m:
-            best_m, best_w = float(res.fun), float(res.x)
+        if fam.affine:
+            fun, x = bounded_minimum(P, tau, wp, wm, beta, cap, a, b, 1e-9 * max(1.0, b))
+        else:
+            res = minimize_scalar(at, bounds=(a, b), method="bounded",
+                                  options={"xatol": 1e-9 * max(1.0, b)})
+            fun, x = res.fun, res.x
+        if fun < best_m:
+            best_m, best_w = float(fun), float(x)
     return best_m, best_w
 
 
@@ -128,7 +193,8 @@ def zero_count(fam: CharacteristicFamily, beta: float, omega_cut: float) -> floa
     """Float zero count of the reference member right of ``-beta`` (fine grid)."""
     top = math.sqrt(max(omega_cut**2 - beta**2, 0.0))
     w = fam.frequency_grid(top, 3000)
-    c = fam.nominal(-beta + 1j * w)
+    tau, P = fam.coefficients()
+    c = rows_at(P[:1], tau, beta, w)[:, 0]  # the reference member is the first row
     if np.any(c == 0):
         return float("nan")
     return winding_count(fam, beta, omega_cut, float(np.sum(np.angle(c[1:] / c[:-1]))),
@@ -147,6 +213,9 @@ def witness_offsets(fam: CharacteristicFamily, beta: float, omega: float) -> dic
     p = g.size
     if p == 0:
         return None
+    closed = _edge_offsets(vals, fam)
+    if closed is not None:
+        return closed
     # variables: delta (p), m; minimize m
     A_eq = np.vstack([np.concatenate([g.real, [0.0]]), np.concatenate([g.imag, [0.0]])])
     b_eq = -np.array([c.real, c.imag])
@@ -163,6 +232,42 @@ def witness_offsets(fam: CharacteristicFamily, beta: float, omega: float) -> dic
         return None
     return {"scale": float(res.x[p]), "offsets": dict(zip(fam.names, res.x[:p].tolist(),
                                                           strict=True))}
+
+
+def _edge_offsets(vals: dict, fam: CharacteristicFamily) -> dict | None:
+    """The LP of :func:`witness_offsets` in closed form, when the optimum is on an edge.
+
+    With ``n`` the separating direction of the closed-form margin ``m`` (an edge normal,
+    perpendicular to one generator ``g_k``), every other offset sits at the end of its
+    interval that ``n`` picks, and ``delta_k`` closes the remaining (tangential) gap.  None
+    when ``n`` is not an edge normal, ``delta_k`` falls outside its interval, or the residual
+    is not at rounding level (the LP decides then).
+    """
+    m_arr, n_arr = _affine_margin(vals, fam)
+    m, n = float(m_arr[0]), complex(n_arr[0])
+    c, g = complex(vals["c"][0]), vals["g"][0]
+    if not (0 < m < math.inf):
+        return None
+    pr = (np.conj(n) * g).real
+    size = abs(c) + float(np.abs(g) @ np.maximum(fam.w_plus, fam.w_minus))
+    k = int(np.argmin(np.abs(pr) / np.maximum(np.abs(g), 1e-300)))
+    if abs(pr[k]) > 1e-9 * abs(g[k]):
+        return None
+    delta = np.where(pr > 0, m * fam.w_plus, -m * fam.w_minus)
+    t = 1j * n
+    tk = (np.conj(t) * g[k]).real
+    if tk == 0:
+        return None
+    rest = np.delete(np.arange(g.size), k)
+    need = -(np.conj(t) * c).real - float((np.conj(t) * g[rest]).real @ delta[rest])
+    delta[k] = need / tk
+    slack = 1e-9 * m * max(fam.w_plus[k], fam.w_minus[k], 1e-300)
+    if not (-m * fam.w_minus[k] - slack <= delta[k] <= m * fam.w_plus[k] + slack):
+        return None
+    delta[k] = min(max(delta[k], -m * fam.w_minus[k]), m * fam.w_plus[k])
+    if abs(c + complex(delta @ g)) > 1e-9 * size:
+        return None
+    return {"scale": m, "offsets": dict(zip(fam.names, delta.tolist(), strict=True))}
 
 
 def newton_root(fam: CharacteristicFamily, offsets: np.ndarray, s0: complex) -> complex | None:
@@ -204,9 +309,88 @@ def prove(fam: CharacteristicFamily, m: float, beta: float,
     return out
 
 
+def proved_root(fam: CharacteristicFamily, params: dict[str, float], root: complex,
+                beta: float | None) -> float | None:
+    """Prove that the affine member at ``params`` has a zero near ``root`` (right of ``-beta``).
+
+    Krawczyk's test in ball arithmetic on the square ``D`` of half-side ``r`` about ``root``:
+    with ``F'`` an enclosure of ``chi'`` over ``D`` (a complex ball, so convex) and
+    ``R ~ 1/chi'(root)``, the map ``z -> z - R chi(z)`` sends ``D`` into
+    ``K = root - R chi(root) + (1 - R F') (D - root)``; ``K`` inside ``D`` proves a zero of
+    ``chi`` in ``D`` (Brouwer), and ``D`` right of ``-beta`` puts it there.
+
+    Parameters
+    ----------
+    fam : CharacteristicFamily
+        An affine family.
+    params : dict
+        The member, by parameter name (the offsets are ``params - reference``, in balls).
+    root : complex
+        The float zero (e.g. from Newton).
+    beta : float or None
+        The zero must lie right of ``-beta`` (1/s); None: anywhere in the square.
+
+    Returns
+    -------
+    float or None
+        ``r`` when proved (a zero lies within ``r`` of ``root`` in each coordinate), else None.
+    """
+    size = 1e-9 * max(1.0, abs(root))
+    if beta is None:
+        radii = (size, 1e3 * size)
+    else:
+        gap = root.real + beta
+        if not gap > 0:
+            return None
+        radii = (min(0.5 * gap, size), 0.25 * gap, 0.5 * gap)
+    if not fam.affine:
+        return None
+    p = len(fam.generators)
+    delta = [arb(params[nm]) - arb(fam.reference[nm]) for nm in fam.names]
+
+    def member(s: acb, derivative: bool) -> acb:
+        vals = fam.ball_rows(s, derivative, count=1 + p)
+        return vals[0] + sum((d * v for d, v in zip(delta, vals[1:], strict=True)), acb(0))
+
+    centre = acb(root.real, root.imag)
+    slope = complex(member(centre, True).mid())
+    if slope == 0:
+        return None
+    R = acb(1 / slope)
+    for r in radii:
+        D = acb(arb(root.real, r), arb(root.imag, r))
+        K = centre - R * member(centre, False) + (1 - R * member(D, True)) * (D - centre)
+        if D.contains(K) and (beta is None or D.real.lower() >= -beta):
+            return float(r)
+    return None
+
+
+def _reference_witness(fam: CharacteristicFamily, beta: float,
+                       abscissa: AbscissaFn) -> dict[str, Any]:
+    """The reference member as the witness, when it has zeros right of ``-beta`` itself.
+
+    ``proved``: the rigorous sweep at scale 0 excluded 0 from the line and its winding counts
+    zeros right of it (the argument principle on certified intervals).
+    """
+    params = dict(fam.reference)
+    omega_cut = family_cutoff(fam, 0.0, beta)
+    top = math.sqrt(max(omega_cut**2 - beta**2, 0.0))
+    line = certify_line(fam, 0.0, beta, top, max_intervals=4000)
+    proved = bool(line.excluded and abs(winding_count(fam, beta, omega_cut, line.winding,
+                                                      line.top_value)) >= 0.75)
+    return {"params": params, "root": None, "scale": 0.0, "proved": proved,
+            "abscissa": abscissa(params) if abscissa else None}
+
+
 def _witness(fam: CharacteristicFamily, beta: float, omega: float,
-             pushes: tuple[float, ...]) -> dict[str, Any] | None:
-    """Witness offsets at the critical point, pushed outward until a root reaches the line."""
+             pushes: tuple[float, ...], on_line: bool = False) -> dict[str, Any] | None:
+    """Witness offsets at the critical point, pushed outward until a root reaches the line.
+
+    The root is proved (:func:`proved_root`): ``root_radius`` is the half-side of the square
+    about ``root`` that holds a zero of the member (None when the proof did not succeed).
+    ``on_line``: the root may lie on the line itself (the decay rate's witness, whose bound is
+    then taken from the square's left edge); otherwise the square must lie right of it.
+    """
     wit = witness_offsets(fam, beta, omega) if fam.affine else None
     if wit is None:
         return None
@@ -217,7 +401,10 @@ def _witness(fam: CharacteristicFamily, beta: float, omega: float,
             ref = fam.reference
             params = {nm: ref[nm] + push * wit["offsets"].get(nm, 0.0) for nm in ref}
             return {"params": params, "root": [float(root.real), float(root.imag)],
-                    "scale": wit["scale"] * push}
+                    "scale": wit["scale"] * push,
+                    "root_radius": (radius := proved_root(fam, params, root,
+                                                          None if on_line else beta)),
+                    "proved": radius is not None}
     return None
 
 
@@ -253,18 +440,16 @@ def margin_bounds(fam: CharacteristicFamily, beta: float, *, rigorous: bool = Tr
         ``estimate, lower, upper, omega_c, omega_cut, intervals, witness, reason, method,
         capped, note``.
     """
-    omega0 = family_cutoff(fam, 0.0, beta)
+    omega0 = search_cutoff(fam, 0.0, beta)
     count0 = zero_count(fam, beta, omega0)
     out: dict[str, Any] = {"method": fam.method, "intervals": 0, "reason": "", "capped": False,
                            "note": ""}
     if not abs(count0) < 0.5:  # the reference member itself has a root right of the line
-        params = dict(fam.reference)
         out.update(estimate=0.0, omega_c=float("nan"), omega_cut=omega0, lower=0.0, upper=0.0,
-                   witness={"params": params, "root": None, "scale": 0.0,
-                            "abscissa": abscissa(params) if abscissa else None})
+                   witness=_reference_witness(fam, beta, abscissa))
         return out
     cap = min(M_CAP, scale_limit)
-    top_cap = math.sqrt(max(family_cutoff(fam, M_CAP, beta) ** 2 - beta**2, 1.0))
+    top_cap = math.sqrt(max(search_cutoff(fam, M_CAP, beta) ** 2 - beta**2, 1.0))
     est, w_c = float_margin(fam, beta, top_cap, M_CAP)
     if est >= scale_limit * (1 - 1e-9):
         est = scale_limit
@@ -272,7 +457,8 @@ def margin_bounds(fam: CharacteristicFamily, beta: float, *, rigorous: bool = Tr
                    "(the gain k reaches 0 there)")
     m_lo = est * (1 - slack) if est < M_CAP else M_CAP
     # without a proof the "lower bound" is the float estimate itself (it is not a bound)
-    out.update(estimate=est, omega_c=w_c, omega_cut=family_cutoff(fam, m_lo, beta),
+    out.update(estimate=est, omega_c=w_c,
+               omega_cut=(family_cutoff if rigorous else search_cutoff)(fam, m_lo, beta),
                lower=est if not rigorous else 0.0, upper=math.inf, witness=None)
     if rigorous:
         total, proved, reason = 0, None, ""
@@ -314,8 +500,8 @@ def margin_bounds(fam: CharacteristicFamily, beta: float, *, rigorous: bool = Tr
 
 
 def decay_bounds(fam: CharacteristicFamily, *, limit: float = math.inf, rigorous: bool = True,
-                 tol: float = 1e-4, slack: float = M_SLACK,
-                 abscissa: AbscissaFn = None) -> dict[str, Any]:
+                 tol: float = 1e-4, slack: float = M_SLACK, abscissa: AbscissaFn = None,
+                 known: dict[float, tuple[float, float]] | None = None) -> dict[str, Any]:
     """Bounds on ``beta*``: all roots of all members (scale 1) lie left of ``-beta*``.
 
     Parameters
@@ -331,6 +517,9 @@ def decay_bounds(fam: CharacteristicFamily, *, limit: float = math.inf, rigorous
         The lower bound is proved at a shift whose float margin is at least ``1 + slack``.
     abscissa : callable, optional
         Confirms the witness.
+    known : dict, optional
+        ``{beta: (m*, omega_c)}`` float margins already computed (e.g. the margin's own, at
+        the certificate's shift), used instead of sweeping those lines again.
 
     Returns
     -------
@@ -338,15 +527,25 @@ def decay_bounds(fam: CharacteristicFamily, *, limit: float = math.inf, rigorous
         ``lower, upper, certified, witness, reason``.
     """
     cache: dict[float, float] = {}
+    critical: dict[float, tuple[float, float]] = dict(known or {})
 
     def excess(beta: float) -> float:
         """m*(beta) - 1 (float), -1 when the reference member has a root right of -beta."""
         if beta not in cache:
-            if not abs(zero_count(fam, beta, family_cutoff(fam, 0.0, beta))) < 0.5:
-                cache[beta] = -1.0
+            if beta in critical:
+                cache[beta] = min(critical[beta][0], 2.0) - 1.0
+                return cache[beta]
+            # one sweep gives both m*(beta) and the reference member's zero count right of
+            # the line (the cutoff of the scale-1 family bounds the reference member's too)
+            omega_cut = search_cutoff(fam, 1.0, beta)
+            top = math.sqrt(max(omega_cut**2 - beta**2, 1.0))
+            turn: list = []
+            found = float_margin(fam, beta, top, 2.0, winding=turn)
+            count = winding_count(fam, beta, math.hypot(top, beta), turn[0], turn[1])
+            if not abs(count) < 0.5:  # nan too: a zero of the reference member on the grid
+                cache[beta], critical[beta] = -1.0, (0.0, math.nan)
             else:
-                top = math.sqrt(max(family_cutoff(fam, 1.0, beta) ** 2 - beta**2, 1.0))
-                cache[beta] = float_margin(fam, beta, top, 2.0)[0] - 1.0
+                cache[beta], critical[beta] = found[0] - 1.0, found
         return cache[beta]
 
     limit = limit * (1 - 1e-9)
@@ -362,12 +561,34 @@ def decay_bounds(fam: CharacteristicFamily, *, limit: float = math.inf, rigorous
         hi, lo = lo, -step
         while excess(lo) <= 0:
             hi, lo = lo, 2 * lo - step
-    # m*(beta) is continuous (a minimum over omega of continuous functions): bracket its sign
+    # m*(beta) is continuous (a minimum over omega of continuous functions): bracket its sign.
+    # Secant steps (kept inside the bracket); when a step lands within a quarter of the
+    # tolerance of where the secant puts the root, a probe half the tolerance across it
+    # closes the bracket at once (m*(beta) is nearly linear there)
+    f_lo, f_hi, kept = excess(lo), excess(hi), 0
     while hi - lo > tol:
-        f_lo, f_hi = excess(lo), excess(hi)
+        slope = (excess(lo) - excess(hi)) / (hi - lo)
         frac = 0.5 if hi - lo < 4 * tol else min(0.9, max(0.1, f_lo / (f_lo - f_hi)))
         mid = lo + (hi - lo) * frac
-        lo, hi = (mid, hi) if excess(mid) > 0 else (lo, mid)
+        f_mid = excess(mid)
+        # Illinois: an end kept twice in a row has its value halved for the next secant, so
+        # that a convex or concave m*(beta) does not pin the steps to one side
+        if f_mid > 0:
+            lo, f_lo = mid, f_mid
+            f_hi, kept = (0.5 * f_hi if kept == 1 else f_hi), 1
+        else:
+            hi, f_hi = mid, f_mid
+            f_lo, kept = (0.5 * f_lo if kept == -1 else f_lo), -1
+        if hi - lo > tol and slope > 0 and abs(f_mid) / slope < 0.8 * tol:
+            # the secant puts the root f_mid / slope from mid: probe a fifth of the tolerance
+            # past it, which closes the bracket when the prediction holds
+            probe = mid + math.copysign(abs(f_mid) / slope + 0.2 * tol, f_mid)
+            if lo < probe < hi:
+                f_probe = excess(probe)
+                if f_probe > 0:
+                    lo, f_lo = probe, f_probe
+                else:
+                    hi, f_hi = probe, f_probe
     out: dict[str, Any] = {"lower": lo, "upper": hi, "certified": False, "witness": None,
                            "reason": ""}
     if rigorous:
@@ -387,15 +608,20 @@ def decay_bounds(fam: CharacteristicFamily, *, limit: float = math.inf, rigorous
                 break
             out.update(reason=f"the lower bound is a float estimate: {proof['reason']}")
     # the witness: a member at scale <= 1 with a root on the line -hi (m*(hi) < 1)
-    top = math.sqrt(max(family_cutoff(fam, 1.0, hi) ** 2 - hi**2, 1.0))
-    m_hi, w_hi = float_margin(fam, hi, top, 2.0)
+    excess(hi)
+    m_hi, w_hi = critical[hi]
     if m_hi <= 0.0:
-        params = dict(fam.reference)
-        out["witness"] = {"params": params, "root": None, "scale": 0.0,
-                          "abscissa": abscissa(params) if abscissa else None}
+        out["witness"] = _reference_witness(fam, hi, abscissa)
     else:
-        wit = _witness(fam, hi, w_hi, (1.0, 1.0 + 1e-9, 1.0 + 1e-7))
+        # pushed to the box's boundary first (the root moves right of the line: a tighter
+        # upper bound), else kept at the scale where the root is on the line
+        edge = witness_offsets(fam, hi, w_hi) if fam.affine else None
+        pushes = (1.0, 1.0 + 1e-9, 1.0 + 1e-7)
+        if edge is not None and 0 < edge["scale"] < 1:
+            pushes = ((1 - 1e-12) / edge["scale"], *pushes)
+        wit = _witness(fam, hi, w_hi, pushes, on_line=True)
         if wit is not None and wit["scale"] <= 1.0:
             wit["abscissa"] = abscissa(wit["params"]) if abscissa else None
-            out.update(witness=wit, upper=-wit["root"][0])
+            # a member has a zero at Re >= root - r: beta* <= r - root (proved when ``proved``)
+            out.update(witness=wit, upper=-wit["root"][0] + (wit["root_radius"] or 0.0))
     return out

@@ -39,7 +39,7 @@ from fractions import Fraction
 from functools import cached_property
 
 import numpy as np
-from flint import acb, arb, fmpq, fmpq_poly
+from flint import acb, acb_poly, arb, fmpq, fmpq_poly
 
 from .._control import OutputFeedback
 from .._errors import ParameterError, invalid
@@ -47,7 +47,7 @@ from .._expressions import bernstein_monomial, polynomial_degrees, polynomial_sh
 from .._uncertainty import ParameterBox
 from ._quasipoly import QuasiPolynomial, check_law, controller_polynomials, exact
 
-__all__ = ["CharacteristicFamily", "characteristic_family", "ideal_family"]
+__all__ = ["BallRows", "CharacteristicFamily", "characteristic_family", "ideal_family"]
 
 SCALINGS = ("nominal", "center")
 #: largest number of pieces the nonlinear part's box is split into
@@ -221,6 +221,12 @@ class CharacteristicFamily:
         return out
 
     # -------------------------------------------------------------- balls
+    @cached_property
+    def ball_rows(self) -> BallRows:
+        """The rows as ball polynomials (:class:`BallRows`), built once."""
+        tau, rows = self.arb_coefficients()
+        return BallRows(rows, tau)
+
     def arb_coefficients(self) -> tuple[list[float], list[list[list[arb]]]]:
         """Exact coefficients as arb balls: ``[row][delay][power]``."""
         return self._arb_coefficients
@@ -466,6 +472,68 @@ def _family(box: ParameterBox, a: fmpq_poly, B: QuasiPolynomial, scaling: str,
         nonlinear=pieces, nonlinear_names=tuple(names[i] for i in nonlinear_idx),
         reference=ref_point, order=order, multilinear=multilinear,
     )
+
+
+class BallRows:
+    """The rows of a family as ball polynomials per delay, for repeated ball evaluation.
+
+    Row ``r`` is ``sum_k p_rk(lambda) e^{-lambda tau_k}``; its derivative is
+    ``sum_k (p_rk' - tau_k p_rk)(lambda) e^{-lambda tau_k}``.  Both polynomials are built once
+    (``acb_poly``, evaluated by Horner's rule in C), so that an evaluation costs a few
+    microseconds per row instead of a Python loop over the coefficients.  The values
+    enclose the same functions as :func:`ball_values` (the same coefficient balls); the
+    radii differ by rounding only.
+
+    Parameters
+    ----------
+    rows : list
+        ``[row][delay][power]`` arb coefficients (:meth:`CharacteristicFamily.arb_coefficients`).
+    tau : list of float
+        The delays.
+    """
+
+    def __init__(self, rows: list[list[list[arb]]], tau: list[float]) -> None:
+        self.tau = list(tau)
+        self.count = len(rows)
+        self.value: list[list[tuple[int, acb_poly]]] = []
+        self.slope: list[list[tuple[int, acb_poly]]] = []
+        for row in rows:
+            vals, slopes = [], []
+            for k, coeffs in enumerate(row):
+                if not coeffs:
+                    continue
+                poly = acb_poly(list(coeffs))
+                vals.append((k, poly))
+                d = poly.derivative()
+                slopes.append((k, d - poly * acb(arb(self.tau[k])) if self.tau[k] else d))
+            self.value.append(vals)
+            self.slope.append(slopes)
+
+    def __call__(self, s: acb, derivative: bool = False, count: int | None = None) -> list[acb]:
+        """Enclosures of the first ``count`` rows (all by default), or of their d/dlambda.
+
+        Parameters
+        ----------
+        s : acb
+            The point (a ball: the enclosure holds over all of it).
+        derivative : bool, optional
+            d/dlambda instead of the values.
+        count : int, optional
+            Only the first rows.
+
+        Returns
+        -------
+        list of acb
+        """
+        exps = [(-s * arb(t)).exp() if t else acb(1) for t in self.tau]
+        table = self.slope if derivative else self.value
+        out = []
+        for terms in table[: self.count if count is None else count]:
+            total = acb(0)
+            for k, poly in terms:
+                total += poly(s) * exps[k]
+            out.append(total)
+        return out
 
 
 def ball_values(rows: list[list[list[arb]]], tau: list[float], s: acb,

@@ -27,6 +27,7 @@ accounts for every later rounding.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -159,6 +160,23 @@ def controller_polynomials(law: OutputFeedback) -> tuple[fmpq_poly, QuasiPolynom
 
 def controller_numerators(law: OutputFeedback, outputs: Sequence[str]
                           ) -> tuple[fmpq_poly, dict[str, QuasiPolynomial]]:
+    """See :func:`_controller_numerators` (this caches it: laws are immutable and hashable,
+    and the certificate, its decay rate and the gain bounds ask for the same law's)."""
+    try:
+        a, numerators = _cached_numerators(law, tuple(outputs))
+        return a, dict(numerators)
+    except TypeError:  # an unhashable law (e.g. a user's estimator holding arrays)
+        return _controller_numerators(law, outputs)
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_numerators(law: OutputFeedback, outputs: tuple[str, ...]
+                       ) -> tuple[fmpq_poly, dict[str, QuasiPolynomial]]:
+    return _controller_numerators(law, outputs)
+
+
+def _controller_numerators(law: OutputFeedback, outputs: Sequence[str]
+                           ) -> tuple[fmpq_poly, dict[str, QuasiPolynomial]]:
     """``(a, {output: N_o})``: every controller output ``o`` (``u``, ``ybar0 ..``) is ``N_o / a`` of ``y``.
 
     One system for all the outputs asked for, so that they share the denominator ``a``.

@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 from flint import acb, arb
 
-from ._family import CharacteristicFamily, ball_values
+from ._family import CharacteristicFamily
+from ._margin_kernel import best_direction_at
 
 __all__ = ["LineCertificate", "certify_line", "margin_curve", "support_candidates"]
 
@@ -139,6 +140,9 @@ def margin_curve(fam: CharacteristicFamily, omega: np.ndarray, beta: float = 0.0
 
 def best_direction(fam: CharacteristicFamily, s: complex, m: float) -> list[complex]:
     """Per piece, the candidate direction with the most slack at one point (float)."""
+    if fam.affine:
+        tau, P = fam.coefficients()
+        return [best_direction_at(P, tau, fam.w_plus, fam.w_minus, -s.real, s.imag, m)]
     vals = fam.evaluate(np.array([s]))
     c, g = vals["c"], vals["g"]
     out = []
@@ -192,8 +196,8 @@ def _lower_separation(fam: CharacteristicFamily, tau: list[float], rows: list, b
     half = arb(0, 0.5 * (hi - lo) * (1 + 1e-15))
     s_mid = acb(arb(-beta), arb(mid))
     s_box = acb(arb(-beta), _ball_interval(lo, hi))
-    at_mid = ball_values(rows, tau, s_mid)
-    slope = ball_values(rows, tau, s_box, derivative=True)
+    at_mid = fam.ball_rows(s_mid)
+    slope = fam.ball_rows(s_box, derivative=True)
     p = len(fam.generators)
     _, points, D = fam.shape
     mm = arb(m)

@@ -42,7 +42,6 @@ from fractions import Fraction
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from .._control import OutputFeedback
 from .._errors import ParameterError, invalid
@@ -462,6 +461,11 @@ def worst_case_gain(box: ParameterBox, law: OutputFeedback, output: str, input: 
     return _proved(box, law, result) if rigorous else result
 
 
+#: local grid of each refinement round of the band search, and the rounds at most (the
+#: bracket shrinks by a factor (ZOOM_POINTS - 1) / 2 per round, to the tolerance ``tol``)
+ZOOM_POINTS = 33
+ZOOM_ROUNDS = 6
+
 #: relative margins above the attained gain at which an upper bound is tried, in turn
 PROOF_SLACKS = (5e-3, 2e-2, 1e-1)
 
@@ -511,28 +515,40 @@ def _search(box: ParameterBox, law: OutputFeedback, output: str, input: str,
     grid = _band_grid(law, lo, hi, points)
     worst, nominal, _ = _evaluate(loop, grid)
 
-    def refine(values: np.ndarray, f) -> tuple[float, float]:
+    # the largest local maxima of the worst and of the nominal gain, refined together: each
+    # bracket (a grid point and its neighbours) is zoomed ZOOM_ROUNDS times on a local grid of
+    # ZOOM_POINTS, all brackets in one evaluation per round
+    brackets, kinds, best = [], [], []
+    for kind, values in ((0, worst), (1, nominal)):
         i_best = int(np.argmax(values))
-        best_w, best_v = float(grid[i_best]), float(values[i_best])
+        best.append((float(values[i_best]), float(grid[i_best])))
         peaks = np.flatnonzero((values[1:-1] >= values[:-2]) & (values[1:-1] >= values[2:])) + 1
         for i in sorted(set(peaks.tolist()) | {i_best}, key=lambda k: -values[k])[:12]:
             a, b = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
-            if b <= a:
-                continue
-            r = minimize_scalar(lambda x: -f(x), bounds=(a, b), method="bounded",
-                                options={"xatol": tol * b})
-            if -r.fun > best_v:
-                best_w, best_v = float(r.x), float(-r.fun)
-        return best_w, best_v
-
-    def worst_at(x: float) -> float:
-        return float(_evaluate(loop, np.array([x]))[0][0])
-
-    def nominal_at(x: float) -> float:
-        return float(_evaluate(loop, np.array([x]))[1][0])
-
-    w_star, g_star = refine(worst, worst_at)
-    _, g_nom = refine(nominal, nominal_at)
+            if b > a:
+                brackets.append((a, b))
+                kinds.append(kind)
+    if brackets:
+        lo_b = np.array([a for a, _ in brackets])
+        hi_b = np.array([b for _, b in brackets])
+        kinds_a = np.array(kinds)
+        frac = np.linspace(0.0, 1.0, ZOOM_POINTS)
+        for _ in range(ZOOM_ROUNDS):
+            pts = lo_b[:, None] + (hi_b - lo_b)[:, None] * frac[None, :]
+            w_all, n_all, _ = _evaluate(loop, pts.reshape(-1))
+            vals = np.where(kinds_a[:, None] == 0, w_all.reshape(pts.shape),
+                            n_all.reshape(pts.shape))
+            k = np.argmax(vals, axis=1)
+            for j in range(len(brackets)):
+                v, x = float(vals[j, k[j]]), float(pts[j, k[j]])
+                if v > best[kinds[j]][0]:
+                    best[kinds[j]] = (v, x)
+            step = (hi_b - lo_b) / (ZOOM_POINTS - 1)
+            centre = pts[np.arange(len(brackets)), k]
+            lo_b, hi_b = np.maximum(centre - step, lo_b), np.minimum(centre + step, hi_b)
+            if np.all(hi_b - lo_b <= tol * hi_b):
+                break
+    (g_star, w_star), (g_nom, _) = best
     where = _evaluate(loop, np.array([w_star]))[2]
     return WorstCaseGainResult(output=output, input=input, band=(lo, hi), gain=g_star, omega=w_star,
                                params=where(0), nominal_gain=g_nom)

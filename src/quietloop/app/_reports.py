@@ -91,7 +91,9 @@ def _require_box(key: str, scn: Scenario) -> None:
 
 def _certificate(scn: Scenario) -> tuple[CertificateResult | None, str]:
     try:
-        return robust_stability_margin(scn.box, scn.law), ""
+        # the report shows the witness's rightmost roots too (an independent check of its
+        # proved zero, ~0.1 s a witness)
+        return robust_stability_margin(scn.box, scn.law, witness_roots=True), ""
     except DelayStructureError as exc:
         return None, str(exc)
 
@@ -139,9 +141,17 @@ class CertifyReport(_JsonReport):
                              f"rad/s: {g['lower']:.6g} at {g['omega']:.6g} rad/s ({proved})")
             if c.witness is not None:
                 where = ", ".join(f"{n} = {v:.6g}" for n, v in c.witness["params"].items())
-                absc = c.witness.get("abscissa")
-                lines.append(f"  witness: {where}" + (f" (abscissa {absc:.4g} 1/s)"
-                                                      if absc is not None else ""))
+                absc, root = c.witness.get("abscissa"), c.witness.get("root")
+                if absc is not None:
+                    why = f" (abscissa {absc:.4g} 1/s)"
+                elif root is not None and c.witness.get("proved"):
+                    why = (f" (a zero proved within {c.witness['root_radius']:.1g} of "
+                           f"{root[0]:.4g} + {root[1]:.5g}j)")
+                elif c.witness.get("proved"):
+                    why = " (zeros right of the line proved by the argument principle)"
+                else:
+                    why = ""
+                lines.append(f"  witness: {where}{why}")
             lines.append("")
         return "\n".join(lines)
 

@@ -1,0 +1,421 @@
+"""Compiled float sweep of the stability margin ``m*(omega)`` of an affine family.
+
+The float estimate of the certificate (:func:`~quietloop.analysis._exclusion.float_margin`)
+evaluates the family's characteristic function on a grid of some thousand frequencies, then
+refines the lowest minima and the frequencies where a segment-like value set passes through 0.
+In numpy each refinement step is a call on arrays of one element, and the estimate cost
+0.1-0.3 s; here the same computation is one compiled pass per stage:
+
+* :func:`rows_at` -- every row (the reference member ``c`` and the generators ``g_i``) at
+  ``-beta + j omega``, Horner in ``lambda`` times ``e^{-lambda tau}`` per delay;
+* :func:`margins_at` -- the closed-form ``m*(omega)`` of the zonotope at each point (the
+  formula of :func:`~quietloop.analysis._valueset._affine_margin`, which stays as the readable
+  reference the tests compare with);
+* :func:`refine_crossings` -- the root of ``Im(conj(g_i) c)`` in each bracket (bisection with
+  the Illinois step) and the margin there;
+* :func:`bounded_minimum` -- the bounded Brent minimisation of scipy's
+  ``minimize_scalar(method="bounded")``, step for step, on the compiled margin.
+
+Only floats: nothing here is a proof (the rigorous sweep is
+:func:`~quietloop.analysis._valueset.certify_line`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["bounded_minimum", "margins_at", "refine_crossings", "rows_at", "sweep"]
+
+
+@njit(cache=True, nogil=True)
+def _rows_point(P: np.ndarray, tau: np.ndarray, s: complex, out: np.ndarray) -> None:
+    R, K, n1 = P.shape
+    for r in range(R):
+        out[r] = 0.0
+    # a delay that is an exact integer multiple j of the first nonzero one (the estimator's
+    # h, 2h, 3h) takes its exponential as the j-th power of that one's
+    base = 0.0
+    z = 1.0 + 0.0j
+    for k in range(K):
+        if tau[k] == 0.0:
+            e = 1.0 + 0.0j
+        elif base == 0.0:
+            base = tau[k]
+            z = np.exp(-s * base)
+            e = z
+        else:
+            j = round(tau[k] / base)
+            if j >= 2 and j <= 8 and tau[k] == j * base:
+                e = z
+                for _ in range(j - 1):
+                    e = e * z
+            else:
+                e = np.exp(-s * tau[k])
+        for r in range(R):
+            acc = P[r, k, n1 - 1] + 0.0j
+            for i in range(n1 - 2, -1, -1):
+                acc = acc * s + P[r, k, i]
+            out[r] += acc * e
+
+
+@njit(cache=True, nogil=True)
+def rows_at(P: np.ndarray, tau: np.ndarray, beta: float, omega: np.ndarray) -> np.ndarray:
+    """Every row of the family at ``-beta + j omega``, shape ``(len(omega), rows)``.
+
+    Parameters
+    ----------
+    P : ndarray, shape (rows, delays, N + 1)
+        Float coefficients (:meth:`~quietloop.analysis._family.CharacteristicFamily.coefficients`).
+    tau : ndarray
+        The delays, s.
+    beta : float
+        Shift of the line, 1/s.
+    omega : ndarray
+        Frequencies, rad/s.
+
+    Returns
+    -------
+    ndarray of complex
+    """
+    out = np.empty((omega.size, P.shape[0]), dtype=np.complex128)
+    for j in range(omega.size):
+        _rows_point(P, tau, complex(-beta, omega[j]), out[j])
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _margin(v: np.ndarray, wp: np.ndarray, wm: np.ndarray, m_max: float) -> float:
+    """``m*`` at one point from its row values ``v = (c, g_1, ..., g_p)``.
+
+    The directions tried are ``1, j, -c/|c|`` and ``j g_i/|g_i|, g_i/|g_i|``, each with its
+    negative (the edge normals of the zonotope are among them); the negative of a direction
+    has the opposite projections, so both are scored from one pass.
+    """
+    c = v[0]
+    p = wp.size
+    cr, ci = c.real, c.imag
+    size = math.hypot(cr, ci)
+    for i in range(p):
+        size += math.hypot(v[1 + i].real, v[1 + i].imag) * max(wp[i], wm[i])
+    flat_tol, gap_tol = 1e-13 * size, 1e-12 * size
+    best = -math.inf
+    for d in range(3 + 2 * p):
+        if d == 0:
+            nr, ni = 1.0, 0.0
+        elif d == 1:
+            nr, ni = 0.0, 1.0
+        else:
+            if d == 2:
+                zr, zi = -cr, -ci
+            else:
+                g = v[1 + (d - 3) // 2]
+                if (d - 3) % 2 == 0:
+                    zr, zi = -g.imag, g.real  # j g
+                else:
+                    zr, zi = g.real, g.imag
+            a = math.hypot(zr, zi)
+            if a > 0:
+                nr, ni = zr / a, zi / a
+            else:
+                nr, ni = 1.0, 0.0
+        num = -(nr * cr + ni * ci)
+        h_pos = 0.0
+        h_neg = 0.0
+        for i in range(p):
+            g = v[1 + i]
+            pr = nr * g.real + ni * g.imag
+            a1, a2 = wp[i] * pr, -wm[i] * pr
+            h_pos += a1 if a1 > a2 else a2
+            h_neg += -a1 if -a1 > -a2 else -a2
+        if h_pos <= flat_tol:
+            ratio = math.inf if num > gap_tol else -math.inf
+        else:
+            ratio = num / h_pos
+        best = max(best, ratio)
+        if h_neg <= flat_tol:
+            ratio = math.inf if -num > gap_tol else -math.inf
+        else:
+            ratio = -num / h_neg
+        best = max(best, ratio)
+    m = max(best, 0.0)
+    if cr == 0.0 and ci == 0.0:
+        m = 0.0
+    return min(m, m_max)
+
+
+@njit(cache=True, nogil=True)
+def sweep(P: np.ndarray, tau: np.ndarray, wp: np.ndarray, wm: np.ndarray, beta: float,
+          omega: np.ndarray, m_max: float) -> tuple[np.ndarray, np.ndarray]:
+    """``m*(omega)`` and the row values at each frequency, in one pass.
+
+    Parameters
+    ----------
+    P, tau, wp, wm, beta, omega, m_max
+        As in :func:`margins_at`.
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        The margins, and the rows as :func:`rows_at` gives them.
+    """
+    m = np.empty(omega.size)
+    rows = np.empty((omega.size, P.shape[0]), dtype=np.complex128)
+    for j in range(omega.size):
+        _rows_point(P, tau, complex(-beta, omega[j]), rows[j])
+        m[j] = _margin(rows[j], wp, wm, m_max)
+    return m, rows
+
+
+@njit(cache=True, nogil=True)
+def margins_at(P: np.ndarray, tau: np.ndarray, wp: np.ndarray, wm: np.ndarray, beta: float,
+               omega: np.ndarray, m_max: float) -> np.ndarray:
+    """``m*(omega)`` of an affine family at each frequency (floats, capped at ``m_max``).
+
+    Parameters
+    ----------
+    P, tau : ndarray
+        As in :func:`rows_at`.
+    wp, wm : ndarray
+        One-sided widths of the parameters (upper, lower).
+    beta : float
+        Shift of the line, 1/s.
+    omega : ndarray
+        Frequencies, rad/s.
+    m_max : float
+        Cap.
+
+    Returns
+    -------
+    ndarray
+    """
+    out = np.empty(omega.size)
+    v = np.empty(P.shape[0], dtype=np.complex128)
+    for j in range(omega.size):
+        _rows_point(P, tau, complex(-beta, omega[j]), v)
+        out[j] = _margin(v, wp, wm, m_max)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _margin_one(P, tau, wp, wm, beta, x, m_max, v):
+    _rows_point(P, tau, complex(-beta, x), v)
+    return _margin(v, wp, wm, m_max)
+
+
+@njit(cache=True, nogil=True)
+def _cross(P, tau, beta, x, i, v):
+    _rows_point(P, tau, complex(-beta, x), v)
+    g = v[1 + i]
+    c = v[0]
+    return (g.real * c.imag - g.imag * c.real)  # Im(conj(g) c)
+
+
+@njit(cache=True, nogil=True)
+def refine_crossings(P: np.ndarray, tau: np.ndarray, wp: np.ndarray, wm: np.ndarray,
+                     beta: float, m_max: float, gen: np.ndarray, lo: np.ndarray,
+                     hi: np.ndarray) -> tuple[float, float]:
+    """The lowest margin at the zeros of ``Im(conj(g_i) c)`` in the brackets ``[lo, hi]``.
+
+    Parameters
+    ----------
+    P, tau, wp, wm, beta, m_max
+        As in :func:`margins_at`.
+    gen : ndarray of int
+        The generator ``i`` of each bracket.
+    lo, hi : ndarray
+        The brackets (a sign change of the grid values).
+
+    Returns
+    -------
+    (float, float)
+        ``(m, omega)`` of the lowest margin found (``(inf, nan)`` for no bracket).
+    """
+    v = np.empty(P.shape[0], dtype=np.complex128)
+    best_m, best_w = math.inf, math.nan
+    for b in range(lo.size):
+        a, c = lo[b], hi[b]
+        i = gen[b]
+        fa, fc = _cross(P, tau, beta, a, i, v), _cross(P, tau, beta, c, i, v)
+        if fa == 0.0 or fc == 0.0 or (fa > 0) == (fc > 0):
+            x = a if abs(fa) <= abs(fc) else c  # no bracket in the single-point rounding
+        else:
+            xtol = 1e-14 * max(1.0, c)
+            side = 0
+            x = a
+            for _ in range(200):
+                if c - a <= xtol:
+                    break
+                x = (a * fc - c * fa) / (fc - fa)
+                if not (a < x < c):
+                    x = 0.5 * (a + c)
+                fx = _cross(P, tau, beta, x, i, v)
+                if fx == 0.0:
+                    break
+                if (fx > 0) == (fc > 0):
+                    c, fc = x, fx
+                    if side == -1:
+                        fa *= 0.5
+                    side = -1
+                else:
+                    a, fa = x, fx
+                    if side == 1:
+                        fc *= 0.5
+                    side = 1
+        mx = _margin_one(P, tau, wp, wm, beta, x, m_max, v)
+        if mx < best_m:
+            best_m, best_w = mx, x
+    return best_m, best_w
+
+
+@njit(cache=True, nogil=True)
+def bounded_minimum(P: np.ndarray, tau: np.ndarray, wp: np.ndarray, wm: np.ndarray,
+                    beta: float, m_max: float, x1: float, x2: float,
+                    xatol: float) -> tuple[float, float]:
+    """Minimum of ``m*(omega)`` on ``[x1, x2]``: scipy's bounded Brent method, compiled.
+
+    Parameters
+    ----------
+    P, tau, wp, wm, beta, m_max
+        As in :func:`margins_at`.
+    x1, x2 : float
+        The bounds.
+    xatol : float
+        Absolute tolerance in omega.
+
+    Returns
+    -------
+    (float, float)
+        ``(m, omega)`` at the minimum found.
+    """
+    v = np.empty(P.shape[0], dtype=np.complex128)
+    sqrt_eps = math.sqrt(2.2e-16)
+    golden = 0.5 * (3.0 - math.sqrt(5.0))
+    a, b = x1, x2
+    fulc = a + golden * (b - a)
+    nfc, xf = fulc, fulc
+    rat = e = 0.0
+    x = xf
+    fx = _margin_one(P, tau, wp, wm, beta, x, m_max, v)
+    fu = math.inf
+    ffulc = fnfc = fx
+    xm = 0.5 * (a + b)
+    tol1 = sqrt_eps * abs(xf) + xatol / 3.0
+    tol2 = 2.0 * tol1
+    for _ in range(500):
+        if abs(xf - xm) <= (tol2 - 0.5 * (b - a)):
+            break
+        golden_step = True
+        if abs(e) > tol1:
+            golden_step = False
+            r = (xf - nfc) * (fx - ffulc)
+            q = (xf - fulc) * (fx - fnfc)
+            p = (xf - fulc) * q - (xf - nfc) * r
+            q = 2.0 * (q - r)
+            if q > 0.0:
+                p = -p
+            q = abs(q)
+            r = e
+            e = rat
+            if (abs(p) < abs(0.5 * q * r)) and (p > q * (a - xf)) and (p < q * (b - xf)):
+                rat = p / q
+                x = xf + rat
+                if ((x - a) < tol2) or ((b - x) < tol2):
+                    si = 1.0 if xm - xf >= 0 else -1.0
+                    rat = tol1 * si
+            else:
+                golden_step = True
+        if golden_step:
+            e = (a - xf) if xf >= xm else (b - xf)
+            rat = golden * e
+        si = 1.0 if rat >= 0 else -1.0
+        x = xf + si * max(abs(rat), tol1)
+        fu = _margin_one(P, tau, wp, wm, beta, x, m_max, v)
+        if fu <= fx:
+            if x >= xf:
+                a = xf
+            else:
+                b = xf
+            fulc, ffulc = nfc, fnfc
+            nfc, fnfc = xf, fx
+            xf, fx = x, fu
+        else:
+            if x < xf:
+                a = x
+            else:
+                b = x
+            if (fu <= fnfc) or (nfc == xf):
+                fulc, ffulc = nfc, fnfc
+                nfc, fnfc = x, fu
+            elif (fu <= ffulc) or (fulc == xf) or (fulc == nfc):
+                fulc, ffulc = x, fu
+        xm = 0.5 * (a + b)
+        tol1 = sqrt_eps * abs(xf) + xatol / 3.0
+        tol2 = 2.0 * tol1
+    return fx, xf
+
+
+@njit(cache=True, nogil=True)
+def best_direction_at(P: np.ndarray, tau: np.ndarray, wp: np.ndarray, wm: np.ndarray,
+                      beta: float, x: float, m: float) -> complex:
+    """The candidate direction with the most slack at ``-beta + j x`` and scale ``m``.
+
+    The candidates of :func:`margins_at`; the slack is ``(-n.c - m h(n)) / size``.  Used by
+    the rigorous sweep to pick the direction it then checks in ball arithmetic (any direction
+    is sound there; this one is the likeliest to succeed).
+
+    Parameters
+    ----------
+    P, tau, wp, wm, beta
+        As in :func:`margins_at`.
+    x : float
+        Frequency, rad/s.
+    m : float
+        Scale.
+
+    Returns
+    -------
+    complex
+        A unit direction.
+    """
+    v = np.empty(P.shape[0], dtype=np.complex128)
+    _rows_point(P, tau, complex(-beta, x), v)
+    c = v[0]
+    p = wp.size
+    cr, ci = c.real, c.imag
+    best, best_n = -math.inf, 1.0 + 0.0j
+    for d in range(3 + 2 * p):
+        if d == 0:
+            nr, ni = 1.0, 0.0
+        elif d == 1:
+            nr, ni = 0.0, 1.0
+        else:
+            if d == 2:
+                zr, zi = -cr, -ci
+            else:
+                g = v[1 + (d - 3) // 2]
+                if (d - 3) % 2 == 0:
+                    zr, zi = -g.imag, g.real
+                else:
+                    zr, zi = g.real, g.imag
+            a = math.hypot(zr, zi)
+            if a > 0:
+                nr, ni = zr / a, zi / a
+            else:
+                nr, ni = 1.0, 0.0
+        num = -(nr * cr + ni * ci)
+        h_pos = 0.0
+        h_neg = 0.0
+        for i in range(p):
+            g = v[1 + i]
+            pr = nr * g.real + ni * g.imag
+            a1, a2 = wp[i] * pr, -wm[i] * pr
+            h_pos += a1 if a1 > a2 else a2
+            h_neg += -a1 if -a1 > -a2 else -a2
+        if num - m * h_pos > best:
+            best, best_n = num - m * h_pos, complex(nr, ni)
+        if -num - m * h_neg > best:
+            best, best_n = -num - m * h_neg, complex(-nr, -ni)
+    return best_n
