@@ -1,4 +1,5 @@
-"""Sphinx configuration of the quietloop API reference (``make docs``; warnings are errors)."""
+"""Sphinx configuration of the quietloop docs: the user guide (MyST Markdown, ``docs/guide``) and the
+API reference (``make docs``; warnings are errors)."""
 
 import os
 import sys
@@ -7,7 +8,9 @@ sys.path.insert(0, os.path.abspath(os.path.join(os.path.dirname(__file__), "..",
 
 project = "quietloop"
 author = "quietloop authors"
-extensions = ["sphinx.ext.autodoc", "numpydoc"]
+extensions = ["sphinx.ext.autodoc", "numpydoc", "myst_parser"]
+source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
+myst_heading_anchors = 3  # the guide links to sections by their GitHub-style anchors
 exclude_patterns = ["_build"]
 autodoc_default_options = {"members": True, "undoc-members": False, "show-inheritance": False}
 autodoc_member_order = "bysource"

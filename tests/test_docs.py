@@ -1,4 +1,5 @@
-"""``make docs`` builds (Sphinx + numpydoc, warnings as errors), and every public name is in it.
+"""``make docs`` builds (Sphinx + numpydoc + MyST, warnings as errors): the overview (the README),
+the user guide (``docs/guide``) and the API reference, where every public name is.
 
 "Public" is the ``__all__`` of ``quietloop`` and of its subpackages; each name must be reachable
 as an attribute (``import quietloop as ql`` then ``ql.<sub>.<name>``) and documented: in the
@@ -55,6 +56,20 @@ def test_the_api_reference_builds_without_warnings(built):
     # the verdict, the simulator and the scenario are documented, with numpydoc's sections
     for name in ("loop_stability", "SimulationResult", "Scenario", "Parameters"):
         assert name in page
+
+
+@pytest.mark.slow
+def test_the_user_guide_and_the_overview_are_built(built):
+    """Every page of docs/guide (MyST Markdown) and the README (the overview page) are in the
+    site, with the README's links to the guide and the figures of both."""
+    pages = sorted((DOCS / "guide").glob("*.md"))
+    assert len(pages) >= 10
+    for page in pages:
+        assert (built / "guide" / f"{page.stem}.html").exists(), page.name
+    overview = (built / "overview.html").read_text(encoding="utf-8")
+    assert "What the reproduction finds" in overview and 'href="guide/tuning.html"' in overview
+    images = {p.name for p in (built / "_images").iterdir()}
+    assert {"fig1.png", "certificate.png", "tune_pareto.png", "error_vs_time.png"} <= images
 
 
 def test_every_public_name_is_reachable_from_the_package():

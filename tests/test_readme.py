@@ -1,4 +1,6 @@
-"""Every ```python block of the README runs, in order, in one namespace (as a reader would)."""
+"""Every ```python block of the README runs, in order, in one namespace (as a reader would).
+
+The README keeps one quick start; the user guide's snippets run in ``tests/test_guide.py``."""
 
 from __future__ import annotations
 
@@ -13,7 +15,7 @@ BLOCKS = re.findall(r"^```python\n(.*?)^```", README.read_text(encoding="utf-8")
 
 
 def test_the_readme_has_python_snippets_and_starts_with_a_scenario():
-    assert len(BLOCKS) >= 3
+    assert len(BLOCKS) >= 1
     first = BLOCKS[0]
     assert "ql.Scenario(" in first and ".simulate()" in first and ".plot(" in first
     assert "closed_loop_state" not in first

@@ -1,7 +1,11 @@
-"""The README's figures, read from README.md and computed again, at the digits it prints.
+"""The figures of the README and the user guide, read from their text and computed again, at the
+digits they print.
 
-Every figure is taken from its table cell (or sentence) of README.md, so an edit of the README
-is checked as well as an edit of the code.  A figure agrees when the computed value lies within
+Every figure is taken from its table cell (or sentence) of README.md or of a page of the user
+guide (docs/guide/*.md), read as one text, so an edit of the docs is checked as well as an edit
+of the code.  Each table and passage is printed in one place only (the reader refuses one it
+finds twice): the README shows the reproduction and the certificates of the paper's designs, the
+guide pages the rest.  A figure agrees when the computed value lies within
 half a unit of its last printed digit ("0.2179": 5e-5; "3162": 0.5; "4,400": 50).  Where half a
 unit is more than 0.49 % of the figure, a value 1 % off could still round to it: such a figure
 is also checked against a second computation (a dense scan of the exact frequency response, a
@@ -35,23 +39,28 @@ from quietloop.analysis._roots import spectral_abscissa
 from quietloop.app._reproduce import STEADY, STEADY_STOP, WINDOW
 from quietloop.tuning import load_design
 
-README = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
-TUNED_TOML = Path(__file__).resolve().parents[1] / "src/quietloop/scenarios/tune_paper_tuned.toml"
+ROOT = Path(__file__).resolve().parents[1]
+#: where the figures are printed: the README and the pages of the user guide
+SOURCES = [ROOT / "README.md", *sorted((ROOT / "docs" / "guide").glob("*.md"))]
+#: one text; the blank lines keep a table at the end of one file from running into the next
+TEXT = "\n\n".join(path.read_text(encoding="utf-8") for path in SOURCES)
+FRONT_PAGE = SOURCES[0].read_text(encoding="utf-8")
+TUNED_TOML = ROOT / "src/quietloop/scenarios/tune_paper_tuned.toml"
 
 #: a printed figure whose half unit is above this fraction of it cannot catch a 1 % error alone
 COARSE = 0.0049
 
-#: the band of the README's band-worst gains, rad/s
+#: the band of the printed band-worst gains, rad/s
 BAND = (400.0, 600.0)
 OUTPUTS = ["e0", "e1", "e2", "e3", "u"]
 
 
-# ------------------------------------------------------------------ reading the README
+# ------------------------------------------------------------------ reading the docs
 def table(header: str) -> dict[str, list[str]]:
-    """The README table whose header line starts with ``header``: first cell -> other cells."""
-    lines = README.splitlines()
+    """The table whose header line starts with ``header``: first cell -> other cells."""
+    lines = TEXT.splitlines()
     at = [i for i, line in enumerate(lines) if line.startswith(header)]
-    assert len(at) == 1, f"README: {len(at)} tables start with {header!r}; this test reads one"
+    assert len(at) == 1, f"docs: {len(at)} tables start with {header!r}; this test reads one"
     rows: dict[str, list[str]] = {}
     for line in lines[at[0] + 2:]:
         if not line.startswith("|"):
@@ -62,7 +71,7 @@ def table(header: str) -> dict[str, list[str]]:
 
 
 def cell(rows: dict[str, list[str]], row: str, column: int) -> str:
-    assert row in rows, f"README: no row {row!r} in the table (rows: {list(rows)})"
+    assert row in rows, f"docs: no row {row!r} in the table (rows: {list(rows)})"
     return rows[row][column]
 
 
@@ -75,9 +84,9 @@ def figures(text: str) -> list[str]:
 
 
 def sentence(pattern: str) -> tuple[str, ...]:
-    """The groups of the one README passage matching ``pattern`` (whitespace-insensitive)."""
-    found = re.findall(pattern.replace(" ", r"\s+"), README)
-    assert len(found) == 1, f"README: {len(found)} passages match {pattern!r}; this test reads one"
+    """The groups of the one passage of the docs matching ``pattern`` (whitespace-insensitive)."""
+    found = re.findall(pattern.replace(" ", r"\s+"), TEXT)
+    assert len(found) == 1, f"docs: {len(found)} passages match {pattern!r}; this test reads one"
     return found[0] if isinstance(found[0], tuple) else (found[0],)
 
 
@@ -96,7 +105,7 @@ def printed(token: str) -> tuple[float, float]:
 
 def check(what: str, value: float, token: str, *, second: float | None = None,
           rel: float | None = None) -> None:
-    """``value`` (what the code gives) agrees with the README's ``token`` at its printed digits.
+    """``value`` (what the code gives) agrees with the printed ``token`` at its digits.
 
     ``second`` is an independent computation of the same number, compared with ``value`` to
     ``rel``; a figure printed coarser than ``COARSE`` needs one."""
@@ -108,11 +117,11 @@ def check(what: str, value: float, token: str, *, second: float | None = None,
             f"{what} = {token} is printed too coarsely to catch a 1 % error on its own: "
             "give a second computation")
     agrees = abs(value - p) <= half * (1 + 1e-9)
-    assert agrees, f"{what}: README prints {token}, the code gives {value:.8g}"
+    assert agrees, f"{what}: the docs print {token}, the code gives {value:.8g}"
 
 
 def bracket(what: str, lo: float, hi: float, text: str) -> None:
-    """A README bracket "[lo, hi]" against certified lower and upper bounds."""
+    """A printed bracket "[lo, hi]" against certified lower and upper bounds."""
     tokens = figures(text)[:2]
     assert len(tokens) == 2, f"{what}: no bracket in {text!r}"
     check(f"{what}, lower", lo, tokens[0])
@@ -213,7 +222,7 @@ def test_certified_h_and_mu_margins(label, column, parameter, margins, scenarios
     check(f"{what}, unstable at", m.upper, upper)
     assert m.witness is not None and scenarios[row].box.contains(m.witness["params"], tol=1e-9)
     # the header's design values
-    header = next(line for line in README.splitlines() if line.startswith(ANALYSIS))
+    header = next(line for line in TEXT.splitlines() if line.startswith(ANALYSIS))
     design = re.search(rf"largest {'h' if parameter == 'h' else 'μ'} \(design ([\d.]+)\)", header)
     assert float(design.group(1)) == m.design_value
 
@@ -263,7 +272,7 @@ def test_band_worst_table(label, band, table1_runs):
     row = BAND_ROWS[label]
     wc, (scan, where), h500 = band[row]
     rows = table(BAND_TABLE)
-    assert label in rows, f"README: no row {label!r} in the band table"
+    assert label in rows, f"docs: no row {label!r} in the band table"
     cells = rows[label]
     what = f"band table, {label}"
     for i, name in enumerate(["e0", "e1", "e2", "e3"]):
@@ -360,7 +369,7 @@ def tuned():
     return out
 
 
-def test_the_tuned_design_is_the_one_the_readme_describes(tuned):
+def test_the_tuned_design_is_the_one_the_docs_describe(tuned):
     start, spec, scn = tuned["start"], tuned["spec"], tuned["scn"]
     # the start is the paper's r = 5 design (its column reuses the r = 5 analysis)
     r5 = paper.table1_scenario("proposed_r5")
@@ -488,7 +497,7 @@ def test_the_tuned_design_simulates_to_its_band_worst_gain(tuned):
 # ------------------------------------------------------------------ the batch
 @pytest.fixture(scope="module")
 def fig1_batch_verdict():
-    """The certified verdict of the 10,000 plants of the README's batch (benchmarks/
+    """The certified verdict of the 10,000 plants of the documented batch (benchmarks/
     bench_simulate.py: samples=10_000, seed=0).  The batch's stable mask is this verdict and
     'the run finished'; simulating all of them costs 20 s, so only the unstable ones (and a
     60-plant batch, to tie the two together) are simulated here."""
@@ -516,3 +525,17 @@ def test_the_batch_finds_31_unstable_plants_of_10000(fig1_batch_verdict):
     bad = simulate_batch(scn, points=points[~stable], dt=2e-3, late_window=(10, 20), workers=1,
                          verdict="envelope")
     assert bad.stable.all() and set(bad.status.tolist()) == {"ok"}
+
+
+# ------------------------------------------------------------------ where the figures are printed
+def test_the_front_page_shows_the_papers_tables_and_the_guide_the_rest():
+    """The README shows the reproduction and the certificates of the paper's designs; the other
+    tables read here are on the guide's pages (each in one place: :func:`table` refuses two)."""
+    front = FRONT_PAGE.splitlines()
+    for header in (REPRODUCTION, ANALYSIS):
+        assert sum(line.startswith(header) for line in front) == 1, header
+    guide = [path.name for path in SOURCES[1:]]
+    assert {"certificates.md", "tuning.md", "campaigns.md"} <= set(guide), guide
+    for header in (BAND_TABLE, TUNED_TABLE):
+        assert not any(line.startswith(header) for line in front), header
+        table(header)  # found once, on a page of the guide
