@@ -43,6 +43,8 @@ import quietloop
 from quietloop import paper
 from quietloop.campaign import simulate_batch
 
+from goals import record
+
 HERE = Path(__file__).resolve().parent
 
 REPEATS = 3
@@ -341,6 +343,7 @@ def main(argv=None):
         kept["single"] = {**kept.get("single", {}), **out.pop("single")}
         out = {**kept, **out}
     path.write_text(json.dumps(out, indent=2))
+    record("simulate", out)  # every run kept in history.jsonl
     print("\nratios at equal accuracy (<= 1e-6): JiTCDDE/ours, scipy/ours")
     for name, s in out["single"].items():
         print(f"  {name:12s} {s['ratio']}  {s['ratio_scipy']}")

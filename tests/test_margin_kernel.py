@@ -12,7 +12,8 @@ import pytest
 from scipy.special import lambertw
 
 from quietloop import paper
-from quietloop.analysis._exclusion import float_margin, proved_root, witness_offsets
+from quietloop.analysis._exclusion import proved_root, witness_offsets
+from quietloop.analysis._float_margin import float_margin
 from quietloop.analysis._family import characteristic_family, quasi_polynomial_family
 from quietloop.analysis._margin_kernel import best_direction_at, margins_at, rows_at, sweep
 from quietloop.analysis._valueset import _affine_margin, support_candidates

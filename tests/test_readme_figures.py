@@ -197,7 +197,11 @@ def test_certificates_of_the_paper_designs(label, certificates):
     assert cert.rigorous and cert.decay_rate.certified
     if cell(rows, label, 1) == "0":  # (44) as printed: unstable at the nominal plant itself
         assert cert.margin == (0.0, 0.0) and "already at nominal" in cell(rows, label, 0)
-        assert cert.witness["scale"] == 0.0 and cert.witness["abscissa"] > 0
+        # the nominal member's zeros right of the axis, counted on certified intervals (the
+        # argument principle in ball arithmetic), and its rightmost root right of the axis
+        assert cert.witness["scale"] == 0.0 and cert.witness["proved"]
+        assert spectral_abscissa(closed_loop(paper.table1_scenario("lphgo").plant,
+                                             paper.table1_scenario("lphgo").law)) > 0
     else:
         bracket(f"{what}, m*", *cert.margin, cell(rows, label, 1))
     if cell(rows, label, 2) == "—":

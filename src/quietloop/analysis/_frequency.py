@@ -514,25 +514,88 @@ def _grid(system: DelaySystem, lo: float, hi: float, max_points: int) -> np.ndar
     return grid
 
 
-def _refine(ev: _Evaluator, j: int, grid: np.ndarray, m2: np.ndarray, sign: float, tol: float,
-            ) -> tuple[float, float]:
-    """Extremum of sign * |H_j|^2 (-1: max, +1: min): bounded Brent around the best sampled ones."""
-    v, n = sign * m2, m2.size
+#: local grid of a refinement round of :func:`worst_case_band` (the bracket shrinks by
+#: (ZOOM_POINTS - 1) / 2 a round) and the most rounds
+ZOOM_POINTS = 33
+ZOOM_ROUNDS = 8
+
+
+def _candidates(grid: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The best sampled local minima of ``v`` (band ends included, the grid minimum always)."""
+    n = v.size
     inner = np.flatnonzero((v[1:-1] < v[:-2]) & (v[1:-1] <= v[2:])) + 1
     ends = [k for k, nb in ((0, 1), (n - 1, n - 2)) if v[k] < v[nb]]
     cand = np.union1d(np.concatenate([inner, ends]).astype(int), [int(np.argmin(v))])
-    cand = cand[np.argsort(v[cand])[:_MAX_CANDIDATES]]
-    best_w, best_v = float(grid[cand[0]]), float(v[cand[0]])
+    return cand[np.argsort(v[cand], kind="stable")[:_MAX_CANDIDATES]]
 
-    def f(x: float) -> float:
-        return sign * float(np.abs(ev(np.array([x]))[0, j, 0]) ** 2)
 
-    for k in cand:
-        res = minimize_scalar(f, bounds=(grid[max(k - 1, 0)], grid[min(k + 1, n - 1)]), method="bounded",
-                              options={"xatol": tol * float(grid[k]), "maxiter": 500})
-        if float(res.fun) < best_v:
-            best_w, best_v = float(res.x), float(res.fun)
-    return best_w, math.sqrt(max(sign * best_v, 0.0))
+def _refine_all(ev: _Evaluator, grid: np.ndarray, m2: np.ndarray, tol: float
+                ) -> list[tuple[float, float, float, float]]:
+    """Per output ``(omega_max, gain_max, omega_min, gain_min)``, every extremum refined at once.
+
+    Each candidate's bracket (its two grid neighbours) is zoomed: ``ZOOM_POINTS`` points, the
+    best of them and its neighbours the next bracket, until the bracket is ``tol * omega``
+    wide; all brackets of all outputs in one evaluation per round.  A last parabolic step
+    through the best point and its neighbours lands on a smooth extremum of ``|H|^2`` (exactly
+    on a notch, where ``|H|^2`` is quadratic).
+    """
+    n, outs = m2.shape
+    jobs = []  # (output, sign, lo, hi, centre)
+    best: dict[tuple[int, float], tuple[float, float]] = {}
+    for j in range(outs):
+        for sign in (-1.0, 1.0):
+            v = sign * m2[:, j]
+            cand = _candidates(grid, v)
+            best[(j, sign)] = (float(v[cand[0]]), float(grid[cand[0]]))
+            for k in cand:
+                jobs.append((j, sign, grid[max(k - 1, 0)], grid[min(k + 1, n - 1)], grid[k]))
+    jobs = [job for job in jobs if job[3] > job[2]]
+    if jobs:
+        out_j = np.array([job[0] for job in jobs])
+        sign = np.array([job[1] for job in jobs])
+        lo = np.array([job[2] for job in jobs], dtype=float)
+        hi = np.array([job[3] for job in jobs], dtype=float)
+        width = tol * np.array([job[4] for job in jobs], dtype=float)
+        frac = np.linspace(0.0, 1.0, ZOOM_POINTS)
+        rows = np.arange(len(jobs))
+
+        def values(pts: np.ndarray) -> np.ndarray:
+            h = ev(pts.reshape(-1))  # (points, outputs, 1)
+            m = np.abs(h[:, :, 0]).reshape(*pts.shape, outs) ** 2
+            return sign[:, None] * m[rows, :, out_j]
+
+        for _ in range(ZOOM_ROUNDS):
+            pts = lo[:, None] + (hi - lo)[:, None] * frac[None, :]
+            v = values(pts)
+            k = np.argmin(v, axis=1)
+            step = (hi - lo) / (ZOOM_POINTS - 1)
+            centre = pts[rows, k]
+            for r in rows:
+                key = (int(out_j[r]), float(sign[r]))
+                if v[r, k[r]] < best[key][0]:
+                    best[key] = (float(v[r, k[r]]), float(centre[r]))
+            lo, hi = np.maximum(centre - step, lo), np.minimum(centre + step, hi)
+            if np.all(hi - lo <= 2 * width):
+                break
+        # the parabola through (centre - step, centre, centre + step)
+        left, mid, right = lo, 0.5 * (lo + hi), hi
+        three = values(np.stack([left, mid, right], axis=1))
+        d = 0.5 * (hi - lo)
+        curv = three[:, 0] - 2 * three[:, 1] + three[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            shift = np.where(curv > 0, 0.5 * d * (three[:, 0] - three[:, 2]) / curv, 0.0)
+        x = np.clip(mid + np.nan_to_num(shift), lo, hi)
+        vx = values(x[:, None])[:, 0]
+        for r in rows:
+            key = (int(out_j[r]), float(sign[r]))
+            for val, at in ((three[r, 1], mid[r]), (vx[r], x[r])):
+                if val < best[key][0]:
+                    best[key] = (float(val), float(at))
+    out = []
+    for j in range(outs):
+        (vmax, wmax), (vmin, wmin) = best[(j, -1.0)], best[(j, 1.0)]
+        out.append((wmax, math.sqrt(max(-vmax, 0.0)), wmin, math.sqrt(max(vmin, 0.0))))
+    return out
 
 
 def worst_case_band(
@@ -579,12 +642,14 @@ def worst_case_band(
        phase rotation ``omega tau_max``), plus the imaginary parts of the
        eigenvalues of ``A`` in the band (the delay-free resonances); one batched call.
     2. Refinement: per output, the 20 largest local maxima of the sampled
-       ``|H|^2`` (band ends included, and always the grid maximum) are refined by
-       ``scipy.optimize.minimize_scalar`` (bounded Brent: golden section with
-       parabolic steps) on the bracket of their two grid neighbours with
-       ``xatol = tol * omega``, so the extremal frequency is known to ``tol``
-       relative.  Notches: the same on ``|H|^2``, smooth (quadratic) at a zero of H.
-       A smooth peak's gain is then accurate to ~``(tol omega / half-width)^2 / 2``.
+       ``|H|^2`` (band ends included, and always the grid maximum) are zoomed on the
+       bracket of their two grid neighbours: 33 points, the best and its neighbours
+       the next bracket, until it is ``tol * omega`` wide (all brackets of all outputs
+       in one batched call per round), then one parabolic step through the best
+       point and its neighbours; so the extremal frequency is known to ``tol``
+       relative.  Notches: the same on ``|H|^2``, smooth (quadratic) at a zero of H,
+       where the parabolic step is exact.  A smooth peak's gain is then accurate to
+       ~``(tol omega / half-width)^2 / 2``.
 
     A peak narrower than the grid step that is not the largest sample of its
     bracket could still be missed (the eigenvalue points guard the resonances of A).
@@ -599,8 +664,7 @@ def worst_case_band(
     grid = _grid(system, lo, hi, max_points)
     m2 = np.abs(ev(grid)[:, :, 0]) ** 2
     w_max, g_max, w_min, g_min = {}, {}, {}, {}
-    for j, o in enumerate(outs):
-        w_max[o], g_max[o] = _refine(ev, j, grid, m2[:, j], -1.0, float(tol))
-        w_min[o], g_min[o] = _refine(ev, j, grid, m2[:, j], 1.0, float(tol))
+    for o, (a, b, c, d) in zip(outs, _refine_all(ev, grid, m2, float(tol)), strict=True):
+        w_max[o], g_max[o], w_min[o], g_min[o] = a, b, c, d
     return BandWorstCaseResult((lo, hi), input, tuple(outs), w_max, g_max, w_min, g_min,
                          ev.calls, int(grid.size), float(tol))

@@ -419,3 +419,56 @@ def best_direction_at(P: np.ndarray, tau: np.ndarray, wp: np.ndarray, wm: np.nda
         if -num - m * h_neg > best:
             best, best_n = -num - m * h_neg, complex(-nr, -ni)
     return best_n
+
+
+@njit(cache=True, nogil=True)
+def member_newton(P: np.ndarray, tau: np.ndarray, offsets: np.ndarray, s0: complex,
+                  max_steps: int = 50) -> tuple[complex, bool]:
+    """Newton's method for a zero of the affine member ``c + sum_i offsets_i g_i`` from ``s0``.
+
+    Parameters
+    ----------
+    P, tau
+        As in :func:`rows_at` (the affine rows only: reference member, then generators).
+    offsets : ndarray
+        The member's offsets, one per generator.
+    s0 : complex
+        Start.
+    max_steps : int, optional
+        Steps at most.
+
+    Returns
+    -------
+    (complex, bool)
+        The last iterate, and whether a step fell below ``1e-13 max(1, |s|)`` (converged).
+    """
+    _, K, n1 = P.shape
+    p = offsets.size
+    # the member's own coefficients: one polynomial per delay
+    C = np.empty((K, n1))
+    for k in range(K):
+        for i in range(n1):
+            acc = P[0, k, i]
+            for j in range(p):
+                acc += offsets[j] * P[1 + j, k, i]
+            C[k, i] = acc
+    s = s0
+    for _ in range(max_steps):
+        f = 0.0 + 0.0j
+        d = 0.0 + 0.0j
+        for k in range(K):
+            val = C[k, n1 - 1] + 0.0j
+            der = 0.0 + 0.0j
+            for i in range(n1 - 2, -1, -1):
+                der = der * s + val
+                val = val * s + C[k, i]
+            e = np.exp(-s * tau[k]) if tau[k] != 0.0 else 1.0 + 0.0j
+            f += val * e
+            d += (der - tau[k] * val) * e
+        if d == 0:
+            return s, False
+        step = f / d
+        s = s - step
+        if abs(step) <= 1e-13 * max(1.0, abs(s)):
+            return s, True
+    return s, False
