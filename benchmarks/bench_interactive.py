@@ -31,11 +31,11 @@ from threadpoolctl import threadpool_limits
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from goals import record
+
 import quietloop as ql
 from quietloop import paper
 from quietloop.analysis import _quasipoly
-
-from goals import record
 
 HERE = Path(__file__).resolve().parent
 REPEATS = 7
@@ -61,11 +61,16 @@ def main() -> dict:
             box, law = scn.box, scn.law
             ql.robust_stability_margin(box, law)  # compile / load every kernel once
             ql.worst_case_gain(box, law, "e3", "w", (400.0, 600.0))
-            t_m, c_m = cold_median(lambda: ql.robust_stability_margin(
-                box, law, rigorous=False, decay_rate=False))
-            t_b, c_b = cold_median(lambda: ql.robust_stability_margin(box, law, rigorous=False))
-            t_r, c_r = cold_median(lambda: ql.robust_stability_margin(box, law), 3)
-            t_g, g = cold_median(lambda: ql.worst_case_gain(box, law, "e3", "w", (400.0, 600.0)))
+            def margin(box=box, law=law, **kw):
+                return ql.robust_stability_margin(box, law, **kw)
+
+            def gain(box=box, law=law):
+                return ql.worst_case_gain(box, law, "e3", "w", (400.0, 600.0))
+
+            t_m, c_m = cold_median(lambda: margin(rigorous=False, decay_rate=False))
+            t_b, c_b = cold_median(lambda: margin(rigorous=False))
+            t_r, c_r = cold_median(margin, 3)
+            t_g, g = cold_median(gain)
             results[row] = {
                 "float_margin_s": t_m, "float_margin": list(c_m.margin),
                 "float_margin_decay_s": t_b,

@@ -3,7 +3,9 @@
 ``make bench`` ends with ``python benchmarks/goals.py``: it reads what the benchmarks of this
 run wrote (``interactive_results.json``, ``results.json``, ``tune_wall.json``) and prints one
 table.  ``--tune`` first runs ``quietloop tune tune_paper`` (the shipped spec, every core) and
-times it, wall and CPU, with its certified band-worst e3 (``tune_wall.json``).
+times it, wall and CPU, with its certified band-worst e3 (``tune_wall.json``).  Each figure
+is the median over every stored run of the same commit (a run's own figures are medians of
+repeated calls already), so one noisy run does not make the table.
 
 Every benchmark appends what it measured to ``benchmarks/history.jsonl``, one JSON object a
 line with the time, the machine and the figures (:func:`record`), so that a run never
@@ -49,11 +51,48 @@ def record(kind: str, data: dict) -> None:
     data : dict
         What it measured (JSON-able).
     """
-    line = {"kind": kind, "time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    line = {"kind": kind, "time": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "commit": commit(),
             "machine": platform.machine(), "cpus": os.cpu_count(),
             "load": os.getloadavg()[0], "data": data}
     with HISTORY.open("a", encoding="utf-8") as f:
         f.write(json.dumps(line) + "\n")
+
+
+def commit() -> str:
+    """The checkout's commit (``+`` when the tree has changes), or ``"?"`` outside git."""
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE, text=True,
+                              capture_output=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=HERE, text=True, capture_output=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "?"
+    return head + ("+" if dirty else "")
+
+
+def _history(kind: str) -> list[dict]:
+    """The stored runs of one benchmark, oldest first."""
+    if not HISTORY.exists():
+        return []
+    rows = [json.loads(line) for line in HISTORY.read_text().splitlines() if line.strip()]
+    return [r for r in rows if r.get("kind") == kind]
+
+
+def _over_runs(kind: str, pick) -> tuple[float | None, int]:
+    """Median of ``pick(data)`` over the stored runs of the latest run's commit, and their count."""
+    runs = _history(kind)
+    if not runs:
+        return None, 0
+    same = [r for r in runs if r.get("commit") == runs[-1].get("commit")]
+    values = []
+    for r in same:
+        try:
+            v = pick(r["data"])
+        except (KeyError, TypeError):
+            continue
+        if v is not None:
+            values.append(float(v))
+    return (statistics.median(values), len(values)) if values else (None, 0)
 
 
 def run_tune() -> dict:
@@ -84,8 +123,22 @@ def _load(name: str) -> dict:
     return json.loads(path.read_text()) if path.exists() else {}
 
 
+#: goal key -> (benchmark kind in the history, how to read the figure from a run's data)
+PICKS = {
+    "float_margin": ("interactive", lambda d: d["designs"]["proposed_r5"]["float_margin_s"]),
+    "float_margin_decay": ("interactive",
+                           lambda d: d["designs"]["proposed_r5"]["float_margin_decay_s"]),
+    "rigorous": ("interactive", lambda d: max(v["rigorous_s"] for v in d["designs"].values())),
+    "worst_gain": ("interactive", lambda d: d["designs"]["proposed_r5"]["worst_gain_s"]),
+    "tune_wall": ("tune_wall", lambda d: d["wall_s"] if d.get("returncode") == 0 else None),
+    "table1_ratio": ("simulate", lambda d: d["single"]["table1_r5"]["ratio"]),
+    "batch": ("simulate", lambda d: d["batch"]["wall_s"]),
+}
+
+
 def measured() -> dict[str, tuple[float | None, str]]:
-    """The figure of each goal from the latest results files, with a note."""
+    """The figure of each goal: the median over the stored runs of the latest commit, with a
+    note (the latest run's details)."""
     inter = _load("interactive_results.json").get("designs", {})
     sim = _load("results.json")
     tune = _load("tune_wall.json")
@@ -111,7 +164,11 @@ def measured() -> dict[str, tuple[float | None, str]]:
     t1 = sim.get("single", {}).get("table1_r5", {})
     out["table1_ratio"] = (t1.get("ratio"), f"ours {t1['ours_s'] * 1e3:.2f} ms" if t1 else "")
     b = sim.get("batch", {})
-    out["batch"] = (b.get("wall_s"), f"median of {b.get('walls_s')}" if b else "")
+    out["batch"] = (b.get("wall_s"), f"latest run: median of {b.get('walls_s')}" if b else "")
+    for key, (kind, pick) in PICKS.items():
+        value, runs = _over_runs(kind, pick)
+        if value is not None:
+            out[key] = (value, f"median of {runs} run(s); " + out[key][1])
     return out
 
 

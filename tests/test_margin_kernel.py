@@ -13,8 +13,8 @@ from scipy.special import lambertw
 
 from quietloop import paper
 from quietloop.analysis._exclusion import proved_root, witness_offsets
-from quietloop.analysis._float_margin import float_margin
 from quietloop.analysis._family import characteristic_family, quasi_polynomial_family
+from quietloop.analysis._float_margin import float_margin
 from quietloop.analysis._margin_kernel import best_direction_at, margins_at, rows_at, sweep
 from quietloop.analysis._valueset import _affine_margin, support_candidates
 from quietloop.tuning._file import load_design
@@ -146,3 +146,21 @@ def test_rows_are_exact_on_lambda_plus_a_exp():
     assert rows[0] == pytest.approx(s + 0.9 * cmath.exp(-0.5 * s), rel=1e-15)
     assert rows[1] == pytest.approx(cmath.exp(-0.5 * s), rel=1e-15)
     assert math.isfinite(abs(rows[0]))
+
+
+@pytest.mark.parametrize("name", sorted(FAMILIES))
+def test_the_reference_abscissa_equals_the_rightmost_root(name):
+    # the zoo and the paper's designs: the characteristic function's rightmost zero against
+    # the loop's certified rightmost root (eigenvalues of the discretised generator)
+    from quietloop.analysis._exclusion import reference_abscissa
+    from quietloop.analysis._robust import loop_abscissa
+
+    if name in ("proposed_r2", "proposed_r5", "hgo", "lphgo_injected"):
+        scn = paper.table1_scenario(name)
+    else:
+        scn, _ = load_design(Path(__file__).parent / "zoo" / f"{name}.toml")
+    ref = loop_abscissa(scn.box, scn.law, scn.box.nominal_point)
+    assert math.isfinite(ref)
+    got = reference_abscissa(FAMILIES[name], ref - 0.5)
+    assert got == pytest.approx(ref, abs=1e-9)  # both Newton-refined roots of the same loop
+    assert math.isnan(reference_abscissa(FAMILIES[name], ref + 0.01))  # nothing right of it

@@ -349,8 +349,9 @@ def certify_family(fam: CharacteristicFamily, beta: float = 0.0, *, rigorous: bo
     absc = None if wit is None else wit.get("abscissa")
     confirmed = (wit is not None and not (absc is not None and absc < -beta - 1e-9)
                  and (bool(wit.get("proved")) or absc is not None))
-    if not rigorous:
-        verdict = "unstable" if hi < 1.0 and confirmed else "inconclusive"
+    if not rigorous:  # floats throughout: a witness that the roots do not refute will do
+        found = wit is not None and not (absc is not None and absc < -beta - 1e-9)
+        verdict = "unstable" if hi < 1.0 and found else "inconclusive"
         reason = reason or "float estimate only (rigorous=False)"
     elif lo >= 1.0:
         verdict = "robustly stable"

@@ -27,7 +27,7 @@ from scipy.optimize import linprog
 from .._errors import QuietloopError
 from ._family import CharacteristicFamily
 from ._float_margin import float_margin, search_cutoff
-from ._margin_kernel import member_newton
+from ._margin_kernel import member_newton, rows_at
 from ._valueset import _affine_margin, certify_line
 
 __all__ = ["decay_bounds", "family_cutoff", "float_margin", "margin_bounds", "prove",
@@ -78,6 +78,75 @@ def winding_count(fam: CharacteristicFamily, beta: float, omega_cut: float,
     s_top = complex(-beta, top)
     phi = float(np.angle(top_value / s_top**N))
     return N * (math.pi + 2 * theta) / (2 * math.pi) + (phi - winding) / math.pi
+
+
+def reference_abscissa(fam: CharacteristicFamily, floor: float, *, tol: float = 1e-2) -> float:
+    """The rightmost zero's real part of the reference member, known to be at least ``floor``.
+
+    A float search on the characteristic function alone: bisection on the line ``Re = x``
+    with the zero count right of it (the argument principle on the sweep's grid) to ``tol``,
+    then Newton from the deepest dip of ``|chi|`` on the line just left of the zero.  A few
+    milliseconds where the loop's rightmost roots (eigenvalues of a discretised generator)
+    take 0.1-1 s; used to grade designs whose reference member is unstable (not a proof).
+
+    Parameters
+    ----------
+    fam : CharacteristicFamily
+    floor : float
+        A value the abscissa is known to reach (e.g. ``-beta`` where zeros lie right of
+        ``-beta``), 1/s.
+    tol : float, optional
+        Bisection width before Newton, 1/s (relative above 1).
+
+    Returns
+    -------
+    float
+        The abscissa, 1/s; NaN when no zero lies right of ``floor``.
+    """
+    tau, P = fam.coefficients()
+    p = len(fam.generators)
+
+    def right_of(x: float) -> tuple[float, np.ndarray, np.ndarray]:
+        cut = search_cutoff(fam, 0.0, -x)
+        top = math.sqrt(max(cut**2 - x**2, 1.0))
+        w = fam.frequency_grid(top)
+        c = rows_at(P[:1], tau, -x, w)[:, 0]
+        if np.any(c == 0):
+            return math.nan, w, c
+        turn = float(np.sum(np.angle(c[1:] / c[:-1])))
+        return winding_count(fam, -x, math.hypot(top, x), turn, complex(c[-1])), w, c
+
+    lo = float(floor)
+    count, w, c = right_of(lo)
+    if not count >= 0.5:
+        return math.nan
+    hi = max(search_cutoff(fam, 0.0, 0.0), lo + 1.0)
+    best = (w, c)
+    while hi - lo > tol * max(1.0, abs(lo)):
+        mid = 0.5 * (lo + hi)
+        count, w, c = right_of(mid)
+        if count >= 0.5 or not math.isfinite(count):
+            lo, best = mid, (w, c)
+        else:
+            hi = mid
+    w, c = best
+    mag = np.abs(c)
+    dips = np.flatnonzero((mag[1:-1] <= mag[:-2]) & (mag[1:-1] <= mag[2:])) + 1
+    dips = np.union1d(dips, [0, int(np.argmin(mag))])
+    slack = tol * max(1.0, abs(lo), abs(hi))
+    found = []
+    # rank the dips by the distance to a zero that the local slope predicts, |c| / |dc/domega|
+    slope = np.abs(np.gradient(c, w))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        reach = np.where(slope > 0, mag / slope, np.inf)
+    for j in dips[np.argsort(reach[dips], kind="stable")[:6]]:  # Newton from the nearest ones
+        s, ok = member_newton(P[: 1 + p], tau, np.zeros(p), complex(lo, float(w[j])))
+        # a zero counted just right of the line may lie just left of it (the grid resolves
+        # the phase of a zero that close only roughly): any zero of the member from floor
+        # to hi qualifies, and the rightmost one found is the answer
+        if ok and float(floor) - slack <= s.real <= hi + slack:
+            found.append(float(s.real))
+    return max(found) if found else 0.5 * (lo + hi)
 
 
 def witness_offsets(fam: CharacteristicFamily, beta: float, omega: float) -> dict | None:
@@ -237,14 +306,18 @@ def proved_root(fam: CharacteristicFamily, params: dict[str, float], root: compl
     return None
 
 
-def _reference_witness(fam: CharacteristicFamily, beta: float,
-                       abscissa: AbscissaFn) -> dict[str, Any]:
+def _reference_witness(fam: CharacteristicFamily, beta: float, abscissa: AbscissaFn,
+                       rigorous: bool = True) -> dict[str, Any]:
     """The reference member as the witness, when it has zeros right of ``-beta`` itself.
 
     ``proved``: the rigorous sweep at scale 0 excluded 0 from the line and its winding counts
-    zeros right of it (the argument principle on certified intervals).
+    zeros right of it (the argument principle on certified intervals).  Without ``rigorous``
+    the float count that found them is all there is (``proved`` False).
     """
     params = dict(fam.reference)
+    if not rigorous:
+        return {"params": params, "root": None, "scale": 0.0, "proved": False,
+                "abscissa": abscissa(params) if abscissa else None}
     omega_cut = family_cutoff(fam, 0.0, beta)
     top = math.sqrt(max(omega_cut**2 - beta**2, 0.0))
     line = certify_line(fam, 0.0, beta, top, max_intervals=4000)
@@ -324,7 +397,7 @@ def margin_bounds(fam: CharacteristicFamily, beta: float, *, rigorous: bool = Tr
     count0 = winding_count(fam, beta, math.hypot(top_cap, beta), turn[0], turn[1])
     if not abs(count0) < 0.5:  # the reference member itself has a root right of the line
         out.update(estimate=0.0, omega_c=float("nan"), omega_cut=search_cutoff(fam, 0.0, beta),
-                   lower=0.0, upper=0.0, witness=_reference_witness(fam, beta, abscissa))
+                   lower=0.0, upper=0.0, witness=_reference_witness(fam, beta, abscissa, rigorous))
         return out
     if est >= scale_limit * (1 - 1e-9):
         est = scale_limit
@@ -486,7 +559,7 @@ def decay_bounds(fam: CharacteristicFamily, *, limit: float = math.inf, rigorous
     excess(hi)
     m_hi, w_hi = critical[hi]
     if m_hi <= 0.0:
-        out["witness"] = _reference_witness(fam, hi, abscissa)
+        out["witness"] = _reference_witness(fam, hi, abscissa, rigorous)
     else:
         # pushed to the box's boundary first (the root moves right of the line: a tighter
         # upper bound), else kept at the scale where the root is on the line

@@ -529,8 +529,8 @@ def _candidates(grid: np.ndarray, v: np.ndarray) -> np.ndarray:
     return cand[np.argsort(v[cand], kind="stable")[:_MAX_CANDIDATES]]
 
 
-def _refine_all(ev: _Evaluator, grid: np.ndarray, m2: np.ndarray, tol: float
-                ) -> list[tuple[float, float, float, float]]:
+def _refine_all(ev: _Evaluator, grid: np.ndarray, m2: np.ndarray, tol: float,
+                notches: bool = True) -> list[tuple[float, float, float, float]]:
     """Per output ``(omega_max, gain_max, omega_min, gain_min)``, every extremum refined at once.
 
     Each candidate's bracket (its two grid neighbours) is zoomed: ``ZOOM_POINTS`` points, the
@@ -543,7 +543,7 @@ def _refine_all(ev: _Evaluator, grid: np.ndarray, m2: np.ndarray, tol: float
     jobs = []  # (output, sign, lo, hi, centre)
     best: dict[tuple[int, float], tuple[float, float]] = {}
     for j in range(outs):
-        for sign in (-1.0, 1.0):
+        for sign in (-1.0, 1.0) if notches else (-1.0,):
             v = sign * m2[:, j]
             cand = _candidates(grid, v)
             best[(j, sign)] = (float(v[cand[0]]), float(grid[cand[0]]))
@@ -593,7 +593,7 @@ def _refine_all(ev: _Evaluator, grid: np.ndarray, m2: np.ndarray, tol: float
                     best[key] = (float(val), float(at))
     out = []
     for j in range(outs):
-        (vmax, wmax), (vmin, wmin) = best[(j, -1.0)], best[(j, 1.0)]
+        (vmax, wmax), (vmin, wmin) = best[(j, -1.0)], best.get((j, 1.0), (math.nan, math.nan))
         out.append((wmax, math.sqrt(max(-vmax, 0.0)), wmin, math.sqrt(max(vmin, 0.0))))
     return out
 
@@ -606,6 +606,7 @@ def worst_case_band(
     *,
     tol: float = 1e-4,
     max_points: int = 2_000_000,
+    notches: bool = True,
 ) -> BandWorstCaseResult:
     """Largest gain ``max_{lo <= omega <= hi} |H_{input -> output}(j omega)|`` per output,
     and the smallest (the deepest notch).
@@ -623,6 +624,9 @@ def worst_case_band(
         in ``(0, 0.1)``; below ~1e-8 Brent's own floor ``sqrt(eps) |omega|`` applies.
     max_points : int, optional
         Largest initial grid accepted (default 2e6).
+    notches : bool, optional
+        Also refine the smallest gains (default); False leaves ``omega_min`` and ``gain_min``
+        NaN and costs about half (an optimizer that needs the peaks only).
 
     Returns
     -------
@@ -664,7 +668,8 @@ def worst_case_band(
     grid = _grid(system, lo, hi, max_points)
     m2 = np.abs(ev(grid)[:, :, 0]) ** 2
     w_max, g_max, w_min, g_min = {}, {}, {}, {}
-    for o, (a, b, c, d) in zip(outs, _refine_all(ev, grid, m2, float(tol)), strict=True):
+    for o, (a, b, c, d) in zip(outs, _refine_all(ev, grid, m2, float(tol), bool(notches)),
+                               strict=True):
         w_max[o], g_max[o], w_min[o], g_min[o] = a, b, c, d
     return BandWorstCaseResult((lo, hi), input, tuple(outs), w_max, g_max, w_min, g_min,
                          ev.calls, int(grid.size), float(tol))

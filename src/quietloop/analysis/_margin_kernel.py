@@ -440,7 +440,8 @@ def member_newton(P: np.ndarray, tau: np.ndarray, offsets: np.ndarray, s0: compl
     Returns
     -------
     (complex, bool)
-        The last iterate, and whether a step fell below ``1e-13 max(1, |s|)`` (converged).
+        The last iterate, and whether it converged: a step below ``1e-13 max(1, |s|)``, or
+        the last step below ``1e-10 max(1, |s|)`` (rounding-level oscillation).
     """
     _, K, n1 = P.shape
     p = offsets.size
@@ -471,4 +472,5 @@ def member_newton(P: np.ndarray, tau: np.ndarray, offsets: np.ndarray, s0: compl
         s = s - step
         if abs(step) <= 1e-13 * max(1.0, abs(s)):
             return s, True
-    return s, False
+    # rounding can keep the last steps just above 1e-13: settled is settled
+    return s, bool(abs(step) <= 1e-10 * max(1.0, abs(s)))

@@ -193,6 +193,7 @@ class Evaluator:
 
     def __post_init__(self) -> None:
         self._cert = resolve_certifier(self.certifier)
+        self._last_band: Any = None  # the band worst of the evaluation in progress
         over_box = self.spec.objective_over == "box" or (
             self.spec.disturbance is not None and self.spec.disturbance["over"] == "box")
         if over_box and not hasattr(self._cert, "worst_case_gain"):
@@ -222,8 +223,15 @@ class Evaluator:
                                                          band=spec.band).gain) for o in outs}
         if spec.objective_type == "band_rms":
             return {o: band_rms(loop, spec.band, "w", o) for o in outs}
-        wc = worst_case_band(loop, spec.band, "w", outs)
+        wc = self._band_worst(loop, outs)
         return {o: float(wc.gain_worst[o]) for o in outs}
+
+    def _band_worst(self, loop: Any, outs: list[str]) -> Any:
+        """The nominal band worst of ``outs``, with the limits' outputs in the same call (one
+        grid and one set of refinement rounds for all of them; kept for the limits' line)."""
+        both = list(dict.fromkeys([*outs, *self.limits]))
+        self._last_band = worst_case_band(loop, self.spec.band, "w", both, notches=False)
+        return self._last_band
 
     def _proved_gain(self, law: OutputFeedback, output: str, input: str, band: tuple[float, float],
                      over: str) -> Any:
@@ -323,11 +331,17 @@ class Evaluator:
         return out
 
     def _nominal_excess(self, law: OutputFeedback, beta: float) -> float:
-        from ..analysis._robust import loop_abscissa
+        """How far right of ``-beta`` the nominal loop's rightmost zero lies (0 when left).
 
-        box = self.scenario.box
-        a = loop_abscissa(box, law, box.nominal_point)
-        if not math.isfinite(a):  # the roots could not be certified: grade it as far off
+        From the characteristic function alone (:func:`~quietloop.analysis._exclusion.
+        reference_abscissa`, a few ms; the loop's rightmost roots take 0.1-1 s at r = 8).
+        """
+        from ..analysis._exclusion import reference_abscissa
+        from ..analysis._family import characteristic_family
+
+        fam = characteristic_family(self.scenario.box, law, "nominal")
+        a = reference_abscissa(fam, -beta) if fam.affine else math.nan
+        if not math.isfinite(a):  # no zero found right of -beta: grade it as far off
             return 1.0
         return max(0.0, a + beta)
 
@@ -346,6 +360,7 @@ class Evaluator:
         Evaluation
         """
         self.evaluations += 1
+        self._last_band = None
         try:
             loop = closed_loop(self.scenario.plant, law)
             cons = [self.decay_constraint(law, rigorous)]
@@ -363,7 +378,10 @@ class Evaluator:
                          if rigorous else None)
                 cons.append(self._gain_line(f"|f->z0| {d['over']}", g, d["max"], proof))
             if self.limits:
-                wc = worst_case_band(loop, self.spec.band, "w", list(self.limits))
+                wc = (self._last_band if self._last_band is not None
+                      and set(self.limits) <= set(self._last_band.outputs)
+                      else worst_case_band(loop, self.spec.band, "w", list(self.limits),
+                                           notches=False))
                 for o, lim in self.limits.items():
                     g = float(wc.gain_worst[o])
                     proof = (self._proved_gain(law, o, "w", self.spec.band, "nominal")
