@@ -388,3 +388,14 @@ def test_parameters_table_and_expressions():
         ({"plant": {**data["plant"], "Q": ["m", 0, "2*ks", 0, 0]}}, "monic"),
     ]:
         bad({**data, **change}, needle)
+
+
+def test_a_packaged_name_given_as_a_path_points_to_packaged_scenario(tmp_path, monkeypatch):
+    from quietloop._scenario_file import load_scenario
+
+    monkeypatch.chdir(tmp_path)  # no file called fig1 here
+    with pytest.raises(ScenarioError, match=r"packaged_scenario\('fig1'\)"):
+        load_scenario("fig1")
+    with pytest.raises(ScenarioError) as info:
+        load_scenario("no_such_scenario")
+    assert "packaged_scenario" not in str(info.value)

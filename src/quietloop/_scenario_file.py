@@ -418,7 +418,10 @@ def load_scenario(path: str | PathLike) -> Scenario:
         If the file cannot be read, is not valid TOML, or does not follow the schema.
     """
     p = Path(path)
-    data = read_toml(p, "give the path of an existing UTF-8 TOML file")
+    fix = "give the path of an existing UTF-8 TOML file"
+    if not p.exists() and str(path) in packaged_files("scenarios"):
+        fix += f" (for the shipped scenario, call packaged_scenario({str(path)!r}))"
+    data = read_toml(p, fix)
     return scenario_from_dict(data, source=str(p), base_dir=p.parent)
 
 

@@ -90,10 +90,14 @@ def _run_all(jobs: list[tuple], workers: int, in_process: bool, bar: Any) -> lis
             out.append(_run_start(*job)[0])
             bar.update()
         return out
+    # the costliest first (the highest filter order: the largest characteristic function), so
+    # that no worker is left alone with a long run at the end; collected in job order, so the
+    # result does not depend on the schedule
+    order = sorted(range(len(jobs)), key=lambda i: -(jobs[i][2] or 0))
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        futs = [pool.submit(_run_start, *job) for job in jobs]
-        for f in futs:  # collected in submission order
-            out.append(f.result()[0])
+        futs = {i: pool.submit(_run_start, *jobs[i]) for i in order}
+        for i in range(len(jobs)):
+            out.append(futs[i].result()[0])
             bar.update()
     return out
 
