@@ -1,0 +1,221 @@
+"""The design parameters of the page: what each is, how the URL query and the text fields write it.
+
+A :class:`Parameter` names one entry of the scenario dictionary (its key path in the
+scenario-file schema, :mod:`quietloop._scenario_file`) and its kind; :func:`format_value`
+writes a value as the query and the page's fields show it (floats in shortest exact form)
+and :func:`parse_value` reads it back, with an error that names the parameter, the text and
+the fix.  :func:`default_design` proposes a ``[design]`` table for a scenario without one.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from .._errors import ScenarioError, invalid
+
+__all__ = [
+    "DEFAULT_BAND",
+    "LABELS",
+    "Parameter",
+    "default_design",
+    "format_value",
+    "is_number",
+    "kind_of",
+    "parse_value",
+]
+
+#: the noise band of a scenario without a [design] table (rad/s), as in ``quietloop analyze``
+DEFAULT_BAND = (400.0, 600.0)
+#: labels of the parameters on the page (plain names elsewhere)
+LABELS = {"alpha": "α", "mu": "μ", "sigma": "σ", "ell": "ℓ", "t_final": "t_final"}
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One design parameter of the page.
+
+    Attributes
+    ----------
+    name : str
+        As the URL query spells it (``"alpha"``, ``"h"``, ``"mu"``, ``"band"``).
+    path : tuple of str
+        Its key path in the scenario dictionary (``("controller", "filter", "mu")``).
+    kind : str
+        ``"float"``, ``"int"``, ``"bool"``, ``"floats"`` (a list of numbers), ``"float_or_floats"``
+        (one number or a list: ``sigma``), ``"band"`` (two numbers) or ``"json"`` (any array,
+        e.g. the observer's ``gains``).
+    label : str
+        What the page writes next to it.
+    """
+
+    name: str
+    path: tuple[str, ...]
+    kind: str
+    label: str
+
+    @property
+    def key_path(self) -> str:
+        """The dotted key path, as the loader's messages name it."""
+        return ".".join(self.path)
+
+
+def is_number(v: Any) -> bool:
+    """A number that is not a bool."""
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+def kind_of(value: Any) -> str:
+    """The :attr:`Parameter.kind` of an estimator entry, from its value."""
+    if isinstance(value, bool):
+        return "bool"
+    if is_number(value):
+        return "float"
+    if isinstance(value, list) and all(is_number(v) for v in value):
+        return "floats"
+    return "json"
+
+
+def format_value(value: Any) -> str:
+    """A value as the query and the page's text fields write it (floats in shortest exact form).
+
+    Parameters
+    ----------
+    value : object
+        A number, bool, or list of them.
+
+    Returns
+    -------
+    str
+        ``7.0 -> "7"``, ``0.05 -> "0.05"``, ``[1.0, 2.5] -> "1, 2.5"``, ``True -> "true"``;
+        nested lists as compact JSON.
+    """
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        text = repr(value)
+        return text[:-2] if text.endswith(".0") else text
+    if isinstance(value, list | tuple):
+        if all(is_number(v) for v in value):
+            return ", ".join(format_value(v) for v in value)
+        return json.dumps(value, separators=(",", ":"))
+    return str(value)
+
+
+def _parse_float(p: Parameter, text: str) -> float:
+    try:
+        out = float(text)
+    except ValueError:
+        raise ScenarioError(invalid(p.name, text, "is not a number", f"give {p.key_path} as a "
+                                    "number, e.g. 0.05")) from None
+    if not math.isfinite(out):
+        raise ScenarioError(invalid(p.name, text, "is not finite", "give a finite number"))
+    return out
+
+
+def _parse_floats(p: Parameter, text: str) -> list[float]:
+    parts = [s for s in text.replace(";", ",").split(",") if s.strip()]
+    if not parts:
+        raise ScenarioError(invalid(p.name, text, "is empty", "give comma-separated numbers, "
+                                    "e.g. 0.5, 2, 1.5, 0.9"))
+    return [_parse_float(p, s.strip()) for s in parts]
+
+
+def parse_value(p: Parameter, text: Any) -> Any:
+    """The value of ``p`` from what a query or a text field holds.
+
+    Parameters
+    ----------
+    p : Parameter
+        The parameter.
+    text : str or object
+        A string as :func:`format_value` writes it; anything else is taken as the value itself.
+
+    Returns
+    -------
+    object
+
+    Raises
+    ------
+    ScenarioError
+        When the text is not of the parameter's kind; the message names the parameter, the
+        text and the fix.
+    """
+    if not isinstance(text, str):
+        return list(text) if isinstance(text, tuple) else text
+    text = text.strip()
+    if p.kind == "float":
+        return _parse_float(p, text)
+    if p.kind == "int":
+        try:
+            return int(text)
+        except ValueError:
+            raise ScenarioError(invalid(p.name, text, "is not an integer",
+                                        f"give {p.key_path} as a whole number, e.g. 5")) from None
+    if p.kind == "bool":
+        if text.lower() not in ("true", "false", "1", "0"):
+            raise ScenarioError(invalid(p.name, text, "is not true or false", "write true or false"))
+        return text.lower() in ("true", "1")
+    if p.kind == "floats":
+        return _parse_floats(p, text)
+    if p.kind == "float_or_floats":
+        values = _parse_floats(p, text)
+        return values[0] if len(values) == 1 else values
+    if p.kind == "band":
+        values = _parse_floats(p, text)
+        if len(values) != 2:
+            raise ScenarioError(invalid(p.name, text, "is not two numbers",
+                                        "write the band as lo, hi in rad/s, e.g. 400, 600"))
+        return values
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        raise ScenarioError(invalid(p.name, text, "is not a JSON array", "write e.g. "
+                                    "[[0.5, 0.16], [0.5, 0.0525]]")) from None
+
+
+def default_design(data: Mapping[str, Any]) -> dict[str, Any]:
+    """A ``[design]`` table for a scenario that has none: its own values as the centre.
+
+    Free are ``alpha`` and ``D`` and the estimator's step ``h`` or gain ``ell`` and the
+    filter's ``mu``, each from a quarter to four times (``h``: twice) its value; the objective
+    is the band peak of the highest estimate's error at the nominal plant over
+    :data:`DEFAULT_BAND`, and the tuned design must be robustly stable over the box.
+
+    Parameters
+    ----------
+    data : mapping
+        The scenario dictionary.
+
+    Returns
+    -------
+    dict
+        The table, for :func:`~quietloop.tuning._spec.design_spec_from_dict`.
+    """
+    ctrl = data.get("controller", {}) if isinstance(data.get("controller"), Mapping) else {}
+    free: dict[str, list[float]] = {}
+    alpha = ctrl.get("alpha")
+    if is_number(alpha) and alpha > 0:
+        free["alpha"] = [alpha / 4, alpha * 4]
+    free["D"] = [0.25, 4.0]
+    est = ctrl.get("estimator", {}) if isinstance(ctrl.get("estimator"), Mapping) else {}
+    if is_number(est.get("h")) and est["h"] > 0:
+        free["estimator.h"] = [est["h"] / 4, est["h"] * 2]
+    elif est.get("type") in ("high_gain", "low_power_high_gain"):
+        ell = est.get("ell", 110.0)
+        if is_number(ell) and ell > 0:
+            free["estimator.ell"] = [ell / 4, ell * 4]
+    filt = ctrl.get("filter", {}) if isinstance(ctrl.get("filter"), Mapping) else {}
+    if is_number(filt.get("mu")) and filt["mu"] > 0:
+        free["filter.mu"] = [filt["mu"] / 4, filt["mu"] * 4]
+    D = ctrl.get("D")
+    order = len(D) if isinstance(D, list) and D else 1
+    return {"band": list(DEFAULT_BAND), "seed": 0, "starts": 2, "screen": 10, "polish": 1,
+            "method": "nelder-mead", "max_evaluations": 200, "free": free,
+            "objective": {"type": "band_peak", "outputs": {f"e{order - 1}": 1.0},
+                          "over": "nominal"}}
