@@ -292,7 +292,7 @@ def test_help_is_plain_text_and_lists_the_exit_statuses():
     parser = build_parser()
     commands = parser._subparsers._group_actions[0].choices
     assert set(commands) == {"reproduce", "simulate", "analyze", "certify", "campaign",
-                             "export-c", "tune"}
+                             "export-c", "tune", "designer"}
     for p in [parser, *commands.values()]:
         text = p.format_help()
         assert "`" not in text and ":func:" not in text, p.prog

@@ -1,8 +1,8 @@
 """The ``quietloop`` command line.
 
 Commands: ``quietloop reproduce``, ``simulate FILE``, ``analyze [FILE]``, ``certify [FILE ...]``,
-``campaign FILE``, ``export-c FILE`` and ``tune FILE``; ``quietloop COMMAND --help`` describes
-each.
+``campaign FILE``, ``export-c FILE``, ``tune FILE`` and ``designer [FILE]`` (the interactive
+design page); ``quietloop COMMAND --help`` describes each.
 
 Every command writes its numbers first (JSON, TOML, CSV, C files) and prints and draws after:
 a printout or a figure that fails is reported on stderr with the exception's message, the
@@ -293,12 +293,14 @@ def build_parser() -> argparse.ArgumentParser:
                         f"estimate (default {M_SLACK:g}; smaller: tighter, more intervals)")
     c.set_defaults(func=_cmd_certify)
     from ._cli_campaign import add_campaign_parser
+    from ._cli_designer import add_designer_parser
     from ._cli_export import add_export_c_parser
     from ._cli_tune import add_tune_parser
 
     add_campaign_parser(sub)
     add_export_c_parser(sub)
     add_tune_parser(sub)
+    add_designer_parser(sub)
     for command in sub.choices.values():  # one exit-status list, one way of wrapping text
         command.epilog = f"{command.epilog}\n\n{EXIT_STATUS_HELP}" if command.epilog else EXIT_STATUS_HELP
         command.formatter_class = _HelpFormatter
