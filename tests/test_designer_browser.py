@@ -1,0 +1,218 @@
+"""The designer page in a real browser: headless Chromium (Debian's ``chromium``) driven by Playwright.
+
+One walk through the page, as a user would: the server is started as ``quietloop designer
+--no-browser --port 0``; the paper's r = 5 design loads and its proof says "unstable";
+h = 0.0456 (past the certified h margin 0.04553, true m* about 1.0009) is typed in and the
+proof says "robustly stable"; the page's verdict equals ``quietloop certify`` on the TOML it
+exports; moving mu changes the band-gain panel; a bad value shows its error and the page goes
+on working; a tune starts and is cancelled; the page's URL reopens the same design in a
+second tab, which shares no state with the first; the exported TOML, uploaded there, reloads
+the same state.  Screenshots go to
+``out/designer_*.png``.
+
+``make test`` installs Chromium when it is missing; without it this test is skipped, saying so.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import quietloop as ql
+from quietloop.app import certify
+
+pytest.importorskip("panel")
+playwright_api = pytest.importorskip("playwright.sync_api")
+
+pytestmark = pytest.mark.slow
+
+REPO = Path(__file__).resolve().parents[1]
+OUT = REPO / "out"
+CHROMIUM = shutil.which("chromium") or ("/usr/bin/chromium" if os.path.exists("/usr/bin/chromium")
+                                        else None)
+#: the flags that work on a machine without network access (without the background-networking
+#: ones Chromium's own connections are refused and it stalls)
+FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync",
+         "--disable-dev-shm-usage"]
+#: how long a step may take (the first proof includes the worker's start)
+WAIT = 60_000
+
+if CHROMIUM is None:
+    pytest.skip("Chromium not found (Debian package `chromium`; `make test` installs it)",
+                allow_module_level=True)
+
+#: the text of an element, shadow roots included (Panel renders each model in its own)
+_TEXT = """e => {
+  const text = n => {
+    if (n.nodeType === 3) return n.textContent;
+    if (n.nodeType !== 1 && n.nodeType !== 11) return '';
+    if (n.tagName === 'STYLE' || n.tagName === 'SCRIPT') return '';
+    let t = n.shadowRoot ? text(n.shadowRoot) : '';
+    for (const c of n.childNodes) t += text(c);
+    return t;
+  };
+  return text(e).replace(/\\s+/g, ' ').trim();
+}"""
+
+
+@pytest.fixture(scope="module")
+def server():
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen([sys.executable, "-c", "from quietloop.app import main; raise SystemExit(main())",
+                             "designer", "--no-browser", "--port", "0"], cwd=REPO, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    url, seen = None, []
+    deadline = time.monotonic() + 120
+    while url is None and time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        seen.append(line)
+        m = re.search(r"quietloop designer: serving \S+ on (http://127\.0\.0\.1:\d+/)", line)
+        url = m.group(1) if m else None
+    assert url, "the server printed no URL:\n" + "".join(seen)
+    yield url
+    proc.terminate()
+    try:
+        proc.wait(10)
+    except subprocess.TimeoutExpired:  # pragma: no cover
+        proc.kill()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with playwright_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=FLAGS)
+        yield b
+        b.close()
+
+
+def text(page, css: str) -> str:
+    return page.locator(css).first.evaluate(_TEXT)
+
+
+def wait_text(page, css: str, pattern: str, timeout: float = WAIT) -> str:
+    """Wait until the element's text matches ``pattern`` (a regex); return the text."""
+    deadline = time.monotonic() + timeout / 1000
+    last = ""
+    while time.monotonic() < deadline:
+        try:
+            last = text(page, css)
+        except playwright_api.Error:
+            last = ""
+        if re.search(pattern, last):
+            return last
+        page.wait_for_timeout(100)
+    raise AssertionError(f"{css}: {pattern!r} not seen within {timeout / 1000:g} s; last text: {last!r}")
+
+
+def set_field(page, css: str, value: str) -> None:
+    """Type a value into the number or text field of the widget with class ``css``."""
+    box = page.locator(f"{css} input:not([type=range]):not([type=file])").first
+    box.fill(value)
+    box.press("Enter")
+
+
+def open_page(browser, url: str):
+    page = browser.new_page(viewport={"width": 1500, "height": 1500}, accept_downloads=True)
+    page.goto(url)
+    page.wait_for_selector(".ql-verdict-head", timeout=WAIT)
+    return page
+
+
+def shot(page, name: str) -> Path:
+    OUT.mkdir(exist_ok=True)
+    path = OUT / f"designer_{name}.png"
+    page.screenshot(path=str(path), full_page=True)
+    return path
+
+
+def test_the_designer_page_in_a_browser(server, browser, tmp_path):
+    page = open_page(browser, server)
+    # the paper's r = 5 design: the proof finds the witness
+    head = wait_text(page, ".ql-verdict-head", r"unstable \(witness q3 = ")
+    assert "h = 0.05," in text(page, ".ql-verdict-for")
+    assert "r = 5" in text(page, ".ql-caption-margin")
+    shot(page, "r5_unstable")
+
+    # h = 0.0456: robustly stable, proved
+    set_field(page, ".ql-p-h", "0.0456")
+    wait_text(page, ".ql-caption-margin", r"h = 0\.0456,")
+    head = wait_text(page, ".ql-verdict-head", r"robustly stable \(proof\)")
+    line = text(page, ".ql-verdict-line")
+    assert "h = 0.0456," in text(page, ".ql-verdict-for")
+    assert re.search(r"m\* in \[1\.000\d+, 1\.00\d+\]", line), line
+    assert "h=0.0456" in page.url
+    shot(page, "h0456_robust")
+
+    # the page's verdict is `quietloop certify` on the TOML the page exports
+    with page.expect_download() as dl:
+        page.locator(".ql-download-toml button").first.click()
+    toml_path = tmp_path / "design.toml"
+    dl.value.save_as(toml_path)
+    scn = ql.load_scenario(toml_path)
+    rep = certify({scn.name: scn})
+    cert = rep.certificates[scn.name]
+    assert cert.verdict == "robustly stable" and head.startswith(cert.verdict)
+    assert line == cert.message
+    assert f"  {line}" in rep.format().splitlines()
+    with page.expect_download() as dl:
+        page.locator(".ql-download-json button").first.click()
+    exported = json.loads(Path(dl.value.path()).read_text())
+    ours = rep.to_dict()["designs"][scn.name]
+    theirs = exported["designs"][scn.name]
+    for entry in (ours, theirs):
+        entry["certificate"].pop("seconds")
+    assert theirs == ours
+
+    # mu moves the band gains
+    before = text(page, ".ql-gains-table")
+    set_field(page, ".ql-p-mu", "0.005")
+    wait_text(page, ".ql-caption-gains", r"μ = 0\.005,")
+    after = text(page, ".ql-gains-table")
+    assert after != before
+
+    # a bad value: the error names the key path, and the page keeps working
+    set_field(page, ".ql-p-mu", "-1")
+    err = wait_text(page, ".ql-error", r"controller\.filter\.mu")
+    assert "must be a finite number > 0" in err
+    assert re.search(r"stale", text(page, ".ql-caption-gains"))
+    shot(page, "bad_input")
+    set_field(page, ".ql-p-mu", "0.01")
+    wait_text(page, ".ql-caption-gains", r"^band gains, float, computed for .*μ = 0\.01,")
+    wait_text(page, ".ql-verdict-head", r"robustly stable \(proof\)")  # remembered, shown at once
+
+    # a tune starts, shows its progress, and is cancelled
+    page.locator(".ql-tune button").first.click()
+    wait_text(page, ".ql-tune-status", r"tune running")
+    page.locator(".ql-cancel button").first.click()
+    wait_text(page, ".ql-tune-status", r"tune cancelled")
+    wait_text(page, ".ql-verdict-head", r"robustly stable \(proof\)")
+
+    # the page's URL reopens the same design in another tab (a shared link) ...
+    link = page.url
+    assert re.search(r"[?&]h=0\.0456(&|$)", link) and re.search(r"[?&]mu=0\.01(&|$)", link), link
+    other = open_page(browser, link)
+    wait_text(other, ".ql-verdict-head", r"robustly stable \(proof\)")
+    assert text(other, ".ql-verdict-line") == line
+    # ... and the two tabs share no state
+    set_field(other, ".ql-p-mu", "0.02")
+    wait_text(other, ".ql-caption-gains", r"μ = 0\.02,")
+    assert "μ = 0.01," in text(page, ".ql-caption-gains")
+    # the exported TOML, uploaded, reloads to the same state
+    other.locator(".ql-upload input[type=file]").first.set_input_files(str(toml_path))
+    wait_text(other, ".ql-caption-gains", r"μ = 0\.01,")
+    wait_text(other, ".ql-verdict-head", r"robustly stable \(proof\)")
+    assert text(other, ".ql-verdict-line") == line
+    assert text(other, ".ql-caption-gains") == text(page, ".ql-caption-gains")
+    for p in (page, other):
+        p.close()
