@@ -5,18 +5,18 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 PYTHON ?= python3
 
-.PHONY: demo test lint bench analyze certify docs tune tune-compare clean
+.PHONY: demo test lint bench analyze certify docs tune tune-compare designer browser clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e ".[test]"
+	$(PY) -m pip install -q -e ".[test,designer]"
 	touch $(STAMP)
 
 demo: $(STAMP)
 	$(VENV)/bin/quietloop reproduce --json out/reproduce.json --out out
 
-test: $(STAMP)
+test: $(STAMP) browser
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/lint-imports --no-cache
 	$(PY) -m pytest -q
@@ -26,6 +26,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/plot_results.py
 	$(PY) benchmarks/bench_deploy.py
 	$(PY) benchmarks/bench_certify.py
+	$(PY) benchmarks/bench_designer.py
 
 analyze: $(STAMP)
 	$(VENV)/bin/quietloop analyze --json out/analyze.json --out out
@@ -39,6 +40,16 @@ tune: $(STAMP)
 
 tune-compare: $(STAMP)
 	$(PY) benchmarks/bench_tune.py
+
+# the designer page on http://127.0.0.1:5006/ (the paper's r = 5 design; FILE=x.toml for another)
+designer: $(STAMP)
+	$(VENV)/bin/quietloop designer $(FILE)
+
+# headless Chromium for the designer's browser test (Debian's package; CI runs as root)
+browser:
+	@command -v chromium >/dev/null 2>&1 || (apt-get update -qq && \
+		DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium) || \
+		(echo "make: could not install chromium (needs root): install Debian's chromium package"; false)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
