@@ -27,6 +27,8 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_deploy.py
 	$(PY) benchmarks/bench_certify.py
 	$(PY) benchmarks/bench_designer.py
+	$(PY) benchmarks/bench_interactive.py
+	$(PY) benchmarks/goals.py --tune
 
 analyze: $(STAMP)
 	$(VENV)/bin/quietloop analyze --json out/analyze.json --out out

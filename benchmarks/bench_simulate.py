@@ -39,11 +39,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 # the peers (JiTCDDE, symengine, scipy's integrators) are imported where they run, not here:
 # the batch's worker processes re-import this module, and a user's batch would not load them
 
+from goals import record
+
 import quietloop
 from quietloop import paper
 from quietloop.campaign import simulate_batch
-
-from goals import record
 
 HERE = Path(__file__).resolve().parent
 
