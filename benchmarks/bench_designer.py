@@ -66,7 +66,7 @@ def server_side(moves: int = MOVES) -> dict:
 
     with threadpool_limits(1):
         app = DesignerApp(load_state(), worker=False, periodic=False)
-        app.set_value("h", 0.0501)  # warm: compiled kernels loaded, first-call costs paid
+        app.set_value("h", 0.05005)  # warm (a value no move uses): compiled code loaded
         wall, cpu, parts = [], [], {}
         for name, value in _moves(moves):
             widget = app._widgets[name, None]
