@@ -332,3 +332,24 @@ def test_the_cli_has_the_designer_command():
     args = build_parser().parse_args(["designer", "fig1", "--port", "0", "--no-browser"])
     assert (args.file, args.port, args.no_browser, args.address) == ("fig1", 0, True, "127.0.0.1")
     assert args.func.__name__ == "cmd_designer"
+
+
+@pytest.mark.slow
+def test_the_page_runs_in_a_notebook_kernel():
+    """``ql.designer(scenario)`` displays in a cell, and its proof arrives while the kernel idles."""
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [
+        nbformat.v4.new_code_cell("import quietloop as ql\n"
+                                  "layout = ql.designer('table1_proposed_r5')\nlayout"),
+        nbformat.v4.new_code_cell(
+            "import asyncio\napp = layout.app\nfor _ in range(600):\n"
+            "    if app.proofs:\n        break\n    await asyncio.sleep(0.1)\n"
+            "print(app.verdict_parts['head'])\napp.close()"),
+    ]
+    nbclient.NotebookClient(nb, timeout=120, kernel_name="python3").execute()
+    shown = nb.cells[0].outputs[-1]["data"]
+    assert "application/vnd.holoviews_exec.v0+json" in shown  # a live Panel view
+    printed = "".join(o.get("text", "") for o in nb.cells[1].outputs)
+    assert printed.startswith("unstable (witness q3 = -0.926245"), printed

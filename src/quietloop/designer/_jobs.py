@@ -50,8 +50,16 @@ def warm_up() -> None:
 
 
 def _worker_main(conn: Any) -> None:
-    """The worker's loop: run ``(job_id, name, args)`` requests, send ``(job_id, kind, payload)``."""
+    """The worker's loop: run ``(job_id, name, args)`` requests, send ``(job_id, kind, payload)``.
+
+    Ctrl-C (SIGINT to the terminal's or the notebook kernel's process group) is the server's
+    business: the worker ignores it and ends with its pipe or its parent.
+    """
+    import signal
+
     from threadpoolctl import threadpool_limits
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     from .._errors import QuietloopError
     from . import _compute
