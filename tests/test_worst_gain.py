@@ -129,3 +129,19 @@ def test_physical_parameter_two_mass_spring():
     wc = worst_case_gain(box, law, "u", "w", (400.0, 2500.0))
     assert box.contains(wc.params) and set(wc.params) == {"ks"}
     assert gain(box, law, wc.params, "u", "w", wc.omega)[0] == pytest.approx(wc.gain, rel=1e-9)
+
+
+@pytest.mark.parametrize("row", ["proposed_r5", "proposed_r2", "hgo", "lphgo_injected"])
+def test_the_compiled_rectangle_worst_case_equals_the_numpy_edges(row):
+    # the same closed form per edge, compiled (one pass) and in numpy: the maxima agree to
+    # rounding of the quadratic's root (measured <= 6e-9 relative where an edge's maximum is
+    # flat, 1e-15 elsewhere)
+    from quietloop.analysis import _worst_gain as wg
+
+    scn = paper.table1_scenario(row)
+    for output, inp in (("e3", "w"), ("u", "w"), ("z0", "f")):
+        loop = wg._prepare(scn.box, scn.law, output, inp)
+        p = wg._pieces(loop, np.geomspace(1.0, 1e4, 2000))
+        fast, _ = wg._worst(p)
+        ref, _ = wg._worst_numpy(p)
+        assert np.allclose(fast, ref, rtol=1e-7, atol=0)

@@ -50,6 +50,7 @@ from .._uncertainty import ParameterBox
 from ..estimators import estimate_names
 from ._family import ball_values
 from ._frequency import check_band
+from ._gain_kernel import rectangle_worst
 from ._quasipoly import check_law, controller_polynomials, controller_y_to_u
 
 __all__ = ["WorstCaseGainResult", "worst_case_curve", "worst_case_gain"]
@@ -288,7 +289,15 @@ def _edge_max(alpha: np.ndarray, beta: np.ndarray, gamma: np.ndarray,
 
 
 def _worst(p: _Pieces) -> tuple[np.ndarray, np.ndarray]:
-    """Worst |H| per frequency and the worst Q(j omega)."""
+    """Worst |H| per frequency and the worst Q(j omega) (compiled, :mod:`._gain_kernel`)."""
+    c = np.ascontiguousarray
+    return rectangle_worst(c(p.A, complex), c(p.B, complex), c(p.C, complex), c(p.D, complex),
+                           c(p.Qref, complex), c(p.re_lo, float), c(p.re_hi, float),
+                           c(p.im_lo, float), c(p.im_hi, float))
+
+
+def _worst_numpy(p: _Pieces) -> tuple[np.ndarray, np.ndarray]:
+    """Worst |H| per frequency and the worst Q(j omega): the numpy reference of :func:`_worst`."""
     corners = [p.Qref + (p.re_lo + 1j * p.im_lo), p.Qref + (p.re_hi + 1j * p.im_lo),
                p.Qref + (p.re_hi + 1j * p.im_hi), p.Qref + (p.re_lo + 1j * p.im_hi)]
     best, where = np.full(p.omega.shape, -1.0), np.array(corners[0])
