@@ -145,6 +145,27 @@ def test_bad_input_names_the_key_path_value_and_fix(r5):
         s.band()
 
 
+def test_the_page_reads_no_file_an_upload_or_the_plant_text_names(r5, tmp_path):
+    secret = tmp_path / "w.csv"
+    secret.write_text("t,value\n0,1\n1,2\n2,2\n3,1\n")
+
+    def sampled(text: str, path: str) -> str:
+        return re.sub(r"\[signals\.w\].*?(?=\[signals\.f\])",
+                      f'[signals.w]\ntype = "sampled"\nfile = "{path}"\n\n', text, flags=re.S)
+
+    s = r5.copy()
+    s.set_plant_text(sampled(s.plant_text(), str(secret)))
+    with pytest.raises(ScenarioError, match=r"signals\.w\.file: file=.*the designer reads no file"):
+        s.scenario()
+    with pytest.raises(ScenarioError, match=r"upload\.toml: signals\.w\.file"):
+        DesignState.from_toml(sampled(r5.to_toml(), str(secret)), source="upload.toml")
+    # the file the designer is started with may name one: its samples arrive inline
+    start = tmp_path / "start.toml"
+    start.write_text(sampled(r5.to_toml(), "w.csv"))
+    state = load_state(start)
+    assert state.data["signals"]["w"]["values"] == [1.0, 2.0, 2.0, 1.0] and state.scenario()
+
+
 def test_the_page_shows_bad_input_keeps_the_panels_marked_stale_and_recovers(r5):
     app = _app(r5)
     good = app.gain_table.object

@@ -37,10 +37,38 @@ from .._scenario import Scenario
 from .._scenario_file import dump_scenario_toml, scenario_from_dict, scenario_to_dict
 from ._params import LABELS, Parameter, default_design, format_value, is_number, kind_of, parse_value
 
-__all__ = ["PLANT_TABLES", "DesignState"]
+__all__ = ["PLANT_TABLES", "DesignState", "refuse_files"]
 
 #: the tables of the scenario that the page's plant editor shows as TOML text
 PLANT_TABLES = ("parameters", "plant", "box", "signals")
+def refuse_files(data: Mapping[str, Any], source: str) -> None:
+    """Refuse a sampled signal read from a file: the page reads no file but the one named at its
+    start (whose signals arrive inline) and the ones uploaded.
+
+    Parameters
+    ----------
+    data : mapping
+        A scenario dictionary.
+    source : str
+        Starts the message.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the key path (``signals.w.file``) and the fix (``t`` and ``values`` inline).
+    """
+    signals = data.get("signals")
+    if not isinstance(signals, Mapping):
+        return
+    for key, table in signals.items():
+        if isinstance(table, Mapping) and "file" in table:
+            raise ScenarioError(f"{source}: signals.{key}.file: " + invalid(
+                "file", table["file"], "is a file to read, and the designer reads no file but the "
+                "one it was started with and the ones uploaded",
+                "write the samples inline (t = [...] and values = [...]), or start the designer "
+                "with the scenario file that names it"))
+
+
 def _toml_table(text: str, source: str, allowed: Iterable[str], what: str) -> dict[str, Any]:
     try:
         data = tomllib.loads(text)
@@ -123,6 +151,7 @@ class DesignState:
         except tomllib.TOMLDecodeError as exc:
             raise ScenarioError(f"{source}: is not valid TOML ({exc}). Fix: correct the syntax.") from None
         design = data.pop("design", None)
+        refuse_files(data, source)
         scenario = scenario_from_dict(data, source=source)
         return cls.from_scenario(scenario, design, source)
 
@@ -277,9 +306,11 @@ class DesignState:
         Raises
         ------
         ScenarioError
-            The loader's message, naming the key path (``designer: controller.filter.mu: ...``).
+            The loader's message, naming the key path (``designer: controller.filter.mu: ...``);
+            also for a sampled signal read from a file (:func:`refuse_files`).
         """
         data = {k: v for k, v in self.data.items() if k != "design"}
+        refuse_files(data, self.source)
         return scenario_from_dict(data, source=self.source)
 
     def band(self) -> tuple[float, float]:
