@@ -266,6 +266,16 @@ def test_the_proved_band_gains_are_certify_band_and_fill_the_table(r5, monkeypat
 
 
 # ------------------------------------------------------------------ sessions and jobs
+def test_a_bad_url_query_entry_is_shown_and_the_rest_applies(r5):
+    app = DesignerApp(r5.copy(), query={"h": ["0.0456"], "foo": ["1"], "mu": ["x"]}, worker=False,
+                      periodic=False)
+    assert app.state.get("h") == 0.0456 and app.state.get("mu") == 0.01
+    assert app.error.visible and app.error.alert_type == "warning"
+    assert "foo=None: is not a design parameter" in app.error.object and "mu='x'" in app.error.object
+    assert not app._errors and "h = 0.0456," in _text(app.captions["margin"])  # computed
+    app.close()
+
+
 def test_two_sessions_share_no_state(r5):
     a, b = _app(r5), _app(r5)
     a.set_value("h", 0.0456)

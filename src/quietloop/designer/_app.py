@@ -68,6 +68,7 @@ class DesignerApp:
         self.last_update_seconds = math.nan
         self._changed = time.monotonic()
         self._text_errors: dict[str, str] = {}
+        self._query_notes: list[str] = []
         self._errors: list[str] = []
         self._last_query = ""
         self._tune_note = ""
@@ -77,7 +78,7 @@ class DesignerApp:
         if query:
             errors = self.state.apply_query(query)
             self._rebuild_inputs()
-            self._text_errors.update({f"query{i}": e for i, e in enumerate(errors)})
+            self._query_notes = errors  # shown, but the rest of the query and the page work
         if self.worker is not None:
             self.worker.start()
         self.refresh()
@@ -233,6 +234,7 @@ class DesignerApp:
     def _on_input(self, p: Parameter, index: int | None, value: Any) -> None:
         key = f"{p.name}[{index}]" if index is not None else p.name
         self._text_errors.pop(key, None)
+        self._query_notes = []  # said once; the inputs now show what applies
         try:
             if index is None:
                 self.state.set(p.name, value)
@@ -303,6 +305,7 @@ class DesignerApp:
             self._text_errors["upload"] = str(exc)
         else:
             self._text_errors.clear()
+            self._query_notes = []
             self.state = state
             self.ts.value = None
             self._rebuild_inputs()
@@ -330,19 +333,26 @@ class DesignerApp:
         self._errors = errors
         self.download_toml.disabled = bool(errors)
         if errors:
+            self.error.alert_type = "danger"
             self.error.object = "**Input error** (nothing is computed until it is fixed):\n\n" + \
                 "\n\n".join(f"`{e}`" for e in errors)
             self.error.visible = True
             self._show_captions()
             self._show_verdict()
             return
-        self.error.visible = False
+        self.error.alert_type = "danger"
+        self.error.visible = bool(self._query_notes)
+        if self._query_notes:
+            self.error.alert_type = "warning"
+            self.error.object = "**Not applied** (the rest is):\n\n" + \
+                "\n\n".join(f"`{e}`" for e in self._query_notes)
         t0 = time.perf_counter()
         every = save_every(scn.t_final, self.panels.dt) if self.panels is not None else 1
         try:
             panels = float_panels(scn, band, every=every)
         except Exception as exc:  # the page says so and keeps serving
             self._errors = [f"the float panels failed: {type(exc).__name__}: {exc}"]
+            self.error.alert_type = "danger"
             self.error.object = f"**Error**: `{self._errors[0]}`"
             self.error.visible = True
             self._show_verdict()
