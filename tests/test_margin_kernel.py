@@ -164,3 +164,18 @@ def test_the_reference_abscissa_equals_the_rightmost_root(name):
     got = reference_abscissa(FAMILIES[name], ref - 0.5)
     assert got == pytest.approx(ref, abs=1e-9)  # both Newton-refined roots of the same loop
     assert math.isnan(reference_abscissa(FAMILIES[name], ref + 0.01))  # nothing right of it
+
+
+def test_the_certificate_carries_its_margin_curve():
+    import quietloop as ql
+
+    scn = paper.table1_scenario("proposed_r5")
+    cert = ql.robust_stability_margin(scn.box, scn.law, rigorous=False, decay_rate=False)
+    w = np.linspace(cert.critical_omega - 0.01, cert.critical_omega + 0.01, 2001)
+    curve = cert.margin_curve(w)
+    assert curve.min() == pytest.approx(cert.margin[0], rel=1e-6)
+    from dataclasses import replace
+
+    from quietloop import ParameterError
+    with pytest.raises(ParameterError, match="family"):
+        replace(cert, family=None).margin_curve(w)

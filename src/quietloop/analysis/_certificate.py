@@ -64,6 +64,7 @@ from .._uncertainty import ParameterBox
 from ._exclusion import M_SLACK, decay_bounds, margin_bounds
 from ._family import CharacteristicFamily, characteristic_family
 from ._quasipoly import controller_polynomials
+from ._valueset import margin_curve
 from ._worst_gain import worst_case_gain  # part of the certifier API the tuner uses
 
 __all__ = [
@@ -272,6 +273,33 @@ class CertificateResult:
             "scaling": self.scaling, "reason": self.reason, "rigorous": self.rigorous,
             "scale_limit": self.scale_limit, "notes": list(self.notes),
         }
+
+    def margin_curve(self, omega: Any, m_max: float = 1e3) -> np.ndarray:
+        """The float ``m*(omega)`` of this certificate's family on its line ``-beta + j omega``.
+
+        The curve :meth:`plot` draws (and ``certificate.png``); its minimum is the estimate.
+
+        Parameters
+        ----------
+        omega : array_like
+            Frequencies, rad/s.
+        m_max : float, optional
+            Cap where no finite scale reaches 0.
+
+        Returns
+        -------
+        ndarray
+            Floats (not a proof).
+
+        Raises
+        ------
+        ParameterError
+            When the result carries no family (e.g. rebuilt from JSON).
+        """
+        if self.family is None:
+            raise ParameterError(invalid("family", None, "is not part of this result",
+                                         "compute the certificate with robust_stability_margin"))
+        return margin_curve(self.family, np.asarray(omega, dtype=float), self.beta, m_max)
 
     def plot(self, ax: Any = None, omega: np.ndarray | None = None) -> Any:
         """``m*(omega)`` with the critical frequency and the level 1 marked.

@@ -144,8 +144,6 @@ class FloatPanels:
 
 
 def _margin_panels(out: FloatPanels, scn: Scenario) -> None:
-    from ..analysis._valueset import margin_curve  # the curve certificate.png draws
-
     cert = robust_stability_margin(scn.box, scn.law, rigorous=False, decay_rate=False,
                                    witness_roots=False)
     out.estimate = cert
@@ -155,7 +153,7 @@ def _margin_panels(out: FloatPanels, scn: Scenario) -> None:
     wc = cert.critical_omega
     if math.isfinite(wc) and wc > 0:
         omega = np.union1d(omega, [wc])
-    out.margin_omega, out.margin = omega, margin_curve(fam, omega, cert.beta, m_max=1e3)
+    out.margin_omega, out.margin = omega, cert.margin_curve(omega, m_max=1e3)  # certificate.png's
     if math.isfinite(wc) and len(fam.generators):
         ref = abs(fam.evaluate(np.array([complex(-cert.beta, wc)]))["c"][0]) or 1.0
         out.value_box = value_set(fam, wc, 1.0, cert.beta) / ref
