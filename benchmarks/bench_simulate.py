@@ -82,7 +82,9 @@ def _best(curve):
     return min(ok, key=lambda c: c["seconds"]) if ok else None
 
 
-def sweep_ours(name, scn, refs):
+def sweep_ours(name, scn, refs, full=False):
+    """Our steps, coarse to fine, up to the first that meets TARGET: the rule the peers' sweeps
+    follow, so that both sides are picked alike (``full``: sweep every step anyway)."""
     curve = []
     # steps h/div; a loop with delays needs dt <= tau_min / 3 (h/3 here), a delay-free one
     # is exact for these inputs at any step and is swept from h on
@@ -104,6 +106,8 @@ def sweep_ours(name, scn, refs):
         path = res.meta.get("path", "direct")
         curve.append({"dt": dt, "seconds": secs, "err": err, "path": path})
         print(f"[{name}]   ours dt={dt:.2e} ({path}): {secs * 1e3:8.2f} ms  err {err:.2e}", flush=True)
+        if err <= TARGET and not full:
+            break  # the peers' rule: a family is swept loose to tight up to its first success
     return curve
 
 
