@@ -33,7 +33,7 @@ bench: $(STAMP)
 analyze: $(STAMP)
 	$(VENV)/bin/quietloop analyze --json out/analyze.json --out out
 
-# API reference (Sphinx + numpydoc), warnings are errors; open out/docs/index.html
+# the user guide and the API reference (Sphinx, MyST, numpydoc), warnings are errors; open out/docs/index.html
 docs: $(STAMP)
 	$(PY) -m sphinx -E -W --keep-going -q -b html docs out/docs
 
