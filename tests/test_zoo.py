@@ -83,8 +83,11 @@ def test_certify_and_cross_check_by_simulation(zoo):
     if not np.isfinite(hi) or factor >= scn.box.scale_limit():
         return  # no witness to look for: the margin is capped by the geometry (k reaches 0)
     wide = _scaled(scn.box, factor)
-    bad = robust_stability_margin(wide, scn.law, decay_rate=False)
+    bad = robust_stability_margin(wide, scn.law, decay_rate=False, witness_roots=True)
     assert bad.verdict == "unstable", bad.message
+    # its zero right of the axis is proved (ball arithmetic), and the loop's own rightmost
+    # roots at the witness (an independent check, witness_roots=True) put it there too
+    assert bad.witness["proved"]
     assert bad.witness["abscissa"] >= -1e-9 and wide.contains(bad.witness["params"], tol=1e-9)
 
 
