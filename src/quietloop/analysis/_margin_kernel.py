@@ -87,6 +87,48 @@ def rows_at(P: np.ndarray, tau: np.ndarray, beta: float, omega: np.ndarray) -> n
 
 
 @njit(cache=True, nogil=True)
+def _score(v: np.ndarray, wp: np.ndarray, wm: np.ndarray, d: int
+           ) -> tuple[float, float, float, float, float]:
+    """Candidate direction ``d`` at one point and its scores.
+
+    The candidates are ``1, j, -c/|c|`` and ``j g_i/|g_i|, g_i/|g_i|`` (``d = 0, 1, 2`` and
+    ``3 + 2 i``, ``4 + 2 i``); the zonotope's edge normals are among them.  Returns the unit
+    direction ``(nr, ni)``, ``-n.c`` and the support ``h(n)`` at unit scale of the direction
+    and of its negative.
+    """
+    c = v[0]
+    cr, ci = c.real, c.imag
+    if d == 0:
+        nr, ni = 1.0, 0.0
+    elif d == 1:
+        nr, ni = 0.0, 1.0
+    else:
+        if d == 2:
+            zr, zi = -cr, -ci
+        else:
+            g = v[1 + (d - 3) // 2]
+            if (d - 3) % 2 == 0:
+                zr, zi = -g.imag, g.real  # j g
+            else:
+                zr, zi = g.real, g.imag
+        a = math.hypot(zr, zi)
+        if a > 0:
+            nr, ni = zr / a, zi / a
+        else:
+            nr, ni = 1.0, 0.0
+    num = -(nr * cr + ni * ci)
+    h_pos = 0.0
+    h_neg = 0.0
+    for i in range(wp.size):
+        g = v[1 + i]
+        pr = nr * g.real + ni * g.imag
+        a1, a2 = wp[i] * pr, -wm[i] * pr
+        h_pos += a1 if a1 > a2 else a2
+        h_neg += -a1 if -a1 > -a2 else -a2
+    return nr, ni, num, h_pos, h_neg
+
+
+@njit(cache=True, nogil=True)
 def _margin(v: np.ndarray, wp: np.ndarray, wm: np.ndarray, m_max: float) -> float:
     """``m*`` at one point from its row values ``v = (c, g_1, ..., g_p)``.
 
@@ -103,33 +145,7 @@ def _margin(v: np.ndarray, wp: np.ndarray, wm: np.ndarray, m_max: float) -> floa
     flat_tol, gap_tol = 1e-13 * size, 1e-12 * size
     best = -math.inf
     for d in range(3 + 2 * p):
-        if d == 0:
-            nr, ni = 1.0, 0.0
-        elif d == 1:
-            nr, ni = 0.0, 1.0
-        else:
-            if d == 2:
-                zr, zi = -cr, -ci
-            else:
-                g = v[1 + (d - 3) // 2]
-                if (d - 3) % 2 == 0:
-                    zr, zi = -g.imag, g.real  # j g
-                else:
-                    zr, zi = g.real, g.imag
-            a = math.hypot(zr, zi)
-            if a > 0:
-                nr, ni = zr / a, zi / a
-            else:
-                nr, ni = 1.0, 0.0
-        num = -(nr * cr + ni * ci)
-        h_pos = 0.0
-        h_neg = 0.0
-        for i in range(p):
-            g = v[1 + i]
-            pr = nr * g.real + ni * g.imag
-            a1, a2 = wp[i] * pr, -wm[i] * pr
-            h_pos += a1 if a1 > a2 else a2
-            h_neg += -a1 if -a1 > -a2 else -a2
+        _, _, num, h_pos, h_neg = _score(v, wp, wm, d)
         if h_pos <= flat_tol:
             ratio = math.inf if num > gap_tol else -math.inf
         else:
@@ -382,38 +398,10 @@ def best_direction_at(P: np.ndarray, tau: np.ndarray, wp: np.ndarray, wm: np.nda
     """
     v = np.empty(P.shape[0], dtype=np.complex128)
     _rows_point(P, tau, complex(-beta, x), v)
-    c = v[0]
     p = wp.size
-    cr, ci = c.real, c.imag
     best, best_n = -math.inf, 1.0 + 0.0j
     for d in range(3 + 2 * p):
-        if d == 0:
-            nr, ni = 1.0, 0.0
-        elif d == 1:
-            nr, ni = 0.0, 1.0
-        else:
-            if d == 2:
-                zr, zi = -cr, -ci
-            else:
-                g = v[1 + (d - 3) // 2]
-                if (d - 3) % 2 == 0:
-                    zr, zi = -g.imag, g.real
-                else:
-                    zr, zi = g.real, g.imag
-            a = math.hypot(zr, zi)
-            if a > 0:
-                nr, ni = zr / a, zi / a
-            else:
-                nr, ni = 1.0, 0.0
-        num = -(nr * cr + ni * ci)
-        h_pos = 0.0
-        h_neg = 0.0
-        for i in range(p):
-            g = v[1 + i]
-            pr = nr * g.real + ni * g.imag
-            a1, a2 = wp[i] * pr, -wm[i] * pr
-            h_pos += a1 if a1 > a2 else a2
-            h_neg += -a1 if -a1 > -a2 else -a2
+        nr, ni, num, h_pos, h_neg = _score(v, wp, wm, d)
         if num - m * h_pos > best:
             best, best_n = num - m * h_pos, complex(nr, ni)
         if -num - m * h_neg > best:
