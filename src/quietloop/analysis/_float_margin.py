@@ -17,7 +17,7 @@ import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
 from ._family import CharacteristicFamily
-from ._margin_kernel import bounded_minimum, margins_at, refine_crossings, sweep
+from ._margin_kernel import bounded_minimum, refine_crossings, sweep
 from ._valueset import margin_curve
 
 __all__ = ["float_margin", "search_cutoff"]
@@ -66,9 +66,6 @@ def float_margin(fam: CharacteristicFamily, beta: float, top: float, cap: float,
         wp, wm = fam.w_plus, fam.w_minus
         m, vals_rows = sweep(P, tau, wp, wm, beta, w, cap)
         vals = {"c": vals_rows[:, 0], "g": vals_rows[:, 1:]}
-
-        def at(x: float) -> float:
-            return float(margins_at(P, tau, wp, wm, beta, np.array([x]), cap)[0])
     else:
         m = margin_curve(fam, w, beta, cap)
         vals = fam.evaluate(-beta + 1j * w)

@@ -193,7 +193,6 @@ class Evaluator:
 
     def __post_init__(self) -> None:
         self._cert = resolve_certifier(self.certifier)
-        self._last_band: Any = None  # the band worst of the evaluation in progress
         over_box = self.spec.objective_over == "box" or (
             self.spec.disturbance is not None and self.spec.disturbance["over"] == "box")
         if over_box and not hasattr(self._cert, "worst_case_gain"):
@@ -215,23 +214,19 @@ class Evaluator:
         return out
 
     # ----------------------------------------------------------------- pieces
-    def _objective(self, law: OutputFeedback, loop: Any) -> dict[str, float]:
+    def _objective(self, law: OutputFeedback, loop: Any) -> tuple[dict[str, float], Any]:
+        """The objective's gains, and the nominal band worst when it was computed (it holds
+        the limits' outputs too: one grid and one set of refinement rounds for all of them)."""
         spec = self.spec
         outs = list(spec.objective_outputs)
         if spec.objective_over == "box":
             return {o: float(self._cert.worst_case_gain(self.scenario.box, law, output=o, input="w",
-                                                         band=spec.band).gain) for o in outs}
+                                                         band=spec.band).gain) for o in outs}, None
         if spec.objective_type == "band_rms":
-            return {o: band_rms(loop, spec.band, "w", o) for o in outs}
-        wc = self._band_worst(loop, outs)
-        return {o: float(wc.gain_worst[o]) for o in outs}
-
-    def _band_worst(self, loop: Any, outs: list[str]) -> Any:
-        """The nominal band worst of ``outs``, with the limits' outputs in the same call (one
-        grid and one set of refinement rounds for all of them; kept for the limits' line)."""
+            return {o: band_rms(loop, spec.band, "w", o) for o in outs}, None
         both = list(dict.fromkeys([*outs, *self.limits]))
-        self._last_band = worst_case_band(loop, self.spec.band, "w", both, notches=False)
-        return self._last_band
+        wc = worst_case_band(loop, spec.band, "w", both, notches=False)
+        return {o: float(wc.gain_worst[o]) for o in outs}, wc
 
     def _proved_gain(self, law: OutputFeedback, output: str, input: str, band: tuple[float, float],
                      over: str) -> Any:
@@ -360,11 +355,10 @@ class Evaluator:
         Evaluation
         """
         self.evaluations += 1
-        self._last_band = None
         try:
             loop = closed_loop(self.scenario.plant, law)
             cons = [self.decay_constraint(law, rigorous)]
-            gains = self._objective(law, loop)
+            gains, band = self._objective(law, loop)
             upper: dict[str, float] = {}
             if rigorous and self.spec.objective_type == "band_peak":
                 for o in gains:
@@ -378,10 +372,8 @@ class Evaluator:
                          if rigorous else None)
                 cons.append(self._gain_line(f"|f->z0| {d['over']}", g, d["max"], proof))
             if self.limits:
-                wc = (self._last_band if self._last_band is not None
-                      and set(self.limits) <= set(self._last_band.outputs)
-                      else worst_case_band(loop, self.spec.band, "w", list(self.limits),
-                                           notches=False))
+                wc = band if band is not None else worst_case_band(
+                    loop, self.spec.band, "w", list(self.limits), notches=False)
                 for o, lim in self.limits.items():
                     g = float(wc.gain_worst[o])
                     proof = (self._proved_gain(law, o, "w", self.spec.band, "nominal")
