@@ -329,3 +329,19 @@ def test_version_prints_the_package_version(capsys):
 
     project = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())["project"]
     assert quietloop.__version__ == project["version"]  # one version, said twice
+
+
+def test_the_json_goes_into_a_folder_that_does_not_exist_yet(tmp_path, monkeypatch, capsys):
+    # `make demo` on a fresh checkout: `--json out/reproduce.json` before out/ exists
+    from quietloop._errors import ParameterError
+    from quietloop.app._cli_export import OutputSteps
+
+    run = OutputSteps("demo")
+    target = tmp_path / "new" / "deeper" / "r.json"
+    assert run.write("--json", target, lambda p: p.write_text("{}")) == target
+    assert target.read_text() == "{}"
+    # a path whose folder would be a file is still the user's error, naming the option
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(ParameterError, match=r"--json=.*cannot be written"):
+        run.write("--json", blocker / "r.json", lambda p: p.write_text("{}"))

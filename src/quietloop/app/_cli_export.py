@@ -65,7 +65,8 @@ class OutputSteps:
         self.failed: list[str] = []
 
     def write(self, option: str, path: str | Path, writer: Callable[[Path], Any]) -> Path:
-        """Write numbers to ``path`` with ``writer(path)``; an OSError is the user's input error.
+        """Write numbers to ``path`` with ``writer(path)``, creating its folder; an OSError is the
+        user's input error.
 
         Parameters
         ----------
@@ -84,10 +85,12 @@ class OutputSteps:
         Raises
         ------
         ParameterError
-            When the file cannot be written (missing folder, no permission).
+            When the file or its folder cannot be written (e.g. no permission, or a file
+            where a folder should be).
         """
         path = Path(path)
         try:
+            path.parent.mkdir(parents=True, exist_ok=True)  # e.g. out/ on a fresh checkout
             writer(path)
         except OSError as exc:
             raise ParameterError(invalid(option, str(path), f"cannot be written ({exc})",
