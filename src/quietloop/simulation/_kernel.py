@@ -26,8 +26,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["last_rough", "run_kernel", "run_kernel_stack", "stencil_offsets", "stencil_widths",
-           "tone_sum"]
+__all__ = ["BLOCK", "last_rough", "run_kernel", "run_kernel_block", "run_kernel_stack",
+           "stencil_offsets", "stencil_widths", "tone_sum"]
 
 
 def stencil_offsets(r: int) -> tuple[int, ...]:
@@ -137,6 +137,179 @@ def run_kernel(
     return STATUS_OK, N
 
 
+#: plants advanced side by side by :func:`run_kernel_block` (the innermost loop: one SIMD lane
+#: per plant, and a block's working set of about 2 KB a plant stays in the core's caches)
+BLOCK = 32
+
+
+@njit(cache=True, nogil=True)
+def run_kernel_block(
+    Phi: np.ndarray,  # (P, n, n)
+    F: np.ndarray,  # (P or 1, N, n)
+    Gam: np.ndarray,  # (P, variants, q, r, n)
+    widths: np.ndarray,
+    bases: np.ndarray,
+    m: np.ndarray,  # (q,) shared
+    C2: np.ndarray,  # (P, q, n)
+    S_in: np.ndarray,  # (N + 1, q) shared
+    hist: np.ndarray,  # (P or 1, L + 1, q)
+    lb: np.ndarray,
+    rb: np.ndarray,
+    x0: np.ndarray,  # (P, n)
+    threshold: float,
+    stride: int,
+    X_out: np.ndarray,  # (P, N // stride + 1, n)
+    S_out: np.ndarray,  # (P, N + 1, q)
+    status: np.ndarray,  # (P,) int64, written
+    k_end: np.ndarray,  # (P,) int64, written
+    p0: int,  # first plant of the block
+    b: int,  # plants in the block (<= BLOCK)
+) -> None:
+    """:func:`run_kernel` for plants ``p0 .. p0 + b - 1`` side by side, plant index innermost.
+
+    Every plant's arithmetic is :func:`run_kernel`'s, operation for operation in the same
+    order (the grid, the delays and so the stencil chosen at each step are shared), so its
+    numbers are bit for bit those of a run alone; only the loops are interchanged, which
+    lets the compiler keep one plant per SIMD lane.  A plant whose run stops (diverged,
+    non-finite) is frozen at zero and no longer written.
+    """
+    n = Phi.shape[1]
+    q = m.shape[0]
+    N = F.shape[1]
+    L = hist.shape[1] - 1
+    r = Gam.shape[3]
+    nv = Gam.shape[1]
+    PhiT = np.empty((n, n, b))
+    GamT = np.empty((nv, q, r, n, b))
+    C2T = np.empty((q, n, b))
+    for p in range(b):
+        for i in range(n):
+            for j in range(n):
+                PhiT[i, j, p] = Phi[p0 + p, i, j]
+        for v in range(nv):
+            for c in range(q):
+                for jn in range(r):
+                    for i in range(n):
+                        GamT[v, c, jn, i, p] = Gam[p0 + p, v, c, jn, i]
+        for c in range(q):
+            for i in range(n):
+                C2T[c, i, p] = C2[p0 + p, c, i]
+    shared_f = F.shape[0] == 1
+    shared_h = hist.shape[0] == 1
+    x = np.empty((n, b))
+    xn = np.empty((n, b))
+    S = np.empty((N + 1, q, b))
+    Fk = np.empty((n, b))
+    alive = np.ones(b, np.bool_)
+    for p in range(b):
+        status[p0 + p] = STATUS_OK
+        k_end[p0 + p] = N
+        for i in range(n):
+            x[i, p] = x0[p0 + p, i]
+            X_out[p0 + p, 0, i] = x0[p0 + p, i]
+    for c in range(q):
+        for p in range(b):
+            S[0, c, p] = S_in[0, c]
+        for i in range(n):
+            for p in range(b):
+                S[0, c, p] += C2T[c, i, p] * x[i, p]
+        for p in range(b):
+            S_out[p0 + p, 0, c] = S[0, c, p]
+    left = b
+    for k in range(N):
+        if shared_f:
+            for i in range(n):
+                for p in range(b):
+                    Fk[i, p] = F[0, k, i]
+        else:
+            for i in range(n):
+                for p in range(b):
+                    Fk[i, p] = F[p0 + p, k, i]
+        for i in range(n):
+            for p in range(b):
+                xn[i, p] = Fk[i, p]
+            for j in range(n):
+                for p in range(b):
+                    xn[i, p] += PhiT[i, j, p] * x[j, p]
+        for c in range(q):
+            i0 = k - m[c]
+            if i0 + 1 <= 0:
+                a = i0 - (r // 2 - 1)
+                if a > 1 - r:
+                    a = 1 - r
+                var = a - i0 + r - 2
+                for jn in range(r):
+                    for i in range(n):
+                        for p in range(b):
+                            val = hist[0 if shared_h else p0 + p, L + a + jn, c]
+                            xn[i, p] += GamT[var, c, jn, i, p] * val
+            else:
+                lo = lb[i0]
+                top = rb[i0]
+                if top > k:
+                    top = k
+                for iw in range(widths.shape[0]):
+                    w = widths[iw]
+                    up = top - (w - 1)
+                    if lo <= up or w == 2:
+                        a = i0 - (w // 2 - 1)
+                        if a < lo:
+                            a = lo
+                        if a > up:
+                            a = up
+                        var = bases[iw] + a - i0 + w - 2
+                        for jn in range(w):
+                            for i in range(n):
+                                for p in range(b):
+                                    xn[i, p] += GamT[var, c, jn, i, p] * S[a + jn, c, p]
+                        break
+        for p in range(b):
+            if not alive[p]:
+                continue
+            big = 0.0
+            for i in range(n):
+                ax = abs(xn[i, p])
+                if not ax < np.inf:  # as run_kernel: the row saved holds x updated up to i
+                    if (k + 1) % stride == 0:
+                        for i2 in range(n):
+                            X_out[p0 + p, (k + 1) // stride, i2] = xn[i2, p] if i2 <= i else x[i2, p]
+                    status[p0 + p] = STATUS_NONFINITE
+                    k_end[p0 + p] = k + 1
+                    alive[p] = False
+                    left -= 1
+                    break
+                if ax > big:
+                    big = ax
+            if alive[p] and big > threshold:
+                status[p0 + p] = STATUS_DIVERGED
+                k_end[p0 + p] = k + 1
+        for i in range(n):
+            for p in range(b):
+                x[i, p] = xn[i, p] if alive[p] else 0.0
+        for c in range(q):
+            for p in range(b):
+                S[k + 1, c, p] = S_in[k + 1, c]
+            for i in range(n):
+                for p in range(b):
+                    S[k + 1, c, p] += C2T[c, i, p] * x[i, p]
+        save = (k + 1) % stride == 0
+        for p in range(b):
+            if not alive[p]:
+                continue
+            for c in range(q):
+                S_out[p0 + p, k + 1, c] = S[k + 1, c, p]
+            if save:
+                for i in range(n):
+                    X_out[p0 + p, (k + 1) // stride, i] = x[i, p]
+            if status[p0 + p] == STATUS_DIVERGED:  # stopped after this step's rows, as run_kernel
+                alive[p] = False
+                left -= 1
+                for i in range(n):
+                    x[i, p] = 0.0
+        if left == 0:
+            return
+
+
 @njit(cache=True, nogil=True)
 def run_kernel_stack(
     Phi: np.ndarray,  # (P, n, n)
@@ -158,14 +331,19 @@ def run_kernel_stack(
     status: np.ndarray,  # (P,) int64, written
     k_end: np.ndarray,  # (P,) int64, written
 ) -> None:
-    """:func:`run_kernel` for a stack of loops on one grid (same delays and breakpoints)."""
-    for p in range(Phi.shape[0]):
-        fp = p if F.shape[0] > 1 else 0
-        hp = p if hist.shape[0] > 1 else 0
-        st, ke = run_kernel(Phi[p], F[fp], Gam[p], widths, bases, m, C2[p], S_in, hist[hp], lb, rb,
-                            x0[p], threshold, stride, X_out[p], S[p])
-        status[p] = st
-        k_end[p] = ke
+    """:func:`run_kernel` for a stack of loops on one grid (same delays and breakpoints):
+    a loop alone by :func:`run_kernel`, more in blocks of :data:`BLOCK` side by side
+    (:func:`run_kernel_block`, the same numbers bit for bit)."""
+    P = Phi.shape[0]
+    if P == 1:
+        st, ke = run_kernel(Phi[0], F[0], Gam[0], widths, bases, m, C2[0], S_in, hist[0], lb, rb,
+                            x0[0], threshold, stride, X_out[0], S[0])
+        status[0] = st
+        k_end[0] = ke
+        return
+    for p0 in range(0, P, BLOCK):
+        run_kernel_block(Phi, F, Gam, widths, bases, m, C2, S_in, hist, lb, rb, x0, threshold,
+                         stride, X_out, S, status, k_end, p0, min(BLOCK, P - p0))
 
 
 @njit(cache=True, nogil=True)
