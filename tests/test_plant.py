@@ -393,3 +393,35 @@ def test_non_monic_and_leading_zero_messages_give_the_fix():
         Plant(Q=(2.0, 1.0, 4.0))
     text = str(info.value)
     assert "Q = [1.0, 0.5, 2.0]" in text and "highest power first" in text
+
+
+@pytest.mark.parametrize("zoo", [None, "lead_zero", "two_mass_spring"])
+def test_valid_points_agrees_with_plant_at(zoo):
+    """The array test says where plant_at would raise, point for point: outside the box too,
+    with k <= 0 and (where r is uncertain) a numerator that is no longer Hurwitz."""
+    from pathlib import Path
+
+    from quietloop import load_scenario
+    from quietloop._errors import QuietloopError
+
+    if zoo is None:
+        box = ParameterBox(Plant(Q=(1, 0, 1, 1, 0), R=(1, 2), k=1.0),
+                           {"q0": (-1.0, 1.0), "k": (0.5, 2.0)})
+    else:
+        box = load_scenario(Path(__file__).parent / "zoo" / f"{zoo}.toml").box
+    rng = np.random.default_rng(4)
+    lo, hi = box.lower, box.upper
+    span = hi - lo
+    pts = lo - 2.5 * span + 6.0 * span * rng.random((300, box.dimension))  # far outside as well
+    pts[::7] = np.nan  # and some non-finite points
+    expected = []
+    for p in pts:
+        try:
+            box.plant_at(p)
+        except QuietloopError:
+            expected.append(False)
+        else:
+            expected.append(True)
+    got = box.valid_points(pts)
+    np.testing.assert_array_equal(got, np.array(expected))
+    assert 0 < got.sum() < len(pts)  # both kinds occur

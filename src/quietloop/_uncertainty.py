@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from ._errors import ParameterError, ShapeError, invalid
+from ._errors import ParameterError, QuietloopError, ShapeError, invalid
 from ._expressions import Expression, Polynomial, polynomial_product, polynomial_range, polynomial_shift
 from ._plant import Plant
 from ._validation import reject_bool
@@ -683,6 +683,37 @@ class ParameterBox:
         if self.model is None:
             return self.plant.with_coefficients(**point)
         return self.model.at({**self.nominal, **point})
+
+    def valid_points(self, points: Any) -> np.ndarray:
+        """Which points give a valid plant: ``plant_at`` would not raise there, shape (P,).
+
+        For a coefficient box whose ``r_i`` are fixed this is decided on the whole array at
+        once (finite values and ``k > 0``: the only conditions of :class:`Plant` a point can
+        break there); otherwise point by point with :meth:`plant_at`.
+
+        Parameters
+        ----------
+        points : array_like, shape (P, dimension)
+            Points in :attr:`names` order.
+
+        Returns
+        -------
+        ndarray of bool
+        """
+        pts = np.atleast_2d(np.asarray(points, dtype=float))
+        if self.model is None and not any(name.startswith("r") for name in self.names):
+            ok = np.all(np.isfinite(pts), axis=1)
+            if "k" in self.names:
+                ok &= pts[:, self.names.index("k")] > 0
+            return ok
+        out = np.zeros(len(pts), dtype=bool)
+        for i, p in enumerate(pts):
+            try:
+                self.plant_at(p)
+            except QuietloopError:
+                continue
+            out[i] = True
+        return out
 
     def to_dict(self) -> dict[str, Any]:
         """The scenario-file form: ``{"box": {...}}`` or ``{"parameters": {...}, "plant": {...}}``.

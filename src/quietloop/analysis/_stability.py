@@ -176,12 +176,16 @@ def points_stability(box: ParameterBox, law: OutputFeedback, points: Any,
         except (DelayStructureError, ParameterError, ValueError):
             fast = None
     out = []
+    valid = box.valid_points(pts)  # on the whole array: no plant is built where none is needed
     for k, p in enumerate(pts):
-        try:
-            plant = box.plant_at(p)
-        except QuietloopError as exc:
-            out.append(StabilityResult(False, float("inf"), True, message=f"invalid plant: {exc}"))
-            continue
+        plant = None
+        if not valid[k] or fast is None or not fast.certified[k]:
+            try:
+                plant = box.plant_at(p)
+            except QuietloopError as exc:
+                out.append(StabilityResult(False, float("inf"), True,
+                                           message=f"invalid plant: {exc}"))
+                continue
         if fast is not None and fast.certified[k]:
             zeros = int(fast.zeros[k])
             text = ("stable: no root in Re >= 0 (argument principle, certified)" if zeros == 0
