@@ -7,12 +7,15 @@ target :data:`DEFAULT_RTOL` by :func:`default_step`) and returns a
 giving :class:`StepInfo`).  :func:`simulate_reference` is the slow, readable method of steps
 (scipy's DOP853 between delay breakpoints) that the fast engine is checked against.
 Many plants of one box run as one stack: :func:`quietloop.campaign.simulate_batch`.
+:func:`kept` lists what is kept between calls (pure functions of their keys) and
+:func:`clear_caches` empties it.
 """
 
 from ._accuracy import DEFAULT_RTOL
 from ._engine import STENCIL_NODES, default_step, simulate
+from ._kept import clear_caches, kept
 from ._reference import simulate_reference
 from ._result import RunSummary, SimulationResult, Status, StepInfo
 
 __all__ = ["DEFAULT_RTOL", "STENCIL_NODES", "RunSummary", "SimulationResult", "Status", "StepInfo",
-           "default_step", "simulate", "simulate_reference"]
+           "clear_caches", "default_step", "kept", "simulate", "simulate_reference"]

@@ -30,6 +30,7 @@ __all__ = [
     "memory_limit",
     "piece_bounds",
     "require_grid_fits",
+    "stencil_limits",
 ]
 
 #: Relative tolerance to which a delay must be an integer multiple of the step: far above the
@@ -351,3 +352,16 @@ def piece_bounds(mask: np.ndarray, big: int) -> tuple[np.ndarray, np.ndarray]:
     rb_incl = np.minimum.accumulate(nxt[::-1])[::-1]  # first break >= i
     rb = np.append(rb_incl[1:], big)  # first break >= i + 1
     return lb.astype(np.int64), rb.astype(np.int64)
+
+
+@lru_cache(maxsize=32)
+def stencil_limits(tau_steps: tuple[int, ...], n_points: int, order: int,
+                   big: int) -> tuple[np.ndarray, np.ndarray]:
+    """``piece_bounds(breakpoint_mask(tau_steps, n_points, order), big)``, kept between calls
+    (a pure function of integers; read-only).  ``tau_steps = ()`` marks index 0 alone (a
+    restart)."""
+    lb, rb = piece_bounds(_breakpoints(tau_steps, n_points, order), big)
+    lb.flags.writeable = False
+    rb.flags.writeable = False
+    return lb, rb
+

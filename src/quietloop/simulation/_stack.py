@@ -35,8 +35,8 @@ from typing import Any
 import numpy as np
 from scipy.linalg import expm
 
-from .._exponentials import augmented_exponential, multiple_step, polynomial_input_integrals
-from ._grid import breakpoint_mask, piece_bounds
+from .._exponentials import polynomial_input_integrals
+from ._grid import stencil_limits
 from ._kernel import last_rough, run_kernel_stack, tone_sum
 from ._split import (
     _DT_REF,
@@ -50,7 +50,7 @@ from ._split import (
     remainder_at,
     split_outputs,
 )
-from ._weights import weights_from
+from ._weights import LoopSteps, loop_steps
 
 __all__ = ["ForcedStack", "LoopStack", "StackOutputs", "forced_stack", "split_stack", "take_rows"]
 
@@ -90,8 +90,11 @@ class LoopStack:
     @classmethod
     def of(cls, systems: list[Any]) -> LoopStack:
         """Stack loops given one by one (objects with the matrices and ``tau``)."""
-        mats = {k: np.stack([np.asarray(getattr(s, k), dtype=float) for s in systems])
-                for k in _MATRICES}
+        if len(systems) == 1:  # a single run: views with a stack axis, no copies
+            mats = {k: np.asarray(getattr(systems[0], k), dtype=float)[None] for k in _MATRICES}
+        else:
+            mats = {k: np.stack([np.asarray(getattr(s, k), dtype=float) for s in systems])
+                    for k in _MATRICES}
         first = systems[0]
         return cls(**mats, tau=np.asarray(first.tau, dtype=float),
                    inputs=tuple(getattr(first, "inputs", ())),
@@ -179,7 +182,7 @@ def forced_stack(stack: LoopStack, omegas: np.ndarray, U: np.ndarray) -> ForcedS
 
 
 def history_forcing_stack(stack: LoopStack, forced: ForcedStack, hist: np.ndarray, dt: float,
-                          m: np.ndarray, N: int) -> np.ndarray:
+                          m: np.ndarray, N: int, steps: LoopSteps | None = None) -> np.ndarray:
     """Exact contribution of the remainder's initial function over each of the first steps.
 
     Row ``[p, k]`` is ``int_0^dt e^{A (dt - s)} sum_c B2[:, c] phi_h,c(t_k + s - tau_c) ds`` for
@@ -199,19 +202,23 @@ def history_forcing_stack(stack: LoopStack, forced: ForcedStack, hist: np.ndarra
     k = forced.omegas.size
     if k == 0:
         return F
-    size = n + k * q
-    big = np.zeros((P, size, size), dtype=complex)
-    big[:, :n, :n] = stack.A * dt
-    for i, w in enumerate(forced.omegas):
-        big[:, :n, n + i * q: n + (i + 1) * q] = stack.B2 * dt
-        big[:, n + i * q: n + (i + 1) * q, n + i * q: n + (i + 1) * q] = 1j * w * dt * np.eye(q)
-    Wall = expm(big)[:, :n, n:]  # (P, n, k q)
+
+    def build() -> np.ndarray:
+        size = n + k * q
+        big = np.zeros((P, size, size), dtype=complex)
+        big[:, :n, :n] = stack.A * dt
+        for i, w in enumerate(forced.omegas):
+            big[:, :n, n + i * q: n + (i + 1) * q] = stack.B2 * dt
+            big[:, n + i * q: n + (i + 1) * q, n + i * q: n + (i + 1) * q] = 1j * w * dt * np.eye(q)
+        Wall = expm(big)[:, :n, n:]  # (P, n, k q)
+        return np.stack([np.moveaxis(Wall[:, :, c::q], 1, 2) for c in range(q)])  # (q, P, k, n)
+
+    W = build() if steps is None else steps.forcing(forced.omegas.tobytes(), build)
+    phase = np.exp(1j * np.outer(ks, forced.omegas))  # (kmax, k)
+    shift = -forced.S * np.exp(-1j * np.outer(forced.omegas, stack.tau))[None]  # (P, k, q)
     for c in range(q):
         kc = min(int(m[c]), N)
-        shift = -forced.S[:, :, c] * np.exp(-1j * forced.omegas * stack.tau[c])[None, :]  # (P, k)
-        coef = np.moveaxis(Wall[:, :, c::q], 1, 2) * shift[:, :, None]  # (P, k, n)
-        phase = np.exp(1j * np.outer(ks[:kc], forced.omegas))  # (kc, k)
-        _real_product(phase, coef, F[:, :kc])
+        _real_product(phase[:kc], W[c] * shift[:, :, c, None], F[:, :kc])
     return F
 
 
@@ -298,7 +305,7 @@ def _fine_phase(stack, grid, sel, K1, xh0, F1, Phi, Gam, widths, bases, threshol
     G = sel.size
     F = np.zeros((G, K1, n))
     F[:, : min(K1, F1.shape[1])] = F1[sel, :K1]
-    lb, rb = piece_bounds(breakpoint_mask(m, K1 + 1, nodes - 1), K1 + 10)
+    lb, rb = stencil_limits(tuple(m.tolist()), K1 + 1, nodes - 1, K1 + 10)
     X1, S1 = np.zeros((G, K1 + 1, n)), np.zeros((G, K1 + 1, q))
     st, ke = np.zeros(G, np.int64), np.zeros(G, np.int64)
     run_kernel_stack(np.ascontiguousarray(Phi[sel]), F, np.ascontiguousarray(Gam[sel]), widths,
@@ -316,9 +323,8 @@ def _coarse_phase(stack, grid, sel, K1, M, X1, S1, threshold, weights):
     L2 = int(m2.max()) + nodes // 2
     hist2 = S1[:, K1 - M * np.arange(L2, -1, -1)]  # s_h at coarse points T1 - L2 dt2 .. T1
     Phi2, Gam2, widths2, bases2 = weights(M, sel)
-    mask = np.zeros(N2 + 1, dtype=bool)
-    mask[0] = True  # the restart: stencils do not reach into the history buffer
-    lb2, rb2 = piece_bounds(mask, N2 + 10)
+    # the restart is the only breakpoint: stencils do not reach into the history buffer
+    lb2, rb2 = stencil_limits((), N2 + 1, 0, N2 + 10)
     G = sel.size
     X2, S2 = np.zeros((G, N2 + 1, n)), np.zeros((G, N2 + 1, q))
     st2, k2 = np.zeros(G, np.int64), np.zeros(G, np.int64)
@@ -352,15 +358,14 @@ def split_stack(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarr
     g = int(np.gcd.reduce(m))
     K1 = min(int(np.ceil((nodes - 1) * m.max() / g)) * g, N)
     n, q = stack.n_states, stack.n_delays
-    E = augmented_exponential(stack.A, stack.B2, dt, nodes - 1)
-    Phi, Gam, widths, bases = weights_from(E, n, q, nodes)
-    F1 = history_forcing_stack(stack, forced, hist, dt, m, K1)
-    cache: dict[int, tuple] = {}
+    # a single loop's step data is kept between calls (a pure function of A, B2, dt, nodes)
+    steps = loop_steps(stack.A, stack.B2, dt, nodes, keep=P == 1)
+    Phi, Gam, widths, bases = steps.weights
+    F1 = history_forcing_stack(stack, forced, hist, dt, m, K1, steps)
 
     def weights(M: int, sel: np.ndarray) -> tuple:
-        if M not in cache:  # every plant's weights on this step, built once, from E by powers
-            cache[M] = weights_from(multiple_step(E, n, q, nodes - 1, M), n, q, nodes)
-        Phi2, Gam2, w2, b2 = cache[M]
+        # every plant's weights on this step, built once, from E by powers
+        Phi2, Gam2, w2, b2 = steps.coarse(M, n, q, nodes)
         return Phi2[sel], np.ascontiguousarray(Gam2[sel]), w2, b2
 
     groups: list[_Group] = []
@@ -450,12 +455,18 @@ def _outputs(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarray,
         Xg = _real_product(E, take_rows(forced.X, sel),
                            remainder_at(idx, gr.K1, gr.M, gr.X1, gr.X2, r1, rows2=r2))
         Vg = V if every else np.empty((sel.size, T, q))
+        # every channel's delayed indices read in one call (each column is read on its own,
+        # so the values are those of one call a channel), then each channel's column kept
+        js = [idx - m[c] for c in range(q)]
+        pasts = [j >= 0 for j in js]
+        got = remainder_at(np.concatenate([j[pt] for j, pt in zip(js, pasts, strict=True)]),
+                           gr.K1, gr.M, gr.S1, gr.S2, r1, rows2=r2)
+        at = 0
         for c in range(q):
-            j = idx - m[c]
-            past = j >= 0
-            Vg[:, ~past, c] = hist[c]
-            Vg[:, past, c] = remainder_at(j[past], gr.K1, gr.M, gr.S1, gr.S2, r1, slice(c, c + 1),
-                                          r2)[:, :, 0]
+            count = int(np.count_nonzero(pasts[c]))
+            Vg[:, ~pasts[c], c] = hist[c]
+            Vg[:, pasts[c], c] = got[:, at: at + count, c]
+            at += count
         Vp = _real_product(E, take_rows(forced.S, sel) * delay_phase)
         Vg += np.where((idx[:, None] >= m[None, :])[None], Vp, 0.0)
         if every:

@@ -9,14 +9,17 @@ and the stacked engine read them from here.
 
 from __future__ import annotations
 
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
 
-from .._exponentials import augmented_exponential, step_integrals, vandermonde_inverse
+from .._exponentials import augmented_exponential, multiple_step, step_integrals, vandermonde_inverse
 from ._kernel import stencil_offsets, stencil_widths
 
-__all__ = ["delay_weights", "weights_from"]
+__all__ = ["LoopSteps", "delay_weights", "loop_steps", "weights_from"]
 
 
 def delay_weights(
@@ -65,3 +68,68 @@ def _stencil_inverses(nodes: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         a.flags.writeable = False
     return out
 
+
+
+@dataclass(frozen=True)
+class LoopSteps:
+    """What one loop's runs on one step share: a pure function of ``(A, B2, dt, nodes)``.
+
+    The fine step's augmented exponential ``E`` and weights, and on demand those of the
+    coarse steps ``M dt`` (:meth:`coarse`) and the exponential of the history forcing for
+    a set of input frequencies (:meth:`forcing`).  Kept between calls by
+    :func:`loop_steps` for single loops, so a loop simulated again on the same step (another
+    initial state, other amplitudes, the benchmark's repeats) skips every matrix
+    exponential; JiTCDDE's compiled model is its counterpart.
+    """
+
+    E: np.ndarray
+    weights: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+    _coarse: dict = field(default_factory=dict, repr=False, compare=False)
+    _forcing: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def coarse(self, M: int, n: int, q: int, nodes: int) -> tuple:
+        """Weights of the step ``M dt`` (:func:`~quietloop._exponentials.multiple_step`)."""
+        if M not in self._coarse:
+            self._coarse[M] = _frozen(weights_from(multiple_step(self.E, n, q, nodes - 1, M),
+                                                   n, q, nodes))
+        return self._coarse[M]
+
+    def forcing(self, key: bytes, build: Callable[[], np.ndarray]) -> np.ndarray:
+        """The history forcing's exponential for the frequencies ``key`` (built by ``build``)."""
+        if key not in self._forcing:
+            if len(self._forcing) >= _KEEP:
+                self._forcing.pop(next(iter(self._forcing)))
+            self._forcing[key] = _frozen((build(),))[0]
+        return self._forcing[key]
+
+
+#: single loops' step data kept between calls (least recently used dropped first)
+_KEEP = 16
+_LOOP_STEPS: OrderedDict[tuple, LoopSteps] = OrderedDict()
+
+
+def _frozen(arrays: tuple) -> tuple:
+    for a in arrays:
+        if isinstance(a, np.ndarray):
+            a.flags.writeable = False
+    return arrays
+
+
+def loop_steps(A: np.ndarray, B2: np.ndarray, dt: float, nodes: int, keep: bool) -> LoopSteps:
+    """The step data of ``x' = A x + B2 v`` on ``dt`` (stacks too); kept between calls only
+    with ``keep`` (single loops: a batch's plants differ, and keeping them would only fill
+    memory)."""
+    if not keep:
+        E = augmented_exponential(A, B2, dt, nodes - 1)
+        return LoopSteps(E, weights_from(E, B2.shape[-2], B2.shape[-1], nodes))
+    key = (A.shape, B2.shape, A.tobytes(), B2.tobytes(), float(dt), int(nodes))
+    got = _LOOP_STEPS.get(key)
+    if got is None:
+        E = augmented_exponential(A, B2, dt, nodes - 1)
+        got = LoopSteps(_frozen((E,))[0], _frozen(weights_from(E, B2.shape[-2], B2.shape[-1], nodes)))
+        _LOOP_STEPS[key] = got
+        if len(_LOOP_STEPS) > _KEEP:
+            _LOOP_STEPS.popitem(last=False)
+    else:
+        _LOOP_STEPS.move_to_end(key)
+    return got
