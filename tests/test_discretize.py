@@ -78,3 +78,43 @@ def test_multiple_step_equals_the_exponential_of_the_longer_step(k):
     for g, r in zip(got, ref, strict=True):
         np.testing.assert_allclose(g, r, rtol=0, atol=1e-13 * k * np.max(np.abs(r)))
     np.testing.assert_allclose(ref[0][:5, :5], expm(A[0] * dt * k), rtol=1e-12, atol=1e-15)
+
+
+def _tone_reference(A, B, dt, w):
+    """Van Loan's exponential for one loop and one tone (the construction the resolvent replaces)."""
+    from scipy.linalg import expm
+
+    n, m = B.shape
+    big = np.zeros((n + m, n + m), dtype=complex)
+    big[:n, :n], big[:n, n:], big[n:, n:] = A * dt, B * dt, 1j * w * dt * np.eye(m)
+    return expm(big)[:n, n:]
+
+
+def test_tone_integrals_equal_the_exponential_also_at_a_resonance():
+    """Random loops (stable, unstable, stiff) and one whose A has the eigenvalues 0 and +-2j,
+    so the tones at 0 and 2 rad/s are exactly singular for the resolvent: those take the
+    exponential, the others the resolvent, and all agree with Van Loan's exponential."""
+    from scipy.linalg import expm
+
+    from quietloop._exponentials import tone_integrals
+
+    rng = np.random.default_rng(11)
+    n, m, P = 5, 2, 12
+    A = rng.normal(size=(P, n, n)) * rng.choice([1.0, 30.0, 300.0], size=(P, 1, 1))
+    A[3] = np.diag([0.0, -1.0, -3.0, 0.0, 0.0])
+    A[3, 3:, 3:] = [[0.0, 2.0], [-2.0, 0.0]]  # eigenvalues 0, -1, -3, +-2j
+    B = rng.normal(size=(P, n, m))
+    dt = 2e-3
+    omegas = np.array([0.0, 2.0, 40.0, 1e4])
+    Phi = expm(A * dt)
+    W = tone_integrals(A, B, Phi, dt, omegas)
+    for p in range(P):
+        for i, w in enumerate(omegas):
+            ref = _tone_reference(A[p], B[p], dt, w)
+            # both are accurate to a few ulps of the integral's size (TONE_RTOL bounds the
+            # resolvent's rounding, expm's is of the same order)
+            assert np.max(np.abs(W[p, i] - ref)) <= 1e-11 * np.max(np.abs(ref)), (p, w)
+    # a loop's numbers do not depend on the others of its stack
+    for p in (0, 3, 7):
+        alone = tone_integrals(A[p: p + 1], B[p: p + 1], Phi[p: p + 1], dt, omegas)
+        np.testing.assert_array_equal(alone[0], W[p])

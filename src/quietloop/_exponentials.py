@@ -35,8 +35,9 @@ from math import factorial
 import numpy as np
 from scipy.linalg import expm
 
-__all__ = ["augmented_exponential", "lagrange_step_weights", "multiple_step",
-           "polynomial_input_integrals", "stencil_weights", "step_integrals", "vandermonde_inverse"]
+__all__ = ["TONE_RTOL", "augmented_exponential", "lagrange_step_weights", "multiple_step",
+           "polynomial_input_integrals", "stencil_weights", "step_integrals", "tone_integrals",
+           "vandermonde_inverse"]
 
 
 def polynomial_input_integrals(
@@ -221,3 +222,74 @@ def vandermonde_inverse(nodes: tuple[float, ...]) -> np.ndarray:
     inv = np.linalg.inv(np.vander(np.array(nodes), len(nodes), increasing=True))
     inv.flags.writeable = False
     return inv
+
+
+#: largest estimated rounding error of the resolvent form of :func:`tone_integrals`, relative to
+#: the integral's size; a plant and tone above it take the exponential instead
+TONE_RTOL = 1e-10
+
+
+def tone_integrals(A: np.ndarray, B: np.ndarray, Phi: np.ndarray, dt: float,
+                   omegas: np.ndarray) -> np.ndarray:
+    """``W_i = int_0^dt e^{A (dt - s)} B e^{j w_i s} ds`` for each loop of a stack and tone.
+
+    From the identity ``(j w I - A) W_i = (e^{j w dt} I - Phi) B`` with ``Phi = e^{A dt}``
+    (differentiate ``e^{A (dt - s)} e^{j w s}`` and integrate over the step): one complex
+    ``n x n`` inverse a loop and tone instead of an exponential of size ``n + k m``.  The form
+    loses accuracy when ``j w`` nears an eigenvalue of ``A`` (or both ``w dt`` and ``A dt``
+    are tiny); its rounding error is estimated from the inverse's norm,
+    ``eps ||M^-1|| (||M|| ||W|| + (1 + ||Phi||) ||B||)`` for ``M = j w I - A``, and each loop
+    whose estimate exceeds :data:`TONE_RTOL` times ``||W||`` for some tone takes the augmented
+    exponential ``expm([[A dt, B dt, ...], [0, j w_1 dt I, ...], ...])`` instead (Van Loan's
+    construction, as before).  A loop's result depends on that loop alone.
+
+    Parameters
+    ----------
+    A : ndarray, shape (P, n, n)
+    B : ndarray, shape (P, n, m)
+    Phi : ndarray, shape (P, n, n)
+        ``expm(A dt)``.
+    dt : float
+    omegas : ndarray, shape (k,)
+
+    Returns
+    -------
+    ndarray, shape (P, k, n, m), complex
+    """
+    P, n, m = B.shape
+    k = omegas.size
+    W = np.zeros((P, k, n, m), dtype=complex)
+    exact = np.zeros(P, dtype=bool)  # loops the resolvent form does not suit
+    eye = np.eye(n)
+    eps = np.finfo(float).eps
+    norm_b = np.linalg.norm(B, axis=(1, 2))
+    norm_phi = np.linalg.norm(Phi, axis=(1, 2))
+    for i, w in enumerate(omegas):
+        M = 1j * w * eye - A
+        try:
+            Minv = np.linalg.inv(M)
+        except np.linalg.LinAlgError:  # a singular member: loop by loop, it takes the exponential
+            Minv = np.empty_like(M)
+            for p in range(P):
+                try:
+                    Minv[p] = np.linalg.inv(M[p])
+                except np.linalg.LinAlgError:
+                    Minv[p], exact[p] = 0.0, True
+        Wi = Minv @ ((np.exp(1j * w * dt) * eye - Phi) @ B)
+        size = np.linalg.norm(Wi, axis=(1, 2))
+        with np.errstate(invalid="ignore", over="ignore"):
+            est = eps * np.linalg.norm(Minv, axis=(1, 2)) * (
+                np.linalg.norm(M, axis=(1, 2)) * size + (1.0 + norm_phi) * norm_b)
+            exact |= ~(est <= TONE_RTOL * size)
+        W[:, i] = Wi
+    sel = np.flatnonzero(exact)
+    if sel.size:
+        size = n + k * m
+        big = np.zeros((sel.size, size, size), dtype=complex)
+        big[:, :n, :n] = A[sel] * dt
+        for i, w in enumerate(omegas):
+            big[:, :n, n + i * m: n + (i + 1) * m] = B[sel] * dt
+            big[:, n + i * m: n + (i + 1) * m, n + i * m: n + (i + 1) * m] = 1j * w * dt * np.eye(m)
+        top = expm(big)[:, :n, n:]  # (., n, k m)
+        W[sel] = np.moveaxis(top.reshape(sel.size, n, k, m), 2, 1)
+    return W

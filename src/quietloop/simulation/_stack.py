@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 from scipy.linalg import expm
 
-from .._exponentials import polynomial_input_integrals
+from .._exponentials import polynomial_input_integrals, tone_integrals
 from ._grid import stencil_limits
 from ._kernel import last_rough, run_kernel_stack, tone_sum
 from ._split import (
@@ -187,8 +187,9 @@ def history_forcing_stack(stack: LoopStack, forced: ForcedStack, hist: np.ndarra
 
     Row ``[p, k]`` is ``int_0^dt e^{A (dt - s)} sum_c B2[:, c] phi_h,c(t_k + s - tau_c) ds`` for
     the channels with ``k < m_c`` (their delayed argument is still negative), zero after: the
-    constant part of ``phi_h`` by the step integral ``Psi_0``, its tones by one complex
-    exponential of ``[[A dt, B2 dt, ...], [0, j w_1 dt I, ...], ...]`` for all of them.
+    constant part of ``phi_h`` by the step integral ``Psi_0``, its tones by
+    :func:`~quietloop._exponentials.tone_integrals` (a resolvent, or where that would lose
+    accuracy one complex exponential of ``[[A dt, B2 dt, ...], [0, j w_1 dt I, ...], ...]``).
     Shape (P, N, n).
     """
     P, n, q = len(stack), stack.n_states, stack.n_delays
@@ -204,14 +205,9 @@ def history_forcing_stack(stack: LoopStack, forced: ForcedStack, hist: np.ndarra
         return F
 
     def build() -> np.ndarray:
-        size = n + k * q
-        big = np.zeros((P, size, size), dtype=complex)
-        big[:, :n, :n] = stack.A * dt
-        for i, w in enumerate(forced.omegas):
-            big[:, :n, n + i * q: n + (i + 1) * q] = stack.B2 * dt
-            big[:, n + i * q: n + (i + 1) * q, n + i * q: n + (i + 1) * q] = 1j * w * dt * np.eye(q)
-        Wall = expm(big)[:, :n, n:]  # (P, n, k q)
-        return np.stack([np.moveaxis(Wall[:, :, c::q], 1, 2) for c in range(q)])  # (q, P, k, n)
+        Phi = steps.E[:, :n, :n] if steps is not None else expm(stack.A * dt)
+        W = tone_integrals(stack.A, stack.B2, Phi, dt, forced.omegas)  # (P, k, n, q)
+        return np.ascontiguousarray(np.moveaxis(W, 3, 0))  # (q, P, k, n)
 
     W = build() if steps is None else steps.forcing(forced.omegas.tobytes(), build)
     phase = np.exp(1j * np.outer(ks, forced.omegas))  # (kmax, k)
