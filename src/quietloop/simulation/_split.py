@@ -339,11 +339,12 @@ def _interpolate(Y: np.ndarray, offsets: np.ndarray, M: int, nodes: int) -> np.n
     return full[offsets]
 
 
-def _rows(a: np.ndarray, rows: np.ndarray) -> np.ndarray:
-    """``a[rows]`` for sorted, distinct ``rows``: no copy when they are every row."""
+def _gather(a: np.ndarray, rows: np.ndarray, at: np.ndarray, cols: slice) -> np.ndarray:
+    """``a[rows][:, at, cols]`` for sorted, distinct ``rows``, gathering only those samples
+    (one index along time when the rows are every row)."""
     if rows.size == a.shape[0] and (rows.size == 0 or rows[-1] == rows.size - 1):
-        return a
-    return a[rows]
+        return a[:, at, cols]
+    return a[rows[:, None], at[None, :], cols]
 
 
 def remainder_at(fine: np.ndarray, K1: int, M: int, Y1: np.ndarray,
@@ -360,16 +361,14 @@ def remainder_at(fine: np.ndarray, K1: int, M: int, Y1: np.ndarray,
     fine = np.asarray(fine, dtype=np.int64)
     R = np.arange(Y1.shape[0]) if rows is None else np.asarray(rows)
     R2 = R if rows2 is None else np.asarray(rows2)
-    # the runs' rows first (no copy when they are all of them), then one gather along time
-    Y1r = _rows(Y1, R)
     if Y2 is None:
-        return Y1r[:, fine, cols]
+        return _gather(Y1, R, fine, cols)
     early = fine <= K1
     off = fine[~early] - K1
     j, r = np.divmod(off, M)
-    head = Y1r[:, fine[early], cols]
+    head = _gather(Y1, R, fine[early], cols)
     if not np.any(r):
-        tail = _rows(Y2, R2)[:, j, cols]
+        tail = _gather(Y2, R2, j, cols)
     else:
         sub = Y2[R2][:, :, cols]
         runs, count, width = sub.shape
