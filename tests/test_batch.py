@@ -34,6 +34,37 @@ def test_two_workers_give_the_same_numbers(fig1):
     np.testing.assert_array_equal(one.sup_e, two.sup_e)
 
 
+def test_the_worker_is_kept_for_the_next_batch_and_a_dead_one_is_replaced(fig1):
+    """The second batch finds the first one's worker process; shutdown_workers ends it; a pool
+    whose process died fails its batch by name and the next batch starts a new one."""
+    import os
+    import signal
+    import time
+    from concurrent.futures.process import BrokenProcessPool
+
+    from quietloop.campaign import shutdown_workers
+    from quietloop.simulation import _batch as sim_batch
+
+    shutdown_workers()
+    short = fig1.with_(t_final=1.0)
+    first = simulate_batch(short, samples=8, seed=3, dt=1e-3, workers=2, chunk=1)
+    pool = sim_batch._POOLS[1]
+    pids = set(pool._processes)
+    again = simulate_batch(short, samples=8, seed=3, dt=1e-3, workers=2, chunk=1)
+    assert sim_batch._POOLS[1] is pool and set(pool._processes) == pids
+    np.testing.assert_array_equal(first.sup_e, again.sup_e)
+    for pid in pids:  # the worker dies: that batch fails, the pool is dropped
+        os.kill(pid, signal.SIGKILL)
+    time.sleep(0.5)  # the executor notices the death
+    with pytest.raises(BrokenProcessPool):
+        simulate_batch(short, samples=8, seed=3, dt=1e-3, workers=2, chunk=1)
+    assert 1 not in sim_batch._POOLS
+    after = simulate_batch(short, samples=8, seed=3, dt=1e-3, workers=2, chunk=1)
+    np.testing.assert_array_equal(first.sup_e, after.sup_e)
+    shutdown_workers()
+    assert not sim_batch._POOLS
+
+
 def test_diverging_plants_are_reported_and_do_not_stop_the_others():
     scn = paper.table1_scenario("lphgo").with_(t_final=30.0)
     box = ParameterBox(scn.plant, {"q3": (-0.01, 0.01)})

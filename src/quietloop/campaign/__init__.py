@@ -1,7 +1,8 @@
 """Campaigns: Monte Carlo and grid sweeps of a scenario, resumable, local or on Dask.
 
 :func:`simulate_batch` runs one design on many plants of the box on a shared
-grid (the fast path every campaign point goes through).
+grid (the fast path every campaign point goes through); its worker processes are kept for
+the next batch of the session, and :func:`shutdown_workers` ends them.
 
 A campaign (:class:`Campaign`, from a TOML file with :func:`load_campaign`;
 format in :mod:`quietloop.campaign._file`) samples the box Xi with a seed and
@@ -21,7 +22,7 @@ Example
 >>> run_campaign(c, "out/c.sqlite", SerialExecutor()).fraction_unstable  # doctest: +SKIP
 """
 
-from ._batch import BatchResult, simulate_batch, stability_verdict
+from ._batch import BatchResult, shutdown_workers, simulate_batch, stability_verdict
 from ._executors import DaskExecutor, Executor, LocalExecutor, SerialExecutor
 from ._file import PACKAGED_CAMPAIGNS, campaign_from_dict, load_campaign
 from ._point import result_fields, run_chunk, run_point
@@ -54,6 +55,7 @@ __all__ = [
     "run_campaign",
     "run_chunk",
     "run_point",
+    "shutdown_workers",
     "simulate_batch",
     "stability_verdict",
 ]

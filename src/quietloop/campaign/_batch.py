@@ -26,11 +26,18 @@ from .._control import closed_loop
 from .._errors import ParameterError, invalid
 from .._uncertainty import ParameterBox
 from .._validation import positive_int
-from ..simulation._batch import ENVELOPE_GROWTH, StackTask, refuse_events, run_task, share_tasks
+from ..simulation._batch import (
+    ENVELOPE_GROWTH,
+    StackTask,
+    refuse_events,
+    run_task,
+    share_tasks,
+    shutdown_workers,
+)
 from ..simulation._engine import STENCIL_NODES, default_step, single_threaded_blas
 from ..simulation._grid import aligned_step
 
-__all__ = ["BatchResult", "judged_task", "simulate_batch", "stability_verdict"]
+__all__ = ["BatchResult", "judged_task", "shutdown_workers", "simulate_batch", "stability_verdict"]
 
 _VERDICTS = ("auto", "certificate", "roots", "envelope")
 #: most plants per task by default

@@ -16,10 +16,12 @@ campaign's ``simulate_batch`` adds it to each task's summaries.
 
 from __future__ import annotations
 
+import atexit
 import hashlib
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from multiprocessing import get_context
 from typing import Any, TypeVar
@@ -36,7 +38,8 @@ from ._result import envelope_growth, late_growth, late_growth_many
 from ._split import input_tones
 from ._stack import LoopStack, forced_stack, split_stack, take_rows
 
-__all__ = ["ENVELOPE_GROWTH", "LoopFamily", "StackTask", "refuse_events", "run_task", "share_tasks"]
+__all__ = ["ENVELOPE_GROWTH", "LoopFamily", "StackTask", "refuse_events", "run_task", "share_tasks",
+           "shutdown_workers"]
 
 T = TypeVar("T")
 
@@ -318,6 +321,43 @@ def run_task(task: StackTask) -> dict[str, Any]:
     return out
 
 
+#: worker pools kept for the next batch of this session, by their number of processes
+_POOLS: dict[int, ProcessPoolExecutor] = {}
+
+
+def _pool(processes: int) -> ProcessPoolExecutor:
+    """The kept pool of ``processes`` spawned workers, started on first use (single-threaded
+    BLAS in each: the variables are set while they start)."""
+    pool = _POOLS.get(processes)
+    if pool is None:
+        saved = {k: os.environ.get(k) for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
+        os.environ.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+        try:
+            pool = ProcessPoolExecutor(processes, mp_context=get_context("spawn"))
+            # the executor starts a process per task queued while none is idle: queue one
+            # empty task a process, so that all of them start now, under these variables
+            for _ in range(processes):
+                pool.submit(os.getpid)
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+        _POOLS[processes] = pool
+        if len(_POOLS) == 1:
+            atexit.register(shutdown_workers)
+    return pool
+
+
+def shutdown_workers() -> None:
+    """End the worker processes that batches keep between calls (the next batch starts new
+    ones; also done when the interpreter exits)."""
+    while _POOLS:
+        _, pool = _POOLS.popitem()
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
 def share_tasks(function: Callable[[Any], T], tasks: Sequence[Any], workers: int) -> list[T]:
     """``[function(t) for t in tasks]`` on ``workers`` cores: ``workers - 1`` processes and this one.
 
@@ -328,26 +368,31 @@ def share_tasks(function: Callable[[Any], T], tasks: Sequence[Any], workers: int
     queue, each one it can still withdraw (``Future.cancel``), while the pool starts up and
     works from the front.  So no core waits for a worker process to import the library, and
     the two ends meet wherever the work splits.  The results are in task order.
+
+    The worker processes are kept for the next call (a second batch in a session does not
+    wait for them to import the library again); :func:`shutdown_workers` ends them.  A pool
+    whose process died is dropped, and the next call starts a new one.
     """
     parts: list[Any] = [None] * len(tasks)
-    saved = {k: os.environ.get(k) for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
-    os.environ.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    pool = _pool(workers - 1)
+    futures: list[Any] = []
     try:
-        with ProcessPoolExecutor(workers - 1, mp_context=get_context("spawn")) as pool:
-            futures = [pool.submit(function, t) for t in tasks]
-            for i in range(len(tasks) - 1, -1, -1):
-                if not futures[i].cancel():
-                    break  # the pool has it (or has done it): the ends met
-                parts[i] = function(tasks[i])
-            for i, fut in enumerate(futures):
-                if parts[i] is None:
-                    parts[i] = fut.result()
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+        futures = [pool.submit(function, t) for t in tasks]
+        for i in range(len(tasks) - 1, -1, -1):
+            if not futures[i].cancel():
+                break  # the pool has it (or has done it): the ends met
+            parts[i] = function(tasks[i])
+        for i, fut in enumerate(futures):
+            if parts[i] is None:
+                parts[i] = fut.result()
+    except BrokenProcessPool:
+        _POOLS.pop(workers - 1, None)
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    except BaseException:  # interrupted or failed: no queued task is left to run for nobody
+        for fut in futures:
+            fut.cancel()
+        raise
     return parts
 
 
