@@ -1,8 +1,9 @@
 """Speed and accuracy of the simulator against its best-configured peers, and the batch.
 
 Run with ``make bench`` (or ``.venv/bin/python benchmarks/bench_simulate.py``).
-Every time is the median of ``REPEATS`` runs in this process, every peer run
-side by side with ours.  Writes ``benchmarks/results.json``.
+Every time is the median of at least ``REPEATS`` runs and ``MIN_TOTAL_S`` of runs in this
+process (the same rule for every side), every peer run side by side with ours.  Writes
+``benchmarks/results.json``.
 
 Single runs, [0, 20] s, compared at every multiple of h = 0.05 s (saved points of
 ours for every step swept, and the only ones it outputs; JiTCDDE lands a step on
@@ -44,6 +45,7 @@ from goals import record
 import quietloop
 from quietloop import paper
 from quietloop.campaign import simulate_batch
+from quietloop.simulation import clear_caches
 
 HERE = Path(__file__).resolve().parent
 
@@ -56,9 +58,20 @@ TIMES = np.round(np.arange(401) * H, 12)  # every multiple of h on [0, 20] s
 BATCH_DT = 2e-3  # batch and campaign step (the split path's fine step for the first 0.75 s)
 
 
-def median_time(fn, repeats=REPEATS):
+#: every timed setting, of every side, runs at least REPEATS times and until its runs add up to
+#: MIN_TOTAL_S (at most MAX_REPEATS runs): a 2 ms run is then timed 150 times, a 0.2 s one 3
+#: times, and the median of a fast run is not the luck of 3 draws on a shared machine
+MIN_TOTAL_S = 0.3
+MAX_REPEATS = 200
+
+
+def median_time(fn, repeats=REPEATS, before=None):
+    """Median wall time of ``fn()`` (and its last result) over at least ``repeats`` runs and
+    :data:`MIN_TOTAL_S` of runs; ``before()``, if given, runs untimed before each call."""
     times, out = [], None
-    for _ in range(repeats):
+    while len(times) < repeats or (sum(times) < MIN_TOTAL_S and len(times) < MAX_REPEATS):
+        if before is not None:
+            before()
         t0 = time.perf_counter()
         out = fn()
         times.append(time.perf_counter() - t0)
@@ -108,6 +121,13 @@ def sweep_ours(name, scn, refs, full=False):
         print(f"[{name}]   ours dt={dt:.2e} ({path}): {secs * 1e3:8.2f} ms  err {err:.2e}", flush=True)
         if err <= TARGET and not full:
             break  # the peers' rule: a family is swept loose to tight up to its first success
+    best = _best(curve)
+    if best is not None:  # the same run as a first call: every cache emptied before each
+        div = round(H / best["dt"])
+        best["cold_seconds"], _ = median_time(lambda: scn.simulate(dt=best["dt"], save_every=div),
+                                              before=clear_caches)
+        print(f"[{name}]   ours dt={best['dt']:.2e}, every cache emptied before each call: "
+              f"{best['cold_seconds'] * 1e3:8.2f} ms", flush=True)
     return curve
 
 
@@ -194,6 +214,9 @@ def single(name, scn, with_scipy=True, dop853_fig1=False):
     summary = {
         "ours_s": best_o["seconds"] if best_o else None, "ours_err": best_o["err"] if best_o else None,
         "ours_dt": best_o["dt"] if best_o else None, "ours_path": best_o["path"] if best_o else None,
+        "ours_cold_s": best_o.get("cold_seconds") if best_o else None,
+        "ratio_cold": (best_p["seconds"] / best_o["cold_seconds"]
+                       if best_o and best_p and best_o.get("cold_seconds") else None),
         "path": best_o["path"] if best_o else None,
         "jitcdde_s": best_p["seconds"] if best_p else None,
         "jitcdde_err": best_p["err"] if best_p else None,
@@ -230,15 +253,27 @@ def _peak_rss_mib():
 
 
 def batch(plants=10_000, dt=BATCH_DT, check=200):
+    from quietloop.campaign import shutdown_workers
+
     scn = paper.fig1_scenario()
     simulate_batch(scn, samples=4, seed=99, dt=dt, late_window=(10, 20), workers=1)  # warm
-    walls = []
+    # the first batch of a session starts the worker process (it imports the library while
+    # this process works); later ones find it kept.  Both are timed, the first REPEATS times
+    # with the worker ended before each, the later ones REPEATS times in a row
+    firsts, walls = [], []
+    for rep in range(REPEATS):
+        shutdown_workers()
+        t0 = time.perf_counter()
+        simulate_batch(scn, samples=plants, seed=0, dt=dt, late_window=(10, 20), workers=2)
+        firsts.append(time.perf_counter() - t0)
+        print(f"[batch] first batch of a session, run {rep + 1}: {firsts[-1]:.2f} s", flush=True)
     for rep in range(REPEATS):
         t0 = time.perf_counter()
         res = simulate_batch(scn, samples=plants, seed=0, dt=dt, late_window=(10, 20), workers=2)
         walls.append(time.perf_counter() - t0)
-        print(f"[batch] run {rep + 1}: {walls[-1]:.2f} s", flush=True)
+        print(f"[batch] worker kept, run {rep + 1}: {walls[-1]:.2f} s", flush=True)
     wall = float(np.median(walls))
+    first = float(np.median(firsts))
     peak = _peak_rss_mib()
     # accuracy on `check` plants of the batch: the same path and step against the direct path
     # 8x finer (quintic error ~ dt^6: 2.6e5x smaller), compared at the common saved points
@@ -251,11 +286,13 @@ def batch(plants=10_000, dt=BATCH_DT, check=200):
               zip(ours.states, fine.states, strict=True))
     floor = plants * FLOOR_S_PER_PLANT / 2  # 2 cores
     print(f"[batch] {plants} plants, dt={dt:g}: median {wall:.1f} s wall on 2 cores (a worker "
-          f"process and this one) ({wall / floor:.1f}x the {floor:.0f} s floor), peak RSS "
+          f"process and this one; {first:.1f} s as the first batch of a session) "
+          f"({wall / floor:.1f}x the {floor:.0f} s floor), peak RSS "
           f"{peak:.0f} MiB, max err "
           f"({len(sub)}-plant check) {err:.2e}, unstable {res.fraction_unstable:.3f} "
           f"(verdict: {res.verdict}), paths {sorted(set(res.path))}", flush=True)
-    return {"plants": plants, "wall_s": wall, "walls_s": walls, "max_err": err, "checked_plants": len(sub),
+    return {"plants": plants, "wall_s": wall, "walls_s": walls, "first_wall_s": first,
+            "first_walls_s": firsts, "max_err": err, "checked_plants": len(sub),
             "peak_rss_mib": peak, "dt": dt, "fraction_unstable": res.fraction_unstable,
             "verdict": res.verdict, "path": sorted(set(res.path.tolist())),
             "floor_s": floor, "ratio_to_floor": wall / floor}
@@ -348,9 +385,9 @@ def main(argv=None):
         out = {**kept, **out}
     path.write_text(json.dumps(out, indent=2))
     record("simulate", out)  # every run kept in history.jsonl
-    print("\nratios at equal accuracy (<= 1e-6): JiTCDDE/ours, scipy/ours")
+    print("\nratios at equal accuracy (<= 1e-6): JiTCDDE/ours, scipy/ours, JiTCDDE/ours as a first call")
     for name, s in out["single"].items():
-        print(f"  {name:12s} {s['ratio']}  {s['ratio_scipy']}")
+        print(f"  {name:12s} {s['ratio']}  {s['ratio_scipy']}  {s.get('ratio_cold')}")
     for part in ("batch", "campaign"):
         if part in out:
             print(f"{part}: {out[part]}")
