@@ -37,7 +37,9 @@ GOALS = (
     ("worst_gain", "worst_case_gain, |w -> e3| over box x band (r = 5)", "97 ms", 0.010, "s"),
     ("tune_wall", "make tune on the paper's spec, wall on 2 cores", "~400 s CPU", 60.0, "s"),
     ("table1_ratio", "Table 1 r = 5 against the best JiTCDDE", "56x", 100.0, "x"),
+    ("table1_ratio_cold", "  the same, ours as a first call (every cache emptied)", "-", 100.0, "x"),
     ("batch", "10,000 plants, Fig. 1, 20 s, wall on 2 cores", "9.8 s", 5.0, "s"),
+    ("batch_first", "  the same as the first batch of a session (worker start)", "9.8 s", 5.0, "s"),
 )
 
 
@@ -132,7 +134,9 @@ PICKS = {
     "worst_gain": ("interactive", lambda d: d["designs"]["proposed_r5"]["worst_gain_s"]),
     "tune_wall": ("tune_wall", lambda d: d["wall_s"] if d.get("returncode") == 0 else None),
     "table1_ratio": ("simulate", lambda d: d["single"]["table1_r5"]["ratio"]),
+    "table1_ratio_cold": ("simulate", lambda d: d["single"]["table1_r5"].get("ratio_cold")),
     "batch": ("simulate", lambda d: d["batch"]["wall_s"]),
+    "batch_first": ("simulate", lambda d: d["batch"].get("first_wall_s")),
 }
 
 
@@ -163,8 +167,12 @@ def measured() -> dict[str, tuple[float | None, str]]:
         out["tune_wall"] = (None, "run goals.py --tune")
     t1 = sim.get("single", {}).get("table1_r5", {})
     out["table1_ratio"] = (t1.get("ratio"), f"ours {t1['ours_s'] * 1e3:.2f} ms" if t1 else "")
+    out["table1_ratio_cold"] = (t1.get("ratio_cold"), f"ours {t1['ours_cold_s'] * 1e3:.2f} ms"
+                                if t1.get("ours_cold_s") else "")
     b = sim.get("batch", {})
     out["batch"] = (b.get("wall_s"), f"latest run: median of {b.get('walls_s')}" if b else "")
+    out["batch_first"] = (b.get("first_wall_s"), f"latest run: median of {b.get('first_walls_s')}"
+                          if b.get("first_wall_s") else "")
     for key, (kind, pick) in PICKS.items():
         value, runs = _over_runs(kind, pick)
         if value is not None:
