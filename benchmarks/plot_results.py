@@ -37,7 +37,7 @@ def main() -> None:
         ax.axhline(1e-6, color="k", ls=":", lw=1, label="target 1e-6")
         ratio = s.get("ratio")
         ax.set_title(f"{name}: JiTCDDE/ours at 1e-6 = {ratio:.0f}x" if ratio else name)
-        ax.set_xlabel("wall time per run [s] (median of 3)")
+        ax.set_xlabel("wall time per run [s] (median of >= 3 runs and >= 0.3 s)")
         ax.set_ylabel("max |z - z_ref| on [0, 20] s")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize="small")
