@@ -321,8 +321,10 @@ def run_task(task: StackTask) -> dict[str, Any]:
     return out
 
 
-#: worker pools kept for the next batch of this session, by their number of processes
+#: the worker pool kept for the next batch of this session, by its number of processes (one
+#: at a time)
 _POOLS: dict[int, ProcessPoolExecutor] = {}
+_EXIT_HOOK: list[bool] = []
 
 
 def _pool(processes: int) -> ProcessPoolExecutor:
@@ -330,6 +332,7 @@ def _pool(processes: int) -> ProcessPoolExecutor:
     BLAS in each: the variables are set while they start)."""
     pool = _POOLS.get(processes)
     if pool is None:
+        shutdown_workers()  # one kept pool at a time: another size ends the one kept before
         saved = {k: os.environ.get(k) for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
         os.environ.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
         try:
@@ -344,9 +347,10 @@ def _pool(processes: int) -> ProcessPoolExecutor:
                     os.environ.pop(k, None)
                 else:
                     os.environ[k] = v
-        _POOLS[processes] = pool
-        if len(_POOLS) == 1:
+        if not _EXIT_HOOK:
             atexit.register(shutdown_workers)
+            _EXIT_HOOK.append(True)
+        _POOLS[processes] = pool
     return pool
 
 
