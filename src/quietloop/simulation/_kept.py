@@ -11,7 +11,7 @@ from __future__ import annotations
 from typing import Any
 
 from .._exponentials import vandermonde_inverse
-from . import _grid, _split, _weights
+from . import _grid, _split, _stack, _weights
 
 __all__ = ["clear_caches", "kept"]
 
@@ -24,6 +24,7 @@ def _caches() -> dict[str, Any]:
         "interpolation stencils' inverses (_stencil_inverses)": _weights._stencil_inverses,
         "inverse Vandermonde matrices (vandermonde_inverse)": vandermonde_inverse,
         "coarse-step Lagrange table (_lagrange_table)": _split._lagrange_table,
+        "coarse factors of the delays (_candidates_of)": _stack._candidates_of,
     }
 
 

@@ -27,7 +27,7 @@ import numpy as np
 from numba import njit
 
 __all__ = ["BLOCK", "last_rough", "run_kernel", "run_kernel_block", "run_kernel_stack",
-           "stencil_offsets", "stencil_widths", "tone_sum"]
+           "saved_remainder", "stencil_offsets", "stencil_widths", "tone_sum"]
 
 
 def stencil_offsets(r: int) -> tuple[int, ...]:
@@ -392,3 +392,49 @@ def last_rough(S: np.ndarray, r: int, tol: np.ndarray, last: np.ndarray) -> None
             if hit:
                 last[p] = k
                 break
+
+
+@njit(cache=True, nogil=True)
+def saved_remainder(idx: np.ndarray, m: np.ndarray, K1: int, M: int, X1: np.ndarray,
+                    S1: np.ndarray, rows1: np.ndarray, X2: np.ndarray, S2: np.ndarray,
+                    rows2: np.ndarray, hist: np.ndarray, X_out: np.ndarray,
+                    V_out: np.ndarray) -> bool:
+    """The remainder's states and delayed signals at the saved fine indices ``idx``, read off
+    the fine samples (index ``<= K1``) and the coarse ones (``K1 + M j``), in one pass.
+
+    ``X_out[g, t]`` is the state of run ``g`` (row ``rows1[g]`` of ``X1``, ``rows2[g]`` of
+    ``X2``) at ``idx[t]``; ``V_out[g, t, c]`` the channel ``c`` signal at ``idx[t] - m[c]``
+    (``hist[c]`` before 0).  Returns False, writing nothing, when some index lies between
+    coarse points (those need interpolation: :func:`~quietloop.simulation._split.remainder_at`).
+    """
+    T = idx.size
+    q = m.size
+    for t in range(T):
+        f = idx[t]
+        if f > K1 and (f - K1) % M != 0:
+            return False
+        for c in range(q):
+            j = f - m[c]
+            if j > K1 and (j - K1) % M != 0:
+                return False
+    n = X1.shape[2]
+    for g in range(rows1.size):
+        r1, r2 = rows1[g], rows2[g]
+        for t in range(T):
+            f = idx[t]
+            if f <= K1:
+                for i in range(n):
+                    X_out[g, t, i] = X1[r1, f, i]
+            else:
+                jj = (f - K1) // M
+                for i in range(n):
+                    X_out[g, t, i] = X2[r2, jj, i]
+            for c in range(q):
+                j = f - m[c]
+                if j < 0:
+                    V_out[g, t, c] = hist[c]
+                elif j <= K1:
+                    V_out[g, t, c] = S1[r1, j, c]
+                else:
+                    V_out[g, t, c] = S2[r2, (j - K1) // M, c]
+    return True

@@ -30,6 +30,8 @@ or that need the fine step throughout are finished one by one
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache, reduce
+from math import gcd
 from typing import Any
 
 import numpy as np
@@ -37,7 +39,7 @@ from scipy.linalg import expm
 
 from .._exponentials import polynomial_input_integrals, tone_integrals
 from ._grid import stencil_limits
-from ._kernel import last_rough, run_kernel_stack, tone_sum
+from ._kernel import last_rough, run_kernel_stack, saved_remainder, tone_sum
 from ._split import (
     _DT_REF,
     _MIN_STEPS,
@@ -273,9 +275,15 @@ def take_rows(a: np.ndarray, rows: np.ndarray, axis: int = 0) -> np.ndarray:
     return np.take(a, rows, axis=axis)
 
 
-def _coarse_candidates(m: np.ndarray) -> list[int]:
-    g = int(np.gcd.reduce(m))
-    return [d for d in range(g, 0, -1) if g % d == 0 and m.min() // d >= _MIN_STEPS] or [1]
+def _coarse_candidates(m: np.ndarray) -> tuple[int, ...]:
+    return _candidates_of(tuple(int(v) for v in m))
+
+
+@lru_cache(maxsize=64)
+def _candidates_of(m: tuple[int, ...]) -> tuple[int, ...]:
+    """Coarse factors to try for the delays ``m`` in steps, largest first (kept: integers)."""
+    g = reduce(gcd, m)
+    return tuple(d for d in range(g, 0, -1) if g % d == 0 and min(m) // d >= _MIN_STEPS) or (1,)
 
 
 @dataclass(frozen=True)
@@ -448,21 +456,26 @@ def _outputs(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarray,
         status[sel], k_end[sel], n_saved[sel], Mp[sel] = 0, N, T, gr.M
         t_switch[sel] = grid.t[gr.K1]
         every = sel.size == P  # the groups' plants are sorted and distinct: all of them, in order
-        Xg = _real_product(E, take_rows(forced.X, sel),
-                           remainder_at(idx, gr.K1, gr.M, gr.X1, gr.X2, r1, rows2=r2))
+        Xr = np.empty((sel.size, T, n))
         Vg = V if every else np.empty((sel.size, T, q))
-        # every channel's delayed indices read in one call (each column is read on its own,
-        # so the values are those of one call a channel), then each channel's column kept
-        js = [idx - m[c] for c in range(q)]
-        pasts = [j >= 0 for j in js]
-        got = remainder_at(np.concatenate([j[pt] for j, pt in zip(js, pasts, strict=True)]),
-                           gr.K1, gr.M, gr.S1, gr.S2, r1, rows2=r2)
-        at = 0
-        for c in range(q):
-            count = int(np.count_nonzero(pasts[c]))
-            Vg[:, ~pasts[c], c] = hist[c]
-            Vg[:, pasts[c], c] = got[:, at: at + count, c]
-            at += count
+        # saved points on coarse points (or in the fine phase): read off in one compiled pass;
+        # else the coarse samples are interpolated
+        if not saved_remainder(idx, m, gr.K1, gr.M, gr.X1, gr.S1, r1, gr.X2, gr.S2, r2,
+                               np.asarray(hist, dtype=float), Xr, Vg):
+            Xr = remainder_at(idx, gr.K1, gr.M, gr.X1, gr.X2, r1, rows2=r2)
+            # every channel's delayed indices read in one call (each column is read on its
+            # own, so the values are those of one call a channel), then each one's column kept
+            js = [idx - m[c] for c in range(q)]
+            pasts = [j >= 0 for j in js]
+            got = remainder_at(np.concatenate([j[pt] for j, pt in zip(js, pasts, strict=True)]),
+                               gr.K1, gr.M, gr.S1, gr.S2, r1, rows2=r2)
+            at = 0
+            for c in range(q):
+                count = int(np.count_nonzero(pasts[c]))
+                Vg[:, ~pasts[c], c] = hist[c]
+                Vg[:, pasts[c], c] = got[:, at: at + count, c]
+                at += count
+        Xg = _real_product(E, take_rows(forced.X, sel), Xr)
         Vp = _real_product(E, take_rows(forced.S, sel) * delay_phase)
         Vg += np.where((idx[:, None] >= m[None, :])[None], Vp, 0.0)
         if every:
