@@ -121,13 +121,6 @@ def sweep_ours(name, scn, refs, full=False):
         print(f"[{name}]   ours dt={dt:.2e} ({path}): {secs * 1e3:8.2f} ms  err {err:.2e}", flush=True)
         if err <= TARGET and not full:
             break  # the peers' rule: a family is swept loose to tight up to its first success
-    best = _best(curve)
-    if best is not None:  # the same run as a first call: every cache emptied before each
-        div = round(H / best["dt"])
-        best["cold_seconds"], _ = median_time(lambda: scn.simulate(dt=best["dt"], save_every=div),
-                                              before=clear_caches)
-        print(f"[{name}]   ours dt={best['dt']:.2e}, every cache emptied before each call: "
-              f"{best['cold_seconds'] * 1e3:8.2f} ms", flush=True)
     return curve
 
 
@@ -136,10 +129,7 @@ def sweep_ours(name, scn, refs, full=False):
 JITCDDE_RTOLS = (1e-5, 5e-6, 2e-6, 1e-6, 5e-7, 2e-7, 1e-7, 1e-8, 1e-9)
 
 
-def sweep_jitcdde(name, scn, loop, x0, signals, ref):
-    from peers import LeanJitcdde
-
-    lean = LeanJitcdde(loop, signals)  # compiled here, outside every timing
+def sweep_jitcdde(name, scn, loop, x0, signals, ref, lean):
     wmax = max([max(s.frequencies) for s in signals if hasattr(s, "frequencies")] + [1.0])
     curve = []
     starts = ("adjust_diff", "step_on_discontinuities") if loop.n_delays else ("adjust_diff",)
@@ -186,6 +176,57 @@ def sweep_scipy(name, scn, loop, x0, signals, ref):
     return curve
 
 
+#: rounds in which the two best settings are timed in alternation.  A round is one JiTCDDE run
+#: between two medians of ours (each over PAIRED_OURS_S of runs), and its ratio is JiTCDDE's
+#: time over the mean of those two: the machine is shared and its speed drifts by up to 2x
+#: within a minute, so each ratio compares runs a fraction of a second apart, and the ratio
+#: reported is the median of the rounds' ratios
+PAIRED_ROUNDS = 15
+PAIRED_OURS_S = 0.1
+
+
+def paired_rounds(name, scn, best_o, lean, x0, best_p):
+    """Ours (kept caches, and as a first call) and JiTCDDE at their best settings, timed in
+    alternation for :data:`PAIRED_ROUNDS` rounds."""
+    div = round(H / best_o["dt"])
+
+    def ours():
+        return scn.simulate(dt=best_o["dt"], save_every=div)
+
+    def peer():
+        return lean.run(x0, TIMES, best_p["rtol"], max_step=best_p["max_step"],
+                        start=best_p["start"])
+
+    def ours_for(seconds, before=None):
+        times = []
+        while sum(times) < seconds or len(times) < REPEATS:
+            if before is not None:
+                before()
+            t0 = time.perf_counter()
+            ours()
+            times.append(time.perf_counter() - t0)
+        return float(np.median(times))
+
+    rounds = []
+    for _ in range(PAIRED_ROUNDS):
+        a = ours_for(PAIRED_OURS_S)
+        cold = ours_for(PAIRED_OURS_S, before=clear_caches)
+        t0 = time.perf_counter()
+        peer()
+        t_p = time.perf_counter() - t0
+        b = ours_for(PAIRED_OURS_S)
+        rounds.append({"ours_s": (a + b) / 2, "ours_cold_s": cold, "jitcdde_s": t_p})
+    med = {k: float(np.median([r[k] for r in rounds])) for k in rounds[0]}
+    out = {**med, "rounds": rounds,
+           "ratio": float(np.median([r["jitcdde_s"] / r["ours_s"] for r in rounds])),
+           "ratio_cold": float(np.median([r["jitcdde_s"] / r["ours_cold_s"] for r in rounds]))}
+    ratios = sorted(r["jitcdde_s"] / r["ours_s"] for r in rounds)
+    print(f"[{name}]   {PAIRED_ROUNDS} paired rounds: JiTCDDE/ours from {ratios[0]:.0f} to "
+          f"{ratios[-1]:.0f}, median {out['ratio']:.1f} (ours as a first call: "
+          f"{out['ratio_cold']:.1f})", flush=True)
+    return out
+
+
 JITCDDE_MODEL = ("lean model: plant and filter/observer states only, literal coefficients, only the "
                  "states read by a delay channel taken in the past (y(i, t - tau)), noise as "
                  "symengine sin, constant_past(x0), atol = rtol, compiled once (compile time "
@@ -205,18 +246,26 @@ def single(name, scn, with_scipy=True, dop853_fig1=False):
     refs = cached_references(name, scn, TIMES, HERE / ".cache", second=second)
     ref_gap = _err(refs["lft"][:, 0], refs["second"][:, 0])
     print(f"[{name}] max |z_ref(JiTCDDE full, 1e-11) - z_ref({second})| = {ref_gap:.1e}")
+    from peers import LeanJitcdde
+
+    lean = LeanJitcdde(loop, signals)  # compiled here, outside every timing
     ours = sweep_ours(name, scn, refs)
-    peer = sweep_jitcdde(name, scn, loop, x0, signals, refs["second"][:, 0])
+    peer = sweep_jitcdde(name, scn, loop, x0, signals, refs["second"][:, 0], lean)
     spy = sweep_scipy(name, scn, loop, x0, signals, refs["lft"][:, 0]) if with_scipy else []
     best_o, best_p, best_s = _best(ours), _best(peer), _best(spy)
-    ratio = best_p["seconds"] / best_o["seconds"] if best_o and best_p else None
+    paired = None
+    if best_o and best_p:  # the two best settings timed again in alternation, round by round
+        paired = paired_rounds(name, scn, best_o, lean, x0, best_p)
+        best_o["seconds"], best_o["cold_seconds"] = paired["ours_s"], paired["ours_cold_s"]
+        best_p["seconds"] = paired["jitcdde_s"]
+    ratio = paired["ratio"] if paired else None
     ratio_s = best_s["seconds"] / best_o["seconds"] if best_o and best_s else None
     summary = {
         "ours_s": best_o["seconds"] if best_o else None, "ours_err": best_o["err"] if best_o else None,
         "ours_dt": best_o["dt"] if best_o else None, "ours_path": best_o["path"] if best_o else None,
         "ours_cold_s": best_o.get("cold_seconds") if best_o else None,
-        "ratio_cold": (best_p["seconds"] / best_o["cold_seconds"]
-                       if best_o and best_p and best_o.get("cold_seconds") else None),
+        "ratio_cold": paired["ratio_cold"] if paired else None,
+        "paired_rounds": paired["rounds"] if paired else None,
         "path": best_o["path"] if best_o else None,
         "jitcdde_s": best_p["seconds"] if best_p else None,
         "jitcdde_err": best_p["err"] if best_p else None,
