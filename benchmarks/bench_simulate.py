@@ -349,7 +349,8 @@ def batch(plants=10_000, dt=BATCH_DT, check=200):
 
 def campaign(points=400, dt=BATCH_DT):
     """`quietloop campaign`'s path (run_campaign, local executor, SQLite store) against
-    simulate_batch on the same plants, both on 2 workers."""
+    simulate_batch on the same plants, both on 2 cores and both starting their worker
+    processes (the batch as the first of a session)."""
     import tempfile
 
     from quietloop.campaign import Campaign, LocalExecutor, run_campaign
@@ -378,8 +379,11 @@ def campaign(points=400, dt=BATCH_DT):
             swalls.append(time.perf_counter() - t0)
     swall = float(np.median(swalls)) / shipped.n_points
     wall = float(np.median(walls))
+    from quietloop.campaign import shutdown_workers
+
     bwalls = []
-    for _ in range(REPEATS):
+    for _ in range(REPEATS):  # each as a first batch: it starts its worker, as the campaign does
+        shutdown_workers()
         t0 = time.perf_counter()
         simulate_batch(scn, samples=points, seed=3, dt=dt, late_window=(10, 20), workers=2)
         bwalls.append(time.perf_counter() - t0)

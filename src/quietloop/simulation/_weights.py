@@ -69,13 +69,12 @@ def _stencil_inverses(nodes: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return out
 
 
-
 @dataclass(frozen=True)
 class LoopSteps:
     """What one loop's runs on one step share: a pure function of ``(A, B2, dt, nodes)``.
 
     The fine step's augmented exponential ``E`` and weights, and on demand those of the
-    coarse steps ``M dt`` (:meth:`coarse`) and the exponential of the history forcing for
+    coarse steps ``M dt`` (:meth:`coarse`) and the tone integrals of the history forcing for
     a set of input frequencies (:meth:`forcing`).  Kept between calls by
     :func:`loop_steps` for single loops, so a loop simulated again on the same step (another
     initial state, other amplitudes, the benchmark's repeats) skips every matrix
@@ -95,7 +94,7 @@ class LoopSteps:
         return self._coarse[M]
 
     def forcing(self, key: bytes, build: Callable[[], np.ndarray]) -> np.ndarray:
-        """The history forcing's exponential for the frequencies ``key`` (built by ``build``)."""
+        """The history forcing's tone integrals for the frequencies ``key`` (built by ``build``)."""
         if key not in self._forcing:
             if len(self._forcing) >= _KEEP:
                 self._forcing.pop(next(iter(self._forcing)))
