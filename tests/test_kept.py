@@ -53,3 +53,19 @@ def test_kept_arrays_cannot_be_changed_by_a_caller():
     for a in (steps.E, *steps.weights, X):
         with pytest.raises(ValueError):
             a.flat[0] = 1.0
+
+
+def test_threads_simulating_at_once_share_the_kept_data():
+    """A design page's server simulates from several threads: the kept data stay whole and
+    every thread gets the numbers of a run alone."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    scn = paper.table1_scenario("proposed_r5")
+    clear_caches()
+    alone = scn.simulate(t_final=2.0, save_every=5).states
+    clear_caches()
+    with ThreadPoolExecutor(4) as pool:
+        runs = list(pool.map(lambda _: scn.simulate(t_final=2.0, save_every=5).states, range(12)))
+    for states in runs:
+        np.testing.assert_array_equal(states, alone)
+    assert 1 <= kept()["a single loop's step propagator and weights (loop_steps)"] <= 16

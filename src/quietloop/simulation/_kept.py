@@ -46,5 +46,7 @@ def clear_caches() -> None:
     call does (a :class:`~quietloop.Scenario` still keeps its closed loop)."""
     for fn in _caches().values():
         fn.cache_clear()
-    _weights._LOOP_STEPS.clear()
-    _split._FORCED.clear()
+    with _weights._LOCK:
+        _weights._LOOP_STEPS.clear()
+    with _split._FORCED_LOCK:
+        _split._FORCED.clear()

@@ -55,6 +55,7 @@ and ``x_h`` would be large and cancel.
 
 from __future__ import annotations
 
+import threading
 from collections import OrderedDict
 from dataclasses import dataclass
 from functools import lru_cache
@@ -225,6 +226,7 @@ def plan_split(
 #: forced responses of single loops kept between calls (least recently used dropped first)
 _KEEP_FORCED = 16
 _FORCED: OrderedDict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = OrderedDict()
+_FORCED_LOCK = threading.Lock()
 
 
 def loop_phasors(system: DelaySystem, omegas: np.ndarray,
@@ -238,16 +240,18 @@ def loop_phasors(system: DelaySystem, omegas: np.ndarray,
     key = (tuple(a.shape for a in mats), *(a.tobytes() for a in mats), tau.tobytes(),
            np.asarray(omegas, dtype=float).tobytes(), np.asarray(U, dtype=complex).tobytes(),
            U.shape)
-    got = _FORCED.get(key)
-    if got is None:
-        got = forced_phasors(*(a[None] for a in mats), tau, omegas, U)
-        for a in got:
-            a.flags.writeable = False
+    with _FORCED_LOCK:
+        got = _FORCED.get(key)
+        if got is not None:
+            _FORCED.move_to_end(key)
+            return got
+    got = forced_phasors(*(a[None] for a in mats), tau, omegas, U)
+    for a in got:
+        a.flags.writeable = False
+    with _FORCED_LOCK:
         _FORCED[key] = got
         if len(_FORCED) > _KEEP_FORCED:
             _FORCED.popitem(last=False)
-    else:
-        _FORCED.move_to_end(key)
     return got
 
 

@@ -9,6 +9,7 @@ and the stacked engine read them from here.
 
 from __future__ import annotations
 
+import threading
 from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -88,23 +89,32 @@ class LoopSteps:
 
     def coarse(self, M: int, n: int, q: int, nodes: int) -> tuple:
         """Weights of the step ``M dt`` (:func:`~quietloop._exponentials.multiple_step`)."""
-        if M not in self._coarse:
-            self._coarse[M] = _frozen(weights_from(multiple_step(self.E, n, q, nodes - 1, M),
-                                                   n, q, nodes))
-        return self._coarse[M]
+        with _LOCK:
+            got = self._coarse.get(M)
+        if got is None:
+            got = _frozen(weights_from(multiple_step(self.E, n, q, nodes - 1, M), n, q, nodes))
+            with _LOCK:
+                self._coarse[M] = got
+        return got
 
     def forcing(self, key: bytes, build: Callable[[], np.ndarray]) -> np.ndarray:
         """The history forcing's tone integrals for the frequencies ``key`` (built by ``build``)."""
-        if key not in self._forcing:
-            if len(self._forcing) >= _KEEP:
-                self._forcing.pop(next(iter(self._forcing)))
-            self._forcing[key] = _frozen((build(),))[0]
-        return self._forcing[key]
+        with _LOCK:
+            got = self._forcing.get(key)
+        if got is None:
+            got = _frozen((build(),))[0]
+            with _LOCK:
+                if len(self._forcing) >= _KEEP:
+                    self._forcing.pop(next(iter(self._forcing)))
+                self._forcing[key] = got
+        return got
 
 
-#: single loops' step data kept between calls (least recently used dropped first)
+#: single loops' step data kept between calls (least recently used dropped first); the lock
+#: keeps the bookkeeping whole when threads simulate at once (a design page's server)
 _KEEP = 16
 _LOOP_STEPS: OrderedDict[tuple, LoopSteps] = OrderedDict()
+_LOCK = threading.Lock()
 
 
 def _frozen(arrays: tuple) -> tuple:
@@ -122,13 +132,15 @@ def loop_steps(A: np.ndarray, B2: np.ndarray, dt: float, nodes: int, keep: bool)
         E = augmented_exponential(A, B2, dt, nodes - 1)
         return LoopSteps(E, weights_from(E, B2.shape[-2], B2.shape[-1], nodes))
     key = (A.shape, B2.shape, A.tobytes(), B2.tobytes(), float(dt), int(nodes))
-    got = _LOOP_STEPS.get(key)
-    if got is None:
-        E = augmented_exponential(A, B2, dt, nodes - 1)
-        got = LoopSteps(_frozen((E,))[0], _frozen(weights_from(E, B2.shape[-2], B2.shape[-1], nodes)))
+    with _LOCK:
+        got = _LOOP_STEPS.get(key)
+        if got is not None:
+            _LOOP_STEPS.move_to_end(key)
+            return got
+    E = augmented_exponential(A, B2, dt, nodes - 1)
+    got = LoopSteps(_frozen((E,))[0], _frozen(weights_from(E, B2.shape[-2], B2.shape[-1], nodes)))
+    with _LOCK:
         _LOOP_STEPS[key] = got
         if len(_LOOP_STEPS) > _KEEP:
             _LOOP_STEPS.popitem(last=False)
-    else:
-        _LOOP_STEPS.move_to_end(key)
     return got
