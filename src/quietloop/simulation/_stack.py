@@ -463,18 +463,12 @@ def _outputs(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarray,
         if not saved_remainder(idx, m, gr.K1, gr.M, gr.X1, gr.S1, r1, gr.X2, gr.S2, r2,
                                np.asarray(hist, dtype=float), Xr, Vg):
             Xr = remainder_at(idx, gr.K1, gr.M, gr.X1, gr.X2, r1, rows2=r2)
-            # every channel's delayed indices read in one call (each column is read on its
-            # own, so the values are those of one call a channel), then each one's column kept
-            js = [idx - m[c] for c in range(q)]
-            pasts = [j >= 0 for j in js]
-            got = remainder_at(np.concatenate([j[pt] for j, pt in zip(js, pasts, strict=True)]),
-                               gr.K1, gr.M, gr.S1, gr.S2, r1, rows2=r2)
-            at = 0
-            for c in range(q):
-                count = int(np.count_nonzero(pasts[c]))
-                Vg[:, ~pasts[c], c] = hist[c]
-                Vg[:, pasts[c], c] = got[:, at: at + count, c]
-                at += count
+            for c in range(q):  # a call a channel: the interpolation's rounding is its own
+                j = idx - m[c]
+                past = j >= 0
+                Vg[:, ~past, c] = hist[c]
+                Vg[:, past, c] = remainder_at(j[past], gr.K1, gr.M, gr.S1, gr.S2, r1,
+                                              slice(c, c + 1), r2)[:, :, 0]
         Xg = _real_product(E, take_rows(forced.X, sel), Xr)
         Vp = _real_product(E, take_rows(forced.S, sel) * delay_phase)
         Vg += np.where((idx[:, None] >= m[None, :])[None], Vp, 0.0)
