@@ -83,16 +83,23 @@ def server_side(moves: int = MOVES) -> dict:
     return out
 
 
-def browser_side(moves: int = 12) -> dict | None:
-    """Time typing h into the served page until its margin caption names the new value."""
+def _browser():
+    """``(sync_playwright, path of chromium)``, or None where Playwright or Chromium is missing."""
     chromium = shutil.which("chromium") or ("/usr/bin/chromium" if os.path.exists("/usr/bin/chromium")
                                             else None)
     try:
         from playwright.sync_api import sync_playwright
     except ImportError:
         return None
-    if chromium is None:
+    return None if chromium is None else (sync_playwright, chromium)
+
+
+def browser_side(moves: int = 12) -> dict | None:
+    """Time typing h into the served page until its margin caption names the new value."""
+    found = _browser()
+    if found is None:
         return None
+    sync_playwright, chromium = found
     sys.path.insert(0, str(HERE.parent / "tests"))
     from quietloop.designer import serve
     from test_designer_browser import _TEXT, FLAGS
@@ -139,14 +146,10 @@ def browser_side(moves: int = 12) -> dict | None:
 def echo_baseline(moves: int = 8) -> dict | None:
     """The same measurement on a page that only echoes the typed number: the floor of this
     machine's browser, websocket and Panel, for comparison."""
-    chromium = shutil.which("chromium") or ("/usr/bin/chromium" if os.path.exists("/usr/bin/chromium")
-                                            else None)
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError:
+    found = _browser()
+    if found is None:
         return None
-    if chromium is None:
-        return None
+    sync_playwright, chromium = found
     import panel as pn
 
     sys.path.insert(0, str(HERE.parent / "tests"))
