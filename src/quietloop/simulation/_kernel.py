@@ -44,6 +44,39 @@ STATUS_DIVERGED = 1
 STATUS_NONFINITE = 2
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _history_stencil(i0: int, r: int) -> tuple[int, int]:
+    """First node ``a`` (an index into the history, <= 0) and weight set of the stencil for an
+    interval entirely in the history (t <= 0: smooth by assumption)."""
+    a = i0 - (r // 2 - 1)
+    if a > 1 - r:
+        a = 1 - r
+    return a, a - i0 + r - 2
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _stencil(k: int, i0: int, lb: np.ndarray, rb: np.ndarray, widths: np.ndarray,
+             bases: np.ndarray) -> tuple[int, int, int]:
+    """First node ``a``, weight set and width of the stencil of step ``k`` for the interval
+    starting at ``i0 >= 0``: the widest that fits between the breakpoints around it, centred
+    where it can be (module docstring)."""
+    lo = lb[i0]
+    top = rb[i0]
+    if top > k:
+        top = k
+    for iw in range(widths.shape[0]):
+        w = widths[iw]
+        up = top - (w - 1)
+        if lo <= up or w == 2:
+            a = i0 - (w // 2 - 1)
+            if a < lo:
+                a = lo
+            if a > up:
+                a = up
+            return a, bases[iw] + a - i0 + w - 2, w
+    return 0, 0, 0  # not reached: the last width (2) always fits
+
+
 @njit(cache=True, nogil=True)
 def run_kernel(
     Phi: np.ndarray,  # (n, n)
@@ -86,35 +119,17 @@ def run_kernel(
         for c in range(q):
             i0 = k - m[c]
             if i0 + 1 <= 0:
-                # interval entirely in the history (t <= 0): smooth by assumption
-                a = i0 - (r // 2 - 1)
-                if a > 1 - r:
-                    a = 1 - r
-                var = a - i0 + r - 2
+                a, var = _history_stencil(i0, r)
                 for jn in range(r):
                     val = hist[L + a + jn, c]
                     for i in range(n):
                         xn[i] += Gam[var, c, jn, i] * val
             else:
-                lo = lb[i0]
-                top = rb[i0]
-                if top > k:
-                    top = k
-                for iw in range(widths.shape[0]):
-                    w = widths[iw]
-                    up = top - (w - 1)
-                    if lo <= up or w == 2:
-                        a = i0 - (w // 2 - 1)
-                        if a < lo:
-                            a = lo
-                        if a > up:
-                            a = up
-                        var = bases[iw] + a - i0 + w - 2
-                        for jn in range(w):
-                            val = S[a + jn, c]
-                            for i in range(n):
-                                xn[i] += Gam[var, c, jn, i] * val
-                        break
+                a, var, w = _stencil(k, i0, lb, rb, widths, bases)
+                for jn in range(w):
+                    val = S[a + jn, c]
+                    for i in range(n):
+                        xn[i] += Gam[var, c, jn, i] * val
         big = 0.0
         for i in range(n):
             x[i] = xn[i]
@@ -231,38 +246,21 @@ def run_kernel_block(
             for j in range(n):
                 for p in range(b):
                     xn[i, p] += PhiT[i, j, p] * x[j, p]
-        for c in range(q):
+        for c in range(q):  # the stencils of run_kernel, shared by the block's plants
             i0 = k - m[c]
             if i0 + 1 <= 0:
-                a = i0 - (r // 2 - 1)
-                if a > 1 - r:
-                    a = 1 - r
-                var = a - i0 + r - 2
+                a, var = _history_stencil(i0, r)
                 for jn in range(r):
                     for i in range(n):
                         for p in range(b):
                             val = hist[0 if shared_h else p0 + p, L + a + jn, c]
                             xn[i, p] += GamT[var, c, jn, i, p] * val
             else:
-                lo = lb[i0]
-                top = rb[i0]
-                if top > k:
-                    top = k
-                for iw in range(widths.shape[0]):
-                    w = widths[iw]
-                    up = top - (w - 1)
-                    if lo <= up or w == 2:
-                        a = i0 - (w // 2 - 1)
-                        if a < lo:
-                            a = lo
-                        if a > up:
-                            a = up
-                        var = bases[iw] + a - i0 + w - 2
-                        for jn in range(w):
-                            for i in range(n):
-                                for p in range(b):
-                                    xn[i, p] += GamT[var, c, jn, i, p] * S[a + jn, c, p]
-                        break
+                a, var, w = _stencil(k, i0, lb, rb, widths, bases)
+                for jn in range(w):
+                    for i in range(n):
+                        for p in range(b):
+                            xn[i, p] += GamT[var, c, jn, i, p] * S[a + jn, c, p]
         for p in range(b):
             if not alive[p]:
                 continue
