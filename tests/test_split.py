@@ -14,6 +14,7 @@ from quietloop.simulation import simulate
 from quietloop.simulation._reference import simulate_reference
 from quietloop.simulation._split import plan_split
 from quietloop.simulation._stack import ForcedStack, LoopStack, history_forcing_stack
+from quietloop.simulation._weights import loop_steps
 from reference import jitcdde_solve
 
 
@@ -106,7 +107,8 @@ def test_initial_function_is_exact_before_zero_and_at_breakpoints():
     m = np.rint(loop.tau / dt).astype(int)
     stack = LoopStack.of([loop])
     F = history_forcing_stack(stack, ForcedStack(forced.omegas, forced.X[None], forced.S[None],
-                                                 forced.U, np.ones(1)), hist, dt, m, 40)[0]
+                                                 forced.U, np.ones(1)), hist, dt, m, 40,
+                              loop_steps(stack.A, stack.B2, dt, 6, keep=False))[0]
     for k in (0, 7, 14, 20, 24):
         def integrand(s, k=k):
             act = (k * dt + s - loop.tau) < 0

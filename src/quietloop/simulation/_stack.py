@@ -35,7 +35,6 @@ from math import gcd
 from typing import Any
 
 import numpy as np
-from scipy.linalg import expm
 
 from .._exponentials import polynomial_input_integrals, tone_integrals
 from ._grid import stencil_limits
@@ -184,7 +183,7 @@ def forced_stack(stack: LoopStack, omegas: np.ndarray, U: np.ndarray) -> ForcedS
 
 
 def history_forcing_stack(stack: LoopStack, forced: ForcedStack, hist: np.ndarray, dt: float,
-                          m: np.ndarray, N: int, steps: LoopSteps | None = None) -> np.ndarray:
+                          m: np.ndarray, N: int, steps: LoopSteps) -> np.ndarray:
     """Exact contribution of the remainder's initial function over each of the first steps.
 
     Row ``[p, k]`` is ``int_0^dt e^{A (dt - s)} sum_c B2[:, c] phi_h,c(t_k + s - tau_c) ds`` for
@@ -207,11 +206,10 @@ def history_forcing_stack(stack: LoopStack, forced: ForcedStack, hist: np.ndarra
         return F
 
     def build() -> np.ndarray:
-        Phi = steps.E[:, :n, :n] if steps is not None else expm(stack.A * dt)
-        W = tone_integrals(stack.A, stack.B2, Phi, dt, forced.omegas)  # (P, k, n, q)
+        W = tone_integrals(stack.A, stack.B2, steps.E[:, :n, :n], dt, forced.omegas)  # (P, k, n, q)
         return np.ascontiguousarray(np.moveaxis(W, 3, 0))  # (q, P, k, n)
 
-    W = build() if steps is None else steps.forcing(forced.omegas.tobytes(), build)
+    W = steps.forcing(forced.omegas.tobytes(), build)
     phase = np.exp(1j * np.outer(ks, forced.omegas))  # (kmax, k)
     shift = -forced.S * np.exp(-1j * np.outer(forced.omegas, stack.tau))[None]  # (P, k, q)
     for c in range(q):
