@@ -65,11 +65,11 @@ MIN_TOTAL_S = 0.3
 MAX_REPEATS = 200
 
 
-def median_time(fn, repeats=REPEATS, before=None):
+def median_time(fn, repeats=REPEATS, before=None, min_total=MIN_TOTAL_S):
     """Median wall time of ``fn()`` (and its last result) over at least ``repeats`` runs and
-    :data:`MIN_TOTAL_S` of runs; ``before()``, if given, runs untimed before each call."""
+    ``min_total`` seconds of runs; ``before()``, if given, runs untimed before each call."""
     times, out = [], None
-    while len(times) < repeats or (sum(times) < MIN_TOTAL_S and len(times) < MAX_REPEATS):
+    while len(times) < repeats or (sum(times) < min_total and len(times) < MAX_REPEATS):
         if before is not None:
             before()
         t0 = time.perf_counter()
@@ -197,24 +197,12 @@ def paired_rounds(name, scn, best_o, lean, x0, best_p):
         return lean.run(x0, TIMES, best_p["rtol"], max_step=best_p["max_step"],
                         start=best_p["start"])
 
-    def ours_for(seconds, before=None):
-        times = []
-        while sum(times) < seconds or len(times) < REPEATS:
-            if before is not None:
-                before()
-            t0 = time.perf_counter()
-            ours()
-            times.append(time.perf_counter() - t0)
-        return float(np.median(times))
-
     rounds = []
     for _ in range(PAIRED_ROUNDS):
-        a = ours_for(PAIRED_OURS_S)
-        cold = ours_for(PAIRED_OURS_S, before=clear_caches)
-        t0 = time.perf_counter()
-        peer()
-        t_p = time.perf_counter() - t0
-        b = ours_for(PAIRED_OURS_S)
+        a, _ = median_time(ours, min_total=PAIRED_OURS_S)
+        cold, _ = median_time(ours, before=clear_caches, min_total=PAIRED_OURS_S)
+        t_p, _ = median_time(peer, repeats=1, min_total=0.0)
+        b, _ = median_time(ours, min_total=PAIRED_OURS_S)
         rounds.append({"ours_s": (a + b) / 2, "ours_cold_s": cold, "jitcdde_s": t_p})
     med = {k: float(np.median([r[k] for r in rounds])) for k in rounds[0]}
     out = {**med, "rounds": rounds,
