@@ -6,19 +6,19 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-import matplotlib.pyplot as plt
 import pytest
+
+from snippets import python_blocks, run_blocks
 
 GUIDE = Path(__file__).resolve().parents[1] / "docs" / "guide"
 PAGES = sorted(GUIDE.glob("*.md"))
-BLOCK = re.compile(r"^```python\n(.*?)^```", re.M | re.S)
 
 #: the pages that show Python; a page that gains or loses its snippets must be named here
 WITH_PYTHON = ["campaigns.md", "certificates.md", "deployment.md", "tuning.md", "using.md"]
 
 
 def blocks(page: Path) -> list[str]:
-    return BLOCK.findall(page.read_text(encoding="utf-8"))
+    return python_blocks(page.read_text(encoding="utf-8"))
 
 
 def test_the_guide_pages_with_python_are_the_ones_named():
@@ -43,9 +43,4 @@ def test_every_snippet_of_the_page_runs(name, tmp_path, monkeypatch):
     namespace: dict = {"__name__": f"guide_{page.stem.replace('-', '_')}"}
     found = blocks(page)
     assert found, f"{name} has no python block"
-    for i, block in enumerate(found):
-        try:
-            exec(compile(block, f"docs/guide/{name} python block {i + 1}", "exec"), namespace)
-        except Exception as exc:  # re-raised with the block that failed
-            raise AssertionError(f"{name} python block {i + 1} raised {exc!r}:\n{block}") from exc
-    plt.close("all")
+    run_blocks(found, f"docs/guide/{name}", namespace)
