@@ -17,7 +17,7 @@ import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
 from ._family import CharacteristicFamily
-from ._margin_kernel import bounded_minimum, refine_crossings, sweep
+from ._margin_kernel import bounded_minimum, refine_crossings, sweep, sweep_candidates
 from ._valueset import margin_curve
 
 __all__ = ["float_margin", "search_cutoff"]
@@ -76,48 +76,33 @@ def float_margin(fam: CharacteristicFamily, beta: float, top: float, cap: float,
         c = vals["c"]
         winding[:] = [float(np.sum(np.angle(c[1:] / c[:-1]))) if np.all(c != 0) else math.nan,
                       complex(c[-1])]
-    interior = np.flatnonzero((m[1:-1] <= m[:-2]) & (m[1:-1] <= m[2:])) + 1
-    pool = np.unique(np.concatenate([interior, [0, int(np.argmin(m)), len(w) - 1]]))
-    cands = pool[np.argsort(m[pool], kind="stable")[:4]].tolist()  # lowest first, ties by omega
+    rows = vals_rows if fam.affine else np.column_stack([vals["c"], vals["g"]])
+    # the lowest grid minima; and, where the value set is (close to) a segment, m*(omega) is
+    # finite only near the frequencies at which 0 lies on the segment's line: the sign changes
+    # of cross(g_i, c).  Rounding makes the sign flicker where c and g_i are nearly parallel
+    # (near omega = 0, where both are real), so the sign changes are ranked by the scale that
+    # the offset along g_i alone would need there, and the most promising ones are refined
+    cand_idx, gen, js = sweep_candidates(np.ascontiguousarray(m, dtype=float), rows,
+                                         fam.w_plus, fam.w_minus, 4, 64)
+    cands = cand_idx.tolist()  # lowest first, ties by omega
     best_m, best_w = float(m[cands[0]]), float(w[cands[0]])
-    # where the value set is (close to) a segment, m*(omega) is finite only near the frequencies at
-    # which 0 lies on the segment's line: the sign changes of cross(g_i, c).  Rounding makes the
-    # sign flicker where c and g_i are nearly parallel (near omega = 0, where both are real), so
-    # the sign changes are ranked by the scale that the offset along g_i alone would need there,
-    # and the most promising ones are refined
-    brackets: list[tuple[int, np.ndarray]] = []
-    for i in range(vals["g"].shape[1]):
-        g = vals["g"][:, i]
-        cross = (np.conj(g) * vals["c"]).imag
-        idx = np.flatnonzero(np.sign(cross[:-1]) * np.sign(cross[1:]) < 0)
-        if not idx.size:
-            continue
-        with np.errstate(divide="ignore", invalid="ignore"):
-            along = -(vals["c"] / g).real
-            need = np.where(along >= 0, along / fam.w_plus[i], -along / fam.w_minus[i])
-        need = np.nan_to_num(need, nan=np.inf)
-        rank = np.minimum(need[idx], need[idx + 1])
-        brackets.append((i, idx[np.argsort(rank, kind="stable")[:64]]))
-    if fam.affine and brackets:
-        gen = np.concatenate([np.full(j.size, i, dtype=np.int64) for i, j in brackets])
-        js = np.concatenate([j for _, j in brackets])
+    if fam.affine and js.size:
         mx, x = refine_crossings(P, tau, wp, wm, beta, cap, gen, w[js], w[js + 1])
         if mx < best_m:
             best_m, best_w = float(mx), float(x)
-    for i, js in ([] if fam.affine else brackets):
-        for j in js:
-            def f(x: float, i: int = i) -> float:
-                v = fam.evaluate(np.array([complex(-beta, x)]))
-                return float((np.conj(v["g"][0, i]) * v["c"][0]).imag)
+    for i, j in ([] if fam.affine else zip(gen.tolist(), js.tolist(), strict=True)):
+        def f(x: float, i: int = i) -> float:
+            v = fam.evaluate(np.array([complex(-beta, x)]))
+            return float((np.conj(v["g"][0, i]) * v["c"][0]).imag)
 
-            fa, fb = f(w[j]), f(w[j + 1])
-            if fa == 0.0 or fb == 0.0 or np.sign(fa) == np.sign(fb):
-                x = w[j] if abs(fa) <= abs(fb) else w[j + 1]  # no bracket in the single-point rounding
-            else:
-                x = brentq(f, w[j], w[j + 1], xtol=1e-14 * max(1.0, w[j + 1]))
-            mx = at(x)
-            if mx < best_m:
-                best_m, best_w = mx, float(x)
+        fa, fb = f(w[j]), f(w[j + 1])
+        if fa == 0.0 or fb == 0.0 or np.sign(fa) == np.sign(fb):
+            x = w[j] if abs(fa) <= abs(fb) else w[j + 1]  # no bracket in the single-point rounding
+        else:
+            x = brentq(f, w[j], w[j + 1], xtol=1e-14 * max(1.0, w[j + 1]))
+        mx = at(x)
+        if mx < best_m:
+            best_m, best_w = mx, float(x)
     for i in cands:
         a, b = w[max(i - 1, 0)], w[min(i + 1, len(w) - 1)]
         if b <= a:

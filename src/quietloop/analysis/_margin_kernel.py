@@ -27,12 +27,42 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["bounded_minimum", "margins_at", "refine_crossings", "rows_at", "sweep"]
+__all__ = ["bounded_minimum", "margins_at", "refine_crossings", "rows_at", "sweep", "sweep_candidates"]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _magnitude(zr: float, zi: float) -> float:
+    """``|zr + j zi|``: the square root of the sum of squares, ``math.hypot`` where the squares
+    would overflow or underflow (the same value to the last bit or two, at a third of the cost)."""
+    a = math.sqrt(zr * zr + zi * zi)
+    if a > 1e-150 and a < 1e150:
+        return a
+    return math.hypot(zr, zi)
 
 
 @njit(cache=True, nogil=True)
-def _rows_point(P: np.ndarray, tau: np.ndarray, s: complex, out: np.ndarray) -> None:
+def _scratch(P: np.ndarray) -> np.ndarray:
+    """Scratch for :func:`_rows_point` and :func:`_margin`: the powers of ``s`` (real and
+    imaginary parts), then the generators' parts and magnitudes (rows 4 to 6)."""
+    return np.empty((7, max(P.shape[2], P.shape[0])))
+
+
+@njit(cache=True, nogil=True)
+def _rows_point(P: np.ndarray, tau: np.ndarray, s: complex, out: np.ndarray,
+                work: np.ndarray) -> None:
+    """Every row at ``s`` into ``out`` (``work`` from :func:`_scratch`).
+
+    The powers of ``s`` are formed once and shared by every row and delay: each polynomial is
+    then two real dot products with its real coefficients (instead of a complex Horner step a
+    coefficient, three times the flops), summed in increasing powers.
+    """
     R, K, n1 = P.shape
+    pr, pi = work[0], work[1]
+    pr[0], pi[0] = 1.0, 0.0
+    sr, si = s.real, s.imag
+    for i in range(1, n1):
+        pr[i] = pr[i - 1] * sr - pi[i - 1] * si
+        pi[i] = pr[i - 1] * si + pi[i - 1] * sr
     for r in range(R):
         out[r] = 0.0
     # a delay that is an exact integer multiple j of the first nonzero one (the estimator's
@@ -55,10 +85,12 @@ def _rows_point(P: np.ndarray, tau: np.ndarray, s: complex, out: np.ndarray) -> 
             else:
                 e = np.exp(-s * tau[k])
         for r in range(R):
-            acc = P[r, k, n1 - 1] + 0.0j
-            for i in range(n1 - 2, -1, -1):
-                acc = acc * s + P[r, k, i]
-            out[r] += acc * e
+            ar, ai = 0.0, 0.0
+            for i in range(n1):
+                c = P[r, k, i]
+                ar += c * pr[i]
+                ai += c * pi[i]
+            out[r] += complex(ar, ai) * e
 
 
 @njit(cache=True, nogil=True)
@@ -81,71 +113,81 @@ def rows_at(P: np.ndarray, tau: np.ndarray, beta: float, omega: np.ndarray) -> n
     ndarray of complex
     """
     out = np.empty((omega.size, P.shape[0]), dtype=np.complex128)
+    work = _scratch(P)
     for j in range(omega.size):
-        _rows_point(P, tau, complex(-beta, omega[j]), out[j])
+        _rows_point(P, tau, complex(-beta, omega[j]), out[j], work)
     return out
 
 
-@njit(cache=True, nogil=True)
-def _score(v: np.ndarray, wp: np.ndarray, wm: np.ndarray, d: int
-           ) -> tuple[float, float, float, float, float]:
-    """Candidate direction ``d`` at one point and its scores.
-
-    The candidates are ``1, j, -c/|c|`` and ``j g_i/|g_i|, g_i/|g_i|`` (``d = 0, 1, 2`` and
-    ``3 + 2 i``, ``4 + 2 i``); the zonotope's edge normals are among them.  Returns the unit
-    direction ``(nr, ni)``, ``-n.c`` and the support ``h(n)`` at unit scale of the direction
-    and of its negative.
-    """
+@njit(cache=True, nogil=True, inline="always")
+def _split(v: np.ndarray, p: int, work: np.ndarray) -> tuple[float, float, float]:
+    """The generators' real and imaginary parts and magnitudes into ``work[4:7]``; returns
+    ``(Re c, Im c, |c|)`` of the reference member ``c = v[0]``."""
     c = v[0]
-    cr, ci = c.real, c.imag
-    if d == 0:
-        nr, ni = 1.0, 0.0
-    elif d == 1:
-        nr, ni = 0.0, 1.0
-    else:
-        if d == 2:
-            zr, zi = -cr, -ci
-        else:
-            g = v[1 + (d - 3) // 2]
-            if (d - 3) % 2 == 0:
-                zr, zi = -g.imag, g.real  # j g
-            else:
-                zr, zi = g.real, g.imag
-        a = math.hypot(zr, zi)
-        if a > 0:
-            nr, ni = zr / a, zi / a
-        else:
-            nr, ni = 1.0, 0.0
-    num = -(nr * cr + ni * ci)
-    h_pos = 0.0
-    h_neg = 0.0
-    for i in range(wp.size):
+    for i in range(p):
         g = v[1 + i]
-        pr = nr * g.real + ni * g.imag
-        a1, a2 = wp[i] * pr, -wm[i] * pr
-        h_pos += a1 if a1 > a2 else a2
-        h_neg += -a1 if -a1 > -a2 else -a2
-    return nr, ni, num, h_pos, h_neg
+        work[4, i] = g.real
+        work[5, i] = g.imag
+        work[6, i] = _magnitude(g.real, g.imag)
+    return c.real, c.imag, _magnitude(c.real, c.imag)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _direction(d: int, cr: float, ci: float, cm: float, work: np.ndarray) -> tuple[float, float]:
+    """Candidate direction ``d``: ``1, j, -c/|c|`` and ``j g_i/|g_i|, g_i/|g_i|``
+    (``d = 0, 1, 2`` and ``3 + 2 i``, ``4 + 2 i``); the zonotope's edge normals are among them.
+    A zero vector gives ``1``."""
+    if d == 0:
+        return 1.0, 0.0
+    if d == 1:
+        return 0.0, 1.0
+    if d == 2:
+        return (-cr / cm, -ci / cm) if cm > 0 else (1.0, 0.0)
+    k = (d - 3) >> 1
+    a = work[6, k]
+    if not a > 0:
+        return 1.0, 0.0
+    if (d - 3) & 1 == 0:
+        return -work[5, k] / a, work[4, k] / a  # j g
+    return work[4, k] / a, work[5, k] / a
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _support(nr: float, ni: float, wp: np.ndarray, wm: np.ndarray,
+             work: np.ndarray) -> tuple[float, float]:
+    """``(h(n), h(-n))``: the support of the zonotope's generator part at unit scale."""
+    h_pos, h_neg = 0.0, 0.0
+    for i in range(wp.size):
+        proj = nr * work[4, i] + ni * work[5, i]
+        if proj >= 0:
+            h_pos += wp[i] * proj
+            h_neg += wm[i] * proj
+        else:
+            h_pos -= wm[i] * proj
+            h_neg -= wp[i] * proj
+    return h_pos, h_neg
 
 
 @njit(cache=True, nogil=True)
-def _margin(v: np.ndarray, wp: np.ndarray, wm: np.ndarray, m_max: float) -> float:
+def _margin(v: np.ndarray, wp: np.ndarray, wm: np.ndarray, m_max: float,
+            work: np.ndarray) -> float:
     """``m*`` at one point from its row values ``v = (c, g_1, ..., g_p)``.
 
-    The directions tried are ``1, j, -c/|c|`` and ``j g_i/|g_i|, g_i/|g_i|``, each with its
-    negative (the edge normals of the zonotope are among them); the negative of a direction
-    has the opposite projections, so both are scored from one pass.
+    The directions tried are those of :func:`_direction`, each with its negative (the edge
+    normals of the zonotope are among them); the negative of a direction has the opposite
+    projections, so both are scored from one pass.  ``work`` as from :func:`_scratch`.
     """
-    c = v[0]
     p = wp.size
-    cr, ci = c.real, c.imag
-    size = math.hypot(cr, ci)
+    cr, ci, cm = _split(v, p, work)
+    size = cm
     for i in range(p):
-        size += math.hypot(v[1 + i].real, v[1 + i].imag) * max(wp[i], wm[i])
+        size += work[6, i] * max(wp[i], wm[i])
     flat_tol, gap_tol = 1e-13 * size, 1e-12 * size
     best = -math.inf
     for d in range(3 + 2 * p):
-        _, _, num, h_pos, h_neg = _score(v, wp, wm, d)
+        nr, ni = _direction(d, cr, ci, cm, work)
+        num = -(nr * cr + ni * ci)
+        h_pos, h_neg = _support(nr, ni, wp, wm, work)
         if h_pos <= flat_tol:
             ratio = math.inf if num > gap_tol else -math.inf
         else:
@@ -179,9 +221,10 @@ def sweep(P: np.ndarray, tau: np.ndarray, wp: np.ndarray, wm: np.ndarray, beta: 
     """
     m = np.empty(omega.size)
     rows = np.empty((omega.size, P.shape[0]), dtype=np.complex128)
+    work = _scratch(P)
     for j in range(omega.size):
-        _rows_point(P, tau, complex(-beta, omega[j]), rows[j])
-        m[j] = _margin(rows[j], wp, wm, m_max)
+        _rows_point(P, tau, complex(-beta, omega[j]), rows[j], work)
+        m[j] = _margin(rows[j], wp, wm, m_max, work)
     return m, rows
 
 
@@ -209,21 +252,22 @@ def margins_at(P: np.ndarray, tau: np.ndarray, wp: np.ndarray, wm: np.ndarray, b
     """
     out = np.empty(omega.size)
     v = np.empty(P.shape[0], dtype=np.complex128)
+    work = _scratch(P)
     for j in range(omega.size):
-        _rows_point(P, tau, complex(-beta, omega[j]), v)
-        out[j] = _margin(v, wp, wm, m_max)
+        _rows_point(P, tau, complex(-beta, omega[j]), v, work)
+        out[j] = _margin(v, wp, wm, m_max, work)
     return out
 
 
 @njit(cache=True, nogil=True)
-def _margin_one(P, tau, wp, wm, beta, x, m_max, v):
-    _rows_point(P, tau, complex(-beta, x), v)
-    return _margin(v, wp, wm, m_max)
+def _margin_one(P, tau, wp, wm, beta, x, m_max, v, work):
+    _rows_point(P, tau, complex(-beta, x), v, work)
+    return _margin(v, wp, wm, m_max, work)
 
 
 @njit(cache=True, nogil=True)
-def _cross(P, tau, beta, x, i, v):
-    _rows_point(P, tau, complex(-beta, x), v)
+def _cross(P, tau, beta, x, i, v, work):
+    _rows_point(P, tau, complex(-beta, x), v, work)
     g = v[1 + i]
     c = v[0]
     return (g.real * c.imag - g.imag * c.real)  # Im(conj(g) c)
@@ -250,11 +294,12 @@ def refine_crossings(P: np.ndarray, tau: np.ndarray, wp: np.ndarray, wm: np.ndar
         ``(m, omega)`` of the lowest margin found (``(inf, nan)`` for no bracket).
     """
     v = np.empty(P.shape[0], dtype=np.complex128)
+    work = _scratch(P)
     best_m, best_w = math.inf, math.nan
     for b in range(lo.size):
         a, c = lo[b], hi[b]
         i = gen[b]
-        fa, fc = _cross(P, tau, beta, a, i, v), _cross(P, tau, beta, c, i, v)
+        fa, fc = _cross(P, tau, beta, a, i, v, work), _cross(P, tau, beta, c, i, v, work)
         if fa == 0.0 or fc == 0.0 or (fa > 0) == (fc > 0):
             x = a if abs(fa) <= abs(fc) else c  # no bracket in the single-point rounding
         else:
@@ -267,7 +312,7 @@ def refine_crossings(P: np.ndarray, tau: np.ndarray, wp: np.ndarray, wm: np.ndar
                 x = (a * fc - c * fa) / (fc - fa)
                 if not (a < x < c):
                     x = 0.5 * (a + c)
-                fx = _cross(P, tau, beta, x, i, v)
+                fx = _cross(P, tau, beta, x, i, v, work)
                 if fx == 0.0:
                     break
                 if (fx > 0) == (fc > 0):
@@ -280,7 +325,7 @@ def refine_crossings(P: np.ndarray, tau: np.ndarray, wp: np.ndarray, wm: np.ndar
                     if side == 1:
                         fc *= 0.5
                     side = 1
-        mx = _margin_one(P, tau, wp, wm, beta, x, m_max, v)
+        mx = _margin_one(P, tau, wp, wm, beta, x, m_max, v, work)
         if mx < best_m:
             best_m, best_w = mx, x
     return best_m, best_w
@@ -307,6 +352,7 @@ def bounded_minimum(P: np.ndarray, tau: np.ndarray, wp: np.ndarray, wm: np.ndarr
         ``(m, omega)`` at the minimum found.
     """
     v = np.empty(P.shape[0], dtype=np.complex128)
+    work = _scratch(P)
     sqrt_eps = math.sqrt(2.2e-16)
     golden = 0.5 * (3.0 - math.sqrt(5.0))
     a, b = x1, x2
@@ -314,7 +360,7 @@ def bounded_minimum(P: np.ndarray, tau: np.ndarray, wp: np.ndarray, wm: np.ndarr
     nfc, xf = fulc, fulc
     rat = e = 0.0
     x = xf
-    fx = _margin_one(P, tau, wp, wm, beta, x, m_max, v)
+    fx = _margin_one(P, tau, wp, wm, beta, x, m_max, v, work)
     fu = math.inf
     ffulc = fnfc = fx
     xm = 0.5 * (a + b)
@@ -348,7 +394,7 @@ def bounded_minimum(P: np.ndarray, tau: np.ndarray, wp: np.ndarray, wm: np.ndarr
             rat = golden * e
         si = 1.0 if rat >= 0 else -1.0
         x = xf + si * max(abs(rat), tol1)
-        fu = _margin_one(P, tau, wp, wm, beta, x, m_max, v)
+        fu = _margin_one(P, tau, wp, wm, beta, x, m_max, v, work)
         if fu <= fx:
             if x >= xf:
                 a = xf
@@ -397,11 +443,15 @@ def best_direction_at(P: np.ndarray, tau: np.ndarray, wp: np.ndarray, wm: np.nda
         A unit direction.
     """
     v = np.empty(P.shape[0], dtype=np.complex128)
-    _rows_point(P, tau, complex(-beta, x), v)
+    work = _scratch(P)
+    _rows_point(P, tau, complex(-beta, x), v, work)
     p = wp.size
+    cr, ci, cm = _split(v, p, work)
     best, best_n = -math.inf, 1.0 + 0.0j
     for d in range(3 + 2 * p):
-        nr, ni, num, h_pos, h_neg = _score(v, wp, wm, d)
+        nr, ni = _direction(d, cr, ci, cm, work)
+        num = -(nr * cr + ni * ci)
+        h_pos, h_neg = _support(nr, ni, wp, wm, work)
         if num - m * h_pos > best:
             best, best_n = num - m * h_pos, complex(nr, ni)
         if -num - m * h_neg > best:
@@ -462,3 +512,84 @@ def member_newton(P: np.ndarray, tau: np.ndarray, offsets: np.ndarray, s0: compl
             return s, True
     # rounding can keep the last steps just above 1e-13: settled is settled
     return s, bool(abs(step) <= 1e-10 * max(1.0, abs(s)))
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def sweep_candidates(m: np.ndarray, rows: np.ndarray, wp: np.ndarray, wm: np.ndarray,
+                     keep: int, per_generator: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """What the float estimate refines after the sweep, in one compiled pass over its grid.
+
+    Parameters
+    ----------
+    m : ndarray
+        ``m*`` on the grid (:func:`sweep`).
+    rows : ndarray of complex, shape (len(m), 1 + p)
+        The row values there (reference member, then generators).
+    wp, wm : ndarray
+        One-sided widths of the parameters.
+    keep : int
+        Minima to return.
+    per_generator : int
+        Sign changes to return at most per generator.
+
+    Returns
+    -------
+    (ndarray, ndarray, ndarray)
+        * the ``keep`` lowest grid minima, lowest first, ties by index: among the interior
+          points no higher than both neighbours, the two ends and the lowest point;
+        * for each sign change of ``Im(conj(g_i) c)`` between grid points ``j`` and ``j + 1``
+          (the value set's line passes through 0 there), its generator ``i``, and
+        * its index ``j``; per generator the ``per_generator`` with the smallest scale that
+          the offset along ``g_i`` alone would need at either end, in generator order.
+    """
+    F = m.size
+    p = wp.size
+    # the pool of minima, ranked by (m, index)
+    lo = int(np.argmin(m))
+    pool = np.zeros(F, dtype=np.bool_)
+    pool[0] = True
+    pool[F - 1] = True
+    pool[lo] = True
+    for j in range(1, F - 1):
+        if m[j] <= m[j - 1] and m[j] <= m[j + 1]:
+            pool[j] = True
+    where = np.flatnonzero(pool)
+    order = np.argsort(m[where], kind="mergesort")
+    cands = where[order[:keep]]
+    gens = np.empty(p * per_generator, dtype=np.int64)
+    idx = np.empty(p * per_generator, dtype=np.int64)
+    count = 0
+    need = np.empty(F)
+    for i in range(p):
+        changes = 0
+        for j in range(F - 1):
+            a = rows[j, 1 + i].real * rows[j, 0].imag - rows[j, 1 + i].imag * rows[j, 0].real
+            b = (rows[j + 1, 1 + i].real * rows[j + 1, 0].imag
+                 - rows[j + 1, 1 + i].imag * rows[j + 1, 0].real)
+            if (a > 0 and b < 0) or (a < 0 and b > 0):
+                changes += 1
+        if changes == 0:
+            continue
+        for j in range(F):
+            c, g = rows[j, 0], rows[j, 1 + i]
+            den = g.real * g.real + g.imag * g.imag
+            along = -(c.real * g.real + c.imag * g.imag) / den  # -Re(c / g)
+            x = along / wp[i] if along >= 0 else -along / wm[i]
+            need[j] = math.inf if (math.isnan(x) or den == 0.0) else x
+        js = np.empty(changes, dtype=np.int64)
+        rank = np.empty(changes)
+        c = 0
+        for j in range(F - 1):
+            a = rows[j, 1 + i].real * rows[j, 0].imag - rows[j, 1 + i].imag * rows[j, 0].real
+            b = (rows[j + 1, 1 + i].real * rows[j + 1, 0].imag
+                 - rows[j + 1, 1 + i].imag * rows[j + 1, 0].real)
+            if (a > 0 and b < 0) or (a < 0 and b > 0):
+                js[c] = j
+                rank[c] = min(need[j], need[j + 1])
+                c += 1
+        best = np.argsort(rank, kind="mergesort")[:per_generator]
+        for t in range(best.size):
+            gens[count] = i
+            idx[count] = js[best[t]]
+            count += 1
+    return cands, gens[:count], idx[:count]
