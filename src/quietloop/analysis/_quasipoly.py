@@ -106,12 +106,17 @@ class QuasiPolynomial:
             out[index[t], : len(c)] = c
         return out
 
+    @functools.cached_property
+    def _float_terms(self) -> tuple[tuple[float, np.ndarray], ...]:
+        """``(tau, coefficients in descending powers)`` per term, rounded to floats once."""
+        return tuple((t, np.array([float(x) for x in p.coeffs()][::-1]))
+                     for t, p in zip(self.delays, self.polys, strict=True))
+
     def __call__(self, s: np.ndarray | complex) -> np.ndarray:
         """Float value at complex ``s`` (vectorised)."""
         s = np.asarray(s, dtype=complex)
         out = np.zeros(s.shape, dtype=complex)
-        for t, p in self.terms().items():
-            c = [float(x) for x in p.coeffs()][::-1]
+        for t, c in self._float_terms:
             out += np.polyval(c, s) * (np.exp(-s * t) if t else 1.0)
         return out
 

@@ -51,7 +51,7 @@ from ..estimators import estimate_names
 from ._family import ball_values
 from ._frequency import check_band
 from ._gain_kernel import rectangle_worst
-from ._quasipoly import check_law, controller_polynomials, controller_y_to_u
+from ._quasipoly import check_law, controller_numerators, controller_polynomials
 
 __all__ = ["WorstCaseGainResult", "worst_case_curve", "worst_case_gain"]
 
@@ -84,6 +84,8 @@ def _parse_output(output: str, gamma: int) -> tuple[str, int]:
 class _Loop:
     """What a worst-case computation needs that does not depend on the frequency (built once).
 
+    ``N`` is the controller's numerator (``K = N / a``), ``M`` (for an estimate ``e<i>``) the
+    numerator of the estimate's transfer from ``y`` over the same ``a``; both exact.
     ``X_coef`` and ``Y_coef`` (general form only) hold, per ascending power of ``lambda``, the
     nominal coefficient of ``Q`` and of ``k R`` and their slopes in each parameter.
     """
@@ -106,8 +108,13 @@ def _prepare(box: ParameterBox, law: OutputFeedback, output: str, input: str) ->
         raise ParameterError(invalid("input", input, "is not an input of the loop",
                                      "use 'w' (noise) or 'f' (disturbance)"))
     kind, i = _parse_output(output, box.plant.gamma)
-    a, N = controller_polynomials(law)
-    M = controller_y_to_u(law, estimate_names(box.plant.gamma)) if kind == "e" else None
+    M = None
+    if kind == "e":  # the estimate's numerator over the same denominator as u's
+        estimate = estimate_names(box.plant.gamma)[i]
+        a, numerators = controller_numerators(law, ("u", estimate))
+        N, M = numerators["u"], numerators[estimate]
+    else:
+        a, N = controller_polynomials(law)
     X_coef = Y_coef = None
     if not _rectangle_box(box):
         if box.dimension == 0:
@@ -169,13 +176,12 @@ def _pieces(loop: _Loop, omega: np.ndarray) -> _Pieces:
             im_hi += np.maximum(d_lo.imag, d_hi.imag)
     zero = np.zeros_like(s)
     if kind in ("z", "e"):
-        if kind == "e":
-            M = loop.M.transfer_matrix(omega)[:, i, 0]
+        Mv = loop.M(s) if kind == "e" else zero  # the estimate's transfer times a
         if input == "w":
             A = s**i * kR * Nv
-            B = -M * av if kind == "e" else zero
+            B = -Mv
         else:
-            A = (s**i - M) * av if kind == "e" else s**i * av
+            A = s**i * av - Mv
             B = zero
     else:
         A, B = (zero, Nv) if input == "w" else (Nv, zero)
@@ -215,11 +221,11 @@ def _affine(loop: _Loop, omega: np.ndarray) -> _Affine:
     i = loop.index
     zero = np.zeros_like(s)
     if loop.kind in ("z", "e"):
-        M = loop.M.transfer_matrix(omega)[:, i, 0] if loop.kind == "e" else zero
+        Mv = loop.M(s) if loop.kind == "e" else zero  # the estimate's transfer times a
         if loop.input == "w":
-            aX, aY, a0 = (-M * av if loop.kind == "e" else zero), s**i * Nv, zero
+            aX, aY, a0 = -Mv, s**i * Nv, zero
         else:
-            aX, aY, a0 = zero, zero, ((s**i - M) * av if loop.kind == "e" else s**i * av)
+            aX, aY, a0 = zero, zero, s**i * av - Mv
     else:
         aX, aY, a0 = (Nv, zero, zero) if loop.input == "w" else (zero, zero, Nv)
     num = aX[:, None] * X + aY[:, None] * Y
