@@ -15,7 +15,7 @@ from quietloop import paper
 from quietloop.analysis._exclusion import proved_root, witness_offsets
 from quietloop.analysis._family import characteristic_family, quasi_polynomial_family
 from quietloop.analysis._float_margin import float_margin
-from quietloop.analysis._margin_kernel import best_direction_at, margins_at, rows_at, sweep
+from quietloop.analysis._margin_kernel import best_direction_at, margins_at, rows_at, sweep, sweep_candidates
 from quietloop.analysis._valueset import _affine_margin, support_candidates
 from quietloop.tuning._file import load_design
 
@@ -44,8 +44,9 @@ def test_the_compiled_sweep_equals_the_numpy_formula(name):
     for beta in (0.0, 0.07, -0.2):
         w = fam.frequency_grid(300.0, 400)
         rows = rows_at(P, tau, beta, w)
-        # the rows: Horner (compiled) against powers times exponentials (numpy); both are the
-        # same sums in another order, so they agree to rounding of the largest term
+        # the rows: shared powers and real dot products (compiled) against a complex matrix
+        # product of the powers (numpy); the same sums in another order, so they agree to the
+        # rounding of the largest term
         ref = fam.rows(-beta + 1j * w)
         scale = np.abs(fam.rows(-beta + 1j * w)).max(axis=1, keepdims=True) + 1e-300
         assert np.max(np.abs(rows - ref) / scale) < 1e-11
@@ -57,6 +58,48 @@ def test_the_compiled_sweep_equals_the_numpy_formula(name):
         assert np.array_equal(rows, rows2)
         assert np.array_equal(m, m_ref) or np.allclose(m, m_ref, rtol=1e-12, atol=0)
         assert np.array_equal(margins_at(P, tau, fam.w_plus, fam.w_minus, beta, w, 100.0), m)
+
+
+def _candidates_numpy(m, rows, wp, wm, keep, per_generator):
+    """The post-sweep scan in numpy: the estimate's former code, with ``Im(conj(g) c)`` and
+    ``-Re(c / g)`` written in real arithmetic as the kernel forms them (numpy's complex
+    product may fuse its multiply-adds, which moves the sign where c and g are nearly
+    parallel and the product is rounding: there the sign flickers either way)."""
+    interior = np.flatnonzero((m[1:-1] <= m[:-2]) & (m[1:-1] <= m[2:])) + 1
+    pool = np.unique(np.concatenate([interior, [0, int(np.argmin(m)), len(m) - 1]]))
+    cands = pool[np.argsort(m[pool], kind="stable")[:keep]]
+    gens, idx = [], []
+    cr, ci = rows[:, 0].real, rows[:, 0].imag
+    for i in range(rows.shape[1] - 1):
+        gr, gi = rows[:, 1 + i].real, rows[:, 1 + i].imag
+        cross = gr * ci - gi * cr
+        js = np.flatnonzero(np.sign(cross[:-1]) * np.sign(cross[1:]) < 0)
+        if not js.size:
+            continue
+        with np.errstate(divide="ignore", invalid="ignore"):
+            den = gr * gr + gi * gi
+            along = -(cr * gr + ci * gi) / den
+            need = np.where(along >= 0, along / wp[i], -along / wm[i])
+        need = np.where(np.isnan(need) | (den == 0), np.inf, need)
+        rank = np.minimum(need[js], need[js + 1])
+        chosen = js[np.argsort(rank, kind="stable")[:per_generator]]
+        gens += [i] * chosen.size
+        idx += chosen.tolist()
+    return cands, np.array(gens, dtype=np.int64), np.array(idx, dtype=np.int64)
+
+
+@pytest.mark.parametrize("name", sorted(FAMILIES))
+def test_the_compiled_post_sweep_scan_equals_the_numpy_one(name):
+    fam = FAMILIES[name]
+    tau, P = fam.coefficients()
+    for beta in (0.0, 0.07):
+        w = fam.frequency_grid(300.0, 400)
+        m, rows = sweep(P, tau, fam.w_plus, fam.w_minus, beta, w, 100.0)
+        for keep, per in ((4, 64), (2, 3)):
+            got = sweep_candidates(m, rows, fam.w_plus, fam.w_minus, keep, per)
+            ref = _candidates_numpy(m, rows, fam.w_plus, fam.w_minus, keep, per)
+            for a, b in zip(got, ref, strict=True):
+                assert np.array_equal(a, b)
 
 
 @pytest.mark.parametrize("name", ["proposed_r5", "two_mass_spring", "hgo"])

@@ -58,7 +58,10 @@ the second-order terms and the rounding of the bounds' own (positive) sums, and 
 comparison ``|v|^2 > r^2`` by ``1 + 2^-44``.  The winding's rounding is bounded as well:
 the true value lies within ``E`` of the float one, so each end's phase is off by at most
 ``asin(E / |hat chi|) <= pi/2 E / |hat chi|``, each step's product and ``atan2`` by 16 u,
-and the sum of the steps by ``gamma`` of their count; the zero count is accepted only
+and the sum of the steps by ``gamma`` of their count.  (A run of steps whose principal
+phase change is exactly the difference of the ends' args, :func:`_telescopes`, is summed as
+that difference: two ``atan2`` of values, each within the per-step allowance, so the same
+bound holds.) the zero count is accepted only
 when that bound stays below ``pi/4`` (and the float count within 0.25 of an integer),
 so its rounding is the integer.  The cutoff ``Omega`` is ball-checked
 (:func:`~quietloop.analysis._exclusion.family_cutoff`) for the points' scale, raised by
@@ -336,6 +339,19 @@ def _scan_points(fam: CharacteristicFamily, delta: np.ndarray, absd: np.ndarray,
     return state, winding, worst, count
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _telescopes(ar: float, ai: float, br: float, bi: float) -> bool:
+    """True when the principal phase change from ``a`` to ``b`` is ``arg b - arg a`` exactly.
+
+    With ``arg`` in ``(-pi, pi]``, that holds when both imaginary parts have the same strict
+    sign (both args in ``(0, pi)`` or in ``(-pi, 0)``) or both real parts are positive (both
+    in ``(-pi/2, pi/2)``): the difference then lies in ``(-pi, pi)``, so it is the principal
+    value itself.  Sign tests on the float values: exact.  A run of such steps sums to the
+    args at its two ends, two ``atan2`` instead of one a step; every other step keeps its own.
+    """
+    return (ai > 0 and bi > 0) or (ai < 0 and bi < 0) or (ar > 0 and br > 0)
+
+
 @njit(cache=True, nogil=True, error_model="numpy")  # x / 0 is inf (an unbounded error), not a raise
 def _scan_kernel(rows, drows, second, err, derr, delta, absd, h, kappa, state, winding, worst,
                  count):
@@ -350,6 +366,10 @@ def _scan_kernel(rows, drows, second, err, derr, delta, absd, h, kappa, state, w
         total = 0.0
         rmax = 0.0
         n_acc = 0
+        # the phase changes of a run of passing intervals whose ends stay off the negative
+        # real axis telescope: their sum is arg(last) - arg(first) (see _telescopes)
+        run_open = False
+        theta0 = 0.0
         for g in range(G):
             vre = rows[g, 0].real
             vim = rows[g, 0].imag
@@ -379,10 +399,17 @@ def _scan_kernel(rows, drows, second, err, derr, delta, absd, h, kappa, state, w
                 rk = r0 + kappa * (de * hh + e)
                 if prev_av2 > lk * lk * _CMP or av2 > rk * rk * _CMP:
                     state[k, g - 1] = 1
-                    # arg(v / prev_v) = arg(v conj(prev_v)), no division
-                    re = vre * pre + vim * pim
-                    im = vim * pre - vre * pim
-                    total += math.atan2(im, re)
+                    if _telescopes(pre, pim, vre, vim):
+                        if not run_open:
+                            run_open, theta0 = True, math.atan2(pim, pre)
+                    else:
+                        if run_open:
+                            total += math.atan2(pim, pre) - theta0
+                            run_open = False
+                        # arg(v / prev_v) = arg(v conj(prev_v)), no division
+                        re = vre * pre + vim * pim
+                        im = vim * pre - vre * pim
+                        total += math.atan2(im, re)
                     n_acc += 1
                     if prev_e * prev_e > rmax * prev_av2:
                         rmax = prev_e * prev_e / prev_av2
@@ -390,7 +417,12 @@ def _scan_kernel(rows, drows, second, err, derr, delta, absd, h, kappa, state, w
                         rmax = e * e / av2
                 elif prev_av2 > l0 * l0 * _CMP or av2 > r0 * r0 * _CMP:
                     state[k, g - 1] = 2
+                if run_open and state[k, g - 1] != 1:
+                    total += math.atan2(pim, pre) - theta0
+                    run_open = False
             pre, pim, prev_d, prev_e, prev_de, prev_av2 = vre, vim, ad, e, de, av2
+        if run_open:
+            total += math.atan2(pim, pre) - theta0
         winding[k] = total
         worst[k] = rmax
         count[k] = n_acc

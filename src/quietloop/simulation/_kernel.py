@@ -26,8 +26,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["BLOCK", "last_rough", "run_kernel", "run_kernel_block", "run_kernel_stack",
-           "saved_remainder", "stencil_offsets", "stencil_widths", "tone_sum"]
+__all__ = ["BLOCK", "abs_max_halves", "last_rough", "run_kernel", "run_kernel_block",
+           "run_kernel_stack", "saved_remainder", "stencil_offsets", "stencil_widths", "tone_sum"]
 
 
 def stencil_offsets(r: int) -> tuple[int, ...]:
@@ -350,17 +350,25 @@ def tone_sum(Er: np.ndarray, Ei: np.ndarray, Zr: np.ndarray, Zi: np.ndarray,
     """``out[p, t, c] += Re(sum_k E[t, k] Z[p, k, c])`` in a fixed order, one pass.
 
     ``Er, Ei`` (T, k) and ``Zr, Zi`` (P, k, c) are the real and imaginary parts.  Each
-    element is summed tone by tone, so a plant's numbers do not depend on the stack.
+    element is summed tone by tone (from 0) and then added to ``out``, so a plant's numbers
+    do not depend on the stack.  The times run innermost (over a transposed copy of ``E``),
+    each with its own sum: independent sums the compiler vectorises, in the same order.
     """
     P, k, cols = Zr.shape
     T = Er.shape[0]
+    ErT = np.ascontiguousarray(Er.T)
+    EiT = np.ascontiguousarray(Ei.T)
+    acc = np.empty(T)
     for p in range(P):
-        for t in range(T):
-            for c in range(cols):
-                acc = 0.0
-                for i in range(k):
-                    acc += Er[t, i] * Zr[p, i, c] - Ei[t, i] * Zi[p, i, c]
-                out[p, t, c] += acc
+        for c in range(cols):
+            acc[:] = 0.0
+            for i in range(k):
+                zr, zi = Zr[p, i, c], Zi[p, i, c]
+                er, ei = ErT[i], EiT[i]
+                for t in range(T):
+                    acc[t] += er[t] * zr - ei[t] * zi
+            for t in range(T):
+                out[p, t, c] += acc[t]
 
 
 @njit(cache=True, nogil=True)
@@ -436,3 +444,32 @@ def saved_remainder(idx: np.ndarray, m: np.ndarray, K1: int, M: int, X1: np.ndar
                 else:
                     V_out[g, t, c] = S2[r2, (j - K1) // M, c]
     return True
+
+
+@njit(cache=True, nogil=True)
+def abs_max_halves(a: np.ndarray, half: int) -> tuple[np.ndarray, np.ndarray]:
+    """``max |a[p, :half, :]|`` and ``max |a[p, half:, :]|`` per run ``p`` of ``a`` (P, N, n).
+
+    The values of ``np.max(np.abs(a[:, :half]), axis=(1, 2))`` and its second half, NaN
+    included (a NaN anywhere in a half makes that half's maximum NaN), in one pass without
+    the ``|a|`` array.  Both halves must be non-empty and ``n >= 1``.
+    """
+    P, N, n = a.shape
+    lo = np.empty(P)
+    hi = np.empty(P)
+    for p in range(P):
+        for side in range(2):
+            best = 0.0
+            nan = False
+            for t in range(0 if side == 0 else half, half if side == 0 else N):
+                for i in range(n):
+                    v = abs(a[p, t, i])
+                    if v > best:
+                        best = v
+                    elif v != v:
+                        nan = True
+            if side == 0:
+                lo[p] = np.nan if nan else best
+            else:
+                hi[p] = np.nan if nan else best
+    return lo, hi

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from .._errors import ParameterError, invalid
-from ._kernel import STATUS_DIVERGED, STATUS_NONFINITE, STATUS_OK
+from ._kernel import STATUS_DIVERGED, STATUS_NONFINITE, STATUS_OK, abs_max_halves
 
 __all__ = ["RunSummary", "SimulationResult", "Status", "StepInfo", "envelope_growth", "late_growth",
            "step_info", "summarize"]
@@ -99,9 +99,8 @@ def late_growth_many(time: np.ndarray, states: np.ndarray) -> np.ndarray:
         return np.full(P, np.nan)
     if states.shape[2] == 0:
         return np.full(P, -np.inf)
-    mag = np.max(np.abs(states), axis=2)  # (P, N)
     half = -(-time.size // 2)  # np.array_split's first part
-    a, b = np.max(mag[:, :half], axis=1), np.max(mag[:, half:], axis=1)
+    a, b = abs_max_halves(np.ascontiguousarray(states, dtype=float), half)
     span = (time[-1] - time[0]) / 2
     with np.errstate(divide="ignore", invalid="ignore"):
         out = np.log(b / a) / span if span > 0 else np.full(P, np.inf)
