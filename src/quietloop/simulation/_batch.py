@@ -252,8 +252,10 @@ def run_task(task: StackTask) -> dict[str, Any]:
         if omegas is not None:
             forced = forced_stack(stack, omegas, U)
             on_split = forced.split_ok
-    # per plant: (t, X, V, U) up to where the run stopped, and the kernel status / last index
+    # per plant: the saved (idx, X, V, U) up to where the run stopped, and the kernel status and
+    # last index; a split plant summarised in the stacked operations needs its run only if kept
     runs: list[Any] = [None] * P
+    status_all, k_end_all = np.zeros(P, np.int64), np.zeros(P, np.int64)
     C1, D11, D12 = stack.C1[:, rows], stack.D11[:, rows], stack.D12[:, rows]
     sup_all = np.full((P, len(rows)), np.nan)
     growth_all = np.full(P, np.nan)
@@ -275,50 +277,44 @@ def run_task(task: StackTask) -> dict[str, Any]:
             sup_all[d] = np.max(np.abs(Y), axis=1)
             growth_all[d] = late_growth_many(t_saved[late], Xl)
             summarised[d] = True
+        status_all[sel], k_end_all[sel] = so.status, so.k_end
         for j, p in enumerate(sel):
-            k = so.n_saved[j]
-            runs[p] = (int(so.status[j]), int(so.k_end[j]), so.idx[:k], so.X[j, :k], so.V[j, :k],
-                       so.U[:k])
+            if keep or keep_outputs or not summarised[p]:
+                k = so.n_saved[j]
+                runs[p] = (so.idx[:k], so.X[j, :k], so.V[j, :k], so.U[:k])
     plan = None
     for p in np.flatnonzero(~on_split):
         loop = stack.member(p)  # built with the stack already
         if plan is None:  # the inputs' samples, shared by the plants on the direct path
             plan = plan_inputs(loop, signals, grid.t, None, cache=True)
         run = integrate(loop, grid, plan, x0s[p], threshold, save_every)
-        runs[p] = (run.status, run.k_end, run.idx, run.X, run.V, plan.U[run.idx])
-    keys = ("status", "envelope", "finished", "sup_z", "sup_e", "sup_u", "growth", "t_end",
-            "states", "path", "outputs")
-    out: dict[str, list] = {k: [] for k in keys}
-    for p in range(P):
-        status, k_end, idx, X, V, U = runs[p]
+        runs[p] = (run.idx, run.X, run.V, plan.U[run.idx])
+        status_all[p], k_end_all[p] = run.status, run.k_end
+    ok = status_all == 0
+    growth, sup = growth_all.copy(), sup_all.copy()  # NaN where a run failed
+    states: list[Any] = [None] * P
+    outputs: list[Any] = [None] * P
+    for p in range(P) if keep or keep_outputs else np.flatnonzero(~summarised):
+        idx, X, V, U = runs[p]
         t = grid.t[idx]
-        ok = status == 0
         late = _in_window(t, window)
-        if ok:
-            growth = growth_all[p] if summarised[p] else late_growth(t[late], X[late])
-        else:
-            growth = envelope_growth(t, X, t[-1] / 2)
-        out["envelope"].append(ok and growth <= growth_tol)
-        out["finished"].append(ok)
+        if not ok[p]:
+            growth[p] = envelope_growth(t, X, t[-1] / 2)
+        elif not summarised[p]:
+            growth[p] = late_growth(t[late], X[late])
         Y = None
-        if keep_outputs or (ok and not summarised[p]):
+        if keep_outputs or (ok[p] and not summarised[p]):
             Y = X @ C1[p].T + U @ D11[p].T + V @ D12[p].T
-        if ok:
-            sup = sup_all[p] if summarised[p] else np.max(np.abs(Y[late]), axis=0)
-            out["sup_z"].append(sup[:g])
-            out["sup_e"].append(sup[g: 2 * g])
-            out["sup_u"].append(sup[2 * g])
-        else:
-            out["sup_z"].append(np.full(g, np.nan))
-            out["sup_e"].append(np.full(g, np.nan))
-            out["sup_u"].append(np.nan)
-        out["growth"].append(growth)
-        out["status"].append(_STATUS.get(status, "ok"))
-        out["t_end"].append(float(grid.t[k_end]))
-        out["states"].append(X if keep else None)
-        out["path"].append("split" if on_split[p] else "direct")
-        out["outputs"].append((t, Y) if keep_outputs else None)
-    return out
+        if ok[p] and not summarised[p]:
+            sup[p] = np.max(np.abs(Y[late]), axis=0)
+        states[p] = X if keep else None
+        outputs[p] = (t, Y) if keep_outputs else None
+    return {"status": [_STATUS.get(s, "ok") for s in status_all.tolist()],
+            "envelope": (ok & (growth <= growth_tol)).tolist(), "finished": ok.tolist(),
+            "sup_z": list(sup[:, :g]), "sup_e": list(sup[:, g: 2 * g]),
+            "sup_u": sup[:, 2 * g].tolist(), "growth": growth.tolist(),
+            "t_end": grid.t[k_end_all].tolist(), "states": states,
+            "path": ["split" if s else "direct" for s in on_split.tolist()], "outputs": outputs}
 
 
 #: the worker pool kept for the next batch of this session, by its number of processes (one
