@@ -33,6 +33,7 @@ For the affine part the largest excluded scale has the closed form
 
 from __future__ import annotations
 
+import functools
 import itertools
 from dataclasses import dataclass
 from fractions import Fraction
@@ -391,16 +392,16 @@ def ideal_family(box: ParameterBox, law: OutputFeedback, scaling: str = "nominal
     return _family(box, fmpq_poly([1]), QuasiPolynomial.from_terms({0.0: D}), scaling, splits)
 
 
-def _family(box: ParameterBox, a: fmpq_poly, B: QuasiPolynomial, scaling: str,
-            splits: int) -> CharacteristicFamily:
-    """``chi = Q a + k R B`` over the box (see :func:`characteristic_family`)."""
-    if not isinstance(box, ParameterBox):
-        raise ParameterError(invalid("box", type(box).__name__, "is not a ParameterBox",
-                                     "pass ParameterBox(plant, {name: (lo, hi)})"))
-    scaling = _check_scaling(scaling)
-    if box.dimension == 0:
-        raise ParameterError(invalid("box", dict(box.intervals), "is empty: no parameter is "
-                                     "uncertain", "give at least one interval, e.g. {'q0': (-1, 1)}"))
+@functools.lru_cache(maxsize=16)
+def _shifted_plant(box: ParameterBox, scaling: str) -> tuple[np.ndarray, tuple[dict, ...],
+                                                              tuple[dict, ...], tuple]:
+    """``(reference, Q's coefficients, k R's coefficients, monomials)``: the plant's coefficient
+    polynomials shifted to the reference point, and the monomials that occur.
+
+    They depend on the box alone (immutable and hashable), so they are kept for the next family
+    of the same box: a design page that moves the controller's sliders asks for them on every
+    move.  The polynomials are shared: read them, never change them.
+    """
     nominal = box.nominal_point
     if not box.contains(nominal, tol=1e-12 * (1 + float(np.max(np.abs(nominal))))):
         outside = {nm: float(v) for nm, v, lo, hi in zip(box.names, nominal, box.lower, box.upper,
@@ -418,8 +419,7 @@ def _family(box: ParameterBox, a: fmpq_poly, B: QuasiPolynomial, scaling: str,
             "certificate cannot enclose", "write the coefficients as polynomials in the parameters, "
             "e.g. introduce a parameter for a reciprocal (inv_m for 1/m)"))
     ref = box.reference(scaling)
-    names = list(box.names)
-    dim = len(names)
+    dim = box.dimension
     origin = [Fraction(float(x)) for x in ref]
     n = box.plant.n
     # Q(lambda; delta) and k R(lambda; delta), coefficient by coefficient, shifted to the reference
@@ -427,6 +427,25 @@ def _family(box: ParameterBox, a: fmpq_poly, B: QuasiPolynomial, scaling: str,
     q_polys.append({(0,) * dim: Fraction(1)})
     kr_polys = [polynomial_shift(p, origin) for p in kR]
     monomials = sorted({mono for p in (*q_polys, *kr_polys) for mono in p})
+    ref = np.array(ref, dtype=float)
+    ref.setflags(write=False)
+    return ref, tuple(q_polys), tuple(kr_polys), tuple(monomials)
+
+
+def _family(box: ParameterBox, a: fmpq_poly, B: QuasiPolynomial, scaling: str,
+            splits: int) -> CharacteristicFamily:
+    """``chi = Q a + k R B`` over the box (see :func:`characteristic_family`)."""
+    if not isinstance(box, ParameterBox):
+        raise ParameterError(invalid("box", type(box).__name__, "is not a ParameterBox",
+                                     "pass ParameterBox(plant, {name: (lo, hi)})"))
+    scaling = _check_scaling(scaling)
+    if box.dimension == 0:
+        raise ParameterError(invalid("box", dict(box.intervals), "is empty: no parameter is "
+                                     "uncertain", "give at least one interval, e.g. {'q0': (-1, 1)}"))
+    ref, q_polys, kr_polys, monomials = _shifted_plant(box, scaling)
+    names = list(box.names)
+    dim = len(names)
+    n = box.plant.n
     terms: dict[tuple[int, ...], QuasiPolynomial] = {}
     for mono in monomials:
         qa = fmpq_poly([])
