@@ -18,7 +18,6 @@ from itertools import pairwise
 from typing import Any
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from .._signals import as_signal
 from .._systems import DelaySystem
@@ -62,6 +61,8 @@ def simulate_reference(
     -------
     ndarray, shape (len(times), n)
     """
+    from scipy.integrate import solve_ivp  # here, not at import: only this checker needs it
+
     system.require_retarded("simulate_reference()")
     n, q = system.n_states, system.n_delays
     inputs = dict(inputs or {})
