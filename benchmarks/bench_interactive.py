@@ -4,7 +4,9 @@ Run with ``make bench`` (or ``.venv/bin/python benchmarks/bench_interactive.py``
 figure is the median of ``REPEATS`` calls in this process with one BLAS thread, each call
 *cold*: the controller's exact polynomials (cached per law inside the package, since a law
 is immutable) are dropped before every call, as when a design page moves a slider and the
-law is new.  Rows, for each of the paper's designs over its box Xi:
+law is new.  What depends on the box alone (its coefficient polynomials shifted to the
+reference, kept per box) stays, as it does while the sliders move: the box does not change.
+Rows, for each of the paper's designs over its box Xi:
 
 * ``float_margin``: ``robust_stability_margin(rigorous=False, decay_rate=False)``, the
   float estimate of m* with its witness (its zero proved in ball arithmetic);
