@@ -289,20 +289,33 @@ def _peak_rss_mib():
                resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024
 
 
+#: the first batch of a session, timed in a fresh interpreter: the library imported, nothing
+#: run yet (no kernel loaded from the compile cache, no worker process, nothing kept)
+FIRST_BATCH = """
+import sys, time
+from quietloop import paper
+from quietloop.campaign import simulate_batch
+scn = paper.fig1_scenario()
+t0 = time.perf_counter()
+simulate_batch(scn, samples=int(sys.argv[1]), seed=0, dt=float(sys.argv[2]),
+               late_window=(10, 20), workers=2)
+print(time.perf_counter() - t0)
+"""
+
+
 def batch(plants=10_000, dt=BATCH_DT, check=200):
-    from quietloop.campaign import shutdown_workers
+    import subprocess
 
     scn = paper.fig1_scenario()
     simulate_batch(scn, samples=4, seed=99, dt=dt, late_window=(10, 20), workers=1)  # warm
-    # the first batch of a session starts the worker process (it imports the library while
-    # this process works); later ones find it kept.  Both are timed, the first REPEATS times
-    # with the worker ended before each, the later ones REPEATS times in a row
+    # the first batch of a session starts the worker process and loads the kernels; later
+    # ones find them kept.  Both are timed, the first REPEATS times each in a new interpreter,
+    # the later ones REPEATS times in a row in this process
     firsts, walls = [], []
     for rep in range(REPEATS):
-        shutdown_workers()
-        t0 = time.perf_counter()
-        simulate_batch(scn, samples=plants, seed=0, dt=dt, late_window=(10, 20), workers=2)
-        firsts.append(time.perf_counter() - t0)
+        done = subprocess.run([sys.executable, "-c", FIRST_BATCH, str(plants), repr(dt)],
+                              capture_output=True, text=True, check=True)
+        firsts.append(float(done.stdout.split()[-1]))
         print(f"[batch] first batch of a session, run {rep + 1}: {firsts[-1]:.2f} s", flush=True)
     for rep in range(REPEATS):
         t0 = time.perf_counter()

@@ -65,6 +65,36 @@ def test_the_worker_is_kept_for_the_next_batch_and_a_dead_one_is_replaced(fig1):
     assert not sim_batch._POOLS
 
 
+def test_workers_fork_only_while_no_other_thread_runs_and_both_give_the_same_numbers(fig1):
+    """A forked worker has the library already; with another thread running (one could hold a
+    lock the child would inherit) the workers are spawned.  Either way the numbers are the
+    same."""
+    import sys
+    import threading
+
+    from quietloop.campaign import shutdown_workers
+    from quietloop.simulation._batch import start_method
+
+    alone = threading.active_count() == 1
+    assert start_method() == ("fork" if alone and sys.platform.startswith("linux") else "spawn")
+    short = fig1.with_(t_final=1.0)
+    shutdown_workers()
+    first = simulate_batch(short, samples=6, seed=4, dt=1e-3, workers=2, chunk=1)
+    release = threading.Event()
+    other = threading.Thread(target=release.wait)
+    other.start()
+    try:
+        assert start_method() == "spawn"
+        shutdown_workers()
+        spawned = simulate_batch(short, samples=6, seed=4, dt=1e-3, workers=2, chunk=1)
+    finally:
+        release.set()
+        other.join()
+        shutdown_workers()
+    np.testing.assert_array_equal(first.sup_e, spawned.sup_e)
+    np.testing.assert_array_equal(first.growth_rate, spawned.growth_rate)
+
+
 def test_diverging_plants_are_reported_and_do_not_stop_the_others():
     scn = paper.table1_scenario("lphgo").with_(t_final=30.0)
     box = ParameterBox(scn.plant, {"q3": (-0.01, 0.01)})

@@ -23,6 +23,7 @@ from urllib.parse import urlsplit
 from .._errors import ParameterError, QuietloopError, invalid
 from .._validation import positive_int
 from .._version import __version__
+from ..simulation._batch import start_method
 from ._point import PointFunction, run_chunk
 from ._spec import Chunk, Point, PointOptions
 
@@ -124,38 +125,43 @@ def _init_worker(parent: int) -> None:
 
 
 class LocalExecutor(Executor):
-    """Worker processes on this machine (``concurrent.futures``, ``spawn`` start method).
+    """Worker processes on this machine (``concurrent.futures``).
 
     Parameters
     ----------
     workers : int, optional
         Number of processes (default: ``os.cpu_count()``).
     context : str, optional
-        Multiprocessing start method; ``"spawn"`` (default) and
-        ``"forkserver"`` are safe with numba and threads.
+        Multiprocessing start method.  Default: as the batch's workers
+        (:func:`quietloop.simulation._batch.start_method`), ``"fork"`` on Linux while this
+        process runs no other thread (the library is then imported in the workers already),
+        else ``"spawn"``; ``"spawn"`` and ``"forkserver"`` are safe with threads.
     retries : int, optional
         How many times a pool whose process died is restarted (its
         unfinished chunks resubmitted) before giving up.
     """
 
-    def __init__(self, workers: int | None = None, context: str = "spawn", retries: int = 2):
+    def __init__(self, workers: int | None = None, context: str | None = None, retries: int = 2):
         self.workers = positive_int("workers", (os.cpu_count() or 1) if workers is None else workers,
                                      "give the number of worker processes, e.g. --workers 2")
-        if context not in multiprocessing.get_all_start_methods():
+        if context is not None and context not in multiprocessing.get_all_start_methods():
             raise ParameterError(invalid("context", context, "is not a start method here",
                                          f"use one of {multiprocessing.get_all_start_methods()}"))
         self.context = context
         self.retries = int(retries)
         self._pool: ProcessPoolExecutor | None = None
 
+    def _method(self) -> str:
+        return self.context or start_method()
+
     @property
     def description(self) -> str:  # type: ignore[override]
-        return f"local ({self.workers} {self.context} processes)"
+        return f"local ({self.workers} {self._method()} processes)"
 
     def start(self) -> None:
         if self._pool is None:
             self._pool = ProcessPoolExecutor(self.workers,
-                                             mp_context=multiprocessing.get_context(self.context),
+                                             mp_context=multiprocessing.get_context(self._method()),
                                              initializer=_init_worker, initargs=(os.getpid(),))
 
     def run(self, function: PointFunction, scenario: str, tasks: Iterable[Task],

@@ -19,6 +19,8 @@ from __future__ import annotations
 import atexit
 import hashlib
 import os
+import sys
+import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -323,16 +325,31 @@ _POOLS: dict[int, ProcessPoolExecutor] = {}
 _EXIT_HOOK: list[bool] = []
 
 
+def start_method() -> str:
+    """How worker processes start: ``"fork"`` on Linux while this process runs no other
+    thread, else ``"spawn"``.
+
+    A forked worker has the library imported already, so it works within milliseconds, where a
+    spawned one first spends about a second importing it.  Forking is safe only without other
+    threads (one could hold a lock the child would inherit locked): a design page's server, or
+    any program that started a thread, gets spawned workers.  The workers use single-threaded
+    BLAS either way (each task runs under ``single_threaded_blas``).
+    """
+    if sys.platform.startswith("linux") and threading.active_count() == 1:
+        return "fork"
+    return "spawn"
+
+
 def _pool(processes: int) -> ProcessPoolExecutor:
-    """The kept pool of ``processes`` spawned workers, started on first use (single-threaded
-    BLAS in each: the variables are set while they start)."""
+    """The kept pool of ``processes`` workers (:func:`start_method`), started on first use
+    (single-threaded BLAS in each: the variables are set while they start)."""
     pool = _POOLS.get(processes)
     if pool is None:
         shutdown_workers()  # one kept pool at a time: another size ends the one kept before
         saved = {k: os.environ.get(k) for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
         os.environ.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
         try:
-            pool = ProcessPoolExecutor(processes, mp_context=get_context("spawn"))
+            pool = ProcessPoolExecutor(processes, mp_context=get_context(start_method()))
             # the executor starts a process per task queued while none is idle: queue one
             # empty task a process, so that all of them start now, under these variables
             for _ in range(processes):
@@ -361,8 +378,9 @@ def shutdown_workers() -> None:
 def share_tasks(function: Callable[[Any], T], tasks: Sequence[Any], workers: int) -> list[T]:
     """``[function(t) for t in tasks]`` on ``workers`` cores: ``workers - 1`` processes and this one.
 
-    ``function`` must be importable at module level (the processes are spawned) and the
-    tasks picklable.  The processes, and this one meanwhile, use single-threaded BLAS.
+    ``function`` must be importable at module level (the processes may be spawned:
+    :func:`start_method`) and the tasks picklable.  The processes, and this one meanwhile,
+    use single-threaded BLAS.
 
     Every task is queued on the pool; this process takes tasks from the other end of the
     queue, each one it can still withdraw (``Future.cancel``), while the pool starts up and
