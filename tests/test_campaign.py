@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 import json
 import os
+import re
 import sqlite3
 from pathlib import Path
 
@@ -348,7 +349,8 @@ def test_cli_on_the_local_cores_matches_this_process(tiny_store, tmp_path, capsy
     assert code == 0
     printed = capsys.readouterr()
     assert "campaign 'tiny': 12 of 12 points" in printed.out
-    assert "local (2 spawn processes)" in printed.err
+    # forked where this process runs no other thread, else spawned (start_method)
+    assert re.search(r"local \(2 (fork|spawn) processes\)", printed.err)
     assert {p.name for p in out.iterdir()} == {"summary.json", "errors_hist.png",
                                                 "margin_scatter.png"}
     a, b = read_store(store), read_store(path)
