@@ -17,7 +17,8 @@ from quietloop import paper
 from quietloop._control import OutputFeedback, closed_loop
 from quietloop._filters import LowPassCascade
 from quietloop._plant import Plant
-from quietloop._uncertainty import ParameterBox, PlantModel
+from quietloop._plant_model import PlantModel
+from quietloop._uncertainty import ParameterBox
 from quietloop.analysis import _certificate as certificate
 from quietloop.analysis._certificate import robust_stability_margin
 from quietloop.analysis._roots import rightmost_roots

@@ -10,7 +10,8 @@ from quietloop._control import OutputFeedback, closed_loop
 from quietloop._errors import ParameterError
 from quietloop._filters import LowPassCascade
 from quietloop._plant import Plant
-from quietloop._uncertainty import ParameterBox, PlantModel
+from quietloop._plant_model import PlantModel
+from quietloop._uncertainty import ParameterBox
 from quietloop.analysis._worst_gain import worst_case_curve, worst_case_gain
 from quietloop.estimators import DelayedDifferences
 

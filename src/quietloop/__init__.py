@@ -41,6 +41,7 @@ from ._errors import (
 from ._expressions import Expression
 from ._filters import LowPassCascade
 from ._plant import Plant
+from ._plant_model import PlantModel
 from ._scenario import Scenario
 from ._scenario_file import (
     PACKAGED_SCENARIOS,
@@ -63,7 +64,7 @@ from ._signals import (
     Zero,
 )
 from ._systems import DelaySystem, feedback, interconnect, series
-from ._uncertainty import ParameterBox, PlantModel
+from ._uncertainty import ParameterBox
 from ._version import __version__
 from .analysis import (
     CertificateResult,

@@ -80,10 +80,11 @@ from ._errors import ParameterError, ScenarioError, invalid
 from ._expressions import Expression, is_identifier
 from ._filters import LowPassCascade
 from ._plant import Plant
+from ._plant_model import PlantModel
 from ._scenario import Scenario
 from ._schema import Table, is_name, is_number, packaged_files, read_toml, type_name
 from ._signals import Signal, Zero, signal_types
-from ._uncertainty import ParameterBox, PlantModel
+from ._uncertainty import ParameterBox
 from .estimators import Estimator, estimator_types
 from .simulation._accuracy import check_rtol
 

@@ -8,7 +8,7 @@ Two kinds of box, one class:
 * **physical boxes** ``ParameterBox.from_model(model, parameters)``: the plant's
   coefficients are expressions (:class:`~quietloop._expressions.Expression`) in
   named parameters, e.g. a stiffness ``ks`` that enters both ``q2 = 2 ks`` and the
-  gain ``k = ks`` (a :class:`PlantModel`).
+  gain ``k = ks`` (a :class:`~quietloop._plant_model.PlantModel`).
 
 Either way :attr:`ParameterBox.names` are the uncertain parameters, the box is
 their product of intervals, :meth:`ParameterBox.plant_at` gives the plant at a
@@ -31,198 +31,13 @@ from typing import Any
 
 import numpy as np
 
-from ._errors import ParameterError, QuietloopError, ShapeError, invalid
-from ._expressions import Expression, Polynomial, polynomial_product, polynomial_range, polynomial_shift
+from ._errors import QuietloopError, ShapeError
+from ._expressions import Polynomial, polynomial_product, polynomial_range, polynomial_shift
 from ._plant import Plant
+from ._plant_model import PlantModel, bad_value
 from ._validation import reject_bool
 
-__all__ = ["ParameterBox", "PlantModel"]
-
-_ONE = Expression.parse(1.0)
-
-
-def _bad(label: str, value: Any, problem: str, fix: str,
-         kind: type[ParameterError] = ParameterError) -> ParameterError:
-    """The exception ``kind`` with the uniform message of :func:`errors.invalid`."""
-    return kind(invalid(label, value, problem, fix))
-
-
-# -------------------------------------------------------------------------- model
-@dataclass(frozen=True)
-class PlantModel:
-    """Plant ``Q(p) z = k R(p) u + f`` whose coefficients are expressions in parameters.
-
-    Parameters
-    ----------
-    Q : sequence of Expression, str or float
-        Coefficients of ``Q``, highest power first; the first must be the
-        constant 1 (``Q`` monic).
-    R : sequence of Expression, str or float, optional
-        Coefficients of ``R``, highest power first, the first the constant 1
-        (default ``[1]``).
-    k : Expression, str or float, optional
-        The gain (default 1).
-    parameters : sequence of str, optional
-        The names the expressions may use.
-
-    Raises
-    ------
-    ParameterError
-        For an expression that does not parse or uses an undeclared name, a
-        leading coefficient that is not the constant 1, or ``deg R >= deg Q``.
-
-    Examples
-    --------
-    Two unit masses joined by a spring of stiffness ``ks``, force on the first,
-    position of the second measured: ``x2/u = ks / (s^4 + 2 ks s^2)``.
-
-    >>> model = PlantModel(Q=[1, 0, "2*ks", 0, 0], k="ks", parameters=["ks"])
-    >>> model.at({"ks": 0.5}).Q
-    (1.0, 0.0, 1.0, 0.0, 0.0)
-    """
-
-    Q: tuple[Expression, ...]
-    R: tuple[Expression, ...] = (_ONE,)
-    k: Expression = _ONE
-    parameters: tuple[str, ...] = ()
-
-    def __post_init__(self) -> None:
-        names = tuple(str(p) for p in self.parameters)
-        object.__setattr__(self, "parameters", names)
-        for label in ("Q", "R"):
-            raw = getattr(self, label)
-            if isinstance(raw, str | bytes) or not isinstance(raw, Sequence) or not raw:
-                raise _bad(label, raw, "is not a non-empty list of coefficients",
-                           "give the coefficients highest power first, e.g. [1, 0, '2*ks', 0, 0]")
-            exprs = tuple(_expression(v, names, f"{label}[{i}]") for i, v in enumerate(raw))
-            lead = exprs[0]
-            if not lead.is_constant:
-                raise _bad(f"{label}[0]", lead.text, "depends on the parameters, but the method "
-                           f"needs a monic {label} (leading coefficient 1; coefficients are "
-                           "written highest power first)",
-                           f"divide every coefficient of {label} by it and the gain k likewise "
-                           "(for the certificate the expressions must stay polynomial: use a "
-                           "parameter for the reciprocal, e.g. inv_m for 1/m)")
-            if lead() != 1.0:
-                raise _bad(f"{label}[0]", lead(), "is not 1: the method needs a monic "
-                           f"{label} (coefficients are written highest power first)",
-                           f"divide every coefficient of {label} by {lead():g} "
-                           f"and {'divide' if label == 'Q' else 'multiply'} k by it")
-            object.__setattr__(self, label, exprs)
-        object.__setattr__(self, "k", _expression(self.k, names, "k"))
-        if len(self.Q) < 2:
-            raise _bad("Q", [e.text for e in self.Q], "has degree 0 (n = 0): there is no dynamics",
-                       "give n + 1 >= 2 coefficients")
-        if len(self.R) >= len(self.Q):
-            raise _bad("R", [e.text for e in self.R], f"has degree m = {len(self.R) - 1} >= n = "
-                       f"{len(self.Q) - 1} (degree of Q)", "give R of degree at most n - 1")
-
-    @classmethod
-    def of_plant(cls, plant: Plant, uncertain: Sequence[str] = ()) -> PlantModel:
-        """The model whose parameters are the plant coefficients named in ``uncertain``.
-
-        Parameters
-        ----------
-        plant : Plant
-        uncertain : sequence of str
-            Coefficient names (``q0 …``, ``r0 …``, ``k``) that become parameters of the
-            same name; the others are the plant's constants.
-
-        Returns
-        -------
-        PlantModel
-        """
-        n, m = plant.n, plant.m
-
-        def entry(name: str, value: float) -> Expression:
-            return Expression(name, ("name", name)) if name in uncertain else Expression.parse(float(value))
-
-        Q = [_ONE] + [entry(f"q{n - j}", plant.Q[j]) for j in range(1, n + 1)]
-        R = [_ONE] + [entry(f"r{m - j}", plant.R[j]) for j in range(1, m + 1)]
-        return cls(tuple(Q), tuple(R), entry("k", plant.k), tuple(uncertain))
-
-    # ---------------------------------------------------------------- sizes
-    @property
-    def n(self) -> int:
-        """Degree of ``Q``."""
-        return len(self.Q) - 1
-
-    @property
-    def m(self) -> int:
-        """Degree of ``R``."""
-        return len(self.R) - 1
-
-    def coefficients(self) -> dict[str, Expression]:
-        """``{"q0": …, "q{n-1}": …, "r0": …, "k": …}`` (``q_i`` multiplies ``lambda^i``)."""
-        out = {f"q{i}": self.Q[self.n - i] for i in range(self.n)}
-        out.update({f"r{i}": self.R[self.m - i] for i in range(self.m)})
-        out["k"] = self.k
-        return out
-
-    def at(self, values: Mapping[str, float]) -> Plant:
-        """The plant at the given parameter values.
-
-        Parameters
-        ----------
-        values : mapping of str to float
-            A value for every parameter the expressions use.
-
-        Returns
-        -------
-        Plant
-
-        Raises
-        ------
-        ParameterError
-            When a coefficient is not finite there, or the plant is invalid
-            (``k <= 0``, ``R`` not Hurwitz); the message names the point.
-        """
-        missing = [p for p in self.parameters if p not in values]
-        if missing:
-            raise _bad("values", dict(values), f"lacks the parameters {missing}",
-                       f"give a value for each of {list(self.parameters)}")
-        Q = [e(values) for e in self.Q]
-        R = [e(values) for e in self.R]
-        k = self.k(values)
-        bad = [f"{lab}[{i}]" for lab, vals in (("Q", Q), ("R", R), ("k", [k]))
-               for i, v in enumerate(vals) if not math.isfinite(v)]
-        if bad:
-            raise _bad("values", dict(values), f"make {bad} non-finite", "stay where the expressions "
-                       "are defined (no division by 0)")
-        try:
-            return Plant(Q=tuple(Q), R=tuple(R), k=k)
-        except ParameterError as exc:
-            raise ParameterError(f"at {dict(values)}: {exc}") from exc
-
-    def polynomials(self, order: Sequence[str]) -> dict[str, Polynomial | None]:
-        """Every coefficient as an exact polynomial in the parameters ``order`` (None if not one).
-
-        Parameters
-        ----------
-        order : sequence of str
-            Parameter order of the exponent tuples.
-
-        Returns
-        -------
-        dict of str to (dict or None)
-            Keys ``q0 …``, ``r0 …``, ``k``.
-        """
-        return {name: e.polynomial(order) for name, e in self.coefficients().items()}
-
-    def to_dict(self) -> dict[str, Any]:
-        """``{"Q": [...], "R": [...], "k": ...}`` as written in a scenario file."""
-        return {"Q": [e.to_toml() for e in self.Q], "R": [e.to_toml() for e in self.R],
-                "k": self.k.to_toml()}
-
-
-def _expression(value: Any, names: Sequence[str], label: str) -> Expression:
-    if isinstance(value, Expression):
-        unknown = sorted(value.names - set(names))
-        if unknown:
-            raise _bad(label, value.text, f"uses the name {unknown[0]!r}, which is not a parameter",
-                       f"use one of {list(names)}")
-        return value
-    return Expression.parse(value, names=names, label=label)
+__all__ = ["ParameterBox"]
 
 
 # ---------------------------------------------------------------------------- box
@@ -230,19 +45,19 @@ def _as_interval(name: str, value: Any) -> tuple[float, float]:
     label = f"intervals[{name!r}]"
     reject_bool(label, value, "give (lower, upper) as numbers")
     if value is None or isinstance(value, str | bytes):
-        raise _bad(label, value, "is not a pair of numbers", "give (lower, upper)")
+        raise bad_value(label, value, "is not a pair of numbers", "give (lower, upper)")
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise _bad(label, value, "is not a pair of numbers", "give (lower, upper)") from exc
+        raise bad_value(label, value, "is not a pair of numbers", "give (lower, upper)") from exc
     if arr.shape != (2,):
-        raise _bad(label, value, f"has shape {arr.shape}, not a pair", "give (lower, upper)",
+        raise bad_value(label, value, f"has shape {arr.shape}, not a pair", "give (lower, upper)",
                    ShapeError)
     lo, hi = float(arr[0]), float(arr[1])
     if not (math.isfinite(lo) and math.isfinite(hi)):
-        raise _bad(label, (lo, hi), "is not finite", "give finite bounds: Ξ must be compact")
+        raise bad_value(label, (lo, hi), "is not finite", "give finite bounds: Ξ must be compact")
     if lo > hi:
-        raise _bad(label, (lo, hi), f"has lower bound {lo:g} > upper bound {hi:g}",
+        raise bad_value(label, (lo, hi), f"has lower bound {lo:g} > upper bound {hi:g}",
                    f"swap them: ({hi:g}, {lo:g})")
     return lo, hi
 
@@ -292,34 +107,34 @@ class ParameterBox:
 
     def __post_init__(self) -> None:
         if not isinstance(self.plant, Plant):
-            raise _bad("plant", type(self.plant).__name__, "is not a Plant",
+            raise bad_value("plant", type(self.plant).__name__, "is not a Plant",
                        "pass Plant(Q=..., R=..., k=...)")
         if not isinstance(self.intervals, Mapping):
-            raise _bad("intervals", self.intervals, "is not a mapping",
+            raise bad_value("intervals", self.intervals, "is not a mapping",
                        "give a dict {name: (lower, upper)}")
         if self.model is None:
             if self.nominal is not None:
-                raise _bad("nominal", dict(self.nominal), "is given without a model",
+                raise bad_value("nominal", dict(self.nominal), "is given without a model",
                            "the nominal point of a coefficient box is its plant; pass model= too, "
                            "or leave nominal out")
             valid = list(self.plant.coefficients)
             unknown = [name for name in self.intervals if name not in valid]
             if unknown:
-                raise _bad("intervals", unknown, "are not coefficients of the plant (n = "
+                raise bad_value("intervals", unknown, "are not coefficients of the plant (n = "
                            f"{self.plant.n}, m = {self.plant.m})", f"use names among {valid}")
         else:
             if not isinstance(self.model, PlantModel):
-                raise _bad("model", type(self.model).__name__, "is not a PlantModel",
+                raise bad_value("model", type(self.model).__name__, "is not a PlantModel",
                            "pass quietloop.PlantModel(...)")
             valid = list(self.model.parameters)
             unknown = [name for name in self.intervals if name not in valid]
             if unknown:
-                raise _bad("intervals", unknown, "are not parameters of the model",
+                raise bad_value("intervals", unknown, "are not parameters of the model",
                            f"use names among {valid}")
             nominal = dict(self.nominal or {})
             missing = [p for p in valid if p not in nominal]
             if missing:
-                raise _bad("nominal", nominal, f"lacks the parameters {missing}",
+                raise bad_value("nominal", nominal, f"lacks the parameters {missing}",
                            "give the nominal value of every model parameter")
             object.__setattr__(self, "nominal", MappingProxyType(
                 {p: float(nominal[p]) for p in valid}))
@@ -327,11 +142,11 @@ class ParameterBox:
         object.__setattr__(self, "intervals", MappingProxyType(clean))
         if self.model is None:
             if "k" in clean and clean["k"][0] <= 0:
-                raise _bad("intervals['k']", clean["k"], "reaches k <= 0, but the method needs k > 0",
+                raise bad_value("intervals['k']", clean["k"], "reaches k <= 0, but the method needs k > 0",
                            "give a lower bound > 0")
         else:
             if self.model.at(self.nominal) != self.plant:
-                raise _bad("plant", self.plant, "is not the model at the nominal point",
+                raise bad_value("plant", self.plant, "is not the model at the nominal point",
                            "build the box with ParameterBox.from_model")
             self._check_gain()
 
@@ -363,13 +178,13 @@ class ParameterBox:
             vals = spec if isinstance(spec, Sequence) and not isinstance(spec, str) else (spec,)
             reject_bool(label, vals, "give numbers")
             if len(vals) not in (1, 3) or not all(isinstance(v, int | float) for v in vals):
-                raise _bad(label, spec, "is neither a value nor (nominal, lower, upper)",
+                raise bad_value(label, spec, "is neither a value nor (nominal, lower, upper)",
                            "give e.g. 1.0 or (1.0, 0.5, 2.0)")
             nominal[name] = float(vals[0])
             if len(vals) == 3:
                 lo, hi = _as_interval(name, vals[1:])
                 if not lo <= nominal[name] <= hi:
-                    raise _bad(label, spec, f"has its nominal value {nominal[name]:g} outside the "
+                    raise bad_value(label, spec, f"has its nominal value {nominal[name]:g} outside the "
                                f"range [{lo:g}, {hi:g}]", "put the nominal value inside the range")
                 intervals[name] = (lo, hi)
         return cls(model.at(nominal), intervals, model=model, nominal=nominal)
@@ -387,7 +202,7 @@ class ParameterBox:
             ok = all(v > 0 for v in values)
             detail = f"its smallest vertex value is {min(values):.6g}"
         if not ok:
-            raise _bad("k", self.model.k.text, f"may reach k <= 0 inside the box ({detail}), but "
+            raise bad_value("k", self.model.k.text, f"may reach k <= 0 inside the box ({detail}), but "
                        "the method needs k > 0", "narrow the parameter ranges")
 
     def __reduce__(self) -> tuple:
@@ -560,22 +375,22 @@ class ParameterBox:
                 problem = " and ".join(
                     ([f"has names {unknown} that are not in the box"] if unknown else [])
                     + ([f"lacks the names {missing}"] if missing else []))
-                raise _bad(label, dict(values), problem,
+                raise bad_value(label, dict(values), problem,
                            f"give exactly the names {list(self.names)}")
             arr = np.array([float(values[k]) for k in self.names], dtype=float)
         else:
             try:
                 arr = np.atleast_1d(np.asarray(values, dtype=float))
             except (TypeError, ValueError) as exc:
-                raise _bad(label, values, "is neither a mapping nor a numeric array",
+                raise bad_value(label, values, "is neither a mapping nor a numeric array",
                            f"give {{name: value}} or an array in the order {list(self.names)}"
                            ) from exc
             if arr.shape != (self.dimension,):
-                raise _bad(label, arr.tolist(), f"has shape {arr.shape}, but the box has "
+                raise bad_value(label, arr.tolist(), f"has shape {arr.shape}, but the box has "
                            f"dimension {self.dimension}", f"give {self.dimension} values in "
                            f"the order {list(self.names)}", ShapeError)
         if not np.all(np.isfinite(arr)):
-            raise _bad(label, arr.tolist(), "contains NaN or infinity", "use finite values")
+            raise bad_value(label, arr.tolist(), "contains NaN or infinity", "use finite values")
         return arr
 
     def vertices(self) -> np.ndarray:
@@ -617,7 +432,7 @@ class ParameterBox:
             or (``ShapeError``) an array has the wrong length.
         """
         if not (math.isfinite(tol) and tol >= 0):
-            raise _bad("tol", tol, "must be finite and >= 0", "give a non-negative tolerance")
+            raise bad_value("tol", tol, "must be finite and >= 0", "give a non-negative tolerance")
         x = self._point(values)
         return bool(np.all(x >= self.lower - tol) and np.all(x <= self.upper + tol))
 
@@ -642,7 +457,7 @@ class ParameterBox:
             If ``n`` is not a positive integer.
         """
         if isinstance(n, bool) or not isinstance(n, int | np.integer) or n <= 0:
-            raise _bad("n", n, "must be a positive integer", "ask for at least one sample")
+            raise bad_value("n", n, "must be a positive integer", "ask for at least one sample")
         unit = np.random.default_rng(seed).random((int(n), self.dimension))
         return self.lower + (self.upper - self.lower) * unit
 
