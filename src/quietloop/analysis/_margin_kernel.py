@@ -514,6 +514,14 @@ def member_newton(P: np.ndarray, tau: np.ndarray, offsets: np.ndarray, s0: compl
     return s, bool(abs(step) <= 1e-10 * max(1.0, abs(s)))
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _sign_change(rows: np.ndarray, i: int, j: int) -> bool:
+    """``Im(conj(g_i) c)`` changes its strict sign between grid points ``j`` and ``j + 1``."""
+    a = rows[j, 1 + i].real * rows[j, 0].imag - rows[j, 1 + i].imag * rows[j, 0].real
+    b = rows[j + 1, 1 + i].real * rows[j + 1, 0].imag - rows[j + 1, 1 + i].imag * rows[j + 1, 0].real
+    return (a > 0 and b < 0) or (a < 0 and b > 0)
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
 def sweep_candidates(m: np.ndarray, rows: np.ndarray, wp: np.ndarray, wm: np.ndarray,
                      keep: int, per_generator: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -563,10 +571,7 @@ def sweep_candidates(m: np.ndarray, rows: np.ndarray, wp: np.ndarray, wm: np.nda
     for i in range(p):
         changes = 0
         for j in range(F - 1):
-            a = rows[j, 1 + i].real * rows[j, 0].imag - rows[j, 1 + i].imag * rows[j, 0].real
-            b = (rows[j + 1, 1 + i].real * rows[j + 1, 0].imag
-                 - rows[j + 1, 1 + i].imag * rows[j + 1, 0].real)
-            if (a > 0 and b < 0) or (a < 0 and b > 0):
+            if _sign_change(rows, i, j):
                 changes += 1
         if changes == 0:
             continue
@@ -580,10 +585,7 @@ def sweep_candidates(m: np.ndarray, rows: np.ndarray, wp: np.ndarray, wm: np.nda
         rank = np.empty(changes)
         c = 0
         for j in range(F - 1):
-            a = rows[j, 1 + i].real * rows[j, 0].imag - rows[j, 1 + i].imag * rows[j, 0].real
-            b = (rows[j + 1, 1 + i].real * rows[j + 1, 0].imag
-                 - rows[j + 1, 1 + i].imag * rows[j + 1, 0].real)
-            if (a > 0 and b < 0) or (a < 0 and b > 0):
+            if _sign_change(rows, i, j):
                 js[c] = j
                 rank[c] = min(need[j], need[j + 1])
                 c += 1
