@@ -43,30 +43,3 @@ def test_abs_max_halves_equals_numpy_with_nan_inf_and_zeros():
         mag = np.max(np.abs(a), axis=2)
         assert np.array_equal(lo, np.max(mag[:, :half], axis=1), equal_nan=True)
         assert np.array_equal(hi, np.max(mag[:, half:], axis=1), equal_nan=True)
-
-
-def test_late_summaries_equal_the_outputs_array_and_its_halves():
-    """Sups of Y = X C1^T + U D11^T + V D12^T over a window and the halves' max |X|, against
-    the numpy expressions on the formed outputs (sums in another order: to rounding of the
-    terms, 1e-13 of their size; the maxima of |X| exactly), NaN kept."""
-    from quietloop.simulation._kernel import late_summaries
-
-    rng = np.random.default_rng(7)
-    R, T, n, q, nu, no, P = 5, 40, 6, 3, 2, 4, 9
-    X, V, U = rng.standard_normal((R, T, n)), rng.standard_normal((R, T, q)), rng.standard_normal((T, nu))
-    C1, D11, D12 = (rng.standard_normal((P, no, k)) for k in (n, nu, q))
-    X[2, 30, 1] = np.nan
-    rows, plants = np.array([0, 2, 4]), np.array([8, 1, 3])
-    start, stop, half = 11, 37, 13
-    sup, lo, hi = np.empty((3, no)), np.empty(3), np.empty(3)
-    late_summaries(X, V, U, C1, D11, D12, rows, plants, start, stop, half, sup, lo, hi)
-    Xl, Vl, Ul = X[rows, start:stop], V[rows, start:stop], U[start:stop]
-    Y = (Xl @ np.swapaxes(C1[plants], 1, 2) + Ul @ np.swapaxes(D11[plants], 1, 2)
-         + Vl @ np.swapaxes(D12[plants], 1, 2))
-    ref = np.max(np.abs(Y), axis=1)
-    assert np.array_equal(np.isnan(sup), np.isnan(ref)) and np.isnan(sup[1]).all()
-    ok = ~np.isnan(ref)
-    assert np.allclose(sup[ok], ref[ok], rtol=1e-13, atol=0)
-    mag = np.max(np.abs(Xl), axis=2)
-    assert np.array_equal(lo, np.max(mag[:, :half], axis=1), equal_nan=True)
-    assert np.array_equal(hi, np.max(mag[:, half:], axis=1), equal_nan=True)

@@ -35,10 +35,10 @@ from .._errors import ParameterError, invalid
 from .._signals import Impulse, Step
 from .._uncertainty import ParameterBox
 from ._engine import input_signals, integrate, plan_inputs, prepare_grid
-from ._kernel import STATUS_DIVERGED, STATUS_NONFINITE, late_summaries
-from ._result import envelope_growth, growth_from_maxima, growth_half, late_growth
+from ._kernel import STATUS_DIVERGED, STATUS_NONFINITE
+from ._result import envelope_growth, late_growth, late_growth_many
 from ._split import input_tones
-from ._stack import LoopStack, forced_stack, split_stack
+from ._stack import LoopStack, forced_stack, split_stack, take_rows
 
 __all__ = ["ENVELOPE_GROWTH", "LoopFamily", "StackTask", "refuse_events", "run_task", "share_tasks",
            "shutdown_workers"]
@@ -271,16 +271,13 @@ def run_task(task: StackTask) -> dict[str, Any]:
         t_saved = grid.t[so.idx]
         late = np.flatnonzero(_in_window(t_saved, window))
         done = np.flatnonzero(so.status == 0)
-        # the finished runs' sups and growth in one compiled pass over the late window (a
-        # window of saved points is one run of them: the saved times increase)
-        if done.size and late.size >= 4 and first.n_states:
+        if done.size:  # the finished runs' sups and growth in a few stacked operations
             d = sel[done]
-            sup, a, b = np.empty((done.size, len(rows))), np.empty(done.size), np.empty(done.size)
-            late_summaries(so.X, so.V, np.ascontiguousarray(so.U), np.ascontiguousarray(C1),
-                           np.ascontiguousarray(D11), np.ascontiguousarray(D12), done, d,
-                           int(late[0]), int(late[-1]) + 1, growth_half(late.size), sup, a, b)
-            sup_all[d] = sup
-            growth_all[d] = growth_from_maxima(t_saved[late], a, b)
+            Xl, Vl = (take_rows(take_rows(a, done), late, axis=1) for a in (so.X, so.V))
+            Y = (Xl @ np.swapaxes(C1[d], 1, 2) + take_rows(so.U, late) @ np.swapaxes(D11[d], 1, 2)
+                 + Vl @ np.swapaxes(D12[d], 1, 2))
+            sup_all[d] = np.max(np.abs(Y), axis=1)
+            growth_all[d] = late_growth_many(t_saved[late], Xl)
             summarised[d] = True
         status_all[sel], k_end_all[sel] = so.status, so.k_end
         for j, p in enumerate(sel):

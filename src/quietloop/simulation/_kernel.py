@@ -26,9 +26,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["BLOCK", "abs_max_halves", "last_rough", "late_summaries", "run_kernel",
-           "run_kernel_block", "run_kernel_stack", "saved_remainder", "stencil_offsets",
-           "stencil_widths", "tone_sum"]
+__all__ = ["BLOCK", "abs_max_halves", "last_rough", "run_kernel", "run_kernel_block",
+           "run_kernel_stack", "saved_remainder", "stencil_offsets", "stencil_widths", "tone_sum"]
 
 
 def stencil_offsets(r: int) -> tuple[int, ...]:
@@ -474,60 +473,3 @@ def abs_max_halves(a: np.ndarray, half: int) -> tuple[np.ndarray, np.ndarray]:
             else:
                 hi[p] = np.nan if nan else best
     return lo, hi
-
-
-@njit(cache=True, nogil=True)
-def late_summaries(X: np.ndarray, V: np.ndarray, U: np.ndarray, C1: np.ndarray,
-                   D11: np.ndarray, D12: np.ndarray, rows: np.ndarray, plants: np.ndarray,
-                   start: int, stop: int, half: int, sup: np.ndarray, lo: np.ndarray,
-                   hi: np.ndarray) -> None:
-    """The late window's summaries of finished runs, in one pass without the outputs' array.
-
-    For run ``g`` (row ``rows[g]`` of the saved ``X`` (R, T, n) and ``V`` (R, T, q), plant
-    ``plants[g]`` of ``C1`` (P, o, n), ``D11`` (P, o, u), ``D12`` (P, o, q)) over the saved
-    points ``start <= t < stop``: ``sup[g, :] = max_t |Y[t, :]|`` with
-    ``Y = X C1^T + U D11^T + V D12^T`` (``U`` (T, u) shared), each output the three products
-    summed in that order, and ``lo[g]``, ``hi[g]`` the largest ``|X|`` over the window's first
-    ``half`` points and over the rest (:func:`abs_max_halves`).  A NaN makes its maximum NaN.
-    """
-    n, q, nu, no = X.shape[2], V.shape[2], U.shape[1], C1.shape[1]
-    for g in range(rows.size):
-        r, p = rows[g], plants[g]
-        for o in range(no):
-            sup[g, o] = 0.0
-        best_lo, best_hi, nan_lo, nan_hi = 0.0, 0.0, False, False
-        nan_o = np.zeros(no, dtype=np.bool_)
-        for t in range(start, stop):
-            first = t - start < half
-            for i in range(n):
-                v = abs(X[r, t, i])
-                if first:
-                    if v > best_lo:
-                        best_lo = v
-                    elif v != v:
-                        nan_lo = True
-                else:
-                    if v > best_hi:
-                        best_hi = v
-                    elif v != v:
-                        nan_hi = True
-            for o in range(no):
-                a = 0.0
-                for i in range(n):
-                    a += X[r, t, i] * C1[p, o, i]
-                b = 0.0
-                for k in range(nu):
-                    b += U[t, k] * D11[p, o, k]
-                c = 0.0
-                for k in range(q):
-                    c += V[r, t, k] * D12[p, o, k]
-                y = abs(a + b + c)
-                if y > sup[g, o]:
-                    sup[g, o] = y
-                elif y != y:
-                    nan_o[o] = True
-        for o in range(no):
-            if nan_o[o]:
-                sup[g, o] = np.nan
-        lo[g] = np.nan if nan_lo else best_lo
-        hi[g] = np.nan if nan_hi else best_hi

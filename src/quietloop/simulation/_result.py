@@ -99,19 +99,8 @@ def late_growth_many(time: np.ndarray, states: np.ndarray) -> np.ndarray:
         return np.full(P, np.nan)
     if states.shape[2] == 0:
         return np.full(P, -np.inf)
-    a, b = abs_max_halves(np.ascontiguousarray(states, dtype=float), growth_half(time.size))
-    return growth_from_maxima(time, a, b)
-
-
-def growth_half(points: int) -> int:
-    """Points in the first half of :func:`late_growth`'s split (``np.array_split``'s first part)."""
-    return -(-points // 2)
-
-
-def growth_from_maxima(time: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """:func:`late_growth` from the largest ``|x|`` over the first half (``a``) and the second
-    half (``b``) of ``time`` (at least 4 points, at least one state), per run."""
-    P = a.size
+    half = -(-time.size // 2)  # np.array_split's first part
+    a, b = abs_max_halves(np.ascontiguousarray(states, dtype=float), half)
     span = (time[-1] - time[0]) / 2
     with np.errstate(divide="ignore", invalid="ignore"):
         out = np.log(b / a) / span if span > 0 else np.full(P, np.inf)
