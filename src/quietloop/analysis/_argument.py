@@ -61,7 +61,7 @@ the true value lies within ``E`` of the float one, so each end's phase is off by
 and the sum of the steps by ``gamma`` of their count.  (A run of steps whose principal
 phase change is exactly the difference of the ends' args, :func:`_telescopes`, is summed as
 that difference: two ``atan2`` of values, each within the per-step allowance, so the same
-bound holds.) the zero count is accepted only
+bound holds.)  The zero count is accepted only
 when that bound stays below ``pi/4`` (and the float count within 0.25 of an integer),
 so its rounding is the integer.  The cutoff ``Omega`` is ball-checked
 (:func:`~quietloop.analysis._exclusion.family_cutoff`) for the points' scale, raised by
@@ -397,15 +397,16 @@ def _scan_kernel(rows, drows, second, err, derr, delta, absd, h, kappa, state, w
                 r0 = ad * hh + quad
                 lk = l0 + kappa * (prev_de * hh + prev_e)
                 rk = r0 + kappa * (de * hh + e)
-                if prev_av2 > lk * lk * _CMP or av2 > rk * rk * _CMP:
+                passes = prev_av2 > lk * lk * _CMP or av2 > rk * rk * _CMP
+                telescopes = passes and _telescopes(pre, pim, vre, vim)
+                if run_open and not telescopes:  # the run ends at the previous point
+                    total += math.atan2(pim, pre) - theta0
+                    run_open = False
+                if passes:
                     state[k, g - 1] = 1
-                    if _telescopes(pre, pim, vre, vim):
-                        if not run_open:
-                            run_open, theta0 = True, math.atan2(pim, pre)
-                    else:
-                        if run_open:
-                            total += math.atan2(pim, pre) - theta0
-                            run_open = False
+                    if telescopes and not run_open:
+                        run_open, theta0 = True, math.atan2(pim, pre)
+                    elif not telescopes:
                         # arg(v / prev_v) = arg(v conj(prev_v)), no division
                         re = vre * pre + vim * pim
                         im = vim * pre - vre * pim
@@ -417,9 +418,6 @@ def _scan_kernel(rows, drows, second, err, derr, delta, absd, h, kappa, state, w
                         rmax = e * e / av2
                 elif prev_av2 > l0 * l0 * _CMP or av2 > r0 * r0 * _CMP:
                     state[k, g - 1] = 2
-                if run_open and state[k, g - 1] != 1:
-                    total += math.atan2(pim, pre) - theta0
-                    run_open = False
             pre, pim, prev_d, prev_e, prev_de, prev_av2 = vre, vim, ad, e, de, av2
         if run_open:
             total += math.atan2(pim, pre) - theta0
