@@ -1,20 +1,23 @@
 """Compiled float sweep of the stability margin ``m*(omega)`` of an affine family.
 
-The float estimate of the certificate (:func:`~quietloop.analysis._exclusion.float_margin`)
+The float estimate of the certificate (:func:`~quietloop.analysis._float_margin.float_margin`)
 evaluates the family's characteristic function on a grid of some thousand frequencies, then
 refines the lowest minima and the frequencies where a segment-like value set passes through 0.
 In numpy each refinement step is a call on arrays of one element, and the estimate cost
 0.1-0.3 s; here the same computation is one compiled pass per stage:
 
 * :func:`rows_at` -- every row (the reference member ``c`` and the generators ``g_i``) at
-  ``-beta + j omega``, Horner in ``lambda`` times ``e^{-lambda tau}`` per delay;
+  ``-beta + j omega``: the powers of ``lambda`` shared by every row and delay, times
+  ``e^{-lambda tau}`` per delay;
 * :func:`margins_at` -- the closed-form ``m*(omega)`` of the zonotope at each point (the
   formula of :func:`~quietloop.analysis._valueset._affine_margin`, which stays as the readable
   reference the tests compare with);
 * :func:`refine_crossings` -- the root of ``Im(conj(g_i) c)`` in each bracket (bisection with
   the Illinois step) and the margin there;
 * :func:`bounded_minimum` -- the bounded Brent minimisation of scipy's
-  ``minimize_scalar(method="bounded")``, step for step, on the compiled margin.
+  ``minimize_scalar(method="bounded")``, step for step, on the compiled margin;
+* :func:`sweep_candidates` -- after the sweep, the lowest grid minima and the sign changes of
+  ``Im(conj(g_i) c)`` that the two refinements start from.
 
 Only floats: nothing here is a proof (the rigorous sweep is
 :func:`~quietloop.analysis._valueset.certify_line`).
@@ -522,6 +525,17 @@ def _sign_change(rows: np.ndarray, i: int, j: int) -> bool:
     return (a > 0 and b < 0) or (a < 0 and b > 0)
 
 
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _scale_needed(rows: np.ndarray, i: int, j: int, wp: np.ndarray, wm: np.ndarray) -> float:
+    """The scale the offset along ``g_i`` alone would need to reach 0 from ``c`` at grid point
+    ``j`` (``inf`` where ``g_i`` vanishes or the quotient is undefined)."""
+    c, g = rows[j, 0], rows[j, 1 + i]
+    den = g.real * g.real + g.imag * g.imag
+    along = -(c.real * g.real + c.imag * g.imag) / den  # -Re(c / g)
+    x = along / wp[i] if along >= 0 else -along / wm[i]
+    return math.inf if (math.isnan(x) or den == 0.0) else x
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
 def sweep_candidates(m: np.ndarray, rows: np.ndarray, wp: np.ndarray, wm: np.ndarray,
                      keep: int, per_generator: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -567,29 +581,17 @@ def sweep_candidates(m: np.ndarray, rows: np.ndarray, wp: np.ndarray, wm: np.nda
     gens = np.empty(p * per_generator, dtype=np.int64)
     idx = np.empty(p * per_generator, dtype=np.int64)
     count = 0
-    need = np.empty(F)
+    js = np.empty(max(F - 1, 0), dtype=np.int64)
+    rank = np.empty(max(F - 1, 0))
     for i in range(p):
         changes = 0
         for j in range(F - 1):
             if _sign_change(rows, i, j):
+                js[changes] = j
+                rank[changes] = min(_scale_needed(rows, i, j, wp, wm),
+                                    _scale_needed(rows, i, j + 1, wp, wm))
                 changes += 1
-        if changes == 0:
-            continue
-        for j in range(F):
-            c, g = rows[j, 0], rows[j, 1 + i]
-            den = g.real * g.real + g.imag * g.imag
-            along = -(c.real * g.real + c.imag * g.imag) / den  # -Re(c / g)
-            x = along / wp[i] if along >= 0 else -along / wm[i]
-            need[j] = math.inf if (math.isnan(x) or den == 0.0) else x
-        js = np.empty(changes, dtype=np.int64)
-        rank = np.empty(changes)
-        c = 0
-        for j in range(F - 1):
-            if _sign_change(rows, i, j):
-                js[c] = j
-                rank[c] = min(need[j], need[j + 1])
-                c += 1
-        best = np.argsort(rank, kind="mergesort")[:per_generator]
+        best = np.argsort(rank[:changes], kind="mergesort")[:per_generator]
         for t in range(best.size):
             gens[count] = i
             idx[count] = js[best[t]]
