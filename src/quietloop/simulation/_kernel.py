@@ -446,6 +446,20 @@ def saved_remainder(idx: np.ndarray, m: np.ndarray, K1: int, M: int, X1: np.ndar
     return True
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _abs_max(a: np.ndarray, p: int, t0: int, t1: int) -> float:
+    """``max |a[p, t0:t1, :]|``, NaN when one of them is NaN (as ``np.max``)."""
+    best = 0.0
+    for t in range(t0, t1):
+        for i in range(a.shape[2]):
+            v = abs(a[p, t, i])
+            if v > best:
+                best = v
+            elif v != v:
+                return np.nan
+    return best
+
+
 @njit(cache=True, nogil=True)
 def abs_max_halves(a: np.ndarray, half: int) -> tuple[np.ndarray, np.ndarray]:
     """``max |a[p, :half, :]|`` and ``max |a[p, half:, :]|`` per run ``p`` of ``a`` (P, N, n).
@@ -454,22 +468,10 @@ def abs_max_halves(a: np.ndarray, half: int) -> tuple[np.ndarray, np.ndarray]:
     included (a NaN anywhere in a half makes that half's maximum NaN), in one pass without
     the ``|a|`` array.  Both halves must be non-empty and ``n >= 1``.
     """
-    P, N, n = a.shape
+    P, N, _ = a.shape
     lo = np.empty(P)
     hi = np.empty(P)
     for p in range(P):
-        for side in range(2):
-            best = 0.0
-            nan = False
-            for t in range(0 if side == 0 else half, half if side == 0 else N):
-                for i in range(n):
-                    v = abs(a[p, t, i])
-                    if v > best:
-                        best = v
-                    elif v != v:
-                        nan = True
-            if side == 0:
-                lo[p] = np.nan if nan else best
-            else:
-                hi[p] = np.nan if nan else best
+        lo[p] = _abs_max(a, p, 0, half)
+        hi[p] = _abs_max(a, p, half, N)
     return lo, hi
