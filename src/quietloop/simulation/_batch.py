@@ -320,9 +320,8 @@ def run_task(task: StackTask) -> dict[str, Any]:
 
 
 #: the worker pool kept for the next batch of this session, by its number of processes (one
-#: at a time)
+#: at a time); ended when the interpreter exits (the hook below :func:`shutdown_workers`)
 _POOLS: dict[int, ProcessPoolExecutor] = {}
-_EXIT_HOOK: list[bool] = []
 
 
 def start_method() -> str:
@@ -341,8 +340,11 @@ def start_method() -> str:
 
 
 def _pool(processes: int) -> ProcessPoolExecutor:
-    """The kept pool of ``processes`` workers (:func:`start_method`), started on first use
-    (single-threaded BLAS in each: the variables are set while they start)."""
+    """The kept pool of ``processes`` workers (:func:`start_method`), started on first use.
+
+    A spawned worker reads single-threaded BLAS from the variables set while it starts; a
+    forked one has this process's BLAS already loaded, and each task limits it
+    (``single_threaded_blas``)."""
     pool = _POOLS.get(processes)
     if pool is None:
         shutdown_workers()  # one kept pool at a time: another size ends the one kept before
@@ -360,9 +362,6 @@ def _pool(processes: int) -> ProcessPoolExecutor:
                     os.environ.pop(k, None)
                 else:
                     os.environ[k] = v
-        if not _EXIT_HOOK:
-            atexit.register(shutdown_workers)
-            _EXIT_HOOK.append(True)
         _POOLS[processes] = pool
     return pool
 
@@ -373,6 +372,9 @@ def shutdown_workers() -> None:
     while _POOLS:
         _, pool = _POOLS.popitem()
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+atexit.register(shutdown_workers)
 
 
 def share_tasks(function: Callable[[Any], T], tasks: Sequence[Any], workers: int) -> list[T]:
