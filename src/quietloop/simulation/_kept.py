@@ -46,7 +46,5 @@ def clear_caches() -> None:
     call does (a :class:`~quietloop.Scenario` still keeps its closed loop)."""
     for fn in _caches().values():
         fn.cache_clear()
-    with _weights._LOCK:
-        _weights._LOOP_STEPS.clear()
-    with _split._FORCED_LOCK:
-        _split._FORCED.clear()
+    _weights._LOOP_STEPS.clear()
+    _split._FORCED.clear()

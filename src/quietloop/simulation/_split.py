@@ -55,8 +55,6 @@ and ``x_h`` would be large and cancel.
 
 from __future__ import annotations
 
-import threading
-from collections import OrderedDict
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
@@ -65,6 +63,7 @@ import numpy as np
 
 from .._signals import BandLimitedNoise, Constant, Signal, Sinusoids, SumSignal, Zero
 from .._systems import DelaySystem
+from ._lru import KeptLRU
 
 __all__ = ["ForcedResponse", "SplitRun", "constant_history", "forced_phasors", "input_tones",
            "loop_phasors", "plan_split", "remainder_at", "signal_tones", "split_outputs"]
@@ -224,9 +223,7 @@ def plan_split(
 
 
 #: forced responses of single loops kept between calls (least recently used dropped first)
-_KEEP_FORCED = 16
-_FORCED: OrderedDict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = OrderedDict()
-_FORCED_LOCK = threading.Lock()
+_FORCED = KeptLRU(16)
 
 
 def loop_phasors(system: DelaySystem, omegas: np.ndarray,
@@ -240,19 +237,14 @@ def loop_phasors(system: DelaySystem, omegas: np.ndarray,
     key = (tuple(a.shape for a in mats), *(a.tobytes() for a in mats), tau.tobytes(),
            np.asarray(omegas, dtype=float).tobytes(), np.asarray(U, dtype=complex).tobytes(),
            U.shape)
-    with _FORCED_LOCK:
-        got = _FORCED.get(key)
-        if got is not None:
-            _FORCED.move_to_end(key)
-            return got
-    got = forced_phasors(*(a[None] for a in mats), tau, omegas, U)
-    for a in got:
-        a.flags.writeable = False
-    with _FORCED_LOCK:
-        _FORCED[key] = got
-        if len(_FORCED) > _KEEP_FORCED:
-            _FORCED.popitem(last=False)
-    return got
+
+    def build() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        got = forced_phasors(*(a[None] for a in mats), tau, omegas, U)
+        for a in got:
+            a.flags.writeable = False
+        return got
+
+    return _FORCED.get(key, build)
 
 
 def forced_phasors(A: np.ndarray, B1: np.ndarray, B2: np.ndarray, C2: np.ndarray,

@@ -9,8 +9,6 @@ and the stacked engine read them from here.
 
 from __future__ import annotations
 
-import threading
-from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -19,6 +17,7 @@ import numpy as np
 
 from .._exponentials import augmented_exponential, multiple_step, step_integrals, vandermonde_inverse
 from ._kernel import stencil_offsets, stencil_widths
+from ._lru import KeptLRU
 
 __all__ = ["LoopSteps", "delay_weights", "loop_steps", "weights_from"]
 
@@ -84,37 +83,22 @@ class LoopSteps:
 
     E: np.ndarray
     weights: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
-    _coarse: dict = field(default_factory=dict, repr=False, compare=False)
-    _forcing: dict = field(default_factory=dict, repr=False, compare=False)
+    _coarse: KeptLRU = field(default_factory=lambda: KeptLRU(_KEEP), repr=False, compare=False)
+    _forcing: KeptLRU = field(default_factory=lambda: KeptLRU(_KEEP), repr=False, compare=False)
 
     def coarse(self, M: int, n: int, q: int, nodes: int) -> tuple:
         """Weights of the step ``M dt`` (:func:`~quietloop._exponentials.multiple_step`)."""
-        with _LOCK:
-            got = self._coarse.get(M)
-        if got is None:
-            got = _frozen(weights_from(multiple_step(self.E, n, q, nodes - 1, M), n, q, nodes))
-            with _LOCK:
-                self._coarse[M] = got
-        return got
+        return self._coarse.get(M, lambda: _frozen(weights_from(
+            multiple_step(self.E, n, q, nodes - 1, M), n, q, nodes)))
 
     def forcing(self, key: bytes, build: Callable[[], np.ndarray]) -> np.ndarray:
         """The history forcing's tone integrals for the frequencies ``key`` (built by ``build``)."""
-        with _LOCK:
-            got = self._forcing.get(key)
-        if got is None:
-            got = _frozen((build(),))[0]
-            with _LOCK:
-                if len(self._forcing) >= _KEEP:
-                    self._forcing.pop(next(iter(self._forcing)))
-                self._forcing[key] = got
-        return got
+        return self._forcing.get(key, lambda: _frozen((build(),))[0])
 
 
-#: single loops' step data kept between calls (least recently used dropped first); the lock
-#: keeps the bookkeeping whole when threads simulate at once (a design page's server)
+#: single loops' step data kept between calls, and per loop its coarse steps and tone sets
 _KEEP = 16
-_LOOP_STEPS: OrderedDict[tuple, LoopSteps] = OrderedDict()
-_LOCK = threading.Lock()
+_LOOP_STEPS = KeptLRU(_KEEP)
 
 
 def _frozen(arrays: tuple) -> tuple:
@@ -124,23 +108,22 @@ def _frozen(arrays: tuple) -> tuple:
     return arrays
 
 
+def _steps(A: np.ndarray, B2: np.ndarray, dt: float, nodes: int) -> LoopSteps:
+    E = augmented_exponential(A, B2, dt, nodes - 1)
+    return LoopSteps(E, weights_from(E, B2.shape[-2], B2.shape[-1], nodes))
+
+
 def loop_steps(A: np.ndarray, B2: np.ndarray, dt: float, nodes: int, keep: bool) -> LoopSteps:
     """The step data of ``x' = A x + B2 v`` on ``dt`` (stacks too); kept between calls only
     with ``keep`` (single loops: a batch's plants differ, and keeping them would only fill
-    memory)."""
+    memory).  Kept entries are read-only."""
     if not keep:
-        E = augmented_exponential(A, B2, dt, nodes - 1)
-        return LoopSteps(E, weights_from(E, B2.shape[-2], B2.shape[-1], nodes))
-    key = (A.shape, B2.shape, A.tobytes(), B2.tobytes(), float(dt), int(nodes))
-    with _LOCK:
-        got = _LOOP_STEPS.get(key)
-        if got is not None:
-            _LOOP_STEPS.move_to_end(key)
-            return got
-    E = augmented_exponential(A, B2, dt, nodes - 1)
-    got = LoopSteps(_frozen((E,))[0], _frozen(weights_from(E, B2.shape[-2], B2.shape[-1], nodes)))
-    with _LOCK:
-        _LOOP_STEPS[key] = got
-        if len(_LOOP_STEPS) > _KEEP:
-            _LOOP_STEPS.popitem(last=False)
-    return got
+        return _steps(A, B2, dt, nodes)
+
+    def build() -> LoopSteps:
+        got = _steps(A, B2, dt, nodes)
+        _frozen((got.E, *got.weights))
+        return got
+
+    return _LOOP_STEPS.get((A.shape, B2.shape, A.tobytes(), B2.tobytes(), float(dt), int(nodes)),
+                           build)
