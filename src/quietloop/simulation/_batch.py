@@ -35,7 +35,7 @@ from .._errors import ParameterError, invalid
 from .._signals import Impulse, Step
 from .._uncertainty import ParameterBox
 from ._engine import input_signals, integrate, plan_inputs, prepare_grid
-from ._kernel import STATUS_DIVERGED, STATUS_NONFINITE
+from ._kernel import STATUS_DIVERGED, STATUS_NONFINITE, output_sups, output_values
 from ._result import envelope_growth, late_growth, late_growth_many
 from ._split import input_tones
 from ._stack import LoopStack, forced_stack, split_stack, take_rows
@@ -207,6 +207,19 @@ class StackTask:
     path: str = "auto"
 
 
+def _late_sups(X: np.ndarray, U: np.ndarray, V: np.ndarray, C1: np.ndarray, D11: np.ndarray,
+               D12: np.ndarray, runs: np.ndarray, plants: np.ndarray,
+               late: np.ndarray) -> np.ndarray:
+    """``max |y|`` of each output over the saved points ``late`` (sorted, consecutive: a window)
+    of rows ``runs`` of ``X``, ``V`` (and ``U`` unless it has one row), plants ``plants`` of the
+    output matrices (:func:`~quietloop.simulation._kernel.output_sups`); NaN for an empty window."""
+    sup = np.full((runs.size, C1.shape[1]), np.nan)
+    if late.size:
+        output_sups(*(np.ascontiguousarray(a, dtype=float) for a in (X, U, V, C1, D11, D12)),
+                    runs, plants, int(late[0]), int(late[-1]) + 1, sup)
+    return sup
+
+
 def run_task(task: StackTask) -> dict[str, Any]:
     """Simulate one task's plants on one stack: per-plant summaries, lists in point order.
 
@@ -258,7 +271,7 @@ def run_task(task: StackTask) -> dict[str, Any]:
     # last index; a split plant summarised in the stacked operations needs its run only if kept
     runs: list[Any] = [None] * P
     status_all, k_end_all = np.zeros(P, np.int64), np.zeros(P, np.int64)
-    C1, D11, D12 = stack.C1[:, rows], stack.D11[:, rows], stack.D12[:, rows]
+    C1, D11, D12 = (np.ascontiguousarray(a[:, rows]) for a in (stack.C1, stack.D11, stack.D12))
     sup_all = np.full((P, len(rows)), np.nan)
     growth_all = np.full(P, np.nan)
     summarised = np.zeros(P, bool)  # sups and growth already formed in the stacked operations
@@ -271,13 +284,11 @@ def run_task(task: StackTask) -> dict[str, Any]:
         t_saved = grid.t[so.idx]
         late = np.flatnonzero(_in_window(t_saved, window))
         done = np.flatnonzero(so.status == 0)
-        if done.size:  # the finished runs' sups and growth in a few stacked operations
+        if done.size:  # the finished runs' sups and growth in a few compiled passes
             d = sel[done]
-            Xl, Vl = (take_rows(take_rows(a, done), late, axis=1) for a in (so.X, so.V))
-            Y = (Xl @ np.swapaxes(C1[d], 1, 2) + take_rows(so.U, late) @ np.swapaxes(D11[d], 1, 2)
-                 + Vl @ np.swapaxes(D12[d], 1, 2))
-            sup_all[d] = np.max(np.abs(Y), axis=1)
-            growth_all[d] = late_growth_many(t_saved[late], Xl)
+            sup_all[d] = _late_sups(so.X, so.U[None], so.V, C1, D11, D12, done, d, late)
+            growth_all[d] = late_growth_many(t_saved[late],
+                                             take_rows(take_rows(so.X, done), late, axis=1))
             summarised[d] = True
         status_all[sel], k_end_all[sel] = so.status, so.k_end
         for j, p in enumerate(sel):
@@ -304,11 +315,13 @@ def run_task(task: StackTask) -> dict[str, Any]:
             growth[p] = envelope_growth(t, X, t[-1] / 2)
         elif not summarised[p]:
             growth[p] = late_growth(t[late], X[late])
-        Y = None
-        if keep_outputs or (ok[p] and not summarised[p]):
-            Y = X @ C1[p].T + U @ D11[p].T + V @ D12[p].T
         if ok[p] and not summarised[p]:
-            sup[p] = np.max(np.abs(Y[late]), axis=0)
+            sup[p] = _late_sups(X[None], U[None], V[None], C1, D11, D12, np.zeros(1, np.int64),
+                                np.array([p]), np.flatnonzero(late))[0]
+        if keep_outputs:  # the numbers the sups are the maxima of (output_values)
+            Y = np.empty((X.shape[0], len(rows)))
+            output_values(*(np.ascontiguousarray(a, dtype=float) for a in (
+                X[None], U[None], V[None], C1[p: p + 1], D11[p: p + 1], D12[p: p + 1])), Y[None])
         states[p] = X if keep else None
         outputs[p] = (t, Y) if keep_outputs else None
     return {"status": [_STATUS.get(s, "ok") for s in status_all.tolist()],

@@ -43,7 +43,7 @@ from ._accuracy import check_rtol, step_target, tone_weights
 from ._arguments import check_run_arguments
 from ._events import Event, split_events
 from ._grid import aligned_step, breakpoint_mask, delay_steps, piece_bounds, require_grid_fits
-from ._kernel import STATUS_OK, run_kernel
+from ._kernel import STATUS_OK, output_values, run_kernel
 from ._result import SimulationResult, Status
 from ._split import forced_phasors, input_tones, plan_split
 from ._stack import ForcedStack, LoopStack, split_stack
@@ -614,7 +614,11 @@ def _run(system: DelaySystem, t_final: float, signals: list[Signal], x_init: np.
         k_end, status, X, idx, V = raw.k_end, raw.status, raw.X, raw.idx, raw.V
         U_idx = inputs_plan.U[idx]
         how = inputs_plan.how
-    Y = X @ system.C1.T + U_idx @ system.D11.T + V @ system.D12.T
+    # outputs by the batch's own sums (output_values): a plant's outputs and sups are the same
+    # numbers whichever path (a single run, a task of a batch or campaign) computed them
+    Y = np.empty((X.shape[0], system.C1.shape[0]))
+    output_values(*(np.ascontiguousarray(a, dtype=float)[None]
+                    for a in (X, U_idx, V, system.C1, system.D11, system.D12)), Y[None])
     return _Part(grid.t, grid.N, int(k_end), int(status), idx, X, Y, how,
                  "split" if forced is not None else "direct", reason, coarse, grid.m.tolist())
 

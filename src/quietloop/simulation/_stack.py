@@ -305,13 +305,17 @@ def _fine_phase(stack, grid, sel, K1, xh0, F1, Phi, Gam, widths, bases, threshol
     """The remainder of plants ``sel`` on the fine step up to index ``K1``."""
     n, q, m, nodes = stack.n_states, stack.n_delays, grid.m, grid.nodes
     G = sel.size
-    F = np.zeros((G, K1, n))
-    F[:, : min(K1, F1.shape[1])] = F1[sel, :K1]
+    if F1.shape[1] == K1 and F1.flags.c_contiguous and sel.size == len(F1):
+        F = take_rows(F1, sel)  # every plant, in order: F1 itself
+    else:
+        F = np.zeros((G, K1, n))
+        F[:, : min(K1, F1.shape[1])] = F1[sel, :K1]
     lb, rb = stencil_limits(tuple(m.tolist()), K1 + 1, nodes - 1, K1 + 10)
     X1, S1 = np.zeros((G, K1 + 1, n)), np.zeros((G, K1 + 1, q))
     st, ke = np.zeros(G, np.int64), np.zeros(G, np.int64)
-    run_kernel_stack(np.ascontiguousarray(Phi[sel]), F, np.ascontiguousarray(Gam[sel]), widths,
-                     bases, m, np.ascontiguousarray(stack.C2[sel]), np.zeros((K1 + 1, q)),
+    run_kernel_stack(np.ascontiguousarray(take_rows(Phi, sel)), np.ascontiguousarray(F),
+                     np.ascontiguousarray(take_rows(Gam, sel)), widths, bases, m,
+                     np.ascontiguousarray(take_rows(stack.C2, sel)), np.zeros((K1 + 1, q)),
                      np.zeros((1, grid.L + 1, q)), lb, rb, np.ascontiguousarray(xh0[sel]),
                      float(threshold), 1, X1, S1, st, ke)
     return X1, S1, st, ke
@@ -331,7 +335,7 @@ def _coarse_phase(stack, grid, sel, K1, M, X1, S1, threshold, weights):
     X2, S2 = np.zeros((G, N2 + 1, n)), np.zeros((G, N2 + 1, q))
     st2, k2 = np.zeros(G, np.int64), np.zeros(G, np.int64)
     run_kernel_stack(np.ascontiguousarray(Phi2), np.zeros((1, N2, n)), Gam2, widths2, bases2, m2,
-                     np.ascontiguousarray(stack.C2[sel]), np.zeros((N2 + 1, q)),
+                     np.ascontiguousarray(take_rows(stack.C2, sel)), np.zeros((N2 + 1, q)),
                      np.ascontiguousarray(hist2), lb2, rb2, np.ascontiguousarray(X1[:, K1]),
                      float(threshold), 1, X2, S2, st2, k2)
     return X2, S2, st2, k2
@@ -368,7 +372,7 @@ def split_stack(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarr
     def weights(M: int, sel: np.ndarray) -> tuple:
         # every plant's weights on this step, built once, from E by powers
         Phi2, Gam2, w2, b2 = steps.coarse(M, n, q, nodes)
-        return Phi2[sel], np.ascontiguousarray(Gam2[sel]), w2, b2
+        return take_rows(Phi2, sel), np.ascontiguousarray(take_rows(Gam2, sel)), w2, b2
 
     groups: list[_Group] = []
     lone: list[tuple[int, SplitRun]] = []  # finished one by one
