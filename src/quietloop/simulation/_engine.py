@@ -360,7 +360,7 @@ def integrate(
     status, k_end = run_kernel(
         np.ascontiguousarray(Phi), F, Gam, widths, bases, m, np.ascontiguousarray(system.C2),
         np.ascontiguousarray(S_in), grid.hist, grid.lb, grid.rb, x_init, float(threshold),
-        save_every, X, S,
+        save_every, 0, X, S,
     )
     n_saved = k_end // save_every + 1
     idx = save_every * np.arange(n_saved)

@@ -78,6 +78,12 @@ def _stencil(k: int, i0: int, lb: np.ndarray, rb: np.ndarray, widths: np.ndarray
     return 0, 0, 0  # not reached: the last width (2) always fits
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _saved(j: int, stride: int, save_from: int) -> bool:
+    """Whether the state at index ``j`` has a row of the saved states."""
+    return j >= save_from and (j - save_from) % stride == 0
+
+
 @njit(cache=True, nogil=True)
 def run_kernel(
     Phi: np.ndarray,  # (n, n)
@@ -94,7 +100,8 @@ def run_kernel(
     x0: np.ndarray,  # (n,)
     threshold: float,
     stride: int,
-    X_out: np.ndarray,  # (N // stride + 1, n) saved states
+    save_from: int,  # row r of X_out is the state at index save_from + r stride
+    X_out: np.ndarray,  # ((N - save_from) // stride + 1, n) saved states
     S: np.ndarray,  # (N + 1, q) delay-channel signal s at every grid point
 ) -> tuple[int, int]:
     """Integrate; return (status, last index reached)."""
@@ -110,7 +117,8 @@ def run_kernel(
         for i in range(n):
             acc += C2[c, i] * x[i]
         S[0, c] = acc
-    X_out[0, :] = x
+    if save_from == 0:
+        X_out[0, :] = x
     for k in range(N):
         for i in range(n):
             acc = F[k, i]
@@ -136,8 +144,8 @@ def run_kernel(
             x[i] = xn[i]
             ax = abs(xn[i])
             if not ax < np.inf:
-                if (k + 1) % stride == 0:
-                    X_out[(k + 1) // stride, :] = x
+                if _saved(k + 1, stride, save_from):
+                    X_out[(k + 1 - save_from) // stride, :] = x
                 return STATUS_NONFINITE, k + 1
             if ax > big:
                 big = ax
@@ -146,8 +154,8 @@ def run_kernel(
             for i in range(n):
                 acc += C2[c, i] * x[i]
             S[k + 1, c] = acc
-        if (k + 1) % stride == 0:
-            X_out[(k + 1) // stride, :] = x
+        if _saved(k + 1, stride, save_from):
+            X_out[(k + 1 - save_from) // stride, :] = x
         if big > threshold:
             return STATUS_DIVERGED, k + 1
     return STATUS_OK, N
@@ -174,7 +182,8 @@ def run_kernel_block(
     x0: np.ndarray,  # (P, n)
     threshold: float,
     stride: int,
-    X_out: np.ndarray,  # (P, N // stride + 1, n)
+    save_from: int,
+    X_out: np.ndarray,  # (P, (N - save_from) // stride + 1, n)
     S_out: np.ndarray,  # (P, N + 1, q)
     status: np.ndarray,  # (P,) int64, written
     k_end: np.ndarray,  # (P,) int64, written
@@ -222,7 +231,8 @@ def run_kernel_block(
         k_end[p0 + p] = N
         for i in range(n):
             x[i, p] = x0[p0 + p, i]
-            X_out[p0 + p, 0, i] = x0[p0 + p, i]
+            if save_from == 0:
+                X_out[p0 + p, 0, i] = x0[p0 + p, i]
     for c in range(q):
         for p in range(b):
             S[0, c, p] = S_in[0, c]
@@ -269,9 +279,10 @@ def run_kernel_block(
             for i in range(n):
                 ax = abs(xn[i, p])
                 if not ax < np.inf:  # as run_kernel: the row saved holds x updated up to i
-                    if (k + 1) % stride == 0:
+                    if _saved(k + 1, stride, save_from):
                         for i2 in range(n):
-                            X_out[p0 + p, (k + 1) // stride, i2] = xn[i2, p] if i2 <= i else x[i2, p]
+                            X_out[p0 + p, (k + 1 - save_from) // stride, i2] = (
+                                xn[i2, p] if i2 <= i else x[i2, p])
                     status[p0 + p] = STATUS_NONFINITE
                     k_end[p0 + p] = k + 1
                     alive[p] = False
@@ -291,7 +302,7 @@ def run_kernel_block(
             for i in range(n):
                 for p in range(b):
                     S[k + 1, c, p] += C2T[c, i, p] * x[i, p]
-        save = (k + 1) % stride == 0
+        save = _saved(k + 1, stride, save_from)
         for p in range(b):
             if not alive[p]:
                 continue
@@ -299,7 +310,7 @@ def run_kernel_block(
                 S_out[p0 + p, k + 1, c] = S[k + 1, c, p]
             if save:
                 for i in range(n):
-                    X_out[p0 + p, (k + 1) // stride, i] = x[i, p]
+                    X_out[p0 + p, (k + 1 - save_from) // stride, i] = x[i, p]
             if status[p0 + p] == STATUS_DIVERGED:  # stopped after this step's rows, as run_kernel
                 alive[p] = False
                 left -= 1
@@ -325,7 +336,8 @@ def run_kernel_stack(
     x0: np.ndarray,  # (P, n)
     threshold: float,
     stride: int,
-    X_out: np.ndarray,  # (P, N // stride + 1, n)
+    save_from: int,  # row r of X_out: the state at index save_from + r stride
+    X_out: np.ndarray,  # (P, (N - save_from) // stride + 1, n)
     S: np.ndarray,  # (P, N + 1, q)
     status: np.ndarray,  # (P,) int64, written
     k_end: np.ndarray,  # (P,) int64, written
@@ -336,13 +348,13 @@ def run_kernel_stack(
     P = Phi.shape[0]
     if P == 1:
         st, ke = run_kernel(Phi[0], F[0], Gam[0], widths, bases, m, C2[0], S_in, hist[0], lb, rb,
-                            x0[0], threshold, stride, X_out[0], S[0])
+                            x0[0], threshold, stride, save_from, X_out[0], S[0])
         status[0] = st
         k_end[0] = ke
         return
     for p0 in range(0, P, BLOCK):
         run_kernel_block(Phi, F, Gam, widths, bases, m, C2, S_in, hist, lb, rb, x0, threshold,
-                         stride, X_out, S, status, k_end, p0, min(BLOCK, P - p0))
+                         stride, save_from, X_out, S, status, k_end, p0, min(BLOCK, P - p0))
 
 
 @njit(cache=True, nogil=True)
@@ -404,21 +416,23 @@ def last_rough(S: np.ndarray, r: int, tol: np.ndarray, last: np.ndarray) -> None
 @njit(cache=True, nogil=True)
 def saved_remainder(idx: np.ndarray, m: np.ndarray, K1: int, M: int, X1: np.ndarray,
                     S1: np.ndarray, rows1: np.ndarray, X2: np.ndarray, S2: np.ndarray,
-                    rows2: np.ndarray, hist: np.ndarray, X_out: np.ndarray,
-                    V_out: np.ndarray) -> bool:
+                    rows2: np.ndarray, hist: np.ndarray, x2_from: int, x2_stride: int,
+                    X_out: np.ndarray, V_out: np.ndarray) -> bool:
     """The remainder's states and delayed signals at the saved fine indices ``idx``, read off
     the fine samples (index ``<= K1``) and the coarse ones (``K1 + M j``), in one pass.
 
     ``X_out[g, t]`` is the state of run ``g`` (row ``rows1[g]`` of ``X1``, ``rows2[g]`` of
     ``X2``) at ``idx[t]``; ``V_out[g, t, c]`` the channel ``c`` signal at ``idx[t] - m[c]``
-    (``hist[c]`` before 0).  Returns False, writing nothing, when some index lies between
-    coarse points (those need interpolation: :func:`~quietloop.simulation._split.remainder_at`).
+    (``hist[c]`` before 0).  ``X2``'s row ``r`` is coarse index ``x2_from + r x2_stride`` (the
+    rows the coarse phase kept); ``S2`` holds every coarse index.  Returns False, writing
+    nothing, when some index lies between coarse points (those need interpolation:
+    :func:`~quietloop.simulation._split.remainder_at`) or on a coarse state not kept.
     """
     T = idx.size
     q = m.size
     for t in range(T):
         f = idx[t]
-        if f > K1 and (f - K1) % M != 0:
+        if f > K1 and ((f - K1) % M != 0 or not _saved((f - K1) // M, x2_stride, x2_from)):
             return False
         for c in range(q):
             j = f - m[c]
@@ -433,7 +447,7 @@ def saved_remainder(idx: np.ndarray, m: np.ndarray, K1: int, M: int, X1: np.ndar
                 for i in range(n):
                     X_out[g, t, i] = X1[r1, f, i]
             else:
-                jj = (f - K1) // M
+                jj = ((f - K1) // M - x2_from) // x2_stride
                 for i in range(n):
                     X_out[g, t, i] = X2[r2, jj, i]
             for c in range(q):

@@ -294,11 +294,18 @@ class _Group:
     X1: np.ndarray  # (., K1 + 1, n) fine samples of this and other groups' plants
     S1: np.ndarray
     rows1: np.ndarray  # the group's rows of X1 and S1
-    X2: np.ndarray  # (., N2 + 1, n) coarse samples
-    S2: np.ndarray
+    X2: np.ndarray  # (., ., n) coarse samples: row r at coarse index x2_from + r x2_stride
+    S2: np.ndarray  # (., N2 + 1, q) every coarse sample
     rows2: np.ndarray  # the group's rows of X2 and S2
     status: np.ndarray
     k2: np.ndarray  # last coarse index reached
+    x2_from: int = 0
+    x2_stride: int = 1
+
+    @property
+    def every_row(self) -> bool:
+        """Whether X2 holds every coarse sample."""
+        return self.x2_from == 0 and self.x2_stride == 1
 
 
 def _fine_phase(stack, grid, sel, K1, xh0, F1, Phi, Gam, widths, bases, threshold):
@@ -317,12 +324,14 @@ def _fine_phase(stack, grid, sel, K1, xh0, F1, Phi, Gam, widths, bases, threshol
                      np.ascontiguousarray(take_rows(Gam, sel)), widths, bases, m,
                      np.ascontiguousarray(take_rows(stack.C2, sel)), np.zeros((K1 + 1, q)),
                      np.zeros((1, grid.L + 1, q)), lb, rb, np.ascontiguousarray(xh0[sel]),
-                     float(threshold), 1, X1, S1, st, ke)
+                     float(threshold), 1, 0, X1, S1, st, ke)
     return X1, S1, st, ke
 
 
-def _coarse_phase(stack, grid, sel, K1, M, X1, S1, threshold, weights):
-    """The remainder of plants ``sel`` on the coarse step ``M dt`` from fine index ``K1``."""
+def _coarse_phase(stack, grid, sel, K1, M, X1, S1, threshold, weights, x_rows=(0, 1)):
+    """The remainder of plants ``sel`` on the coarse step ``M dt`` from fine index ``K1``; the
+    states kept at the coarse indices ``x_rows[0] + r x_rows[1]`` (every one by default), the
+    delay channels at all of them."""
     n, q, nodes = stack.n_states, stack.n_delays, grid.nodes
     N2 = -(-(grid.N - K1) // M)  # the coarse grid covers the fine end
     m2 = grid.m // M
@@ -332,12 +341,14 @@ def _coarse_phase(stack, grid, sel, K1, M, X1, S1, threshold, weights):
     # the restart is the only breakpoint: stencils do not reach into the history buffer
     lb2, rb2 = stencil_limits((), N2 + 1, 0, N2 + 10)
     G = sel.size
-    X2, S2 = np.zeros((G, N2 + 1, n)), np.zeros((G, N2 + 1, q))
+    x_from, x_stride = x_rows
+    X2 = np.zeros((G, (N2 - x_from) // x_stride + 1 if x_from <= N2 else 0, n))
+    S2 = np.zeros((G, N2 + 1, q))
     st2, k2 = np.zeros(G, np.int64), np.zeros(G, np.int64)
     run_kernel_stack(np.ascontiguousarray(Phi2), np.zeros((1, N2, n)), Gam2, widths2, bases2, m2,
                      np.ascontiguousarray(take_rows(stack.C2, sel)), np.zeros((N2 + 1, q)),
                      np.ascontiguousarray(hist2), lb2, rb2, np.ascontiguousarray(X1[:, K1]),
-                     float(threshold), 1, X2, S2, st2, k2)
+                     float(threshold), x_stride, x_from, X2, S2, st2, k2)
     return X2, S2, st2, k2
 
 
@@ -359,6 +370,7 @@ def split_stack(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarr
     """
     P = len(stack)
     N, dt, nodes, m = grid.N, grid.step, grid.nodes, grid.m
+    first, idx = _saved_indices(grid, save_every, t_from)
     xh0 = x0 - np.real(np.sum(forced.X, axis=1))
     cands = [M for M in _coarse_candidates(m) if M > 1]
     g = int(np.gcd.reduce(m))
@@ -397,17 +409,28 @@ def split_stack(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarr
         for M in cands:
             if left.size == 0 or -(-(N - K1) // M) < _OUT_NODES:
                 continue
+            x_rows = _coarse_rows(idx, m, K1, M, -(-(N - K1) // M))
             X2, S2, st2, k2 = _coarse_phase(stack, grid, sel[left], K1, M, take_rows(X1, left),
-                                            take_rows(S1, left), threshold, weights)
+                                            take_rows(S1, left), threshold, weights, x_rows)
             last = np.empty(left.size, np.int64)  # last coarse index of a rough r-th difference
             last_rough(S2, nodes, np.ascontiguousarray(tol[left]), last)
             accept = (st2 != 0) | (last < 0)
             rough_until[left] = np.maximum(rough_until[left],
                                            np.where(accept, 0, K1 + M * (last + nodes)))
-            a = left[accept]
             # the group keeps the arrays whole and which of their rows are its plants
-            groups.append(_Group(K1, M, sel[a], X1, S1, a, X2, S2, np.flatnonzero(accept),
-                                 st2[accept], k2[accept]))
+            done = accept & (st2 == 0)
+            a = left[done]
+            groups.append(_Group(K1, M, sel[a], X1, S1, a, X2, S2, np.flatnonzero(done),
+                                 st2[done], k2[done], *x_rows))
+            stopped = np.flatnonzero(accept & (st2 != 0))
+            if stopped.size:  # diverged: finished one by one, from every coarse sample (rare)
+                b = left[stopped]
+                if x_rows != (0, 1):  # run again keeping them all (the same numbers)
+                    X2, S2, st2, k2 = _coarse_phase(stack, grid, sel[b], K1, M, take_rows(X1, b),
+                                                    take_rows(S1, b), threshold, weights)
+                    stopped = np.arange(b.size)
+                groups.append(_Group(K1, M, sel[b], X1, S1, b, X2, S2, stopped, st2[stopped],
+                                     k2[stopped]))
             left = left[~accept]
         return sel[left], rough_until[left]
 
@@ -425,16 +448,48 @@ def split_stack(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarr
             throughout(plants)
         else:
             throughout(attempt(plants, int(K2))[0])
-    return _outputs(stack, grid, forced, hist, save_every, t_from, groups, lone)
+    return _outputs(stack, grid, forced, hist, save_every, first, idx, groups, lone)
+
+
+def _saved_indices(grid: Any, save_every: int, t_from: float) -> tuple[int, np.ndarray]:
+    """The saved fine indices (every ``save_every``-th from ``t_from`` on), and the first's
+    number in the run's every ``save_every``-th."""
+    N = grid.N
+    first = int(np.ceil((t_from - 1e-12) / (save_every * grid.step))) if t_from > 0 else 0
+    first = min(max(first, 0), N // save_every)
+    return first, save_every * np.arange(first, N // save_every + 1)
+
+
+def _coarse_rows(idx: np.ndarray, m: np.ndarray, K1: int, M: int, N2: int) -> tuple[int, int]:
+    """The coarse indices whose states the saved points ``idx`` read, ``(from, stride)``.
+
+    Where every saved point and its delayed points lie on the fine samples or on coarse points
+    (:func:`~quietloop.simulation._kernel.saved_remainder`'s test), the states are read at the
+    coarse indices ``(f - K1) / M`` of the saved points ``f > K1``: an arithmetic progression.
+    Else the samples are interpolated and every coarse state is needed, ``(0, 1)``.
+    """
+    late = idx[idx > K1]
+    if np.any((late - K1) % M):
+        return 0, 1
+    for c in range(m.size):
+        j = idx - m[c]
+        if np.any((j > K1) & ((j - K1) % M != 0)):
+            return 0, 1
+    if late.size == 0:
+        return N2 + 1, 1  # none
+    jj = (late - K1) // M
+    step = int(jj[1] - jj[0]) if jj.size > 1 else 1
+    if step < 1 or np.any(np.diff(jj) != step):
+        return 0, 1
+    return int(jj[0]), step
 
 
 def _outputs(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarray, save_every: int,
-             t_from: float, groups: list[_Group], lone: list[tuple[int, SplitRun]]) -> StackOutputs:
-    """Saved samples of every plant: the groups in stacked operations, the rest one by one."""
+             first: int, idx: np.ndarray, groups: list[_Group],
+             lone: list[tuple[int, SplitRun]]) -> StackOutputs:
+    """Saved samples of every plant (the fine indices ``idx``, from the run's ``first``-th
+    saved point): the groups in stacked operations, the rest one by one."""
     P, n, q, N, m = len(stack), stack.n_states, stack.n_delays, grid.N, grid.m
-    first = int(np.ceil((t_from - 1e-12) / (save_every * grid.step))) if t_from > 0 else 0
-    first = min(max(first, 0), N // save_every)
-    idx = save_every * np.arange(first, N // save_every + 1)
     T = idx.size
     E = np.exp(1j * np.outer(grid.t[idx], forced.omegas))  # (T, k)
     U = np.real(E @ forced.U)
@@ -463,7 +518,9 @@ def _outputs(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarray,
         # saved points on coarse points (or in the fine phase): read off in one compiled pass;
         # else the coarse samples are interpolated
         if not saved_remainder(idx, m, gr.K1, gr.M, gr.X1, gr.S1, r1, gr.X2, gr.S2, r2,
-                               np.asarray(hist, dtype=float), Xr, Vg):
+                               np.asarray(hist, dtype=float), gr.x2_from, gr.x2_stride, Xr, Vg):
+            if not gr.every_row:  # _coarse_rows keeps every row unless saved_remainder reads them
+                raise RuntimeError("internal error: coarse states needed between the rows kept")
             Xr = remainder_at(idx, gr.K1, gr.M, gr.X1, gr.X2, r1, rows2=r2)
             for c in range(q):  # a call a channel: the interpolation's rounding is its own
                 j = idx - m[c]
