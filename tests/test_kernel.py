@@ -5,7 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quietloop.simulation._kernel import abs_max_halves, output_sups, output_values, tone_sum
+from quietloop.simulation._kernel import (
+    _ROUGH_WINDOW,
+    abs_max_halves,
+    last_rough,
+    output_sups,
+    output_values,
+    tone_sum,
+)
 
 
 @pytest.mark.parametrize("shape", [(7, 40, 5, 3), (1, 1, 1, 1), (3, 17, 9, 2)])
@@ -80,3 +87,45 @@ def test_output_sups_propagate_nan():
     assert np.isnan(sup).all()
     output_sups(X, U, V, C1, D11, D12, np.array([0]), np.array([0]), 5, 10, sup)
     assert np.array_equal(sup[0], [1.0, 1.0])
+
+
+def _last_rough_reference(S, r, tol):
+    """One difference after another from the end, each summed from j = 0 (the definition)."""
+    from math import comb
+
+    coef = [comb(r, j) * (-1) ** (r - j) for j in range(r + 1)]
+    out = []
+    for p in range(S.shape[0]):
+        hit = -1
+        for k in range(S.shape[1] - r - 1, -1, -1):
+            if any(abs(sum_in_order(coef, S[p, k: k + r + 1, c])) > tol[p] for c in range(S.shape[2])):
+                hit = k
+                break
+        out.append(hit)
+    return np.array(out)
+
+
+def sum_in_order(coef, values):
+    acc = 0.0
+    for cj, v in zip(coef, values, strict=True):
+        acc += cj * v
+    return acc
+
+
+@pytest.mark.parametrize("K", [3, 7, 8, _ROUGH_WINDOW + 6, 3 * _ROUGH_WINDOW + 11])
+def test_last_rough_finds_the_last_rough_difference(K):
+    rng = np.random.default_rng(K)
+    r, P, q = 6, 7, 3
+    t = np.linspace(0, 1, K)
+    S = np.sin(3 * t)[None, :, None] * rng.uniform(0.5, 2, (P, 1, q))  # smooth: tiny differences
+    for p, k in zip(range(1, P), (0, K // 3, K // 2, K - 1, K - 2, K // 5), strict=False):
+        S[p, k, p % q] += 1e-3 * (p + 1)  # a kink: rough differences around k
+    S[6, K // 4, 1] = np.nan  # NaN is not rough (its differences never exceed)
+    tol = np.full(P, 1e-6)
+    last = np.empty(P, np.int64)
+    last_rough(S, r, tol, last)
+    assert np.array_equal(last, _last_rough_reference(S, r, tol))
+    if K > _ROUGH_WINDOW:  # smooth enough on this grid: only the kinks are rough
+        assert (last[1:6] >= 0).all() and last[0] == -1
+    elif K < r + 1:
+        assert (last == -1).all()  # no difference fits

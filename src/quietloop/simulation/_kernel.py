@@ -384,12 +384,20 @@ def tone_sum(Er: np.ndarray, Ei: np.ndarray, Zr: np.ndarray, Zi: np.ndarray,
                 out[p, t, c] += acc[t]
 
 
+#: times of a window of :func:`last_rough` (its work arrays stay in the core's first cache)
+_ROUGH_WINDOW = 128
+
+
 @njit(cache=True, nogil=True)
 def last_rough(S: np.ndarray, r: int, tol: np.ndarray, last: np.ndarray) -> None:
     """Per run p: the last index k with ``max_c |Delta^r S[p, k, c]| > tol[p]`` (-1: none).
 
-    ``Delta^r S[k] = sum_j (-1)^(r-j) C(r, j) S[k + j]`` (forward r-th difference), in one
-    pass over ``S`` (P, K, q); ``last`` (P,) is written.
+    ``Delta^r S[k] = sum_j (-1)^(r-j) C(r, j) S[k + j]`` (forward r-th difference, summed from
+    ``j = 0``) over ``S`` (P, K, q); ``last`` (P,) is written.  The differences are formed a
+    window of times at a time, from the end, over the window's channels transposed (the times
+    contiguous): independent sums the compiler vectorises, where one difference after another
+    would wait on each sum's additions.  The scan stops at the first window with a rough
+    difference.
     """
     P, K, q = S.shape
     coef = np.empty(r + 1)
@@ -397,20 +405,33 @@ def last_rough(S: np.ndarray, r: int, tol: np.ndarray, last: np.ndarray) -> None
     for j in range(r + 1):  # C(r, j) (-1)^(r - j)
         coef[j] = b if (r - j) % 2 == 0 else -b
         b = b * (r - j) / (j + 1)
+    W = _ROUGH_WINDOW
+    acc, big, cols = np.empty(W), np.empty(W), np.empty((q, W + r))
     for p in range(P):
         last[p] = -1
-        for k in range(K - r - 1, -1, -1):
-            hit = False
+        hi = K - r - 1  # the last difference's first index
+        while hi >= 0 and last[p] < 0:
+            lo = max(hi - W + 1, 0)
+            w = hi - lo + 1
+            for t in range(w + r):
+                for c in range(q):
+                    cols[c, t] = S[p, lo + t, c]
+            big[:w] = 0.0
             for c in range(q):
-                acc = 0.0
+                acc[:w] = 0.0
                 for j in range(r + 1):
-                    acc += coef[j] * S[p, k + j, c]
-                if abs(acc) > tol[p]:
-                    hit = True
+                    cj = coef[j]
+                    for t in range(w):
+                        acc[t] += cj * cols[c, t + j]
+                for t in range(w):  # NaN never exceeds: as ``abs(acc) > tol`` channel by channel
+                    a = abs(acc[t])
+                    if a > big[t]:
+                        big[t] = a
+            for t in range(w - 1, -1, -1):
+                if big[t] > tol[p]:
+                    last[p] = lo + t
                     break
-            if hit:
-                last[p] = k
-                break
+            hi = lo - 1
 
 
 @njit(cache=True, nogil=True)

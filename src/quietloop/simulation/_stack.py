@@ -529,8 +529,11 @@ def _outputs(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarray,
                 Vg[:, past, c] = remainder_at(j[past], gr.K1, gr.M, gr.S1, gr.S2, r1,
                                               slice(c, c + 1), r2)[:, :, 0]
         Xg = _real_product(E, take_rows(forced.X, sel), Xr)
-        Vp = _real_product(E, take_rows(forced.S, sel) * delay_phase)
-        Vg += np.where((idx[:, None] >= m[None, :])[None], Vp, 0.0)
+        if idx.size and idx[0] >= m.max():  # every saved point past every delay (the window)
+            _real_product(E, take_rows(forced.S, sel) * delay_phase, Vg)
+        else:
+            Vp = _real_product(E, take_rows(forced.S, sel) * delay_phase)
+            Vg += np.where((idx[:, None] >= m[None, :])[None], Vp, 0.0)
         if every:
             X = Xg
         else:
