@@ -35,7 +35,8 @@ from .._errors import ParameterError, invalid
 from .._signals import Impulse, Step
 from .._uncertainty import ParameterBox
 from ._engine import input_signals, integrate, plan_inputs, prepare_grid
-from ._kernel import STATUS_DIVERGED, STATUS_NONFINITE, output_sups, output_values
+from ._kernel import STATUS_DIVERGED, STATUS_NONFINITE
+from ._output_sums import output_sups, output_values
 from ._result import envelope_growth, late_growth, late_growth_many
 from ._split import input_tones
 from ._stack import LoopStack, forced_stack, split_stack, take_rows
@@ -212,7 +213,7 @@ def _late_sups(X: np.ndarray, U: np.ndarray, V: np.ndarray, C1: np.ndarray, D11:
                late: np.ndarray) -> np.ndarray:
     """``max |y|`` of each output over the saved points ``late`` (sorted, consecutive: a window)
     of rows ``runs`` of ``X``, ``V`` (and ``U`` unless it has one row), plants ``plants`` of the
-    output matrices (:func:`~quietloop.simulation._kernel.output_sups`); NaN for an empty window."""
+    output matrices (:func:`~quietloop.simulation._output_sums.output_sups`); NaN for an empty window."""
     sup = np.full((runs.size, C1.shape[1]), np.nan)
     if late.size:
         output_sups(*(np.ascontiguousarray(a, dtype=float) for a in (X, U, V, C1, D11, D12)),

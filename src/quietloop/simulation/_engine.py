@@ -43,7 +43,8 @@ from ._accuracy import check_rtol, step_target, tone_weights
 from ._arguments import check_run_arguments
 from ._events import Event, split_events
 from ._grid import aligned_step, breakpoint_mask, delay_steps, piece_bounds, require_grid_fits
-from ._kernel import STATUS_OK, output_values, run_kernel
+from ._kernel import STATUS_OK, run_kernel
+from ._output_sums import output_values
 from ._result import SimulationResult, Status
 from ._split import forced_phasors, input_tones, plan_split
 from ._stack import ForcedStack, LoopStack, split_stack
