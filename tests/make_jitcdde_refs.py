@@ -1,4 +1,4 @@
-"""Regenerate ``tests/data/jitcdde_refs.npz``: JiTCDDE references for the README's accuracy claims.
+"""Regenerate ``tests/data/jitcdde_refs.npz``: JiTCDDE references for the guide's accuracy claims.
 
 Run from the repository root (takes several minutes, most of it Fig. 1 at rtol 1e-11)::
 
@@ -8,7 +8,7 @@ For the Fig. 1 loop and the Table 1 r = 2 loop, on [0, 20] s, the file holds the
 z0 of the JiTCDDE solution (``tests/reference.py``) at every 20th point of the simulator's
 default grid, at two tolerances:
 
-* ``rtol 1e-9``: the reference the README's figures are quoted against;
+* ``rtol 1e-9``: the reference the guide's figures are quoted against;
 * ``rtol 1e-11``: a tighter one, so that the tests can measure the rtol-1e-9 reference's own
   error instead of assuming it.
 
@@ -45,7 +45,7 @@ STEPS = {"fig1": 0.05 / 236, "table1_r2": 0.05 / 201}
 
 
 def cases():
-    """Name and scenario of each README accuracy claim."""
+    """Name and scenario of each accuracy claim of the guide."""
     return {"fig1": paper.fig1_scenario(),
             "table1_r2": paper.table1_scenario("proposed_r2").with_(t_final=T_FINAL)}
 

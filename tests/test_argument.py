@@ -25,7 +25,7 @@ def test_fig1_samples_agree_with_the_roots_and_catch_the_slow_modes():
     pts = scn.box.sample(300, seed=0)
     v = certified_points(scn.box, scn.law, pts)
     assert v.certified.all()
-    # the README's two slowly growing samples (abscissa 0.0017 and 0.0094 1/s)
+    # the two slowly growing samples of docs/guide/campaigns.md (abscissa 0.0017 and 0.0094 1/s)
     assert np.flatnonzero(~v.stable).tolist() == [23, 49]
     assert v.zeros[23] == 2 and v.zeros[49] == 2  # one complex pair each
     check = [0, 1, 2, 23, 49, 100]

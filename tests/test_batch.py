@@ -125,8 +125,8 @@ def test_bad_arguments(fig1):
 
 
 def test_envelope_verdict_passes_the_two_slowly_growing_samples():
-    """README: of 300 samples of the box (``box.sample(300, seed=0)``), 2 are unstable, numbers
-    23 and 49, with abscissa 0.0017 and 0.0094 1/s; both pass the 20 s envelope test.  The
+    """docs/guide/campaigns.md: of 300 samples of the box (``box.sample(300, seed=0)``), 2 are
+    unstable, numbers 23 and 49, with abscissa 0.0017 and 0.0094 1/s; both pass the 20 s envelope test.  The
     batch's certified verdict finds both (over all 300: tests/test_argument.py)."""
     scn = paper.fig1_scenario()
     pts = scn.box.sample(300, seed=0)[[23, 49]]
@@ -138,7 +138,7 @@ def test_envelope_verdict_passes_the_two_slowly_growing_samples():
     roots = simulate_batch(scn, points=pts, dt=1e-3, late_window=(10, 20), workers=1,
                            verdict="roots")
     assert not roots.stable.any()
-    # the README's two digits; the certified roots are far more accurate than that
+    # the guide's two digits; the certified roots are far more accurate than that
     np.testing.assert_allclose(roots.abscissa, [0.0017, 0.0094], atol=5e-5)
 
 

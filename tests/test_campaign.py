@@ -182,7 +182,8 @@ def test_run_point_summarises_stable_and_unstable_runs(tiny):
         assert r["q3"] == dict(p.box)["q3"] and r["controller.estimator.h"] == 0.04
         assert {"sup_z3", "sup_e3", "sup_u", "growth_rate", "t_end", "status"} <= set(r)
         assert "trajectory" not in r
-        # the loop loses stability as q3 goes below about -1 (see the big campaign in the README)
+        # the tiny campaign's box reaches q3 = -3, past where the r = 5 loop loses stability
+        # (its witness at q3 = -0.926, docs/guide/certificates.md): some points stable, some not
         # stability is the spectral verdict of the point's loop; here no mode is slow enough
         # to hide, so the run's measured growth agrees with it (two methods)
         assert r["stable"] == (r["growth_rate"] <= ENVELOPE_GROWTH)

@@ -79,7 +79,7 @@ def test_double_export_reproduces_python(r5_reference, tmp_path):
     _, driver = _compiled(ctrl, tmp_path, "double")
     uc, fc, summary = run_driver(driver, y, tmp_path)
     assert np.all(np.isfinite(uc))
-    # bit for bit (what the README claims): same operations in the same order, and C99 mode
+    # bit for bit (what docs/guide/deployment.md claims): same operations in the same order, and C99 mode
     # keeps gcc from contracting a*b + c into an FMA
     np.testing.assert_array_equal(uc, u)
     np.testing.assert_array_equal(fc, flags)

@@ -194,7 +194,7 @@ def test_the_float_panels_say_what_they_are_and_what_they_lack(r5):
     assert verdict_head(p.estimate) == "unstable by the float estimate m* ≈ 0.926245 (not a proof)"
     assert p.vertex == {"q3": -1.0, "q2": -2.0, "q1": 3.0, "q0": 1.0}  # the witness's corner
     assert set(p.gain_nominal) == set(p.gain_worst) == {"e0", "e1", "e2", "e3", "u"}
-    assert p.band_peak["e3"][0] == pytest.approx(35.36, rel=2e-3)  # README: nominal 35.4
+    assert p.band_peak["e3"][0] == pytest.approx(35.36, rel=2e-3)  # docs/guide/tuning.md: nominal 35.4
     assert set(p.traces) == {"nominal", "vertex"} and not p.errors
     s = r5.copy()
     s.set_plant_text(s.plant_text().split("[box]")[0])  # no box: nothing to certify

@@ -512,10 +512,10 @@ def test_lphgo_nonpositive_k():
     _assert_message(exc, "k=0.0")
 
 
-# ============================================================== README figures
+# ======================================= figures of docs/guide/reproduction.md
 def test_readme_comb_gain_at_500_rad_s():
-    """README: |(1 - e^{-j w h}) / h| at w = 500 rad/s, h = 0.05 is 2 |sin(12.5)| / 0.05 = 2.653,
-    and the i-th difference has that gain to the i-th power."""
+    """docs/guide/reproduction.md: |(1 - e^{-j w h}) / h| at w = 500 rad/s, h = 0.05 is
+    2 |sin(12.5)| / 0.05 = 2.653, and the i-th difference has that gain to the i-th power."""
     comb_gain = 2 * abs(math.sin(12.5)) / 0.05
     assert round(comb_gain, 3) == 2.653
     H = DelayedDifferences(0.05, 4).system().transfer_matrix([500.0])[0, :, 0]
@@ -525,10 +525,10 @@ def test_readme_comb_gain_at_500_rad_s():
 
 
 def test_readme_lphgo_error_eigenvalues_range():
-    """README: the paper's (44) observer has error eigenvalues between -10.7 and -44.3.
+    """docs/guide/reproduction.md: the paper's (44) observer has error eigenvalues between -10.7 and -44.3.
 
     Independent of the observer's own matrix assembly: the eigenvalues of the hand-built
-    error matrix of the chain of integrators (_lphgo_by_hand), quoted to the README's 3 digits.
+    error matrix of the chain of integrators (_lphgo_by_hand), quoted to the guide's 3 digits.
     """
     lp = LowPowerHighGainObserver()
     ev = np.linalg.eigvals(_lphgo_by_hand(lp.ell, lp.gains))

@@ -42,7 +42,7 @@ def test_fig1_ideal_loop_by_hand():
     """F = Q + alpha k R D for the Fig. 1 plant, derived by hand: Q = l^4 + 0.1 l^3 + 2 l^2 + 3 l
     + 1 and alpha D = 7 (0.5 l^3 + 2 l^2 + 1.5 l + 0.9) give l^4 + 3.6 l^3 + 16 l^2 + 13.5 l + 7.3.
     Hurwitz by the quartic's Routh conditions (a3 a2 > a1 and a3 a2 a1 > a1^2 + a3^2 a0), and
-    the README's |1/F(j)| = 0.0797: F(j) = 1 - 16 + 7.3 + j (13.5 - 3.6) = -7.7 + 9.9j."""
+    docs/guide/reproduction.md's |1/F(j)| = 0.0797: F(j) = 1 - 16 + 7.3 + j (13.5 - 3.6) = -7.7 + 9.9j."""
     from quietloop._control import ideal_polynomial
 
     fig1 = paper.fig1_scenario()
