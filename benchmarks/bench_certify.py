@@ -26,8 +26,7 @@ from threadpoolctl import threadpool_limits
 
 import quietloop
 from quietloop import paper
-from quietloop.analysis._certificate import robust_stability_margin
-from quietloop.analysis._robust import robust_stability
+from quietloop.analysis import robust_stability, robust_stability_margin
 
 REPEATS = 3
 HERE = Path(__file__).resolve().parent

@@ -370,7 +370,7 @@ def campaign(points=400, dt=BATCH_DT):
             walls.append(time.perf_counter() - t0)
         # the shipped campaign file as `quietloop campaign fig1` runs it: its own settings and
         # the library's default step (the accuracy target), not the benchmark's dt
-        from quietloop.campaign._file import load_campaign
+        from quietloop.campaign import load_campaign
 
         shipped = load_campaign("fig1")
         swalls = []

@@ -34,7 +34,7 @@ import numpy as np
 import symengine
 from scipy.integrate import solve_ivp
 
-from quietloop._signals import Constant, Sinusoids, Zero
+from quietloop import Constant, Sinusoids, Zero
 from quietloop.simulation._reference import _cut_points
 
 
