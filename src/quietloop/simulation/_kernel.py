@@ -26,8 +26,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["BLOCK", "abs_max_halves", "last_rough", "run_kernel", "run_kernel_block",
-           "run_kernel_stack", "saved_remainder", "stencil_offsets", "stencil_widths", "tone_sum"]
+__all__ = ["BLOCK", "abs_max_halves", "last_rough", "on_coarse_points", "run_kernel",
+           "run_kernel_block", "run_kernel_stack", "saved_remainder", "stencil_offsets",
+           "stencil_widths", "tone_sum", "window_columns"]
 
 
 def stencil_offsets(r: int) -> tuple[int, ...]:
@@ -383,6 +384,14 @@ def tone_sum(Er: np.ndarray, Ei: np.ndarray, Zr: np.ndarray, Zi: np.ndarray,
                 out[p, t, c] += acc[t]
 
 
+@njit(cache=True, nogil=True, inline="always")
+def window_columns(X: np.ndarray, r: int, start: int, stop: int, out: np.ndarray) -> None:
+    """``out[i, t] = X[r, start + t, i]``: a run's window transposed, the times contiguous."""
+    for t in range(stop - start):
+        for i in range(X.shape[2]):
+            out[i, t] = X[r, start + t, i]
+
+
 #: times of a window of :func:`last_rough` (its work arrays stay in the core's first cache)
 _ROUGH_WINDOW = 128
 
@@ -412,9 +421,7 @@ def last_rough(S: np.ndarray, r: int, tol: np.ndarray, last: np.ndarray) -> None
         while hi >= 0 and last[p] < 0:
             lo = max(hi - W + 1, 0)
             w = hi - lo + 1
-            for t in range(w + r):
-                for c in range(q):
-                    cols[c, t] = S[p, lo + t, c]
+            window_columns(S, p, lo, lo + w + r, cols)
             big[:w] = 0.0
             for c in range(q):
                 acc[:w] = 0.0
@@ -434,6 +441,22 @@ def last_rough(S: np.ndarray, r: int, tol: np.ndarray, last: np.ndarray) -> None
 
 
 @njit(cache=True, nogil=True)
+def on_coarse_points(idx: np.ndarray, m: np.ndarray, K1: int, M: int) -> bool:
+    """Whether every fine index ``idx[t]`` and every delayed one ``idx[t] - m[c]`` is a fine
+    sample (``<= K1``) or a coarse point (``K1 + M j``): then the saved points are read off the
+    samples, without interpolation (:func:`saved_remainder`)."""
+    for t in range(idx.size):
+        f = idx[t]
+        if f > K1 and (f - K1) % M != 0:
+            return False
+        for c in range(m.size):
+            j = f - m[c]
+            if j > K1 and (j - K1) % M != 0:
+                return False
+    return True
+
+
+@njit(cache=True, nogil=True)
 def saved_remainder(idx: np.ndarray, m: np.ndarray, K1: int, M: int, X1: np.ndarray,
                     S1: np.ndarray, rows1: np.ndarray, X2: np.ndarray, S2: np.ndarray,
                     rows2: np.ndarray, hist: np.ndarray, x2_from: int, x2_stride: int,
@@ -450,14 +473,12 @@ def saved_remainder(idx: np.ndarray, m: np.ndarray, K1: int, M: int, X1: np.ndar
     """
     T = idx.size
     q = m.size
+    if not on_coarse_points(idx, m, K1, M):
+        return False
     for t in range(T):
         f = idx[t]
-        if f > K1 and ((f - K1) % M != 0 or not _saved((f - K1) // M, x2_stride, x2_from)):
+        if f > K1 and not _saved((f - K1) // M, x2_stride, x2_from):
             return False
-        for c in range(q):
-            j = f - m[c]
-            if j > K1 and (j - K1) % M != 0:
-                return False
     n = X1.shape[2]
     for g in range(rows1.size):
         r1, r2 = rows1[g], rows2[g]

@@ -13,15 +13,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ._kernel import window_columns
+
 __all__ = ["output_sups", "output_values"]
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _window_columns(X: np.ndarray, r: int, start: int, stop: int, out: np.ndarray) -> None:
-    """``out[i, t] = X[r, start + t, i]``: a run's window transposed, the times contiguous."""
-    for t in range(stop - start):
-        for i in range(X.shape[2]):
-            out[i, t] = X[r, start + t, i]
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -72,10 +66,10 @@ def output_sups(X: np.ndarray, U: np.ndarray, V: np.ndarray, C1: np.ndarray, D11
     y, acc = np.empty(T), np.empty(T)
     for g in range(rows.size):
         r, p = rows[g], plants[g]
-        _window_columns(X, r, start, stop, XT)
-        _window_columns(V, r, start, stop, VT)
+        window_columns(X, r, start, stop, XT)
+        window_columns(V, r, start, stop, VT)
         if g == 0 or not shared_u:
-            _window_columns(U, 0 if shared_u else r, start, stop, UT)
+            window_columns(U, 0 if shared_u else r, start, stop, UT)
         for o in range(C1.shape[1]):
             _output_sums(XT, UT, VT, C1, D11, D12, p, o, y, acc)
             best = 0.0
@@ -100,10 +94,10 @@ def output_values(X: np.ndarray, U: np.ndarray, V: np.ndarray, C1: np.ndarray,
     XT, UT, VT = np.empty((X.shape[2], T)), np.empty((U.shape[2], T)), np.empty((V.shape[2], T))
     y, acc = np.empty(T), np.empty(T)
     for r in range(X.shape[0]):
-        _window_columns(X, r, 0, T, XT)
-        _window_columns(V, r, 0, T, VT)
+        window_columns(X, r, 0, T, XT)
+        window_columns(V, r, 0, T, VT)
         if r == 0 or not shared_u:
-            _window_columns(U, 0 if shared_u else r, 0, T, UT)
+            window_columns(U, 0 if shared_u else r, 0, T, UT)
         for o in range(C1.shape[1]):
             _output_sums(XT, UT, VT, C1, D11, D12, r, o, y, acc)
             for t in range(T):

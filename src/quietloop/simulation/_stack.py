@@ -38,7 +38,7 @@ import numpy as np
 
 from .._exponentials import polynomial_input_integrals, tone_integrals
 from ._grid import stencil_limits
-from ._kernel import last_rough, run_kernel_stack, saved_remainder, tone_sum
+from ._kernel import last_rough, on_coarse_points, run_kernel_stack, saved_remainder, tone_sum
 from ._split import (
     _DT_REF,
     _MIN_STEPS,
@@ -464,17 +464,14 @@ def _coarse_rows(idx: np.ndarray, m: np.ndarray, K1: int, M: int, N2: int) -> tu
     """The coarse indices whose states the saved points ``idx`` read, ``(from, stride)``.
 
     Where every saved point and its delayed points lie on the fine samples or on coarse points
-    (:func:`~quietloop.simulation._kernel.saved_remainder`'s test), the states are read at the
-    coarse indices ``(f - K1) / M`` of the saved points ``f > K1``: an arithmetic progression.
+    (:func:`~quietloop.simulation._kernel.on_coarse_points`, the test ``saved_remainder`` makes),
+    the states are read at the coarse indices ``(f - K1) / M`` of the saved points ``f > K1``: an
+    arithmetic progression.
     Else the samples are interpolated and every coarse state is needed, ``(0, 1)``.
     """
-    late = idx[idx > K1]
-    if np.any((late - K1) % M):
+    if not on_coarse_points(idx, m, K1, M):
         return 0, 1
-    for c in range(m.size):
-        j = idx - m[c]
-        if np.any((j > K1) & ((j - K1) % M != 0)):
-            return 0, 1
+    late = idx[idx > K1]
     if late.size == 0:
         return N2 + 1, 1  # none
     jj = (late - K1) // M
