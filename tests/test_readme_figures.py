@@ -420,7 +420,15 @@ def test_the_tuned_table_certificates(tuned, certificates):
     start_text, tuned_text, required = rows["robust decay rate β*"]
     bracket("tuned table, start beta*", r5.decay_rate.lower, r5.decay_rate.upper, start_text)
     assert cert.decay_rate.certified
-    bracket("tuned table, tuned beta*", cert.decay_rate.lower, cert.decay_rate.upper, tuned_text)
+    # the lower end is proved: its printed digits are pinned.  The upper end is a witness that a
+    # float search found (its zero proved in ball arithmetic): where the search lands moves with
+    # the machine and the library versions (0.0571 printed, 0.057163 on another machine), so it
+    # is checked for what it is: a proved zero, above the proved end, within 1 % of the print
+    dec = cert.decay_rate
+    lo_printed, hi_printed = figures(tuned_text)[:2]
+    check("tuned table, tuned beta*, lower", dec.lower, lo_printed)
+    assert dec.witness is not None and dec.witness.get("proved"), dec.witness
+    assert dec.lower <= dec.upper == pytest.approx(float(hi_printed), rel=1e-2)
     assert float(figures(required)[0]) == spec.decay_rate <= cert.decay_rate.lower
 
 
