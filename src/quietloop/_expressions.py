@@ -17,7 +17,10 @@ An :class:`Expression` evaluates in floats (:meth:`Expression.__call__`) and,
 when it is a polynomial in its parameters (division only by constants,
 powers only to constant non-negative integers), gives that polynomial with
 exact rational coefficients (:meth:`Expression.polynomial`): the exact form
-that the certificate works on.
+that the certificate works on.  A quotient of polynomials (division by a
+parameter expression, e.g. ``"ks/(m1*m2)"``) gives its numerator and
+denominator instead (:meth:`Expression.rational`): the certificate multiplies
+the characteristic function through by the common denominator.
 
 >>> e = Expression.parse("2*ks + 0.5", names=["ks"])
 >>> e({"ks": 1.5})
@@ -37,11 +40,13 @@ from typing import Any
 
 from ._errors import ParameterError, invalid
 
-__all__ = ["Expression", "Polynomial", "bernstein_monomial", "is_identifier", "polynomial_degrees",
-           "polynomial_product", "polynomial_range", "polynomial_shift"]
+__all__ = ["Expression", "Polynomial", "Rational", "bernstein_monomial", "is_identifier",
+           "polynomial_degrees", "polynomial_product", "polynomial_range", "polynomial_shift"]
 
 #: a polynomial in parameters: exponent tuple (one entry per parameter, in a given order) -> coefficient
 Polynomial = dict[tuple[int, ...], Fraction]
+#: a quotient of two polynomials ``(numerator, denominator)`` in the same parameter order
+Rational = tuple[Polynomial, Polynomial]
 
 _TOKEN = re.compile(r"\s*(?:(?P<num>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)|(?P<name>[A-Za-z_][A-Za-z0-9_]*)"
                     r"|(?P<op>\*\*|[-+*/^()]))")
@@ -269,6 +274,62 @@ def _polynomial(node: tuple, order: Sequence[str]) -> Polynomial | None:
     return out
 
 
+def _is_constant_poly(p: Polynomial, zero: tuple[int, ...]) -> bool:
+    return all(m == zero for m in p)
+
+
+def _rational(node: tuple, order: Sequence[str]) -> Rational | None:
+    """``(numerator, denominator)`` of an expression that is a ratio of polynomials, or None.
+
+    Sums of quotients are put over one denominator (the same denominator is kept once, not
+    squared); no polynomial gcd is taken, so the denominator may carry a common factor with
+    the numerator, which changes no value where the denominator is non-zero.
+    """
+    dim = len(order)
+    zero = (0,) * dim
+    one: Polynomial = {zero: Fraction(1)}
+    kind = node[0]
+    if kind in ("num", "name"):
+        p = _polynomial(node, order)
+        return None if p is None else (p, one)
+    if kind == "neg":
+        inner = _rational(node[1], order)
+        return None if inner is None else ({m: -c for m, c in inner[0].items()}, inner[1])
+    a, b = _rational(node[1], order), _rational(node[2], order)
+    if a is None or b is None:
+        return None
+    (an, ad), (bn, bd) = a, b
+    if kind in ("add", "sub"):
+        sign = 1 if kind == "add" else -1
+        if ad == bd:
+            return _poly_add(an, bn, sign), ad
+        return (_poly_add(polynomial_product(an, bd), polynomial_product(bn, ad), sign),
+                polynomial_product(ad, bd))
+    if kind == "mul":
+        return polynomial_product(an, bn), polynomial_product(ad, bd)
+    if kind == "div":
+        if not bn:
+            return None  # a division by the zero polynomial
+        if _is_constant_poly(bn, zero) and _is_constant_poly(bd, zero):
+            scale = bd.get(zero, Fraction(0)) / bn[zero]
+            return {m: c * scale for m, c in an.items()}, ad
+        return polynomial_product(an, bd), polynomial_product(ad, bn)
+    # power: only to a constant integer; a negative power of a parameter is a quotient
+    if not (_is_constant_poly(bn, zero) and _is_constant_poly(bd, zero)):
+        return None
+    expo = bn.get(zero, Fraction(0)) / bd[zero]
+    if expo.denominator != 1 or not abs(expo) <= _MAX_POWER:
+        return None
+    num, den = dict(one), dict(one)
+    for _ in range(abs(int(expo))):
+        num, den = polynomial_product(num, an), polynomial_product(den, ad)
+    if expo < 0:
+        if not num:
+            return None
+        num, den = den, num
+    return num, den
+
+
 @dataclass(frozen=True)
 class Expression:
     """A parsed arithmetic expression in named parameters (immutable).
@@ -390,6 +451,31 @@ class Expression:
             exact rational value of its float.
         """
         return _polynomial(self.tree, tuple(order))
+
+    def rational(self, order: Sequence[str]) -> Rational | None:
+        """The expression as a quotient of exact polynomials, or None.
+
+        Parameters
+        ----------
+        order : sequence of str
+            The parameters, in the order of the exponent tuples.
+
+        Returns
+        -------
+        (dict, dict) or None
+            ``(numerator, denominator)``; the denominator is ``{zeros: 1}`` for a
+            polynomial.  None for an expression that is not a ratio of polynomials in
+            ``order`` (a non-integer power, another name).  Where the denominator is
+            non-zero, numerator / denominator equals the expression.
+
+        Examples
+        --------
+        >>> num, den = Expression.parse("ks/(m1*m2)", names=["ks", "m1", "m2"]).rational(
+        ...     ("ks", "m1", "m2"))
+        >>> sorted(num.items()), sorted(den.items())
+        ([((1, 0, 0), Fraction(1, 1))], [((0, 1, 1), Fraction(1, 1))])
+        """
+        return _rational(self.tree, tuple(order))
 
     def substitute(self, values: Mapping[str, float]) -> Expression:
         """The expression with the named parameters replaced by numbers.

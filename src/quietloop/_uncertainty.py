@@ -31,7 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from ._errors import QuietloopError, ShapeError
+from ._denominators import ClearedCoefficients, clear_denominators
+from ._errors import ParameterError, QuietloopError, ShapeError
 from ._expressions import Polynomial, polynomial_product, polynomial_range, polynomial_shift
 from ._plant import Plant
 from ._plant_model import PlantModel, bad_value
@@ -191,7 +192,7 @@ class ParameterBox:
 
     def _check_gain(self) -> None:
         """Raise unless ``k > 0`` on the whole box (proved on the Bernstein form when polynomial)."""
-        poly = self.coefficient_polynomials()["k"]
+        poly = self._gain_polynomial()
         if poly is not None:
             low = polynomial_range(poly, self.lower, self.upper)[0]
             ok = low > 0
@@ -204,6 +205,17 @@ class ParameterBox:
         if not ok:
             raise bad_value("k", self.model.k.text, f"may reach k <= 0 inside the box ({detail}), but "
                        "the method needs k > 0", "narrow the parameter ranges")
+
+    def _gain_polynomial(self) -> Polynomial | None:
+        """A polynomial of the sign of ``k`` on the box: ``k``, or ``d k`` with ``d > 0``."""
+        poly = self.coefficient_polynomials()["k"]
+        if poly is not None:
+            return poly
+        try:
+            cleared = self.cleared_coefficients()
+        except ParameterError:  # a denominator may vanish: the certificate says so when asked
+            return None
+        return None if cleared is None else cleared.kR[-1]
 
     def __reduce__(self) -> tuple:
         """Pickle as plain arguments; a mapping proxy does not pickle."""
@@ -301,6 +313,38 @@ class ParameterBox:
         return {name: e.substitute(fixed).polynomial(self.names)
                 for name, e in model.coefficients().items()}
 
+    @cached_property
+    def _cleared(self) -> ClearedCoefficients | None:
+        model = self.plant_model
+        fixed = {p: self.nominal[p] for p in model.parameters if p not in self.intervals}
+        exprs = {name: e.substitute(fixed) for name, e in model.coefficients().items()}
+        n, m = self.plant.n, self.plant.m
+        labels = {**{f"q{i}": f"plant.Q[{n - i}]" for i in range(n)},
+                  **{f"r{i}": f"plant.R[{m - i}]" for i in range(m)}, "k": "plant.k"}
+        return clear_denominators({nm: e.rational(self.names) for nm, e in exprs.items()}, labels,
+                                  {nm: e.text for nm, e in exprs.items()}, n, m,
+                                  self.lower.tolist(), self.upper.tolist())
+
+    def cleared_coefficients(self) -> ClearedCoefficients | None:
+        """``d Q`` and ``d k R`` as exact polynomials, with ``d > 0`` the common denominator.
+
+        Where every coefficient is a ratio of polynomials in the uncertain parameters whose
+        denominators keep one sign over the box (:mod:`~quietloop._denominators`); for a
+        polynomial model ``d = 1``.
+
+        Returns
+        -------
+        ClearedCoefficients or None
+            None when a coefficient is not a ratio of polynomials.
+
+        Raises
+        ------
+        ParameterError
+            When a denominator may vanish on the box (the message names the coefficient's key
+            path, e.g. ``plant.k``).
+        """
+        return self._cleared
+
     def gain_times_r(self) -> list[Polynomial] | None:
         """The coefficients of ``k R(lambda)``, ascending powers, as polynomials (None if not).
 
@@ -335,16 +379,22 @@ class ParameterBox:
         ref = self.reference(scaling)
         if self.dimension == 0:
             return math.inf
-        poly = self.coefficient_polynomials()["k"]
+        poly = self._gain_polynomial()
         if poly is None:
             return math.inf
         origin = [Fraction(float(x)) for x in ref]
         shifted = polynomial_shift(poly, origin)
+        try:
+            cleared = self.cleared_coefficients()
+        except ParameterError:  # a denominator may vanish on the box: the certificate says so
+            cleared = None
+        # a rational model: every denominator must also keep its sign at the scale
+        atoms = [polynomial_shift(a, origin) for a in cleared.atoms] if cleared is not None else []
         zero = (0,) * self.dimension
         k0 = shifted.get(zero, Fraction(0))
         lo = [Fraction(float(a)) - o for a, o in zip(self.lower, origin, strict=True)]
         hi = [Fraction(float(b)) - o for b, o in zip(self.upper, origin, strict=True)]
-        if all(sum(m) <= 1 for m in shifted):  # affine: k0 + m * min over the box of the linear part
+        if not atoms and all(sum(m) <= 1 for m in shifted):  # affine: k0 + m min of the linear part
             worst = Fraction(0)
             for mono, c in shifted.items():
                 if mono == zero:
@@ -354,7 +404,8 @@ class ParameterBox:
             return math.inf if worst >= 0 else float(k0 / -worst)
         def positive(m: float) -> bool:
             mm = Fraction(m)
-            return polynomial_range(shifted, [mm * x for x in lo], [mm * x for x in hi])[0] > 0
+            a, b = [mm * x for x in lo], [mm * x for x in hi]
+            return all(polynomial_range(p, a, b)[0] > 0 for p in (shifted, *atoms))
         a, b = 0.0, 1.0
         while positive(b):
             a, b = b, 2 * b

@@ -43,9 +43,14 @@ AbscissaFn = Callable[[dict[str, float]], float] | None
 def family_cutoff(fam: CharacteristicFamily, m: float, beta: float) -> float:
     """``Omega``: no member at scale <= ``m`` has a root with ``Re >= -beta``, ``|lambda| >= Omega``.
 
-    The inequality ``Omega^N > sum_i C_i Omega^i`` is checked in ball arithmetic.
+    The inequality ``L Omega^N > sum_i C_i Omega^i`` is checked in ball arithmetic, ``L`` the
+    lower bound of the principal coefficient (:meth:`~._family.CharacteristicFamily.lead_lower`);
+    ``inf`` when ``L`` is not positive (no cutoff holds at that scale).
     """
-    C = fam.coefficient_bounds(m, beta)
+    lead = fam.lead_lower(m)
+    if not lead.lower() > 0:  # some member's principal term may vanish: no cutoff exists
+        return math.inf
+    C = [c / lead for c in fam.coefficient_bounds(m, beta)]
     N = fam.order
     Cf = [float(c.upper()) for c in C]
     # R^N - sum C_i R^i has one positive root (one sign change); bracket it on a log scale
@@ -235,9 +240,15 @@ def prove(fam: CharacteristicFamily, m: float, beta: float,
           max_intervals: int = 20000) -> dict[str, Any]:
     """Rigorous: every member at scale <= ``m`` has all roots in ``Re < -beta``."""
     omega_cut = family_cutoff(fam, m, beta)
+    if not math.isfinite(omega_cut):
+        return {"ok": False, "intervals": 0, "omega_cut": omega_cut, "failed_at": None,
+                "reference_unstable": False,
+                "reason": f"the principal coefficient may vanish at scale {m:.6g} (a denominator "
+                          "of the model reaches 0)"}
     top = math.sqrt(max(omega_cut**2 - beta**2, 0.0))
     line = certify_line(fam, m, beta, top, max_intervals=max_intervals)
-    out = {"ok": False, "intervals": line.intervals, "omega_cut": omega_cut, "reason": ""}
+    out = {"ok": False, "intervals": line.intervals, "omega_cut": omega_cut, "reason": "",
+           "failed_at": line.failed_at, "reference_unstable": False}
     if not line.excluded:
         out["reason"] = (f"zero exclusion could not be proved near omega = {line.failed_at:.6g} "
                          "rad/s")
@@ -245,6 +256,9 @@ def prove(fam: CharacteristicFamily, m: float, beta: float,
     count = winding_count(fam, beta, omega_cut, line.winding, line.top_value)
     if abs(count) > 0.25:
         out["reason"] = f"the reference member's zero count right of -beta is {count:.3f}, not 0"
+        # the line is proved free of zeros of every member: the count is exact, the reference
+        # member has zeros right of the line
+        out["reference_unstable"] = count > 0.75
         return out
     out["ok"] = True
     return out
@@ -389,6 +403,11 @@ def margin_bounds(fam: CharacteristicFamily, beta: float, *, rigorous: bool = Tr
                            "note": ""}
     cap = min(M_CAP, scale_limit)
     omega_top = search_cutoff(fam, M_CAP, beta)
+    m_scan = cap
+    while not math.isfinite(omega_top) and m_scan > 1e-6:
+        # a rational model's principal coefficient d(p) may vanish at large scales: scan the
+        # frequencies up to the cutoff of the largest scale at which it keeps its sign
+        omega_top, m_scan = search_cutoff(fam, m_scan, beta), 0.5 * m_scan
     top_cap = math.sqrt(max(omega_top**2 - beta**2, 1.0))
     # the sweep also counts the reference member's zeros right of the line (the cutoff of the
     # scaled family bounds the reference member's too)
@@ -402,7 +421,7 @@ def margin_bounds(fam: CharacteristicFamily, beta: float, *, rigorous: bool = Tr
     if est >= scale_limit * (1 - 1e-9):
         est = scale_limit
         out.update(capped=True, note=f"the box's geometry caps the scaling at m = {scale_limit:.6g} "
-                   "(the gain k reaches 0 there)")
+                   "(the gain k, or a denominator of the model, reaches 0 there)")
     m_lo = est * (1 - slack) if est < M_CAP else M_CAP
     # without a proof the "lower bound" is the float estimate itself (it is not a bound)
     out.update(estimate=est, omega_c=w_c,

@@ -243,7 +243,10 @@ class CharacteristicFamily:
 
     # ------------------------------------------------------------- bounds
     def coefficient_bounds(self, m: float, beta: float) -> np.ndarray:
-        """Upper bounds ``C_i`` (i < N) with ``|chi - lambda^N| <= sum_i C_i |lambda|^i``.
+        """Upper bounds ``C_i`` (i < N) with ``|chi - L lambda^N| <= sum_i C_i |lambda|^i``.
+
+        ``L`` is the principal coefficient (1, or ``d(p)`` for a rational model; bounded below
+        by :meth:`lead_lower`).
 
         Valid for every member at scale <= ``m`` and every ``Re lambda >= -beta``
         (there ``|e^{-lambda tau}| <= e^{beta tau}``): the nonlinear part's
@@ -274,6 +277,42 @@ class CharacteristicFamily:
                 total += (c + vmax) * e
             out.append(total)
         return out
+
+
+    def lead_lower(self, m: float) -> arb:
+        """A lower bound of the principal coefficient (of ``lambda^N``, delay 0) at scale <= ``m``.
+
+        1 for a family whose principal term is fixed; for a rational model multiplied through
+        by its common denominator ``d`` it is ``d``'s lower bound over the scaled box: each
+        affine offset at its worse end, the nonlinear part at its lowest control point (its
+        values are convex combinations of theirs).  Not positive: some member's principal
+        term may vanish there, and no cutoff holds.
+        """
+        tau, rows = self.arb_coefficients()
+        N = self.order
+        k0 = tau.index(0.0)
+        p = len(self.generators)
+        pieces, points, D = self.shape
+        mm = arb(m)
+        low = _coef(rows[0][k0], N)
+        for j in range(p):
+            g = _coef(rows[1 + j][k0], N)
+            low += mm * _min_lower(arb(self.w_plus[j]) * g, -arb(self.w_minus[j]) * g)
+        if D:
+            worst = None
+            for point in range(pieces * points):
+                first = 1 + p + point * D
+                y = arb(0)
+                for power in range(D, 0, -1):
+                    y = (y + _coef(rows[first + power - 1][k0], N)) * mm
+                worst = y if worst is None else _min_lower(worst, y)
+            low += worst
+        return low
+
+
+def _min_lower(a: arb, b: arb) -> arb:
+    """The one of two balls with the lower lower end (a lower bound of both, as a ball)."""
+    return a if a.lower() <= b.lower() else b
 
 
 def _coef(row: list[arb], i: int) -> arb:
@@ -409,23 +448,26 @@ def _shifted_plant(box: ParameterBox, scaling: str) -> tuple[np.ndarray, tuple[d
         raise ParameterError(invalid("box", dict(box.intervals), f"does not contain the nominal "
                                      f"point (outside: {outside})", "widen the box or move the "
                                      "nominal point inside it"))
-    polys = box.coefficient_polynomials()
-    kR = box.gain_times_r()
-    if kR is None or any(v is None for v in polys.values()):
+    # d Q and d k R with d > 0 on the box the common denominator (d = 1 for a polynomial model):
+    # the same zeros in lambda for every member, polynomial in the parameters
+    cleared = box.cleared_coefficients()
+    if cleared is None:
+        polys = box.coefficient_polynomials()
+        model = box.plant_model
+        n, m = box.plant.n, box.plant.m
+        labels = {**{f"q{i}": f"plant.Q[{n - i}]" for i in range(n)},
+                  **{f"r{i}": f"plant.R[{m - i}]" for i in range(m)}, "k": "plant.k"}
         bad = [nm for nm, v in polys.items() if v is None]
         raise ParameterError(invalid(
-            "box", {nm: box.plant_model.coefficients()[nm].text for nm in bad}, "makes plant "
-            "coefficients non-polynomial in the parameters (a division by a parameter), which the "
-            "certificate cannot enclose", "write the coefficients as polynomials in the parameters, "
-            "e.g. introduce a parameter for a reciprocal (inv_m for 1/m)"))
+            labels[bad[0]], model.coefficients()[bad[0]].text, "is not a ratio of polynomials in "
+            "the parameters (a non-integer or too large power), which the certificate cannot "
+            "enclose", "write it with sums, products, quotients and integer powers of the "
+            "parameters"))
     ref = box.reference(scaling)
-    dim = box.dimension
     origin = [Fraction(float(x)) for x in ref]
-    n = box.plant.n
     # Q(lambda; delta) and k R(lambda; delta), coefficient by coefficient, shifted to the reference
-    q_polys = [polynomial_shift(polys[f"q{i}"], origin) for i in range(n)]
-    q_polys.append({(0,) * dim: Fraction(1)})
-    kr_polys = [polynomial_shift(p, origin) for p in kR]
+    q_polys = [polynomial_shift(p, origin) for p in cleared.Q]
+    kr_polys = [polynomial_shift(p, origin) for p in cleared.kR]
     monomials = sorted({mono for p in (*q_polys, *kr_polys) for mono in p})
     ref = np.array(ref, dtype=float)
     ref.setflags(write=False)

@@ -20,6 +20,7 @@ excludes 0 iff some unit direction ``n`` gives
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -92,6 +93,7 @@ def _excluded(vals: dict, fam: CharacteristicFamily, m: np.ndarray) -> np.ndarra
     """Float test at per-point scale ``m``: for every piece some candidate direction separates."""
     c, g = vals["c"], vals["g"]
     out = np.ones(len(c), dtype=bool)
+    wide = np.abs(g) @ np.maximum(fam.w_plus, fam.w_minus)
     for v in _pieces(vals, fam, m):
         n = support_candidates(c, g, v)
         num = -_proj(n, c[:, None])
@@ -99,7 +101,10 @@ def _excluded(vals: dict, fam: CharacteristicFamily, m: np.ndarray) -> np.ndarra
         h = m[:, None] * np.maximum(fam.w_plus * pr, -fam.w_minus * pr).sum(axis=2)
         if v.shape[1]:
             h = h + np.max(_proj(n[:, :, None], v[:, None, :]), axis=2)
-        out &= np.any(num > h, axis=1)
+        # separation by a rounding-level gap is no separation: where the set is (nearly) a
+        # segment through 0, the direction normal to it gives num and h both at rounding level
+        size = np.abs(c) + m * wide + (np.max(np.abs(v), axis=1) if v.shape[1] else 0.0)
+        out &= np.any(num > h + 1e-12 * size[:, None], axis=1)
     return out
 
 
@@ -130,7 +135,8 @@ def margin_curve(fam: CharacteristicFamily, omega: np.ndarray, beta: float = 0.0
     ok0 = _excluded(vals, fam, lo)
     okmax = _excluded(vals, fam, hi)
     lo = np.where(ok0, lo, 0.0)
-    for _ in range(60):
+    # bisection to 1e-8 absolute (the proofs start a relative 1e-3 below the estimate)
+    for _ in range(min(60, max(20, math.ceil(math.log2(max(m_max, 1.0) / 1e-8))))):
         mid = np.where(np.isfinite(hi), 0.5 * (lo + hi), 2 * lo + 1)
         ok = _excluded(vals, fam, mid)
         lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
