@@ -61,9 +61,11 @@ import numpy as np
 from .._control import OutputFeedback, closed_loop
 from .._errors import ParameterError, invalid
 from .._uncertainty import ParameterBox
+from ._decide import consistent_decay, decide
 from ._exclusion import M_SLACK, decay_bounds, margin_bounds
 from ._family import CharacteristicFamily, characteristic_family
 from ._quasipoly import controller_polynomials
+from ._subdivision import MAX_BOXES, TIME_LIMIT, check_budget
 from ._valueset import margin_curve
 from ._worst_gain import worst_case_gain  # part of the certifier API the tuner uses
 
@@ -219,6 +221,10 @@ class CertificateResult:
     notes : tuple of str
         What else the verdict rests on (e.g. that the geometry caps the scaling, or that
         ``m* >= 1`` follows from the proved decay rate).
+    subdivision : dict or None
+        For a nonlinear family that the value sets alone did not decide: what the subdivision
+        of the box did (``outcome``, ``boxes``, ``proved_boxes``, ``proved_fraction``,
+        ``seconds``, ``reason``; :mod:`~quietloop.analysis._subdivision`).
     """
 
     verdict: str
@@ -237,6 +243,7 @@ class CertificateResult:
     family: CharacteristicFamily | None = field(default=None, repr=False, compare=False)
     scale_limit: float = math.inf
     notes: tuple[str, ...] = ()
+    subdivision: dict | None = None
 
     @property
     def robust(self) -> bool:
@@ -272,6 +279,7 @@ class CertificateResult:
             "seconds": self.seconds, "method": self.method, "beta": self.beta,
             "scaling": self.scaling, "reason": self.reason, "rigorous": self.rigorous,
             "scale_limit": self.scale_limit, "notes": list(self.notes),
+            "subdivision": self.subdivision,
         }
 
     def margin_curve(self, omega: Any, m_max: float = 1e3) -> np.ndarray:
@@ -362,7 +370,8 @@ def certify_family(fam: CharacteristicFamily, beta: float = 0.0, *, rigorous: bo
         known = {beta: (core["estimate"], core["omega_c"])} if core["estimate"] > 0 else None
         d = decay_bounds(fam, limit=beta_limit, rigorous=rigorous, tol=max(1e-10, 0.1 * slack),
                          slack=slack, abscissa=abscissa, known=known)
-        dec = DecayRateResult(d["lower"], d["upper"], d["witness"], d["certified"], d["reason"])
+        dec = consistent_decay(DecayRateResult(d["lower"], d["upper"], d["witness"],
+                                               d["certified"], d["reason"]))
     lo, hi, reason, wit = core["lower"], core["upper"], core["reason"], core["witness"]
     notes = [core["note"]] if core["note"] else []
     if rigorous and dec is not None and dec.certified and dec.lower > beta and lo < 1.0:
@@ -402,7 +411,9 @@ def certify_family(fam: CharacteristicFamily, beta: float = 0.0, *, rigorous: bo
 def robust_stability_margin(box: ParameterBox, law: OutputFeedback, beta: float = 0.0,
                             scaling: str = "nominal", *, rigorous: bool = True,
                             decay_rate: bool = True, witness_roots: bool = False,
-                            slack: float = M_SLACK, splits: int = 1) -> CertificateResult:
+                            slack: float = M_SLACK, splits: int = 1,
+                            max_boxes: int = MAX_BOXES, time_limit: float = TIME_LIMIT,
+                            progress: bool = False) -> CertificateResult:
     """Certified stability margin of the closed loop over the box.
 
     Parameters
@@ -433,8 +444,17 @@ def robust_stability_margin(box: ParameterBox, law: OutputFeedback, beta: float 
         Relative gap between the certified lower bound and the float estimate.
     splits : int, optional
         For a family whose parameters enter nonlinearly (``k`` and some ``r_i`` together, or
-        physical parameters in products or powers): pieces per nonlinear parameter of the
-        Bernstein enclosure (more pieces, a tighter sufficient test, more work).
+        physical parameters in products, powers or quotients): pieces per nonlinear parameter
+        of the Bernstein enclosure (more pieces, a tighter sufficient test, more work).
+    max_boxes, time_limit : int, float, optional
+        For a nonlinear family that the value sets alone do not decide: after a search for an
+        unstable member (vertices, Sobol points, a local search; a member found, its zero
+        proved, is the witness), the box is subdivided (branch and bound) into at most
+        ``max_boxes`` pieces within ``time_limit`` seconds (:mod:`._decide`); "inconclusive"
+        then means the budget ran out, and :attr:`CertificateResult.subdivision` says how much
+        of the box was proved.  ``max_boxes=0``: no subdivision.
+    progress : bool, optional
+        A progress bar of the subdivision on stderr.
 
     Returns
     -------
@@ -458,9 +478,11 @@ def robust_stability_margin(box: ParameterBox, law: OutputFeedback, beta: float 
             "beta", beta, f"is at or beyond the controller's slowest pole (decay {limit:.6g} 1/s, "
             "the filter's 1/(mu sigma_max) for the proposed loop): the certificate is stated for "
             "shifts left of the controller's own poles", f"ask for beta < {limit:.6g}"))
-    return certify_family(fam, beta, rigorous=rigorous, decay_rate=decay_rate, slack=slack,
+    check_budget(max_boxes, time_limit)
+    cert = certify_family(fam, beta, rigorous=rigorous, decay_rate=decay_rate, slack=slack,
                           abscissa=loop_abscissa_at(box, law) if witness_roots else None,
                           beta_limit=limit, scaling=scaling, scale_limit=box.scale_limit(scaling))
+    return decide(cert, box, law, max_boxes=max_boxes, time_limit=time_limit, progress=progress)
 
 
 def robust_decay_rate(box: ParameterBox, law: OutputFeedback, *, scaling: str = "nominal",
