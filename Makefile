@@ -59,5 +59,7 @@ lint: $(STAMP)
 clean:
 	rm -rf $(VENV) out .pytest_cache
 
+# certify's exit status is the verdict: 1 (a design unstable) is the expected result here, four of
+# the paper's five designs being unstable; 2, 3 or 4 still fail the target
 certify: $(STAMP)
-	$(VENV)/bin/quietloop certify --json out/certify.json --out out
+	$(VENV)/bin/quietloop certify --json out/certify.json --out out || [ $$? -eq 1 ]

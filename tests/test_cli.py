@@ -1,5 +1,6 @@
 """The command line: each command, errors that name the key, the numbers written before any
-printout or figure (whose failure gives exit status 3), certify options, export-c aliasing, --help."""
+printout or figure (whose failure gives exit status 3), certify's exit status (the verdict) and
+options, simulate --at, export-c aliasing, --help."""
 
 from __future__ import annotations
 
@@ -56,6 +57,64 @@ def test_unstable_scenario_exits_1(capsys):
     assert "unstable" in capsys.readouterr().out
 
 
+# ------------------------------------------------------------- simulate --at a point of the box
+TWO_MASS = str(PACKAGED_SCENARIOS["two_mass_spring"])  # ks in [0.5, 2], q2 = 2 ks, k = ks
+
+
+@pytest.mark.parametrize("at, inside, code", [("ks=2", True, 0), ("ks=3", False, 1)],
+                         ids=["in-the-box", "outside"])
+def test_simulate_at_a_point_of_the_box(tmp_path, capsys, at, inside, code):
+    js = tmp_path / "s.json"
+    assert main(["simulate", TWO_MASS, "--at", at, "--t-final", "1", "--json", str(js)]) == code
+    data = json.loads(js.read_text())
+    ks = float(at.partition("=")[2])
+    assert data["at"] == {"ks": ks} and data["at_inside_box"] is inside
+    plant = data["scenario"]["plant"]  # the member at the point: q2 = 2 ks, k = ks, z0 = -ks
+    assert plant["Q"] == [1.0, 0.0, 2 * ks, 0.0, 0.0] and plant["k"] == ks
+    assert plant["z0"] == [0.0, 1.0, 0.0, -ks]
+    # the verdict is the member's: ks = 3 (outside [0.5, 2]) is unstable under this law
+    assert data["stability"]["stable"] is inside
+    text = capsys.readouterr().out
+    assert ("(inside the box)" if inside else "outside the box (ks in [0.5, 2])") in text
+
+
+def test_simulate_without_at_records_none(tmp_path):
+    js = tmp_path / "s.json"
+    assert main(["simulate", TWO_MASS, "--t-final", "0.5", "--json", str(js)]) == 0
+    data = json.loads(js.read_text())
+    assert data["at"] is None and data["at_inside_box"] is None
+    assert data["scenario"]["parameters"]["ks"]["nominal"] == 1.0  # the file's own scenario
+
+
+@pytest.mark.parametrize("at, words", [
+    ("kz=1", ["--at: kz=1.0", "is not a parameter of the box", "Fix: give one of ['ks']"]),
+    ("ks=abc", ["ks='abc'", "is not a number", "e.g. --at ks=2"]),
+    ("ks=nan", ["ks=nan", "is not a finite number", "Fix:"]),
+    ("ks", ["--at='ks'", "is not NAME=VALUE", "Fix: write NAME=VALUE"]),
+    ("ks=1=2", ["--at='ks=1=2'", "is not NAME=VALUE"]),
+    ("ks=2,", ["--at='ks=2,'", "has an empty item"]),
+    ("ks=2,ks=3", ["gives ks twice", "give each parameter once"]),
+    ("ks=-1", ["point={'ks': -1.0}", "gives an invalid plant", "k=-1.0",
+               "inside the box (ks in [0.5, 2])"]),
+])
+def test_simulate_at_bad_points_are_input_errors(capsys, at, words):
+    assert main(["simulate", TWO_MASS, "--at", at]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("quietloop simulate: error: ") and "Traceback" not in err
+    for w in words:
+        assert w in err, (w, err)
+
+
+def test_simulate_at_needs_a_box(tmp_path, capsys):
+    from quietloop._scenario_file import dump_scenario_toml, packaged_scenario
+
+    f = tmp_path / "nominal_only.toml"
+    f.write_text(dump_scenario_toml(packaged_scenario("fig1").with_(box=None)))
+    assert main(["simulate", str(f), "--at", "q3=0"]) == 2
+    err = capsys.readouterr().err
+    assert "box=None: is missing" in err and "[parameters]" in err
+
+
 def test_bad_file_names_the_key(tmp_path):
     text = PACKAGED_SCENARIOS["fig1"].read_text().replace("mu = 0.01", "mu = -0.01")
     bad = tmp_path / "bad.toml"
@@ -70,10 +129,14 @@ def test_bad_file_names_the_key(tmp_path):
 def test_certify_paper_designs_json_and_figure(tmp_path, capsys):
     out = tmp_path / "out"
     files = [str(PACKAGED_SCENARIOS[n]) for n in ("table1_proposed_r2", "table1_proposed_r5")]
-    assert main(["certify", *files, "--json", str(tmp_path / "c.json"), "--out", str(out)]) == 0
+    # r = 5 is unstable (a witness): the set's verdict, and so the exit status, is negative
+    assert main(["certify", *files, "--json", str(tmp_path / "c.json"), "--out", str(out)]) == 1
     text = capsys.readouterr().out
     assert "robustly stable" in text and "unstable" in text
-    data = json.loads((tmp_path / "c.json").read_text())["designs"]
+    assert "unstable (exit status 1)" in text.splitlines()[-1]
+    report = json.loads((tmp_path / "c.json").read_text())
+    assert report["verdict"] == "unstable"
+    data = report["designs"]
     verdicts = {k: v["certificate"]["verdict"] for k, v in data.items()}
     assert sorted(verdicts.values()) == ["robustly stable", "unstable"]
     for v in data.values():
@@ -81,6 +144,86 @@ def test_certify_paper_designs_json_and_figure(tmp_path, capsys):
         assert c["margin"][0] <= c["margin"][1]
         assert c["method"] == "zero exclusion (exact)" and c["intervals"] > 0
     assert (out / "certificate.png").stat().st_size > 30_000
+
+
+# ------------------------------------------------------ certify's exit status is the verdict
+R2, R5 = (str(PACKAGED_SCENARIOS[n]) for n in ("table1_proposed_r2", "table1_proposed_r5"))
+
+
+@pytest.mark.parametrize("files, verdict, code", [([R2], "robustly stable", 0),
+                                                  ([R5], "unstable", 1)], ids=["r2", "r5"])
+def test_certify_exits_with_the_verdict(tmp_path, capsys, files, verdict, code):
+    # r = 2 is proved robustly stable over the paper's box, r = 5 unstable with a witness
+    js = tmp_path / "c.json"
+    assert main(["certify", *files, "--json", str(js), "--out", str(tmp_path)]) == code
+    data = json.loads(js.read_text())
+    assert data["verdict"] == verdict
+    assert [d["certificate"]["verdict"] for d in data["designs"].values()] == [verdict]
+    assert f"{verdict} (exit status {code})" in capsys.readouterr().out
+
+
+@pytest.fixture
+def r2_inconclusive(monkeypatch):
+    """certify with the r = 2 certificate's verdict turned into "inconclusive" (the others real)."""
+    import dataclasses
+
+    import quietloop.app._reports as reports
+
+    real = reports.robust_stability_margin
+
+    def margin(box, law, **kwargs):
+        cert = real(box, law, **kwargs)
+        if cert.verdict != "robustly stable":
+            return cert
+        return dataclasses.replace(cert, verdict="inconclusive", reason="stubbed by the test")
+
+    monkeypatch.setattr(reports, "robust_stability_margin", margin)
+
+
+@pytest.mark.parametrize("files, code", [([R2], 4), ([R2, R5], 1)], ids=["alone", "with-r5"])
+def test_certify_inconclusive_exits_4_unless_a_design_is_unstable(tmp_path, capsys,
+                                                                   r2_inconclusive, files, code):
+    js = tmp_path / "c.json"
+    assert main(["certify", *files, "--json", str(js), "--out", str(tmp_path)]) == code
+    data = json.loads(js.read_text())
+    assert data["designs"]["table1_proposed_r2"]["certificate"]["verdict"] == "inconclusive"
+    assert data["verdict"] == ("inconclusive" if code == 4 else "unstable")
+    assert f"(exit status {code})" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("verdicts, verdict", [
+    (["robustly stable", "robustly stable"], "robustly stable"),
+    (["robustly stable", "inconclusive"], "inconclusive"),
+    (["inconclusive", "unstable", "robustly stable"], "unstable"),
+    (["robustly stable", "something new"], "inconclusive"),  # never 0 without a proof
+])
+def test_the_report_verdict_is_the_worst_of_the_designs(verdicts, verdict):
+    from types import SimpleNamespace
+
+    from quietloop.app._cli import CERTIFY_STATUS
+    from quietloop.app._reports import CertifyReport
+
+    rep = CertifyReport({str(i): SimpleNamespace(verdict=v) for i, v in enumerate(verdicts)}, {})
+    assert rep.verdict == verdict
+    assert CERTIFY_STATUS[verdict] == {"robustly stable": 0, "unstable": 1, "inconclusive": 4}[verdict]
+
+
+@pytest.mark.parametrize("stub, code", [(False, 1), (True, 4)], ids=["unstable", "inconclusive"])
+def test_a_negative_verdict_wins_over_a_failed_figure(tmp_path, capsys, monkeypatch, stub, code):
+    from quietloop.app._reports import CertifyReport
+
+    if stub:
+        monkeypatch.setattr(CertifyReport, "verdict", property(lambda self: "inconclusive"))
+
+    def broken(self):
+        raise RuntimeError("no room on the canvas")
+
+    monkeypatch.setattr(CertifyReport, "figure", broken)
+    js = tmp_path / "c.json"
+    assert main(["certify", R5, "--json", str(js), "--out", str(tmp_path)]) == code
+    err = capsys.readouterr().err
+    assert "no room on the canvas" in err and "exit status 3 unless" in err
+    assert js.exists() and not (tmp_path / "certificate.png").exists()
 
 
 # --------------------------------------------------- numbers first, whatever the figures do
@@ -297,7 +440,13 @@ def test_help_is_plain_text_and_lists_the_exit_statuses():
         text = p.format_help()
         assert "`" not in text and ":func:" not in text, p.prog
         assert "exit status:" in text and "* 3: the numbers are written" in text, p.prog
+        assert "* 4: ran, and the verdict is undecided" in text, p.prog
     assert "quietloop reproduce" in parser.format_help()
+    certify = " ".join(commands["certify"].format_help().split())
+    assert ("exit status tells the verdict: 0 when every design is robustly stable, 1 when any "
+            "design is unstable (a witness), 4 when none is unstable but some are inconclusive"
+            ) in certify
+    assert "--at NAME=VALUE[,NAME=VALUE...]" in commands["simulate"].format_help()
 
 
 def test_simulate_keeps_json_and_csv_when_the_figure_fails(tmp_path, capsys, monkeypatch):

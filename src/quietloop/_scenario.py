@@ -6,7 +6,9 @@ Scenarios are what the command line runs and what the TOML files describe
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -18,6 +20,7 @@ from ._plant import Plant
 from ._signals import Signal, Zero, as_signal
 from ._systems import DelaySystem
 from ._uncertainty import ParameterBox
+from ._validation import reject_bool
 from .simulation import SimulationResult, simulate
 from .simulation._accuracy import check_rtol
 
@@ -120,6 +123,73 @@ class Scenario:
             values.update(self.box.point_dict(point))
         return tuple(v if isinstance(v, float) else float(v(values)) for v in self.z0)
 
+    def box_point(self, values: Mapping[str, float] | Any) -> dict[str, float]:
+        """A point of the box's parameters, completed with the nominal values.
+
+        Parameters
+        ----------
+        values : mapping or array_like
+            ``{name: value}`` for some of ``box.names`` (the others keep their nominal
+            values), or an array of every value in ``box.names`` order.  The point may lie
+            outside the box (``box.contains`` tells).
+
+        Returns
+        -------
+        dict of str to float
+            Every name of the box, in ``box.names`` order.
+
+        Raises
+        ------
+        ParameterError
+            When the scenario has no box, a name is not one of the box's (the message lists
+            them; a fixed parameter of a physical box is not one), or a value is not a finite
+            number.
+        """
+        box = _require_box(self.box)
+        if not isinstance(values, Mapping):
+            return box.point_dict(values)
+        point = dict(zip(box.names, box.nominal_point.tolist(), strict=True))
+        for name, value in values.items():
+            _check_box_name(box, name, value)
+            point[name] = _finite_value(str(name), value)
+        return point
+
+    def at(self, values: Mapping[str, float] | Any) -> Scenario:
+        """The scenario at one point of its box: the member of the box there.
+
+        The plant is ``box.plant_at(point)``, and ``z0`` entries written in the parameters
+        (e.g. ``"-ks"``) are evaluated there; signals, controller and horizon stay.  Use it to
+        look at a certificate's witness: ``scn.at(cert.witness["params"]).simulate()``.
+
+        Parameters
+        ----------
+        values : mapping or array_like
+            As in :meth:`box_point`: some of ``box.names`` with their values (the others
+            nominal), or every value in ``box.names`` order.  Points outside the box are
+            allowed wherever the plant is valid.
+
+        Returns
+        -------
+        Scenario
+            A new scenario (this one is unchanged) with the same name and description, the
+            plant and numeric ``z0`` at the point, and no box: one point has no uncertainty
+            left, and the scenario writes itself with the plant's numbers.
+
+        Raises
+        ------
+        ParameterError
+            As :meth:`box_point`, or when the plant is invalid at the point (e.g. ``k <= 0``).
+
+        Examples
+        --------
+        >>> from quietloop._scenario_file import packaged_scenario
+        >>> stiff = packaged_scenario("two_mass_spring").at({"ks": 2.0})
+        >>> stiff.plant.Q, stiff.plant.k, stiff.z0
+        ((1.0, 0.0, 4.0, 0.0, 0.0), 2.0, (0.0, 1.0, 0.0, -2.0))
+        """
+        point = self.box_point(values)
+        return replace(self, plant=_plant_at(self.box, point), z0=self.z0_values(point), box=None)
+
     def loop(self) -> DelaySystem:
         """The closed loop as a DelaySystem (inputs ``w``, ``f``); built once per scenario."""
         cached = self.__dict__.get("_loop")
@@ -174,8 +244,6 @@ class Scenario:
         **changes
             Fields to replace, by name.
         """
-        from dataclasses import replace
-
         return replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
@@ -236,6 +304,53 @@ class Scenario:
     def describe(self) -> dict[str, Any]:
         """JSON-able record of the scenario: the same dictionary as :meth:`to_dict`."""
         return self.to_dict()
+
+
+def _require_box(box: ParameterBox | None) -> ParameterBox:
+    """The box, or the error of a scenario without one (no parameters to set)."""
+    if box is None:
+        raise ParameterError(invalid("box", None, "is missing, so the scenario has no "
+                                     "parameters to set", "declare uncertain [parameters] "
+                                     "(with a range) or a [box] table in the scenario"))
+    return box
+
+
+def _check_box_name(box: ParameterBox, name: Any, value: Any) -> None:
+    """Raise unless ``name`` is one of the box's parameters (fixed ones named as such)."""
+    if name in box.intervals:
+        return
+    valid = list(box.names)
+    if box.is_physical and name in box.nominal:
+        raise ParameterError(invalid(str(name), value, "is a fixed parameter (it has no range), "
+                                     "not one of the box's", f"give one of {valid}, or change "
+                                     "its value in the scenario's [parameters]"))
+    raise ParameterError(invalid(str(name), value, "is not a parameter of the box",
+                                 f"give one of {valid}"))
+
+
+def _plant_at(box: ParameterBox, point: dict[str, float]) -> Plant:
+    """``box.plant_at(point)``; an invalid plant there is the point's error, with the box's ranges."""
+    try:
+        return box.plant_at(point)
+    except ParameterError as exc:
+        why = str(exc).partition(". Fix: ")[0]
+        ranges = ", ".join(f"{n} in [{lo:g}, {hi:g}]" for n, (lo, hi) in box.intervals.items())
+        raise ParameterError(invalid("point", point, f"gives an invalid plant ({why})",
+                                     "choose a point where the plant is valid, e.g. inside the "
+                                     f"box ({ranges})")) from exc
+
+
+def _finite_value(name: str, value: Any) -> float:
+    """``value`` as a finite float, or the error naming ``name``."""
+    fix = "give a finite number"
+    reject_bool(name, value, fix)
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        out = math.nan
+    if isinstance(value, str | bytes) or not math.isfinite(out):
+        raise ParameterError(invalid(name, value, "is not a finite number", fix))
+    return out
 
 
 def _initial_values(z0: Any, box: ParameterBox | None) -> tuple[float | Expression, ...]:

@@ -10,12 +10,15 @@ command goes on with what it can still do, and the exit status says so.
 
 Exit status:
 
-* 0: done.
+* 0: done (certify: every design is proved robustly stable over its box).
 * 1: ran, and the verdict is negative (simulate: the run failed or the loop is not shown
-  stable; tune: the spec is not met).
+  stable; tune: the spec is not met; certify: a design is unstable, with a witness in its box).
 * 2: usage or input error; the message names the option or key, the value and the fix.
 * 3: the numbers are written, but a printout or a figure failed (stderr says which and why);
-  whatever the verdict, read it from the numbers.
+  read the verdict from the numbers. For certify, 3 only replaces 0: an unstable or
+  inconclusive verdict keeps its status 1 or 4, since the verdict matters more than a figure.
+* 4: ran, and the verdict is undecided (certify: no design is unstable, but at least one is
+  inconclusive, neither proved nor refuted).
 """
 
 from __future__ import annotations
@@ -32,10 +35,17 @@ from pathlib import Path
 from typing import Any
 
 from .._control import summary_outputs
-from .._errors import QuietloopError
+from .._errors import ParameterError, QuietloopError, invalid
 from .._version import __version__
 from ..analysis._exclusion import M_SLACK
-from ._cli_export import EXIT_NEGATIVE, EXIT_OK, EXIT_USAGE, OutputSteps
+from ._cli_export import (
+    EXIT_INCONCLUSIVE,
+    EXIT_NEGATIVE,
+    EXIT_OK,
+    EXIT_PARTIAL,
+    EXIT_USAGE,
+    OutputSteps,
+)
 
 __all__ = ["build_parser", "main"]
 
@@ -104,15 +114,77 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return steps.status()
 
 
+_AT_FIX = "write NAME=VALUE[,NAME=VALUE...] with numbers, e.g. --at ks=2 or --at q3=-1,q0=0.5"
+
+
+def _parse_at(texts: Sequence[str]) -> dict[str, float]:
+    """The values of ``--at NAME=VALUE[,NAME=VALUE...]`` (the option may be repeated).
+
+    Parameters
+    ----------
+    texts : sequence of str
+        Each ``--at`` as given.
+
+    Returns
+    -------
+    dict of str to float
+        In the order given; the names are checked by :meth:`Scenario.at`.
+
+    Raises
+    ------
+    ParameterError
+        For an empty item, an item that is not ``NAME=VALUE``, a value that is not a number,
+        or a name given twice; the message names ``--at``, the text and the fix.
+    """
+    out: dict[str, float] = {}
+    for text in texts:
+        for item in text.split(","):
+            name, sep, value = (part.strip() for part in item.partition("="))
+            if not item.strip():
+                raise ParameterError(invalid("--at", text, "has an empty item", _AT_FIX))
+            if not sep or not name or not value or "=" in value:
+                raise ParameterError(invalid("--at", item.strip(), "is not NAME=VALUE", _AT_FIX))
+            try:
+                number = float(value)
+            except ValueError:
+                raise ParameterError("--at: " + invalid(name, value, "is not a number",
+                                                        _AT_FIX)) from None
+            if name in out:
+                raise ParameterError(invalid("--at", text, f"gives {name} twice",
+                                             "give each parameter once"))
+            out[name] = number
+    return out
+
+
+def _scenario_at(scn: Any, texts: Sequence[str] | None) -> tuple[Any, dict[str, float] | None]:
+    """``scn`` at the point of ``--at`` (with the whole point), or ``(scn, None)`` without it."""
+    if not texts:
+        return scn, None
+    values = _parse_at(texts)
+    try:
+        return scn.at(values), scn.box_point(values)
+    except ParameterError as exc:
+        raise ParameterError(f"--at: {exc}") from exc
+
+
+def _outside_box(box: Any, point: dict[str, float]) -> list[str]:
+    """``"name in [lo, hi]"`` for each coordinate of ``point`` outside the box's range."""
+    return [f"{name} in [{lo:g}, {hi:g}]" for name, (lo, hi) in box.intervals.items()
+            if not lo <= point[name] <= hi]
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from .._scenario_file import load_scenario
     from ..analysis._stability import loop_stability
     from ._plots import simulation_figure
 
     steps = OutputSteps("simulate")
-    scn = load_scenario(args.file)
+    base = load_scenario(args.file)
+    scn, at = _scenario_at(base, args.at)
+    outside = [] if at is None else _outside_box(base.box, at)
+    where = "" if at is None else " at " + ", ".join(f"{k}={v:g}" for k, v in at.items())
     t_final = args.t_final or scn.t_final
-    _progress(f"simulating {scn.name!r} for {t_final:g} s")
+    _progress(f"simulating {scn.name!r}{where} for {t_final:g} s")
     res = scn.simulate(t_final=t_final, **({} if args.rtol is None else {"rtol": args.rtol}))
     verdict = loop_stability(scn.loop())
     g = scn.plant.gamma
@@ -121,6 +193,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     run = res.summary((t_from, float(res.time[-1])), names)
     summary = {
         "scenario": scn.describe(),
+        "at": at,
+        "at_inside_box": None if at is None else not outside,
         "status": str(run.status),
         "message": res.message,
         "stability": verdict.to_dict(),
@@ -139,6 +213,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     def printout() -> None:
         print(f"{scn.name}: {res.message}")
+        if at is not None:
+            print(f" {where}" + (f", outside the box ({', '.join(outside)})" if outside else
+                                 " (inside the box)"))
         print(f"  {verdict.message}")
         if res.ok:
             print(f"  over [{t_from:g}, {res.time[-1]:g}] s:")
@@ -212,10 +289,26 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     return steps.status()
 
 
+#: ``certify``'s exit status for the verdict of the set of designs (``CertifyReport.verdict``)
+CERTIFY_STATUS = {"robustly stable": EXIT_OK, "unstable": EXIT_NEGATIVE,
+                  "inconclusive": EXIT_INCONCLUSIVE}
+
+_CERTIFY_DESCRIPTION = (
+    "Prove or refute the robust stability of each design over its whole box: certified bounds "
+    "of the stability margin m* (and of the decay rate), a witness in the box when a design is "
+    "unstable.\n\n"
+    f"Its exit status tells the verdict: {EXIT_OK} when every design is robustly stable, "
+    f"{EXIT_NEGATIVE} when any design is unstable (a witness), {EXIT_INCONCLUSIVE} when none is "
+    f"unstable but some are inconclusive; {EXIT_USAGE} for a usage or input error; "
+    f"{EXIT_PARTIAL} when every design is robustly stable but a printout or the figure failed "
+    "(an unstable or inconclusive verdict keeps its own status)."
+)
+
+
 def _cmd_certify(args: argparse.Namespace) -> int:
     from ._reports import certify
 
-    steps = OutputSteps("certify")
+    steps = OutputSteps("certify", verdict_first=True)
     designs = _designs(args.files)
     start = time.perf_counter()
     rep = certify(designs, beta=args.beta, scaling=args.scaling, slack=args.slack,
@@ -228,8 +321,9 @@ def _cmd_certify(args: argparse.Namespace) -> int:
         print(f"figure: {png}")
     if args.json:
         print(f"numbers written to {args.json}")
-    print(f"done in {time.perf_counter() - start:.1f} s")
-    return steps.status()
+    code = steps.status(CERTIFY_STATUS[rep.verdict])
+    print(f"done in {time.perf_counter() - start:.1f} s: {rep.verdict} (exit status {code})")
+    return code
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -261,6 +355,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", metavar="PATH", help="write the summary as JSON")
     s.add_argument("--png", metavar="PATH", help="save a figure of z^(i), e^(i), u")
     s.add_argument("--csv", metavar="PATH", help="write every output as CSV")
+    s.add_argument("--at", action="append", metavar="NAME=VALUE[,NAME=VALUE...]",
+                   help="simulate the member of the box at this point (e.g. a certificate's "
+                        "witness): the plant, and z0 written in the parameters, there; the box's "
+                        "other parameters keep their nominal values (the option may be repeated). "
+                        "A point outside the box is allowed where the plant is valid, and the "
+                        "printout and the JSON (at, at_inside_box) say so")
     s.set_defaults(func=_cmd_simulate)
     a = sub.add_parser("analyze", help="stability over the box, margins, roots, noise gains")
     a.add_argument("file", nargs="?", help="scenario file (.toml); default: the paper's designs")
@@ -276,7 +376,8 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--quiet", action="store_true", help="no progress bars")
     a.set_defaults(func=_cmd_analyze)
     c = sub.add_parser("certify", help="certified robust stability margin and decay rate over "
-                                       "the box (a proof or a witness)")
+                                       "the box (a proof or a witness)",
+                       description=_CERTIFY_DESCRIPTION)
     c.add_argument("files", nargs="*", help="scenario files (.toml); default: the paper's designs")
     c.add_argument("--json", metavar="PATH", help="write every number as JSON")
     c.add_argument("--out", default="out", metavar="DIR", help="folder for certificate.png")
@@ -308,7 +409,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point; returns the exit status (see the module docstring: 0, 1, 2 or 3).
+    """Entry point; returns the exit status (see the module docstring: 0 to 4).
 
     Parameters
     ----------

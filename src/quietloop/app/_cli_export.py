@@ -13,7 +13,9 @@ sampled without an anti-aliasing filter they fold down into the loop's band (at
 This module also holds the rule every ``quietloop`` command follows,
 :class:`OutputSteps`: the numbers are written first, and a printout or a figure
 that fails is reported on stderr and turns the exit status into
-:data:`EXIT_PARTIAL` (3) instead of losing what was computed.  It lives here, one
+:data:`EXIT_PARTIAL` (3) instead of losing what was computed (for ``certify``, only
+when every verdict is robustly stable: 1 and :data:`EXIT_INCONCLUSIVE` (4) keep their
+status).  It lives here, one
 layer below :mod:`quietloop.app._cli`, so that the sub-commands of the design and
 campaign packages can use it too (imports go one way).
 """
@@ -30,8 +32,8 @@ from typing import Any, NamedTuple, TypeVar
 
 from .._errors import ParameterError, invalid
 
-__all__ = ["EXIT_NEGATIVE", "EXIT_OK", "EXIT_PARTIAL", "EXIT_USAGE", "AliasedTone", "OutputSteps",
-           "add_export_c_parser", "aliased_tones", "export_c_command"]
+__all__ = ["EXIT_INCONCLUSIVE", "EXIT_NEGATIVE", "EXIT_OK", "EXIT_PARTIAL", "EXIT_USAGE",
+           "AliasedTone", "OutputSteps", "add_export_c_parser", "aliased_tones", "export_c_command"]
 
 #: exit status: done
 EXIT_OK = 0
@@ -41,6 +43,8 @@ EXIT_NEGATIVE = 1
 EXIT_USAGE = 2
 #: exit status: the numbers are written, but a printout or a figure failed (stderr says which)
 EXIT_PARTIAL = 3
+#: exit status of ``certify``: no design is unstable, but at least one is neither proved nor refuted
+EXIT_INCONCLUSIVE = 4
 
 T = TypeVar("T")
 
@@ -58,10 +62,15 @@ class OutputSteps:
     ----------
     command : str
         Sub-command name, for the messages (``"certify"``).
+    verdict_first : bool, optional
+        False (default): :data:`EXIT_PARTIAL` replaces both :data:`EXIT_OK` and
+        :data:`EXIT_NEGATIVE`.  True (``certify``): it replaces :data:`EXIT_OK` only, so a
+        negative or inconclusive verdict keeps its own status even when a figure failed.
     """
 
-    def __init__(self, command: str) -> None:
+    def __init__(self, command: str, *, verdict_first: bool = False) -> None:
         self.command = command
+        self.verdict_first = verdict_first
         self.failed: list[str] = []
 
     def write(self, option: str, path: str | Path, writer: Callable[[Path], Any]) -> Path:
@@ -118,9 +127,11 @@ class OutputSteps:
             return step(*args, **kwargs)
         except Exception as exc:  # the rule: a printout or a figure never loses the numbers
             self.failed.append(what)
+            status = (f"exit status {EXIT_PARTIAL} unless the verdict's is {EXIT_NEGATIVE} or "
+                      f"{EXIT_INCONCLUSIVE}" if self.verdict_first else f"exit status {EXIT_PARTIAL}")
             print(f"quietloop {self.command}: error: the {what} failed "
                   f"({type(exc).__name__}: {exc}); the numbers already written are kept, going on "
-                  f"(exit status {EXIT_PARTIAL})", file=sys.stderr, flush=True)
+                  f"({status})", file=sys.stderr, flush=True)
             return None
 
     def status(self, code: int = EXIT_OK) -> int:
@@ -129,13 +140,17 @@ class OutputSteps:
         Parameters
         ----------
         code : int, optional
-            The command's own status (0, or 1 for a negative verdict).
+            The command's own status (0; 1 for a negative verdict; 4 for ``certify``'s
+            inconclusive one).
 
         Returns
         -------
         int
+            :data:`EXIT_PARTIAL` when a step failed and ``code`` is 0 (or 1, unless
+            ``verdict_first``); otherwise ``code``.
         """
-        return EXIT_PARTIAL if self.failed and code in (EXIT_OK, EXIT_NEGATIVE) else code
+        replaced = (EXIT_OK,) if self.verdict_first else (EXIT_OK, EXIT_NEGATIVE)
+        return EXIT_PARTIAL if self.failed and code in replaced else code
 
 
 class AliasedTone(NamedTuple):

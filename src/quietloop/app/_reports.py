@@ -108,14 +108,30 @@ class CertifyReport(_JsonReport):
     gains: dict[str, dict[str, Any]] = field(default_factory=dict)
     band: tuple[float, float] | None = None
 
-    def to_dict(self) -> dict[str, Any]:
-        """``{"designs": {id: {"label", "certificate", "gains"?}}}``.
+    @property
+    def verdict(self) -> str:
+        """The verdict of the whole set, what ``quietloop certify``'s exit status tells.
 
-        With a band, ``gains`` holds per output ``{lower, upper, omega, params, certified}``:
-        ``upper`` a proved bound of the worst ``|w -> output|`` over the box and the band,
-        ``lower`` attained at ``omega`` and ``params``.
+        ``"unstable"`` when any design is (a witness in its box); else ``"inconclusive"``
+        when any design is neither proved nor refuted; else ``"robustly stable"`` (every
+        design proved).
         """
-        out: dict[str, Any] = {"designs": {}}
+        verdicts = {c.verdict for c in self.certificates.values()}
+        if "unstable" in verdicts:
+            return "unstable"
+        if verdicts - {"robustly stable"}:
+            return "inconclusive"
+        return "robustly stable"
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"verdict", "designs": {id: {"label", "certificate", "gains"?}}}``.
+
+        ``verdict`` is :attr:`verdict`.  With a band, ``gains`` holds per output
+        ``{lower, upper, omega, params, certified}``: ``upper`` a proved bound of the worst
+        ``|w -> output|`` over the box and the band, ``lower`` attained at ``omega`` and
+        ``params``.
+        """
+        out: dict[str, Any] = {"verdict": self.verdict, "designs": {}}
         for k, c in self.certificates.items():
             entry: dict[str, Any] = {"label": self.labels[k], "certificate": c.to_dict()}
             if k in self.gains:
