@@ -136,8 +136,9 @@ def robust_stability_margin(box, law, beta=0.0, scaling="nominal", rigorous=Fals
     om = _cutoff(box, law, beta)
     w = np.linspace(0.0, om, points)
     m, _ = margin_curve(box, law, beta, w)
-    if not nominal_stable(box, law, beta, om):
-        return StandInCertificate("unstable", (0.0, 0.0), float(w[int(np.argmin(m))]))
+    if not nominal_stable(box, law, beta, om):  # the nominal point itself is the witness
+        return StandInCertificate("unstable", (0.0, 0.0), float(w[int(np.argmin(m))]),
+                                  witness=_witness(box, 0.0))
     # the dips are narrow: refine the lowest local minima by bounded Brent
     loc = np.flatnonzero((m[1:-1] <= m[:-2]) & (m[1:-1] <= m[2:])) + 1
     loc = np.union1d(loc, [0, int(np.argmin(m))])
@@ -148,7 +149,17 @@ def robust_stability_margin(box, law, beta=0.0, scaling="nominal", rigorous=Fals
                               bounds=(a, b), method="bounded", options={"xatol": 1e-9})
         if res.fun < best_m:
             best_w, best_m = float(res.x), float(res.fun)
-    return StandInCertificate("robustly stable" if best_m > 1 else "unstable", (best_m, best_m), best_w)
+    if best_m > 1:
+        return StandInCertificate("robustly stable", (best_m, best_m), best_w)
+    return StandInCertificate("unstable", (best_m, best_m), best_w, witness=_witness(box, best_m))
+
+
+def _witness(box: ParameterBox, scale: float) -> dict:
+    """The certificate's witness record: the point is named only at the nominal one (scale 0);
+    elsewhere the sweep knows the scale at which the value set reaches 0, not the point."""
+    params = {n: float(box.plant.coefficients[n]) for n in box.names} if scale == 0.0 else None
+    return {"params": params, "root": None, "scale": float(scale), "proved": False,
+            "abscissa": None}
 
 
 @dataclass

@@ -8,6 +8,14 @@ Wire it into the main parser with :func:`add_tune_parser`::
 The tuned scenario (TOML) and the JSON are written before the printout and the figure; a
 printout or figure that fails is reported and gives exit status 3
 (:class:`~quietloop.app._cli_export.OutputSteps`).
+
+Exit status: 0 when the spec is met (every provable line proved), 1 when it is not (a line is
+shown violated: a certificate line by its witness), 4 when it is undecided (no line shown
+violated, but the certificate was inconclusive on one: ``certify``'s
+:data:`~quietloop.app._cli_export.EXIT_INCONCLUSIVE`), 2 for a usage or input error, 3 in
+place of 0 or 1 when a printout or the figure failed (an undecided result keeps its 4: it
+must not read as a verdict).  The JSON is strict (no NaN or Infinity: ``null``, with each
+line's ``reason``).
 """
 
 from __future__ import annotations
@@ -20,9 +28,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ._cli_export import EXIT_NEGATIVE, EXIT_OK, OutputSteps
+from ._cli_export import EXIT_INCONCLUSIVE, EXIT_NEGATIVE, EXIT_OK, OutputSteps
 
 __all__ = ["add_tune_parser", "cmd_tune"]
+
+#: exit status of each status of :class:`~quietloop.tuning._result.TuneResult`
+_EXIT = {"met": EXIT_OK, "infeasible": EXIT_NEGATIVE, "undecided": EXIT_INCONCLUSIVE}
 
 _HELP = "tune a design for the box Xi and a noise band ([design] table), then certify it"
 
@@ -91,8 +102,9 @@ def cmd_tune(args: argparse.Namespace) -> int:
     Returns
     -------
     int
-        0 when the spec is met, 1 when not, 3 when the results are written but a
-        printout or the figure failed.
+        0 when the spec is met, 1 when a line is shown violated, 4 when the result is
+        undecided (an inconclusive certificate, nothing shown violated), 3 in place of 0 or 1
+        when the results are written but a printout or the figure failed.
     """
     from .._scenario_file import dump_scenario_toml
     from ..tuning._file import load_design
@@ -114,9 +126,11 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
     toml = steps.write("--out", out / f"{res.tuned.name}.toml", write_toml)
     if args.json:
-        data = {**res.to_dict(), "certified_limits": limits}
+        from ..tuning._verdict import strict_json
+
+        data = {**res.to_dict(), "certified_limits": strict_json(limits)}
         steps.write("--json", args.json,
-                    lambda path: path.write_text(json.dumps(data, indent=2, default=float)))
+                    lambda path: path.write_text(json.dumps(data, indent=2, allow_nan=False)))
     steps.attempt("result printout", lambda: print(res.format()))
     lines = [(which, p, m) for which in ("start", "tuned") for p, m in limits[which].items()]
     steps.attempt("printout of the certified limits",
@@ -128,7 +142,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     if args.json:
         print(f"numbers written to {args.json}")
     print(f"done in {time.perf_counter() - start:.1f} s", file=sys.stderr)
-    return steps.status(EXIT_OK if res.status == "met" else EXIT_NEGATIVE)
+    return steps.status(_EXIT[res.status])
 
 
 def _convergence_figure(res: Any, png: Path) -> Path:

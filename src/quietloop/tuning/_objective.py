@@ -12,6 +12,10 @@ The merit is ``log(objective) + RHO * sum(violations)``, each violation a log ra
 with ``m*`` the certified margin of the box at the shift ``beta_min``; when ``m* = 0``
 (the nominal loop itself is too slow) the nominal spectral abscissa plus ``beta_min`` is
 added, so that the merit still points back to the feasible region.
+
+For a reported design each line tested by the certificate carries a verdict
+(:mod:`~quietloop.tuning._verdict`): ``"met"`` only on a proof, ``"violated"`` only on a
+witness, ``"undecided"`` (with the certificate's reason) otherwise.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ from .._scenario import Scenario
 from .._uncertainty import ParameterBox
 from ..analysis._frequency import worst_case_band
 from ._spec import DesignSpec
+from ._verdict import MET, UNDECIDED, VIOLATED, decay_verdict, gain_verdict
 
 __all__ = ["Constraint", "Evaluation", "Evaluator", "resolve_certifier"]
 
@@ -76,13 +81,24 @@ class Constraint:
     violation : float
         0 when met, else the normalised excess.
     certified : bool or None
-        For ``decay_rate``: whether the certifier's verdict was "robustly stable"; None otherwise.
+        For the margin line of a reported design: whether the certificate proves it (the
+        verdict "robustly stable" at ``beta_min``, or a certified ``beta* >= beta_min``); for
+        a gain with a proof attempt: whether an upper bound was proved (at or below the limit
+        or not); None otherwise.
     basis : str
-        What the value rests on: ``"proved"`` (a checked certificate), ``"estimate"`` (a float
-        evaluation of a closed form), ``"simulation"`` (one run) or ``"search"`` (the worst of
-        the box points tried: not a bound).
+        What the value rests on: ``"proved"`` (a checked certificate: for the margin, its
+        proved lower end), ``"estimate"`` (a float evaluation of a closed form),
+        ``"simulation"`` (one run) or ``"search"`` (the worst of the box points tried: not a
+        bound).
     where : dict or None
         The box point a search found the value at.
+    verdict : str or None
+        For a line tested by the certificate (a reported design): ``"met"`` (proved),
+        ``"violated"`` (a witness shows it) or ``"undecided"`` (the test was inconclusive);
+        None for the other lines, whose outcome is read from ``violation``.
+    reason : str
+        What the verdict rests on: why the line is undecided (the certificate's reason), or
+        the witness of a violation; empty for a proof.
     """
 
     name: str
@@ -93,13 +109,33 @@ class Constraint:
     certified: bool | None = None
     basis: str = "estimate"
     where: dict[str, float] | None = None
+    verdict: str | None = None
+    reason: str = ""
+
+    @property
+    def outcome(self) -> str:
+        """``"met"``, ``"violated"`` or ``"undecided"`` (only a tested line can be undecided)."""
+        if self.verdict is not None:
+            return self.verdict
+        if self.certified is False:  # a certificate line without a verdict: nothing proved
+            return UNDECIDED
+        return MET if self.violation == 0.0 else VIOLATED
 
     @property
     def met(self) -> bool:
-        """Whether the constraint holds (for the certified one: the certificate says so)."""
-        if self.certified is not None:
-            return bool(self.certified) and self.violation == 0.0
-        return self.violation == 0.0
+        """Whether the constraint holds (for a certified line: the certificate proves it)."""
+        return self.outcome == MET
+
+    @property
+    def undecided(self) -> bool:
+        """Whether the line's test was inconclusive (neither met nor violated is known)."""
+        return self.outcome == UNDECIDED
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able form (non-finite values kept: :func:`~quietloop.tuning._verdict.strict_json`)."""
+        return {"name": self.name, "value": self.value, "limit": self.limit, "sense": self.sense,
+                "met": self.met, "outcome": self.outcome, "reason": self.reason,
+                "certified": self.certified, "basis": self.basis, "where": self.where}
 
 
 @dataclass(frozen=True)
@@ -134,15 +170,25 @@ class Evaluation:
         """Every constraint met."""
         return self.error is None and all(c.met for c in self.constraints)
 
+    @property
+    def status(self) -> str:
+        """``"met"`` (every line met), ``"infeasible"`` (a line is violated) or ``"undecided"``.
+
+        Undecided: no line is violated, but at least one is undecided, or the evaluation
+        failed (nothing is known then).
+        """
+        if self.feasible:
+            return "met"
+        if any(c.outcome == VIOLATED for c in self.constraints):
+            return "infeasible"
+        return "undecided"
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form."""
         return {"objective": self.objective, "gains": dict(self.gains), "merit": self.merit,
-                "feasible": self.feasible, "error": self.error,
+                "feasible": self.feasible, "status": self.status, "error": self.error,
                 "objective_upper": dict(self.objective_upper),
-                "constraints": [{"name": c.name, "value": c.value, "limit": c.limit,
-                                 "sense": c.sense, "met": c.met, "certified": c.certified,
-                                 "basis": c.basis, "where": c.where}
-                                for c in self.constraints]}
+                "constraints": [c.to_dict() for c in self.constraints]}
 
 
 def _log_excess(value: float, limit: float) -> float:
@@ -241,13 +287,21 @@ class Evaluator:
             return None
 
     def _gain_line(self, name: str, value: float, limit: float, proof: Any) -> Constraint:
-        """A gain constraint: from its proved upper bound when there is one (a reported design)."""
+        """A gain constraint: from its proved upper bound when there is one (a reported design).
+
+        With a proof attempt the line is met only when the upper bound is proved at or below
+        the limit, violated when the gain attained exceeds it, and undecided otherwise
+        (:func:`~quietloop.tuning._verdict.gain_verdict`).
+        """
         if proof is None:
             return Constraint(name, value, limit, "<=", _log_excess(value, limit))
         upper = float(proof.upper) if proof.certified else math.inf
-        shown = upper if proof.certified else value
-        return Constraint(name, shown, limit, "<=", _log_excess(upper, limit), certified=proof.certified,
-                          basis="proved" if proof.certified else "estimate")
+        verdict, reason = gain_verdict(value, limit, proof)
+        proved = verdict == MET
+        viol = 0.0 if proved else max(_log_excess(value if verdict == VIOLATED else upper, limit), 1e-6)
+        return Constraint(name, upper if proved else value, limit, "<=", viol,
+                          certified=bool(proof.certified), basis="proved" if proved else "estimate",
+                          verdict=verdict, reason=reason)
 
     def _disturbance(self, law: OutputFeedback, loop: Any) -> float:
         d = self.spec.disturbance
@@ -263,6 +317,10 @@ class Evaluator:
     def decay_constraint(self, law: OutputFeedback, rigorous: bool) -> Constraint:
         """Certified margin of the box at ``beta_min``: ``m* >= 1`` means every member decays
         at least at ``beta_min`` (inside the optimizer ``m* >= MARGIN_SAFETY`` is asked).
+
+        Rigorously, the line is met only when the certificate proves it, violated only when
+        its witness shows a member with a root right of ``-beta_min``, and undecided (with the
+        certificate's reason) otherwise (:func:`~quietloop.tuning._verdict.decay_verdict`).
 
         Parameters
         ----------
@@ -281,16 +339,20 @@ class Evaluator:
                                                   scaling="nominal", rigorous=rigorous,
                                                   decay_rate=False, witness_roots=rigorous)
         m = float(cert.margin[0])
-        need = 1.0 if rigorous else MARGIN_SAFETY
-        ok = m >= need and (cert.robust or not rigorous)  # a float sweep is never "robust"
-        viol = 0.0 if ok else max(need - min(m, need), 1e-6)
-        if m <= 0.0 and not rigorous:
+        name = f"margin at beta = {beta:g}"
+        if rigorous:
+            # only a proof meets the line and only a witness violates it (_verdict.decay_verdict)
+            verdict, reason = decay_verdict(cert, beta)
+            viol = 0.0 if verdict == MET else max(1.0 - min(m, 1.0), 1e-6)
+            return Constraint(name, m, 1.0, ">=", viol, certified=verdict == MET, basis="proved",
+                              verdict=verdict, reason=reason)
+        ok = m >= MARGIN_SAFETY
+        viol = 0.0 if ok else max(MARGIN_SAFETY - min(m, MARGIN_SAFETY), 1e-6)
+        if m <= 0.0:
             # the nominal loop itself decays slower than beta: m* = 0 is flat, so grade the
             # violation by how far its rightmost root is right of -beta (continuous)
             viol += self._nominal_excess(law, beta)
-        return Constraint(f"margin at beta = {beta:g}", m, 1.0, ">=", viol,
-                          certified=bool(cert.robust) if rigorous else None,
-                          basis="proved" if rigorous else "estimate")
+        return Constraint(name, m, 1.0, ">=", viol, basis="estimate")
 
     def time_domain(self, law: OutputFeedback, thorough: bool) -> list[Constraint]:
         """The peak and settling constraints of the scenario's own run (time domain).

@@ -41,7 +41,8 @@ class ParetoResult:
     met : tuple of bool
         Whether each tuned design was certified to meet the spec.
     results : tuple of TuneResult
-        The full results.
+        The full results (each one's ``status``: ``"met"``, ``"infeasible"`` or
+        ``"undecided"``, see :attr:`statuses`).
     """
 
     constraint: str
@@ -50,14 +51,21 @@ class ParetoResult:
     met: tuple[bool, ...]
     results: tuple[TuneResult, ...]
 
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-able summary (levels, objectives, status, tuned laws)."""
-        from ._result import law_dict
+    @property
+    def statuses(self) -> tuple[str, ...]:
+        """The status of each level's result: ``"met"``, ``"infeasible"`` or ``"undecided"``."""
+        return tuple(r.status for r in self.results)
 
-        return {"constraint": self.constraint, "levels": list(self.levels),
-                "objectives": list(self.objectives), "met": list(self.met),
-                "laws": [law_dict(r.tuned.law) for r in self.results],
-                "seconds": [r.seconds for r in self.results]}
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able summary (levels, objectives, status, tuned laws), strict JSON (no inf: null)."""
+        from ._result import law_dict
+        from ._verdict import strict_json
+
+        return strict_json({"constraint": self.constraint, "levels": list(self.levels),
+                            "objectives": list(self.objectives), "met": list(self.met),
+                            "status": list(self.statuses),
+                            "laws": [law_dict(r.tuned.law) for r in self.results],
+                            "seconds": [r.seconds for r in self.results]})
 
     def plot(self, ax: Any = None, label: str | None = None) -> Any:
         """Objective (log scale) against the constraint level; infeasible points hollow.
@@ -82,7 +90,7 @@ class ParetoResult:
         line = ax.semilogy(x[order][ok[order]], y[order][ok[order]], "o-", label=label)[0]
         if (~ok).any():
             ax.semilogy(x[~ok], y[~ok], "o", mfc="none", color=line.get_color(),
-                        label="not certified / infeasible")
+                        label="infeasible or undecided")
         ax.set_xlabel("disturbance bound g on |f→z(jω)| (z per unit f)" if self.constraint ==
                       "disturbance" else "required decay rate β_min (1/s)")
         ax.set_ylabel("band-worst noise gain of the tuned design")

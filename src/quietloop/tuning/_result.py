@@ -10,6 +10,7 @@ from .._control import OutputFeedback
 from .._scenario import Scenario
 from ._objective import Evaluation
 from ._spec import DesignSpec
+from ._verdict import UNDECIDED, VIOLATED, bracket_text, decay_bracket_text, strict_json
 
 __all__ = ["StartRun", "TuneResult"]
 
@@ -61,7 +62,10 @@ class TuneResult:
     status : str
         ``"met"`` (every constraint holds in the final check: the provable lines -- the decay
         margin, the gain bounds -- proved, the time-domain lines by their search, each line's
-        ``basis`` says which) or ``"infeasible"`` (the best design found violates ``violated``).
+        ``basis`` says which), ``"infeasible"`` (a line of the design reported is violated:
+        ``violated``, a certificate line only on its witness) or ``"undecided"`` (no candidate
+        met the spec and none had a line shown violated: the certificate was inconclusive on
+        ``undecided``, and the design returned is the best candidate, not an answer).
     spec : DesignSpec
     start, tuned : Scenario
         The start scenario and the same scenario with the tuned law.
@@ -80,6 +84,9 @@ class TuneResult:
     table : dict
         ``{"start": ..., "tuned": ...}`` from :func:`~quietloop.tuning._table.design_report`:
         rigorous margin and decay rate at beta = 0, band-worst gains, disturbance gain.
+    candidates : tuple of dict
+        The rigorous re-checks, in the order made: ``{"run", "status", "objective", "error",
+        "violated", "undecided"}`` (``undecided``: ``{"name", "reason"}`` per line).
     """
 
     status: str
@@ -95,11 +102,17 @@ class TuneResult:
     cpu_seconds: float = 0.0
     workers: int = 1
     table: dict[str, Any] = field(default_factory=dict)
+    candidates: tuple[dict[str, Any], ...] = ()
 
     @property
     def violated(self) -> list[str]:
-        """Names of the constraints the tuned design does not meet (empty when met)."""
-        out = [c.name for c in self.evaluation.constraints if not c.met]
+        """Names of the constraints the tuned design is shown to violate (a proof or a witness)."""
+        return [c.name for c in self.evaluation.constraints if c.outcome == VIOLATED]
+
+    @property
+    def undecided(self) -> list[str]:
+        """Names of the constraints whose test was inconclusive (and a failed evaluation)."""
+        out = [c.name for c in self.evaluation.constraints if c.outcome == UNDECIDED]
         if self.evaluation.error:
             out.append(f"evaluation failed: {self.evaluation.error}")
         return out
@@ -111,20 +124,25 @@ class TuneResult:
         Returns
         -------
         list of dict
-            ``{"name", "value", "limit", "sense", "ratio", "met", "basis", "where"}`` for every
-            constraint, sorted by how close it is to (or how far past) its limit: ``ratio`` is
-            ``value / limit`` for ``<=`` and ``limit / value`` for ``>=`` (above 1: violated by
-            that factor).
+            ``{"name", "value", "limit", "sense", "ratio", "met", "outcome", "reason", "basis",
+            "where"}`` for every constraint: first the violated lines without a finite ratio,
+            then the decided ones by how close they are to (or how far past) their limit,
+            then the undecided ones.  ``ratio`` is ``value / limit`` for ``<=`` and
+            ``limit / value`` for ``>=`` (above 1: violated by that factor); None for an
+            undecided line (its value bounds nothing) and where it is not a finite number.
         """
-        out = []
-        for c in self.evaluation.constraints:
-            if c.sense == "<=":
-                ratio = c.value / c.limit if c.limit else math.inf
-            else:
-                ratio = c.limit / c.value if c.value > 0 else math.inf
-            out.append({"name": c.name, "value": c.value, "limit": c.limit, "sense": c.sense,
-                        "ratio": ratio, "met": c.met, "basis": c.basis, "where": c.where})
-        return sorted(out, key=lambda d: -d["ratio"] if math.isfinite(d["ratio"]) else -math.inf)
+        out = [{"name": c.name, "value": c.value, "limit": c.limit, "sense": c.sense,
+                "ratio": _ratio(c), "met": c.met, "outcome": c.outcome, "reason": c.reason,
+                "basis": c.basis, "where": c.where} for c in self.evaluation.constraints]
+
+        def key(d: dict[str, Any]) -> tuple[int, float]:
+            if d["outcome"] == UNDECIDED:
+                return 2, 0.0
+            if d["ratio"] is None:
+                return (0, 0.0) if d["outcome"] == VIOLATED else (1, math.inf)
+            return 1, -d["ratio"]
+
+        return sorted(out, key=key)
 
     @property
     def evaluations(self) -> int:
@@ -132,9 +150,16 @@ class TuneResult:
         return sum(len(r.history) for r in self.runs)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-able form (laws, evaluations, histories, timing)."""
-        return {
-            "status": self.status, "violated": self.violated, "binding": self.binding,
+        """JSON-able form (laws, evaluations, histories, timing), strict JSON.
+
+        No NaN or Infinity: a value that is not a finite number is ``null`` (an ``inf`` merit or
+        objective: the design could not be evaluated; an ``inf`` proved bound: no proof; an
+        ``inf`` upper end of a margin or decay rate: no witness), and each line's ``reason``
+        says what is known.
+        """
+        return strict_json({
+            "status": self.status, "violated": self.violated, "undecided": self.undecided,
+            "candidates": list(self.candidates), "binding": self.binding,
             "spec": self.spec.to_dict(),
             "start": {"law": law_dict(self.start.law), **self.start_evaluation.to_dict()},
             "tuned": {"law": law_dict(self.tuned.law), **self.evaluation.to_dict()},
@@ -145,18 +170,17 @@ class TuneResult:
                       "objective": r.evaluation.objective, "feasible_float": r.evaluation.feasible,
                       "message": r.message, "polished": r.polished, "history": list(r.history)}
                      for r in self.runs],
-        }
+        })
 
     def format(self) -> str:
-        """A text table of the start design against the tuned one."""
+        """A text table of the start design against the tuned one.
+
+        Each line is marked ``met (basis)``, ``VIOLATED (basis, witness)`` or ``undecided
+        (reason)``; no bracket is printed with its ends crossed, and no percentage is printed
+        that is not a finite number.
+        """
         s, t = self.start_evaluation, self.evaluation
-        kinds = {}
-        for c in t.constraints:
-            kinds.setdefault(c.basis, []).append(c.name)
-        how = "; ".join(f"{basis}: {', '.join(names)}" for basis, names in sorted(kinds.items()))
-        lines = [f"tune {self.start.name}: {self.status.upper()}"
-                 + ("" if self.status == "met" else f" (violated: {', '.join(self.violated)})"),
-                 f"  what each line rests on -- {how}",
+        lines = [self._headline(), f"  what each line rests on -- {self._bases()}",
                  f"{'':28s}{'start':>14s}{'tuned':>14s}{'limit':>12s}"]
         for o in self.spec.objective_outputs:
             note = ""
@@ -166,41 +190,75 @@ class TuneResult:
             lines.append(f"{'objective ' + o:28s}{s.gains.get(o, float('nan')):14.5g}"
                          f"{t.gains.get(o, float('nan')):14.5g}{'':>12s}{note}")
         for cs, ct in zip(s.constraints, t.constraints, strict=False):
-            mark = ("ok" if ct.met else "VIOLATED") + f" ({ct.basis})"
             lines.append(f"{ct.name:28s}{cs.value:14.5g}{ct.value:14.5g}{ct.sense:>4s}{ct.limit:8.4g}"
-                         f"  {mark}")
+                         f"  {_mark(ct)}")
             if ct.where:
                 where = ", ".join(f"{k} = {v:.6g}" for k, v in ct.where.items())
                 lines.append(f"{'':28s}worst point found: {where}")
-        if self.binding:
-            top = self.binding[0]
-            ratio = top["ratio"]
-            how = (f"violated by {100 * (ratio - 1):.3g} %" if ratio > 1 else
-                   f"{100 * (1 - ratio):.3g} % from its limit")
-            lines.append(f"binding constraint: {top['name']} = {top['value']:.5g} "
-                         f"{top['sense']} {top['limit']:.5g} ({how}; {top['basis']})")
+        lines += self._binding_lines()
         if self.table:
-            a, b = self.table["start"], self.table["tuned"]
-            lines.append("certificate over the box (rigorous, beta = 0):")
-            lines.append(f"{'  verdict':28s}{a['verdict'][:13]:>14s}{b['verdict'][:13]:>14s}")
-            rows = (("margin", "  margin m* (lower)"), ("decay_rate", "  decay rate beta* (lower)"))
-            for key, label in rows:
-                va, vb = a.get(key), b.get(key)
-                lines.append(f"{label:28s}{(va[0] if va else float('nan')):14.5g}"
-                             f"{(vb[0] if vb else float('nan')):14.5g}")
-            for which, row in (("start", a), ("tuned", b)):
-                if row.get("decay_rate_certified") is False:
-                    lines.append(f"  ({which}: the decay rate's lower end is a float estimate, "
-                                 "not proved)")
-            lo, hi = self.spec.band
-            lines.append(f"band-worst gains over {lo:g}-{hi:g} rad/s (nominal):")
-            for o in a["band_worst"]:
-                lines.append(f"{'  |w->' + o + '|':28s}{a['band_worst'][o]:14.5g}{b['band_worst'][o]:14.5g}")
+            lines += self._table_lines()
+        if len(self.candidates) > 1 or (self.candidates and self.status != "met"):
+            lines.append("rigorous re-checks, best float first: " + "; ".join(
+                f"run {c['run']} {c['status']}" for c in self.candidates))
         law = self.tuned.law
         lines.append(f"tuned law: {law_dict(law)}")
         lines.append(f"{len(self.runs)} runs, {self.evaluations} evaluations, {self.seconds:.1f} s "
                      f"wall, {self.cpu_seconds:.1f} s CPU on {self.workers} worker(s)")
         return "\n".join(lines)
+
+    def _headline(self) -> str:
+        """``tune NAME: STATUS`` with the lines that decide it."""
+        head = f"tune {self.start.name}: {self.status.upper()}"
+        if self.status == "infeasible":
+            also = f"; undecided: {', '.join(self.undecided)}" if self.undecided else ""
+            return head + f" (violated: {', '.join(self.violated)}{also})"
+        if self.status == "undecided":
+            return (head + f" (undecided: {', '.join(self.undecided)}; no line was proved violated, "
+                    "and the design below is the best candidate, not a certified answer)")
+        return head
+
+    def _bases(self) -> str:
+        """What each line rests on, by basis (the undecided lines on their own)."""
+        kinds: dict[str, list[str]] = {}
+        for c in self.evaluation.constraints:
+            kinds.setdefault(UNDECIDED if c.undecided else c.basis, []).append(c.name)
+        return "; ".join(f"{basis}: {', '.join(names)}" for basis, names in sorted(kinds.items()))
+
+    def _binding_lines(self) -> list[str]:
+        """The tightest decided line and how far it is from its limit; each undecided line."""
+        out = []
+        decided = [b for b in self.binding if b["outcome"] != UNDECIDED]
+        if decided:
+            top = decided[0]
+            out.append(f"binding constraint: {top['name']} = {top['value']:.5g} "
+                       f"{top['sense']} {top['limit']:.5g} ({_how(top)}; {top['basis']})")
+        for b in self.binding:
+            if b["outcome"] == UNDECIDED:
+                out.append(f"undecided: {b['name']} ({b['reason'] or 'the test was inconclusive'})")
+        return out
+
+    def _table_lines(self) -> list[str]:
+        """The certificate at beta = 0 and the band-worst gains of the start and the tuned design."""
+        a, b = self.table["start"], self.table["tuned"]
+        lines = ["certificate over the box (rigorous, beta = 0):",
+                 f"{'  verdict':28s}{a['verdict'][:13]:>14s}{b['verdict'][:13]:>14s}",
+                 f"{'  margin m* (proved lower)':28s}{_lower(a, 'margin', True):>14s}"
+                 f"{_lower(b, 'margin', True):>14s}",
+                 f"{'  decay rate beta* (lower)':28s}"
+                 f"{_lower(a, 'decay_rate', a.get('decay_rate_certified') is not False):>14s}"
+                 f"{_lower(b, 'decay_rate', b.get('decay_rate_certified') is not False):>14s}"]
+        for which, row in (("start", a), ("tuned", b)):
+            margin = row.get("margin")
+            text = "m* not computed" if not margin else bracket_text("m*", margin[0], margin[1])
+            lines.append(f"  {which}: {text}; {decay_bracket_text(row)}")
+            if row.get("reason"):
+                lines.append(f"  ({which}: {row['verdict']}: {row['reason']})")
+        lo, hi = self.spec.band
+        lines.append(f"band-worst gains over {lo:g}-{hi:g} rad/s (nominal):")
+        for o in a["band_worst"]:
+            lines.append(f"{'  |w->' + o + '|':28s}{a['band_worst'][o]:14.5g}{b['band_worst'][o]:14.5g}")
+        return lines
 
     def plot(self, ax: Any = None) -> Any:
         """Convergence: best merit against evaluations, one line per run (the chosen one bold).
@@ -234,3 +292,44 @@ class TuneResult:
         ax.grid(True, alpha=0.3)
         ax.legend()
         return ax
+
+
+def _ratio(c: Any) -> float | None:
+    """``value / limit`` (``<=``) or ``limit / value`` (``>=``); None when undecided or not finite."""
+    if c.outcome == UNDECIDED:
+        return None
+    if c.sense == "<=":
+        r = c.value / c.limit if c.limit > 0 else math.nan
+    else:
+        r = c.limit / c.value if c.value > 0 else math.nan
+    return r if math.isfinite(r) else None
+
+
+def _how(entry: dict[str, Any]) -> str:
+    """How far a decided line is from its limit, in words (never a non-finite percentage)."""
+    ratio = entry["ratio"]
+    if ratio is None:
+        what = "violated" if entry["outcome"] == VIOLATED else "met"
+        return f"{what}: {entry['reason']}" if entry["reason"] else what
+    if ratio > 1:
+        return f"violated by {100 * (ratio - 1):.3g} %"
+    return f"{100 * (1 - ratio):.3g} % from its limit"
+
+
+def _mark(c: Any) -> str:
+    """``met (proved)``, ``VIOLATED (proved, witness ...)`` or ``undecided (reason)``."""
+    if c.outcome == UNDECIDED:
+        return f"undecided ({c.reason or 'the test was inconclusive'})"
+    if c.outcome == VIOLATED:
+        return f"VIOLATED ({c.basis}{', ' + c.reason if c.reason else ''})"
+    return f"met ({c.basis})"
+
+
+def _lower(row: dict[str, Any], key: str, proved: bool) -> str:
+    """The lower end of a certificate bracket for one table cell ("not proved" for an estimate)."""
+    pair = row.get(key)
+    if not pair:
+        return "-"
+    if not proved:
+        return "not proved"
+    return f"{float(pair[0]):.5g}"

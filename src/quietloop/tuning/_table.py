@@ -33,8 +33,10 @@ def design_report(scenario: Scenario, law: OutputFeedback, spec: DesignSpec,
     Returns
     -------
     dict
-        ``verdict``, ``margin`` ([lo, hi] of m* at beta = 0), ``decay_rate`` ([lo, hi] of
-        beta*, 1/s, or None) and ``decay_rate_certified`` (whether ``lo`` is proved),
+        ``verdict``, ``reason`` (why it is inconclusive; empty otherwise), ``margin`` ([lo, hi]
+        of m* at beta = 0), ``decay_rate`` ([lo, hi] of beta*, 1/s, or None, as the certifier
+        gave them), ``decay_rate_certified`` (whether ``lo`` is proved) and
+        ``decay_rate_reason`` (why not),
         ``band_worst`` (nominal, per output ``e0..``, ``u``),
         ``disturbance`` (nominal ``|f -> z0|`` over the spec's disturbance band, when given).
     """
@@ -44,13 +46,15 @@ def design_report(scenario: Scenario, law: OutputFeedback, spec: DesignSpec,
         c = cert.robust_stability_margin(scenario.box, law, beta=0.0, scaling="nominal",
                                          rigorous=True)
         out["verdict"] = c.verdict
+        out["reason"] = str(getattr(c, "reason", "") or "")
         out["margin"] = [float(c.margin[0]), float(c.margin[1])]
         dec = getattr(c, "decay_rate", None)
         out["decay_rate"] = None if dec is None else [float(dec.lower), float(dec.upper)]
         out["decay_rate_certified"] = None if dec is None else bool(dec.certified)
+        out["decay_rate_reason"] = "" if dec is None else str(getattr(dec, "reason", "") or "")
     except QuietloopError as exc:
-        out.update(verdict=f"not certified ({exc})", margin=None, decay_rate=None,
-                   decay_rate_certified=None)
+        out.update(verdict=f"not certified ({exc})", reason=str(exc), margin=None, decay_rate=None,
+                   decay_rate_certified=None, decay_rate_reason="")
     loop = closed_loop(scenario.plant, law)
     outs = [f"e{i}" for i in range(scenario.plant.gamma)] + ["u"]
     wc = worst_case_band(loop, spec.band, "w", outs)

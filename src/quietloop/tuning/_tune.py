@@ -10,8 +10,10 @@ local cores (``concurrent.futures.ProcessPoolExecutor``) and are collected in a 
 so the result depends only on the seed.  Inside the runs the robust constraint uses the
 certifier's float sweep; the candidates are then re-checked, best first, with the rigorous
 certificate, and only a design that passes every constraint there is reported as meeting
-the spec.  Otherwise the status is ``"infeasible"`` with the best design found and the
-constraints it violates.
+the spec.  Otherwise a design with a line proved violated (a witness) is preferred to one
+whose certificate was inconclusive: the status is ``"infeasible"`` with the best such design
+and the constraints it violates, and only when every candidate is undecided is the status
+``"undecided"``, with the best candidate labelled so (:func:`choose_candidate`).
 """
 
 from __future__ import annotations
@@ -35,12 +37,14 @@ from ._space import SearchSpace
 from ._spec import METHODS, DesignSpec
 from ._table import design_report
 
-__all__ = ["tune"]
+__all__ = ["choose_candidate", "tune"]
 
 #: rigorous re-checks tried (best float candidates first) before giving up
 _CANDIDATES = 4
 #: spread (cube units) of the screened points around the start design (odd starts)
 _LOCAL_SPREAD = 0.2
+#: rank of a rigorously checked candidate's status: a proof first, then a witness, then neither
+_STATUS_RANK = {"met": 0, "infeasible": 1, "undecided": 2}
 
 
 def _cpu() -> float:
@@ -100,6 +104,49 @@ def _run_all(jobs: list[tuple], workers: int, in_process: bool, bar: Any) -> lis
             out.append(futs[i].result()[0])
             bar.update()
     return out
+
+
+def choose_candidate(tried: list[tuple[int, Evaluation]]) -> tuple[int, Evaluation]:
+    """The reported design among the rigorously checked candidates.
+
+    A design that meets the spec (every line proved) wins, the first in the search's order;
+    else the lowest merit among those with a line proved violated; only when nothing was
+    decided, the lowest merit among the undecided ones.  An inconclusive certificate is thus
+    never preferred to a proved one.
+
+    Parameters
+    ----------
+    tried : list of (int, Evaluation)
+        Run index and rigorous evaluation, in the order they were checked (best float first).
+
+    Returns
+    -------
+    (int, Evaluation)
+        The chosen run index and its evaluation (its ``status`` is the result's status).
+
+    Raises
+    ------
+    ValueError
+        When ``tried`` is empty (there is always at least one run to check).
+    """
+    if not tried:
+        raise ValueError("choose_candidate: no candidate was checked")
+    order = range(len(tried))
+
+    def key(k: int) -> tuple[int, float, int]:
+        ev = tried[k][1]
+        rank = _STATUS_RANK[ev.status]
+        return rank, 0.0 if rank == 0 else ev.merit, k
+
+    return tried[min(order, key=key)]
+
+
+def _candidate_record(run: int, ev: Evaluation) -> dict[str, Any]:
+    """What the rigorous re-check said of one candidate (for the result and its JSON)."""
+    return {"run": run, "status": ev.status, "objective": ev.objective, "error": ev.error,
+            "violated": [c.name for c in ev.constraints if c.outcome == "violated"],
+            "undecided": [{"name": c.name, "reason": c.reason} for c in ev.constraints
+                          if c.undecided]}
 
 
 def tune(scenario: Scenario, spec: DesignSpec, *, seed: int | None = None, method: str | None = None,
@@ -175,17 +222,14 @@ def tune(scenario: Scenario, spec: DesignSpec, *, seed: int | None = None, metho
     order = sorted(range(len(runs)), key=lambda i: (not runs[i].evaluation.feasible,
                                                     runs[i].evaluation.merit))
     start_eval = base.evaluate(scenario.law, rigorous=True)
-    best_i, best_eval = order[0], None
     tried: list[tuple[int, Evaluation]] = []
     for i in order[:_CANDIDATES]:
         ev = base.evaluate(runs[i].law, rigorous=True)
         tried.append((i, ev))
         if ev.feasible:
-            best_i, best_eval = i, ev
             break
-    if best_eval is None:
-        best_i, best_eval = min(tried, key=lambda t: t[1].merit)
-    status = "met" if best_eval.feasible else "infeasible"
+    best_i, best_eval = choose_candidate(tried)
+    status = best_eval.status
     best = runs[best_i]
     tuned = scenario.with_(law=best.law, name=f"{scenario.name}_tuned",
                            description=f"tuned from {scenario.name} by quietloop tune "
@@ -195,4 +239,4 @@ def tune(scenario: Scenario, spec: DesignSpec, *, seed: int | None = None, metho
     return TuneResult(status=status, spec=spec, start=scenario, tuned=tuned, start_evaluation=start_eval,
                       evaluation=best_eval, runs=tuple(runs), best_run=best_i, limits=dict(limits),
                       seconds=time.perf_counter() - t0, cpu_seconds=_cpu() - c0, workers=workers,
-                      table=table)
+                      table=table, candidates=tuple(_candidate_record(i, ev) for i, ev in tried))
