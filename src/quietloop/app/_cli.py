@@ -38,6 +38,7 @@ from .._control import summary_outputs
 from .._errors import ParameterError, QuietloopError, invalid
 from .._version import __version__
 from ..analysis._exclusion import M_SLACK
+from ..analysis._subdivision import MAX_BOXES, TIME_LIMIT
 from ._cli_export import (
     EXIT_INCONCLUSIVE,
     EXIT_NEGATIVE,
@@ -312,7 +313,9 @@ def _cmd_certify(args: argparse.Namespace) -> int:
     designs = _designs(args.files)
     start = time.perf_counter()
     rep = certify(designs, beta=args.beta, scaling=args.scaling, slack=args.slack,
-                  band=None if args.band is None else tuple(args.band))
+                  band=None if args.band is None else tuple(args.band),
+                  max_boxes=args.max_boxes, time_limit=args.time_limit,
+                  progress=not args.quiet)
     if args.json:
         steps.write("--json", args.json, rep.write_json)
     steps.attempt("report printout", lambda: print(rep.format()))
@@ -392,6 +395,12 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--slack", type=float, default=M_SLACK, metavar="S",
                    help="relative gap between the certified lower bound of m* and its float "
                         f"estimate (default {M_SLACK:g}; smaller: tighter, more intervals)")
+    c.add_argument("--max-boxes", type=int, default=MAX_BOXES, metavar="N",
+                   help="for a plant whose parameters multiply or divide: pieces the box may be "
+                        f"subdivided into before 'inconclusive' (default {MAX_BOXES}; 0: none)")
+    c.add_argument("--time-limit", type=float, default=TIME_LIMIT, metavar="S",
+                   help=f"seconds the subdivision may take per design (default {TIME_LIMIT:g})")
+    c.add_argument("--quiet", action="store_true", help="no progress bar")
     c.set_defaults(func=_cmd_certify)
     from ._cli_campaign import add_campaign_parser
     from ._cli_designer import add_designer_parser

@@ -44,6 +44,7 @@ from ..analysis._frequency import check_band, frequency_response, worst_case_ban
 from ..analysis._polynomial import IdealLoopResult, ideal_loop_robustness
 from ..analysis._robust import RobustSearchResult, robust_stability
 from ..analysis._roots import rightmost_roots
+from ..analysis._subdivision import MAX_BOXES, TIME_LIMIT
 from ..analysis._worst_gain import worst_case_gain
 
 __all__ = ["AnalysisReport", "CertifyReport", "DesignAnalysis", "analyze", "certify",
@@ -208,7 +209,8 @@ class CertifyReport(_JsonReport):
 
 def certify(designs: dict[str, Scenario] | None = None, *, beta: float = 0.0,
             scaling: str = "nominal", slack: float = M_SLACK,
-            band: tuple[float, float] | None = None) -> CertifyReport:
+            band: tuple[float, float] | None = None, max_boxes: int = MAX_BOXES,
+            time_limit: float = TIME_LIMIT, progress: bool = False) -> CertifyReport:
     """Certificates of designs (default: the paper's five).
 
     Parameters
@@ -226,6 +228,11 @@ def certify(designs: dict[str, Scenario] | None = None, *, beta: float = 0.0,
         A noise band (rad/s): each design also gets, per output ``z_i``, ``e_i``, ``u``, the
         worst ``|w -> output|`` over the box and the band with a proved upper bound
         (:func:`~quietloop.analysis._worst_gain.worst_case_gain` with ``rigorous=True``).
+    max_boxes, time_limit : int, float, optional
+        The subdivision's budget for a family whose parameters enter nonlinearly (pieces,
+        seconds), as in :func:`~quietloop.analysis._certificate.robust_stability_margin`.
+    progress : bool, optional
+        A progress bar of the subdivision on stderr.
 
     Returns
     -------
@@ -244,7 +251,8 @@ def certify(designs: dict[str, Scenario] | None = None, *, beta: float = 0.0,
     for key, scn in designs.items():
         _require_box(key, scn)
         certs[key] = robust_stability_margin(scn.box, scn.law, beta=beta, scaling=scaling,
-                                             slack=slack)
+                                             slack=slack, max_boxes=max_boxes,
+                                             time_limit=time_limit, progress=progress)
         labels[key] = scn.description
         if band is not None:
             gains[key] = _proved_gains(scn, band)
