@@ -46,6 +46,7 @@ from ..analysis._robust import RobustSearchResult, robust_stability
 from ..analysis._roots import rightmost_roots
 from ..analysis._subdivision import MAX_BOXES, TIME_LIMIT
 from ..analysis._worst_gain import worst_case_gain
+from ..tuning._verdict import strict_json
 
 __all__ = ["AnalysisReport", "CertifyReport", "DesignAnalysis", "analyze", "certify",
            "paper_designs"]
@@ -80,7 +81,8 @@ class _JsonReport:
         Path
         """
         path = Path(path)
-        path.write_text(json.dumps(self.to_dict(), indent=2))
+        # strict JSON: a non-finite number (an upper end without a witness) is written null
+        path.write_text(json.dumps(strict_json(self.to_dict()), indent=2, allow_nan=False))
         return path
 
 
