@@ -83,8 +83,7 @@ class PlantModel:
                            f"needs a monic {label} (leading coefficient 1; coefficients are "
                            "written highest power first)",
                            f"divide every coefficient of {label} by it and the gain k likewise "
-                           "(for the certificate the expressions must stay polynomial: use a "
-                           "parameter for the reciprocal, e.g. inv_m for 1/m)")
+                           "(quotients are fine: write e.g. '2*ks/m' for 2 ks / m)")
             if lead() != 1.0:
                 raise bad_value(f"{label}[0]", lead(), "is not 1: the method needs a monic "
                            f"{label} (coefficients are written highest power first)",
