@@ -188,7 +188,10 @@ def test_an_exhausted_budget_is_inconclusive_with_the_share(quotients, monkeypat
     def blind(box, law, fam, **kw):  # a search that finds nothing: the subdivision must decide
         return MemberSearch(dict(box.point_dict(box.nominal_point)), -1.0, None, None, 0.0, 1)
 
+    import quietloop.analysis._certificate as cert_mod
+
     monkeypatch.setattr(decide_mod, "search_members", blind)
+    monkeypatch.setattr(cert_mod, "search_members", blind)
     cert = robust_stability_margin(quotients.box, quotients.law, decay_rate=False, max_boxes=4)
     assert cert.verdict == "inconclusive" and "% of the box proved" in cert.reason
     assert cert.subdivision["boxes"] == 4

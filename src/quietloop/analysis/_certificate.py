@@ -51,6 +51,7 @@ and is sufficient only, which the result's ``method`` says.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -64,6 +65,7 @@ from .._uncertainty import ParameterBox
 from ._decide import consistent_decay, decide
 from ._exclusion import M_SLACK, decay_bounds, margin_bounds
 from ._family import CharacteristicFamily, characteristic_family
+from ._member_search import search_members
 from ._quasipoly import controller_polynomials
 from ._subdivision import MAX_BOXES, TIME_LIMIT, check_budget
 from ._valueset import margin_curve
@@ -331,7 +333,8 @@ class CertificateResult:
 def certify_family(fam: CharacteristicFamily, beta: float = 0.0, *, rigorous: bool = True,
                    decay_rate: bool = True, slack: float = M_SLACK, abscissa: Any = None,
                    beta_limit: float = math.inf, scaling: str = "nominal",
-                   scale_limit: float = math.inf) -> CertificateResult:
+                   scale_limit: float = math.inf,
+                   decay_hint: float | None = None) -> CertificateResult:
     """CertificateResult of any :class:`CharacteristicFamily` (see :func:`robust_stability_margin`).
 
     Parameters
@@ -355,6 +358,9 @@ def certify_family(fam: CharacteristicFamily, beta: float = 0.0, *, rigorous: bo
     scale_limit : float
         Largest scale at which every member is a valid plant (the box's geometry, e.g. where
         an uncertain gain reaches 0); the margin is capped there.
+    decay_hint : float, optional
+        A proved upper bound of ``beta*`` (a member with a proved zero), where the decay
+        rate's bracket starts.
 
     Returns
     -------
@@ -369,7 +375,7 @@ def certify_family(fam: CharacteristicFamily, beta: float = 0.0, *, rigorous: bo
     if decay_rate:
         known = {beta: (core["estimate"], core["omega_c"])} if core["estimate"] > 0 else None
         d = decay_bounds(fam, limit=beta_limit, rigorous=rigorous, tol=max(1e-10, 0.1 * slack),
-                         slack=slack, abscissa=abscissa, known=known)
+                         slack=slack, abscissa=abscissa, known=known, upper_hint=decay_hint)
         dec = consistent_decay(DecayRateResult(d["lower"], d["upper"], d["witness"],
                                                d["certified"], d["reason"]))
     lo, hi, reason, wit = core["lower"], core["upper"], core["reason"], core["witness"]
@@ -479,10 +485,19 @@ def robust_stability_margin(box: ParameterBox, law: OutputFeedback, beta: float 
             "the filter's 1/(mu sigma_max) for the proposed loop): the certificate is stated for "
             "shifts left of the controller's own poles", f"ask for beta < {limit:.6g}"))
     check_budget(max_boxes, time_limit)
+    start = time.perf_counter()
+    found, hint = None, None
+    if rigorous and not fam.affine:  # the search first: its worst member bounds beta* at once
+        found = search_members(box, law, fam, beta=beta)
+        if found.proved and decay_rate:
+            hint = -(found.root[0] - found.root_radius)
     cert = certify_family(fam, beta, rigorous=rigorous, decay_rate=decay_rate, slack=slack,
                           abscissa=loop_abscissa_at(box, law) if witness_roots else None,
-                          beta_limit=limit, scaling=scaling, scale_limit=box.scale_limit(scaling))
-    return decide(cert, box, law, max_boxes=max_boxes, time_limit=time_limit, progress=progress)
+                          beta_limit=limit, scaling=scaling, scale_limit=box.scale_limit(scaling),
+                          decay_hint=hint)
+    cert = decide(cert, box, law, max_boxes=max_boxes, time_limit=time_limit, progress=progress,
+                  found=found)
+    return dataclasses.replace(cert, seconds=time.perf_counter() - start)
 
 
 def robust_decay_rate(box: ParameterBox, law: OutputFeedback, *, scaling: str = "nominal",

@@ -50,7 +50,7 @@ def consistent_decay(dec: Any) -> Any:
 
 def decide(cert: Any, box: ParameterBox, law: OutputFeedback, *,
            max_boxes: int = MAX_BOXES, time_limit: float = TIME_LIMIT, progress: bool = False,
-           seed: int = 0) -> Any:
+           seed: int = 0, found: Any = None) -> Any:
     """The certificate of a nonlinear family, completed by the search and the subdivision.
 
     Parameters
@@ -68,6 +68,8 @@ def decide(cert: Any, box: ParameterBox, law: OutputFeedback, *,
         Progress bar of the subdivision on stderr.
     seed : int
         Seed of the search's Sobol points.
+    found : MemberSearch, optional
+        The search's result when the caller already ran it (same box and law).
 
     Returns
     -------
@@ -82,7 +84,8 @@ def decide(cert: Any, box: ParameterBox, law: OutputFeedback, *,
     beta = cert.beta
     dec = cert.decay_rate
     floor_beta = max(beta, dec.lower if dec is not None else beta)
-    found = search_members(box, law, fam, beta=floor_beta, seed=seed)
+    if found is None or found.abscissa <= -floor_beta - 1.0:
+        found = search_members(box, law, fam, beta=floor_beta, seed=seed)
     lo, hi = cert.margin
     verdict, reason, witness, notes = cert.verdict, cert.reason, cert.witness, list(cert.notes)
     if found.proved and dec is not None:

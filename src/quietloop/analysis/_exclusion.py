@@ -468,7 +468,8 @@ def margin_bounds(fam: CharacteristicFamily, beta: float, *, rigorous: bool = Tr
 
 def decay_bounds(fam: CharacteristicFamily, *, limit: float = math.inf, rigorous: bool = True,
                  tol: float = 1e-4, slack: float = M_SLACK, abscissa: AbscissaFn = None,
-                 known: dict[float, tuple[float, float]] | None = None) -> dict[str, Any]:
+                 known: dict[float, tuple[float, float]] | None = None,
+                 upper_hint: float | None = None) -> dict[str, Any]:
     """Bounds on ``beta*``: all roots of all members (scale 1) lie left of ``-beta*``.
 
     Parameters
@@ -487,6 +488,10 @@ def decay_bounds(fam: CharacteristicFamily, *, limit: float = math.inf, rigorous
     known : dict, optional
         ``{beta: (m*, omega_c)}`` float margins already computed (e.g. the margin's own, at
         the certificate's shift), used instead of sweeping those lines again.
+    upper_hint : float, optional
+        A proved upper bound of ``beta*`` (a member with a proved zero at ``Re >= -upper_hint``,
+        e.g. from :func:`~quietloop.analysis._member_search.search_members`): the bracket starts
+        just left of it instead of stepping out from 0, and the witness is the caller's.
 
     Returns
     -------
@@ -517,7 +522,16 @@ def decay_bounds(fam: CharacteristicFamily, *, limit: float = math.inf, rigorous
 
     limit = limit * (1 - 1e-9)
     lo, step = 0.0, 0.25
-    if excess(lo) > 0:
+    if upper_hint is not None and math.isfinite(upper_hint) and upper_hint < limit:
+        # a member has a zero right of -upper_hint: m*(upper_hint) < 1 without a sweep
+        hi = float(upper_hint)
+        if excess(hi) > 0:  # the sweep missed a narrow dip: the proved member says otherwise
+            cache[hi], critical[hi] = -1.0, (0.0, math.nan)
+        gap = 0.02 * max(1.0, abs(hi))
+        lo = hi - gap
+        while excess(lo) <= 0:
+            hi, lo, gap = lo, lo - 2 * gap, 2 * gap
+    elif excess(lo) > 0:
         hi = min(step, limit)
         while excess(hi) > 0:
             if hi >= limit:
@@ -577,7 +591,9 @@ def decay_bounds(fam: CharacteristicFamily, *, limit: float = math.inf, rigorous
     # the witness: a member at scale <= 1 with a root on the line -hi (m*(hi) < 1)
     excess(hi)
     m_hi, w_hi = critical[hi]
-    if m_hi <= 0.0:
+    if upper_hint is not None and hi == upper_hint:
+        pass  # the hint's member is the witness (the caller holds it)
+    elif m_hi <= 0.0:
         out["witness"] = _reference_witness(fam, hi, abscissa, rigorous)
     else:
         # pushed to the box's boundary first (the root moves right of the line: a tighter

@@ -22,6 +22,10 @@ from ._valueset import margin_curve
 
 __all__ = ["float_margin", "search_cutoff"]
 
+#: crossings refined per direction of a nonlinear family (the best ranked: the smallest scale
+#: the offset along that direction alone would need)
+MAX_CROSSINGS = 8
+
 
 def search_cutoff(fam: CharacteristicFamily, m: float, beta: float) -> float:
     """``Omega`` as :func:`family_cutoff` bounds it, in floats: for the float searches.
@@ -96,7 +100,9 @@ def float_margin(fam: CharacteristicFamily, beta: float, top: float, cap: float,
     if not fam.affine:  # the control points' offsets at scale 1 are directions of unit width
         extra = np.ones(rows.shape[1] - 1 - wp.size)
         wp, wm = np.concatenate([wp, extra]), np.concatenate([wm, extra])
-    cand_idx, gen, js = sweep_candidates(np.ascontiguousarray(m, dtype=float), rows, wp, wm, 4, 64)
+    # a nonlinear family has a direction per control point: fewer crossings refined per direction
+    per = 64 if fam.affine else MAX_CROSSINGS
+    cand_idx, gen, js = sweep_candidates(np.ascontiguousarray(m, dtype=float), rows, wp, wm, 4, per)
     cands = cand_idx.tolist()  # lowest first, ties by omega
     best_m, best_w = float(m[cands[0]]), float(w[cands[0]])
     if fam.affine and js.size:
