@@ -23,7 +23,12 @@ from quietloop.simulation import simulate
 from quietloop.tuning import tune
 from quietloop.tuning._file import load_design
 
-ZOO = sorted((Path(__file__).parent / "zoo").glob("*.toml"))
+#: the physical plants of tests/zoo_physical whose whole workflow is quick enough for the zoo
+#: (the others are certified against the oracle in tests/test_physical_parameters.py: the RLC
+#: circuit's tune takes 130 s and the DC motor's certificate 60-200 s)
+PHYSICAL = ["cart_pendulum"]
+ZOO = sorted((Path(__file__).parent / "zoo").glob("*.toml")) + [
+    Path(__file__).parent / "zoo_physical" / f"{name}.toml" for name in PHYSICAL]
 needs_cc = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler 'cc' on PATH")
 
 

@@ -488,7 +488,9 @@ def robust_stability_margin(box: ParameterBox, law: OutputFeedback, beta: float 
     start = time.perf_counter()
     found, hint = None, None
     if rigorous and not fam.affine:  # the search first: its worst member bounds beta* at once
-        found = search_members(box, law, fam, beta=beta)
+        # zeros resolved from 7.5 1/s left of the line to 0.5 right of it: enough for the
+        # decay rate of most loops, and anything further right is unstable all the same
+        found = search_members(box, law, fam, beta=beta, depth=7.5)
         if found.proved and decay_rate:
             hint = -(found.root[0] - found.root_radius)
     cert = certify_family(fam, beta, rigorous=rigorous, decay_rate=decay_rate, slack=slack,

@@ -84,13 +84,13 @@ def decide(cert: Any, box: ParameterBox, law: OutputFeedback, *,
     beta = cert.beta
     dec = cert.decay_rate
     floor_beta = max(beta, dec.lower if dec is not None else beta)
-    if found is None or found.abscissa <= -floor_beta - 1.0:
+    if found is None or (found.root is None and floor_beta > beta):
         found = search_members(box, law, fam, beta=floor_beta, seed=seed)
     lo, hi = cert.margin
     verdict, reason, witness, notes = cert.verdict, cert.reason, cert.witness, list(cert.notes)
     if found.proved and dec is not None:
         bound = -(found.root[0] - found.root_radius)
-        if bound < dec.upper:
+        if bound < dec.upper or (dec.witness is None and bound <= dec.upper):
             wit = found.witness()
             dec = dataclasses.replace(dec, upper=bound, witness=wit)
     dec = consistent_decay(dec)

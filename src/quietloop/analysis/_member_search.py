@@ -204,6 +204,7 @@ def _locate(members: _Members, point: np.ndarray, x: float, top: float,
     c = members.values(Q, KR, x + 1j * w)[0]
     mag = np.abs(c)
     dips = np.flatnonzero((mag[1:-1] <= mag[:-2]) & (mag[1:-1] <= mag[2:])) + 1
+    dips = np.union1d(dips, [0, int(np.argmin(mag))])  # a real zero dips at omega = 0
     best = None
     for j in dips[np.argsort(mag[dips])[:8]]:
         s = _newton(members, point, complex(x, w[j]))
@@ -259,7 +260,7 @@ def scale_of(box: ParameterBox, ref: np.ndarray, point: np.ndarray) -> float:
 
 def search_members(box: ParameterBox, law: OutputFeedback, fam: CharacteristicFamily, *,
                    beta: float = 0.0, samples: int = 64, seed: int = 0, starts: int = 2,
-                   evaluations: int = 60) -> MemberSearch:
+                   evaluations: int = 60, depth: float = 1.0) -> MemberSearch:
     """Search the box for its worst member (rightmost zero) and prove that member's zero.
 
     Parameters
@@ -269,7 +270,7 @@ def search_members(box: ParameterBox, law: OutputFeedback, fam: CharacteristicFa
     fam : CharacteristicFamily
         The box's family (for its order, its frequency grid and the float cutoff).
     beta : float
-        The line of interest (1/s): zeros left of ``-beta - 1`` are not resolved.
+        The line of interest (1/s): zeros left of ``-beta - depth`` are not resolved.
     samples : int
         Sobol points besides the vertices and the reference point (rounded up to a power of 2).
     seed : int
@@ -278,6 +279,10 @@ def search_members(box: ParameterBox, law: OutputFeedback, fam: CharacteristicFa
         Local searches, from the worst points.
     evaluations : int
         Members each local search may evaluate.
+    depth : float
+        How far left of ``-beta`` the zeros are resolved, 1/s (at most ``REACH``: the window
+        ``[-beta - depth, -beta - depth + REACH]`` is bisected; a zero right of it counts at
+        its right end).
 
     Returns
     -------
@@ -294,7 +299,7 @@ def search_members(box: ParameterBox, law: OutputFeedback, fam: CharacteristicFa
         sob = qmc.Sobol(dim, scramble=True, seed=seed).random_base2(max(1, math.ceil(math.log2(samples))))
         pts.append(lower + (upper - lower) * sob)
     cloud = np.vstack(pts)
-    floor = -beta - 1.0
+    floor = -beta - min(float(depth), REACH)
     top = math.sqrt(max(search_cutoff(fam, 1.0, floor) ** 2 - floor**2, 1.0))
     if not math.isfinite(top):
         top = math.sqrt(max(search_cutoff(fam, 0.0, floor) ** 2 - floor**2, 1.0))
