@@ -274,7 +274,7 @@ def test_the_tune_printout_never_shows_a_crossed_bracket(tiny):
 def test_strict_json_replaces_every_non_finite_number():
     import numpy as np
 
-    from quietloop.tuning._verdict import strict_json
+    from quietloop._strict_json import strict_json
 
     data = {"a": math.inf, "b": [math.nan, 1.5, np.float64(-math.inf)],
             "c": (np.int64(3), np.bool_(True)), "d": np.array([1.0, np.inf])}

@@ -42,8 +42,14 @@ __all__ = ["QuasiPolynomial", "controller_numerators", "controller_polynomials",
            "exact"]
 
 
-def exact(x: float) -> fmpq:
-    """The float ``x`` as the exact rational it stores."""
+def exact(x: float | fmpq) -> fmpq:
+    """The float ``x`` as the exact rational it stores (an ``fmpq`` as it is).
+
+    An ``fmpq`` is passed through rather than converted: python-flint before 0.9 has no
+    ``float(fmpq)``, and the conversion would round it anyway.
+    """
+    if isinstance(x, fmpq):
+        return x
     p, q = float(x).as_integer_ratio()
     return fmpq(p, q)
 

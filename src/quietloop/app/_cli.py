@@ -24,7 +24,6 @@ Exit status:
 from __future__ import annotations
 
 import argparse
-import json
 import re
 import sys
 import textwrap
@@ -36,6 +35,7 @@ from typing import Any
 
 from .._control import summary_outputs
 from .._errors import ParameterError, QuietloopError, invalid
+from .._strict_json import dumps as strict_dumps
 from .._version import __version__
 from ..analysis._exclusion import M_SLACK
 from ..analysis._subdivision import MAX_BOXES, TIME_LIMIT
@@ -93,7 +93,7 @@ def _progress(msg: str) -> None:
 
 def _write_json(data: Any) -> Callable[[Path], Any]:
     """A writer for :meth:`OutputSteps.write`: ``data`` as indented JSON."""
-    return lambda path: path.write_text(json.dumps(data, indent=2))
+    return lambda path: path.write_text(strict_dumps(data, indent=2))
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:

@@ -9,13 +9,13 @@ Wire it into the main parser with :func:`add_campaign_parser`::
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
 from .._errors import ParameterError, invalid
+from .._strict_json import dumps as strict_dumps
 from ._cli_export import OutputSteps
 
 __all__ = ["add_campaign_parser", "cmd_campaign"]
@@ -107,7 +107,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 
     def write_summary(path: Path) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(summary.to_dict(), indent=2))
+        path.write_text(strict_dumps(summary.to_dict(), indent=2))
 
     path = steps.write("--out", out / "summary.json", write_summary)
     steps.attempt("summary printout", lambda: print(summary.format()))

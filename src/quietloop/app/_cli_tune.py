@@ -126,7 +126,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
     toml = steps.write("--out", out / f"{res.tuned.name}.toml", write_toml)
     if args.json:
-        from ..tuning._verdict import strict_json
+        from .._strict_json import strict_json
 
         data = {**res.to_dict(), "certified_limits": strict_json(limits)}
         steps.write("--json", args.json,

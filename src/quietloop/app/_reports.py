@@ -20,7 +20,6 @@ Figures are returned as matplotlib Figures; the CLI saves them.
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -31,6 +30,7 @@ import numpy as np
 from .._control import summary_outputs
 from .._errors import DelayStructureError, ParameterError, invalid
 from .._scenario import Scenario
+from .._strict_json import dumps as strict_dumps
 from ..analysis._certificate import CertificateResult, robust_stability_margin
 from ..analysis._certificate_plot import draw_value_set, plot_margin_curve, value_set
 from ..analysis._certified_margins import (
@@ -46,7 +46,6 @@ from ..analysis._robust import RobustSearchResult, robust_stability
 from ..analysis._roots import rightmost_roots
 from ..analysis._subdivision import MAX_BOXES, TIME_LIMIT
 from ..analysis._worst_gain import worst_case_gain
-from ..tuning._verdict import strict_json
 
 __all__ = ["AnalysisReport", "CertifyReport", "DesignAnalysis", "analyze", "certify",
            "paper_designs"]
@@ -82,7 +81,7 @@ class _JsonReport:
         """
         path = Path(path)
         # strict JSON: a non-finite number (an upper end without a witness) is written null
-        path.write_text(json.dumps(strict_json(self.to_dict()), indent=2, allow_nan=False))
+        path.write_text(strict_dumps(self.to_dict(), indent=2))
         return path
 
 

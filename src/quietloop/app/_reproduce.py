@@ -11,7 +11,6 @@ independent check.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -22,6 +21,7 @@ import numpy as np
 
 from .._scenario import Scenario
 from .._signals import Sinusoids
+from .._strict_json import dumps as strict_dumps
 from ..analysis._stability import loop_stability
 from ..simulation import SimulationResult
 from . import _paper as paper
@@ -214,7 +214,7 @@ class Reproduction:
         Path
         """
         path = Path(path)
-        path.write_text(json.dumps(self.to_dict(), indent=2))
+        path.write_text(strict_dumps(self.to_dict(), indent=2))
         return path
 
     def format(self) -> str:

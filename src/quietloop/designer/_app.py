@@ -13,7 +13,6 @@ loader's key path; nothing an input does stops the server.
 from __future__ import annotations
 
 import io
-import json
 import math
 import time
 from collections import OrderedDict
@@ -23,6 +22,7 @@ from typing import Any
 import panel as pn
 
 from .._errors import QuietloopError
+from .._strict_json import dumps as strict_dumps
 from ._compute import FloatPanels, c_export_zip, float_panels, save_every, verdict_head
 from ._jobs import SessionWorker
 from ._params import Parameter, parse_value
@@ -549,7 +549,7 @@ class DesignerApp:
         """``quietloop certify --json`` of the design (``--band`` too once its gains are proved)."""
         proof = self.proofs.get(self.state.key("loop")) or {}
         data = (self.gains.get(self._gain_key()) or {}).get("json") or proof.get("json")
-        return io.BytesIO(json.dumps(data, indent=2).encode("utf-8"))
+        return io.BytesIO(strict_dumps(data, indent=2).encode("utf-8"))
 
     def _build_c(self) -> None:
         self.download_c.disabled = True

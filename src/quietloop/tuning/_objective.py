@@ -132,7 +132,7 @@ class Constraint:
         return self.outcome == UNDECIDED
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-able form (non-finite values kept: :func:`~quietloop.tuning._verdict.strict_json`)."""
+        """JSON-able form (non-finite values kept: :func:`~quietloop._strict_json.strict_json`)."""
         return {"name": self.name, "value": self.value, "limit": self.limit, "sense": self.sense,
                 "met": self.met, "outcome": self.outcome, "reason": self.reason,
                 "certified": self.certified, "basis": self.basis, "where": self.where}

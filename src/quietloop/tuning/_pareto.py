@@ -58,8 +58,8 @@ class ParetoResult:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able summary (levels, objectives, status, tuned laws), strict JSON (no inf: null)."""
+        from .._strict_json import strict_json
         from ._result import law_dict
-        from ._verdict import strict_json
 
         return strict_json({"constraint": self.constraint, "levels": list(self.levels),
                             "objectives": list(self.objectives), "met": list(self.met),

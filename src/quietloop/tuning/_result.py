@@ -8,9 +8,10 @@ from typing import Any
 
 from .._control import OutputFeedback
 from .._scenario import Scenario
+from .._strict_json import strict_json
 from ._objective import Evaluation
 from ._spec import DesignSpec
-from ._verdict import UNDECIDED, VIOLATED, bracket_text, decay_bracket_text, strict_json
+from ._verdict import UNDECIDED, VIOLATED, bracket_text, decay_bracket_text
 
 __all__ = ["StartRun", "TuneResult"]
 

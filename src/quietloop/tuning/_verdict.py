@@ -22,7 +22,7 @@ import math
 from typing import Any
 
 __all__ = ["MET", "OUTCOMES", "UNDECIDED", "VIOLATED", "bracket_text", "decay_bracket_text",
-           "decay_verdict", "gain_verdict", "strict_json", "witness_text"]
+           "decay_verdict", "gain_verdict", "witness_text"]
 
 MET, VIOLATED, UNDECIDED = "met", "violated", "undecided"
 #: every outcome of a line, best first
@@ -196,27 +196,3 @@ def decay_bracket_text(row: dict[str, Any]) -> str:
                         reason=str(row.get("decay_rate_reason") or ""))
 
 
-def strict_json(value: Any) -> Any:
-    """``value`` with every non-finite float replaced by None and numpy scalars made plain.
-
-    Parameters
-    ----------
-    value : any
-        Nested dicts, lists and tuples of JSON-able leaves (numpy scalars and arrays too).
-
-    Returns
-    -------
-    any
-        Writable with ``json.dumps(..., allow_nan=False)``.
-    """
-    if isinstance(value, dict):
-        return {str(k): strict_json(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [strict_json(v) for v in value]
-    if isinstance(value, bool) or value is None or isinstance(value, str | int):
-        return value
-    if hasattr(value, "tolist") and not isinstance(value, float):  # numpy scalar or array
-        return strict_json(value.tolist())
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    return value
