@@ -5,13 +5,26 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 PYTHON ?= python3
 
-.PHONY: demo test lint bench analyze certify docs tune tune-compare designer browser clean
+.PHONY: demo test test-min lock lint bench analyze certify docs tune tune-compare designer browser clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml requirements-dev.lock
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e ".[test,designer]"
+	$(PY) -m pip install -q -c requirements-dev.lock -e ".[test,designer]"
 	touch $(STAMP)
+
+# the suite on the lowest versions pyproject.toml allows (ci/minimum-versions.txt), in .venv-min
+VENV_MIN := .venv-min
+test-min: browser
+	$(PYTHON) -m venv $(VENV_MIN)
+	$(VENV_MIN)/bin/python -m pip install -q --upgrade pip
+	$(VENV_MIN)/bin/python -m pip install -q -c ci/minimum-versions.txt -e ".[test,designer]"
+	$(VENV_MIN)/bin/python -m pytest -q -n auto --dist loadfile -p no:cacheprovider
+
+# rewrite the development lock from the present .venv (after a deliberate upgrade)
+lock: $(STAMP)
+	(sed -n '1,3p' requirements-dev.lock; $(PY) -m pip freeze --exclude-editable | grep -v '^quietloop') \
+		> requirements-dev.lock.new && mv requirements-dev.lock.new requirements-dev.lock
 
 demo: $(STAMP)
 	$(VENV)/bin/quietloop reproduce --json out/reproduce.json --out out
@@ -57,7 +70,7 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 
 clean:
-	rm -rf $(VENV) out .pytest_cache
+	rm -rf $(VENV) $(VENV_MIN) out .pytest_cache
 
 # certify's exit status is the verdict: 1 (a design unstable) is the expected result here, four of
 # the paper's five designs being unstable; 2, 3 or 4 still fail the target

@@ -494,3 +494,21 @@ def test_the_json_goes_into_a_folder_that_does_not_exist_yet(tmp_path, monkeypat
     blocker.write_text("x")
     with pytest.raises(ParameterError, match=r"--json=.*cannot be written"):
         run.write("--json", blocker / "r.json", lambda p: p.write_text("{}"))
+
+
+@pytest.mark.parametrize("argv", [
+    ["tune", "tune_paper", "--json", "{f}/x.json"],
+    ["certify", "--json", "{f}/sub/x.json"],
+    ["simulate", "src/quietloop/scenarios/table1_proposed_r2.toml", "--png", "{f}/x.png"],
+    ["analyze", "--out", "{f}/figs"],
+])
+def test_an_output_path_under_a_file_is_refused_before_the_work(argv, tmp_path, capsys):
+    """A path under an existing file is an input error at once (exit 2, naming the option), not
+    after the tune or the certificates ran and their numbers were lost."""
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    args = [a.replace("{f}", str(blocker)) for a in argv]
+    assert main(args) == 2
+    out, err = capsys.readouterr()
+    assert "which is a file" in err and "--" in err
+    assert out == ""  # nothing ran: no table, no progress, no "done in"

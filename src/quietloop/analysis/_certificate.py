@@ -169,15 +169,24 @@ class DecayRateResult:
     certified: bool = True
     reason: str = ""
 
+    @property
+    def upper_proved(self) -> bool:
+        """True when the upper end rests on a witness whose zero is proved (ball arithmetic)."""
+        return bool(self.witness is not None and self.witness.get("proved"))
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form."""
         return {"lower": self.lower, "upper": self.upper, "witness": self.witness,
-                "certified": self.certified, "reason": self.reason}
+                "certified": self.certified, "upper_proved": self.upper_proved,
+                "reason": self.reason}
 
     @property
     def message(self) -> str:
-        """``beta* in [lower, upper] 1/s``, with the lower end marked when it is an estimate."""
-        mark = "" if self.certified else " (lower end a float estimate, not proved)"
+        """``beta* in [lower, upper] 1/s``, with each end that is not proved marked."""
+        marks = ([] if self.certified else ["lower end a float estimate, not proved"]) + (
+            [] if self.upper_proved or not math.isfinite(self.upper) else
+            ["upper end not proved"])
+        mark = f" ({'; '.join(marks)})" if marks else ""
         return f"beta* in [{self.lower:.5g}, {self.upper:.5g}] 1/s{mark}"
 
 
@@ -274,9 +283,7 @@ class CertificateResult:
         return {
             "verdict": self.verdict, "margin": list(self.margin),
             "critical_omega": self.critical_omega, "witness": self.witness,
-            "decay_rate": None if self.decay_rate is None else {
-                "lower": self.decay_rate.lower, "upper": self.decay_rate.upper,
-                "certified": self.decay_rate.certified, "reason": self.decay_rate.reason},
+            "decay_rate": None if self.decay_rate is None else self.decay_rate.to_dict(),
             "omega_cutoff": self.omega_cutoff, "intervals": self.intervals,
             "seconds": self.seconds, "method": self.method, "beta": self.beta,
             "scaling": self.scaling, "reason": self.reason, "rigorous": self.rigorous,

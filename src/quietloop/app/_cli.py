@@ -46,6 +46,7 @@ from ._cli_export import (
     EXIT_PARTIAL,
     EXIT_USAGE,
     OutputSteps,
+    check_output_paths,
 )
 
 __all__ = ["build_parser", "main"]
@@ -436,6 +437,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         # the matrices here are small: one BLAS thread is fastest and avoids oversubscription
         with threadpool_limits(1):
+            check_output_paths(args)  # before the work: a long run never loses its numbers
             return args.func(args)
     except QuietloopError as exc:
         print(f"quietloop {args.command}: error: {exc}", file=sys.stderr)

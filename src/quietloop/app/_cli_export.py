@@ -24,13 +24,14 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple, TypeVar
 
-from .._errors import ParameterError, invalid
+from .._errors import ParameterError, QuietloopError, invalid
 
 __all__ = ["EXIT_INCONCLUSIVE", "EXIT_NEGATIVE", "EXIT_OK", "EXIT_PARTIAL", "EXIT_USAGE",
            "AliasedTone", "OutputSteps", "add_export_c_parser", "aliased_tones", "export_c_command"]
@@ -47,6 +48,50 @@ EXIT_PARTIAL = 3
 EXIT_INCONCLUSIVE = 4
 
 T = TypeVar("T")
+
+
+#: the options whose values are files a command writes, and those that are folders
+OUTPUT_FILES = ("json", "png", "csv")
+OUTPUT_FOLDERS = ("out", "output")
+
+
+def check_output_paths(args: argparse.Namespace) -> None:
+    """Refuse, before any work, an output path that cannot be written.
+
+    A path under an existing *file* (``--json out/file.txt/x.json``), a file option naming an
+    existing folder, or a folder that cannot be created or written is an input error naming
+    the option, so that a long run never ends by losing its numbers.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line; the options of :data:`OUTPUT_FILES` and :data:`OUTPUT_FOLDERS`
+        it has are checked.
+
+    Raises
+    ------
+    QuietloopError
+        For the first path that cannot be written.
+    """
+    for name in (*OUTPUT_FILES, *OUTPUT_FOLDERS):
+        value = getattr(args, name, None)
+        if not isinstance(value, str | Path) or not str(value):
+            continue
+        option = "--" + name
+        path = Path(value)
+        if name in OUTPUT_FILES and path.is_dir():
+            raise QuietloopError(invalid(option, str(value), "is a folder, not a file",
+                                         "give a file name, e.g. out/result.json"))
+        folder = path if name in OUTPUT_FOLDERS else path.parent
+        probe = folder
+        while not probe.exists() and probe != probe.parent:
+            probe = probe.parent
+        if probe.exists() and not probe.is_dir():
+            raise QuietloopError(invalid(option, str(value), f"lies under {probe}, which is a file",
+                                         "choose a path in a folder"))
+        if probe.exists() and not os.access(probe, os.W_OK | os.X_OK):
+            raise QuietloopError(invalid(option, str(value), f"cannot be written ({probe} is not "
+                                         "writable)", "choose a folder you can write to"))
 
 
 class OutputSteps:
