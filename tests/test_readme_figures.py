@@ -235,9 +235,9 @@ def test_the_analysis_sentences(certificates, margins, scenarios):
     r2, r5 = certificates["proposed_r2"], certificates["proposed_r5"]
     (rate,) = sentence(r"The r = 2 design decays at least as fast as e\^\{−([\d.]+) t\}")
     check("r = 2 decays at least as fast as", r2.decay_rate.lower, rate)
-    h, mu = sentence(r"r = 5 needs h ≤ ([\d.]+) s or μ ≤ ([\d.]+)\.")
-    check("r = 5 needs h <=", margins[("proposed_r5", "h")].lower, h)
-    check("r = 5 needs mu <=", margins[("proposed_r5", "mu")].lower, mu)
+    h, h_bad = sentence(r'"proved at h = ([\d.]+); unstable at ([\d.]+), numerical"')
+    check("r = 5 proved at h =", margins[("proposed_r5", "h")].lower, h)
+    check("r = 5 unstable at h =", margins[("proposed_r5", "h")].upper, h_bad)
     omega, scale, absc = sentence(r"loses stability first at ([\d.]+) rad/s, with the box scaled "
                                   r"to ([\d.]+)\. Its worst member, the corner \(−1, −2, 3, 1\), "
                                   r"has abscissa \+([\d.]+)\.")

@@ -149,7 +149,8 @@ class MarginResult:
         if not math.isfinite(self.upper):
             return "no unstable witness found"
         if self.upper_confirmed:
-            return f"a witness is unstable at {self.upper:.4g} (its roots confirm it)"
+            return (f"a witness is unstable at {self.upper:.4g} (its rightmost roots, numerical, "
+                    "confirm it)")
         return f"unstable at {self.upper:.4g} by the float estimate (not confirmed by roots)"
 
     @property

@@ -154,7 +154,14 @@ class CertifyReport(_JsonReport):
                 if "error" in g:
                     lines.append(f"  |w -> {o}| over the box and {self.band}: {g['error']}")
                     continue
-                proved = (f"proved <= {g['upper']:.6g}" if g["certified"] else "upper bound not proved")
+                # a bound on |n/d| on the axis is a noise gain only for a family proved stable
+                if not c.robust:
+                    proved = (f"not a noise gain: the family is {c.verdict}, so |n/d| <= "
+                              f"{g['upper']:.6g} on the axis bounds no steady state")
+                elif g["certified"]:
+                    proved = f"proved <= {g['upper']:.6g}"
+                else:
+                    proved = "upper bound not proved"
                 lines.append(f"  worst |w -> {o}| over the box and {self.band[0]:g}-{self.band[1]:g} "
                              f"rad/s: {g['lower']:.6g} at {g['omega']:.6g} rad/s ({proved})")
             if c.witness is not None:
@@ -361,14 +368,15 @@ class AnalysisReport(_JsonReport):
                 if m is None:
                     continue
                 val = ("none certified" if m.lower is None else
-                       f"{m.lower:.4g} (certified m* > 1)")
+                       f"proved at {m.parameter} = {m.lower:.4g} (m* > 1 there; the values "
+                       "between it and the design are not covered by that proof)")
                 lines.append(f"  largest {m.parameter}: {val}; {m.upper_text} "
                              f"(design {m.design_value:g})")
             lines.append(f"  worst |w -> e^(i)| over {d.band[0]:g}-{d.band[1]:g} rad/s, nominal: "
                          + "  ".join(f"{g:.4g} @ {w:.1f}" for g, w in
                                      zip(d.band_worst, d.band_worst_omega, strict=True)))
             if d.band_worst_box is not None:
-                lines.append("  ... and over the whole box: "
+                lines.append("  ... and over the whole box (a search, not a bound): "
                              + "  ".join(f"{g:.4g}" for g in d.band_worst_box))
             lines.append("")
         return "\n".join(lines)
