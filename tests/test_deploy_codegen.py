@@ -180,9 +180,23 @@ def test_sources_match_the_stored_reference(case, precision):
     law, ts, policy, note = GOLDEN_CASES[case]
     ctrl = DiscreteController(law(), ts, SamplePolicy(**policy), warn=False)
     header, source = c_sources(ctrl, f"ql_{case}", precision, note)
-    # byte for byte: the layout is part of what the templates must keep
-    assert header.encode() == (GOLDEN / f"{case}_{precision}.h").read_bytes()
-    assert source.encode() == (GOLDEN / f"{case}_{precision}.c").read_bytes()
+    # the layout byte for byte (it is part of what the templates must keep); the coefficients,
+    # which come out of a matrix exponential, to 1e-12 relative: their last digits move with the
+    # numpy and scipy versions (numpy 1.26 gives another last digit on lphgo_injected)
+    for got, path in ((header, GOLDEN / f"{case}_{precision}.h"),
+                      (source, GOLDEN / f"{case}_{precision}.c")):
+        want = path.read_text()
+        # the fingerprint hashes the coefficients' bits: it moves with them
+        got, want = (_FINGERPRINT.sub("fingerprint #", t) for t in (got, want))
+        assert _NUMBER.sub("#", got) == _NUMBER.sub("#", want), path.name
+        a = [float(x) for x in _NUMBER.findall(got)]
+        b = [float(x) for x in _NUMBER.findall(want)]
+        assert a == pytest.approx(b, rel=1e-12, abs=1e-300), path.name
+
+
+_FINGERPRINT = re.compile(r"fingerprint(\s*\*)?\s+[0-9a-f]{16}:[0-9a-f]+")
+#: a C floating literal with an exponent or a decimal point (not an identifier's digits)
+_NUMBER = re.compile(r"(?<![\w.])[-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?(?=[fF]?\b)")
 
 
 def test_a_missing_template_variable_raises():

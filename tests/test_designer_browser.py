@@ -27,6 +27,7 @@ from pathlib import Path
 import pytest
 
 import quietloop as ql
+from quietloop._strict_json import dumps as strict_dumps
 from quietloop.app import certify
 
 pytest.importorskip("panel")
@@ -168,7 +169,8 @@ def test_the_designer_page_in_a_browser(server, browser, tmp_path):
     with page.expect_download() as dl:
         page.locator(".ql-download-json button").first.click()
     exported = json.loads(Path(dl.value.path()).read_text())
-    ours = rep.to_dict()["designs"][scn.name]
+    # the download is strict JSON (a missing upper end is null): so is the comparison
+    ours = json.loads(strict_dumps(rep.to_dict()))["designs"][scn.name]
     theirs = exported["designs"][scn.name]
     for entry in (ours, theirs):
         entry["certificate"].pop("seconds")

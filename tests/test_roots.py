@@ -270,8 +270,12 @@ def test_double_root_is_flagged_as_ill_conditioned():
     sys = scalar_dde(np.exp(-1.0), 1.0)
     with pytest.raises(RootSearchError, match="ill-conditioned"):
         rightmost_roots(sys, k=3)
-    spec = rightmost_roots(sys, k=3, tol=1e-7)
-    assert abs(spec.roots[0] + 1.0) < 1e-7 and spec.roots[0].imag == 0.0
+    # whether a looser tolerance then certifies it depends on the LAPACK build: with numpy 2.4
+    # the movement drops to 1.8e-7 and Newton converges at both copies of the root; with numpy
+    # 1.26 one copy's Newton does not converge and the search runs to max_degree.  What holds on
+    # both is the root itself, to about sqrt(eps) times the conditioning
+    spec = rightmost_roots(sys, k=3, tol=1e-6, strict=False)
+    assert abs(spec.roots[0] + 1.0) < 1e-6 and spec.roots[0].imag == 0.0
 
 
 def test_neutral_loop_is_refused():

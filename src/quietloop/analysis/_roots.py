@@ -568,12 +568,16 @@ def _search(system: DelaySystem, need: str, *, k: int = 10, max_degree: int | No
                             bound=bound)
             if _enough(spec, k, need) or N >= max_degree:
                 break
-            if steady and len(history) > 1 and history[-1][2] and tol < moved < 1e-6 \
+            # the same roots, moving by about sqrt(eps) from degree to degree and no longer
+            # shrinking: ill-conditioned roots (Newton may fail to meet residual_tol at a double
+            # root, as it does with numpy 1.26 here, so convergence of each is not required)
+            same = prev is not None and roots.size == prev.size
+            if same and len(history) > 1 and history[-1][2] and tol < moved < 1e-6 \
                     and moved >= 0.1 * history[-1][1]:
-                extra = (f"; all refinements converged but the roots keep moving by ~{moved:.2g}: they "
+                extra = (f"; the roots keep moving by ~{moved:.2g} from degree to degree: they "
                          f"are ill-conditioned (e.g. a multiple root), so pass tol >= {10 * moved:.1g}")
                 break
-            history.append((N, moved, steady))
+            history.append((N, moved, same))
             nxt = min(2 * N, max_degree)
             if ok and roots.size and (need == "abscissa" or roots.size >= k):
                 # only the norm bound is missing: go straight to the degree whose disk it needs
