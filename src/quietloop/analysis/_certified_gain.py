@@ -48,7 +48,7 @@ from .._errors import ParameterError, invalid
 from .._expressions import polynomial_shift
 from .._uncertainty import ParameterBox
 from ..estimators import estimate_names
-from ._family import ball_values
+from ._family import ball_values, interval_ball, offset_ball
 from ._quasipoly import QuasiPolynomial, check_law, controller_numerators
 
 __all__ = ["GainFamily", "GainProof", "gain_family", "prove_gain_bound"]
@@ -223,11 +223,6 @@ class GainProof:
     failed_at: tuple[float, float] | None = None
 
 
-def _ball(lo: float, hi: float) -> arb:
-    mid = 0.5 * (lo + hi)
-    return arb(mid, 0.5 * (hi - lo) * (1 + 1e-15) + abs(mid) * 2e-16)
-
-
 def _direction(fam: GainFamily, omega: float, phi: float, gamma: float) -> complex:
     """The float direction that best separates 0 from the zonotope of ``n - gamma e^{j phi} d``."""
     n0, n, d0, d = fam.values(np.array([omega]))
@@ -256,7 +251,7 @@ def _direction(fam: GainFamily, omega: float, phi: float, gamma: float) -> compl
 def _omega_parts(tau: list[float], rows: list, w_lo: float, w_hi: float) -> tuple[list, list, list]:
     """Every row at the centre of ``[w_lo, w_hi]``, on it, and its d/dlambda on it (balls)."""
     s_mid = acb(0, arb(0.5 * (w_lo + w_hi)))
-    s_box = acb(0, _ball(w_lo, w_hi))
+    s_box = acb(0, interval_ball(w_lo, w_hi))
     return (ball_values(rows, tau, s_mid), ball_values(rows, tau, s_box),
             ball_values(rows, tau, s_box, derivative=True))
 
@@ -265,12 +260,12 @@ def _cell_lower(fam: GainFamily, parts: tuple[list, list, list], gamma: float, w
                 w_hi: float, p_lo: float, p_hi: float, u: complex) -> arb:
     """Rigorous lower bound of ``min over the cell and the box of u.(n - gamma e^{j phi} d)``."""
     pm = 0.5 * (p_lo + p_hi)
-    hw = arb(0, 0.5 * (w_hi - w_lo) * (1 + 1e-15))
-    hp = arb(0, 0.5 * (p_hi - p_lo) * (1 + 1e-15))
+    hw = offset_ball(w_lo, w_hi, 0.5 * (w_lo + w_hi))
+    hp = offset_ball(p_lo, p_hi, pm)
     at_mid, on_box, slope = parts
     g = arb(gamma)
     e_mid = acb(0, arb(pm)).exp()
-    e_box = acb(0, _ball(p_lo, p_hi)).exp()
+    e_box = acb(0, interval_ball(p_lo, p_hi)).exp()
     ur, ui = arb(u.real), arb(u.imag)
 
     def dot(z: acb) -> arb:

@@ -148,6 +148,9 @@ class MarginResult:
         """``upper`` in words: a confirmed witness, or an estimate."""
         if not math.isfinite(self.upper):
             return "no unstable witness found"
+        if self.upper_confirmed and self.witness is not None and self.witness.get("proved"):
+            return (f"a witness is unstable at {self.upper:.4g} (its zero proved in ball "
+                    "arithmetic; its roots confirm it)")
         if self.upper_confirmed:
             return (f"a witness is unstable at {self.upper:.4g} (its rightmost roots, numerical, "
                     "confirm it)")

@@ -85,6 +85,23 @@ def winding_count(fam: CharacteristicFamily, beta: float, omega_cut: float,
     return N * (math.pi + 2 * theta) / (2 * math.pi) + (phi - winding) / math.pi
 
 
+def winding_count_ball(fam: CharacteristicFamily, beta: float, line: Any) -> arb:
+    """:func:`winding_count` in ball arithmetic from a :class:`~._valueset.LineCertificate`.
+
+    The phase change up the line is the certificate's ball sum; the arc's share and the phase
+    left at the top are taken at the top point itself (``-beta + j top``, its modulus the
+    arc's radius), so no float rounding enters the count: 0 is proved when the ball lies in
+    ``(-1/4, 1/4)``.
+    """
+    N = fam.order
+    s_top = acb(arb(-beta), arb(line.top_point))
+    radius = abs(s_top)
+    theta = (arb(beta) / radius).asin()
+    phi = (line.top_ball / s_top**N).arg()
+    pi = arb.pi()
+    return N * (pi + 2 * theta) / (2 * pi) + (phi - line.winding_ball) / pi
+
+
 def reference_abscissa(fam: CharacteristicFamily, floor: float, *, tol: float = 1e-2) -> float:
     """The rightmost zero's real part of the reference member, known to be at least ``floor``.
 
@@ -253,12 +270,14 @@ def prove(fam: CharacteristicFamily, m: float, beta: float,
         out["reason"] = (f"zero exclusion could not be proved near omega = {line.failed_at:.6g} "
                          "rad/s")
         return out
-    count = winding_count(fam, beta, omega_cut, line.winding, line.top_value)
-    if abs(count) > 0.25:
-        out["reason"] = f"the reference member's zero count right of -beta is {count:.3f}, not 0"
-        # the line is proved free of zeros of every member: the count is exact, the reference
-        # member has zeros right of the line
-        out["reference_unstable"] = count > 0.75
+    count = winding_count_ball(fam, beta, line)
+    if not (count.lower() > -0.25 and count.upper() < 0.25):
+        mid = float(count.mid())
+        out["reason"] = (f"the reference member's zero count right of -beta is {mid:.3f} "
+                         f"(+/- {float(count.rad()):.2g}), not proved 0")
+        # the line is proved free of zeros of every member: the count is an integer, and a
+        # ball above 3/4 proves the reference member has zeros right of the line
+        out["reference_unstable"] = bool(count.lower() > 0.75)
         return out
     out["ok"] = True
     return out
@@ -335,8 +354,7 @@ def _reference_witness(fam: CharacteristicFamily, beta: float, abscissa: Absciss
     omega_cut = family_cutoff(fam, 0.0, beta)
     top = math.sqrt(max(omega_cut**2 - beta**2, 0.0))
     line = certify_line(fam, 0.0, beta, top, max_intervals=4000)
-    proved = bool(line.excluded and abs(winding_count(fam, beta, omega_cut, line.winding,
-                                                      line.top_value)) >= 0.75)
+    proved = bool(line.excluded and abs(winding_count_ball(fam, beta, line)).lower() >= 0.75)
     return {"params": params, "root": None, "scale": 0.0, "proved": proved,
             "abscissa": abscissa(params) if abscissa else None}
 

@@ -48,7 +48,8 @@ from .._expressions import bernstein_monomial, polynomial_degrees, polynomial_sh
 from .._uncertainty import ParameterBox
 from ._quasipoly import QuasiPolynomial, check_law, controller_polynomials, exact
 
-__all__ = ["BallRows", "CharacteristicFamily", "characteristic_family", "ideal_family"]
+__all__ = ["BallRows", "CharacteristicFamily", "characteristic_family", "ideal_family",
+           "interval_ball", "offset_ball"]
 
 SCALINGS = ("nominal", "center")
 #: largest number of pieces the nonlinear part's box is split into
@@ -313,6 +314,18 @@ class CharacteristicFamily:
 def _min_lower(a: arb, b: arb) -> arb:
     """The one of two balls with the lower lower end (a lower bound of both, as a ball)."""
     return a if a.lower() <= b.lower() else b
+
+
+def interval_ball(lo: float, hi: float) -> arb:
+    """A ball holding every real of ``[lo, hi]``, built from the exact endpoints (no float
+    midpoint or width enters: their rounding would be uncovered)."""
+    return arb(lo).union(arb(hi))
+
+
+def offset_ball(lo: float, hi: float, mid: float) -> arb:
+    """A ball holding ``omega - mid`` for every ``omega`` in ``[lo, hi]``, for the mean-value form
+    ``f(mid) + f'([lo, hi]) (omega - mid)``; ``mid`` is any float (its rounding is covered)."""
+    return (arb(lo) - arb(mid)).union(arb(hi) - arb(mid))
 
 
 def _coef(row: list[arb], i: int) -> arb:

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from flint import acb, arb
 
-from ._family import CharacteristicFamily
+from ._family import CharacteristicFamily, interval_ball, offset_ball
 from ._margin_kernel import best_direction_at
 
 __all__ = ["LineCertificate", "certify_line", "margin_curve", "support_candidates"]
@@ -181,6 +181,12 @@ class LineCertificate:
         Centre of an interval that could not be certified.
     top_value : complex
         ``chi`` of the reference member at the top point.
+    winding_ball : arb or None
+        The same phase change as a ball: each interval's principal difference of ball
+        values of the reference member at its ends, summed in ball arithmetic (rounding of
+        the values, the divisions, the arguments and the sum all covered).
+    top_ball : acb or None
+        ``chi`` of the reference member at the top point, as a ball.
     """
 
     excluded: bool
@@ -188,20 +194,18 @@ class LineCertificate:
     winding: float
     failed_at: float | None
     top_value: complex
-
-
-def _ball_interval(lo: float, hi: float) -> arb:
-    mid = 0.5 * (lo + hi)
-    return arb(mid, 0.5 * (hi - lo) * (1 + 1e-15) + abs(mid) * 2e-16)
+    winding_ball: arb | None = None
+    top_ball: acb | None = None
+    top_point: float = 0.0
 
 
 def _lower_separation(fam: CharacteristicFamily, tau: list[float], rows: list, beta: float,
                       lo: float, hi: float, directions: list[complex], m: float) -> arb:
     """Rigorous lower bound of ``min over pieces of -n_j.c - h_j(n_j, m)`` over ``omega in [lo, hi]``."""
     mid = 0.5 * (lo + hi)
-    half = arb(0, 0.5 * (hi - lo) * (1 + 1e-15))
+    half = offset_ball(lo, hi, mid)  # omega - mid, exactly from the endpoints
     s_mid = acb(arb(-beta), arb(mid))
-    s_box = acb(arb(-beta), _ball_interval(lo, hi))
+    s_box = acb(arb(-beta), interval_ball(lo, hi))
     at_mid = fam.ball_rows(s_mid)
     slope = fam.ball_rows(s_box, derivative=True)
     p = len(fam.generators)
@@ -287,4 +291,12 @@ def certify_line(fam: CharacteristicFamily, m: float, beta: float, omega_top: fl
     pts = np.array([accepted[0][0]] + [b for _, b in accepted])
     c = fam.nominal(-beta + 1j * pts)
     dphi = np.angle(c[1:] / c[:-1])
-    return LineCertificate(True, len(accepted), float(np.sum(dphi)), None, complex(c[-1]))
+    # the separating direction keeps chi of every member, the reference's too, in an open
+    # half-plane over each interval: its phase change there is the principal difference of its
+    # end values, here enclosed in balls (an end value near 0 gives a wide ball, never a wrong one)
+    ends = [fam.ball_rows(acb(arb(-beta), arb(float(w))), count=1)[0] for w in pts]
+    turn = arb(0)
+    for a, b in itertools.pairwise(ends):
+        turn += (b / a).arg()
+    return LineCertificate(True, len(accepted), float(np.sum(dphi)), None, complex(c[-1]),
+                           turn, ends[-1], float(pts[-1]))
