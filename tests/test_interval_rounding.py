@@ -43,3 +43,19 @@ def test_the_zero_count_is_a_ball_and_agrees_with_the_float_count():
     assert float(ball.rad()) < 1e-6
     flt = winding_count(fam, 0.0, omega_cut, line.winding, line.top_value)
     assert math.isclose(flt, float(ball.mid()), abs_tol=1e-9)
+
+
+def test_box_widths_are_never_rounded_down():
+    """A float difference ``hi - ref`` may round below the exact width: the family's widths are
+    rounded up instead, so a proof over them covers the whole box."""
+    from fractions import Fraction
+
+    from quietloop.analysis._family import _width_up
+
+    rng = __import__("numpy").random.default_rng(0)
+    down = 0
+    for a, b in rng.uniform(-3, 3, size=(2000, 2)):
+        exact = Fraction(float(a)) - Fraction(float(b))
+        down += Fraction(a - b) < exact
+        assert Fraction(_width_up(a, b)) >= exact
+    assert down > 0  # the plain difference does round down on some of them

@@ -347,6 +347,15 @@ def _fmpq(x: Fraction) -> fmpq:
     return fmpq(x.numerator, x.denominator)
 
 
+def _width_up(a: float, b: float) -> float:
+    """``a - b`` rounded up: a float width never smaller than the exact one, so a proof over
+    the widths covers the whole box."""
+    w = a - b
+    if Fraction(w) < Fraction(a) - Fraction(b):
+        w = float(np.nextafter(w, np.inf))
+    return w
+
+
 def _lam(i: int, c: Fraction) -> fmpq_poly:
     """``c lambda^i`` as an exact polynomial."""
     return fmpq_poly([0] * i + [_fmpq(c)])
@@ -523,8 +532,8 @@ def _family(box: ParameterBox, a: fmpq_poly, B: QuasiPolynomial, scaling: str,
         unit = tuple(int(j == i) for j in range(dim))
         gens.append(terms.get(unit, QuasiPolynomial.from_terms({})))
         gnames.append(nm)
-        wm.append(r0 - lo)
-        wp.append(hi - r0)
+        wm.append(_width_up(r0, lo))
+        wp.append(_width_up(hi, r0))
     pieces: tuple = ()
     multilinear = True
     if nonlinear_idx:
@@ -534,8 +543,9 @@ def _family(box: ParameterBox, a: fmpq_poly, B: QuasiPolynomial, scaling: str,
                                          "parameter(s)", "use a smaller number of splits"))
         sub = {tuple(mono[i] for i in nonlinear_idx): G for mono, G in terms.items()
                if any(mono[i] for i in nonlinear_idx)}
-        lower = [-Fraction(float(ref[i] - box.lower[i])) for i in nonlinear_idx]
-        upper = [Fraction(float(box.upper[i] - ref[i])) for i in nonlinear_idx]
+        # exact offsets of the box's ends from the reference (a float difference would round)
+        lower = [Fraction(float(box.lower[i])) - Fraction(float(ref[i])) for i in nonlinear_idx]
+        upper = [Fraction(float(box.upper[i])) - Fraction(float(ref[i])) for i in nonlinear_idx]
         pieces = _control_points(sub, lower, upper, splits)
         multilinear = all(d <= 1 for d in polynomial_degrees(dict.fromkeys(sub, Fraction(1)),
                                                              len(nonlinear_idx)))
