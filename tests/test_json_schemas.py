@@ -1,0 +1,51 @@
+"""The published JSON Schemas (docs/schema) hold for what certify and tune write.
+
+Both files are strict JSON (a parser that rejects NaN and Infinity reads them) and validate
+against their schema; the schemas themselves are valid Draft 2020-12 schemas.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import jsonschema
+import pytest
+
+from quietloop.app._cli import main
+from test_cli import fast_tune  # noqa: F401 - the tiny design, tuned with test_design's stand-in
+
+ROOT = Path(__file__).resolve().parents[1]
+SCHEMAS = ROOT / "docs" / "schema"
+
+
+def _strict(path: Path) -> dict:
+    def refuse(constant: str) -> None:
+        pytest.fail(f"{path.name}: non-strict JSON constant {constant}")
+    return json.loads(path.read_text(), parse_constant=refuse)
+
+
+def _schema(name: str) -> dict:
+    schema = json.loads((SCHEMAS / name).read_text())
+    jsonschema.Draft202012Validator.check_schema(schema)
+    return schema
+
+
+def test_certify_json_validates(tmp_path):
+    out = tmp_path / "c.json"
+    scen = ROOT / "src/quietloop/scenarios"
+    main(["certify", str(scen / "table1_proposed_r2.toml"), str(scen / "table1_proposed_r5.toml"),
+          "--json", str(out), "--out", str(tmp_path), "--quiet"])
+    data = _strict(out)
+    jsonschema.validate(data, _schema("certify.schema.json"))
+    assert data["verdict"] == "unstable"  # r5 has a witness
+
+
+def test_tune_json_validates(tmp_path, fast_tune, monkeypatch):  # noqa: F811
+    import importlib
+
+    report = importlib.import_module("quietloop.tuning._table")
+    monkeypatch.setattr(report, "certified_limits", lambda scenario, law: {})
+    out = tmp_path / "t.json"
+    main(["tune", str(fast_tune), "--json", str(out), "--out", str(tmp_path), "--quiet"])
+    jsonschema.validate(_strict(out), _schema("tune.schema.json"))
