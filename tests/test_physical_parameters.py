@@ -233,3 +233,27 @@ def test_the_certificate_agrees_with_the_dense_oracle(path):
         assert cert.verdict == "unstable" and cert.witness["proved"], cert.message
         assert not verdict_at(scn, cert.witness["params"]).stable
     assert cert.margin[0] <= cert.margin[1]
+
+
+# ------------------------------------------------------------------ gains
+def test_noise_gains_over_a_nonlinear_box_are_a_labelled_search():
+    """The gains take quotients as written: a search over the box's members (vertices, Sobol
+    points), each member's gain the one frequency_response computes from its closed loop (a
+    second algorithm: the DelaySystem, exact delays); the result says it is a search, and a
+    proved bound is refused with a clear message."""
+    from quietloop._control import closed_loop
+    from quietloop.analysis import frequency_response, worst_case_gain
+
+    scn = load_scenario(DATA / "two_mass_spring_3p_h003.toml")
+    res = worst_case_gain(scn.box, scn.law, "u", "w", (400.0, 2200.0))
+    assert res.members > 0 and res.to_dict()["basis"].startswith("search over")
+    loop = closed_loop(scn.box.plant_at(res.params), scn.law)
+    direct = abs(frequency_response(loop, [res.omega], "w", "u").response[0, 0, 0])
+    assert res.gain == pytest.approx(direct, rel=1e-9)
+    # no member of the search is worse there, by the same independent computation
+    for point in scn.box.vertices():
+        member = closed_loop(scn.box.plant_at(point), scn.law)
+        assert abs(frequency_response(member, [res.omega], "w", "u").response[0, 0, 0]) \
+            <= res.gain * (1 + 1e-9)
+    with pytest.raises(ParameterError, match="affine"):
+        worst_case_gain(scn.box, scn.law, "u", "w", (400.0, 2200.0), rigorous=True)

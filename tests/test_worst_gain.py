@@ -63,8 +63,10 @@ def test_refusals():
     law2 = OutputFeedback(alpha=7, d=(0.9, 1.5, 2.0), estimator=DelayedDifferences(h=0.05, order=3),
                           filter=LowPassCascade(r=2, mu=0.01))
     krbox = ParameterBox(p2, {"k": (0.5, 2.0), "r0": (1.5, 2.5)})  # k R bilinear: not affine
-    with pytest.raises(ParameterError, match="not affine"):
-        worst_case_gain(krbox, law2, "e0", "w")
+    searched = worst_case_gain(krbox, law2, "e0", "w")  # a search over its members, so labelled
+    assert searched.members > 0 and searched.to_dict()["basis"].startswith("search")
+    with pytest.raises(ParameterError, match="not affine"):  # no proved bound without affinity
+        worst_case_gain(krbox, law2, "e0", "w", rigorous=True)
     with pytest.raises(ParameterError, match="band"):
         worst_case_gain(scn.box, scn.law, "e0", "w", (600.0, 400.0))
 

@@ -51,6 +51,7 @@ from ..estimators import estimate_names
 from ._family import ball_values
 from ._frequency import check_band
 from ._gain_kernel import rectangle_worst
+from ._member_gain import member_cloud, member_gains, transfer_terms
 from ._quasipoly import check_law, controller_numerators, controller_polynomials
 
 __all__ = ["WorstCaseGainResult", "worst_case_curve", "worst_case_gain"]
@@ -99,6 +100,7 @@ class _Loop:
     M: Any
     X_coef: np.ndarray | None
     Y_coef: np.ndarray | None
+    cloud: np.ndarray | None = None  # members searched when the dependence is not affine
 
 
 def _prepare(box: ParameterBox, law: OutputFeedback, output: str, input: str) -> _Loop:
@@ -120,8 +122,21 @@ def _prepare(box: ParameterBox, law: OutputFeedback, output: str, input: str) ->
         if box.dimension == 0:
             raise ParameterError(invalid("box", dict(box.intervals), "has no uncertain parameter",
                                          "give at least one interval"))
-        X_coef, Y_coef = _affine_coefficients(box)
+        if _is_affine(box):
+            X_coef, Y_coef = _affine_coefficients(box)
+        else:  # products, powers, quotients: a search over the box's members
+            return _Loop(box, kind, i, input, [float(c) for c in a.coeffs()][::-1], N, M, None,
+                         None, member_cloud(box))
     return _Loop(box, kind, i, input, [float(c) for c in a.coeffs()][::-1], N, M, X_coef, Y_coef)
+
+
+def _is_affine(box: ParameterBox) -> bool:
+    """``Q`` and ``k R`` polynomial of degree <= 1 in the parameters (the closed form applies)."""
+    polys = box.coefficient_polynomials()
+    kR = box.gain_times_r()
+    if kR is None or any(p is None for p in polys.values()):
+        return False
+    return all(sum(m) <= 1 for p in (*polys.values(), *kR) for m in p)
 
 
 def _affine_coefficients(box: ParameterBox) -> tuple[np.ndarray, np.ndarray]:
@@ -174,18 +189,8 @@ def _pieces(loop: _Loop, omega: np.ndarray) -> _Pieces:
         else:
             im_lo += np.minimum(d_lo.imag, d_hi.imag)
             im_hi += np.maximum(d_lo.imag, d_hi.imag)
-    zero = np.zeros_like(s)
-    if kind in ("z", "e"):
-        Mv = loop.M(s) if kind == "e" else zero  # the estimate's transfer times a
-        if input == "w":
-            A = s**i * kR * Nv
-            B = -Mv
-        else:
-            A = s**i * av - Mv
-            B = zero
-    else:
-        A, B = (zero, Nv) if input == "w" else (Nv, zero)
-    return _Pieces(omega, Qref, re_lo, re_hi, im_lo, im_hi, A, B, -kR * Nv, av)
+    A, B, C, D = transfer_terms(kind, i, input, s, av, Nv, loop.M(s) if kind == "e" else None, kR)
+    return _Pieces(omega, Qref, re_lo, re_hi, im_lo, im_hi, A, B, C, D)
 
 
 def _rectangle_box(box: ParameterBox) -> bool:
@@ -342,6 +347,12 @@ def _params_at(box: ParameterBox, omega: float, Q: complex) -> dict[str, float]:
 def _evaluate(loop: _Loop, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray, Any]:
     """``(worst, nominal, where)`` per frequency; ``where(i)`` is a box point attaining ``worst[i]``."""
     box = loop.box
+    if loop.cloud is not None:  # a search over the members (nonlinear dependence)
+        gains = member_gains(loop, loop.cloud, omega)
+        best = np.argmax(gains, axis=0)
+        worst = gains[best, np.arange(gains.shape[1])]
+        nominal = gains[0]  # the cloud's first member is the nominal point
+        return worst, nominal, lambda i: box.point_dict(loop.cloud[best[i]])
     if loop.X_coef is None:
         p = _pieces(loop, omega)
         worst, q = _worst(p)
@@ -407,6 +418,10 @@ class WorstCaseGainResult:
         True when ``upper`` is proved.
     cells : int
         Frequency-phase cells of the proof.
+    members : int
+        0: the worst case over the box is exact at each frequency (closed form); otherwise the
+        parameters enter nonlinearly and it is a search over this many members (the vertices,
+        the nominal point, Sobol points): ``gain`` is attained, not a bound.
     """
 
     output: str
@@ -419,6 +434,7 @@ class WorstCaseGainResult:
     upper: float = math.nan
     certified: bool = False
     cells: int = 0
+    members: int = 0
 
     @property
     def lower(self) -> float:
@@ -430,7 +446,9 @@ class WorstCaseGainResult:
         return {"output": self.output, "input": self.input, "band": list(self.band),
                 "gain": self.gain, "omega": self.omega, "params": self.params,
                 "nominal_gain": self.nominal_gain, "lower": self.gain, "upper": self.upper,
-                "certified": self.certified, "cells": self.cells}
+                "certified": self.certified, "cells": self.cells, "members": self.members,
+                "basis": ("exact per frequency" if not self.members else
+                          f"search over {self.members} members")}
 
 
 def _band_grid(law: OutputFeedback, lo: float, hi: float, points: int) -> np.ndarray:
@@ -525,7 +543,8 @@ def _search(box: ParameterBox, law: OutputFeedback, output: str, input: str,
         w = float(band[0])
         worst, nominal, where = _evaluate(loop, np.array([w]))
         return WorstCaseGainResult(output=output, input=input, band=(w, w), gain=float(worst[0]),
-                                   omega=w, params=where(0), nominal_gain=float(nominal[0]))
+                                   omega=w, params=where(0), nominal_gain=float(nominal[0]),
+                                   members=_members(loop))
     lo, hi = check_band(band)
     grid = _band_grid(law, lo, hi, points)
     worst, nominal, _ = _evaluate(loop, grid)
@@ -566,4 +585,8 @@ def _search(box: ParameterBox, law: OutputFeedback, output: str, input: str,
     (g_star, w_star), (g_nom, _) = best
     where = _evaluate(loop, np.array([w_star]))[2]
     return WorstCaseGainResult(output=output, input=input, band=(lo, hi), gain=g_star, omega=w_star,
-                               params=where(0), nominal_gain=g_nom)
+                               params=where(0), nominal_gain=g_nom, members=_members(loop))
+
+
+def _members(loop: _Loop) -> int:
+    return 0 if loop.cloud is None else len(loop.cloud)

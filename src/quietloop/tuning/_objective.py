@@ -285,6 +285,9 @@ class Evaluator:
             return wcg(box, law, output=output, input=input, band=band, rigorous=True)
         except TypeError:  # a stand-in certifier without the rigorous option
             return None
+        except ParameterError:  # no proof for this box (nonlinear dependence): the search's
+            # result, not certified, so the line is met only if a proof says so (undecided)
+            return wcg(box, law, output=output, input=input, band=band, rigorous=False)
 
     def _gain_line(self, name: str, value: float, limit: float, proof: Any) -> Constraint:
         """A gain constraint: from its proved upper bound when there is one (a reported design).

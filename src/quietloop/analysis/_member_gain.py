@@ -1,0 +1,80 @@
+"""Noise gains over a box whose parameters enter nonlinearly: a search over its members.
+
+Where ``Q(j omega)`` and ``k R(j omega)`` are not affine in the parameters (products, powers,
+quotients of physical parameters), the closed form of :mod:`~quietloop.analysis._worst_gain`
+(the worst case over the box's edges at each frequency) does not apply.  The worst case is then
+*searched*: every vertex of the box (at most ``2^10``), the nominal point and a seeded Sobol
+sample, each member's transfer function evaluated exactly at each frequency.  The largest value
+found is attained (a lower bound of the worst case), and the result says it is a search.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from scipy.stats import qmc
+
+from .._uncertainty import ParameterBox
+
+__all__ = ["member_cloud", "member_gains", "transfer_terms"]
+
+#: vertices enumerated at most, and Sobol points added
+MAX_VERTICES = 1024
+SAMPLES = 64
+
+
+def transfer_terms(kind: str, i: int, input: str, s: np.ndarray, av: np.ndarray, Nv: np.ndarray,
+                   Mv: np.ndarray | None, kR: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``(A, B, C, D)`` with ``H = (A + B Q) / (C + D Q)`` at ``s`` for one output and input.
+
+    ``av``, ``Nv``, ``Mv`` are the controller's denominator, its numerator and the estimate's
+    numerator at ``s``; ``kR`` the plant's ``k R(s)``.
+    """
+    zero = np.zeros_like(s)
+    if kind in ("z", "e"):
+        M = Mv if kind == "e" else zero  # the estimate's transfer times a
+        if input == "w":
+            A, B = s**i * kR * Nv, -M
+        else:
+            A, B = s**i * av - M, zero
+    else:
+        A, B = (zero, Nv) if input == "w" else (Nv, zero)
+    return A, B, -kR * Nv, av
+
+
+def member_cloud(box: ParameterBox, seed: int = 0) -> np.ndarray:
+    """The members searched: nominal point, vertices (at most ``MAX_VERTICES``), Sobol points."""
+    pts = [box.nominal_point[None]]
+    if 2**box.dimension <= MAX_VERTICES:
+        pts.append(box.vertices())
+    sob = qmc.Sobol(box.dimension, scramble=True, seed=seed).random_base2(int(math.log2(SAMPLES)))
+    pts.append(box.lower + (box.upper - box.lower) * sob)
+    return np.vstack(pts)
+
+
+def member_gains(loop: Any, points: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """``|H(j omega)|`` of each member (rows) at each frequency (columns).
+
+    Parameters
+    ----------
+    loop : _Loop
+        The frequency-independent parts of :mod:`~quietloop.analysis._worst_gain`.
+    points : ndarray, shape (P, p)
+        Members, in the box's name order.
+    omega : ndarray
+        rad/s.
+    """
+    s = 1j * np.asarray(omega, dtype=float)
+    av = np.polyval(loop.a_desc, s)
+    Nv = loop.N(s)
+    Mv = loop.M(s) if loop.kind == "e" else None
+    out = np.empty((len(points), s.size))
+    for row, p in enumerate(points):
+        plant = loop.box.plant_at(p)
+        kR = plant.k * np.polyval(plant.R, s)
+        Q = np.polyval(plant.Q, s)
+        A, B, C, D = transfer_terms(loop.kind, loop.index, loop.input, s, av, Nv, Mv, kR)
+        out[row] = np.abs((A + B * Q) / (C + D * Q))
+    return out
