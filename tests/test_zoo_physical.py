@@ -1,12 +1,11 @@
 """Multi-parameter physical plants (tests/zoo_physical), written as an engineer writes them.
 
 Masses, stiffnesses, resistances, inductances, inertias: the coefficients are products *and
-quotients* of the parameters (e.g. ``k = "ks/(m1*m2)"``).  Until the certificate takes rational
-coefficients these files stay out of tests/zoo; here each one must load, have a valid nominal
-plant, and the independent oracle (tests/oracle.py, no quietloop.analysis) must find on a dense
-grid of its box what the file's ``# oracle:`` comment line says: ``robustly stable on the grid``,
-or ``unstable at name=value, ...`` (the grid's worst member).  The set holds both kinds, so the
-comparison with the certificate will not be vacuous.
+quotients* of the parameters (e.g. ``k = "ks/(m1*m2)"``).  Here each one must load, have a valid
+nominal plant, and the independent oracle (tests/oracle.py, no quietloop.analysis) must find on a
+dense grid of its box what the file's ``# oracle:`` comment line says: ``robustly stable on the
+grid``, or ``unstable at name=value, ...`` (the grid's worst member).  The set holds both kinds,
+so the comparison with the certificate will not be vacuous.
 """
 
 from __future__ import annotations
