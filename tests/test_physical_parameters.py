@@ -257,3 +257,20 @@ def test_noise_gains_over_a_nonlinear_box_are_a_labelled_search():
             <= res.gain * (1 + 1e-9)
     with pytest.raises(ParameterError, match="affine"):
         worst_case_gain(scn.box, scn.law, "u", "w", (400.0, 2200.0), rigorous=True)
+
+
+def test_an_unstable_roots_verdict_is_proved_and_a_stable_one_called_numerical(quotients):
+    """Where the argument principle does not decide (a nonlinear box), the rightmost roots do: an
+    unstable member's root is then proved (Krawczyk on its exact chi), a stable verdict says it
+    is numerical, and the JSON carries which."""
+    from quietloop.analysis import points_stability
+
+    names = quotients.box.names
+    corner = [{"m1": 0.8, "m2": 0.8, "ks": 2.0}[n] for n in names]
+    nominal = [quotients.box.nominal[n] for n in names]
+    bad, good = points_stability(quotients.box, quotients.law, [corner, nominal])
+    assert bad.unstable and bad.proved and "proved" in bad.message
+    assert bad.to_dict()["proved"] is True
+    assert good.stable and (good.proved == (good.method == "argument principle"))
+    if good.method == "spectral":
+        assert "numerical" in good.message

@@ -40,7 +40,7 @@ from ._family import CharacteristicFamily
 from ._float_margin import search_cutoff
 from ._quasipoly import QuasiPolynomial, controller_polynomials
 
-__all__ = ["MemberSearch", "member_values", "scale_of", "search_members"]
+__all__ = ["MemberSearch", "member_values", "prove_member_root", "scale_of", "search_members"]
 
 #: vertices enumerated at most (2^12); past that the Sobol points stand in for them
 MAX_VERTICES = 4096
@@ -246,6 +246,34 @@ def _prove(box: ParameterBox, members: _Members, params: np.ndarray, root: compl
                                w_plus=np.zeros(0), nonlinear=(), nonlinear_names=(),
                                reference={}, order=order)
     return proved_root(fam, {}, root, None)
+
+
+def prove_member_root(box: ParameterBox, members: _Members, point: np.ndarray, abscissa: float,
+                      fam: CharacteristicFamily) -> tuple[complex, float] | None:
+    """A zero of the member at ``point`` near ``Re = abscissa``, proved: ``(root, radius)`` or None.
+
+    Parameters
+    ----------
+    box : ParameterBox
+    members : _Members
+        From :func:`member_values`.
+    point : ndarray
+        The member, in the box's name order.
+    abscissa : float
+        Where its rightmost zero lies (e.g. a numerical spectral abscissa), 1/s.
+    fam : CharacteristicFamily
+        The box's family (its order, its frequency grid and float cutoff).
+    """
+    top = math.sqrt(max(search_cutoff(fam, 1.0, -abscissa) ** 2 - abscissa**2, 1.0))
+    if not math.isfinite(top):
+        return None
+    s = _locate(members, np.asarray(point, dtype=float), abscissa - 1e-3 * max(1.0, abs(abscissa)),
+                top, fam)
+    if s is None:
+        return None
+    root = complex(s.real, abs(s.imag))
+    radius = _prove(box, members, np.asarray(point, dtype=float), root, fam.order)
+    return None if radius is None else (root, radius)
 
 
 def scale_of(box: ParameterBox, ref: np.ndarray, point: np.ndarray) -> float:

@@ -16,7 +16,7 @@ runs stay available as measurements (:class:`~quietloop.simulation.RunSummary`).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -47,9 +47,16 @@ class StabilityResult:
         False when the root search could not certify the rightmost root; then
         ``stable`` and ``unstable`` are both False: the verdict is unknown.
     method : str
-        ``"spectral"`` (certified rightmost roots).
+        ``"spectral"`` (rightmost roots) or ``"argument principle"``.
     message : str
         The verdict in one sentence.
+    proved : bool
+        True when the verdict is a proof: an argument-principle count (its rounding bounded),
+        or, for an unstable spectral verdict reached through :func:`points_stability`, a root
+        right of the axis proved in ball arithmetic (Krawczyk, on the member's exact
+        characteristic function).  A spectral verdict is otherwise *numerical*: collocation,
+        Newton with a backward-error bound and a norm bound on the rest, not a proof
+        (``certified`` says only that those numerical checks passed).
     """
 
     stable: bool
@@ -57,6 +64,7 @@ class StabilityResult:
     certified: bool
     method: str = "spectral"
     message: str = ""
+    proved: bool = False
 
     @property
     def unstable(self) -> bool:
@@ -72,7 +80,7 @@ class StabilityResult:
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form."""
         return {"stable": self.stable, "abscissa": self.abscissa, "certified": self.certified,
-                "method": self.method, "message": self.message}
+                "method": self.method, "message": self.message, "proved": self.proved}
 
 
 def _verdict(abscissa: float, certified: bool, why: str = "") -> StabilityResult:
@@ -81,9 +89,9 @@ def _verdict(abscissa: float, certified: bool, why: str = "") -> StabilityResult
                                 message=f"unknown: the root search failed ({why}); its uncertified "
                                 f"estimate of the abscissa was {abscissa:.6g} 1/s")
     if abscissa < -STABILITY_TOL:
-        text = f"stable: certified spectral abscissa {abscissa:.6g} 1/s"
+        text = f"stable: spectral abscissa {abscissa:.6g} 1/s (numerical roots, not a proof)"
     elif abscissa > STABILITY_TOL:
-        text = f"unstable: certified spectral abscissa {abscissa:.6g} 1/s"
+        text = f"unstable: spectral abscissa {abscissa:.6g} 1/s (numerical roots)"
     else:
         text = (f"marginal: spectral abscissa {abscissa:.3g} 1/s is within {STABILITY_TOL:g} "
                 "of the imaginary axis")
@@ -191,7 +199,31 @@ def points_stability(box: ParameterBox, law: OutputFeedback, points: Any,
             text = ("stable: no root in Re >= 0 (argument principle, certified)" if zeros == 0
                     else f"unstable: {zeros} root(s) in Re > 0 (argument principle, certified)")
             out.append(StabilityResult(zeros == 0, float("nan"), True,
-                                        method="argument principle", message=text))
+                                        method="argument principle", message=text, proved=True))
             continue
-        out.append((verdict or loop_stability)(closed_loop(plant, law)))
+        res = (verdict or loop_stability)(closed_loop(plant, law))
+        out.append(_proved_unstable(box, law, p, res) if res.unstable else res)
     return out
+
+
+def _proved_unstable(box: ParameterBox, law: OutputFeedback, point: np.ndarray,
+                     res: StabilityResult) -> StabilityResult:
+    """``res`` with its rightmost root proved right of the axis where Krawczyk's test succeeds.
+
+    The numerical abscissa locates the root (the deepest dip of ``|chi|`` just left of it,
+    Newton); the proof is on the member's exact characteristic function
+    (:mod:`~quietloop.analysis._member_search`).
+    """
+    from ._family import characteristic_family
+    from ._member_search import member_values, prove_member_root
+
+    try:
+        fam = characteristic_family(box, law)
+        root = prove_member_root(box, member_values(box, law), point, res.abscissa, fam)
+    except (ParameterError, QuietloopError, ValueError):
+        return res
+    if root is None or not root[0].real - root[1] > 0:  # proved, and right of the axis
+        return res
+    s, r = root
+    return replace(res, proved=True, message=f"unstable: a root proved within {r:.1g} of "
+                   f"{s.real:.6g}{s.imag:+.6g}j (ball arithmetic)")
