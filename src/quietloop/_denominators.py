@@ -27,7 +27,7 @@ from fractions import Fraction
 from ._errors import ParameterError, invalid
 from ._expressions import Polynomial, Rational, polynomial_product, polynomial_range
 
-__all__ = ["ClearedCoefficients", "clear_denominators"]
+__all__ = ["ClearedCoefficients", "clear_denominators", "coefficient_labels"]
 
 
 @dataclass(frozen=True)
@@ -55,6 +55,13 @@ class ClearedCoefficients:
     def rational(self) -> bool:
         """True when some coefficient divides by a parameter expression."""
         return bool(self.atoms)
+
+
+def coefficient_labels(n: int, m: int) -> dict[str, str]:
+    """The key path of each coefficient for messages: ``{"q2": "plant.Q[2]", "k": "plant.k"}``
+    (``q_i`` multiplies ``lambda^i``; ``Q`` is written highest power first)."""
+    return {**{f"q{i}": f"plant.Q[{n - i}]" for i in range(n)},
+            **{f"r{i}": f"plant.R[{m - i}]" for i in range(m)}, "k": "plant.k"}
 
 
 def _constant(p: Polynomial, dim: int) -> Fraction | None:

@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from ._denominators import ClearedCoefficients, clear_denominators
+from ._denominators import ClearedCoefficients, clear_denominators, coefficient_labels
 from ._errors import ParameterError, QuietloopError, ShapeError
 from ._expressions import Polynomial, polynomial_product, polynomial_range, polynomial_shift
 from ._plant import Plant
@@ -319,9 +319,8 @@ class ParameterBox:
         fixed = {p: self.nominal[p] for p in model.parameters if p not in self.intervals}
         exprs = {name: e.substitute(fixed) for name, e in model.coefficients().items()}
         n, m = self.plant.n, self.plant.m
-        labels = {**{f"q{i}": f"plant.Q[{n - i}]" for i in range(n)},
-                  **{f"r{i}": f"plant.R[{m - i}]" for i in range(m)}, "k": "plant.k"}
-        return clear_denominators({nm: e.rational(self.names) for nm, e in exprs.items()}, labels,
+        return clear_denominators({nm: e.rational(self.names) for nm, e in exprs.items()},
+                                  coefficient_labels(n, m),
                                   {nm: e.text for nm, e in exprs.items()}, n, m,
                                   self.lower.tolist(), self.upper.tolist())
 

@@ -80,7 +80,7 @@ def decide(cert: Any, box: ParameterBox, law: OutputFeedback, *,
     start = time.perf_counter()
     fam = cert.family
     if fam is None or fam.affine or not cert.rigorous:
-        return dataclasses.replace(cert, decay_rate=consistent_decay(cert.decay_rate))
+        return cert  # decided by the value sets alone (its decay bracket already consistent)
     beta = cert.beta
     dec = cert.decay_rate
     floor_beta = max(beta, dec.lower if dec is not None else beta)

@@ -43,6 +43,7 @@ import numpy as np
 from flint import acb, acb_poly, arb, fmpq, fmpq_poly
 
 from .._control import OutputFeedback
+from .._denominators import coefficient_labels
 from .._errors import ParameterError, invalid
 from .._expressions import bernstein_monomial, polynomial_degrees, polynomial_shift
 from .._uncertainty import ParameterBox
@@ -477,8 +478,7 @@ def _shifted_plant(box: ParameterBox, scaling: str) -> tuple[np.ndarray, tuple[d
         polys = box.coefficient_polynomials()
         model = box.plant_model
         n, m = box.plant.n, box.plant.m
-        labels = {**{f"q{i}": f"plant.Q[{n - i}]" for i in range(n)},
-                  **{f"r{i}": f"plant.R[{m - i}]" for i in range(m)}, "k": "plant.k"}
+        labels = coefficient_labels(n, m)
         bad = [nm for nm, v in polys.items() if v is None]
         raise ParameterError(invalid(
             labels[bad[0]], model.coefficients()[bad[0]].text, "is not a ratio of polynomials in "
