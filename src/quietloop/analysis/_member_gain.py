@@ -44,13 +44,18 @@ def transfer_terms(kind: str, i: int, input: str, s: np.ndarray, av: np.ndarray,
     return A, B, -kR * Nv, av
 
 
-def member_cloud(box: ParameterBox, seed: int = 0) -> np.ndarray:
-    """The members searched: nominal point, vertices (at most ``MAX_VERTICES``), Sobol points."""
-    pts = [box.nominal_point[None]]
-    if 2**box.dimension <= MAX_VERTICES:
+def member_cloud(box: ParameterBox, first: np.ndarray | None = None, *, samples: int = SAMPLES,
+                 seed: int = 0, max_vertices: int = MAX_VERTICES) -> np.ndarray:
+    """The members searched: ``first`` (default the nominal point), the vertices (when there are
+    at most ``max_vertices``) and ``samples`` seeded Sobol points (rounded up to a power of 2;
+    none for 0), in the box's name order."""
+    pts = [np.asarray(box.nominal_point if first is None else first, dtype=float)[None]]
+    if 2**box.dimension <= max_vertices:
         pts.append(box.vertices())
-    sob = qmc.Sobol(box.dimension, scramble=True, seed=seed).random_base2(int(math.log2(SAMPLES)))
-    pts.append(box.lower + (box.upper - box.lower) * sob)
+    if samples > 0:
+        sob = qmc.Sobol(box.dimension, scramble=True, seed=seed).random_base2(
+            max(1, math.ceil(math.log2(samples))))
+        pts.append(box.lower + (box.upper - box.lower) * sob)
     return np.vstack(pts)
 
 

@@ -31,13 +31,13 @@ from typing import Any
 import numpy as np
 from flint import fmpq, fmpq_poly
 from scipy.optimize import minimize
-from scipy.stats import qmc
 
 from .._control import OutputFeedback
 from .._uncertainty import ParameterBox
-from ._exclusion import proved_root
+from ._exclusion import proved_root, winding_count
 from ._family import CharacteristicFamily
 from ._float_margin import search_cutoff
+from ._member_gain import member_cloud
 from ._quasipoly import QuasiPolynomial, controller_polynomials
 
 __all__ = ["MemberSearch", "member_values", "prove_member_root", "scale_of", "search_members"]
@@ -132,10 +132,10 @@ def member_values(box: ParameterBox, law: OutputFeedback) -> _Members:
 
 
 def _count_right(members: _Members, Q: np.ndarray, KR: np.ndarray, x: np.ndarray,
-                 order: int, top: float, grid: np.ndarray) -> np.ndarray:
+                 fam: CharacteristicFamily, top: float, grid: np.ndarray) -> np.ndarray:
     """Zeros of each member right of ``Re = x[i]`` (argument principle on the half-disc).
 
-    The same count as :func:`~quietloop.analysis._exclusion.winding_count`: the principal term's
+    :func:`~quietloop.analysis._exclusion.winding_count` for each member: the principal term's
     share of the arc ``N (pi + 2 theta) / 2 pi`` plus the phase left at the top, less the phase
     change up the line (every member's coefficients are real: conjugate symmetry).
     """
@@ -151,11 +151,10 @@ def _count_right(members: _Members, Q: np.ndarray, KR: np.ndarray, x: np.ndarray
         c = q * av - kr * Nv
         with np.errstate(invalid="ignore", divide="ignore"):
             turn = np.sum(np.angle(c[:, 1:] / c[:, :-1]), axis=1)
-        radius = np.hypot(top, x[sl])
-        theta = np.arcsin(np.clip(-x[sl] / radius, -1.0, 1.0))
-        lead = Q[sl][:, -1] * members.a_asc[-1]
-        phi = np.angle(c[:, -1] / (lead * s[:, -1] ** order))
-        out[sl] = order * (np.pi + 2 * theta) / (2 * np.pi) + (phi - turn) / np.pi
+        # the count of the certificate's reference member, per member (its principal coefficient
+        # Q's 1 times a's, positive: the phase at the top is taken against lambda^N alone)
+        for i, xi in enumerate(x[sl]):
+            out[lo + i] = winding_count(fam, -xi, math.hypot(top, xi), turn[i], complex(c[i, -1]))
     return np.where(np.isfinite(out), out, 1.0)  # a zero on the grid: counted as found
 
 
@@ -173,10 +172,10 @@ def _abscissae(members: _Members, points: np.ndarray, fam: CharacteristicFamily,
     grid = fam.frequency_grid(top)
     lo = np.full(len(points), floor)
     hi = np.full(len(points), floor + REACH)
-    has = _count_right(members, Q, KR, lo, fam.order, top, grid) >= 0.5
+    has = _count_right(members, Q, KR, lo, fam, top, grid) >= 0.5
     for _ in range(steps):
         mid = 0.5 * (lo + hi)
-        right = _count_right(members, Q, KR, mid, fam.order, top, grid) >= 0.5
+        right = _count_right(members, Q, KR, mid, fam, top, grid) >= 0.5
         lo, hi = np.where(right, mid, lo), np.where(right, hi, mid)
     return np.where(has, 0.5 * (lo + hi), floor)
 
@@ -267,13 +266,21 @@ def prove_member_root(box: ParameterBox, members: _Members, point: np.ndarray, a
     top = math.sqrt(max(search_cutoff(fam, 1.0, -abscissa) ** 2 - abscissa**2, 1.0))
     if not math.isfinite(top):
         return None
-    s = _locate(members, np.asarray(point, dtype=float), abscissa - 1e-3 * max(1.0, abs(abscissa)),
-                top, fam)
-    if s is None:
-        return None
-    root = complex(s.real, abs(s.imag))
-    radius = _prove(box, members, np.asarray(point, dtype=float), root, fam.order)
+    root, radius = _locate_and_prove(box, members, np.asarray(point, dtype=float), abscissa,
+                                     top, fam)
     return None if radius is None else (root, radius)
+
+
+def _locate_and_prove(box: ParameterBox, members: _Members, point: np.ndarray, abscissa: float,
+                      top: float, fam: CharacteristicFamily
+                      ) -> tuple[complex | None, float | None]:
+    """The zero near ``Re = abscissa`` (Newton from the dips just left of it) and the half-side of
+    the square about it where a zero is proved (None where the proof did not succeed)."""
+    s = _locate(members, point, abscissa - 1e-3 * max(1.0, abs(abscissa)), top, fam)
+    if s is None:
+        return None, None
+    root = complex(s.real, abs(s.imag))
+    return root, _prove(box, members, point, root, fam.order)
 
 
 def scale_of(box: ParameterBox, ref: np.ndarray, point: np.ndarray) -> float:
@@ -320,13 +327,7 @@ def search_members(box: ParameterBox, law: OutputFeedback, fam: CharacteristicFa
     lower, upper = box.lower, box.upper
     ref = np.array([fam.reference[nm] for nm in box.names], dtype=float)
     dim = box.dimension
-    pts = [ref[None]]
-    if 2**dim <= MAX_VERTICES:
-        pts.append(box.vertices())
-    if samples > 0:
-        sob = qmc.Sobol(dim, scramble=True, seed=seed).random_base2(max(1, math.ceil(math.log2(samples))))
-        pts.append(lower + (upper - lower) * sob)
-    cloud = np.vstack(pts)
+    cloud = member_cloud(box, ref, samples=samples, seed=seed, max_vertices=MAX_VERTICES)
     floor = -beta - min(float(depth), REACH)
     top = math.sqrt(max(search_cutoff(fam, 1.0, floor) ** 2 - floor**2, 1.0))
     if not math.isfinite(top):
@@ -352,9 +353,7 @@ def search_members(box: ParameterBox, law: OutputFeedback, fam: CharacteristicFa
             best_x, best_p = float(-res.fun), np.clip(lower + res.x * width, lower, upper)
     root, radius = None, None
     if best_x > floor:
-        s = _locate(members, best_p, best_x - 1e-3 * max(1.0, abs(best_x)), top, fam)
-        if s is not None:
-            root = (float(s.real), abs(float(s.imag)))
-            radius = _prove(box, members, best_p, complex(root[0], root[1]), fam.order)
+        found, radius = _locate_and_prove(box, members, best_p, best_x, top, fam)
+        root = None if found is None else (float(found.real), float(found.imag))
     return MemberSearch(params=box.point_dict(best_p), abscissa=best_x, root=root,
                         root_radius=radius, scale=scale_of(box, ref, best_p), points=count)

@@ -184,6 +184,7 @@ def points_stability(box: ParameterBox, law: OutputFeedback, points: Any,
         except (DelayStructureError, ParameterError, ValueError):
             fast = None
     out = []
+    prover: list = []  # the family and the members' evaluator, built once, at the first need
     valid = box.valid_points(pts)  # on the whole array: no plant is built where none is needed
     for k, p in enumerate(pts):
         plant = None
@@ -202,24 +203,27 @@ def points_stability(box: ParameterBox, law: OutputFeedback, points: Any,
                                         method="argument principle", message=text, proved=True))
             continue
         res = (verdict or loop_stability)(closed_loop(plant, law))
-        out.append(_proved_unstable(box, law, p, res) if res.unstable else res)
+        out.append(_proved_unstable(box, law, p, res, prover) if res.unstable else res)
     return out
 
 
 def _proved_unstable(box: ParameterBox, law: OutputFeedback, point: np.ndarray,
-                     res: StabilityResult) -> StabilityResult:
+                     res: StabilityResult, prover: list) -> StabilityResult:
     """``res`` with its rightmost root proved right of the axis where Krawczyk's test succeeds.
 
     The numerical abscissa locates the root (the deepest dip of ``|chi|`` just left of it,
     Newton); the proof is on the member's exact characteristic function
-    (:mod:`~quietloop.analysis._member_search`).
+    (:mod:`~quietloop.analysis._member_search`).  ``prover`` keeps the box's family and the
+    members' evaluator for the next point of the same call (empty: build them).
     """
     from ._family import characteristic_family
     from ._member_search import member_values, prove_member_root
 
     try:
-        fam = characteristic_family(box, law)
-        root = prove_member_root(box, member_values(box, law), point, res.abscissa, fam)
+        if not prover:
+            prover.extend((characteristic_family(box, law), member_values(box, law)))
+        fam, members = prover
+        root = prove_member_root(box, members, point, res.abscissa, fam)
     except (ParameterError, QuietloopError, ValueError):
         return res
     if root is None or not root[0].real - root[1] > 0:  # proved, and right of the axis

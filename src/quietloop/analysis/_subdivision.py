@@ -27,7 +27,7 @@ from __future__ import annotations
 import heapq
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -81,7 +81,6 @@ class SubdivisionResult:
     seconds: float
     witness: dict | None = None
     reason: str = ""
-    pieces: tuple = field(default=(), repr=False)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready (strict: no NaN or infinity)."""

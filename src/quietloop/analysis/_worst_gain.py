@@ -122,21 +122,12 @@ def _prepare(box: ParameterBox, law: OutputFeedback, output: str, input: str) ->
         if box.dimension == 0:
             raise ParameterError(invalid("box", dict(box.intervals), "has no uncertain parameter",
                                          "give at least one interval"))
-        if _is_affine(box):
+        try:
             X_coef, Y_coef = _affine_coefficients(box)
-        else:  # products, powers, quotients: a search over the box's members
+        except ParameterError:  # products, powers, quotients: a search over the box's members
             return _Loop(box, kind, i, input, [float(c) for c in a.coeffs()][::-1], N, M, None,
                          None, member_cloud(box))
     return _Loop(box, kind, i, input, [float(c) for c in a.coeffs()][::-1], N, M, X_coef, Y_coef)
-
-
-def _is_affine(box: ParameterBox) -> bool:
-    """``Q`` and ``k R`` polynomial of degree <= 1 in the parameters (the closed form applies)."""
-    polys = box.coefficient_polynomials()
-    kR = box.gain_times_r()
-    if kR is None or any(p is None for p in polys.values()):
-        return False
-    return all(sum(m) <= 1 for p in (*polys.values(), *kR) for m in p)
 
 
 def _affine_coefficients(box: ParameterBox) -> tuple[np.ndarray, np.ndarray]:
