@@ -274,3 +274,14 @@ def test_an_unstable_roots_verdict_is_proved_and_a_stable_one_called_numerical(q
     assert good.stable and (good.proved == (good.method == "argument principle"))
     if good.method == "spectral":
         assert "numerical" in good.message
+
+
+def test_the_worst_member_of_a_stable_box_has_its_zero_proved():
+    """On a stable nonlinear box the search's worst member is the decay rate's witness: its zero
+    is located and proved (the characteristic function's terms are ~1e14 there, so Newton's
+    float residual is judged against them), at the oracle's rightmost root."""
+    scn = load_scenario(DATA / "two_mass_spring_3p_h003.toml")
+    fam = characteristic_family(scn.box, scn.law)
+    found = search_members(scn.box, scn.law, fam, depth=7.5)
+    assert found.proved and found.root[0] < 0
+    assert verdict_at(scn, found.params).abscissa == pytest.approx(found.root[0], abs=1e-6)

@@ -192,7 +192,18 @@ def _newton(members: _Members, point: np.ndarray, s0: complex, iters: int = 60) 
         s -= step
         if abs(step) <= 1e-14 * max(1.0, abs(s)):
             return s
-    return s if abs(members.values(Q, KR, np.array([s]))[0, 0]) < 1e-8 else None
+    # the steps stall at rounding level (a difference derivative, a chi whose terms are ~1e14):
+    # accept a residual small against the size of chi's two terms there; Krawczyk then decides
+    return s if abs(members.values(Q, KR, np.array([s]))[0, 0]) <= 1e-9 * _size(members, Q, KR, s) \
+        else None
+
+
+def _size(members: _Members, Q: np.ndarray, KR: np.ndarray, s: complex) -> float:
+    """``|Q a| + |k R N|`` of one member at ``s``: the scale rounding in ``chi`` is relative to."""
+    z = np.array([s])
+    av = np.polynomial.polynomial.polyval(z, members.a_asc)[0]
+    return float(abs(np.polynomial.polynomial.polyval(z, Q[0]) * av)[0]
+                 + abs(np.polynomial.polynomial.polyval(z, KR[0]) * members.N(z))[0])
 
 
 def _locate(members: _Members, point: np.ndarray, x: float, top: float,
