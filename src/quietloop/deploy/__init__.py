@@ -5,6 +5,9 @@
   (:class:`SamplePolicy`), ``reset()``, JSON state export/import;
 * :func:`simulate_sampled`, :func:`sampled_loop`, :func:`largest_stable_ts` —
   the continuous plant in closed loop with it (exactly), and its stability;
+* :func:`certify_sampled`, :func:`sampled_ts_scan` — the sampled loop, with the
+  controller exactly as exported, proved robustly stable over the whole box (or a
+  witness member proved unstable), at one sample time or at each ``h / N``;
 * :func:`export_c` — C99 header and source with the same coefficients and
   policy; :class:`NativeController` runs the compiled code from Python.
 """
@@ -21,6 +24,7 @@ from ._controller import (
 )
 from ._law import HOLD_CONVENTION, ControllerCoefficients, DiscretizationWarning, discretize_law
 from ._native import CompileError, NativeController, compile_c, compile_driver, run_driver
+from ._sampled_certificate import SampledCertificate, certify_sampled
 from ._sampled_loop import (
     SampledLoop,
     SampledResult,
@@ -30,6 +34,7 @@ from ._sampled_loop import (
     sampled_loop,
     simulate_sampled,
 )
+from ._sampled_scan import SampledScan, sampled_ts_scan
 
 __all__ = [
     "FLAG_CLAMPED",
@@ -45,9 +50,12 @@ __all__ = [
     "DiscretizationWarning",
     "NativeController",
     "SamplePolicy",
+    "SampledCertificate",
     "SampledLoop",
     "SampledResult",
+    "SampledScan",
     "StableTs",
+    "certify_sampled",
     "compile_c",
     "compile_driver",
     "controller_from_scenario",
@@ -56,6 +64,7 @@ __all__ = [
     "largest_stable_ts",
     "run_driver",
     "sampled_loop",
+    "sampled_ts_scan",
     "simulate_sampled",
     "validate_c_name",
 ]

@@ -31,7 +31,13 @@ from .._scenario import Scenario
 from .._signals import as_signal
 from ..simulation._engine import input_forcing, plan_inputs
 from ._controller import DiscreteController, SamplePolicy
-from ._law import check_discrete_poles, controller_with_estimate, discretize_law, rightmost_pole
+from ._law import (
+    ControllerCoefficients,
+    check_discrete_poles,
+    controller_with_estimate,
+    discretize_law,
+    rightmost_pole,
+)
 
 __all__ = ["SampledLoop", "SampledResult", "StableTs", "controller_from_scenario", "largest_stable_ts",
            "sampled_loop",
@@ -244,7 +250,8 @@ class SampledLoop:
                           outputs=list(self.outputs), states=list(self.states))
 
 
-def sampled_loop(plant: Plant, law: OutputFeedback, ts: float, warn: bool = False) -> SampledLoop:
+def sampled_loop(plant: Plant, law: OutputFeedback, ts: float, warn: bool = False,
+                 coefficients: ControllerCoefficients | None = None) -> SampledLoop:
     """Build the sampled-data loop of a plant and a design as a discrete LTI system.
 
     Parameters
@@ -255,12 +262,15 @@ def sampled_loop(plant: Plant, law: OutputFeedback, ts: float, warn: bool = Fals
         Sample time in seconds (must divide ``h``).
     warn : bool, optional
         Warn when the controller or the loop is unstable.
+    coefficients : ControllerCoefficients, optional
+        The controller's numbers (default: ``discretize_law(law, ts)``); e.g. those rounded to
+        single precision as a ``float`` C file holds them.
 
     Returns
     -------
     SampledLoop
     """
-    coeffs = discretize_law(law, ts, warn=warn)
+    coeffs = discretize_law(law, ts, warn=warn) if coefficients is None else coefficients
     Ak, Bk, Ck, Dk = coeffs.matrices()
     real = plant.realization("plant")
     Phi, (Gam,) = polynomial_input_integrals(real.A, real.B1, ts, 0)

@@ -1,0 +1,375 @@
+"""The certificate of the deployed controller: the sampled loop, over the whole box.
+
+:func:`certify_sampled` proves or refutes that, for every member of the box, the loop of the
+continuous plant under a zero-order hold at ``Ts`` with exactly the discrete controller that
+``export-c`` writes (its coefficients as the C file's binary numbers, ``double`` or ``float``)
+has every eigenvalue strictly inside the unit disk, and bounds the spectral radius over the box.
+:func:`sampled_ts_scan` does so for each admissible ``Ts = h / N``.
+
+The steps (:mod:`~quietloop.deploy._sampled_proof` has the proofs):
+
+1. a float search: the spectral radius of the loop matrix at the nominal member, the vertices
+   and 64 seeded Sobol points; the worst member is the candidate witness;
+2. where the worst is at or outside the unit circle, the winding count of that member proves how
+   many eigenvalues lie outside ("unstable", with the member as witness);
+3. else the nominal member's winding count on ``|z| = rho`` and zero exclusion over the box on
+   that circle, for a ``rho`` just above the search's worst radius (then half-way to 1, then 1):
+   the first that holds is the proved bound ``rho* <= rho``, decay ``-ln(rho) / Ts``;
+4. the margin ``m*``: the float scale at which the search's members first reach the unit circle,
+   a proof just below it, and a witness just above it.
+
+Hold and timing conventions are :data:`~quietloop.deploy.HOLD_CONVENTION`'s.  For an LTI plant
+under a zero-order hold, the sampled loop's stability is the hybrid loop's: between samples the
+plant's state is ``e^{A s} x_k`` plus the held input's response, bounded by a constant times
+``|x_k| + |u_k|``, so the continuous signals decay at the sampled loop's rate.  The ``float``
+controller's arithmetic rounding is not a stability question: it is a bounded additive noise
+(about ``2^-24`` of each product) driving a loop proved stable, so it reaches the output at the
+loop's noise gain; what the proof takes from ``float`` is its rounded coefficients.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .._control import OutputFeedback
+from .._errors import ParameterError, invalid
+from .._uncertainty import ParameterBox
+from ..analysis._member_gain import member_cloud
+from ._law import ControllerCoefficients, discretize_law
+from ._sampled_loop import sampled_loop
+from ._sampled_proof import exclude, winding_count
+from ._sampled_terms import controller_terms, rounded
+
+__all__ = ["SampledCertificate", "certify_sampled"]
+
+#: the share of the searched worst decay rate proved first
+DECAY_SHARE = 0.5
+#: pieces of the box each proof may use, and its seconds (as the continuous certificate's)
+MAX_PIECES = 400
+TIME_LIMIT = 120.0
+
+
+@dataclass(frozen=True)
+class SampledCertificate:
+    """The verdict of the sampled loop over a box.
+
+    Attributes
+    ----------
+    verdict : str
+        ``"robustly stable"`` (proved: every eigenvalue of every member's sampled loop inside
+        ``|z| <= rho_bound < 1``), ``"unstable"`` (a witness member with a proved count of
+        eigenvalues outside the unit disk) or ``"inconclusive"`` (the budget ran out).
+    ts : float
+        Sample time, s.
+    precision : str
+        ``"double"`` or ``"float"``: the coefficients proved.
+    rho_bound : float or None
+        Proved upper bound of the spectral radius over the box.
+    decay_rate : float or None
+        ``-ln(rho_bound) / ts`` (1/s): every member's sampled loop decays at least this fast.
+    rho_search : float
+        The largest float spectral radius among the members searched (a search, not a proof).
+    worst : dict
+        That member (parameter values).
+    witness : dict or None
+        For "unstable": ``params``, ``outside`` (the proved number of eigenvalues outside the
+        unit disk), ``spectral_radius`` and ``eigenvalue`` (float).
+    margin : tuple of (float or None, float or None)
+        ``(lower, upper)`` of m*: the box scaled by ``lower`` about the nominal is proved stable,
+        the member at ``upper`` is proved unstable (None where not found).
+    pieces, tests : int
+        Pieces of the box and (piece, arc) tests of the proofs.
+    share_proved : float
+        Share of the box proved at the last failing radius ("inconclusive" only).
+    reason : str
+        Why inconclusive (empty otherwise).
+    seconds : float
+    sizes : dict
+        ``n`` (plant), ``n_c`` (controller states), ``buffer`` (ring buffer length).
+    """
+
+    verdict: str
+    ts: float
+    precision: str
+    rho_bound: float | None
+    decay_rate: float | None
+    rho_search: float
+    worst: dict
+    witness: dict | None
+    margin: tuple
+    pieces: int
+    tests: int
+    share_proved: float
+    reason: str
+    seconds: float
+    sizes: dict = field(default_factory=dict)
+
+    @property
+    def proved(self) -> bool:
+        """True for a proof ("robustly stable") or a proved witness ("unstable")."""
+        return self.verdict in ("robustly stable", "unstable")
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able form (strict: no NaN or infinity)."""
+        return {"verdict": self.verdict, "ts": self.ts, "precision": self.precision,
+                "rho_bound": self.rho_bound, "decay_rate": self.decay_rate,
+                "rho_search": self.rho_search, "worst": self.worst, "witness": self.witness,
+                "margin": list(self.margin), "pieces": self.pieces, "tests": self.tests,
+                "share_proved": self.share_proved, "reason": self.reason,
+                "seconds": self.seconds, "sizes": self.sizes,
+                "method": "zero exclusion of the sampled loop's characteristic function on "
+                          "|z| = rho (delta form, ball arithmetic) over pieces of the box, and "
+                          "the nominal member's winding count"}
+
+    def format(self) -> str:
+        """A few lines for a terminal."""
+        head = f"sampled loop at Ts = {self.ts:.6g} s ({self.precision}): {self.verdict}"
+        lines = [head]
+        if self.verdict == "robustly stable":
+            lines.append(f"  proved: every eigenvalue of every member inside |z| <= "
+                         f"{self.rho_bound:.8g} (decay >= {self.decay_rate:.5g} 1/s)")
+        if self.witness is not None:
+            w = self.witness
+            lines.append(f"  witness {w['params']}: {w['outside']} eigenvalue(s) outside the unit "
+                         f"disk (proved), spectral radius {w['spectral_radius']:.6g}")
+        if self.reason:
+            lines.append(f"  {self.reason}")
+        lo, hi = self.margin
+        if lo is not None or hi is not None:
+            lines.append(f"  m* in [{_fmt(lo)}, {_fmt(hi)}] (lower end proved, upper a proved "
+                         "witness)")
+        lines.append(f"  search: largest spectral radius {self.rho_search:.8g} at {self.worst}")
+        return "\n".join(lines)
+
+    def plot(self, ax: Any = None) -> Any:
+        """The worst searched member's eigenvalues, the unit circle and the proved radius.
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+
+        Returns
+        -------
+        matplotlib Axes
+        """
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            _, ax = plt.subplots(figsize=(5, 5))
+        t = np.linspace(0, 2 * np.pi, 400)
+        ax.plot(np.cos(t), np.sin(t), "k-", lw=0.8, label="unit circle")
+        if self.rho_bound is not None:
+            ax.plot(self.rho_bound * np.cos(t), self.rho_bound * np.sin(t), "g--", lw=0.8,
+                    label=f"proved bound {self.rho_bound:.6g}")
+        eig = self.sizes.get("worst_eigenvalues")
+        if eig:
+            ev = np.array([complex(a, b) for a, b in eig])
+            ax.plot(ev.real, ev.imag, "rx", ms=4, label="worst searched member")
+        ax.set_aspect("equal")
+        ax.set_xlabel("Re z")
+        ax.set_ylabel("Im z")
+        ax.set_title(f"sampled loop, Ts = {self.ts:.4g} s: {self.verdict}")
+        ax.legend(loc="lower left", fontsize=8)
+        return ax
+
+
+def _fmt(v: float | None) -> str:
+    return "?" if v is None else f"{v:.5g}"
+
+
+def _radius(box: ParameterBox, law: OutputFeedback, coeffs: ControllerCoefficients,
+            point: np.ndarray) -> tuple[float, complex, np.ndarray]:
+    loop = sampled_loop(box.plant_at(point), law, coeffs.ts, coefficients=coeffs)
+    eig = np.linalg.eigvals(loop.A)
+    i = int(np.argmax(np.abs(eig)))
+    return float(abs(eig[i])), complex(eig[i]), eig
+
+
+def _scaled(box: ParameterBox, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    q0 = box.nominal_point
+    return q0 + scale * (box.lower - q0), q0 + scale * (box.upper - q0)
+
+
+def certify_sampled(box: ParameterBox, law: OutputFeedback, ts: float, precision: str = "double",
+                    *, margin: bool = True, decay_share: float = DECAY_SHARE,
+                    max_pieces: int = MAX_PIECES,
+                    time_limit: float = TIME_LIMIT, progress: bool = False) -> SampledCertificate:
+    """Prove or refute the robust stability of the deployed, sampled controller over a box.
+
+    Parameters
+    ----------
+    box : ParameterBox
+        The plant's box (coefficients or physical parameters that multiply or divide).
+    law : OutputFeedback
+        The design; it is sampled exactly as ``export-c`` samples it.
+    ts : float
+        Sample time, s (dividing ``h``).
+    precision : {"double", "float"}, optional
+        The C file's arithmetic; ``float`` proves the coefficients rounded to single precision.
+    margin : bool, optional
+        Also bracket the margin m* (a few more proofs).
+    decay_share : float, optional
+        The radius proved first is ``rho_search ** decay_share``: that share of the searched
+        worst member's decay rate (then, failing it, plain stability, ``rho = 1``).  Closer to 1
+        is tighter and dearer.
+    max_pieces : int, optional
+        Pieces of the box each proof may use.
+    time_limit : float, optional
+        Seconds for the whole certificate.
+    progress : bool, optional
+        A progress bar on stderr.
+
+    Returns
+    -------
+    SampledCertificate
+
+    Raises
+    ------
+    ParameterError
+        For a bad ``ts`` (not dividing the delays), ``precision`` or budget, a plant whose
+        coefficients are not rational in the parameters, or a ``ts`` long against the plant's
+        fastest mode.
+    """
+    from .._progress import progress_bar
+
+    if precision not in ("double", "float"):
+        raise ParameterError(invalid("precision", precision, "is not a C floating type",
+                                     'use "double" or "float"'))
+    if isinstance(max_pieces, bool) or int(max_pieces) != max_pieces or max_pieces < 1:
+        raise ParameterError(invalid("max_pieces", max_pieces, "must be an integer >= 1",
+                                     f"give e.g. {MAX_PIECES}"))
+    if not (isinstance(decay_share, int | float) and 0 < decay_share < 1):
+        raise ParameterError(invalid("decay_share", decay_share, "must lie in (0, 1)",
+                                     f"give e.g. {DECAY_SHARE:g}"))
+    if not (isinstance(time_limit, int | float) and time_limit > 0 and math.isfinite(time_limit)):
+        raise ParameterError(invalid("time_limit", time_limit, "must be a finite number of "
+                                     "seconds > 0", f"give e.g. {TIME_LIMIT:g}"))
+    start = time.perf_counter()
+    deadline = start + float(time_limit)
+    coeffs = rounded(discretize_law(law, ts, warn=False), precision)
+    terms = controller_terms(coeffs)
+    n = box.plant.n
+    need = n + terms.n_states
+    sizes: dict[str, Any] = {"n": n, "n_c": terms.n_states, "buffer": terms.buffer_len}
+    cloud = member_cloud(box) if box.dimension else box.nominal_point[None]
+    margin = margin and box.dimension > 0
+    radii = [_radius(box, law, coeffs, p) for p in cloud]
+    iw = int(np.argmax([r[0] for r in radii]))
+    rho_s, _, eig_w = radii[iw]
+    worst = box.point_dict(cloud[iw])
+    sizes["worst_eigenvalues"] = [[float(e.real), float(e.imag)] for e in eig_w]
+    bar = progress_bar(max_pieces, f"sampled loop, Ts = {ts:g} s", progress)
+    pieces = tests = 0
+
+    def result(verdict: str, rho: float | None, witness: dict | None, mrg: tuple, share: float,
+               reason: str) -> SampledCertificate:
+        bar.close()
+        decay = None if rho is None else (-math.log(rho) / coeffs.ts if rho > 0 else None)
+        return SampledCertificate(verdict, float(coeffs.ts), precision, rho, decay, float(rho_s),
+                                  worst, witness, mrg, pieces, tests, share, reason,
+                                  time.perf_counter() - start, sizes)
+
+    def witness_at(point: np.ndarray) -> dict | None:
+        k, _ = winding_count(box, terms, point, 1.0)
+        if k is None or k >= need:
+            return None
+        r, e, _ = _radius(box, law, coeffs, point)
+        return {"params": box.point_dict(point), "outside": need - k, "spectral_radius": r,
+                "eigenvalue": [e.real, e.imag]}
+
+    if rho_s >= 1.0:
+        wit = witness_at(cloud[iw])
+        if wit is not None:
+            mrg = _margin(box, law, coeffs, terms, cloud, need, deadline, None,
+                          witness_at) if margin else (None, None)
+            return result("unstable", None, wit, mrg, 0.0, "")
+    # the radii tried: a share of the searched worst decay rate, then plain stability
+    levels = [] if rho_s >= 1.0 else [rho_s ** float(decay_share), 1.0]
+    share, reason, proved_rho = 0.0, "", None
+    for rho in levels or [1.0]:
+        k, arcs = winding_count(box, terms, box.nominal_point, rho)
+        if k is None:
+            reason = f"the nominal member has an eigenvalue on or near |z| = {rho:.8g}"
+            continue
+        if k != need:
+            if rho >= 1.0:
+                wit = witness_at(box.nominal_point)
+                if wit is not None:
+                    return result("unstable", None, wit, (None, None), 0.0, "")
+            continue
+        res = exclude(box, terms, box.lower, box.upper, rho, arcs,
+                      max_pieces=max_pieces, deadline=deadline, tick=bar.update)
+        pieces += res.pieces
+        tests += res.arcs
+        if res.proved:
+            proved_rho = rho
+            break
+        share = res.share_proved
+        reason = (f"the proof on |z| = {rho:.8g} ran out of {res.budget} with "
+                  f"{100 * res.share_proved:.1f} % of the box proved")
+        if res.budget == "time":
+            break
+    if proved_rho is None:
+        return result("inconclusive", None, None, (None, None), share, reason)
+    mrg = _margin(box, law, coeffs, terms, cloud, need, deadline, 1.0,
+                  witness_at) if margin else (1.0, None)
+    return result("robustly stable", proved_rho, None, mrg, 1.0, "")
+
+
+def _crossing(box: ParameterBox, law: OutputFeedback, coeffs: ControllerCoefficients,
+              point: np.ndarray, s_max: float) -> float:
+    """The float scale along the ray from the nominal through ``point`` where the spectral
+    radius first reaches 1 (``inf`` when not below ``s_max``)."""
+    q0 = box.nominal_point
+
+    def rad(s: float) -> float:
+        return _radius(box, law, coeffs, q0 + s * (point - q0))[0]
+
+    if np.allclose(point, q0) or rad(s_max) < 1.0:
+        return math.inf
+    lo, hi = 0.0, s_max
+    if rad(1.0) >= 1.0:
+        hi = 1.0
+    else:
+        lo = 1.0
+    while hi - lo > 1e-3 * hi:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if rad(mid) < 1.0 else (lo, mid)
+    return hi
+
+
+def _margin(box: ParameterBox, law: OutputFeedback, coeffs: ControllerCoefficients, terms: Any,
+            cloud: np.ndarray, need: int, deadline: float, proved: float | None,
+            witness_at: Any) -> tuple[float | None, float | None]:
+    """``(lower, upper)`` of m*: a proof just below the searched crossing, a witness above it."""
+    s_max = min(8.0, 0.999 * box.scale_limit())
+    cross = [_crossing(box, law, coeffs, p, s_max) for p in cloud]
+    i = int(np.argmin(cross))
+    s_f = cross[i]
+    upper = None
+    if math.isfinite(s_f):
+        q0 = box.nominal_point
+        for bump in (1e-3, 1e-2):
+            s = s_f * (1 + bump)
+            if witness_at(q0 + s * (cloud[i] - q0)) is not None:
+                upper = s
+                break
+    lower = proved
+    target = s_f if math.isfinite(s_f) else s_max
+    k, arcs = winding_count(box, terms, box.nominal_point, 1.0)
+    if k == need:
+        for shrink in (0.95, 0.8):
+            s = target * shrink
+            if (lower is not None and s <= lower) or time.perf_counter() > deadline:
+                break
+            lo, hi = _scaled(box, s)
+            if exclude(box, terms, lo, hi, 1.0, arcs, max_pieces=MAX_PIECES,
+                       deadline=deadline).proved:
+                lower = s
+                break
+    return lower, upper
