@@ -22,6 +22,7 @@ __all__ = [
     "LABELS",
     "Parameter",
     "default_design",
+    "format_short",
     "format_value",
     "is_number",
     "kind_of",
@@ -105,6 +106,32 @@ def format_value(value: Any) -> str:
             return ", ".join(format_value(v) for v in value)
         return json.dumps(value, separators=(",", ":"))
     return str(value)
+
+
+def format_short(value: Any, digits: int = 6) -> str:
+    """A value as the page's labels write it: numbers to ``digits`` significant digits.
+
+    Parameters
+    ----------
+    value : object
+        A number, bool, or list of them (anything else as :func:`format_value` writes it).
+    digits : int, optional
+
+    Returns
+    -------
+    str
+        ``0.047499999999999994 -> "0.0475"``, ``7.0 -> "7"``, ``[0.5, 2.0] -> "0.5, 2"``.
+
+    Examples
+    --------
+    >>> format_short(0.047499999999999994), format_short([1.0, 2.5]), format_short(True)
+    ('0.0475', '1, 2.5', 'true')
+    """
+    if isinstance(value, float):
+        return f"{value:.{digits}g}"
+    if isinstance(value, list | tuple) and all(is_number(v) for v in value):
+        return ", ".join(format_short(v, digits) for v in value)
+    return format_value(value)
 
 
 def _parse_float(p: Parameter, text: str) -> float:

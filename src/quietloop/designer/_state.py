@@ -35,7 +35,16 @@ from urllib.parse import urlencode
 from .._errors import ScenarioError, invalid
 from .._scenario import Scenario
 from .._scenario_file import dump_scenario_toml, scenario_from_dict, scenario_to_dict
-from ._params import LABELS, Parameter, default_design, format_value, is_number, kind_of, parse_value
+from ._params import (
+    LABELS,
+    Parameter,
+    default_design,
+    format_short,
+    format_value,
+    is_number,
+    kind_of,
+    parse_value,
+)
 
 __all__ = ["PLANT_TABLES", "DesignState", "refuse_files"]
 
@@ -287,7 +296,7 @@ class DesignState:
         words = []
         for p in shown:
             v = self.get(p.name)
-            text = format_value(v)
+            text = format_short(v)
             if isinstance(v, list) and p.kind != "json":
                 text = f"[{text}]"
             words.append(f"{p.label} = {text}")

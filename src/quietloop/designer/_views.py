@@ -11,7 +11,7 @@ from typing import Any
 import panel as pn
 
 from ._compute import FloatPanels
-from ._params import format_value
+from ._params import format_short
 
 __all__ = ["COLOURS", "Text", "caption_html", "esc", "gain_table_html", "verdict_html"]
 
@@ -94,7 +94,7 @@ def caption_html(key: str, label: str, panels: FloatPanels | None, stale: bool) 
     if key == "time":
         notes += [f"{k}: {m}" for k, m in panels.sim_messages.items()]
         if panels.vertex:
-            notes.append("corner: " + ", ".join(f"{n} = {format_value(v)}"
+            notes.append("corner: " + ", ".join(f"{n} = {format_short(v)}"
                                                 for n, v in panels.vertex.items()))
     return text + ("<br>" + esc("; ".join(notes)) if notes else "")
 
