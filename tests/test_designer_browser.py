@@ -218,3 +218,150 @@ def test_the_designer_page_in_a_browser(server, browser, tmp_path):
     assert text(other, ".ql-caption-gains") == text(page, ".ql-caption-gains")
     for p in (page, other):
         p.close()
+
+
+#: the page's Bokeh figures as the browser has them: title and its width in its own font, the
+#: plot's outer width, the y-axis labels, the y range and the text annotations
+_FIGURES = """() => {
+  const out = [];
+  for (const d of Bokeh.documents) {
+    const ms = d._all_models ?? d.all_models;
+    for (const m of (ms.values ? ms.values() : Object.values(ms))) {
+      if (!(m.title && typeof m.title.text === 'string' && m.left && m.y_range)) continue;
+      const c = document.createElement('canvas').getContext('2d');
+      c.font = `${m.title.text_font_style} ${m.title.text_font_size} ${m.title.text_font}`;
+      out.push({title: m.title.text, title_px: c.measureText(m.title.text).width, width: m.outer_width,
+                ylabels: m.left.filter(a => 'axis_label' in a).map(a => a.axis_label),
+                y0: m.y_range.start, y1: m.y_range.end,
+                notes: m.center.filter(a => typeof a.text === 'string').map(a => a.text)});
+    }
+  }
+  return out;
+}"""
+#: how many results of the page carry the stale mark, and the margin caption's text, read at once
+_STALE = """() => {
+  let found = 0, caption = '';
+  const text = n => n.nodeType === 3 ? n.textContent : (n.nodeType !== 1 && n.nodeType !== 11) ||
+    n.tagName === 'STYLE' ? '' : (n.shadowRoot ? text(n.shadowRoot) : '') +
+    Array.from(n.childNodes, text).join('');
+  const walk = r => { for (const el of r.querySelectorAll('*')) {
+    if (el.classList.contains('ql-stale')) found += 1;
+    if (el.classList.contains('ql-caption-margin')) caption = text(el);
+    if (el.shadowRoot) walk(el.shadowRoot); } };
+  walk(document);
+  return [found, caption];
+}"""
+#: from now on, every 5 ms, note the first moment results are marked stale and the caption then
+_WATCH = "() => { window.qlSeen = null; const read = " + _STALE + """;
+  const id = setInterval(() => { const [n, c] = read(); if (n) { window.qlSeen = [n, c];
+    clearInterval(id); } }, 5); }"""
+
+
+def stale_count(page) -> int:
+    return page.evaluate(_STALE)[0]
+
+
+def handle_range(page, css: str) -> tuple[float, float]:
+    """The slider's (start, end), as its handle's aria attributes say."""
+    h = page.locator(f"{css} .noUi-handle").first
+    return float(h.get_attribute("aria-valuemin")), float(h.get_attribute("aria-valuemax"))
+
+
+@pytest.fixture(scope="module")
+def page2(server, browser):
+    """A second page of the paper's r = 5 design, shared by the tests of issue 27 (items 12-15)."""
+    page = open_page(browser, server)
+    wait_text(page, ".ql-verdict-head", r"unstable \(witness q3 = ")
+    yield page
+    page.close()
+
+
+def test_the_plots_have_units_fitting_titles_the_dip_below_1_and_a_clipped_u(page2):
+    page = page2
+    # 15: every y-axis has its unit, the titles fit, the margin's axis reaches below m* = 1,
+    # and u(t)'s start-up peak is clipped, its size stated in the plot
+    figs = page.evaluate(_FIGURES)
+    assert len(figs) == 5, figs
+    for f in figs:
+        assert all(re.search(r"\[.+\]", lab) for lab in f["ylabels"]), f  # a unit, in brackets
+        assert f["title_px"] <= f["width"] - 60, f  # 60 px: the y-axis and its label
+    margin = next(f for f in figs if f["title"].startswith("stability margin"))
+    assert margin["y0"] < 0.9, margin  # r = 5's dip to m* = 0.93 is inside
+    u = next(f for f in figs if f["title"].startswith("u(t)"))
+    note = next((n for n in u["notes"] if n.startswith("peak |u|")), "")
+    peak = re.match(r"peak \|u\| = (\S+) at t = \d\.\d{3} s, clipped$", note)
+    assert peak and u["y1"] < float(peak.group(1)) / 5, u
+
+
+
+def test_a_change_marks_the_results_stale_at_once_and_a_drag_computes_its_end_only(page2):
+    page = page2
+    # 13: a typed value marks the results stale in the browser before the server answers ...
+    page.evaluate(_WATCH)
+    set_field(page, ".ql-p-h", "0.0456")
+    wait_text(page, ".ql-caption-margin", r"h = 0\.0456,")
+    marked, caption = page.evaluate("() => window.qlSeen") or (0, "")
+    assert marked >= 5 and "h = 0.05," in caption, (marked, caption)  # marked before the answer
+    wait_text(page, ".ql-caption-margin", r"h = 0\.0456,")
+    deadline = time.monotonic() + 10
+    while stale_count(page) and time.monotonic() < deadline:
+        page.wait_for_timeout(50)
+    assert stale_count(page) == 0  # ... and the mark goes once the page is recomputed
+    # ... and a drag computes its end only, not each step on the way
+    box = page.locator(".ql-p-h .noUi-handle").first.bounding_box()
+    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    page.mouse.move(x, y)
+    page.mouse.down()
+    seen, marked = set(), 0
+    for i in range(1, 13):
+        page.mouse.move(x + 3 * i, y)
+        page.wait_for_timeout(120)
+        seen.add(re.search(r"h = ([^,]+),", text(page, ".ql-caption-margin")).group(1))
+        marked = max(marked, stale_count(page))
+    page.mouse.up()
+    assert seen == {"0.0456"} and marked >= 5, (seen, marked)
+    final = wait_text(page, ".ql-caption-margin", r"h = (?!0\.0456,)[^,]+,")
+    h_end = re.search(r"h = ([^,]+),", final).group(1)
+    # 15: no float noise in what the page writes (the drag's end is a multiple of the step)
+    assert re.fullmatch(r"0\.0\d{1,4}", h_end), final
+    assert not re.search(r"\d{9,}", text(page, ".ql-verdict") + final + page.url), final
+    shot(page, "after_drag")
+
+
+
+def test_the_c_files_are_withdrawn_when_an_input_changes(page2):
+    page = page2
+    # 12: the C files built for h = 0.0456 are withdrawn when h changes
+    set_field(page, ".ql-p-h", "0.0456")
+    wait_text(page, ".ql-caption-margin", r"h = 0\.0456,")
+    set_field(page, ".ql-ts", "0.00456")
+    page.locator(".ql-c-build button").first.click()
+    wait_text(page, ".ql-export-status", r"C files of .*h = 0\.0456,")
+    download = page.locator(".ql-download-c button").first
+    assert download.is_enabled()
+    set_field(page, ".ql-p-h", "0.0912")
+    wait_text(page, ".ql-caption-margin", r"h = 0\.0912,")
+    wait_text(page, ".ql-export-status", r"withdrawn")
+    assert download.is_disabled()
+
+
+
+def test_a_bad_value_leaves_the_sliders_range_sane(page2):
+    page = page2
+    # 14: a rejected h, then a good one: the slider has its range back
+    set_field(page, ".ql-p-h", "0.0456")
+    wait_text(page, ".ql-caption-margin", r"^m\*.*h = 0\.0456,")
+    start, end = handle_range(page, ".ql-p-h")
+    set_field(page, ".ql-p-h", "-1")
+    wait_text(page, ".ql-error", r"controller\.estimator\.h")
+    set_field(page, ".ql-p-h", "0.0456")
+    wait_text(page, ".ql-caption-margin", r"^m\*.*h = 0\.0456,")
+    assert handle_range(page, ".ql-p-h") == (start, end) and start >= 0
+    assert page.locator(".ql-p-h input:not([type=range])").first.input_value() == "0.0456"
+    # ... and alpha = 1e9 (accepted: unstable), then 7: not a slider from 0 to 4e9
+    set_field(page, ".ql-p-alpha", "1e9")
+    wait_text(page, ".ql-caption-margin", r"α = 1e\+09,")
+    set_field(page, ".ql-p-alpha", "7")
+    wait_text(page, ".ql-caption-margin", r"α = 7,")
+    assert handle_range(page, ".ql-p-alpha")[1] <= 100
+    shot(page, "ranges_restored")

@@ -27,9 +27,10 @@ from ._compute import FloatPanels, c_export_zip, float_panels, save_every, verdi
 from ._jobs import SessionWorker
 from ._params import Parameter, parse_value
 from ._plots import Figures
+from ._stale import RESULT_CLASS, RESULT_CSS, Freshness, mark_on_change
 from ._state import DesignState
 from ._views import TABLE_CSS, Text, caption_html, esc, gain_table_html, verdict_html
-from ._widgets import parameter_widgets, text_area
+from ._widgets import SliderField, parameter_widgets, text_area
 
 __all__ = ["DesignerApp"]
 
@@ -94,7 +95,9 @@ class DesignerApp:
         #: the verdict's parts as plain text: head, line (certify's message), report (its other
         #: lines), for (what it was computed for), and its colour
         self.verdict_parts: dict[str, str] = {}
-        self.verdict = Text(css="ql-verdict")
+        self.verdict = Text(css="ql-verdict", stylesheets=RESULT_CSS)
+        self.verdict.pane.css_classes = [*self.verdict.pane.css_classes, RESULT_CLASS]
+        self.fresh = Freshness()
         self.error = pn.pane.Alert("", alert_type="danger", visible=False, css_classes=["ql-error"],
                                    sizing_mode="stretch_width")
         self.captions = {k: Text(css=f"ql-caption-{k}") for k in ("margin", "value", "gains", "time")}
@@ -109,7 +112,9 @@ class DesignerApp:
         self.plant_apply = pn.widgets.Button(label="apply the plant text", color="primary",
                                              css_classes=["ql-plant-apply"])
         self.plant_apply.on_click(lambda _e: self._apply_plant_text())
+        mark_on_change(self.plant_apply, prop="clicks")
         self.upload = pn.widgets.FileInput(accept=".toml", css_classes=["ql-upload"])
+        mark_on_change(self.upload)
         self.upload.param.watch(self._on_upload, "value")
         self._build_tune()
         self._build_export()
@@ -150,6 +155,10 @@ class DesignerApp:
                                                   label="C controller (zip)", disabled=True,
                                                   css_classes=["ql-download-c"], embed=False)
         self.export_status = Text(css="ql-export-status")
+        #: what the C files on offer were built for: (the loop's key, Ts, name); None: none on offer
+        self._c_built_for: tuple[str, Any, str] | None = None
+        self.ts.param.watch(lambda _e: self._check_c(), "value")
+        self.c_name.param.watch(lambda _e: self._check_c(), "value")
 
     def _rebuild_inputs(self) -> None:
         """The input widgets of the current state (after an upload, a tune, a query)."""
@@ -181,7 +190,8 @@ class DesignerApp:
 
         def card(title: str, key: str, *objs: Any) -> pn.Card:
             return pn.Card(self.captions[key].pane, *objs, title=title, sizing_mode="stretch_width",
-                           collapsible=False, css_classes=[f"ql-card-{key}"])
+                           collapsible=False, css_classes=[f"ql-card-{key}", RESULT_CLASS],
+                           stylesheets=RESULT_CSS)
 
         def plot(fig: Any) -> pn.pane.Bokeh:
             return pn.pane.Bokeh(fig, sizing_mode="stretch_width")
@@ -214,7 +224,7 @@ class DesignerApp:
                          pn.Row(self.ts, self.c_name), pn.Row(self.c_build, self.download_c),
                          self.export_status.pane, title="Export", sizing_mode="stretch_width",
                          css_classes=["ql-card-export"])
-        return pn.Column(self.verdict.pane, self.error, self.figure_row,
+        return pn.Column(self.verdict.pane, self.fresh.widget, self.error, self.figure_row,
                          pn.Row(tune, export, sizing_mode="stretch_width"),
                          sizing_mode="stretch_width")
 
@@ -320,9 +330,18 @@ class DesignerApp:
         """
         with pn.io.hold():
             self._refresh()
+        self.fresh.bump()  # in a message after the results': the browser takes its stale mark off
+
+    def _settle_sliders(self, good: bool) -> None:
+        """The sliders at the values the page has (or, after a rejected value, where they were)."""
+        for (name, index), w in self._widgets.items():
+            if isinstance(w, SliderField):
+                v = self.state.get(name)
+                w.settle(v[index] if index is not None and isinstance(v, list) else v, good)
 
     def _refresh(self) -> None:
         self._changed = time.monotonic()
+        self._check_c()
         errors = list(self._text_errors.values())
         scn = band = None
         if not errors:
@@ -358,6 +377,7 @@ class DesignerApp:
             self._show_verdict()
             return
         self.figures.update(panels)
+        self._settle_sliders(True)
         self.panels, self.panels_key = panels, self.state.key()
         self.panels_label = self.state.label("band", "t_final")
         self.download_toml.filename = f"{scn.name}.toml"
@@ -551,8 +571,22 @@ class DesignerApp:
         data = (self.gains.get(self._gain_key()) or {}).get("json") or proof.get("json")
         return io.BytesIO(strict_dumps(data, indent=2).encode("utf-8"))
 
+    def _c_inputs(self) -> tuple[str, Any, str]:
+        return self.state.key("loop"), self.ts.value, self.c_name.value
+
+    def _check_c(self) -> None:
+        """Withdraw the C files on offer once an input they depend on has changed."""
+        if self._c_built_for is None or self._c_built_for == self._c_inputs():
+            return
+        self._c_built_for = None
+        self.download_c.disabled = True
+        self.download_c.file = None
+        self.export_status.object = ("the C files built before are withdrawn: the inputs have changed "
+                                     "since. Build them again for the present inputs.")
+
     def _build_c(self) -> None:
         self.download_c.disabled = True
+        self._c_built_for = None
         try:
             data, names, ts = c_export_zip(self.state.scenario(), self.ts.value, self.c_name.value)
         except QuietloopError as exc:
@@ -561,6 +595,7 @@ class DesignerApp:
         self.download_c.file = io.BytesIO(data)
         self.download_c.filename = f"{self.c_name.value}_c.zip"
         self.download_c.disabled = False
+        self._c_built_for = self._c_inputs()
         self.export_status.object = (f"C files of {esc(self.state.label())} at Ts = {ts:g} s: "
                                      + ", ".join(names))
 
