@@ -7,8 +7,11 @@ proof says "robustly stable"; the page's verdict equals ``quietloop certify`` on
 exports; moving mu changes the band-gain panel; a bad value shows its error and the page goes
 on working; a tune starts and is cancelled; the page's URL reopens the same design in a
 second tab, which shares no state with the first; the exported TOML, uploaded there, reloads
-the same state.  Screenshots go to
-``out/designer_*.png``.
+the same state.  A second page (``page2``, shared by four tests, issue 27 items 12-15) checks
+that the plots have units, fitting titles, the margin's dip below 1 and a clipped u(t); that a
+change marks the results stale in the browser before the server answers and a drag computes
+its end only; that the C files are withdrawn when h changes; and that a bad value leaves the
+slider's range sane.  Screenshots go to ``out/designer_*.png``.
 
 ``make test`` installs Chromium when it is missing; without it this test is skipped, saying so.
 """
