@@ -312,6 +312,10 @@ def _cmd_certify(args: argparse.Namespace) -> int:
 
     steps = OutputSteps("certify", verdict_first=True)
     designs = _designs(args.files)
+    if args.ts is not None or args.ts_scan:
+        from ._cli_sampled import sampled_certify_command
+
+        return sampled_certify_command(args, designs)
     start = time.perf_counter()
     rep = certify(designs, beta=args.beta, scaling=args.scaling, slack=args.slack,
                   band=None if args.band is None else tuple(args.band),
@@ -402,6 +406,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--time-limit", type=float, default=TIME_LIMIT, metavar="S",
                    help=f"seconds the subdivision may take per design (default {TIME_LIMIT:g})")
     c.add_argument("--quiet", action="store_true", help="no progress bar")
+    from ._cli_sampled import add_sampled_options
+
+    add_sampled_options(c)
     c.set_defaults(func=_cmd_certify)
     from ._cli_campaign import add_campaign_parser
     from ._cli_designer import add_designer_parser

@@ -27,7 +27,9 @@ the same gradients far too wide on the paper's box, about 1 +- 14 where the exac
 1, and no subdivision recovers from that.)  The gradients over a piece come from forward-mode
 differentiation (:class:`Dual`) of these polynomials and of the plant's exact, possibly rational,
 coefficients.  The series' tail is bounded in norm, ``||A_delta - A_K|| <= T^{K+1} ||A||^{K+2}
-e^{T ||A||} / (K+2)!`` (Frobenius norms, sup over the piece), likewise for ``Gam_delta``; and a
+e^{T ||A||} / (K+2)!`` (Frobenius norms, sup over the piece, in the coordinates ``S^-1 A S``,
+``S = diag(s^i)``, that make ``||A||`` smallest: a determinant is the same in any), likewise
+for ``Gam_delta``; and a
 determinant moves by at most ``(m + r)^n - m^n`` when a matrix of norm ``<= m`` is perturbed by
 norm ``<= r`` (multilinearity in the rows and Hadamard's bound).
 :meth:`PlantEnclosure.remainder` gives that bound at a given ``|delta|``.
@@ -46,7 +48,8 @@ from flint import arb, fmpq, fmpq_mpoly_ctx
 from .._errors import ParameterError, invalid
 from .._uncertainty import ParameterBox
 
-__all__ = ["MAX_TA", "Dual", "PlantEnclosure", "delta_polynomials", "plant_enclosure"]
+__all__ = ["MAX_TA", "Dual", "PieceTooWide", "PlantEnclosure", "delta_polynomials",
+           "plant_enclosure"]
 
 #: largest ``T ||A||`` (sup over the piece) the truncated series serves: past it the sample time
 #: is long against the plant's fastest mode, the series needs many terms, and the certificate
@@ -105,6 +108,15 @@ class Dual:
 
     __rmul__ = __mul__
 
+    def __pow__(self, e: int) -> Dual:
+        """An integer power, its value by arb's power (a square of a ball that straddles 0 stays
+        >= 0, where ``x * x`` would not)."""
+        if e == 0:
+            return Dual(arb(1), [arb(0)] * len(self.grad))
+        v = self.value ** e
+        d = self.value ** (e - 1) * e
+        return Dual(v, [d * g for g in self.grad])
+
     def __truediv__(self, other: Dual | arb) -> Dual:
         if isinstance(other, Dual):
             b = other.value
@@ -112,6 +124,11 @@ class Dual:
             return Dual(q, [(ga - q * gb) / b for ga, gb in zip(self.grad, other.grad,
                                                                 strict=True)])
         return Dual(self.value / other, [g / other for g in self.grad])
+
+
+class PieceTooWide(Exception):
+    """A piece over which the plant's enclosure is not finite (a denominator's ball reaches 0, or
+    ``T ||A||`` exceeds :data:`MAX_TA` somewhere in it): split it."""
 
 
 def _arb(value: arb | int | Fraction) -> arb:
@@ -151,12 +168,7 @@ def _evaluate(poly: dict, point: Sequence, one: object) -> object:
     for mono in poly:
         for i, e in enumerate(mono):
             degree[i] = max(degree[i], e)
-    powers = []
-    for x, d in zip(point, degree, strict=True):
-        row = [one]
-        for _ in range(d):
-            row.append(row[-1] * x)
-        powers.append(row)
+    powers = [[one] + [x**e for e in range(1, d + 1)] for x, d in zip(point, degree, strict=True)]
     total = one * arb(0)
     for mono, coef in poly.items():
         term = one * (coef if isinstance(coef, arb) else _arb(coef))
@@ -329,17 +341,60 @@ def _monic(Q: list, kR: list, n: int) -> list:
                                               for i in range(n)]
 
 
-def _order(norm_a: arb, ts: float) -> int:
+def _order(norm_a: arb, ts: float, point: bool) -> int:
     x = norm_a * arb(ts)
     if not x < MAX_TA:
+        if not point:
+            raise PieceTooWide
         raise ParameterError(invalid(
-            "ts", ts, f"is long against the plant's fastest mode over the piece (T ||A|| up to "
-            f"{float(x.upper()):.3g}, more than {MAX_TA:g})", "use a smaller sample time, or "
-            "certify a narrower box"))
+            "ts", ts, f"is long against the plant's fastest mode (T ||A|| = "
+            f"{float(x.upper()):.3g}, more than {MAX_TA:g})", "use a smaller sample time"))
     for K in range(2, MAX_ORDER + 1):
         if x ** (K + 1) * x.exp() / math.factorial(K + 2) < TAIL:
             return K
     return MAX_ORDER
+
+
+def _scaled_norm(a: Sequence, n: int, s: float) -> arb:
+    """Frobenius norm (upper bound) of ``S^-1 A S`` for the companion ``A`` of ``a`` (the
+    superdiagonal ``s``, the last row ``-a_j / s^(n-1-j)``)."""
+    total = arb(n - 1) * arb(s) ** 2
+    for j, v in enumerate(a):
+        total += (arb(v.value.abs_upper()) / arb(s) ** (n - 1 - j)) ** 2
+    return arb(total.sqrt().abs_upper())
+
+
+def _bounds(ac: Sequence, n: int, ts: float, point: bool) -> tuple[int, tuple[arb, ...]]:
+    """The truncation order and ``(norm_f, norm_g, norm_c, tail_f, tail_g)`` over the piece, in
+    the coordinates ``S^-1 A S``, ``S = diag(s^i)``, ``s`` the power of 2 that makes the tail's
+    bound at ``delta = 0`` smallest (a determinant is the same in any coordinates; a companion
+    matrix with small roots and large coefficients has a large norm that balancing removes)."""
+    best = None
+    for k in range(-8, 12):
+        s = 2.0**k
+        norm_a = _scaled_norm(ac[:n], n, s)
+        if not norm_a.is_finite():
+            raise PieceTooWide
+        x = norm_a * arb(ts)
+        if not x < MAX_TA:
+            continue
+        K = _order(norm_a, ts, point)
+        shrink = arb(s) ** (n - 1)
+        tail_g = x ** (K + 1) * x.exp() / math.factorial(K + 2) / shrink
+        tail_f = x ** (K + 1) * x.exp() / math.factorial(K + 2) * norm_a
+        norm_f = norm_a * x.exp()
+        norm_g = x.exp() * arb(n).sqrt() / shrink
+        norm_c = _frobenius([v.value * arb(s) ** i for i, v in enumerate(ac[n:])])
+        up = [arb(v.abs_upper()) for v in (norm_f, norm_g, norm_c, tail_f, tail_g)]
+        m = up[0]
+        m2 = m + up[1] * up[2]
+        cost = ((m + up[3]) ** n - m**n) + ((m2 + up[3] + up[4] * up[2]) ** n - m2**n)
+        if best is None or float(cost.upper()) < best[0]:
+            best = (float(cost.upper()), K, tuple(up))
+    if best is None:  # no scaling brings T ||A|| under MAX_TA: the plain one says why
+        _order(_scaled_norm(ac[:n], n, 1.0), ts, point)
+        raise PieceTooWide
+    return best[1], best[2]
 
 
 def _frobenius(values: Sequence[arb], extra: int = 0) -> arb:
@@ -370,7 +425,10 @@ def plant_enclosure(box: ParameterBox, ts: float, lower: Sequence[float],
     ------
     ParameterError
         If a coefficient is not rational in the parameters, or ``ts`` is too long against the
-        plant's fastest mode (see :data:`MAX_TA`).
+        plant's fastest mode at a point (see :data:`MAX_TA`).
+    PieceTooWide
+        When the enclosure over a piece is not finite, or ``T ||A||`` may pass :data:`MAX_TA`
+        in it: a smaller piece may do.
     """
     Qp, kRp = _coefficients(box)
     n, p = box.plant.n, box.dimension
@@ -383,8 +441,8 @@ def plant_enclosure(box: ParameterBox, ts: float, lower: Sequence[float],
     one = Dual.const(1, p)
     duals = [Dual(b, [arb(1) if j == i else arb(0) for j in range(p)]) for i, b in enumerate(balls)]
     ac = _monic([_evaluate(q, duals, one) for q in Qp], [_evaluate(r, duals, one) for r in kRp], n)
-    norm_a = _frobenius([v.value for v in ac[:n]], extra=n - 1)
-    K = _order(norm_a, ts)
+    point = not any(rad)
+    K, bounds = _bounds(ac, n, ts, point)
     Dp, Np = delta_polynomials(n, K, ts)
     Dd = [_evaluate(d, ac, one) for d in Dp]
     Nd = [_evaluate(x, ac, one) for x in Np]
@@ -396,15 +454,5 @@ def plant_enclosure(box: ParameterBox, ts: float, lower: Sequence[float],
                  [_evaluate(r, centre, arb(1)) for r in kRp], n)
     D0 = [_evaluate(d, ac0, arb(1)) for d in Dp]
     N0 = [_evaluate(x, ac0, arb(1)) for x in Np]
-    # norms and tails over the piece
-    T = arb(ts)
-    x = norm_a * T
-    tail_g = x ** (K + 1) * x.exp() / math.factorial(K + 2)
-    tail_f = tail_g * norm_a
-    norm_f = norm_a * x.exp()
-    norm_g = x.exp() * arb(n).sqrt()
-    norm_c = _frobenius([v.value for v in ac[n:]])
     return PlantEnclosure(D0, N0, dD, dN, tuple(float(m) for m in mid),
-                          tuple(float(r) for r in rad), arb(norm_f.abs_upper()),
-                          arb(norm_g.abs_upper()), norm_c, arb(tail_f.abs_upper()),
-                          arb(tail_g.abs_upper()), K)
+                          tuple(float(r) for r in rad), *bounds, K)

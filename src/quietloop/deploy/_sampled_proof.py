@@ -31,7 +31,7 @@ import numpy as np
 from flint import acb, acb_mat, arb, ctx
 
 from .._uncertainty import ParameterBox
-from ._sampled_plant import PlantEnclosure, plant_enclosure
+from ._sampled_plant import PieceTooWide, PlantEnclosure, plant_enclosure
 from ._sampled_terms import ControllerTerms
 
 __all__ = ["ExclusionResult", "exclude", "winding_count"]
@@ -317,7 +317,12 @@ def _exclude(box: ParameterBox, terms: ControllerTerms, lower: np.ndarray, upper
         if pieces > max_pieces or time.perf_counter() > deadline:
             return ExclusionResult(False, pieces - 1, tests, proved_volume / volume,
                                    "pieces" if pieces > max_pieces else "time", worst)
-        enc = plant_enclosure(box, terms.ts, lo, hi)
+        try:
+            enc = plant_enclosure(box, terms.ts, lo, hi)
+        except PieceTooWide:  # split across the widest parameter, relative to its size
+            rel = (hi - lo) / np.maximum(np.abs(hi + lo), 1e-300)
+            stack.extend(_halves(lo, hi, int(np.argmax(rel)), todo))
+            continue
         C = _piece_matrix(enc)
         failed: list[tuple[float, float]] = []
         blame = np.zeros(len(lo))
@@ -343,10 +348,13 @@ def _exclude(box: ParameterBox, terms: ControllerTerms, lower: np.ndarray, upper
             proved_volume += float(np.prod(np.where(hi > lo, hi - lo, 1.0)))
             continue
         worst = 0.5 * (lo + hi)
-        j = int(np.argmax(blame))
-        mid = 0.5 * (lo[j] + hi[j])
-        hi1, lo2 = hi.copy(), lo.copy()
-        hi1[j], lo2[j] = mid, mid
-        stack.append((lo2, hi, failed))
-        stack.append((lo, hi1, failed))
+        stack.extend(_halves(lo, hi, int(np.argmax(blame)), failed))
     return ExclusionResult(True, pieces, tests, 1.0, None, None)
+
+
+def _halves(lo: np.ndarray, hi: np.ndarray, j: int, arcs: list) -> list[tuple]:
+    """The two halves of a piece across parameter ``j`` (the lower half last: popped first)."""
+    mid = 0.5 * (lo[j] + hi[j])
+    hi1, lo2 = hi.copy(), lo.copy()
+    hi1[j], lo2[j] = mid, mid
+    return [(lo2, hi, arcs), (lo, hi1, arcs)]
