@@ -417,14 +417,15 @@ def test_aliased_tones_are_the_ones_the_sampler_folds(tmp_path):
 
 def test_export_c_warns_about_aliasing(tmp_path, capsys):
     f = two_mass(tmp_path)
+    # --force: whatever the sampled loop's verdict at these Ts, the files (and the summary) come
     assert main(["export-c", str(f), "--ts", "0.05", "-o", str(tmp_path / "c"),
-                 "--no-loop-check"]) == 0
+                 "--no-loop-check", "--force"]) == 0
     captured = capsys.readouterr()
     for text in (captured.err, captured.out):
         assert "500 rad/s" in text and "2000 rad/s" in text and "pi/Ts = 62.8319" in text
         assert "anti-aliasing" in text and "smaller Ts" in text
     assert main(["export-c", str(f), "--ts", "0.001", "-o", str(tmp_path / "c2"),
-                 "--no-loop-check"]) == 0
+                 "--no-loop-check", "--force"]) == 0
     assert "Nyquist" not in capsys.readouterr().err
 
 

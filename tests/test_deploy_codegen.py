@@ -266,20 +266,26 @@ def _args(*argv: str) -> argparse.Namespace:
 
 
 def test_cli_writes_the_files(tmp_path, capsys):
+    # r = 5 is unstable over the box, sampled too (its corner (-1, -2, 3, 1), as in continuous
+    # time): without --force nothing is written, with it the header says what was proved
     out = tmp_path / "c"
-    args = _args(str(PACKAGED_SCENARIOS["table1_proposed_r5"]), "--ts", "1e-3", "-o", str(out),
-                 "--float", "--name", "r5", "--y-range", "-10", "10", "--u-range", "-100", "100",
-                 "--max-bad", "20")
-    assert export_c_command(args) == 0
+    argv = [str(PACKAGED_SCENARIOS["table1_proposed_r5"]), "--ts", "1e-3", "-o", str(out),
+            "--float", "--name", "r5", "--y-range", "-10", "10", "--u-range", "-100", "100",
+            "--max-bad", "20"]
+    assert export_c_command(_args(*argv)) == 1
+    assert "UNSTABLE, proved" in capsys.readouterr().err and not out.exists()
+    assert export_c_command(_args(*argv, "--force")) == 0
     text = capsys.readouterr().out
     assert "Ts = 0.001 s (float)" in text and "zero-order hold" in text
     header = (out / "r5.h").read_text()
     assert "typedef float r5_real;" in header and "From scenario 'table1_proposed_r5'" in header
+    prose = " ".join(header.replace("\n * ", " ").split())  # the comment, unwrapped
+    assert "UNSTABLE, proved" in prose and "float coefficients" in prose
     assert "R5_Y_MAX = 10.0f" in (out / "r5.c").read_text()
 
 
 def test_cli_errors(tmp_path, capsys):
-    src = str(PACKAGED_SCENARIOS["table1_proposed_r5"])
+    src = str(PACKAGED_SCENARIOS["table1_proposed_r2"])
     with pytest.raises(ParameterError, match=r"nearest valid sample time is 0\.000299401"):
         export_c_command(_args(src, "--ts", "3e-4", "-o", str(tmp_path / "a")))
     assert main(["export-c", src, "--ts", "0", "-o", str(tmp_path / "b")]) == 2
@@ -292,11 +298,19 @@ def test_cli_errors(tmp_path, capsys):
     assert main(["export-c", src, "--ts", "1e-3", "-o", str(tmp_path / "d")]) == 2
     assert "--force" in capsys.readouterr().err
     assert main(["export-c", src, "--ts", "1e-3", "-o", str(tmp_path / "d"), "--force"]) == 0
+    header = (tmp_path / "d" / "quietloop_ctrl.h").read_text()
+    prose = " ".join(header.replace("\n * ", " ").split())  # the comment, unwrapped
+    assert "over every plant of the box: robustly stable, proved" in prose
 
 
-def test_cli_warns_on_an_unstable_sampled_loop(tmp_path, capsys):
-    code = main(["export-c", str(PACKAGED_SCENARIOS["table1_hgo"]), "--ts", "0.05", "-o",
-                 str(tmp_path / "hgo")])
+def test_cli_refuses_a_loop_proved_unstable(tmp_path, capsys):
+    argv = ["export-c", str(PACKAGED_SCENARIOS["table1_hgo"]), "--ts", "0.05", "-o",
+            str(tmp_path / "hgo")]
+    code = main(argv)
+    err = capsys.readouterr().err
+    assert code == 1 and "UNSTABLE, proved" in err and "Nothing was written" in err
+    assert not (tmp_path / "hgo").exists()
+    code = main([*argv, "--force"])
     err = capsys.readouterr().err
     assert code == 0 and "warning: the sampled closed loop is unstable at ts=0.05 s" in err
     assert re.search(r"rightmost discrete pole is z = \S+ \(\|z\| = 1\.3\d*", err)

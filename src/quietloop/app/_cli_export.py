@@ -34,7 +34,8 @@ from typing import Any, NamedTuple, TypeVar
 from .._errors import ParameterError, QuietloopError, invalid
 
 __all__ = ["EXIT_INCONCLUSIVE", "EXIT_NEGATIVE", "EXIT_OK", "EXIT_PARTIAL", "EXIT_USAGE",
-           "AliasedTone", "OutputSteps", "add_export_c_parser", "aliased_tones", "export_c_command"]
+           "AliasedTone", "OutputSteps", "add_export_c_parser", "aliased_tones", "export_c_command",
+           "sampled_statement"]
 
 #: exit status: done
 EXIT_OK = 0
@@ -284,6 +285,41 @@ def _aliasing_warnings(tones: Sequence[AliasedTone], ts: float) -> list[str]:
     return lines
 
 
+def _sampled_certificate(scn: Any, ts: float, precision: str) -> Any:
+    """The sampled loop's certificate over the scenario's box (or at its plant, without one)."""
+    from .._uncertainty import ParameterBox
+    from ..deploy import certify_sampled
+
+    box = scn.box if scn.box is not None else ParameterBox(scn.plant, {})
+    return certify_sampled(box, scn.law, ts, precision, margin=False)
+
+
+def sampled_statement(cert: Any, over_box: bool) -> str:
+    """One sentence on what the sampled certificate proved, for the printout and the C header.
+
+    Parameters
+    ----------
+    cert : SampledCertificate
+    over_box : bool
+        Whether it is over a box (else at the scenario's one plant).
+
+    Returns
+    -------
+    str
+    """
+    where = "every plant of the box" if over_box else "the scenario's plant (it has no box)"
+    head = (f"Sampled loop (plant under a zero-order hold at Ts = {cert.ts:g} s, this "
+            f"controller's {cert.precision} coefficients), over {where}:")
+    if cert.verdict == "robustly stable":
+        return (f"{head} robustly stable, proved: every eigenvalue inside |z| <= "
+                f"{cert.rho_bound:.8g} (decay >= {cert.decay_rate:.4g} 1/s).")
+    if cert.verdict == "unstable":
+        w = cert.witness
+        return (f"{head} UNSTABLE, proved: at {w['params']} {w['outside']} eigenvalue(s) lie "
+                f"outside the unit disk (spectral radius {w['spectral_radius']:.6g}).")
+    return f"{head} not decided ({cert.reason}); not proved stable."
+
+
 def add_export_c_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Add the ``export-c`` sub-command to an ``add_subparsers()`` object.
 
@@ -307,11 +343,15 @@ def add_export_c_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--ts", type=float, required=True, help="sample time [s]; must divide h")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="output folder")
     p.add_argument("--float", dest="use_float", action="store_true",
-                   help="single precision state and arithmetic (default double)")
+                   help="single precision state and arithmetic (default double); the same as "
+                        "--precision float")
+    p.add_argument("--precision", choices=("double", "float"), default=None,
+                   help="the C arithmetic (default double)")
     p.add_argument("--name", default="quietloop_ctrl",
                    help="prefix of the C identifiers (default quietloop_ctrl)")
     p.add_argument("--force", action="store_true",
-                   help="write into a folder that holds other files")
+                   help="write into a folder that holds other files, and write a controller "
+                        "whose sampled loop is proved unstable over the box")
     p.add_argument("--y-range", nargs=2, type=float, metavar=("LO", "HI"),
                    help="sensor range; samples outside it are bad")
     p.add_argument("--on-bad", choices=("estimate", "hold"), default="estimate",
@@ -323,7 +363,8 @@ def add_export_c_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--max-bad", type=int, default=None, metavar="N",
                    help="flag a sensor fault after N bad samples in a row")
     p.add_argument("--no-loop-check", action="store_true",
-                   help="skip the stability check of the sampled loop with the scenario's plant")
+                   help="skip the float eigenvalue check of the sampled loop at the nominal plant "
+                        "(the certificate over the box is always made)")
     p.set_defaults(func=export_c_command)
     return p
 
@@ -339,7 +380,9 @@ def export_c_command(args: argparse.Namespace) -> int:
     Returns
     -------
     int
-        0, or :data:`EXIT_PARTIAL` when the files are written but the summary failed.
+        0, :data:`EXIT_NEGATIVE` when the sampled loop is proved unstable over the box and
+        nothing was written (without ``--force``), or :data:`EXIT_PARTIAL` when the files are
+        written but the summary failed.
 
     Raises
     ------
@@ -366,9 +409,16 @@ def export_c_command(args: argparse.Namespace) -> int:
                                                                   ctrl.ts)
     for note in notes:
         print(f"quietloop export-c: warning: {note}", file=sys.stderr)
-    out = export_c(ctrl, args.output, name=args.name,
-                   precision="float" if args.use_float else "double", force=args.force,
-                   note=f"From scenario {scn.name!r} ({args.file}).")
+    precision = args.precision or ("float" if args.use_float else "double")
+    cert = _sampled_certificate(scn, ctrl.ts, precision)
+    proof = sampled_statement(cert, scn.box is not None)
+    if cert.verdict == "unstable" and not args.force:
+        print(f"quietloop export-c: error: {proof} Nothing was written. Fix: a smaller --ts "
+              "(quietloop certify FILE --ts-scan finds the largest proved), or --force to write "
+              "it anyway", file=sys.stderr)
+        return EXIT_NEGATIVE
+    out = export_c(ctrl, args.output, name=args.name, precision=precision, force=args.force,
+                   note=f"From scenario {scn.name!r} ({args.file}).\n{proof}")
 
     def summary() -> None:
         c = ctrl.coefficients
@@ -376,6 +426,7 @@ def export_c_command(args: argparse.Namespace) -> int:
         print(f"  {HOLD_CONVENTION}")
         print(f"  {c.n_states} filter/observer state(s), ring buffer {c.buffer_len} x "
               f"{c.n_signals}, {c.lags.size} delayed tap(s)")
+        print(f"  {proof}")
         print(f"  wrote {out.header} and {out.source}")
         for note in notes:
             print(f"  warning: {note}")
