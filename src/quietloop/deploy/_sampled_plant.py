@@ -109,13 +109,12 @@ class Dual:
     __rmul__ = __mul__
 
     def __pow__(self, e: int) -> Dual:
-        """An integer power, its value by arb's power (a square of a ball that straddles 0 stays
-        >= 0, where ``x * x`` would not)."""
+        """An integer power, its value by :func:`ipow` (a square of a ball that straddles 0
+        stays >= 0, where ``x * x`` would not)."""
         if e == 0:
             return Dual(arb(1), [arb(0)] * len(self.grad))
-        v = self.value ** e
-        d = self.value ** (e - 1) * e
-        return Dual(v, [d * g for g in self.grad])
+        d = ipow(self.value, e - 1) * e
+        return Dual(ipow(self.value, e), [d * g for g in self.grad])
 
     def __truediv__(self, other: Dual | arb) -> Dual:
         if isinstance(other, Dual):
@@ -129,6 +128,23 @@ class Dual:
 class PieceTooWide(Exception):
     """A piece over which the plant's enclosure is not finite (a denominator's ball reaches 0, or
     ``T ||A||`` exceeds :data:`MAX_TA` somewhere in it): split it."""
+
+
+def ipow(x: arb, e: int) -> arb:
+    """``x^e`` for an integer ``e >= 0``, tight for a ball: from its endpoints, by monotonicity
+    (arb's own ``**`` goes through exp and log, NaN for a ball that holds 0)."""
+    if e == 0:
+        return arb(1)
+    if x.rad() == 0:
+        out = arb(1)
+        for _ in range(e):
+            out = out * x
+        return out
+    a, b = x.lower(), x.upper()
+    pa, pb = ipow(a, e), ipow(b, e)
+    if e % 2 == 0 and a < 0 < b:
+        return arb(0).union(pa).union(pb)
+    return pa.union(pb)
 
 
 def _arb(value: arb | int | Fraction) -> arb:
@@ -153,6 +169,23 @@ def _evaluate(poly: dict, point: Sequence, one: object) -> object:
 
 
 
+def ipow(x: arb, e: int) -> arb:
+    """``x^e`` for an integer ``e >= 0``, tight for a ball: from its endpoints, by monotonicity
+    (arb's own ``**`` goes through exp and log, NaN for a ball that holds 0)."""
+    if e == 0:
+        return arb(1)
+    if x.rad() == 0:
+        out = arb(1)
+        for _ in range(e):
+            out = out * x
+        return out
+    a, b = x.lower(), x.upper()
+    pa, pb = ipow(a, e), ipow(b, e)
+    if e % 2 == 0 and a < 0 < b:
+        return arb(0).union(pa).union(pb)
+    return pa.union(pb)
+
+
 def _arb(value: arb | int | Fraction | fmpq) -> arb:
     if isinstance(value, arb):
         return value
@@ -168,7 +201,8 @@ def _evaluate(poly: dict, point: Sequence, one: object) -> object:
     for mono in poly:
         for i, e in enumerate(mono):
             degree[i] = max(degree[i], e)
-    powers = [[one] + [x**e for e in range(1, d + 1)] for x, d in zip(point, degree, strict=True)]
+    powers = [[one] + [x**e if isinstance(x, Dual) else ipow(x, e) for e in range(1, d + 1)]
+              for x, d in zip(point, degree, strict=True)]
     total = one * arb(0)
     for mono, coef in poly.items():
         term = one * (coef if isinstance(coef, arb) else _arb(coef))
@@ -358,9 +392,9 @@ def _order(norm_a: arb, ts: float, point: bool) -> int:
 def _scaled_norm(a: Sequence, n: int, s: float) -> arb:
     """Frobenius norm (upper bound) of ``S^-1 A S`` for the companion ``A`` of ``a`` (the
     superdiagonal ``s``, the last row ``-a_j / s^(n-1-j)``)."""
-    total = arb(n - 1) * arb(s) ** 2
+    total = arb(n - 1) * ipow(arb(s), 2)
     for j, v in enumerate(a):
-        total += (arb(v.value.abs_upper()) / arb(s) ** (n - 1 - j)) ** 2
+        total += ipow(arb(v.value.abs_upper()) / ipow(arb(s), n - 1 - j), 2)
     return arb(total.sqrt().abs_upper())
 
 
@@ -400,7 +434,7 @@ def _bounds(ac: Sequence, n: int, ts: float, point: bool) -> tuple[int, tuple[ar
 def _frobenius(values: Sequence[arb], extra: int = 0) -> arb:
     total = arb(extra)
     for v in values:
-        total += arb(v.abs_upper()) ** 2
+        total += ipow(arb(v.abs_upper()), 2)
     return arb(total.sqrt().abs_upper())
 
 
