@@ -12,9 +12,14 @@ then proves the result:
   function is given (``upper_confirmed``), else only the float estimate of the
   crossing, and labelled so.
 
-Between them lies the crossing.  The margin assumes one crossing between the
-design value and ``upper``; :func:`margin_sweep` gives ``m*`` and ``beta*``
-over a range so a second crossing can be seen.
+Between them lies the crossing, found by a float bisection.  For ``h`` and ``mu``
+:func:`certified_margin` then proves the whole interval from the design value to ``lower``
+(:mod:`~quietloop.analysis._interval_parameter`: ``h`` or ``mu`` an interval variable of the
+family): every value of :attr:`MarginResult.interval_proved` gives a loop robustly stable over
+the box.  Where the design itself is unstable (the search went down from it) the interval runs
+from the search's stable scan value ``design / 1.5^k`` up to ``lower``.  Without that proof
+(``interval=False``, or another parameter) only the one value ``lower`` is proved;
+:func:`margin_sweep` gives ``m*`` and ``beta*`` over a range so a second crossing can be seen.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ from .._uncertainty import ParameterBox
 from ..estimators import DelayedDifferences, HighGainObserver, LowPowerHighGainObserver
 from ._exclusion import decay_bounds, margin_bounds, prove
 from ._family import CharacteristicFamily, characteristic_family
+from ._interval_parameter import INTERVAL_PARAMETERS, prove_parameter_interval
 
 __all__ = ["MarginResult", "certified_margin", "largest_certified", "law_with",
            "margin_sweep", "tunable_parameters"]
@@ -129,6 +135,16 @@ class MarginResult:
     seconds : float
     sweep : list of dict
         Optional :func:`margin_sweep` rows (m* and beta* over a range), for the figure.
+    interval_requested : (float, float) or None
+        The interval the interval proof was asked for: from the design value to ``lower``, or,
+        when the design is below the crossing's other side (the search went down), from the
+        search's stable scan value to ``lower``.
+    interval_proved : (float, float) or None
+        Every value of it gives a loop robustly stable over the whole box (a proof, see
+        :mod:`~quietloop.analysis._interval_parameter`); None when no interval was proved or
+        none was asked for.
+    interval_proof : dict or None
+        The interval proof's record (:meth:`~._interval_parameter.IntervalProof.to_dict`).
     """
 
     parameter: str
@@ -142,6 +158,30 @@ class MarginResult:
     seconds: float = 0.0
     sweep: list[dict[str, float]] = field(default_factory=list)
     upper_confirmed: bool = False
+    interval_requested: tuple[float, float] | None = None
+    interval_proved: tuple[float, float] | None = None
+    interval_proof: dict | None = None
+
+    @property
+    def interval_complete(self) -> bool:
+        """True when every value of :attr:`interval_requested` is proved."""
+        return bool(self.interval_proof and self.interval_proof["complete"])
+
+    @property
+    def interval_text(self) -> str:
+        """What the interval proof proved, in words ('' when none was asked for)."""
+        if self.interval_requested is None or self.interval_proof is None:
+            return ""
+        lo, hi = self.interval_requested
+        if self.interval_complete:
+            return (f"every {self.parameter} in [{lo:.4g}, {hi:.4g}] proved robustly stable "
+                    "over the box")
+        if self.interval_proved is None:
+            return (f"no {self.parameter} interval proved in [{lo:.4g}, {hi:.4g}] "
+                    f"({self.interval_proof['reason']})")
+        a, b = self.interval_proved
+        return (f"every {self.parameter} in [{a:.4g}, {b:.4g}] proved robustly stable over the "
+                f"box, of [{lo:.4g}, {hi:.4g}] asked ({self.interval_proof['reason']})")
 
     @property
     def upper_text(self) -> str:
@@ -167,7 +207,11 @@ class MarginResult:
                 "lower": self.lower, "upper": self.upper, "certified": self.certified,
                 "upper_confirmed": self.upper_confirmed,
                 "limit": self.limit, "curve": [list(c) for c in sorted(self.curve)],
-                "witness": self.witness, "seconds": self.seconds, "sweep": self.sweep}
+                "witness": self.witness, "seconds": self.seconds, "sweep": self.sweep,
+                "interval_requested": (list(self.interval_requested)
+                                       if self.interval_requested else None),
+                "interval_proved": list(self.interval_proved) if self.interval_proved else None,
+                "interval_proof": self.interval_proof}
 
     def plot(self, ax: Any = None) -> Any:
         """Estimate of ``m*`` against the parameter, the level 1 and the bounds.
@@ -260,8 +304,11 @@ def largest_certified(build: Callable[[float], CharacteristicFamily], design: fl
             curve[v] = _estimate(build(v))[0]
         return curve[v]
 
+    scanned: list[float] = []
+
     def crossing(level: float) -> tuple[float | None, float]:
-        """(value with m* > level, value with m* <= level) around the first crossing."""
+        """(value with m* > level, value with m* <= level) around the first crossing; the scan's
+        last stable value (before the bisection) goes to ``scanned``."""
         v = design
         if m_of(v) > level:
             good, bad = v, math.inf
@@ -281,6 +328,7 @@ def largest_certified(build: Callable[[float], CharacteristicFamily], design: fl
                 bad = v
             if good is None:
                 return None, bad
+        scanned.append(good)
         if math.isfinite(bad):
             while bad - good > rtol * good:
                 mid = 0.5 * (good + bad)
@@ -288,6 +336,7 @@ def largest_certified(build: Callable[[float], CharacteristicFamily], design: fl
         return good, bad
 
     lower, _ = crossing(1.0 + 2 * slack)
+    anchor = scanned[0] if scanned else None
     _, upper = crossing(1.0)
     certified = False
     if lower is not None and rigorous:
@@ -306,16 +355,22 @@ def largest_certified(build: Callable[[float], CharacteristicFamily], design: fl
             a = abscissa(upper, witness["params"])
             witness = {**witness, "abscissa": a}
             confirmed = bool(a > 0)
+    requested = None
+    if lower is not None and certified:
+        requested = (design, lower) if lower >= design else (min(anchor, lower), lower)
     return MarginResult(parameter=parameter, design_value=design, lower=lower, upper=upper,
                         certified=certified, limit=limit, curve=sorted(curve.items()),
                         witness=witness, seconds=time.perf_counter() - start,
-                        upper_confirmed=confirmed)
+                        upper_confirmed=confirmed, interval_requested=requested)
 
 
 def certified_margin(box: ParameterBox, law: OutputFeedback, parameter: str, *,
                      limit: float | None = None, rtol: float = 1e-4, slack: float = 1e-3,
-                     rigorous: bool = True, scaling: str = "nominal") -> MarginResult:
-    """Largest value of ``parameter`` (from the design value up) with a certified ``m* > 1``.
+                     rigorous: bool = True, scaling: str = "nominal", interval: bool = True,
+                     interval_pieces: int = 200,
+                     interval_time_limit: float | None = 60.0) -> MarginResult:
+    """Largest value of ``parameter`` (from the design value up) with a certified ``m* > 1``,
+    and, for ``h`` and ``mu``, the proof that every value from the design to it is stable.
 
     Parameters
     ----------
@@ -328,6 +383,14 @@ def certified_margin(box: ParameterBox, law: OutputFeedback, parameter: str, *,
     rtol, slack, rigorous
         As in :func:`largest_certified`.
     scaling : {"nominal", "center"}
+    interval : bool
+        For ``h`` and ``mu`` (with the delayed differences, and an affine box), prove every
+        value of :attr:`MarginResult.interval_requested`
+        (:func:`~quietloop.analysis._interval_parameter.prove_parameter_interval`; about a second
+        for the paper's designs).  Ignored for the other parameters.
+    interval_pieces, interval_time_limit
+        The interval proof's budget: pieces tried, and seconds after which no new piece is
+        started (None: no limit).  When it runs out, the part proved is kept and says so.
 
     Returns
     -------
@@ -345,10 +408,22 @@ def certified_margin(box: ParameterBox, law: OutputFeedback, parameter: str, *,
     def abscissa(value: float, params: dict) -> float:
         return loop_abscissa_at(box, law_with(law, parameter, value))(params)
 
-    return largest_certified(lambda v: characteristic_family(box, law_with(law, parameter, v),
-                                                             scaling),
-                             design, parameter=parameter, limit=limit, rtol=rtol, slack=slack,
-                             rigorous=rigorous, abscissa=abscissa)
+    out = largest_certified(lambda v: characteristic_family(box, law_with(law, parameter, v),
+                                                            scaling),
+                            design, parameter=parameter, limit=limit, rtol=rtol, slack=slack,
+                            rigorous=rigorous, abscissa=abscissa)
+    if not (interval and out.interval_requested is not None and parameter in INTERVAL_PARAMETERS
+            and isinstance(law.estimator, DelayedDifferences)):
+        return replace(out, interval_requested=None)
+    try:
+        proof = prove_parameter_interval(box, law, parameter, *out.interval_requested,
+                                         max_pieces=interval_pieces,
+                                         time_limit=interval_time_limit, scaling=scaling)
+    except ParameterError as exc:  # a box the interval proof does not cover (non-affine)
+        return replace(out, interval_proof={"complete": False, "proved": None,
+                                            "reason": str(exc)})
+    return replace(out, interval_proved=proof.proved, interval_proof=proof.to_dict(),
+                   seconds=out.seconds + proof.seconds)
 
 
 def _current(law: OutputFeedback, parameter: str) -> float:
