@@ -14,9 +14,9 @@ and :func:`check` refuses a coarse figure without one.
 
 What is computed once per module (the expensive part; the module takes 35-55 s on 2 shared
 cores): the rigorous certificates of the five paper designs (margin and decay rate, ~7-13 s),
-the certified h and mu margins of r = 2 and r = 5 (~9-17 s) and of the tuned design (~7 s), the
-tuned design's certificates (~4 s), and the certified verdict of the 10,000 plants of the batch
-(~3-4 s; simulating all of them would cost 20 s more, see its fixture).
+the certified h and mu margins of r = 2 and r = 5, with their proved intervals (~9-17 s), and of
+the tuned design (~7 s), the tuned design's certificates (~4 s), and the certified verdict of the
+10,000 plants of the batch (~3-4 s; simulating all of them would cost 20 s more, see its fixture).
 """
 
 from __future__ import annotations
@@ -214,20 +214,28 @@ def test_certificates_of_the_paper_designs(label, certificates):
 @pytest.mark.parametrize("label", ["proposed, r = 2", "proposed, r = 5"])
 @pytest.mark.parametrize("column, parameter", [(4, "h"), (5, "mu")])
 def test_certified_h_and_mu_margins(label, column, parameter, margins, scenarios):
-    """"largest h" / "largest mu": the certified value and the value a witness is unstable at."""
+    """"h proved" / "mu proved": the interval every value of which is proved robustly stable, and
+    the value a witness is unstable at."""
     row = ANALYSIS_ROWS[label]
     m = margins[(row, parameter)]
     text = cell(table(ANALYSIS), label, column)
-    what = f"analysis table, {label}, largest {parameter}"
-    # the lower end proved (m* > 1 there), the upper one a witness confirmed by its roots
-    assert m.certified and m.upper_confirmed, what
-    lower, upper = figures(text)
-    check(f"{what}, certified", m.lower, lower)
+    what = f"analysis table, {label}, {parameter} interval"
+    # every value of the interval proved, the upper one a witness confirmed by its roots
+    assert m.certified and m.upper_confirmed and m.interval_complete, what
+    start, lower, upper = figures(text)
+    # the interval starts at the design (from the law itself) where the design is stable, else
+    # at the search's stable scan value design / 1.5
+    law = scenarios[row].law
+    design_value = law.estimator.h if parameter == "h" else law.filter.mu
+    expected = design_value if m.lower >= design_value else design_value / 1.5
+    check(f"{what}, from", m.interval_proved[0], start, second=expected, rel=1e-12)
+    check(f"{what}, to", m.interval_proved[1], lower, second=m.lower, rel=0)
     check(f"{what}, unstable at", m.upper, upper)
     assert m.witness is not None and scenarios[row].box.contains(m.witness["params"], tol=1e-9)
     # the header's design values
     header = next(line for line in TEXT.splitlines() if line.startswith(ANALYSIS))
-    design = re.search(rf"largest {'h' if parameter == 'h' else 'μ'} \(design ([\d.]+)\)", header)
+    design = re.search(rf"{'h' if parameter == 'h' else 'μ'} proved, every value \(design ([\d.]+)\)",
+                       header)
     assert float(design.group(1)) == m.design_value
 
 
@@ -235,9 +243,13 @@ def test_the_analysis_sentences(certificates, margins, scenarios):
     r2, r5 = certificates["proposed_r2"], certificates["proposed_r5"]
     (rate,) = sentence(r"The r = 2 design decays at least as fast as e\^\{−([\d.]+) t\}")
     check("r = 2 decays at least as fast as", r2.decay_rate.lower, rate)
-    h, h_bad = sentence(r'"proved at h = ([\d.]+); unstable at ([\d.]+), numerical"')
-    check("r = 5 proved at h =", margins[("proposed_r5", "h")].lower, h)
-    check("r = 5 unstable at h =", margins[("proposed_r5", "h")].upper, h_bad)
+    h0, h, h_bad = sentence(r'"every h in \[([\d.]+), ([\d.]+)\] proved; a witness is unstable at '
+                            r'([\d.]+)"')
+    m5 = margins[("proposed_r5", "h")]
+    assert m5.interval_complete
+    check("r = 5 every h proved from", m5.interval_proved[0], h0)
+    check("r = 5 every h proved up to", m5.interval_proved[1], h)
+    check("r = 5 unstable at h =", m5.upper, h_bad)
     omega, scale, absc = sentence(r"loses stability first at ([\d.]+) rad/s, with the box scaled "
                                   r"to ([\d.]+)\. Its worst member, the corner \(−1, −2, 3, 1\), "
                                   r"has abscissa \+([\d.]+)\.")
@@ -474,18 +486,21 @@ def test_the_tuned_table_certified_h_and_mu(tuned, margins):
     rows = table(TUNED_TABLE)
     scn, start = tuned["scn"], tuned["start"]
     design_of = {"h": lambda law: law.estimator.h, "mu": lambda law: law.filter.mu}
-    for parameter, label in (("h", "largest certified h, the rest fixed"),
-                             ("mu", "largest certified μ, the rest fixed")):
+    for parameter, label in (("h", "h proved, every value, the rest fixed"),
+                             ("mu", "μ proved, every value, the rest fixed")):
         start_text, tuned_text = rows[label][:2]
         m5 = margins[("proposed_r5", parameter)]
-        value, design = figures(start_text)
-        check(f"tuned table, start largest {parameter}", m5.lower, value)
+        start_value, value, design = figures(start_text)
+        assert m5.interval_complete
+        check(f"tuned table, start {parameter} proved from", m5.interval_proved[0], start_value)
+        check(f"tuned table, start {parameter} proved to", m5.interval_proved[1], value)
         check(f"tuned table, start {parameter} design", m5.design_value, design,  # 0.05, 0.01
               second=design_of[parameter](start.law), rel=0)
         m = certified_margin(scn.box, scn.law, parameter)
-        assert m.certified and m5.certified
-        value, design = figures(tuned_text)
-        check(f"tuned table, tuned largest {parameter}", m.lower, value)
+        assert m.certified and m5.certified and m.interval_complete
+        start_value, value, design = figures(tuned_text)
+        check(f"tuned table, tuned {parameter} proved from", m.interval_proved[0], start_value)
+        check(f"tuned table, tuned {parameter} proved to", m.interval_proved[1], value)
         check(f"tuned table, tuned {parameter} design", m.design_value, design,
               second=design_of[parameter](scn.law), rel=0)
 

@@ -243,6 +243,11 @@ class MarginResult:
                 ax2.set_ylabel("robust decay rate beta* [1/s]", color="C1")
         ax.axhline(1.0, color="k", lw=0.8)
         ax.axvline(self.design_value, color="C2", ls="--", label=f"design {self.design_value:g}")
+        if self.interval_proved is not None:
+            a, b = self.interval_proved
+            ax.axvspan(a, b, color="C3", alpha=0.12, lw=0,
+                       label=f"every {self.parameter} proved" + ("" if self.interval_complete
+                                                                 else " (part)"))
         if self.lower is not None:
             ax.axvline(self.lower, color="C3", ls=":",
                        label=f"certified {self.parameter} <= {self.lower:.4g}")

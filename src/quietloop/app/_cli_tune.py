@@ -78,6 +78,10 @@ def _limit_line(which: str, parameter: str, m: dict[str, Any]) -> str:
     lower, upper, design = m.get("lower"), m.get("upper"), m.get("design")
     proved = (f"largest certified {parameter} = {lower:.5g}" if lower is not None else
               f"no {parameter} certified (not even the smallest value tried)")
+    interval = m.get("interval_proved")
+    if lower is not None and interval:
+        part = "" if m.get("interval_complete") else " (part of the interval asked: the budget ran out)"
+        proved = f"every {parameter} in [{interval[0]:.5g}, {interval[1]:.5g}] proved{part}"
     where = "" if design is None else f" (design {design:.5g})"
     if upper is None or not math.isfinite(upper):
         witness = "no unstable witness found"

@@ -367,9 +367,13 @@ class AnalysisReport(_JsonReport):
             for m in (d.h_margin, d.mu_margin):
                 if m is None:
                     continue
-                val = ("none certified" if m.lower is None else
-                       f"proved at {m.parameter} = {m.lower:.4g} (m* > 1 there; the values "
-                       "between it and the design are not covered by that proof)")
+                if m.lower is None:
+                    val = "none certified"
+                elif m.interval_text:
+                    val = m.interval_text
+                else:
+                    val = (f"proved at {m.parameter} = {m.lower:.4g} (m* > 1 there; the values "
+                           "between it and the design are not covered by that proof)")
                 lines.append(f"  largest {m.parameter}: {val}; {m.upper_text} "
                              f"(design {m.design_value:g})")
             lines.append(f"  worst |w -> e^(i)| over {d.band[0]:g}-{d.band[1]:g} rad/s, nominal: "

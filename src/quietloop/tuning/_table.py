@@ -85,7 +85,9 @@ def certified_limits(scenario: Scenario, law: OutputFeedback) -> dict[str, Any]:
         ``{"h": {...}, "mu": {...}}`` for the parameters the law has, each with
         ``design``, ``lower`` (proved robustly stable over the box; None when no value
         was proved, not even the scan's smallest), ``upper`` (a witness is unstable;
-        ``inf`` when none was found up to the scan's limit) and ``certified``, from
+        ``inf`` when none was found up to the scan's limit), ``certified``,
+        ``interval_proved`` (every value of it proved robustly stable; None when none was
+        proved) and ``interval_complete`` (the whole interval asked for was proved), from
         :func:`quietloop.analysis._certified_margins.certified_margin`; or ``{"error": message}``
         when the margin cannot be formed (a controller outside the certificate's conditions).
     """
@@ -101,5 +103,7 @@ def certified_limits(scenario: Scenario, law: OutputFeedback) -> dict[str, Any]:
             out[p] = {"error": str(exc)}
             continue
         out[p] = {"design": m.design_value, "lower": m.lower, "upper": m.upper,
-                  "certified": m.certified, "upper_confirmed": m.upper_confirmed}
+                  "certified": m.certified, "upper_confirmed": m.upper_confirmed,
+                  "interval_proved": list(m.interval_proved) if m.interval_proved else None,
+                  "interval_complete": m.interval_complete}
     return out
