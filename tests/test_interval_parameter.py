@@ -183,3 +183,41 @@ def test_bad_requests_are_refused_with_the_fix(r2):
     no_filter = law_with(r2.law, "h", 0.05).__class__(r2.law.alpha, r2.law.d, r2.law.estimator)
     with pytest.raises(ParameterError, match="needs a filter"):
         prove_parameter_interval(r2.box, no_filter, "mu", 0.01, 0.02)
+
+
+def test_a_box_entering_non_affinely_is_refused_and_the_margin_says_so():
+    from quietloop._control import OutputFeedback
+    from quietloop._filters import LowPassCascade
+    from quietloop._plant import Plant
+    from quietloop._uncertainty import ParameterBox
+    from quietloop.estimators import DelayedDifferences
+
+    plant = Plant(Q=(1.0, 2.0, 1.0, 0.5), R=(1.0, 2.0), k=1.0)
+    law = OutputFeedback(alpha=1.0, d=(1.0, 1.0), estimator=DelayedDifferences(h=0.05, order=2),
+                         filter=LowPassCascade(r=2, mu=0.01))
+    box = ParameterBox(plant, {"k": (0.8, 1.2), "r0": (1.5, 2.5), "q0": (0.3, 0.7)})
+    with pytest.raises(ParameterError, match="non-affinely"):
+        prove_parameter_interval(box, law, "h", 0.04, 0.05)
+    m = certified_margin(box, law, "mu")
+    assert m.certified and m.interval_requested is not None  # a value is proved, not the interval
+    assert m.interval_proved is None and not m.interval_complete
+    assert "non-affinely" in m.interval_text
+
+
+def test_a_law_without_filter(r2):
+    """Without the filter (a = 1) the proof still holds h as an interval; checked on a grid."""
+    from quietloop._control import OutputFeedback
+    from quietloop._plant import Plant
+    from quietloop._uncertainty import ParameterBox
+    from quietloop.estimators import DelayedDifferences
+
+    plant = Plant(Q=(1.0, 2.0, 1.0))
+    law = OutputFeedback(alpha=1.0, d=(1.0, 1.0), estimator=DelayedDifferences(h=0.1, order=2))
+    box = ParameterBox(plant, {"q0": (0.5, 1.5), "q1": (1.5, 2.5)})
+    proof = prove_parameter_interval(box, law, "h", 0.05, 0.2)
+    assert proof.complete
+    for h in np.linspace(0.05, 0.2, 7):
+        for corner in itertools.product((0.5, 1.5), (1.5, 2.5)):
+            member = box.plant_at(dict(zip(("q0", "q1"), corner, strict=True)))
+            count, _ = rhp_zero_count(loop_quasipolynomial(member, law_with(law, "h", float(h))))
+            assert count == 0

@@ -15,7 +15,9 @@ Stability over the whole box Xi
     loop, Kharitonov / Routh-Hurwitz).
 Margins
     :func:`certified_margin` and :func:`margin_sweep` (:class:`MarginResult`): how far a
-    design parameter (h, mu, alpha, ...) can move with the certificate still proving it.
+    design parameter (h, mu, alpha, ...) can move with the certificate still proving it;
+    :func:`prove_parameter_interval` (:class:`IntervalProof`): every h (or mu) of an interval
+    proved robustly stable, h or mu an interval variable of the family.
 Noise and frequency responses
     :func:`worst_case_gain` (:class:`WorstCaseGainResult`, over the box and a band, proved
     with ``rigorous=True``), :func:`frequency_response`, :func:`steady_state_amplitude`,
@@ -42,6 +44,7 @@ from ._frequency import (
     steady_state_amplitude,
     worst_case_band,
 )
+from ._interval_parameter import IntervalProof, prove_parameter_interval
 from ._noise import condition4_lhs
 from ._polynomial import IdealLoopResult, ideal_loop_robustness, kharitonov_polynomials, routh_hurwitz
 from ._robust import RobustSearchResult, loop_abscissa, robust_stability
@@ -56,6 +59,7 @@ __all__ = [
     "DecayRateResult",
     "FrequencyResult",
     "IdealLoopResult",
+    "IntervalProof",
     "MarginResult",
     "RobustSearchResult",
     "RootSearchError",
@@ -76,6 +80,7 @@ __all__ = [
     "plot_margin_curve",
     "point_stability",
     "points_stability",
+    "prove_parameter_interval",
     "rightmost_roots",
     "robust_decay_rate",
     "robust_stability",
