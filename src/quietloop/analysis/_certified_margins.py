@@ -136,9 +136,11 @@ class MarginResult:
     sweep : list of dict
         Optional :func:`margin_sweep` rows (m* and beta* over a range), for the figure.
     interval_requested : (float, float) or None
-        The interval the interval proof was asked for: from the design value to ``lower``, or,
-        when the design is below the crossing's other side (the search went down), from the
-        search's stable scan value to ``lower``.
+        The interval a proof of every value is to cover: from the design value to ``lower``,
+        or, when the design itself is unstable (the search went down from it), from the
+        search's stable scan value to ``lower``.  :func:`certified_margin` proves it for ``h``
+        and ``mu``; what was proved is :attr:`interval_proved` (None for
+        :func:`largest_certified` alone, which proves ``lower`` only).
     interval_proved : (float, float) or None
         Every value of it gives a loop robustly stable over the whole box (a proof, see
         :mod:`~quietloop.analysis._interval_parameter`); None when no interval was proved or
