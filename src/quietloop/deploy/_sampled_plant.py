@@ -131,59 +131,22 @@ class PieceTooWide(Exception):
 
 
 def ipow(x: arb, e: int) -> arb:
-    """``x^e`` for an integer ``e >= 0``, tight for a ball: from its endpoints, by monotonicity
-    (arb's own ``**`` goes through exp and log, NaN for a ball that holds 0)."""
+    """``x^e`` for an integer ``e >= 0``, tight for a ball: from the bounds of ``|x|``, by
+    monotonicity (arb's own ``**`` goes through exp and log, NaN for a ball that holds 0; and
+    ``x * x`` of a wide ball may reach below 0)."""
     if e == 0:
         return arb(1)
-    if x.rad() == 0:
+    if not x.rad() > 1e-12 * x.abs_upper():  # a point, or nearly: a product wraps nothing
         out = arb(1)
         for _ in range(e):
             out = out * x
         return out
-    a, b = x.lower(), x.upper()
-    pa, pb = ipow(a, e), ipow(b, e)
-    if e % 2 == 0 and a < 0 < b:
-        return arb(0).union(pa).union(pb)
-    return pa.union(pb)
-
-
-def _arb(value: arb | int | Fraction) -> arb:
-    if isinstance(value, arb):
-        return value
-    if isinstance(value, Fraction):
-        return arb(value.numerator) / value.denominator
-    return arb(value)
-
-
-def _evaluate(poly: dict, point: Sequence, one: object) -> object:
-    """An exact polynomial ``{exponents: Fraction}`` at ``point`` (arb or :class:`Dual` entries,
-    ``one`` the unit of their kind)."""
-    total = one * arb(0)
-    for mono, coef in poly.items():
-        term = one * _arb(coef)
-        for x, e in zip(point, mono, strict=True):
-            for _ in range(e):
-                term = term * x
-        total = total + term
-    return total
-
-
-
-def ipow(x: arb, e: int) -> arb:
-    """``x^e`` for an integer ``e >= 0``, tight for a ball: from its endpoints, by monotonicity
-    (arb's own ``**`` goes through exp and log, NaN for a ball that holds 0)."""
-    if e == 0:
-        return arb(1)
-    if x.rad() == 0:
-        out = arb(1)
-        for _ in range(e):
-            out = out * x
-        return out
-    a, b = x.lower(), x.upper()
-    pa, pb = ipow(a, e), ipow(b, e)
-    if e % 2 == 0 and a < 0 < b:
-        return arb(0).union(pa).union(pb)
-    return pa.union(pb)
+    lo, hi = ipow(x.abs_lower(), e), ipow(x.abs_upper(), e)
+    if x > 0:
+        return lo.union(hi)
+    if x < 0:
+        return lo.union(hi) * (1 if e % 2 == 0 else -1)
+    return arb(0).union(hi) if e % 2 == 0 else (-hi).union(hi)
 
 
 def _arb(value: arb | int | Fraction | fmpq) -> arb:
