@@ -49,3 +49,24 @@ def test_tune_json_validates(tmp_path, fast_tune, monkeypatch):  # noqa: F811
     out = tmp_path / "t.json"
     main(["tune", str(fast_tune), "--json", str(out), "--out", str(tmp_path), "--quiet"])
     jsonschema.validate(_strict(out), _schema("tune.schema.json"))
+
+
+def test_certify_sampled_json_validates_and_the_exit_status_is_the_verdict(tmp_path):
+    scen = ROOT / "src/quietloop/scenarios"
+    schema = _schema("certify_sampled.schema.json")
+    r2 = str(scen / "table1_proposed_r2.toml")
+    out = tmp_path / "s.json"
+    assert main(["certify", r2, "--ts", "0.005", "--json", str(out), "--quiet"]) == 0
+    data = _strict(out)
+    jsonschema.validate(data, schema)
+    assert data["verdict"] == "robustly stable"
+    assert main(["certify", r2, "--ts", "0.025", "--json", str(out), "--quiet"]) == 1  # h/2
+    data = _strict(out)
+    jsonschema.validate(data, schema)
+    assert data["designs"]["table1_proposed_r2"]["witness"]["outside"] >= 1
+    assert main(["certify", r2, "--ts", "0.003", "--quiet"]) == 2  # does not divide h
+    assert main(["certify", r2, "--ts-scan", "--n-max", "3", "--json", str(out), "--quiet"]) == 0
+    data = _strict(out)
+    jsonschema.validate(data, schema)
+    assert [r["verdict"] for r in data["designs"]["table1_proposed_r2"]["rows"]] == [
+        "unstable", "unstable", "robustly stable"]

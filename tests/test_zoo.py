@@ -18,7 +18,15 @@ from quietloop._control import closed_loop, closed_loop_state
 from quietloop._scenario_file import dump_scenario_toml, scenario_from_dict
 from quietloop._uncertainty import ParameterBox
 from quietloop.analysis._certificate import robust_stability_margin
-from quietloop.deploy import DiscreteController, SamplePolicy, compile_driver, export_c, run_driver
+from quietloop.deploy import (
+    DiscreteController,
+    SamplePolicy,
+    certify_sampled,
+    compile_driver,
+    export_c,
+    run_driver,
+    sampled_loop,
+)
 from quietloop.simulation import simulate
 from quietloop.tuning import tune
 from quietloop.tuning._file import load_design
@@ -148,3 +156,20 @@ def test_export_c_compiles_and_equals_the_python_controller(zoo, tmp_path):
     uc, fc, _ = run_driver(compile_driver(exp, tmp_path / "build"), y, tmp_path)
     np.testing.assert_array_equal(uc, u)  # the double build: the same operations in the same order
     np.testing.assert_array_equal(fc, flags)
+
+
+def test_sampled_certificate_at_the_export_ts(zoo):
+    # the controller as export-c writes it, at the Ts the export test uses, over the whole box:
+    # a proof (or a proved witness), and the float spectral radii of the vertices and a sample
+    # agree with it (an independent route: the assembled loop matrix's eigenvalues)
+    _, scn, _ = zoo
+    h = getattr(scn.law.estimator, "h", 0.05)
+    ts = h / 10 if scn.law.order > 1 else 1e-3
+    cert = certify_sampled(scn.box, scn.law, ts, margin=False)
+    assert cert.proved, cert.reason
+    pts = np.vstack([scn.box.vertices(), scn.box.sample(48, seed=11)])
+    radii = [sampled_loop(scn.box.plant_at(p), scn.law, ts).spectral_radius for p in pts]
+    if cert.verdict == "robustly stable":
+        assert max(radii) < cert.rho_bound < 1
+    else:
+        assert cert.witness["spectral_radius"] > 1 and cert.witness["outside"] >= 1
