@@ -261,7 +261,8 @@ def test_the_proved_band_gains_are_certify_band_and_fill_the_table(r5, monkeypat
     assert "pending" in _text(app.gain_table)
     app._handle(Message(job, "gains", out["gains"]))
     assert _text(app.gain_table).count("≤ 1.005") == 5
-    assert json.loads(app._json_file().getvalue())["designs"][s.data["name"]]["gains"]["e3"]["upper"] == 1.005
+    exported = json.loads(app.export.json_file().getvalue())
+    assert exported["designs"][s.data["name"]]["gains"]["e3"]["upper"] == 1.005
     app.close()
 
 
@@ -331,12 +332,12 @@ def test_the_tune_loads_its_result_into_the_inputs_and_can_be_cancelled(r5):
 def test_the_c_export_is_a_zip_of_the_export_c_files(r5):
     app = _app(r5)
     assert app.ts.value == pytest.approx(0.005)  # h / 10
-    app._build_c()
+    app.export.build_c()
     assert not app.download_c.disabled, _text(app.export_status)
     names = zipfile.ZipFile(io.BytesIO(app.download_c.file.getvalue())).namelist()
     assert sorted(names) == ["quietloop_ctrl.c", "quietloop_ctrl.h"]
     app.ts.value = 0.003  # does not divide h
-    app._build_c()
+    app.export.build_c()
     assert app.download_c.disabled and _text(app.export_status).startswith("C export failed: ")
     app.close()
 

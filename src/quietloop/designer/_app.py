@@ -12,7 +12,6 @@ loader's key path; nothing an input does stops the server.
 
 from __future__ import annotations
 
-import io
 import math
 import time
 from collections import OrderedDict
@@ -22,8 +21,8 @@ from typing import Any
 import panel as pn
 
 from .._errors import QuietloopError
-from .._strict_json import dumps as strict_dumps
-from ._compute import FloatPanels, c_export_zip, float_panels, save_every, verdict_head
+from ._compute import FloatPanels, float_panels, save_every, verdict_head
+from ._export import ExportCard
 from ._jobs import SessionWorker
 from ._params import Parameter, parse_value
 from ._plots import Figures
@@ -139,26 +138,11 @@ class DesignerApp:
                                                                          "font-size": "0.8em"})
 
     def _build_export(self) -> None:
-        self.download_toml = pn.widgets.FileDownload(callback=self._toml_file, filename="design.toml",
-                                                     label="scenario TOML", color="primary",
-                                                     css_classes=["ql-download-toml"], embed=False)
-        self.download_json = pn.widgets.FileDownload(callback=self._json_file,
-                                                     filename="certificate.json", embed=False,
-                                                     label="certificate JSON", disabled=True,
-                                                     css_classes=["ql-download-json"])
-        self.ts = pn.widgets.FloatInput(label="sample time Ts [s] (must divide h)", value=None,
-                                        css_classes=["ql-ts"], width=200)
-        self.c_name = pn.widgets.TextInput(label="C name", value="quietloop_ctrl", width=150)
-        self.c_build = pn.widgets.Button(label="build the C files", css_classes=["ql-c-build"])
-        self.c_build.on_click(lambda _e: self._build_c())
-        self.download_c = pn.widgets.FileDownload(file=None, filename="quietloop_ctrl_c.zip",
-                                                  label="C controller (zip)", disabled=True,
-                                                  css_classes=["ql-download-c"], embed=False)
-        self.export_status = Text(css="ql-export-status")
-        #: what the C files on offer were built for: (the loop's key, Ts, name); None: none on offer
-        self._c_built_for: tuple[str, Any, str] | None = None
-        self.ts.param.watch(lambda _e: self._check_c(), "value")
-        self.c_name.param.watch(lambda _e: self._check_c(), "value")
+        self.export = ExportCard(lambda: self.state, self._certificate_json)
+        # the card's widgets, by the names the page has always had
+        self.download_toml, self.download_json = self.export.download_toml, self.export.download_json
+        self.ts, self.download_c, self.export_status = (self.export.ts, self.export.download_c,
+                                                        self.export.status)
 
     def _rebuild_inputs(self) -> None:
         """The input widgets of the current state (after an upload, a tune, a query)."""
@@ -170,9 +154,7 @@ class DesignerApp:
         self.inputs.objects = list(self._widgets.values())
         self.plant_text.value = self.state.plant_text()
         self._set_design_text()
-        est = self.state.data.get("controller", {}).get("estimator", {})
-        if isinstance(est, Mapping) and isinstance(est.get("h"), int | float) and self.ts.value is None:
-            self.ts.value = float(est["h"]) / 10
+        self.export.default_ts(self.state)
 
     def _set_design_text(self) -> None:
         self._own_design_text = self.state.design_text()
@@ -220,12 +202,8 @@ class DesignerApp:
         tune = pn.Card(self.design_text, pn.Row(self.tune_button, self.cancel_button), self.progress,
                        self.tune_status.pane, self.tune_summary, title="Tune (quietloop tune)",
                        sizing_mode="stretch_width", css_classes=["ql-card-tune"])
-        export = pn.Card(pn.Row(self.download_toml, self.download_json),
-                         pn.Row(self.ts, self.c_name), pn.Row(self.c_build, self.download_c),
-                         self.export_status.pane, title="Export", sizing_mode="stretch_width",
-                         css_classes=["ql-card-export"])
         return pn.Column(self.verdict.pane, self.fresh.widget, self.error, self.figure_row,
-                         pn.Row(tune, export, sizing_mode="stretch_width"),
+                         pn.Row(tune, self.export.card, sizing_mode="stretch_width"),
                          sizing_mode="stretch_width")
 
     @property
@@ -341,7 +319,7 @@ class DesignerApp:
 
     def _refresh(self) -> None:
         self._changed = time.monotonic()
-        self._check_c()
+        self.export.check_c()
         errors = list(self._text_errors.values())
         scn = band = None
         if not errors:
@@ -562,42 +540,10 @@ class DesignerApp:
         self.tune_status.object = esc(text)
 
     # ------------------------------------------------------------------ export
-    def _toml_file(self) -> io.BytesIO:
-        return io.BytesIO(self.state.to_toml().encode("utf-8"))
-
-    def _json_file(self) -> io.BytesIO:
+    def _certificate_json(self) -> Any:
         """``quietloop certify --json`` of the design (``--band`` too once its gains are proved)."""
         proof = self.proofs.get(self.state.key("loop")) or {}
-        data = (self.gains.get(self._gain_key()) or {}).get("json") or proof.get("json")
-        return io.BytesIO(strict_dumps(data, indent=2).encode("utf-8"))
-
-    def _c_inputs(self) -> tuple[str, Any, str]:
-        return self.state.key("loop"), self.ts.value, self.c_name.value
-
-    def _check_c(self) -> None:
-        """Withdraw the C files on offer once an input they depend on has changed."""
-        if self._c_built_for is None or self._c_built_for == self._c_inputs():
-            return
-        self._c_built_for = None
-        self.download_c.disabled = True
-        self.download_c.file = None
-        self.export_status.object = ("the C files built before are withdrawn: the inputs have changed "
-                                     "since. Build them again for the present inputs.")
-
-    def _build_c(self) -> None:
-        self.download_c.disabled = True
-        self._c_built_for = None
-        try:
-            data, names, ts = c_export_zip(self.state.scenario(), self.ts.value, self.c_name.value)
-        except QuietloopError as exc:
-            self.export_status.object = f"C export failed: <code>{esc(exc)}</code>"
-            return
-        self.download_c.file = io.BytesIO(data)
-        self.download_c.filename = f"{self.c_name.value}_c.zip"
-        self.download_c.disabled = False
-        self._c_built_for = self._c_inputs()
-        self.export_status.object = (f"C files of {esc(self.state.label())} at Ts = {ts:g} s: "
-                                     + ", ".join(names))
+        return (self.gains.get(self._gain_key()) or {}).get("json") or proof.get("json")
 
     # ------------------------------------------------------------------ lifetime
     def close(self) -> None:
