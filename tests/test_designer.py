@@ -9,6 +9,7 @@ is a zip of the ``export-c`` files.
 
 from __future__ import annotations
 
+import dataclasses
 import html
 import io
 import json
@@ -23,8 +24,9 @@ import pytest
 
 import quietloop as ql
 from quietloop import ScenarioError
+from quietloop.deploy import certify_sampled
 from quietloop.designer import DesignState, float_panels, load_state, verdict_head
-from quietloop.designer._compute import proof_job
+from quietloop.designer._compute import proof_job, sampled_head
 
 pn = pytest.importorskip("panel")
 
@@ -339,6 +341,67 @@ def test_the_c_export_is_a_zip_of_the_export_c_files(r5):
     app.ts.value = 0.003  # does not divide h
     app.export.build_c()
     assert app.download_c.disabled and _text(app.export_status).startswith("C export failed: ")
+    app.close()
+
+
+@pytest.fixture(scope="module")
+def r2() -> DesignState:
+    return load_state("table1_proposed_r2")  # the paper's r = 2 design: robustly stable
+
+
+@pytest.fixture(scope="module")
+def r2_sampled(r2) -> dict:
+    """``certify_sampled`` of the r = 2 design at Ts = h/10 (stable) and h/2 (proved unstable)."""
+    scn = r2.scenario()
+    return {ts: certify_sampled(scn.box, scn.law, ts, "double", margin=False) for ts in (0.005, 0.025)}
+
+
+def test_the_sampled_verdict_says_what_certify_sampled_proved(r2_sampled):
+    ok, bad = r2_sampled[0.005], r2_sampled[0.025]
+    assert (ok.verdict, bad.verdict) == ("robustly stable", "unstable")
+    assert sampled_head(ok) == (f"sampled at Ts = 0.005 s (double): robustly stable — every "
+                                f"eigenvalue inside |z| <= {ok.rho_bound:.5g} "
+                                f"(decay >= {ok.decay_rate:.3g} 1/s)")
+    assert 0.999 < ok.rho_bound < 1 and f"{ok.rho_bound:.5g}" == "0.99945"
+    w = bad.witness
+    assert w["outside"] >= 1
+    assert sampled_head(bad) == ("sampled at Ts = 0.025 s (double): unstable — witness "
+                                 + ", ".join(f"{k} = {v:.6g}" for k, v in w["params"].items())
+                                 + f": {w['outside']} eigenvalue(s) outside the unit disk (proved), "
+                                 f"spectral radius {w['spectral_radius']:.6g}")
+    lost = dataclasses.replace(ok, verdict="inconclusive", rho_bound=None, decay_rate=None,
+                               reason="the proof on |z| = 1 ran out of pieces")
+    assert sampled_head(lost) == ("sampled at Ts = 0.005 s (double): inconclusive — the proof on "
+                                  "|z| = 1 ran out of pieces")
+
+
+def test_the_page_shows_the_sampled_verdict_for_its_ts_and_never_a_stale_one(r2, r2_sampled):
+    app = _app(r2, worker=True, debounce=0.0)
+    assert app.ts.value == pytest.approx(0.005)  # h / 10
+    assert "proof pending" in app.sampled.parts["head"]  # after the continuous proof
+    _wait(app, lambda: not app.sampled.pending)
+    assert app.verdict_parts["head"] == "robustly stable (proof)"
+    assert app.sampled.parts["head"] == sampled_head(r2_sampled[0.005])
+    assert app.sampled.parts["colour"] == "proof-ok" and "h = 0.05," in app.sampled.parts["for"]
+    assert _text(app.sampled.pane).startswith(app.sampled.parts["head"])
+    app.ts.value = 0.025  # h / 2: not the result for h / 10, then the proof of h / 2
+    assert "proof pending" in app.sampled.parts["head"] and "0.025 s" in app.sampled.parts["head"]
+    _wait(app, lambda: not app.sampled.pending)
+    assert app.sampled.parts["head"] == sampled_head(r2_sampled[0.025])
+    assert app.sampled.parts["colour"] == "proof-bad"
+    app.set_value("mu", 0.012)  # another design: the result for mu = 0.01 is not shown
+    assert "proof pending" in app.sampled.parts["head"]
+    app.set_value("mu", 0.01)  # back: remembered, shown at once
+    assert app.sampled.parts["head"] == sampled_head(r2_sampled[0.025])
+    app.ts.value = 0.003  # does not divide h: the loader's error, nothing computed
+    assert app.sampled.parts["head"] == "sample time Ts = 0.003 s: the sampled loop is not checked"
+    assert "does not divide the delay h = 0.05 s" in app.sampled.parts["for"]
+    assert not app.sampled.pending
+    app.ts.value = None
+    assert app.sampled.parts["head"] == "no sample time given: the sampled loop is not checked"
+    app.ts.value = 0.005
+    app.set_value("mu", -1)
+    assert app.sampled.parts["head"] == "input error: the sampled loop is not checked"
     app.close()
 
 

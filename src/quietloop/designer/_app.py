@@ -1,4 +1,4 @@
-"""The designer page (Panel): inputs, live float panels, the background proof, tune and export.
+"""The designer page (Panel): inputs, live float panels, the background proofs, tune and export.
 
 One :class:`DesignerApp` per browser session (or notebook cell): its own
 :class:`~quietloop.designer._state.DesignState`, figures and worker process, so that two
@@ -6,8 +6,10 @@ tabs share nothing.  On every change of an input the float panels are recomputed
 (:func:`~quietloop.designer._compute.float_panels`) and every panel says which parameter
 values it shows; once the inputs rest for :attr:`DesignerApp.debounce` seconds the rigorous
 certificate runs in the session's worker and, if the design has not changed meanwhile,
-replaces the estimate with its verdict.  Input errors are shown on the page with the
-loader's key path; nothing an input does stops the server.
+replaces the estimate with its verdict; then the same worker proves the sampled loop that the
+C files close at the export card's Ts (:mod:`~quietloop.designer._sampled`), shown beside it.
+Input errors are shown on the page with the loader's key path; nothing an input does stops the
+server.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from ._export import ExportCard
 from ._jobs import SessionWorker
 from ._params import Parameter, parse_value
 from ._plots import Figures
+from ._sampled import SAMPLED_CLASS, SampledVerdict
 from ._stale import RESULT_CLASS, RESULT_CSS, Freshness, mark_on_change
 from ._state import DesignState
 from ._views import TABLE_CSS, Text, caption_html, esc, gain_table_html, verdict_html
@@ -97,6 +100,7 @@ class DesignerApp:
         self.verdict = Text(css="ql-verdict", stylesheets=RESULT_CSS)
         self.verdict.pane.css_classes = [*self.verdict.pane.css_classes, RESULT_CLASS]
         self.fresh = Freshness()
+        self.sampled = SampledVerdict()
         self.error = pn.pane.Alert("", alert_type="danger", visible=False, css_classes=["ql-error"],
                                    sizing_mode="stretch_width")
         self.captions = {k: Text(css=f"ql-caption-{k}") for k in ("margin", "value", "gains", "time")}
@@ -143,6 +147,8 @@ class DesignerApp:
         self.download_toml, self.download_json = self.export.download_toml, self.export.download_json
         self.ts, self.download_c, self.export_status = (self.export.ts, self.export.download_c,
                                                         self.export.status)
+        self.ts.param.watch(lambda _e: self._on_ts(), "value")
+        mark_on_change(self.ts, only=SAMPLED_CLASS)  # Ts changes the sampled verdict alone
 
     def _rebuild_inputs(self) -> None:
         """The input widgets of the current state (after an upload, a tune, a query)."""
@@ -202,7 +208,8 @@ class DesignerApp:
         tune = pn.Card(self.design_text, pn.Row(self.tune_button, self.cancel_button), self.progress,
                        self.tune_status.pane, self.tune_summary, title="Tune (quietloop tune)",
                        sizing_mode="stretch_width", css_classes=["ql-card-tune"])
-        return pn.Column(self.verdict.pane, self.fresh.widget, self.error, self.figure_row,
+        return pn.Column(self.verdict.pane, self.sampled.pane.pane, self.fresh.widget, self.error,
+                         self.figure_row,
                          pn.Row(tune, self.export.card, sizing_mode="stretch_width"),
                          sizing_mode="stretch_width")
 
@@ -328,6 +335,7 @@ class DesignerApp:
             except QuietloopError as exc:
                 errors.append(str(exc))
         self._errors = errors
+        self.sampled.set_inputs(self.state, scn, self.ts.value)
         self.download_toml.disabled = bool(errors)
         if errors:
             self.error.alert_type = "danger"
@@ -401,6 +409,7 @@ class DesignerApp:
         self.download_json.disabled = proof is None or proof.get("json") is None
         self.verdict_parts = {**parts, "colour": colour}
         self.verdict.object = verdict_html(self.verdict_parts)
+        self._show_sampled()
 
     def _proof_status(self) -> str:
         job = self.worker.job if self.worker is not None else None
@@ -411,6 +420,19 @@ class DesignerApp:
         if job is not None and job.name == "proof" and job.key == self.state.key("loop"):
             return "running"
         return f"pending (starts when the inputs rest {self.debounce:g} s)"
+
+    # ------------------------------------------------------------------ the sampled loop
+    def _on_ts(self) -> None:
+        """The Ts field changed: the sampled verdict for it (in one message), then the mark off."""
+        with pn.io.hold():
+            self.sampled.set_inputs(self.state, None if self._errors else self.state.scenario(),
+                                    self.ts.value)
+            self._show_sampled()
+        self.fresh.bump()
+
+    def _show_sampled(self) -> None:
+        proved = self.proofs.get(self.state.key("loop")) is not None
+        self.sampled.show(bool(self._errors), self.sampled.status(self.worker, proved, self.debounce))
 
     # ------------------------------------------------------------------ background jobs
     def _gain_key(self) -> str:
@@ -429,6 +451,8 @@ class DesignerApp:
         idle = time.monotonic() - self._changed
         if not self._errors and idle >= self.debounce:
             self._maybe_prove()
+            self.sampled.maybe_start(self.worker, self.state,
+                                     self.proofs.get(self.state.key("loop")) is not None)
             query = self.state.query()
             if query != self._last_query and pn.state.location is not None:
                 self._last_query = query
@@ -437,6 +461,8 @@ class DesignerApp:
             self._show_tune_status()
         if self.proofs.get(self.state.key("loop")) is None and not self._errors:
             self._show_verdict()
+        elif self.sampled.pending:
+            self._show_sampled()
 
     def _maybe_prove(self) -> None:
         loop = self.state.key("loop")
@@ -460,6 +486,10 @@ class DesignerApp:
 
     def _handle(self, msg: Any) -> None:
         job, kind, payload = msg.job, msg.kind, msg.payload
+        if job.name == "sampled":
+            self.sampled.handle(msg)
+            self._show_sampled()
+            return
         if job.name == "proof":
             meta = self._job_meta.get(job.id, {"gain_key": "", "label": "?"})
             if kind in ("done", "error"):

@@ -14,9 +14,12 @@ Nothing here is a computation of its own; each number comes from the library:
   function behind ``quietloop certify``, so that its verdict, words, bracket, witness and JSON
   are the command's; then, when asked and the box is proved stable, ``certify --band``'s
   proved worst band gain of each output;
+* :func:`sampled_job` — the deployed controller's sampled loop at the export card's ``Ts``:
+  :func:`~quietloop.deploy.certify_sampled` itself (``margin=False``), in the page's words
+  (:func:`sampled_head`);
 * :func:`tune_job` — :func:`~quietloop.tuning.tune` on the page's ``[design]`` table.
 
-The two jobs take plain data (the scenario dictionary) and report through ``emit`` so that
+The jobs take plain data (the scenario dictionary) and report through ``emit`` so that
 they can run in a worker process (:mod:`quietloop.designer._jobs`).
 """
 
@@ -43,10 +46,11 @@ from ..analysis import (
     value_set,
     worst_case_curve,
 )
+from ..deploy import SampledCertificate, certify_sampled
 from ..simulation import simulate
 
-__all__ = ["FloatPanels", "c_export_zip", "float_panels", "proof_job", "save_every", "tune_job",
-           "verdict_head"]
+__all__ = ["FloatPanels", "c_export_zip", "float_panels", "proof_job", "sampled_head", "sampled_job",
+           "save_every", "tune_job", "verdict_head"]
 
 #: points of the m*(omega) curve, of the band-gain curves and (at most) of each time trace
 CURVE_POINTS = 400
@@ -81,6 +85,33 @@ def verdict_head(cert: CertificateResult, witness: str = "") -> str:
     if cert.verdict == "unstable":
         return f"unstable (witness {witness})" if witness else "unstable (witness)"
     return f"inconclusive ({cert.reason})"
+
+
+def sampled_head(cert: SampledCertificate) -> str:
+    """The sampled loop's verdict in the page's words.
+
+    ``sampled at Ts = 0.005 s (double): robustly stable — every eigenvalue inside |z| <= 0.99945
+    (decay >= 0.109 1/s)``; ``... unstable — witness q3 = -1, ...: 2 eigenvalue(s) outside the
+    unit disk (proved), spectral radius 1.00025``; ``... inconclusive — (its reason)``.
+
+    Parameters
+    ----------
+    cert : SampledCertificate
+
+    Returns
+    -------
+    str
+    """
+    head = f"sampled at Ts = {cert.ts:.6g} s ({cert.precision}): {cert.verdict}"
+    if cert.verdict == "robustly stable":
+        return (f"{head} — every eigenvalue inside |z| <= {cert.rho_bound:.5g} "
+                f"(decay >= {cert.decay_rate:.3g} 1/s)")
+    if cert.witness is not None:
+        w = cert.witness
+        at = ", ".join(f"{k} = {v:.6g}" for k, v in w["params"].items())
+        return (f"{head} — witness {at}: {w['outside']} eigenvalue(s) outside the unit disk "
+                f"(proved), spectral radius {w['spectral_radius']:.6g}")
+    return f"{head} — {cert.reason}" if cert.reason else head
 
 
 @dataclass
@@ -320,6 +351,30 @@ def proof_job(data: Mapping[str, Any], source: str, band: tuple[float, float],
     if gains and robust:
         rep = certify_designs({scn.name: scn}, band=band)  # `quietloop certify --band LO HI`
         emit("gains", {"gains": rep.gains[scn.name], "json": rep.to_dict()})
+
+
+def sampled_job(data: Mapping[str, Any], source: str, ts: float, precision: str = "double", *,
+                emit: Callable[[str, Any], None]) -> None:
+    """:func:`~quietloop.deploy.certify_sampled` of the design at ``ts`` (``margin=False``).
+
+    Parameters
+    ----------
+    data : mapping
+        The scenario dictionary.
+    source : str
+        For the messages.
+    ts : float
+        Sample time, s (dividing h).
+    precision : {"double", "float"}, optional
+        The C file's arithmetic.
+    emit : callable
+        ``emit("sampled", certificate)`` with the :class:`~quietloop.deploy.SampledCertificate`.
+    """
+    scn = scenario_from_dict({k: v for k, v in data.items() if k != "design"}, source=source)
+    if scn.box is None:
+        raise QuietloopError(f"{source}: box: is missing. Fix: give the scenario a box (the "
+                             "uncertainty set) in the plant text")
+    emit("sampled", certify_sampled(scn.box, scn.law, ts, precision, margin=False))
 
 
 class _ProgressStream:

@@ -3,7 +3,8 @@
 Each session of the page owns a :class:`SessionWorker`: a process of its own (forked from a
 ``forkserver`` that has already imported the package, so a fresh worker starts in
 milliseconds) that runs the session's jobs one after the other: the rigorous certificate
-(:func:`~quietloop.designer._compute.proof_job`) and the tuner
+(:func:`~quietloop.designer._compute.proof_job`), the sampled loop's
+(:func:`~quietloop.designer._compute.sampled_job`) and the tuner
 (:func:`~quietloop.designer._compute.tune_job`).  The server never waits for it: it polls
 (:meth:`SessionWorker.poll`) from a periodic callback.  Cancelling kills the process (and
 every thread in it) at once; the next job starts a fresh one.  Sessions share nothing, so
@@ -22,7 +23,7 @@ from typing import Any
 __all__ = ["Job", "Message", "SessionWorker", "warm_up"]
 
 #: the functions a worker may run, by name (only these: a job names one, it sends no code)
-JOBS = {"proof": "proof_job", "tune": "tune_job"}
+JOBS = {"proof": "proof_job", "sampled": "sampled_job", "tune": "tune_job"}
 
 _CONTEXT: Any = None
 _IDS = itertools.count(1)
@@ -103,7 +104,7 @@ class Job:
     ----------
     id : int
     name : str
-        ``"proof"`` or ``"tune"``.
+        ``"proof"``, ``"sampled"`` or ``"tune"``.
     key : str
         What it was computed for (the state's fingerprint), to tell stale results.
     started : float
@@ -124,7 +125,7 @@ class Message:
     ----------
     job : Job
     kind : str
-        ``"proof"``, ``"gain"``, ``"progress"``, ``"tuned"``, ``"error"`` or ``"done"``.
+        ``"proof"``, ``"gains"``, ``"sampled"``, ``"progress"``, ``"tuned"``, ``"error"`` or ``"done"``.
     payload : object
     """
 
@@ -163,7 +164,7 @@ class SessionWorker:
 
         Parameters
         ----------
-        name : {"proof", "tune"}
+        name : {"proof", "sampled", "tune"}
         key : str
             The state's fingerprint the job is computed for.
         *args
