@@ -7,11 +7,14 @@ proof says "robustly stable"; the page's verdict equals ``quietloop certify`` on
 exports; moving mu changes the band-gain panel; a bad value shows its error and the page goes
 on working; a tune starts and is cancelled; the page's URL reopens the same design in a
 second tab, which shares no state with the first; the exported TOML, uploaded there, reloads
-the same state.  A second page (``page2``, shared by four tests, issue 27 items 12-15) checks
-that the plots have units, fitting titles, the margin's dip below 1 and a clipped u(t); that a
-change marks the results stale in the browser before the server answers and a drag computes
-its end only; that the C files are withdrawn when h changes; and that a bad value leaves the
-slider's range sane.  Screenshots go to ``out/designer_*.png``.
+the same state.  A second page (``page2``, shared by the other tests: issue 27 items 12-15,
+then the sampled verdict) checks that the plots have units, fitting titles, the margin's dip
+below 1 and a clipped u(t); that a change marks the results stale in the browser before the
+server answers and a drag computes its end only; that the C files are withdrawn when h
+changes; that a bad value leaves the slider's range sane; and, on the paper's r = 2 design,
+that the sampled verdict beside the continuous one is ``certify_sampled``'s at Ts = h/10
+(robustly stable) and h/2 (unstable).
+Screenshots go to ``out/designer_*.png``.
 
 ``make test`` installs Chromium when it is missing; without it this test is skipped, saying so.
 """
@@ -32,6 +35,8 @@ import pytest
 import quietloop as ql
 from quietloop._strict_json import dumps as strict_dumps
 from quietloop.app import certify
+from quietloop.deploy import certify_sampled
+from quietloop.designer._compute import sampled_head
 
 pytest.importorskip("panel")
 playwright_api = pytest.importorskip("playwright.sync_api")
@@ -368,3 +373,38 @@ def test_a_bad_value_leaves_the_sliders_range_sane(page2):
     wait_text(page, ".ql-caption-margin", r"α = 7,")
     assert handle_range(page, ".ql-p-alpha")[1] <= 100
     shot(page, "ranges_restored")
+
+
+def test_the_sampled_verdict_beside_the_continuous_one_is_certify_sampled(page2, tmp_path):
+    page = page2
+    # the paper's r = 2 design (robustly stable), sampled at Ts = h/10 and at h/2
+    set_field(page, ".ql-p-h", "0.05")
+    wait_text(page, ".ql-caption-margin", r"h = 0\.05,")
+    set_field(page, ".ql-p-r", "2")
+    wait_text(page, ".ql-caption-margin", r"r = 2,")
+    wait_text(page, ".ql-verdict-head", r"robustly stable \(proof\)")
+    # the API on the TOML the page exports: what the page must say
+    with page.expect_download() as dl:
+        page.locator(".ql-download-toml button").first.click()
+    toml_path = tmp_path / "r2.toml"
+    dl.value.save_as(toml_path)
+    scn = ql.load_scenario(toml_path)
+    assert scn.law.filter.r == 2 and scn.law.estimator.h == 0.05
+    certs = {ts: certify_sampled(scn.box, scn.law, ts, "double", margin=False) for ts in (0.005, 0.025)}
+    assert (certs[0.005].verdict, certs[0.025].verdict) == ("robustly stable", "unstable")
+
+    set_field(page, ".ql-ts", "0.005")
+    head = wait_text(page, ".ql-sampled-head", r"Ts = 0\.005 s \(double\): robustly stable")
+    assert head == sampled_head(certs[0.005])
+    assert "r = 2," in text(page, ".ql-sampled-for")
+    page.locator(".ql-verdict").first.scroll_into_view_if_needed()  # the field had the focus
+    shot(page, "r2_sampled_stable")
+    # h/2: the pane is marked stale in the browser, then says what certify_sampled proved
+    page.evaluate(_WATCH)
+    set_field(page, ".ql-ts", "0.025")
+    head = wait_text(page, ".ql-sampled-head", r"Ts = 0\.025 s \(double\): unstable")
+    assert head == sampled_head(certs[0.025])
+    assert (page.evaluate("() => window.qlSeen") or (0, ""))[0] >= 1  # marked before the answer
+    assert text(page, ".ql-verdict-head") == "robustly stable (proof)"  # the continuous loop's
+    page.locator(".ql-verdict").first.scroll_into_view_if_needed()  # the field had the focus
+    shot(page, "r2_sampled_unstable")
