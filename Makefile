@@ -39,6 +39,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/plot_results.py
 	$(PY) benchmarks/bench_deploy.py
 	$(PY) benchmarks/bench_certify.py
+	$(PY) benchmarks/bench_sampled.py
 	$(PY) benchmarks/bench_designer.py
 	$(PY) benchmarks/bench_interactive.py
 	$(PY) benchmarks/goals.py --tune

@@ -206,3 +206,26 @@ def test_the_margin_brackets_the_float_crossing():
                             H / 10).spectral_radius < 1
     assert max(sampled_loop(scn.box.plant_at(q0 + hi * (v - q0)), scn.law, H / 10).spectral_radius
                for v in scn.box.vertices()) > 1
+
+
+@pytest.mark.parametrize("name, ts", [("table1_proposed_r2", H / 10), ("table1_lphgo_injected", 2e-3)])
+def test_the_controller_terms_derivative_is_the_centred_forms(name, ts):
+    # the centred form in theta rests on da/dz, db/dz: against central differences
+    scn = packaged_scenario(name)
+    terms = controller_terms(discretize_law(scn.law, ts, warn=False))
+    old = ctx.prec
+    ctx.prec = 200
+    try:
+        for z in (np.exp(0.37j), 0.999 * np.exp(2.1j)):
+            zz = acb(z.real, z.imag)
+            a, b, da, db = terms.jet(zz, (zz - 1) / ts)
+            assert complex(a) == pytest.approx(complex(terms.at(zz, (zz - 1) / ts)[0]), rel=1e-15)
+            e = 1e-7
+            up, dn = acb((z + e).real, (z + e).imag), acb((z - e).real, (z - e).imag)
+            fd_a = (terms.at(up, (up - 1) / ts)[0] - terms.at(dn, (dn - 1) / ts)[0]) / (2 * e)
+            fd_b = (terms.at(up, (up - 1) / ts)[1] - terms.at(dn, (dn - 1) / ts)[1]) / (2 * e)
+            # central differences in 200-bit arithmetic: error O(e^2 |f'''|), ~1e-10 relative here
+            assert complex(da) == pytest.approx(complex(fd_a), rel=1e-8)
+            assert complex(db) == pytest.approx(complex(fd_b), rel=1e-8)
+    finally:
+        ctx.prec = old

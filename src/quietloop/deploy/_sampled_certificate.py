@@ -275,7 +275,7 @@ def certify_sampled(box: ParameterBox, law: OutputFeedback, ts: float, precision
                                   time.perf_counter() - start, sizes)
 
     def witness_at(point: np.ndarray) -> dict | None:
-        k, _ = winding_count(box, terms, point, 1.0)
+        k, _ = winding_count(box, terms, point, 1.0, deadline=deadline)
         if k is None or k >= need:
             return None
         r, e, _ = _radius(box, law, coeffs, point)
@@ -292,7 +292,7 @@ def certify_sampled(box: ParameterBox, law: OutputFeedback, ts: float, precision
     levels = [] if rho_s >= 1.0 else [rho_s ** float(decay_share), 1.0]
     share, reason, proved_rho = 0.0, "", None
     for rho in levels or [1.0]:
-        k, arcs = winding_count(box, terms, box.nominal_point, rho)
+        k, arcs = winding_count(box, terms, box.nominal_point, rho, deadline=deadline)
         if k is None:
             reason = f"the nominal member has an eigenvalue on or near |z| = {rho:.8g}"
             continue
@@ -361,7 +361,7 @@ def _margin(box: ParameterBox, law: OutputFeedback, coeffs: ControllerCoefficien
                 break
     lower = proved
     target = s_f if math.isfinite(s_f) else s_max
-    k, arcs = winding_count(box, terms, box.nominal_point, 1.0)
+    k, arcs = winding_count(box, terms, box.nominal_point, 1.0, deadline=deadline)
     if k == need:
         for shrink in (0.95, 0.8):
             s = target * shrink

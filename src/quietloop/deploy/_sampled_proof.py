@@ -43,6 +43,10 @@ MIN_ARC = 1e-12
 #: arcs of the first partition, per unit of the buffer's length (the delays' oscillation in theta)
 ARCS_PER_LAG = 6
 MIN_ARCS = 64
+#: most cached arc evaluations (each a few dozen balls)
+MAX_CACHE = 100_000
+#: most arcs split in one round for one piece (past it the failures go to the piece)
+MAX_ARCS = 20_000
 
 
 @dataclass
@@ -58,6 +62,8 @@ class _Arcs:
         key = (lo, hi)
         got = self.cache.get(key)
         if got is None:
+            if len(self.cache) > MAX_CACHE:  # a bound on memory: rows are rebuilt when needed
+                self.cache.clear()
             theta = arb(0.5 * (lo + hi), 0.5 * (hi - lo)) if hi > lo else arb(lo)
             z = acb(0, theta).exp() * arb(self.rho)
             delta = (z - 1) / arb(self.ts)
@@ -67,41 +73,51 @@ class _Arcs:
         return got
 
     def row(self, lo: float, hi: float, n: int) -> tuple:
-        """``[a delta^0 .. a delta^n, -b delta^0 .. -b delta^{n-1}]`` over the arc, with upper
-        bounds of ``|delta|``, ``|a|``, ``|b|`` (floats)."""
+        """The rows of one arc for :func:`_batch_test`.
+
+        ``[a delta^0 .. a delta^n, -b delta^0 .. -b delta^{n-1}]`` over the arc (for the
+        gradients), at its midpoint, and their derivatives in ``theta`` over the arc (the
+        centred form of ``G(q0)``: ``G(Theta) in G(theta_m) + G'(Theta) [-w/2, w/2]``), with
+        the half-width and upper bounds of ``|delta|``, ``|a|``, ``|b|`` over the arc (floats).
+        """
         key = ("row", lo, hi)
         got = self.cache.get(key)
         if got is None:
             delta, abs_d, a, b = self.at(lo, hi)
-            pw = [acb(1)]
-            for _ in range(n):
-                pw.append(pw[-1] * delta)
-            entries = [a * x for x in pw] + [-(b * x) for x in pw[:n]]
-            got = (entries, float(abs_d.upper()), float(arb(a.abs_upper()).upper()),
-                   float(arb(b.abs_upper()).upper()))
+            if len(self.cache) > MAX_CACHE:
+                self.cache.clear()
+            over = _entries(a, b, delta, n)
+            m = 0.5 * (lo + hi)
+            zm = acb(0, arb(m)).exp() * arb(self.rho)
+            dm = (zm - 1) / arb(self.ts)
+            am, bm = self.terms.at(zm, dm)
+            mid = _entries(am, bm, dm, n)
+            if hi > lo:
+                theta = arb(m, 0.5 * (hi - lo))
+                z = acb(0, theta).exp() * arb(self.rho)
+                _, _, da, db = self.terms.jet(z, delta)
+                dz = z * acb(0, 1)  # dz / dtheta
+                pw = [acb(1)]
+                for _ in range(n):
+                    pw.append(pw[-1] * delta)
+                T = arb(self.ts)
+                der = ([(da * pw[i] + (a * i * pw[i - 1] / T if i else acb(0))) * dz
+                        for i in range(n + 1)]
+                       + [-(db * pw[i] + (b * i * pw[i - 1] / T if i else acb(0))) * dz
+                          for i in range(n)])
+            else:
+                der = [acb(0)] * (2 * n + 1)
+            got = (over, mid, der, 0.5 * (hi - lo), float(abs_d.upper()),
+                   float(arb(a.abs_upper()).upper()), float(arb(b.abs_upper()).upper()))
             self.cache[key] = got
         return got
 
 
-def _values(enc: PlantEnclosure, arc: tuple, gradients: bool = True) -> tuple[acb, list[acb], arb]:
-    """``G`` at the piece's centre over the arc, its gradients over the piece (when asked), and
-    the tail."""
-    delta, abs_d, a, b = arc
-    n = enc.n
+def _entries(a: acb, b: acb, delta: acb, n: int) -> list[acb]:
     pw = [acb(1)]
     for _ in range(n):
         pw.append(pw[-1] * delta)
-    D = sum((c * pw[i] for i, c in enumerate(enc.D0)), acb(0))
-    N = sum((c * pw[i] for i, c in enumerate(enc.N0)), acb(0))
-    G0 = D * a - N * b
-    grads = []
-    for dDj, dNj in zip(enc.dD if gradients else (), enc.dN if gradients else (), strict=True):
-        gD = sum((c * pw[i] for i, c in enumerate(dDj)), acb(0))
-        gN = sum((c * pw[i] for i, c in enumerate(dNj)), acb(0))
-        grads.append(gD * a - gN * b)
-    eps_d, eps_n = enc.remainder(abs_d)
-    tail = eps_d * arb(a.abs_upper()) + eps_n * arb(b.abs_upper())
-    return G0, grads, tail
+    return [a * x for x in pw] + [-(b * x) for x in pw[:n]]
 
 
 #: relative enlargement of the float projections, covering their rounding: each is a handful of
@@ -134,27 +150,34 @@ def _tails(enc: PlantEnclosure, abs_d: np.ndarray, abs_a: np.ndarray,
     return (eps_d * abs_a + eps_n * abs_b) * (1 + 1e-9)
 
 
-def _batch_test(enc: PlantEnclosure, C: acb_mat, rows: list[tuple]) -> tuple[np.ndarray, ...]:
+def _batch_test(enc: PlantEnclosure, C: acb_mat, c0: acb_mat,
+                rows: list[tuple]) -> tuple[np.ndarray, ...]:
     """Zero exclusion on each arc: ``ok``, the arc's share of the failure, each parameter's.
 
-    ``G`` and its gradients come from one product of ball matrices (arb); the projection on
-    the best of a few directions (that of ``G(q0)`` and those normal to each gradient) is in
-    floats, enlarged by :data:`SAFETY`.
+    ``G(q0)`` (centred in ``theta``) and the gradients come from products of ball matrices
+    (arb); the projection on the best of a few directions (that of ``G(q0)`` and those normal to
+    each gradient) is in floats, enlarged by :data:`SAFETY`.
     """
     p = len(enc.dD)
-    W = acb_mat([r[0] for r in rows])
-    R = (W * C).tolist()
+    R = (acb_mat([r[0] for r in rows]) * C).tolist()
+    Rm = (acb_mat([r[1] for r in rows]) * C).tolist()
+    Rd = (acb_mat([r[2] for r in rows]) * c0).tolist()
     k = len(rows)
-    mid = np.empty((k, p + 1), dtype=complex)
+    g = np.empty((k, p), dtype=complex)
     rad = np.empty((k, p + 1))
-    for i, row in enumerate(R):
-        for j, e in enumerate(row):
-            mid[i, j] = complex(e)
-            rad[i, j] = float(e.rad())
-    info = np.array([r[1:] for r in rows])
+    rad_mid = np.empty((k, p))
+    G0 = np.empty(k, dtype=complex)
+    for i in range(k):
+        e = Rm[i][0]
+        G0[i] = complex(e)
+        rad[i, 0] = float(e.rad()) + float(Rd[i][0].abs_upper()) * rows[i][3]
+        for j, e in enumerate(R[i][1:]):
+            g[i, j] = complex(e)
+            rad[i, j + 1] = float(e.rad())
+            rad_mid[i, j] = float(Rm[i][j + 1].rad())
+    info = np.array([r[4:] for r in rows])
     tail = _tails(enc, info[:, 0], info[:, 1], info[:, 2])
     radius = np.asarray(enc.radius, dtype=float)
-    G0, g = mid[:, 0], mid[:, 1:]
     # candidate directions: G0's, and normal to each gradient (both sides of it)
     phis = [np.angle(G0)]
     for j in range(p):
@@ -163,19 +186,30 @@ def _batch_test(enc: PlantEnclosure, C: acb_mat, rows: list[tuple]) -> tuple[np.
             phis += [base + np.pi / 2, base - np.pi / 2]
     best = np.full(k, -np.inf)
     best_shares = np.zeros((k, p))
+    # the gradients' balls at the arc's midpoint are the piece's; what the arc adds is the arc's
+    arc_spread = (radius * np.maximum(rad[:, 1:] - rad_mid, 0.0)).sum(axis=1)
     for phi in phis:
         u = np.exp(-1j * phi)
-        shares = radius * (np.abs((u[:, None] * g).real) + rad[:, 1:])
-        val = (u * G0).real - rad[:, 0] - shares.sum(axis=1) - tail
-        size = np.abs(G0) + rad[:, 0] + shares.sum(axis=1) + tail
+        lean = radius * (np.abs((u[:, None] * g).real) + rad_mid)  # the parameters' share
+        spread = arc_spread
+        val = (u * G0).real - rad[:, 0] - lean.sum(axis=1) - spread - tail
+        size = np.abs(G0) + rad[:, 0] + lean.sum(axis=1) + spread + tail
         val = val - SAFETY * size
         better = val > best
         best = np.where(better, val, best)
-        best_shares[better] = shares[better]
+        best_shares[better] = lean[better]
     ok = best > 0
     ok &= np.isfinite(best)
-    arc_part = rad[:, 0] + tail
+    # what a narrower arc would shrink: G(q0)'s ball, the tail, the gradients' balls
+    arc_part = rad[:, 0] + tail + arc_spread
     return ok, arc_part, best_shares
+
+
+def _centre_column(C: acb_mat) -> acb_mat:
+    c0 = acb_mat(C.nrows(), 1)
+    for i in range(C.nrows()):
+        c0[i, 0] = C[i, 0]
+    return c0
 
 
 def _first_arcs(terms: ControllerTerms) -> list[tuple[float, float]]:
@@ -186,7 +220,8 @@ def _first_arcs(terms: ControllerTerms) -> list[tuple[float, float]]:
 
 
 def winding_count(box: ParameterBox, terms: ControllerTerms, point: np.ndarray, rho: float,
-                  max_arcs: int = 200_000) -> tuple[int | None, list[tuple[float, float]]]:
+                  max_arcs: int = 200_000, deadline: float = math.inf,
+                  ) -> tuple[int | None, list[tuple[float, float]]]:
     """The proved number of zeros of ``G`` inside ``|z| < rho`` for one member.
 
     Parameters
@@ -199,6 +234,8 @@ def winding_count(box: ParameterBox, terms: ControllerTerms, point: np.ndarray, 
         The circle's radius.
     max_arcs : int, optional
         Give up (None) past this many arcs.
+    deadline : float, optional
+        ``time.perf_counter()`` value past which it gives up (None).
 
     Returns
     -------
@@ -211,24 +248,33 @@ def winding_count(box: ParameterBox, terms: ControllerTerms, point: np.ndarray, 
     ctx.prec = PREC
     try:
         enc = plant_enclosure(box, terms.ts, point, point)
+        C = _piece_matrix(enc)
+        c0 = _centre_column(C)
         arcs = _Arcs(terms, rho, terms.ts)
-        todo = list(reversed(_first_arcs(terms)))
+        batch = _first_arcs(terms)
         done: list[tuple[float, float]] = []
-        while todo:
-            lo, hi = todo.pop()
-            G0, _, tail = _values(enc, arcs.at(lo, hi), gradients=False)
-            if arb(G0.abs_lower()) > tail:
-                done.append((lo, hi))
-                continue
-            if hi - lo < MIN_ARC or len(done) + len(todo) > max_arcs:
-                return None, done
-            mid = 0.5 * (lo + hi)
-            todo.extend([(mid, hi), (lo, mid)])
+        while batch:
+            ok, _, _ = _batch_test(enc, C, c0, [arcs.row(a, b, enc.n) for a, b in batch])
+            nxt = []
+            for (a, b), good in zip(batch, ok, strict=True):
+                if good:
+                    done.append((a, b))
+                    continue
+                if b - a < MIN_ARC or len(done) + len(nxt) > max_arcs:
+                    return None, sorted(done)
+                if time.perf_counter() > deadline:
+                    return None, sorted(done)
+                m = 0.5 * (a + b)
+                nxt.extend([(a, m), (m, b)])
+            batch = nxt
+        done.sort()
+        # G at the arcs' ends (balls), and the principal argument of each arc's ratio
+        ends = sorted({t for arc in done for t in arc})
+        vals = (acb_mat([arcs.row(t, t, enc.n)[1] for t in ends]) * c0).tolist()
+        at = {t: v[0] for t, v in zip(ends, vals, strict=True)}
         total = arb(0)
         for lo, hi in done:
-            g_lo = _values(enc, arcs.at(lo, lo), gradients=False)[0]
-            g_hi = _values(enc, arcs.at(hi, hi), gradients=False)[0]
-            total += (g_hi / g_lo).arg()
+            total += (at[hi] / at[lo]).arg()
         k = round(float(total.mid()) / math.pi)
         if not abs(total - k * arb.pi()) < arb.pi() / 4:
             return None, done
@@ -324,17 +370,20 @@ def _exclude(box: ParameterBox, terms: ControllerTerms, lower: np.ndarray, upper
             stack.extend(_halves(lo, hi, int(np.argmax(rel)), todo))
             continue
         C = _piece_matrix(enc)
+        c0 = _centre_column(C)
         failed: list[tuple[float, float]] = []
         blame = np.zeros(len(lo))
         batch = list(todo)
         while batch:
+            if time.perf_counter() > deadline:
+                return ExclusionResult(False, pieces, tests, proved_volume / volume, "time", worst)
             tests += len(batch)
-            ok, arc_part, shares = _batch_test(enc, C, [arcs.row(a, b, enc.n) for a, b in batch])
+            ok, arc_part, shares = _batch_test(enc, C, c0, [arcs.row(a, b, enc.n) for a, b in batch])
             nxt = []
             for (a, b), good, part, sh in zip(batch, ok, arc_part, shares, strict=True):
                 if good:
                     continue
-                if part >= sh.sum() and b - a > MIN_ARC:
+                if part >= sh.sum() and b - a > MIN_ARC and len(nxt) < MAX_ARCS:
                     m = 0.5 * (a + b)
                     nxt.extend([(a, m), (m, b)])
                     continue

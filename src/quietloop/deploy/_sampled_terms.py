@@ -115,6 +115,40 @@ class ControllerTerms:
             b += w[g] * (sy[1 + g] + self.d21[g] * pc)
         return a, b
 
+    def jet(self, z: acb, delta: acb) -> tuple[acb, acb, acb, acb]:
+        """``a``, ``b`` and their derivatives ``da/dz``, ``db/dz`` at a point or ball ``z``."""
+        T = arb(self.ts)
+        pc, dpc = _horner_jet(self.p_c, delta)
+        w = [acb(0)] * self.n_signals
+        dw = [acb(0)] * self.n_signals
+        for lag, g, weight in self.delays:
+            zm = z ** (-lag)
+            w[g] += weight * zm
+            dw[g] -= weight * lag * zm / z
+        su = [_horner_jet(c, delta) for c in self.s_u]
+        sy = [_horner_jet(c, delta) for c in self.s_y]
+        a = pc - su[0][0]
+        da = (dpc - su[0][1]) / T
+        b = sy[0][0] + self.d11 * pc
+        db = (sy[0][1] + self.d11 * dpc) / T
+        for g in range(self.n_signals):
+            a -= w[g] * su[1 + g][0]
+            da -= w[g] * su[1 + g][1] / T + dw[g] * su[1 + g][0]
+            yb = sy[1 + g][0] + self.d21[g] * pc
+            dyb = (sy[1 + g][1] + self.d21[g] * dpc) / T
+            b += w[g] * yb
+            db += w[g] * dyb + dw[g] * yb
+        return a, b, da, db
+
+
+def _horner_jet(coeffs: list[arb], x: acb) -> tuple[acb, acb]:
+    """A polynomial and its derivative at ``x`` (Horner)."""
+    p, dp = acb(0), acb(0)
+    for c in reversed(coeffs):
+        dp = dp * x + p
+        p = p * x + c
+    return p, dp
+
 
 def _adj_form(F: fmpq_mat, pc: list, v: np.ndarray, w: list[fmpq]) -> list:
     """``v adj(delta I - F) w`` = ``det(delta I - F + w v) - det(delta I - F)``, ascending."""
