@@ -219,7 +219,9 @@ def test_the_controller_terms_derivative_is_the_centred_forms(name, ts):
         for z in (np.exp(0.37j), 0.999 * np.exp(2.1j)):
             zz = acb(z.real, z.imag)
             a, b, da, db = terms.jet(zz, (zz - 1) / ts)
-            assert complex(a) == pytest.approx(complex(terms.at(zz, (zz - 1) / ts)[0]), rel=1e-15)
+            a0, b0 = terms.at(zz, (zz - 1) / ts)
+            assert complex(a) == pytest.approx(complex(a0), rel=1e-15)
+            assert complex(b) == pytest.approx(complex(b0), rel=1e-15)
             e = 1e-7
             up, dn = acb((z + e).real, (z + e).imag), acb((z - e).real, (z - e).imag)
             fd_a = (terms.at(up, (up - 1) / ts)[0] - terms.at(dn, (dn - 1) / ts)[0]) / (2 * e)
