@@ -13,8 +13,9 @@ The steps (:mod:`~quietloop.deploy._sampled_proof` has the proofs):
 2. where the worst is at or outside the unit circle, the winding count of that member proves how
    many eigenvalues lie outside ("unstable", with the member as witness);
 3. else the nominal member's winding count on ``|z| = rho`` and zero exclusion over the box on
-   that circle, for a ``rho`` just above the search's worst radius (then half-way to 1, then 1):
-   the first that holds is the proved bound ``rho* <= rho``, decay ``-ln(rho) / Ts``;
+   that circle, first for ``rho = rho_search ** decay_share`` (that share of the searched worst
+   decay rate), then for ``rho = 1``: the first that holds is the proved bound
+   ``rho* <= rho``, decay ``-ln(rho) / Ts``;
 4. the margin ``m*``: the float scale at which the search's members first reach the unit circle,
    a proof just below it, and a witness just above it.
 
