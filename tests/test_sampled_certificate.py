@@ -231,3 +231,19 @@ def test_the_controller_terms_derivative_is_the_centred_forms(name, ts):
             assert complex(db) == pytest.approx(complex(fd_b), rel=1e-8)
     finally:
         ctx.prec = old
+
+
+def test_a_proof_at_the_unit_circle_only_claims_no_radius():
+    # a decay share of ~1 asks for the searched worst member's own radius, which no proof can
+    # reach (that member's eigenvalue lies on it): the verdict then rests on |z| = 1 and says
+    # so in every printout, claiming no radius below 1
+    from quietloop.app._cli_export import sampled_statement
+    from quietloop.designer._compute import sampled_head
+
+    scn = _r2()
+    cert = certify_sampled(scn.box, scn.law, H / 10, margin=False, decay_share=1 - 1e-12,
+                           max_pieces=60)
+    assert cert.verdict == "robustly stable" and cert.rho_bound == 1.0
+    assert "strictly inside |z| < 1" in cert.format()
+    assert "strictly inside |z| < 1" in sampled_statement(cert, True)
+    assert "strictly inside |z| < 1" in sampled_head(cert)

@@ -310,9 +310,11 @@ def sampled_statement(cert: Any, over_box: bool) -> str:
     where = "every plant of the box" if over_box else "the scenario's plant (it has no box)"
     head = (f"Sampled loop (plant under a zero-order hold at Ts = {cert.ts:g} s, this "
             f"controller's {cert.precision} coefficients), over {where}:")
-    if cert.verdict == "robustly stable":
+    if cert.verdict == "robustly stable" and cert.rho_bound < 1:
         return (f"{head} robustly stable, proved: every eigenvalue inside |z| <= "
                 f"{cert.rho_bound:.8g} (decay >= {cert.decay_rate:.4g} 1/s).")
+    if cert.verdict == "robustly stable":
+        return f"{head} robustly stable, proved: every eigenvalue strictly inside |z| < 1."
     if cert.verdict == "unstable":
         w = cert.witness
         return (f"{head} UNSTABLE, proved: at {w['params']} {w['outside']} eigenvalue(s) lie "

@@ -70,7 +70,8 @@ class SampledCertificate:
     precision : str
         ``"double"`` or ``"float"``: the coefficients proved.
     rho_bound : float or None
-        Proved upper bound of the spectral radius over the box.
+        Proved upper bound of the spectral radius over the box; 1.0 when only stability was
+        proved (every eigenvalue strictly inside the unit circle, no smaller radius).
     decay_rate : float or None
         ``-ln(rho_bound) / ts`` (1/s): every member's sampled loop decays at least this fast.
     rho_search : float
@@ -131,9 +132,12 @@ class SampledCertificate:
         """A few lines for a terminal."""
         head = f"sampled loop at Ts = {self.ts:.6g} s ({self.precision}): {self.verdict}"
         lines = [head]
-        if self.verdict == "robustly stable":
+        if self.verdict == "robustly stable" and self.rho_bound < 1:
             lines.append(f"  proved: every eigenvalue of every member inside |z| <= "
                          f"{self.rho_bound:.8g} (decay >= {self.decay_rate:.5g} 1/s)")
+        elif self.verdict == "robustly stable":
+            lines.append("  proved: every eigenvalue of every member strictly inside |z| < 1 (no "
+                         "radius below 1 proved: try a smaller --decay-share)")
         if self.witness is not None:
             w = self.witness
             lines.append(f"  witness {w['params']}: {w['outside']} eigenvalue(s) outside the unit "

@@ -103,9 +103,11 @@ def sampled_head(cert: SampledCertificate) -> str:
     str
     """
     head = f"sampled at Ts = {cert.ts:.6g} s ({cert.precision}): {cert.verdict}"
-    if cert.verdict == "robustly stable":
+    if cert.verdict == "robustly stable" and cert.rho_bound < 1:
         return (f"{head} — every eigenvalue inside |z| <= {cert.rho_bound:.5g} "
                 f"(decay >= {cert.decay_rate:.3g} 1/s)")
+    if cert.verdict == "robustly stable":
+        return f"{head} — every eigenvalue strictly inside |z| < 1"
     if cert.witness is not None:
         w = cert.witness
         at = ", ".join(f"{k} = {v:.6g}" for k, v in w["params"].items())
