@@ -25,7 +25,21 @@ from ._systems import DelaySystem, interconnect
 from ._validation import positive, real_vector, require_hurwitz
 from .estimators import Estimator, estimate_names
 
-__all__ = ["OutputFeedback", "closed_loop", "closed_loop_state", "ideal_polynomial", "summary_outputs"]
+__all__ = [
+    "START_MODES",
+    "OutputFeedback",
+    "check_start",
+    "closed_loop",
+    "closed_loop_hold",
+    "closed_loop_state",
+    "controller_hold_state",
+    "ideal_polynomial",
+    "summary_outputs",
+]
+
+#: the controller's initial history: ``"zero"`` (states and delayed samples 0, the paper's)
+#: or ``"hold"`` (everything at its steady state for the first measurement, held constant)
+START_MODES = ("zero", "hold")
 
 
 def summary_outputs(order: int) -> list[str]:
@@ -133,6 +147,79 @@ class OutputFeedback:
                                 inputs=estimate_names(self.order), outputs=["u"], name="law")
 
 
+def check_start(value: object, name: str = "start") -> str:
+    """Return ``value`` if it is one of :data:`START_MODES`, else raise.
+
+    Parameters
+    ----------
+    value : str
+        The start mode.
+    name : str, optional
+        The key to name in the message.
+
+    Raises
+    ------
+    ParameterError
+        For anything but ``"zero"`` or ``"hold"``.
+    """
+    if not isinstance(value, str) or value not in START_MODES:
+        raise ParameterError(invalid(name, value, "is not a known start of the controller",
+                                     'use "zero" (states and history 0, the default) or "hold" '
+                                     "(initialised from the first measurement)"))
+    return value
+
+
+def controller_hold_state(law: OutputFeedback) -> dict[str, float]:
+    """The controller's states at rest for a constant measurement ``y = 1``: the hold start.
+
+    The controller (filter (3), then the estimator) is a retarded system
+    ``x' = A x + B1 v + B2 s(t - tau)``, ``s = C2 x + D21 v``.  For a constant input that
+    has always been there, every delayed signal equals its present value, so the rest
+    point solves ``(A + B2 C2) x = -(B1 + B2 D21) v``.  For the filter this is
+    ``xi = -G^{-1} B y0`` (every ``xi_j = y0``: unit DC gain), the delayed differences then
+    read a constant ``yhat = y0`` (every difference 0).  For the observers (43)/(44) it is
+    the estimate ``ybar0 = y0`` with every derivative 0, the injected input of (44) taken
+    as 0 (the consistent choice: the rest point of the observer on its own; the applied
+    ``u`` then moves it from the first sample on).  The start scales linearly: the states
+    for a first measurement ``y0`` are ``y0`` times these.
+
+    Parameters
+    ----------
+    law : OutputFeedback
+
+    Returns
+    -------
+    dict of str to float
+        State name (``filter.xi1``, ``estimator.xi1``, ..., as in :func:`closed_loop`) to
+        its value per unit ``y0``; empty for a controller without state.
+
+    Raises
+    ------
+    ParameterError
+        If the controller has no unique rest point (a singular ``A + B2 C2``).
+    """
+    est = law.estimator.system("estimator")
+    if law.filter is None:
+        blocks = [est.with_names(inputs={"yhat": "y"})]
+    else:
+        blocks = [law.filter.system("filter"), est]
+    inputs = ["y", "u"] if law.estimator.uses_input else ["y"]
+    sys = interconnect(blocks, inputs=inputs, name="controller")
+    if sys.n_states == 0:
+        return {}
+    A = sys.A + sys.B2 @ sys.C2 if sys.n_delays else sys.A
+    b = sys.B1[:, 0] + (sys.B2 @ sys.D21[:, 0] if sys.n_delays else 0.0)
+    try:
+        x = np.linalg.solve(A, -b)
+    except np.linalg.LinAlgError:
+        x = np.full(sys.n_states, np.nan)
+    if not np.all(np.isfinite(x)):
+        raise ParameterError(invalid("start", "hold", "needs the controller's rest point for a "
+                                     "constant measurement, and this controller has none (its "
+                                     "state matrix is singular)", 'use start = "zero"'))
+    return dict(zip(sys.states, x.tolist(), strict=True))
+
+
 def ideal_polynomial(plant: Plant, law: OutputFeedback) -> np.ndarray:
     """Coefficients (descending) of ``F(lambda) = Q + alpha k R D``, the loop with exact derivatives.
 
@@ -211,3 +298,41 @@ def closed_loop_state(loop: DelaySystem, plant: Plant, z_derivatives: list[float
     for i, st in enumerate(names):
         x[loop.states.index(f"plant.{st}")] = x_plant[i]
     return x
+
+
+def closed_loop_hold(loop: DelaySystem, law: OutputFeedback, x0: np.ndarray,
+                     inputs0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The hold start of :func:`closed_loop`: the controller at rest on the first measurement.
+
+    The measurement at t = 0 is ``y0 = z(0) + w(0)`` (the loop's output ``y`` at ``x0``);
+    the filter and estimator states are ``y0`` times :func:`controller_hold_state`, and the
+    delay channels' history for t < 0 is their value at t = 0 with that state, held
+    constant: a controller that has seen ``y0`` for ever, so every delayed difference is 0
+    at the start.
+
+    Parameters
+    ----------
+    loop : DelaySystem
+        Result of :func:`closed_loop` (inputs ``w``, ``f``).
+    law : OutputFeedback
+        Its controller.
+    x0 : ndarray
+        The plant's initial state in the loop's states (:func:`closed_loop_state`).
+    inputs0 : ndarray (2,)
+        ``w(0), f(0)``.
+
+    Returns
+    -------
+    x : ndarray
+        ``x0`` with the controller's states set.
+    history : ndarray (q,)
+        The constant history of each delay channel (empty without delays).
+    """
+    x = np.array(x0, dtype=float)
+    inputs0 = np.asarray(inputs0, dtype=float)
+    iy = loop.outputs.index("y")
+    y0 = float(loop.C1[iy] @ x + loop.D11[iy] @ inputs0)
+    for st, v in controller_hold_state(law).items():
+        x[loop.states.index(st)] = v * y0
+    history = loop.C2 @ x + loop.D21 @ inputs0 if loop.n_delays else np.zeros(0)
+    return x, history

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from ._control import OutputFeedback, closed_loop, closed_loop_state
+from ._control import OutputFeedback, check_start, closed_loop, closed_loop_hold, closed_loop_state
 from ._errors import ParameterError, ScenarioError, invalid
 from ._expressions import Expression
 from ._plant import Plant
@@ -58,6 +58,12 @@ class Scenario:
     rtol : float, optional
         Accuracy target of the simulations, relative to each state's peak (default
         :data:`quietloop.simulation._accuracy.DEFAULT_RTOL`); an explicit ``dt`` wins.
+    start : {"zero", "hold"}, optional
+        The controller's initial history.  ``"zero"`` (default, the paper's): filter and
+        estimator states 0 and the delayed samples 0 for t < 0, so a plant started away from
+        0 looks to the delayed differences like a step at t = 0.  ``"hold"``: the controller
+        at rest on the first measurement ``y0 = z(0) + w(0)``, as a deployed controller
+        initialised from its first sample (:func:`quietloop._control.closed_loop_hold`).
     """
 
     name: str
@@ -71,8 +77,10 @@ class Scenario:
     dt: float | None = None
     description: str = ""
     rtol: float | None = None
+    start: str = "zero"
 
     def __post_init__(self) -> None:
+        check_start(self.start)
         if not isinstance(self.plant, Plant):
             raise ParameterError(invalid("plant", type(self.plant).__name__, "is not a Plant",
                                          "pass quietloop._plant.Plant(...)"))
@@ -214,11 +222,42 @@ class Scenario:
         if loop is None or loop is self.__dict__.get("_loop"):
             cached = self.__dict__.get("_x0")
             if cached is None:
-                cached = closed_loop_state(self.loop(), self.plant, list(self.z0_values()))
+                cached, hist = self._start(self.loop())
                 cached.flags.writeable = False
+                hist.flags.writeable = False
                 object.__setattr__(self, "_x0", cached)  # immutable result of immutable fields
+                object.__setattr__(self, "_history", hist)
             return cached
-        return closed_loop_state(loop, self.plant, list(self.z0_values()))
+        return self._start(loop)[0]
+
+    def initial_history(self, loop: DelaySystem | None = None) -> np.ndarray | None:
+        """History of the delay channels for t < 0 that goes with :meth:`initial_state`.
+
+        Parameters
+        ----------
+        loop : DelaySystem, optional
+            The loop (default :meth:`loop`).
+
+        Returns
+        -------
+        numpy.ndarray or None
+            None for the zero start (the simulator's default, 0); for ``start = "hold"``
+            the constant value of each delay channel.
+        """
+        if self.start == "zero":
+            return None
+        if loop is None or loop is self.__dict__.get("_loop"):
+            self.initial_state()
+            return self.__dict__["_history"]
+        return self._start(loop)[1]
+
+    def _start(self, loop: DelaySystem) -> tuple[np.ndarray, np.ndarray]:
+        """(initial state, constant history) of ``loop`` for the scenario's start."""
+        x0 = closed_loop_state(loop, self.plant, list(self.z0_values()))
+        if self.start == "zero":
+            return x0, np.zeros(loop.n_delays)
+        inputs0 = np.array([float(self.w(0.0)), float(self.f(0.0))])
+        return closed_loop_hold(loop, self.law, x0, inputs0)
 
     def simulate(self, t_final: float | None = None, **kwargs: Any) -> SimulationResult:
         """Simulate the scenario (keyword arguments go to :func:`quietloop.simulation.simulate`).
@@ -233,6 +272,7 @@ class Scenario:
         loop = self.loop()
         kwargs.setdefault("dt", self.dt)
         kwargs.setdefault("rtol", self.rtol)
+        kwargs.setdefault("history", self.initial_history(loop))
         return simulate(loop, self.t_final if t_final is None else t_final,
                         inputs={"w": self.w, "f": self.f}, x0=self.initial_state(loop), **kwargs)
 
@@ -298,6 +338,8 @@ class Scenario:
             sigma = list(law.filter.sigma)
             controller["filter"] = {"r": law.filter.r, "mu": law.filter.mu,
                                     "sigma": sigma[0] if len(set(sigma)) == 1 else sigma}
+        if self.start != "zero":
+            controller["start"] = self.start
         out["controller"] = controller
         return out
 

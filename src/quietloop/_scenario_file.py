@@ -41,6 +41,9 @@ allowed keys of its table; anything else is an error)::
     alpha = 7
     D = [0.5, 2, 1.5, 0.9]        # D(lambda) of (20), highest power first like Q and R:
                                   # [d_{g-1}, ..., d_1, d_0], g = relative degree of the plant
+    start = "zero"                # optional: the controller's initial history, "zero"
+                                  # (default: states and delayed samples 0) or "hold" (at
+                                  # rest on the first measurement y(0), as when deployed)
 
     [controller.estimator]        # required; its order is len(D)
     type = "delayed_differences"  # h (required)
@@ -75,7 +78,7 @@ from os import PathLike
 from pathlib import Path
 from typing import Any
 
-from ._control import OutputFeedback
+from ._control import START_MODES, OutputFeedback
 from ._errors import ParameterError, ScenarioError, invalid
 from ._expressions import Expression, is_identifier
 from ._filters import LowPassCascade
@@ -101,7 +104,7 @@ _TOP_KEYS = ("name", "description", "t_final", "dt", "rtol", "parameters", "plan
              "controller", "design")  # [design] is read by quietloop.tuning._spec (ignored here)
 _PLANT_KEYS = ("Q", "R", "k", "z0")
 _SIGNALS_KEYS = ("w", "f")
-_CONTROLLER_KEYS = ("alpha", "D", "estimator", "filter")
+_CONTROLLER_KEYS = ("alpha", "D", "estimator", "filter", "start")
 _PARAMETER_KEYS = ("nominal", "range")
 _FILTER_KEYS = ("r", "mu", "sigma")
 
@@ -315,6 +318,16 @@ def _filter(t: Table | None) -> LowPassCascade | None:
         return LowPassCascade(r=r, mu=mu, sigma=sigma if is_number(sigma) else tuple(sigma))
 
 
+def _start(t: Table) -> str:
+    """``[controller] start``: "zero" (default) or "hold"."""
+    start = t.get("start", "string", "zero")
+    if start not in START_MODES:
+        raise t.invalid("start", start, "is not a known start of the controller",
+                        'write start = "zero" (states and history 0, the default) or '
+                        'start = "hold" (initialised from the first measurement)')
+    return start
+
+
 def _controller(t: Table, plant: Plant) -> OutputFeedback:
     if "d" in t.data and "D" not in t.data:
         raise t.invalid(
@@ -393,12 +406,15 @@ def scenario_from_dict(
         signals_table.only(_SIGNALS_KEYS)
         w = _signal(signals_table.optional_table("w"))
         f = _signal(signals_table.optional_table("f"))
-    law = _controller(top.table("controller", hint=" with alpha, d and a "
-                                "[controller.estimator] table"), plant)
+    controller_table = top.table("controller", hint=" with alpha, d and a "
+                                 "[controller.estimator] table")
+    law = _controller(controller_table, plant)
+    start = _start(controller_table)
     with top.building(fields={"z0": "plant.z0", "t_final": "t_final", "name": "name"}):
         return Scenario(name=name, plant=plant, law=law, w=w, f=f, z0=z0,
                         t_final=float(t_final), box=box,
-                        dt=None if dt is None else float(dt), description=description, rtol=rtol)
+                        dt=None if dt is None else float(dt), description=description, rtol=rtol,
+                        start=start)
 
 
 def load_scenario(path: str | PathLike) -> Scenario:
