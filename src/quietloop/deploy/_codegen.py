@@ -140,6 +140,9 @@ def _head_comment(ctrl: DiscreteController, name: str, precision: str, note: str
         + (f". Output clamped to [{p.u_min:g}, {p.u_max:g}]" if p.has_clamp else "")
         + ". A non-finite u (overflowed state) is replaced by "
         + f"{_u_safe(p):g}: the output is never NaN."
+        + (" Start: hold (the first step sets the states and the ring buffer to their rest "
+           "values for a constant input equal to its filter input, then computes u; reset "
+           "clears the started flag)." if ctrl.start == "hold" else "")
     )
     return _comment(
         f"Sampled controller: {_describe(c.description)}.\n"
@@ -175,6 +178,11 @@ def _numbers(ctrl: DiscreteController, precision: str) -> dict[str, str]:
             k["c2"] = _matrix(c.C2, precision)
     if ctrl.uses_estimate:
         k["e"] = _array(c.E, precision)
+    if ctrl.hold_x is not None and ctrl.hold_s is not None:
+        if c.n_states:
+            k["hold_x"] = _array(ctrl.hold_x, precision)
+        if c.buffer_len:
+            k["hold_s"] = _array(ctrl.hold_s, precision)
     for limit in ("y_min", "y_max", "u_min", "u_max"):
         if math.isfinite(getattr(p, limit)):
             k[limit] = _literal(getattr(p, limit), precision)
@@ -191,6 +199,7 @@ def _context(ctrl: DiscreteController, name: str, precision: str, note: str) -> 
         "n_states": c.n_states, "n_signals": c.n_signals, "buffer_len": c.buffer_len,
         "n_delays": c.lags.size, "flags": _FLAGS,
         "injects_u": c.injects_u, "uses_estimate": ctrl.uses_estimate,
+        "hold": ctrl.start == "hold",
         "has_y_min": math.isfinite(p.y_min), "has_y_max": math.isfinite(p.y_max),
         "has_u_min": math.isfinite(p.u_min), "has_u_max": math.isfinite(p.u_max),
         "clip": p.out_of_range == "clip", "max_consecutive_bad": p.max_consecutive_bad,

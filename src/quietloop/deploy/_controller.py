@@ -27,6 +27,20 @@ clamped value is what the injected observer sees.  A non-finite ``u`` (only
 possible once the state has overflowed) is replaced by 0 clipped to the
 limits (``FLAG_OUTPUT_INVALID``): ``step`` never returns NaN.
 
+Start
+-----
+``start="zero"`` (default): the states and the ring buffer start at 0, so a
+plant that starts away from 0 looks to the delayed differences like a step at
+the first sample.  ``start="hold"``: the first :meth:`DiscreteController.step`
+first sets every state to its rest value for a constant input equal to that
+sample's filter input ``v`` (the sanitised sample) and every ring-buffer entry
+to the buffered signal's value there
+(:func:`quietloop._control.controller_hold_state`: the filter at ``xi = v``,
+every delayed difference 0; an observer's estimate of ``y`` at ``v`` with its
+derivatives 0), then computes ``u`` as usual.  A bad first sample starts from
+its substitute, 0 (the zero start).  :meth:`~DiscreteController.reset` returns
+to "not started".
+
 The exported C code (:mod:`quietloop.deploy._codegen`) implements exactly the
 same steps in the same floating-point order, so with ``double`` it reproduces
 this class bit for bit.
@@ -42,7 +56,7 @@ from typing import Any
 
 import numpy as np
 
-from .._control import OutputFeedback
+from .._control import OutputFeedback, check_start, controller_hold_state
 from .._errors import ParameterError, ShapeError, invalid
 from .._validation import positive_int, real_number, reject_bool
 from ._law import HOLD_CONVENTION, ControllerCoefficients, discretize_law
@@ -175,6 +189,9 @@ class DiscreteController:
     warn : bool, optional
         Warn when the sampled controller alone is unstable (see
         :func:`~quietloop.deploy._law.discretize_law`).
+    start : {"zero", "hold"}, optional
+        The initial history: zero (default), or initialised from the first sample (see
+        the module docstring).
 
     Attributes
     ----------
@@ -189,6 +206,11 @@ class DiscreteController:
         Length of the current run of bad samples.
     steps : int
         Samples processed since the last reset.
+    start : str
+        ``"zero"`` or ``"hold"``.
+    hold_x, hold_s : ndarray or None
+        For the hold start: the states and the buffered signals per unit first sample
+        (None for the zero start).
 
     Notes
     -----
@@ -201,7 +223,7 @@ class DiscreteController:
     hold = HOLD_CONVENTION
 
     def __init__(self, law: OutputFeedback, ts: float, policy: SamplePolicy | None = None,
-                 warn: bool = True) -> None:
+                 warn: bool = True, start: str = "zero") -> None:
         if policy is None:
             policy = SamplePolicy()
         if not isinstance(policy, SamplePolicy):
@@ -220,6 +242,16 @@ class DiscreteController:
         self._e = _nonzero_rows(c.E[None, :])[0] if self.uses_estimate else ()
         self._delays = tuple((int(m), int(g), float(w))
                              for m, g, w in zip(c.lags, c.signal, c.D12, strict=True))
+        self.start = check_start(start)
+        self.hold_x: np.ndarray | None = None
+        self.hold_s: np.ndarray | None = None
+        if self.start == "hold":
+            rest = controller_hold_state(law)
+            hx = np.array([rest[name] for name in c.states], dtype=float)
+            hs = c.C2 @ hx + c.D21 if c.n_signals else np.zeros(0)
+            hx.setflags(write=False)
+            hs.setflags(write=False)
+            self.hold_x, self.hold_s = hx, hs
         self.reset()
 
 
@@ -237,17 +269,21 @@ class DiscreteController:
 
     @property
     def state_bytes(self) -> int:
-        """Bytes of run-time state in double precision (reals + three 8-byte counters/head)."""
-        return 8 * self.state_size + 3 * 8
+        """Bytes of run-time state in double precision (reals + 8-byte counters/head/flag)."""
+        return 8 * self.state_size + (4 if self.start == "hold" else 3) * 8
 
     def __repr__(self) -> str:
         c = self.coefficients
         return (f"DiscreteController(ts={c.ts:g}, states={c.n_states}, buffer={c.buffer_len}x"
-                f"{c.n_signals}, estimator={c.description['estimator']['type']!r})")
+                f"{c.n_signals}, estimator={c.description['estimator']['type']!r}, "
+                f"start={self.start!r})")
 
     # ---------------------------------------------------------------- running
     def reset(self) -> None:
-        """Return to the initial state: zero states, zero history, counters cleared."""
+        """Return to the initial state: zero states, zero history, counters cleared, not started.
+
+        With ``start="hold"`` the next :meth:`step` initialises from its sample again.
+        """
         c = self.coefficients
         self._x = [0.0] * c.n_states
         self._buf = [0.0] * (c.buffer_len * c.n_signals)
@@ -257,6 +293,7 @@ class DiscreteController:
         self.bad_count = 0
         self.consecutive_bad = 0
         self.steps = 0
+        self._started = False
 
     @property
     def uses_estimate(self) -> bool:
@@ -315,6 +352,8 @@ class DiscreteController:
                 flags |= FLAG_SENSOR_FAULT
         else:
             self.consecutive_bad = 0
+        if not self._started:
+            self._begin(v)
         x, buf, ns = self._x, self._buf, self.coefficients.n_signals
         u = self.coefficients.D11 * v
         for j, w in self._c1:
@@ -356,6 +395,19 @@ class DiscreteController:
         self.steps += 1
         return u
 
+    @property
+    def started(self) -> bool:
+        """True once a sample has been processed since construction or :meth:`reset`."""
+        return self._started
+
+    def _begin(self, v: float) -> None:
+        """The first sample: for the hold start, the states and history at rest on ``v``."""
+        self._started = True
+        if self.hold_x is None or self.hold_s is None:
+            return
+        self._x = [float(w) * v for w in self.hold_x]
+        self._buf = [float(w) * v for _ in range(self.coefficients.buffer_len) for w in self.hold_s]
+
     def run(self, y: Any) -> tuple[np.ndarray, np.ndarray]:
         """Step through a sequence of samples.
 
@@ -392,7 +444,8 @@ class DiscreteController:
             ``format``, ``fingerprint`` (of the coefficients and policy),
             ``ts``, ``x`` (states), ``history`` (``history[l-1][g]`` =
             ``s_g(k - l)``, l = 1..buffer_len), ``last_valid``, ``bad_count``,
-            ``consecutive_bad``, ``steps``.  Floats survive ``json`` exactly.
+            ``consecutive_bad``, ``steps``, ``start`` and ``started`` (whether the first
+            sample has been processed).  Floats survive ``json`` exactly.
         """
         c = self.coefficients
         ns, L = c.n_signals, c.buffer_len
@@ -403,12 +456,17 @@ class DiscreteController:
         return {"format": STATE_FORMAT, "fingerprint": self.fingerprint(), "ts": c.ts,
                 "x": list(self._x), "history": hist, "last_valid": self._last,
                 "bad_count": self.bad_count, "consecutive_bad": self.consecutive_bad,
-                "steps": self.steps}
+                "steps": self.steps, "start": self.start, "started": self._started}
 
     def fingerprint(self) -> str:
-        """Fingerprint of the coefficients and the policy (``"<coefficients>:<policy>"``)."""
+        """Fingerprint of the coefficients, the policy and the start.
+
+        ``"<coefficients>:<policy>"``, with ``":hold"`` appended for the hold start (the zero
+        start's fingerprint is the one it always had).
+        """
         pol = json.dumps(self.policy.describe(), sort_keys=True).encode()
-        return f"{self.coefficients.fingerprint()}:{hashlib.sha256(pol).hexdigest()[:8]}"
+        out = f"{self.coefficients.fingerprint()}:{hashlib.sha256(pol).hexdigest()[:8]}"
+        return out + (":hold" if self.start == "hold" else "")
 
     def import_state(self, state: dict[str, Any] | str) -> None:
         """Continue from an exported state (a dict, or its JSON text).
@@ -437,8 +495,8 @@ class DiscreteController:
         if state.get("fingerprint") != self.fingerprint():
             raise ParameterError(invalid(
                 "state.fingerprint", state.get("fingerprint"), "belongs to another controller "
-                f"(this one is {self.fingerprint()!r}: other coefficients, Ts or policy)",
-                "import into a controller built from the same design, Ts and policy"))
+                f"(this one is {self.fingerprint()!r}: other coefficients, Ts, policy or start)",
+                "import into a controller built from the same design, Ts, policy and start"))
         c = self.coefficients
         x = np.asarray(state.get("x", []), dtype=float).reshape(-1)
         hist = np.asarray(state.get("history", []), dtype=float).reshape(-1, c.n_signals or 1)
@@ -447,6 +505,10 @@ class DiscreteController:
                 f"state has {x.size} state(s) and {hist.shape[0]} history row(s); this controller "
                 f"has {c.n_states} and {c.buffer_len}. Fix: pass an unmodified export_state().")
         last = float(state.get("last_valid", 0.0))
+        started = state.get("started", int(state.get("steps", 0)) > 0)
+        if not isinstance(started, bool):
+            raise ParameterError(invalid("state.started", started, "is not a bool",
+                                         "pass an unmodified export_state()"))
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(hist)) and math.isfinite(last)):
             raise ParameterError(invalid("state", "non-finite values", "must be finite",
                                          "pass a state exported from a healthy controller"))
@@ -460,5 +522,6 @@ class DiscreteController:
         self.bad_count = int(state.get("bad_count", 0))
         self.consecutive_bad = int(state.get("consecutive_bad", 0))
         self.steps = int(state.get("steps", 0))
+        self._started = started
         self.flags = 0
 
