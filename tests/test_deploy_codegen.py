@@ -106,6 +106,30 @@ def test_double_export_other_designs(row, policy, tmp_path):
 
 
 @needs_cc
+@pytest.mark.parametrize("row", ["proposed_r5", "hgo", "lphgo_injected", "proposed_r2"])
+def test_double_export_hold_start(row, tmp_path):
+    """start="hold": the first step initialises states and ring buffer from y, in C as in Python.
+
+    The samples sit around 3 (inside the range), so the start matters: the zero start's first
+    outputs differ from the hold start's by the kick of a step 0 -> 3.
+    """
+    law = paper.table1_scenario(row).law
+    policy = SamplePolicy(y_min=-10.0, y_max=10.0, u_min=-1e4, u_max=1e4, max_consecutive_bad=40)
+    ctrl = DiscreteController(law, TS, policy, start="hold")
+    y = 3.0 + _samples(20_000, seed=7)
+    y[0] = 3.0  # a valid first sample (the random NaNs start at index 0)
+    u, flags = ctrl.run(y)
+    zero, _ = DiscreteController(law, TS, policy).run(y)
+    assert abs(u[0] - zero[0]) > 1.0
+    exp, driver = _compiled(ctrl, tmp_path, "double", name=f"h_{row}")
+    assert "started" in exp.header.read_text()
+    uc, fc, summary = run_driver(driver, y, tmp_path)
+    np.testing.assert_array_equal(uc, u)  # bit for bit
+    np.testing.assert_array_equal(fc, flags)
+    assert summary["bad_count"] == ctrl.bad_count
+
+
+@needs_cc
 def test_float_export(r5_reference, tmp_path):
     """float32 state: |u_f - u_d| <= 1e-6 S, S = (|D11| + |C1|_1 + |D12|_1) max|y|.
 

@@ -133,7 +133,8 @@ def simulate_sampled(
         Horizon in seconds (default: the scenario's).
     controller : object, optional
         Anything with ``step(y) -> u``, ``reset()`` and ``ts`` (default: a
-        fresh :class:`DiscreteController` of ``scenario.law``).  It is reset first.
+        fresh :class:`DiscreteController` of ``scenario.law`` with the scenario's
+        ``start``).  It is reset first.
     policy : SamplePolicy, optional
         Policy of the default controller.
     corrupt : callable, optional
@@ -149,7 +150,8 @@ def simulate_sampled(
     ParameterError
         If the controller's sample time differs from ``ts``, or a bad horizon.
     """
-    ctrl = DiscreteController(scenario.law, ts, policy) if controller is None else controller
+    ctrl = (DiscreteController(scenario.law, ts, policy, start=scenario.start)
+            if controller is None else controller)
     if not abs(float(ctrl.ts) - float(ts)) <= 1e-12 * abs(float(ts)):
         raise ParameterError(invalid("controller.ts", ctrl.ts, f"differs from ts={ts!r}",
                                      "build the controller for the same sample time"))
@@ -406,8 +408,9 @@ def controller_from_scenario(scenario: Scenario, ts: float, policy: SamplePolicy
     Returns
     -------
     DiscreteController
+        With the scenario's ``start``.
     """
-    ctrl = DiscreteController(scenario.law, ts, policy, warn)
+    ctrl = DiscreteController(scenario.law, ts, policy, warn, start=scenario.start)
     if check_loop:
         sampled_loop(scenario.plant, scenario.law, ctrl.ts).check()
     return ctrl
