@@ -99,6 +99,14 @@ def test_two_mass_impulse_starts_at_zero_either_way():
     np.testing.assert_array_equal(hold.initial_history(), 0.0)
 
 
+def test_batch_refuses_the_hold_start_by_name():
+    from quietloop.simulation._batch import refuse_events
+
+    refuse_events(packaged_scenario("two_mass_spring"))
+    with pytest.raises(ParameterError, match=r"scenario\.start"):
+        refuse_events(packaged_scenario("two_mass_spring").with_(start="hold"))
+
+
 # ------------------------------------------------------------------ the kick
 def test_hold_removes_the_kick_of_an_offset_start(maglev_runs):
     zero, hold = maglev_runs["zero"], maglev_runs["hold"]

@@ -440,8 +440,15 @@ def refuse_events(scenario: Any) -> None:
     Raises
     ------
     ParameterError
-        If ``scenario.w`` or ``scenario.f`` holds an impulse or a step after t = 0.
+        If ``scenario.w`` or ``scenario.f`` holds an impulse or a step after t = 0, or the
+        scenario asks for the hold start (the batch starts every controller from zero).
     """
+    start = getattr(scenario, "start", "zero")
+    if start != "zero":
+        raise ParameterError(invalid(
+            "scenario.start", start, "is not run by the batch, whose stacked runs start every "
+            "controller from zero history",
+            'simulate such plants one by one (scenario.at(point).simulate()), or use start = "zero"'))
     for key in ("w", "f"):
         sig = getattr(scenario, key)
         parts = getattr(sig, "parts", (sig,))
