@@ -126,3 +126,106 @@ def test_a_spec_that_cannot_be_evaluated_fails_before_the_first_run():
         tune(scn, spec, certifier=Counting(), workers=1, progress=False)
     assert len(calls) <= 1  # one probe of the start design, no run
     assert run_at(scn, scn.law).ok
+
+
+# ------------------------------------------------------------- time-domain objectives
+def test_peak_and_settling_objectives_parse_and_refuse_with_the_key_and_the_fix(kicked):
+    spec = design_spec_from_dict({**SPEC, "objective": {"type": "peak", "output": "u",
+                                                        "over": "box", "samples": 4}}, kicked)
+    assert (spec.objective_type, spec.objective_outputs, spec.objective_over) == ("peak", {"u": 1.0}, "box")
+    assert spec.objective_time == {"samples": 4}
+    spec = design_spec_from_dict({**SPEC, "objective": {"type": "settling", "band": 0.1}}, kicked)
+    assert spec.objective_outputs == {"z0": 1.0}
+    assert spec.objective_time == {"samples": 16, "output": "z0", "band": 0.1, "final": 0.0}
+    bad = [({"type": "peek", "output": "u"}, "design.objective.type", "peak"),
+           ({"type": "peak", "output": "q"}, "design.objective.output", "use one of"),
+           ({"type": "peak", "output": "u", "outputs": {"u": 1.0}}, "design.objective.output",
+            "one of output or outputs"),
+           ({"type": "settling"}, "design.objective.band", "band = 0.05"),
+           ({"type": "settling", "band": -1.0}, "design.objective.band", "band"),
+           ({"type": "settling", "band": 0.1, "outputs": {"u": 1.0}}, "design.objective.outputs",
+            'output = "z0"'),
+           ({"type": "band_peak", "outputs": {"u": 1.0}, "band": 0.1}, "design.objective.band",
+            "remove it"),
+           ({"type": "peak", "output": "u", "over": "all"}, "design.objective.over", "nominal"),
+           ({"type": "peak", "output": "u", "samples": -2}, "design.objective.samples", "samples")]
+    for obj, key, fix in bad:
+        with pytest.raises(ScenarioError, match=key.replace(".", r"\.")) as info:
+            design_spec_from_dict({**SPEC, "objective": obj}, kicked)
+        assert fix in str(info.value), (obj, str(info.value))
+
+
+def test_a_peak_objective_is_the_runs_peak_and_is_labelled_search_over_the_box(kicked):
+    spec = design_spec_from_dict({**SPEC, "objective": {"type": "peak", "output": "u",
+                                                        "over": "box", "samples": 4},
+                                  "max_evaluations": 10}, kicked)
+    res = tune(kicked, spec, certifier=CERT, workers=1, progress=False)
+    ev = res.evaluation
+    assert ev.objective_basis == "search"
+    found = ev.objective_search["u"]
+    assert found["samples"] == 4 and set(found["worst_point"]) == set(kicked.box.names)
+    point = np.array([found["worst_point"][n] for n in kicked.box.names])
+    # the objective is the peak of an independent simulation at the reported worst point
+    assert ev.objective == pytest.approx(np.max(np.abs(direct(kicked, res.tuned.law, point)["u"])),
+                                         rel=1e-12)
+    assert "objective peak |u|" in res.format() and "(search box)" in res.format()
+    d = res.to_dict()
+    assert d["tuned"]["objective_basis"] == "search"
+    # nominal: the run at the nominal plant, labelled simulation
+    spec = design_spec_from_dict({**SPEC, "objective": {"type": "settling", "band": 0.2},
+                                  "max_evaluations": 10}, kicked)
+    res = tune(kicked, spec, certifier=CERT, workers=1, progress=False)
+    st = settling_search(kicked, res.tuned.law, {"output": "z0", "band": 0.2, "final": 0.0})
+    assert res.evaluation.objective == st.value and res.evaluation.objective_basis == "simulation"
+
+
+# ------------------------------------------------------------- the search against a dense grid
+def test_search_points_are_a_seeded_scrambled_sobol_net():
+    from quietloop.tuning._timedomain import search_points
+
+    p = search_points([0.5], [2.0], 16, seed=3)
+    assert p.shape == (16, 1) and np.all((p >= 0.5) & (p <= 2.0))
+    # a (0, m, 1)-net: 16 points, exactly one in each of 16 equal intervals (independent draws
+    # leave some empty with probability 1 - 16!/16^16 > 0.999)
+    assert np.array_equal(np.sort(np.floor((p[:, 0] - 0.5) / 1.5 * 16)), np.arange(16))
+    q = search_points([0.0, 0.0], [1.0, 1.0], 16, seed=3)
+    for j in range(2):
+        assert np.array_equal(np.sort(np.floor(q[:, j] * 16)), np.arange(16))
+    assert np.array_equal(q, search_points([0, 0], [1, 1], 16, seed=3))
+    assert not np.array_equal(q, search_points([0, 0], [1, 1], 16, seed=4))
+
+
+#: the search's worst must reach the dense grid's maximum within this relative tolerance
+DENSE_RTOL = 1e-3
+
+
+@pytest.mark.parametrize("name", ["two_mass_spring", "lightly_damped"])
+def test_search_reaches_the_maximum_of_a_dense_grid_on_zoo_plants(name):
+    from pathlib import Path
+
+    from quietloop.tuning import load_design
+    from quietloop.tuning._timedomain import _settling
+
+    scn, _ = load_design(Path(__file__).parent / "zoo" / f"{name}.toml")
+    box = scn.box
+    # 400 points: a regular grid (1 parameter) or 20 x 20 (2), independent of the Sobol points
+    axes = [np.linspace(lo, hi, 400 if box.dimension == 1 else 20) for lo, hi in
+            zip(box.lower, box.upper, strict=True)]
+    grid = np.array(np.meshgrid(*axes, indexing="ij")).reshape(box.dimension, -1).T
+    def dense_run(p):  # built by hand, z0 evaluated at the point (z0 = [0, 1, 0, -ks] here)
+        plant = box.plant_at(p)
+        loop = closed_loop(plant, scn.law)
+        return simulate(loop, scn.t_final, inputs={"w": scn.w, "f": scn.f},
+                        x0=closed_loop_state(loop, plant, list(scn.z0_values(p))))
+
+    runs = [dense_run(p) for p in grid]
+    st = {"output": "z0", "band": 0.05, "final": 0.0}
+    for figure, search in [(lambda r: float(np.max(np.abs(r["e1"]))),
+                            lambda: peak_search(scn, scn.law, "e1", over="box")),
+                           (lambda r: _settling(r, st, scn.t_final),
+                            lambda: settling_search(scn, scn.law, st, over="box"))]:
+        dense = max(figure(r) for r in runs)
+        got = search()
+        assert got.basis == "search" and got.samples == 16
+        assert got.value >= dense * (1 - DENSE_RTOL), (name, got.value, dense)
+        assert got.runs < 60  # and it took far fewer runs than the grid

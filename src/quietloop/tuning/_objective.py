@@ -92,6 +92,9 @@ class Constraint:
         bound).
     where : dict or None
         The box point a search found the value at.
+    search : dict or None
+        For a ``"search"`` line: what the search did (``{"method", "samples", "runs",
+        "worst_point"}``, :meth:`~quietloop.tuning._timedomain.TimeDomainValue.search_record`).
     verdict : str or None
         For a line tested by the certificate (a reported design): ``"met"`` (proved),
         ``"violated"`` (a witness shows it) or ``"undecided"`` (the test was inconclusive);
@@ -111,6 +114,7 @@ class Constraint:
     where: dict[str, float] | None = None
     verdict: str | None = None
     reason: str = ""
+    search: dict[str, Any] | None = None
 
     @property
     def outcome(self) -> str:
@@ -135,7 +139,8 @@ class Constraint:
         """JSON-able form (non-finite values kept: :func:`~quietloop._strict_json.strict_json`)."""
         return {"name": self.name, "value": self.value, "limit": self.limit, "sense": self.sense,
                 "met": self.met, "outcome": self.outcome, "reason": self.reason,
-                "certified": self.certified, "basis": self.basis, "where": self.where}
+                "certified": self.certified, "basis": self.basis, "where": self.where,
+                "search": self.search}
 
 
 @dataclass(frozen=True)
@@ -156,6 +161,13 @@ class Evaluation:
     objective_upper : dict of str to float
         For a reported design (rigorous evaluation): per objective output, a proved upper bound
         of its gain (``inf`` where the proof did not succeed); empty otherwise.
+    objective_basis : str
+        What the objective rests on: ``"estimate"`` (a band gain, a float evaluation),
+        ``"simulation"`` (a time-domain figure at the nominal plant: one run) or ``"search"``
+        (a time-domain figure over the box: the worst of the points tried, not a bound).
+    objective_search : dict or None
+        For a searched objective: per output, what the search did and its worst point
+        (:meth:`~quietloop.tuning._timedomain.TimeDomainValue.search_record`).
     """
 
     objective: float
@@ -164,6 +176,8 @@ class Evaluation:
     merit: float
     error: str | None = None
     objective_upper: dict[str, float] = field(default_factory=dict)
+    objective_basis: str = "estimate"
+    objective_search: dict[str, Any] | None = None
 
     @property
     def feasible(self) -> bool:
@@ -188,6 +202,7 @@ class Evaluation:
         return {"objective": self.objective, "gains": dict(self.gains), "merit": self.merit,
                 "feasible": self.feasible, "status": self.status, "error": self.error,
                 "objective_upper": dict(self.objective_upper),
+                "objective_basis": self.objective_basis, "objective_search": self.objective_search,
                 "constraints": [c.to_dict() for c in self.constraints]}
 
 
@@ -239,7 +254,8 @@ class Evaluator:
 
     def __post_init__(self) -> None:
         self._cert = resolve_certifier(self.certifier)
-        over_box = self.spec.objective_over == "box" or (
+        over_box = (self.spec.objective_over == "box" and self.spec.objective_type
+                    not in ("peak", "settling")) or (
             self.spec.disturbance is not None and self.spec.disturbance["over"] == "box")
         if over_box and not hasattr(self._cert, "worst_case_gain"):
             raise ParameterError(invalid(
@@ -265,6 +281,8 @@ class Evaluator:
         the limits' outputs too: one grid and one set of refinement rounds for all of them)."""
         spec = self.spec
         outs = list(spec.objective_outputs)
+        if spec.objective_type in ("peak", "settling"):
+            return {o: got.value for o, got in self._time_objective(law, False).items()}, None
         if spec.objective_over == "box":
             return {o: float(self._cert.worst_case_gain(self.scenario.box, law, output=o, input="w",
                                                          band=spec.band).gain) for o in outs}, None
@@ -273,6 +291,18 @@ class Evaluator:
         both = list(dict.fromkeys([*outs, *self.limits]))
         wc = worst_case_band(loop, spec.band, "w", both, notches=False)
         return {o: float(wc.gain_worst[o]) for o in outs}, wc
+
+    def _time_objective(self, law: OutputFeedback, thorough: bool) -> dict[str, Any]:
+        """The time-domain objective's figure per output (a :class:`TimeDomainValue` each)."""
+        from ._timedomain import peak_search, settling_search
+
+        spec, td = self.spec, self.spec.objective_time or {}
+        samples = td.get("samples", 0)
+        if spec.objective_type == "settling":
+            return {td["output"]: settling_search(self.scenario, law, td, spec.objective_over,
+                                                  samples, thorough, spec.seed)}
+        return {o: peak_search(self.scenario, law, o, spec.objective_over, samples, thorough,
+                               spec.seed) for o in spec.objective_outputs}
 
     def _proved_gain(self, law: OutputFeedback, output: str, input: str, band: tuple[float, float],
                      over: str) -> Any:
@@ -380,14 +410,15 @@ class Evaluator:
                 got = peak_search(self.scenario, law, o, spec.peak["over"], spec.peak["samples"],
                                   thorough, spec.seed)
                 out.append(Constraint(f"peak |{o}| {spec.peak['over']}", got.value, lim, "<=",
-                                      _log_excess(got.value, lim), basis=got.basis, where=got.point))
+                                      _log_excess(got.value, lim), basis=got.basis, where=got.point,
+                                      search=got.search_record()))
         if spec.settling is not None:
             st = spec.settling
             got = settling_search(self.scenario, law, st, st["over"], st["samples"], thorough,
                                   spec.seed)
             out.append(Constraint(f"settling {st['output']} to +-{st['band']:g} {st['over']}",
                                   got.value, st["time"], "<=", _log_excess(got.value, st["time"]),
-                                  basis=got.basis, where=got.point))
+                                  basis=got.basis, where=got.point, search=got.search_record()))
         return out
 
     def _nominal_excess(self, law: OutputFeedback, beta: float) -> float:
@@ -423,7 +454,18 @@ class Evaluator:
         try:
             loop = closed_loop(self.scenario.plant, law)
             cons = [self.decay_constraint(law, rigorous)]
-            gains, band = self._objective(law, loop)
+            basis, searched = "estimate", None
+            if rigorous and self.spec.objective_type in ("peak", "settling"):
+                # a reported design: the thorough search over the box (Sobol points, local search)
+                figures = self._time_objective(law, True)
+                gains, band = {o: got.value for o, got in figures.items()}, None
+                basis = next(iter(figures.values())).basis
+                searched = {o: got.search_record() for o, got in figures.items()} if \
+                    basis == "search" else None
+            else:
+                gains, band = self._objective(law, loop)
+                if self.spec.objective_type in ("peak", "settling"):
+                    basis = "simulation" if self.spec.objective_over == "nominal" else "search"
             upper: dict[str, float] = {}
             if rigorous and self.spec.objective_type == "band_peak":
                 for o in gains:
@@ -451,4 +493,5 @@ class Evaluator:
         merit = math.log(max(obj, 1e-300)) + RHO * sum(c.violation for c in cons)
         if not math.isfinite(merit):
             merit = math.inf
-        return Evaluation(obj, gains, tuple(cons), merit, objective_upper=upper)
+        return Evaluation(obj, gains, tuple(cons), merit, objective_upper=upper,
+                          objective_basis=basis, objective_search=searched)

@@ -183,19 +183,29 @@ class TuneResult:
         s, t = self.start_evaluation, self.evaluation
         lines = [self._headline(), f"  what each line rests on -- {self._bases()}",
                  f"{'':28s}{'start':>14s}{'tuned':>14s}{'limit':>12s}"]
+        kind = {"peak": "peak |{}|", "settling": "settling {}"}.get(self.spec.objective_type, "{}")
         for o in self.spec.objective_outputs:
             note = ""
             if o in t.objective_upper:
                 up = t.objective_upper[o]
                 note = f"  (proved <= {up:.5g})" if math.isfinite(up) else "  (not proved)"
-            lines.append(f"{'objective ' + o:28s}{s.gains.get(o, float('nan')):14.5g}"
+            elif t.objective_basis != "estimate":
+                note = f"  ({t.objective_basis} {self.spec.objective_over})"
+            lines.append(f"{'objective ' + kind.format(o):28s}{s.gains.get(o, float('nan')):14.5g}"
                          f"{t.gains.get(o, float('nan')):14.5g}{'':>12s}{note}")
+            found = (t.objective_search or {}).get(o) or {}
+            if found.get("worst_point"):
+                where = ", ".join(f"{k} = {v:.6g}" for k, v in found["worst_point"].items())
+                lines.append(f"{'':28s}worst point found (search, {found['samples']} Sobol "
+                             f"points, {found['runs']} runs): {where}")
         for cs, ct in zip(s.constraints, t.constraints, strict=False):
             lines.append(f"{ct.name:28s}{cs.value:14.5g}{ct.value:14.5g}{ct.sense:>4s}{ct.limit:8.4g}"
                          f"  {_mark(ct)}")
             if ct.where:
                 where = ", ".join(f"{k} = {v:.6g}" for k, v in ct.where.items())
-                lines.append(f"{'':28s}worst point found: {where}")
+                how = (f" (search, {ct.search['samples']} Sobol points, {ct.search['runs']} runs)"
+                       if ct.search else " (search)")
+                lines.append(f"{'':28s}worst point found{how}: {where}")
         lines += self._binding_lines()
         if self.table:
             lines += self._table_lines()

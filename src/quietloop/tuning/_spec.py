@@ -23,9 +23,24 @@ Schema (every key listed is the complete set of allowed keys of its table)::
     "filter.r" = [1, 8]            # integers >= 1, searched as an outer loop
 
     [design.objective]
-    type = "band_peak"             # or "band_rms" (RMS gain over the band, white noise)
+    type = "band_peak"             # or "band_rms" (RMS gain over the band, white noise),
+                                   # "peak" or "settling" (time domain, below)
     outputs = { e3 = 1.0 }         # weights: the objective is max_o weight_o * gain_o
-    over = "nominal"               # or "box" (the exact worst case over Xi)
+    over = "nominal"               # or "box" (band gains: the exact worst case over Xi;
+                                   # peak, settling: a search, see below)
+
+    [design.objective]             # time domain: the largest |output| of the scenario's own
+    type = "peak"                  # run (its signals, z0, impulses, t_final)
+    output = "u"                   # or outputs = { u = 1.0, z0 = 10.0 } (weights, as above)
+    over = "nominal"               # or "box": nominal point, vertices, `samples` scrambled
+    samples = 16                   # Sobol points (seeded by seed; default 16), a local search
+
+    [design.objective]             # time domain: the time after which |output - final| <= band
+    type = "settling"              # until t_final (s; past t_final, graded, if it never settles)
+    band = 0.05                    # required: absolute half-width of the band
+    output = "z0"                  # optional (default z0)
+    final = 0.0                    # optional (default 0)
+    over = "nominal"               # or "box", and samples, as for peak
 
     [design.constraints]           # all optional
     decay_rate = 0.05              # certified beta* >= this over Xi (1/s); default 0:
@@ -39,8 +54,8 @@ Schema (every key listed is the complete set of allowed keys of its table)::
     u = "start"                    # a number, or "start": no larger than the start design's
     [design.constraints.peak]      # time domain: max |output| over the scenario's own run
     u = 40.0                       # (its signals, z0, impulses, t_final); outputs z_i, e_i, u
-    over = "nominal"               # or "box": vertices, seeded samples and a local search
-    samples = 16                   # box samples of the search (over = "box")
+    over = "nominal"               # or "box": a search (vertices, Sobol points, local search)
+    samples = 16                   # Sobol points of the search (over = "box"; default 16)
     [design.constraints.settling]  # time domain: |z - final| <= band from `time` to t_final
     time = 8.0                     # seconds
     band = 0.05                    # absolute half-width of the band
@@ -63,6 +78,7 @@ from typing import Any
 from .._scenario import Scenario
 from .._schema import Table, flatten, is_integer, is_number
 from ..estimators import DelayedDifferences, HighGainObserver, LowPowerHighGainObserver
+from ._timedomain import SEARCH_SAMPLES
 
 __all__ = ["FREE_PARAMETERS", "DesignSpec", "design_spec_from_dict"]
 
@@ -80,11 +96,12 @@ FREE_PARAMETERS: dict[str, type | None] = {
 }
 _TOP = ("band", "seed", "starts", "screen", "polish", "method", "max_evaluations", "free",
         "objective", "constraints")
-_OBJECTIVE = ("type", "outputs", "over")
+_OBJECTIVE = ("type", "outputs", "over", "output", "band", "final", "samples")
+#: the objective types: band gains (frequency domain) and time-domain figures of the run
+OBJECTIVES = ("band_peak", "band_rms", "peak", "settling")
+TIME_DOMAIN = ("peak", "settling")
 _CONSTRAINTS = ("decay_rate", "Ts", "disturbance", "band_gain", "peak", "settling")
 _SETTLING = ("time", "band", "output", "final", "over", "samples")
-#: box samples of a time-domain search (over = "box") when the spec gives none
-SEARCH_SAMPLES = 16
 _DISTURBANCE = ("max", "omega", "band", "over")
 METHODS = ("nelder-mead", "bfgs")
 
@@ -105,6 +122,9 @@ class DesignSpec:
         ``"band_peak"`` (worst gain over the band) or ``"band_rms"``.
     objective_over : str
         ``"nominal"`` or ``"box"``.
+    objective_time : dict or None
+        For a time-domain objective (``"peak"``, ``"settling"``): ``{"samples": n}`` and, for
+        ``"settling"``, ``{"output", "band", "final"}`` as in ``settling``; None otherwise.
     decay_rate : float or None
         Required certified robust decay rate beta_min over the box (1/s); None means 0.
     disturbance : dict or None
@@ -134,6 +154,7 @@ class DesignSpec:
     objective_outputs: dict[str, float]
     objective_type: str = "band_peak"
     objective_over: str = "nominal"
+    objective_time: dict[str, Any] | None = None
     decay_rate: float | None = None
     disturbance: dict[str, Any] | None = None
     band_gain: dict[str, Any] = field(default_factory=dict)
@@ -159,7 +180,7 @@ class DesignSpec:
         """JSON-able form."""
         return {"band": list(self.band), "free": {k: list(v) for k, v in self.free.items()},
                 "objective": {"type": self.objective_type, "outputs": dict(self.objective_outputs),
-                              "over": self.objective_over},
+                              "over": self.objective_over, **(self.objective_time or {})},
                 "constraints": {"decay_rate": self.decay_rate, "disturbance": None if
                                 self.disturbance is None else {**self.disturbance,
                                                                "band": list(self.disturbance["band"])},
@@ -290,6 +311,69 @@ def _settling(cons: Table, outputs: list[str], scenario: Scenario) -> dict[str, 
             "samples": samples}
 
 
+def _objective(obj: Table, outputs: list[str], scenario: Scenario
+               ) -> tuple[str, str, dict[str, float], dict[str, Any] | None]:
+    """Type, over, weights and time-domain part of ``[design.objective]``."""
+    otype = obj.get("type", default="band_peak")
+    if otype not in OBJECTIVES:
+        raise obj.invalid("type", otype, "is not a known objective", f"use one of {list(OBJECTIVES)}")
+    usable = [n for n in outputs if n not in ("y", "yhat")]
+    extra = [k for k in ("output", "band", "final", "samples") if k in obj.data]
+    allowed = {"band_peak": (), "band_rms": (), "peak": ("output", "samples"),
+               "settling": ("output", "band", "final", "samples")}[otype]
+    for k in extra:
+        if k not in allowed:
+            raise obj.invalid(k, obj.data[k], f'is not a key of a type = "{otype}" objective',
+                              f"remove it (keys of {otype}: {['type', 'outputs', 'over', *allowed]})")
+    if otype == "settling":
+        if "outputs" in obj.data:
+            raise obj.invalid("outputs", obj.data["outputs"], "is not a key of a settling "
+                              "objective (one output settles)", 'write output = "z0"')
+        if "band" not in obj.data:
+            raise obj.missing("band", "add band = 0.05 (absolute half-width about final)",
+                              located=False)
+    if otype in TIME_DOMAIN:
+        over, samples = _over(obj, scenario)
+    else:
+        over = obj.get("over", default="nominal")
+        if over not in ("nominal", "box"):
+            raise obj.invalid("over", over, "is not known", 'use "nominal" or "box"')
+    if "output" in obj.data:
+        if "outputs" in obj.data:
+            raise obj.invalid("output", obj.data["output"], "is given with outputs",
+                              "give one of output or outputs")
+        outs: Any = obj.data["output"]
+        if not isinstance(outs, str) or outs not in usable:
+            raise obj.invalid("output", outs, "is not an output of the loop", f"use one of {usable}")
+        outs = {outs: 1.0}
+    elif otype == "settling":
+        outs = {"z0": 1.0}
+    else:
+        outs = obj.get("outputs")
+    if isinstance(outs, str):
+        outs = {outs: 1.0}
+    if not isinstance(outs, Mapping) or not outs:
+        raise obj.invalid("outputs", outs, "is not a non-empty table of weights",
+                          'write e.g. outputs = { e3 = 1.0 }' + (' or output = "u"' if otype in
+                                                                TIME_DOMAIN else ""))
+    out_t = obj.at("outputs", outs)
+    weights: dict[str, float] = {}
+    for o, wgt in outs.items():
+        if o not in usable:
+            raise out_t.invalid(o, wgt, "is not an output of the loop", f"use outputs among {usable}")
+        weights[o] = out_t.positive(o, wgt, "use a weight > 0, e.g. 1.0")
+    if otype not in TIME_DOMAIN:
+        return otype, over, weights, None
+    otime: dict[str, Any] = {"samples": samples}
+    if otype == "settling":
+        band = obj.positive("band", obj.data["band"], "write e.g. band = 0.05")
+        final = obj.get("final", default=0.0)
+        if not is_number(final, finite=True):
+            raise obj.invalid("final", final, "is not a finite number", "write e.g. final = 0.0")
+        otime.update({"output": next(iter(weights)), "band": band, "final": float(final)})
+    return otype, over, weights, otime
+
+
 def design_spec_from_dict(data: Any, scenario: Scenario, source: str = "<dict>") -> DesignSpec:
     """Validate a ``[design]`` table against the scenario it tunes.
 
@@ -326,25 +410,7 @@ def design_spec_from_dict(data: Any, scenario: Scenario, source: str = "<dict>")
     outputs_valid = list(scenario.loop().outputs)
     obj = top.sub("objective", required=True)
     obj.only(_OBJECTIVE)
-    otype = obj.get("type", default="band_peak")
-    if otype not in ("band_peak", "band_rms"):
-        raise obj.invalid("type", otype, "is not a known objective", 'use "band_peak" or "band_rms"')
-    over = obj.get("over", default="nominal")
-    if over not in ("nominal", "box"):
-        raise obj.invalid("over", over, "is not known", 'use "nominal" or "box"')
-    outs = obj.get("outputs")
-    if isinstance(outs, str):
-        outs = {outs: 1.0}
-    if not isinstance(outs, Mapping) or not outs:
-        raise obj.invalid("outputs", outs, "is not a non-empty table of weights",
-                          "write e.g. outputs = { e3 = 1.0 }")
-    out_t = obj.at("outputs", outs)
-    weights: dict[str, float] = {}
-    for o, wgt in outs.items():
-        if o not in outputs_valid or o in ("y", "yhat"):
-            raise out_t.invalid(o, wgt, "is not an output of the loop",
-                                f"use outputs among {[n for n in outputs_valid if n not in ('y', 'yhat')]}")
-        weights[o] = out_t.positive(o, wgt, "use a weight > 0, e.g. 1.0")
+    otype, over, weights, otime = _objective(obj, outputs_valid, scenario)
     cons = top.sub("constraints")
     cons.only(_CONSTRAINTS)
     decay = cons.get("decay_rate")
@@ -395,7 +461,8 @@ def design_spec_from_dict(data: Any, scenario: Scenario, source: str = "<dict>")
     maxev = top.integer("max_evaluations", top.get("max_evaluations", default=600), 10,
                         "write e.g. max_evaluations = 600")
     return DesignSpec(band=band, free=free, objective_outputs=weights, objective_type=otype,
-                      objective_over=over, decay_rate=None if decay is None else float(decay),
+                      objective_over=over, objective_time=otime,
+                      decay_rate=None if decay is None else float(decay),
                       disturbance=dist, band_gain=bg, Ts=ts, peak=peak, settling=settling,
                       seed=seed, starts=starts,
                       max_evaluations=maxev, method=method, screen=screen,

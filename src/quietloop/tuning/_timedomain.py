@@ -2,10 +2,22 @@
 
 Both are read off the scenario's own run (its noise and disturbance, its initial state and
 impulses, its horizon), simulated with the design's law.  At the nominal plant that is one
-simulation.  Over the box there is no closed form: the worst case is *searched* over the
-vertices, seeded samples and a local search from the worst point found (Nelder-Mead inside
-the box), so a box figure is a search result, never a proof, and it comes with the point
-that attains it.
+simulation.  Over the box there is no closed form: the worst case is *searched*, and every
+box figure is labelled ``"search"`` (the worst of the points tried, never a bound), with the
+point that attains it.  The search (``thorough=True``, a design that is reported) tries
+
+1. the nominal point and the ``2^p`` vertices of the box;
+2. the first ``samples`` points (default :data:`SEARCH_SAMPLES`) of a scrambled Sobol
+   sequence in the box (:class:`scipy.stats.qmc.Sobol`, ``scramble=True``, seeded by the
+   spec's ``seed``: same seed, same points), a low-discrepancy sample that covers the box
+   more evenly than independent draws;
+3. a local search (Nelder-Mead inside the box, in unit-cube coordinates, a simplex of side
+   0.1 and :data:`LOCAL_EVALUATIONS` evaluations per uncertain parameter plus 8) from the
+   worst point of 1-2.
+
+Inside an optimizer (``thorough=False``) only the nominal point and the vertices are tried.
+``tests/test_design_timedomain.py`` checks the search's worst against a dense grid of 400
+points on two zoo plants.
 """
 
 from __future__ import annotations
@@ -17,16 +29,19 @@ from typing import Any
 
 import numpy as np
 from scipy.optimize import minimize
+from scipy.stats import qmc
 
 from .._control import OutputFeedback, closed_loop, closed_loop_state
 from .._errors import ParameterError, QuietloopError
 from .._scenario import Scenario
 from ..simulation import SimulationResult, simulate
 
-__all__ = ["TimeDomainValue", "peak_search", "settling_search"]
+__all__ = ["SEARCH_SAMPLES", "TimeDomainValue", "peak_search", "search_points", "settling_search"]
 
 #: local-search evaluations per uncertain parameter (plus a floor) after the sampled points
 LOCAL_EVALUATIONS = 8
+#: Sobol points of a box search when the spec gives no ``samples``
+SEARCH_SAMPLES = 16
 
 
 @dataclass(frozen=True)
@@ -44,12 +59,29 @@ class TimeDomainValue:
     basis : str
         ``"simulation"`` (the nominal plant: one run, to the integrator's accuracy) or
         ``"search"`` (over the box: the worst of the points tried, not a bound).
+    samples : int
+        Sobol points the search tried (0 at the nominal plant and inside an optimizer).
     """
 
     value: float
     point: dict[str, float] | None
     runs: int
     basis: str
+    samples: int = 0
+
+    def search_record(self) -> dict[str, Any] | None:
+        """What a box search did, for a report (None at the nominal plant).
+
+        Returns
+        -------
+        dict or None
+            ``{"method", "samples", "runs", "worst_point"}``.
+        """
+        if self.basis != "search":
+            return None
+        return {"method": "vertices, scrambled Sobol sample, local search from the worst"
+                if self.samples else "nominal point and vertices", "samples": self.samples,
+                "runs": self.runs, "worst_point": self.point}
 
 
 def run_at(scenario: Scenario, law: OutputFeedback, point: Any = None) -> SimulationResult:
@@ -110,8 +142,9 @@ def _search(scenario: Scenario, law: OutputFeedback, figure: Callable[[Simulatio
         return cache[key]
 
     points = [box.nominal_point, *box.vertices()]
-    if thorough and samples:
-        points += list(box.sample(samples, seed))
+    n_sobol = samples if thorough and box.dimension else 0
+    if n_sobol:
+        points += list(search_points(box.lower, box.upper, n_sobol, seed))
     values = [value(np.asarray(p)) for p in points]
     best = int(np.argmax(values))
     if thorough and box.dimension and math.isfinite(values[best]):
@@ -128,7 +161,29 @@ def _search(scenario: Scenario, law: OutputFeedback, figure: Callable[[Simulatio
             best = len(values) - 1
     where = dict(zip(box.names, (float(x) for x in np.clip(points[best], box.lower, box.upper)),
                      strict=True))
-    return TimeDomainValue(float(values[best]), where, len(cache), "search")
+    return TimeDomainValue(float(values[best]), where, len(cache), "search", n_sobol)
+
+
+def search_points(lower: Any, upper: Any, n: int, seed: int) -> np.ndarray:
+    """The first ``n`` points of a scrambled Sobol sequence in the box ``[lower, upper]``.
+
+    Parameters
+    ----------
+    lower, upper : array_like
+        The box's bounds (one entry per parameter).
+    n : int
+        Number of points, >= 1.
+    seed : int
+        Seed of the scrambling (same seed, same points).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, p)
+    """
+    lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    m = max(0, math.ceil(math.log2(max(n, 1))))
+    unit = qmc.Sobol(lo.size, scramble=True, seed=seed).random_base2(m)[:n]
+    return lo + (hi - lo) * unit
 
 
 def _simplex(start: np.ndarray) -> np.ndarray:
@@ -138,7 +193,8 @@ def _simplex(start: np.ndarray) -> np.ndarray:
 
 
 def peak_search(scenario: Scenario, law: OutputFeedback, output: str, over: str = "nominal",
-                samples: int = 16, thorough: bool = True, seed: int = 0) -> TimeDomainValue:
+                samples: int = SEARCH_SAMPLES, thorough: bool = True,
+                seed: int = 0) -> TimeDomainValue:
     """The largest ``|output|`` of the scenario's run with ``law``, nominal or searched over the box.
 
     Parameters
@@ -150,12 +206,12 @@ def peak_search(scenario: Scenario, law: OutputFeedback, output: str, over: str 
         A loop output (``z<i>``, ``e<i>``, ``u``).
     over : {"nominal", "box"}
     samples : int
-        Seeded box samples besides the vertices (``thorough`` only).
+        Scrambled Sobol points besides the vertices (``thorough`` only; see the module).
     thorough : bool
-        Over the box: vertices, samples and a local search (True) or the vertices and the
+        Over the box: vertices, Sobol points and a local search (True) or the vertices and the
         nominal point only (False, for use inside an optimizer).
     seed : int
-        Seed of the samples.
+        Seed of the Sobol scrambling.
 
     Returns
     -------
@@ -165,7 +221,7 @@ def peak_search(scenario: Scenario, law: OutputFeedback, output: str, over: str 
 
 
 def settling_search(scenario: Scenario, law: OutputFeedback, spec: dict[str, Any],
-                    over: str = "nominal", samples: int = 16, thorough: bool = True,
+                    over: str = "nominal", samples: int = SEARCH_SAMPLES, thorough: bool = True,
                     seed: int = 0) -> TimeDomainValue:
     """The settling time of the scenario's run with ``law`` (see :func:`peak_search`).
 
