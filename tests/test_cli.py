@@ -372,6 +372,15 @@ def test_tune_prints_limits_that_were_not_certified_and_writes_everything(
     assert len(calls) == 2 and data["certified_limits"]["tuned"]["h"]["lower"] is None
     tuned = load_scenario(tmp_path / "tiny_tuned.toml")
     assert tuned.law.filter.mu == pytest.approx(data["tuned"]["law"]["filter"]["mu"], rel=1e-15)
+    # the tuned file keeps the [design] table it was tuned for, and tunes again as it is
+    import tomllib
+
+    from quietloop.tuning import load_design
+
+    written = tomllib.loads((tmp_path / "tiny_tuned.toml").read_text())["design"]
+    assert written == tomllib.loads(fast_tune.read_text())["design"]
+    again, spec = load_design(tmp_path / "tiny_tuned.toml")
+    assert again.law == tuned.law and spec.band == tuple(written["band"])
     text = capsys.readouterr().out
     assert "no h certified" in text and "no unstable witness found" in text
     assert f"unstable at {2 * tuned.law.filter.mu:.5g} by the float estimate" in text

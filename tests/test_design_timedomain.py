@@ -229,3 +229,19 @@ def test_search_reaches_the_maximum_of_a_dense_grid_on_zoo_plants(name):
         assert got.basis == "search" and got.samples == 16
         assert got.value >= dense * (1 - DENSE_RTOL), (name, got.value, dense)
         assert got.runs < 60  # and it took far fewer runs than the grid
+
+
+def test_a_warning_of_every_evaluation_is_given_once_per_tune(kicked):
+    import warnings
+
+    # dt = 0.03 does not divide h = 0.05: the simulator warns at every run of the peak line
+    scn = kicked.with_(dt=0.03)
+    cons = {**SPEC["constraints"], "peak": {"u": 1e6, "over": "nominal"}}
+    spec = design_spec_from_dict({**SPEC, "constraints": cons, "max_evaluations": 10}, scn)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        tune(scn, spec, certifier=CERT, workers=1, progress=False)
+    said = [str(w.message) for w in caught if "does not divide every delay" in str(w.message)]
+    assert len(said) == 1, said
+    times = int(said[0].split("given ")[1].split(" times")[0])
+    assert times >= 10  # one per evaluation of the run, at least

@@ -5,7 +5,8 @@ Wire it into the main parser with :func:`add_tune_parser`::
     from ..tuning.design.cli import add_tune_parser
     add_tune_parser(sub)          # sub = parser.add_subparsers(...)
 
-The tuned scenario (TOML) and the JSON are written before the printout and the figure; a
+The tuned scenario (TOML, with the ``[design]`` table it was tuned for, so that it tunes
+again as it is) and the JSON are written before the printout and the figure; a
 printout or figure that fails is reported and gives exit status 3
 (:class:`~quietloop.app._cli_export.OutputSteps`).
 
@@ -110,8 +111,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         undecided (an inconclusive certificate, nothing shown violated), 3 in place of 0 or 1
         when the results are written but a printout or the figure failed.
     """
-    from .._scenario_file import dump_scenario_toml
-    from ..tuning._file import load_design
+    from ..tuning._file import design_table, load_design, tuned_toml
     from ..tuning._table import certified_limits
     from ..tuning._tune import tune
 
@@ -126,7 +126,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
     def write_toml(path: Path) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(dump_scenario_toml(res.tuned))
+        path.write_text(tuned_toml(res.tuned, design_table(args.file)))
 
     toml = steps.write("--out", out / f"{res.tuned.name}.toml", write_toml)
     if args.json:

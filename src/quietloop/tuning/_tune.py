@@ -14,14 +14,20 @@ the spec.  Otherwise a design with a line proved violated (a witness) is preferr
 whose certificate was inconclusive: the status is ``"infeasible"`` with the best such design
 and the constraints it violates, and only when every candidate is undecided is the status
 ``"undecided"``, with the best candidate labelled so (:func:`choose_candidate`).
+
+The warnings of a run (e.g. the simulator's replacement of a ``dt`` that does not divide a
+tuned delay, met at every evaluation) are collected, in the workers too, and each is given
+once per :func:`tune`, with the number of times it arose (:func:`_warn_once`).
 """
 
 from __future__ import annotations
 
 import math
 import os
+import re
 import resource
 import time
+import warnings
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
@@ -52,10 +58,46 @@ def _cpu() -> float:
     return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
 
 
+#: a warning's numbers, replaced so that the same warning with other values counts as one
+_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+
+
+def _warn_once(caught: list[tuple[type[Warning], str]]) -> None:
+    """Give each distinct warning of a run once, with how often it arose.
+
+    Two warnings are the same when they have the same category and the same text once their
+    numbers are left out (the dt warning names each run's own step).
+
+    Parameters
+    ----------
+    caught : list of (Warning subclass, str)
+        Every warning of the run, in order.
+    """
+    seen: dict[tuple[type[Warning], str], list[Any]] = {}
+    for cat, msg in caught:
+        seen.setdefault((cat, _NUMBER.sub("#", msg)), [msg, 0])[1] += 1
+    for (cat, _), (msg, n) in seen.items():
+        more = f" [given {n} times in this tune run, shown once]" if n > 1 else ""
+        warnings.warn(msg + more, cat, stacklevel=3)
+
+
 def _run_start(scenario: Scenario, spec: DesignSpec, r: int | None, k: int, method: str,
                certifier: Any, limits: dict[str, float], from_law: OutputFeedback | None = None,
-               budget: int | None = None) -> tuple[StartRun, OptimizeResult]:
-    """One local run: start ``k`` at filter order ``r`` (or a polish from ``from_law``)."""
+               budget: int | None = None
+               ) -> tuple[StartRun, OptimizeResult, list[tuple[type[Warning], str]]]:
+    """One local run: start ``k`` at filter order ``r`` (or a polish from ``from_law``), and
+    the warnings it raised (given once per tune by :func:`_warn_once`)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        run, opt = _run_start_quiet(scenario, spec, r, k, method, certifier, limits, from_law,
+                                    budget)
+    return run, opt, [(w.category, str(w.message)) for w in caught]
+
+
+def _run_start_quiet(scenario: Scenario, spec: DesignSpec, r: int | None, k: int, method: str,
+                     certifier: Any, limits: dict[str, float], from_law: OutputFeedback | None,
+                     budget: int | None) -> tuple[StartRun, OptimizeResult]:
+    """:func:`_run_start` without the collection of its warnings."""
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(1):
@@ -86,12 +128,16 @@ def _run_start(scenario: Scenario, spec: DesignSpec, r: int | None, k: int, meth
                         polished=from_law is not None), run
 
 
-def _run_all(jobs: list[tuple], workers: int, in_process: bool, bar: Any) -> list[StartRun]:
-    """Run ``_run_start(*job)`` for every job; results in job order (deterministic)."""
+def _run_all(jobs: list[tuple], workers: int, in_process: bool, bar: Any,
+             caught: list[tuple[type[Warning], str]]) -> list[StartRun]:
+    """Run ``_run_start(*job)`` for every job; results in job order (deterministic), their
+    warnings appended to ``caught``."""
     out: list[StartRun] = []
     if workers == 1 or in_process:
         for job in jobs:
-            out.append(_run_start(*job)[0])
+            run, _, said = _run_start(*job)
+            out.append(run)
+            caught += said
             bar.update()
         return out
     # the costliest first (the highest filter order: the largest characteristic function), so
@@ -101,7 +147,9 @@ def _run_all(jobs: list[tuple], workers: int, in_process: bool, bar: Any) -> lis
     with ProcessPoolExecutor(max_workers=workers) as pool:
         futs = {i: pool.submit(_run_start, *jobs[i]) for i in order}
         for i in range(len(jobs)):
-            out.append(futs[i].result()[0])
+            run, _, said = futs[i].result()
+            out.append(run)
+            caught += said
             bar.update()
     return out
 
@@ -182,8 +230,6 @@ def tune(scenario: Scenario, spec: DesignSpec, *, seed: int | None = None, metho
     """
     from dataclasses import replace
 
-    from .._progress import progress_bar
-
     if seed is not None:
         spec = replace(spec, seed=int(seed))
     if method is not None:
@@ -195,6 +241,20 @@ def tune(scenario: Scenario, spec: DesignSpec, *, seed: int | None = None, metho
                       (os.cpu_count() or 1))
     if not isinstance(workers, int) or workers < 1:
         raise ParameterError(invalid("workers", workers, "must be an integer >= 1", "use e.g. 2"))
+    caught: list[tuple[type[Warning], str]] = []
+    try:
+        with warnings.catch_warnings(record=True) as here:
+            warnings.simplefilter("always")
+            return _tune(scenario, spec, certifier, workers, progress, caught)
+    finally:
+        _warn_once([(w.category, str(w.message)) for w in here] + caught)
+
+
+def _tune(scenario: Scenario, spec: DesignSpec, certifier: Any, workers: int, progress: bool,
+          caught: list[tuple[type[Warning], str]]) -> TuneResult:
+    """The body of :func:`tune` (its arguments checked), the runs' warnings kept in ``caught``."""
+    from .._progress import progress_bar
+
     t0, c0 = time.perf_counter(), _cpu()
     handle = certifier_name(certifier)
     base = Evaluator(scenario, spec, handle)
@@ -212,12 +272,12 @@ def tune(scenario: Scenario, spec: DesignSpec, *, seed: int | None = None, metho
     jobs = [(scenario, spec, r, k, spec.method, handle, limits) for r in rs for k in range(spec.starts)]
     bar = progress_bar(len(jobs) + spec.polish, f"tune {scenario.name} ({spec.method})", progress)
     in_process = not isinstance(handle, str)
-    runs = _run_all(jobs, workers, in_process, bar)
+    runs = _run_all(jobs, workers, in_process, bar, caught)
     if spec.polish:  # continue the most promising runs with a fresh budget
         top = sorted(range(len(runs)), key=lambda i: runs[i].evaluation.merit)[: spec.polish]
         more = [(scenario, spec, runs[i].r, runs[i].start, spec.method, handle, limits, runs[i].law,
                  2 * spec.max_evaluations) for i in top]
-        runs += _run_all(more, workers, in_process, bar)
+        runs += _run_all(more, workers, in_process, bar, caught)
     bar.close()
     order = sorted(range(len(runs)), key=lambda i: (not runs[i].evaluation.feasible,
                                                     runs[i].evaluation.merit))
