@@ -94,6 +94,9 @@ def test_tune_reports_each_line_with_its_basis_and_the_binding_constraint(kicked
     assert "binding constraint:" in text and "(search)" in text and "worst point found" in text
     d = res.to_dict()
     assert d["binding"][0]["name"] == binding[0]["name"]
+    line = next(c for c in d["tuned"]["constraints"] if c["name"] == "peak |u| box")
+    assert line["basis"] == "search" and line["search"]["samples"] == 2
+    assert line["search"]["worst_point"] == line["where"]
     # an impossible peak bound: infeasible, and the report says by how much it is violated
     cons["peak"] = {"u": 1e-6, "over": "nominal"}
     spec = design_spec_from_dict({**SPEC, "constraints": cons, "max_evaluations": 10}, kicked)
@@ -171,6 +174,14 @@ def test_a_peak_objective_is_the_runs_peak_and_is_labelled_search_over_the_box(k
     assert "objective peak |u|" in res.format() and "(search box)" in res.format()
     d = res.to_dict()
     assert d["tuned"]["objective_basis"] == "search"
+    # the published schema holds for a searched objective and searched lines
+    import json
+    from pathlib import Path
+
+    import jsonschema
+
+    schema = json.loads((Path(__file__).parents[1] / "docs/schema/tune.schema.json").read_text())
+    jsonschema.validate(json.loads(json.dumps(d, allow_nan=False)), schema)
     # nominal: the run at the nominal plant, labelled simulation
     spec = design_spec_from_dict({**SPEC, "objective": {"type": "settling", "band": 0.2},
                                   "max_evaluations": 10}, kicked)

@@ -394,7 +394,7 @@ class Evaluator:
         ----------
         law : OutputFeedback
         thorough : bool
-            Over the box: vertices, seeded samples and a local search (a reported design);
+            Over the box: vertices, scrambled Sobol points and a local search (a reported design);
             else the vertices and the nominal point (inside the optimizer).
 
         Returns
