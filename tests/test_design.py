@@ -145,7 +145,7 @@ def test_an_impossible_spec_ends_infeasible(tiny):
 
 def test_same_seed_same_design(tiny):
     spec = spec_of(tiny, free={"alpha": [0.5, 8], "filter": {"mu": [0.01, 1.0]}}, starts=2,
-                   max_evaluations=12, seed=7, polish=1, screen=4)
+                   max_evaluations=12, seed=7, polish=1, screen=4, **{"global": False})
     a = tune(tiny, spec, certifier=CERT, workers=1, progress=False)
     b = tune(tiny, spec, certifier=CERT, workers=1, progress=False)
     assert a.tuned.law == b.tuned.law
@@ -168,7 +168,8 @@ def test_bfgs_runs_and_is_deterministic(tiny):
 
 
 def test_result_plot_and_dict(tiny):
-    res = tune(tiny, spec_of(tiny, max_evaluations=12), certifier=CERT, workers=1, progress=False)
+    res = tune(tiny, spec_of(tiny, max_evaluations=12, **{"global": False}), certifier=CERT,
+               workers=1, progress=False)
     ax = res.plot()
     assert ax.get_xlabel().startswith("merit evaluations")
     d = res.to_dict()
@@ -357,3 +358,59 @@ def test_over_the_box_uses_the_exact_worst_case_gain(tiny):
     ref = certificate.worst_case_gain(tiny.box, tiny.law, "e1", "w", spec.band).gain
     nominal = Evaluator(tiny, spec_of(tiny), CERT).evaluate(tiny.law).objective
     assert e.objective == pytest.approx(ref, rel=1e-9) and e.objective >= nominal * (1 - 1e-9)
+
+
+# ------------------------------------------------------------ the global phase
+def test_global_phase_is_deterministic_and_counts_its_optima(tiny):
+    spec = spec_of(tiny, free={"alpha": [0.5, 8], "filter": {"mu": [0.01, 1.0]}}, starts=1,
+                   max_evaluations=12, seed=3, polish=0,
+                   **{"global": {"evaluations": 20, "points": 2}})
+    a = tune(tiny, spec, certifier=CERT, workers=1, progress=False)
+    b = tune(tiny, spec, certifier=CERT, workers=1, progress=False)
+    assert a.tuned.law == b.tuned.law and a.optima == b.optima
+    assert [r.history for r in a.runs] == [r.history for r in b.runs]
+    assert [r.from_global for r in a.runs] == [False, True, True]
+    assert 1 <= a.optima <= len(a.runs)
+    assert a.to_dict()["optima"] == a.optima
+    assert f"{len(a.runs)} local runs ended at {a.optima} distinct optima" in a.format()
+    c = tune(tiny, replace(spec, seed=4), certifier=CERT, workers=1, progress=False)
+    assert [r.history for r in c.runs] != [r.history for r in a.runs]
+
+
+def test_global_phase_escapes_a_poor_start(tiny):
+    # alpha far from its best: a short local run from the start stays poor; the global phase
+    # searches the whole cube, and the best run can only gain from its extra starts
+    scn = tiny.with_(law=replace(tiny.law, alpha=7.5))
+    free = {"alpha": [0.5, 8], "filter": {"mu": [0.01, 1.0]}}
+    local = tune(scn, spec_of(scn, free=free, starts=1, max_evaluations=10, polish=0,
+                              **{"global": False}), certifier=CERT, workers=1, progress=False)
+    glob = tune(scn, spec_of(scn, free=free, starts=1, max_evaluations=10, polish=0,
+                             **{"global": {"evaluations": 30, "points": 2}}),
+                certifier=CERT, workers=1, progress=False)
+    best = min(r.evaluation.merit for r in glob.runs if r.from_global)
+    assert best <= local.runs[0].evaluation.merit + 1e-12
+    assert glob.runs[0].history == local.runs[0].history  # the same start run
+    assert 1 <= glob.optima <= len(glob.runs) and local.optima == 1
+
+
+@pytest.mark.parametrize("value, key, words", [
+    ({"method": "annealing"}, "design.global.method", "differential_evolution"),
+    ({"evaluations": 2}, "design.global.evaluations", "global = false"),
+    ({"points": 0}, "design.global.points", "points = 2"),
+    ({"budget": 10}, "design.global.budget", "Fix:"),
+    ("yes", "design.global", "Fix:"),
+])
+def test_bad_global_names_the_key_and_the_fix(tiny, value, key, words):
+    with pytest.raises(ScenarioError) as info:
+        spec_of(tiny, **{"global": value})
+    text = str(info.value)
+    assert f"{key}=" in text and "Fix:" in text and words in text
+
+
+def test_global_defaults_and_off(tiny):
+    on = spec_of(tiny)
+    assert on.global_method == "differential_evolution" and on.global_budget == 20
+    assert on.to_dict()["global"] == {"method": "differential_evolution", "evaluations": 20,
+                                      "points": 2}
+    off = spec_of(tiny, **{"global": False})
+    assert off.global_method is None and off.to_dict()["global"] is False

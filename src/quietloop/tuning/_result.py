@@ -43,6 +43,8 @@ class StartRun:
         Why the run stopped.
     polished : bool
         True for a continuation of an earlier run (the polish phase).
+    from_global : bool
+        True for a run started at a point of the global phase.
     """
 
     r: int | None
@@ -52,6 +54,7 @@ class StartRun:
     history: tuple[float, ...]
     message: str
     polished: bool = False
+    from_global: bool = False
 
 
 @dataclass(frozen=True)
@@ -88,6 +91,9 @@ class TuneResult:
     candidates : tuple of dict
         The rigorous re-checks, in the order made: ``{"run", "status", "objective", "error",
         "violated", "undecided"}`` (``undecided``: ``{"name", "reason"}`` per line).
+    optima : int
+        Distinct local optima the runs ended at
+        (:func:`~quietloop.tuning._global.distinct_optima`).
     """
 
     status: str
@@ -104,6 +110,7 @@ class TuneResult:
     workers: int = 1
     table: dict[str, Any] = field(default_factory=dict)
     candidates: tuple[dict[str, Any], ...] = ()
+    optima: int = 0
 
     @property
     def violated(self) -> list[str]:
@@ -166,10 +173,12 @@ class TuneResult:
             "tuned": {"law": law_dict(self.tuned.law), **self.evaluation.to_dict()},
             "limits": self.limits, "seconds": self.seconds, "cpu_seconds": self.cpu_seconds,
             "workers": self.workers, "evaluations": self.evaluations, "best_run": self.best_run,
+            "optima": self.optima,
             "table": self.table,
             "runs": [{"r": r.r, "start": r.start, "law": law_dict(r.law), "merit": r.evaluation.merit,
                       "objective": r.evaluation.objective, "feasible_float": r.evaluation.feasible,
-                      "message": r.message, "polished": r.polished, "history": list(r.history)}
+                      "message": r.message, "polished": r.polished, "from_global": r.from_global,
+                      "history": list(r.history)}
                      for r in self.runs],
         })
 
@@ -216,6 +225,9 @@ class TuneResult:
         lines.append(f"tuned law: {law_dict(law)}")
         lines.append(f"{len(self.runs)} runs, {self.evaluations} evaluations, {self.seconds:.1f} s "
                      f"wall, {self.cpu_seconds:.1f} s CPU on {self.workers} worker(s)")
+        lines.append(f"{len(self.runs)} local runs ended at {self.optima} distinct optima"
+                     + (f" ({sum(r.from_global for r in self.runs)} started by the global phase)"
+                        if self.spec.global_method is not None else " (no global phase)"))
         return "\n".join(lines)
 
     def _headline(self) -> str:

@@ -10,6 +10,10 @@ Schema (every key listed is the complete set of allowed keys of its table)::
     polish = 1                     # optional (default 1): best runs continued (2x the budget)
     method = "nelder-mead"         # optional: "nelder-mead" (default) or "bfgs"
     max_evaluations = 600          # optional (default 600): merit evaluations per start
+    global = { method = "differential_evolution", evaluations = 600, points = 2 }
+                                   # optional (default on: evaluations = max_evaluations / 2,
+                                   # points = 2): a global phase seeding `points` more local
+                                   # runs; global = false skips it
 
     [design.free]                  # required, at least one entry: name = [lower, upper]
     alpha = [1.0, 60.0]
@@ -95,7 +99,8 @@ FREE_PARAMETERS: dict[str, type | None] = {
     "filter.r": None,
 }
 _TOP = ("band", "seed", "starts", "screen", "polish", "method", "max_evaluations", "free",
-        "objective", "constraints")
+        "objective", "constraints", "global")
+_GLOBAL = ("method", "evaluations", "points")
 _OBJECTIVE = ("type", "outputs", "over", "output", "band", "final", "samples")
 #: the objective types: band gains (frequency domain) and time-domain figures of the run
 OBJECTIVES = ("band_peak", "band_rms", "peak", "settling")
@@ -147,6 +152,12 @@ class DesignSpec:
         Number of best runs continued with twice ``max_evaluations``.
     method : str
         ``"nelder-mead"`` or ``"bfgs"``.
+    global_method : str or None
+        The global phase (``"differential_evolution"``), or None to skip it.
+    global_evaluations : int or None
+        Its budget of merit evaluations per filter order (None: half ``max_evaluations``).
+    global_points : int
+        Its best distinct points that start local runs of their own.
     """
 
     band: tuple[float, float]
@@ -167,6 +178,18 @@ class DesignSpec:
     method: str = "nelder-mead"
     screen: int = 30
     polish: int = 1
+    global_method: str | None = "differential_evolution"
+    global_evaluations: int | None = None
+    global_points: int = 2
+
+    @property
+    def global_budget(self) -> int:
+        """Merit evaluations of the global phase per filter order (0 when it is off)."""
+        if self.global_method is None:
+            return 0
+        if self.global_evaluations is None:
+            return max(5, self.max_evaluations // 2)
+        return self.global_evaluations
 
     @property
     def r_range(self) -> tuple[int, ...] | None:
@@ -188,7 +211,10 @@ class DesignSpec:
                                 "peak": self.peak, "settling": self.settling},
                 "seed": self.seed, "starts": self.starts, "screen": self.screen, "polish": self.polish,
                 "max_evaluations": self.max_evaluations,
-                "method": self.method}
+                "method": self.method,
+                "global": False if self.global_method is None else {
+                    "method": self.global_method, "evaluations": self.global_budget,
+                    "points": self.global_points}}
 
 
 def _band(t: Table, name: str, v: Any, allow_point: bool = False) -> tuple[float, float]:
@@ -460,10 +486,33 @@ def design_spec_from_dict(data: Any, scenario: Scenario, source: str = "<dict>")
     polish = top.integer("polish", top.get("polish", default=1), 0, "write e.g. polish = 1")
     maxev = top.integer("max_evaluations", top.get("max_evaluations", default=600), 10,
                         "write e.g. max_evaluations = 600")
+    gmethod, gevals, gpoints = _global(top)
     return DesignSpec(band=band, free=free, objective_outputs=weights, objective_type=otype,
                       objective_over=over, objective_time=otime,
                       decay_rate=None if decay is None else float(decay),
                       disturbance=dist, band_gain=bg, Ts=ts, peak=peak, settling=settling,
                       seed=seed, starts=starts,
                       max_evaluations=maxev, method=method, screen=screen,
-                      polish=polish)
+                      polish=polish, global_method=gmethod, global_evaluations=gevals,
+                      global_points=gpoints)
+
+
+def _global(top: Table) -> tuple[str | None, int | None, int]:
+    """``[design] global``: false (off), true (the defaults) or a table of its keys."""
+    from ._global import GLOBAL_METHODS
+
+    value = top.data.get("global", True)
+    if value is True:
+        return GLOBAL_METHODS[0], None, 2
+    if value is False:
+        return None, None, 2
+    g = top.sub("global")  # refuses anything but a table
+    g.only(_GLOBAL)
+    method = g.get("method", default=GLOBAL_METHODS[0])
+    if method not in GLOBAL_METHODS:
+        raise g.invalid("method", method, "is not a known global method",
+                        f"use one of {list(GLOBAL_METHODS)}, or write global = false")
+    evals = None if "evaluations" not in g.data else g.integer(
+        "evaluations", g.data["evaluations"], 5, "write e.g. evaluations = 200, or global = false")
+    points = g.integer("points", g.get("points", default=2), 1, "write e.g. points = 2")
+    return method, evals, points

@@ -4,8 +4,14 @@ For every filter order ``r`` in the spec (or the start design's), ``starts`` loc
 begin at the start design and, for the others, at the best of ``screen`` seeded points of
 the cube (``numpy.random.default_rng([seed, r, k])``), drawn around the start for odd ``k``
 and uniformly for even ``k``: the comb of the delayed differences makes the band peak
-multimodal, so a local method alone stays in the start's basin.  Then the ``polish`` runs
-of lowest merit continue from their best point with twice the budget.  The runs go to the
+multimodal, so a local method alone stays in the start's basin.  Before them a global phase
+(:mod:`quietloop.tuning._global`; ``[design] global``, on by default, ``global = false`` skips
+it) runs scipy's ``differential_evolution`` over the whole cube for each ``r``
+(``numpy.random.default_rng([seed, r])``, at most ``evaluations`` merit evaluations, the start
+design in its first population, no polish), and its ``points`` best distinct members start
+local runs of their own (``start`` numbers ``starts``, ``starts + 1``, ...).  Then the
+``polish`` runs of lowest merit continue from their best point with twice the budget.  The
+result counts the distinct local optima the runs ended at (``optima``).  The runs go to the
 local cores (``concurrent.futures.ProcessPoolExecutor``) and are collected in a fixed order,
 so the result depends only on the seed.  Inside the runs the robust constraint uses the
 certifier's float sweep; the candidates are then re-checked, best first, with the rigorous
@@ -36,6 +42,7 @@ import numpy as np
 from .._control import OutputFeedback
 from .._errors import ParameterError, invalid
 from .._scenario import Scenario
+from ._global import distinct_optima, global_points
 from ._objective import Evaluation, Evaluator, certifier_name
 from ._optimize import OptimizeResult, bfgs, nelder_mead
 from ._result import StartRun, TuneResult
@@ -83,20 +90,22 @@ def _warn_once(caught: list[tuple[type[Warning], str]]) -> None:
 
 def _run_start(scenario: Scenario, spec: DesignSpec, r: int | None, k: int, method: str,
                certifier: Any, limits: dict[str, float], from_law: OutputFeedback | None = None,
-               budget: int | None = None
+               budget: int | None = None, from_u: np.ndarray | None = None
                ) -> tuple[StartRun, OptimizeResult, list[tuple[type[Warning], str]]]:
-    """One local run: start ``k`` at filter order ``r`` (or a polish from ``from_law``), and
-    the warnings it raised (given once per tune by :func:`_warn_once`)."""
+    """One local run: start ``k`` at filter order ``r`` (or a polish from ``from_law``, or a
+    run from the global phase's cube point ``from_u``), and the warnings it raised (given once
+    per tune by :func:`_warn_once`)."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         run, opt = _run_start_quiet(scenario, spec, r, k, method, certifier, limits, from_law,
-                                    budget)
+                                    budget, from_u)
     return run, opt, [(w.category, str(w.message)) for w in caught]
 
 
 def _run_start_quiet(scenario: Scenario, spec: DesignSpec, r: int | None, k: int, method: str,
                      certifier: Any, limits: dict[str, float], from_law: OutputFeedback | None,
-                     budget: int | None) -> tuple[StartRun, OptimizeResult]:
+                     budget: int | None, from_u: np.ndarray | None = None
+                     ) -> tuple[StartRun, OptimizeResult]:
     """:func:`_run_start` without the collection of its warnings."""
     from threadpoolctl import threadpool_limits
 
@@ -114,6 +123,8 @@ def _run_start_quiet(scenario: Scenario, spec: DesignSpec, r: int | None, k: int
         u_start = space.encode()
         if from_law is not None:
             u0 = space.encode(from_law)
+        elif from_u is not None:
+            u0 = np.asarray(from_u, dtype=float)
         elif k == 0:
             u0 = u_start
         else:  # exploration: the best of `screen` seeded points, near the start (odd k) or anywhere
@@ -125,7 +136,44 @@ def _run_start_quiet(scenario: Scenario, spec: DesignSpec, r: int | None, k: int
         run = (bfgs if method == "bfgs" else nelder_mead)(merit, u0, budget or spec.max_evaluations)
         law = space.decode(run.u)
         return StartRun(r, k, law, ev.evaluate(law), run.history, run.message,
-                        polished=from_law is not None), run
+                        polished=from_law is not None, from_global=from_u is not None), run
+
+
+def _run_global(scenario: Scenario, spec: DesignSpec, r: int | None, certifier: Any,
+                limits: dict[str, float]) -> tuple[list[np.ndarray], list[tuple[type[Warning], str]]]:
+    """The global phase at filter order ``r``: its best distinct cube points (see
+    :func:`~quietloop.tuning._global.global_points`) and the warnings it raised."""
+    from threadpoolctl import threadpool_limits
+
+    with warnings.catch_warnings(record=True) as caught, threadpool_limits(1):
+        warnings.simplefilter("always")
+        space = SearchSpace(scenario.law, spec, r)
+        ev = Evaluator(scenario, spec, certifier, limits=limits)
+
+        def merit(u: np.ndarray) -> float:
+            try:
+                law = space.decode(u)
+            except ParameterError:
+                return math.inf
+            return ev.evaluate(law).merit
+
+        rng = np.random.default_rng([spec.seed, 0 if r is None else r])
+        pts = global_points(merit, space.encode(), spec.global_budget, spec.global_points, rng)
+    return pts, [(w.category, str(w.message)) for w in caught]
+
+
+def _global_all(jobs: list[tuple], workers: int, in_process: bool,
+                caught: list[tuple[type[Warning], str]]) -> list[list[np.ndarray]]:
+    """Run ``_run_global(*job)`` for every job; results in job order (deterministic)."""
+    if workers == 1 or in_process or len(jobs) == 1:
+        done = [_run_global(*job) for job in jobs]
+    else:
+        with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
+            futs = [pool.submit(_run_global, *job) for job in jobs]
+            done = [f.result() for f in futs]
+    for _, said in done:
+        caught += said
+    return [pts for pts, _ in done]
 
 
 def _run_all(jobs: list[tuple], workers: int, in_process: bool, bar: Any,
@@ -269,9 +317,14 @@ def _tune(scenario: Scenario, spec: DesignSpec, certifier: Any, workers: int, pr
             "change the [design] table (or the scenario) so that every objective and constraint "
             "can be computed for the start design"))
     rs: tuple[int | None, ...] = spec.r_range or (None,)
-    jobs = [(scenario, spec, r, k, spec.method, handle, limits) for r in rs for k in range(spec.starts)]
-    bar = progress_bar(len(jobs) + spec.polish, f"tune {scenario.name} ({spec.method})", progress)
     in_process = not isinstance(handle, str)
+    jobs = [(scenario, spec, r, k, spec.method, handle, limits) for r in rs for k in range(spec.starts)]
+    if spec.global_method is not None:  # the global phase: its points start more local runs
+        seeds = _global_all([(scenario, spec, r, handle, limits) for r in rs], workers, in_process,
+                            caught)
+        jobs += [(scenario, spec, r, spec.starts + j, spec.method, handle, limits, None, None, u)
+                 for r, pts in zip(rs, seeds, strict=True) for j, u in enumerate(pts)]
+    bar = progress_bar(len(jobs) + spec.polish, f"tune {scenario.name} ({spec.method})", progress)
     runs = _run_all(jobs, workers, in_process, bar, caught)
     if spec.polish:  # continue the most promising runs with a fresh budget
         top = sorted(range(len(runs)), key=lambda i: runs[i].evaluation.merit)[: spec.polish]
@@ -279,6 +332,8 @@ def _tune(scenario: Scenario, spec: DesignSpec, certifier: Any, workers: int, pr
                  2 * spec.max_evaluations) for i in top]
         runs += _run_all(more, workers, in_process, bar, caught)
     bar.close()
+    optima = distinct_optima([(run.r, SearchSpace(scenario.law, spec, run.r).encode(run.law),
+                               run.evaluation.merit) for run in runs])
     order = sorted(range(len(runs)), key=lambda i: (not runs[i].evaluation.feasible,
                                                     runs[i].evaluation.merit))
     start_eval = base.evaluate(scenario.law, rigorous=True)
@@ -299,4 +354,5 @@ def _tune(scenario: Scenario, spec: DesignSpec, certifier: Any, workers: int, pr
     return TuneResult(status=status, spec=spec, start=scenario, tuned=tuned, start_evaluation=start_eval,
                       evaluation=best_eval, runs=tuple(runs), best_run=best_i, limits=dict(limits),
                       seconds=time.perf_counter() - t0, cpu_seconds=_cpu() - c0, workers=workers,
-                      table=table, candidates=tuple(_candidate_record(i, ev) for i, ev in tried))
+                      table=table, candidates=tuple(_candidate_record(i, ev) for i, ev in tried),
+                      optima=optima)
