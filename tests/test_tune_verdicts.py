@@ -116,7 +116,7 @@ def test_a_gain_line_is_met_only_below_a_proved_bound(tiny, value, proof, outcom
 
 # ------------------------------------------------------------------ the whole tune
 def test_an_inconclusive_certificate_makes_the_tune_undecided_not_infeasible(tiny):
-    spec = spec_of(tiny, max_evaluations=12)
+    spec = spec_of(tiny, max_evaluations=12, **{"global": False})  # one run, one candidate
     res = tune(tiny, spec, certifier=Rigged(inconclusive), workers=1, progress=False)
     assert res.status == "undecided" and res.violated == []
     assert "margin at beta = 0.5" in res.undecided
@@ -150,7 +150,8 @@ def test_a_witness_makes_it_infeasible_and_no_percentage_is_infinite(tiny):
 
 def test_a_proved_candidate_is_preferred_to_an_inconclusive_one(tiny):
     spec = spec_of(tiny, free={"alpha": [0.5, 8], "filter": {"mu": [0.01, 1.0]}},
-                   constraints={"decay_rate": 3.0}, starts=2, screen=4, max_evaluations=10)
+                   constraints={"decay_rate": 3.0}, starts=2, screen=4, max_evaluations=10,
+                   **{"global": False})  # the two runs the rigged answers expect
     fooled: list[Any] = []
 
     def answer(law, beta):
