@@ -372,6 +372,9 @@ def test_global_phase_is_deterministic_and_counts_its_optima(tiny):
     assert [r.from_global for r in a.runs] == [False, True, True]
     assert 1 <= a.optima <= len(a.runs)
     assert a.to_dict()["optima"] == a.optima
+    # the global phase's evaluations are counted with the local runs' (it made some)
+    assert a.global_evaluations > 0
+    assert a.evaluations == sum(len(r.history) for r in a.runs) + a.global_evaluations
     assert f"{len(a.runs)} local runs ended at {a.optima} distinct optima" in a.format()
     c = tune(tiny, replace(spec, seed=4), certifier=CERT, workers=1, progress=False)
     assert [r.history for r in c.runs] != [r.history for r in a.runs]

@@ -94,6 +94,8 @@ class TuneResult:
     optima : int
         Distinct local optima the runs ended at
         (:func:`~quietloop.tuning._global.distinct_optima`).
+    global_evaluations : int
+        Merit evaluations of the global phase (0 without it).
     """
 
     status: str
@@ -111,6 +113,7 @@ class TuneResult:
     table: dict[str, Any] = field(default_factory=dict)
     candidates: tuple[dict[str, Any], ...] = ()
     optima: int = 0
+    global_evaluations: int = 0
 
     @property
     def violated(self) -> list[str]:
@@ -154,8 +157,8 @@ class TuneResult:
 
     @property
     def evaluations(self) -> int:
-        """Merit evaluations over all runs."""
-        return sum(len(r.history) for r in self.runs)
+        """Merit evaluations over all runs and the global phase."""
+        return sum(len(r.history) for r in self.runs) + self.global_evaluations
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form (laws, evaluations, histories, timing), strict JSON.
@@ -173,7 +176,7 @@ class TuneResult:
             "tuned": {"law": law_dict(self.tuned.law), **self.evaluation.to_dict()},
             "limits": self.limits, "seconds": self.seconds, "cpu_seconds": self.cpu_seconds,
             "workers": self.workers, "evaluations": self.evaluations, "best_run": self.best_run,
-            "optima": self.optima,
+            "optima": self.optima, "global_evaluations": self.global_evaluations,
             "table": self.table,
             "runs": [{"r": r.r, "start": r.start, "law": law_dict(r.law), "merit": r.evaluation.merit,
                       "objective": r.evaluation.objective, "feasible_float": r.evaluation.feasible,

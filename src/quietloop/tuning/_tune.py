@@ -157,14 +157,21 @@ def _run_global(scenario: Scenario, spec: DesignSpec, r: int | None, certifier: 
                 return math.inf
             return ev.evaluate(law).merit
 
+        count = [0]
+
+        def counted(u: np.ndarray) -> float:
+            count[0] += 1
+            return merit(u)
+
         rng = np.random.default_rng([spec.seed, 0 if r is None else r])
-        pts = global_points(merit, space.encode(), spec.global_budget, spec.global_points, rng)
-    return pts, [(w.category, str(w.message)) for w in caught]
+        pts = global_points(counted, space.encode(), spec.global_budget, spec.global_points, rng)
+    return (pts, count[0]), [(w.category, str(w.message)) for w in caught]
 
 
 def _global_all(jobs: list[tuple], workers: int, in_process: bool,
-                caught: list[tuple[type[Warning], str]]) -> list[list[np.ndarray]]:
-    """Run ``_run_global(*job)`` for every job; results in job order (deterministic)."""
+                caught: list[tuple[type[Warning], str]]) -> list[tuple[list[np.ndarray], int]]:
+    """Run ``_run_global(*job)`` for every job; results (points, merit evaluations made) in job
+    order (deterministic)."""
     if workers == 1 or in_process or len(jobs) == 1:
         done = [_run_global(*job) for job in jobs]
     else:
@@ -319,11 +326,13 @@ def _tune(scenario: Scenario, spec: DesignSpec, certifier: Any, workers: int, pr
     rs: tuple[int | None, ...] = spec.r_range or (None,)
     in_process = not isinstance(handle, str)
     jobs = [(scenario, spec, r, k, spec.method, handle, limits) for r in rs for k in range(spec.starts)]
+    global_evaluations = 0
     if spec.global_method is not None:  # the global phase: its points start more local runs
-        seeds = _global_all([(scenario, spec, r, handle, limits) for r in rs], workers, in_process,
+        found = _global_all([(scenario, spec, r, handle, limits) for r in rs], workers, in_process,
                             caught)
+        global_evaluations = sum(n for _, n in found)
         jobs += [(scenario, spec, r, spec.starts + j, spec.method, handle, limits, None, None, u)
-                 for r, pts in zip(rs, seeds, strict=True) for j, u in enumerate(pts)]
+                 for r, (pts, _) in zip(rs, found, strict=True) for j, u in enumerate(pts)]
     bar = progress_bar(len(jobs) + spec.polish, f"tune {scenario.name} ({spec.method})", progress)
     runs = _run_all(jobs, workers, in_process, bar, caught)
     if spec.polish:  # continue the most promising runs with a fresh budget
@@ -355,4 +364,4 @@ def _tune(scenario: Scenario, spec: DesignSpec, certifier: Any, workers: int, pr
                       evaluation=best_eval, runs=tuple(runs), best_run=best_i, limits=dict(limits),
                       seconds=time.perf_counter() - t0, cpu_seconds=_cpu() - c0, workers=workers,
                       table=table, candidates=tuple(_candidate_record(i, ev) for i, ev in tried),
-                      optima=optima)
+                      optima=optima, global_evaluations=global_evaluations)
