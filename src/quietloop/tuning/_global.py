@@ -75,16 +75,25 @@ def global_points(merit: Callable[[np.ndarray], float], u_start: np.ndarray, eva
     -------
     list of ndarray
         Up to ``points`` members of the last population with a finite merit, best first,
-        pairwise farther apart than :data:`OPTIMUM_TOL`.
+        pairwise farther apart than :data:`OPTIMUM_TOL` (with scipy < 1.12, which returns no
+        population, the best member only).
     """
+    import inspect
+
     from scipy.optimize import differential_evolution
 
     dim = len(u_start)
     popsize, maxiter = de_budget(evaluations, dim)
+    # scipy >= 1.15 takes the generator as ``rng``; the lowest allowed (1.11) as ``seed``
+    key = "rng" if "rng" in inspect.signature(differential_evolution).parameters else "seed"
     res = differential_evolution(lambda u: min(merit(np.asarray(u)), 1e300), [(0.0, 1.0)] * dim,
-                                 maxiter=maxiter, popsize=popsize, polish=False, rng=rng,
-                                 x0=np.clip(u_start, 0.0, 1.0), tol=0.0, init="latinhypercube")
-    pop, energies = np.asarray(res.population), np.asarray(res.population_energies)
+                                 maxiter=maxiter, popsize=popsize, polish=False,
+                                 x0=np.clip(u_start, 0.0, 1.0), tol=0.0, init="latinhypercube",
+                                 **{key: rng})
+    if "population" in res:
+        pop, energies = np.asarray(res.population), np.asarray(res.population_energies)
+    else:  # scipy < 1.12 returns no population: its best member only
+        pop, energies = np.asarray([res.x]), np.asarray([res.fun])
     out: list[np.ndarray] = []
     for i in np.argsort(energies, kind="stable"):
         if len(out) >= points or not energies[i] < 1e300:
