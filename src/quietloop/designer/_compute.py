@@ -307,6 +307,15 @@ def float_panels(scn: Scenario, band: tuple[float, float], *, every: int = 1) ->
 
 
 # ------------------------------------------------------------------- worker jobs
+def _scenario_with_box(data: Mapping[str, Any], source: str) -> Any:
+    """The scenario of ``data`` (its ``design`` table left out), refused without a box."""
+    scn = scenario_from_dict({k: v for k, v in data.items() if k != "design"}, source=source)
+    if scn.box is None:
+        raise QuietloopError(f"{source}: box: is missing. Fix: give the scenario a box (the "
+                             "uncertainty set) in the plant text")
+    return scn
+
+
 def proof_job(data: Mapping[str, Any], source: str, band: tuple[float, float],
               certify: bool = True, gains: bool = False, *,
               emit: Callable[[str, Any], None]) -> None:
@@ -333,10 +342,7 @@ def proof_job(data: Mapping[str, Any], source: str, band: tuple[float, float],
     """
     from ..app import certify as certify_designs
 
-    scn = scenario_from_dict({k: v for k, v in data.items() if k != "design"}, source=source)
-    if scn.box is None:
-        raise QuietloopError(f"{source}: box: is missing. Fix: give the scenario a box (the "
-                             "uncertainty set) in the plant text")
+    scn = _scenario_with_box(data, source)
     robust = not certify
     if certify:
         t0 = time.perf_counter()
@@ -372,10 +378,7 @@ def sampled_job(data: Mapping[str, Any], source: str, ts: float, precision: str 
     emit : callable
         ``emit("sampled", certificate)`` with the :class:`~quietloop.deploy.SampledCertificate`.
     """
-    scn = scenario_from_dict({k: v for k, v in data.items() if k != "design"}, source=source)
-    if scn.box is None:
-        raise QuietloopError(f"{source}: box: is missing. Fix: give the scenario a box (the "
-                             "uncertainty set) in the plant text")
+    scn = _scenario_with_box(data, source)
     emit("sampled", certify_sampled(scn.box, scn.law, ts, precision, margin=False))
 
 

@@ -102,6 +102,23 @@ def _run_start(scenario: Scenario, spec: DesignSpec, r: int | None, k: int, meth
     return run, opt, [(w.category, str(w.message)) for w in caught]
 
 
+def _merit(scenario: Scenario, spec: DesignSpec, r: int | None, certifier: Any,
+           limits: dict[str, float]) -> tuple[SearchSpace, Evaluator, Any]:
+    """The search space at filter order ``r``, its evaluator, and the merit of a cube point
+    (``inf`` where the point decodes to no valid law)."""
+    space = SearchSpace(scenario.law, spec, r)
+    ev = Evaluator(scenario, spec, certifier, limits=limits)
+
+    def merit(u: np.ndarray) -> float:
+        try:
+            law = space.decode(u)
+        except ParameterError:
+            return math.inf
+        return ev.evaluate(law).merit
+
+    return space, ev, merit
+
+
 def _run_start_quiet(scenario: Scenario, spec: DesignSpec, r: int | None, k: int, method: str,
                      certifier: Any, limits: dict[str, float], from_law: OutputFeedback | None,
                      budget: int | None, from_u: np.ndarray | None = None
@@ -110,15 +127,7 @@ def _run_start_quiet(scenario: Scenario, spec: DesignSpec, r: int | None, k: int
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(1):
-        space = SearchSpace(scenario.law, spec, r)
-        ev = Evaluator(scenario, spec, certifier, limits=limits)
-
-        def merit(u: np.ndarray) -> float:
-            try:
-                law = space.decode(u)
-            except ParameterError:
-                return math.inf
-            return ev.evaluate(law).merit
+        space, ev, merit = _merit(scenario, spec, r, certifier, limits)
 
         u_start = space.encode()
         if from_law is not None:
@@ -147,15 +156,7 @@ def _run_global(scenario: Scenario, spec: DesignSpec, r: int | None, certifier: 
 
     with warnings.catch_warnings(record=True) as caught, threadpool_limits(1):
         warnings.simplefilter("always")
-        space = SearchSpace(scenario.law, spec, r)
-        ev = Evaluator(scenario, spec, certifier, limits=limits)
-
-        def merit(u: np.ndarray) -> float:
-            try:
-                law = space.decode(u)
-            except ParameterError:
-                return math.inf
-            return ev.evaluate(law).merit
+        space, _, merit = _merit(scenario, spec, r, certifier, limits)
 
         count = [0]
 
