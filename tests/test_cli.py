@@ -522,3 +522,35 @@ def test_an_output_path_under_a_file_is_refused_before_the_work(argv, tmp_path, 
     out, err = capsys.readouterr()
     assert "which is a file" in err and "--" in err
     assert out == ""  # nothing ran: no table, no progress, no "done in"
+
+
+# -------------------------------------------------------------------------- tune --pareto
+def test_tune_pareto_writes_a_non_dominated_front_json_and_figure(tmp_path, capsys, fast_tune):
+    from quietloop.tuning._front import dominates
+
+    js = tmp_path / "p.json"
+    code = main(["tune", str(fast_tune), "--pareto", "band_peak:e1", "band_peak:u", "--levels", "2",
+                 "--out", str(tmp_path), "--json", str(js), "--quiet"])
+    data = json.loads(js.read_text())
+    assert data["objectives"] == ["band_peak:e1", "band_peak:u"] and data["chosen_by"] == "knee"
+    pts = [tuple(p["objectives"]) for p in data["points"]]
+    assert pts and data["chosen"] in range(len(pts))
+    assert not any(dominates(a, b) for a in pts for b in pts)
+    # the two end points, and 2 levels between them unless the end points agree on OBJ2
+    assert len(data["levels"]) in (0, 2)
+    assert len(pts) + len(data["infeasible"]) + data["dominated"] == 2 + len(data["levels"])
+    chosen = data["points"][data["chosen"]]["status"]
+    assert code == {"met": 0, "infeasible": 1, "undecided": 4}[chosen]
+    assert (tmp_path / "tiny_pareto.png").stat().st_size > 1000
+    assert "trade-off front: band_peak:e1 against band_peak:u" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("objs, words", [(["peak", "u"], "names no output"),
+                                         (["peak:nope", "u"], "not an output of the loop"),
+                                         (["peak:u", "band_rms:e1"], "has no limit form"),
+                                         (["peak:u", "settling"], "gives no settling band"),
+                                         (["gain:u", "peak:e1"], "is not an objective")])
+def test_tune_pareto_refuses_a_bad_objective(tmp_path, capsys, fast_tune, objs, words):
+    code = main(["tune", str(fast_tune), "--pareto", *objs, "--out", str(tmp_path), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--pareto" in err and words in err

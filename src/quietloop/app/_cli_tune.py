@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from ._cli_export import EXIT_INCONCLUSIVE, EXIT_NEGATIVE, EXIT_OK, OutputSteps
+from ._cli_pareto import PARETO_HELP
 
 __all__ = ["add_tune_parser", "cmd_tune"]
 
@@ -63,6 +64,9 @@ def add_tune_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="override design.method")
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: every core)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--pareto", nargs=2, metavar=("OBJ1", "OBJ2"), default=None, help=PARETO_HELP)
+    p.add_argument("--levels", type=int, default=5, metavar="N",
+                   help="levels of OBJ2 between its end points for --pareto (default 5)")
     p.set_defaults(func=cmd_tune)
     return p
 
@@ -115,6 +119,10 @@ def cmd_tune(args: argparse.Namespace) -> int:
     from ..tuning._table import certified_limits
     from ..tuning._tune import tune
 
+    if getattr(args, "pareto", None):
+        from ._cli_pareto import cmd_pareto
+
+        return cmd_pareto(args)
     steps = OutputSteps("tune")
     scenario, spec = load_design(args.file)
     start = time.perf_counter()

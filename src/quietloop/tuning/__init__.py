@@ -5,6 +5,7 @@
 """
 
 from ._file import load_design
+from ._front import ObjectiveFront, objective_front
 from ._objective import Constraint, Evaluation, Evaluator
 from ._pareto import ParetoResult, pareto_front
 from ._result import TuneResult
@@ -13,5 +14,6 @@ from ._spec import DesignSpec, design_spec_from_dict
 from ._table import design_report
 from ._tune import tune
 
-__all__ = ["Constraint", "DesignSpec", "Evaluation", "Evaluator", "ParetoResult", "SearchSpace", "TuneResult",
-           "design_report", "design_spec_from_dict", "load_design", "pareto_front", "tune"]
+__all__ = ["Constraint", "DesignSpec", "Evaluation", "Evaluator", "ObjectiveFront", "ParetoResult",
+           "SearchSpace", "TuneResult", "design_report", "design_spec_from_dict", "load_design",
+           "objective_front", "pareto_front", "tune"]

@@ -17,9 +17,10 @@ import numpy as np
 
 from .._errors import ParameterError, invalid
 from .._scenario import Scenario
+from . import _tune
+from ._front import ObjectiveFront, objective_front
 from ._result import TuneResult
 from ._spec import DesignSpec
-from ._tune import tune
 
 __all__ = ["ParetoResult", "pareto_front"]
 
@@ -100,9 +101,15 @@ class ParetoResult:
         return ax
 
 
-def pareto_front(scenario: Scenario, spec: DesignSpec, levels: Any, constraint: str = "disturbance",
-                 **tune_kwargs: Any) -> ParetoResult:
-    """Tune at each level of one constraint.
+def pareto_front(scenario: Scenario, spec: DesignSpec, levels: Any = None,
+                 constraint: str = "disturbance", *, objectives: Any = None,
+                 **tune_kwargs: Any) -> ParetoResult | ObjectiveFront:
+    """Tune at each level of one constraint, or trade two objectives off.
+
+    With ``objectives=(OBJ1, OBJ2)`` this is
+    :func:`~quietloop.tuning._front.objective_front` (``levels``: a number of levels,
+    default 5, or the levels of OBJ2) and returns its
+    :class:`~quietloop.tuning._front.ObjectiveFront`; ``constraint`` is then unused.
 
     Parameters
     ----------
@@ -111,15 +118,18 @@ def pareto_front(scenario: Scenario, spec: DesignSpec, levels: Any, constraint: 
     spec : DesignSpec
         The problem; its constraint ``constraint`` is replaced at each level.
     levels : sequence of float
-        The levels (``g > 0`` for the disturbance bound, any ``beta_min`` for the decay rate).
+        The levels of the constraint (``g > 0`` for the disturbance bound, any ``beta_min``
+        for the decay rate).
     constraint : str, optional
         ``"disturbance"`` (needs a disturbance constraint in ``spec``) or ``"decay_rate"``.
+    objectives : pair of str, optional
+        Two objectives, e.g. ``("peak:u", "settling")``: the front of the two.
     **tune_kwargs
         Passed to :func:`~quietloop.tuning._tune` (``seed``, ``workers``, ``certifier``, ...).
 
     Returns
     -------
-    ParetoResult
+    ParetoResult or ObjectiveFront
 
     Raises
     ------
@@ -127,6 +137,11 @@ def pareto_front(scenario: Scenario, spec: DesignSpec, levels: Any, constraint: 
         For an unknown constraint, an empty list of levels, or a disturbance sweep on a spec
         without a disturbance constraint.
     """
+    if objectives is not None:
+        return objective_front(scenario, spec, objectives, 5 if levels is None else levels,
+                               **tune_kwargs)
+    if levels is None:
+        raise ParameterError(invalid("levels", levels, "is missing", "give the constraint levels"))
     if constraint not in _KINDS:
         raise ParameterError(invalid("constraint", constraint, "is not known", f"use one of {list(_KINDS)}"))
     levels = [float(v) for v in np.atleast_1d(np.asarray(levels, dtype=float))]
@@ -149,7 +164,7 @@ def pareto_front(scenario: Scenario, spec: DesignSpec, levels: Any, constraint: 
             s = replace(spec, disturbance={**spec.disturbance, "max": lev})
         else:
             s = replace(spec, decay_rate=lev)
-        results[i] = tune(start, s, **tune_kwargs)
+        results[i] = _tune.tune(start, s, **tune_kwargs)
         if results[i].status == "met":
             start = scenario.with_(law=results[i].tuned.law)
     return ParetoResult(constraint, tuple(levels), tuple(r.evaluation.objective for r in results),
