@@ -70,3 +70,10 @@ def test_certify_sampled_json_validates_and_the_exit_status_is_the_verdict(tmp_p
     jsonschema.validate(data, schema)
     assert [r["verdict"] for r in data["designs"]["table1_proposed_r2"]["rows"]] == [
         "unstable", "unstable", "robustly stable"]
+
+
+def test_tune_pareto_json_validates(tmp_path, fast_tune):  # noqa: F811
+    out = tmp_path / "p.json"
+    main(["tune", str(fast_tune), "--pareto", "band_peak:e1", "band_peak:u", "--levels", "2",
+          "--json", str(out), "--out", str(tmp_path), "--quiet"])
+    jsonschema.validate(_strict(out), _schema("pareto.schema.json"))
