@@ -23,7 +23,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from quietloop.tuning import load_design, pareto_front, tune
+from quietloop.tuning import constraint_front, load_design, tune
 from quietloop.tuning._result import law_dict
 
 HERE = Path(__file__).resolve().parent
@@ -94,7 +94,7 @@ def main() -> None:
                   f"{res.evaluations} evaluations, {res.cpu_seconds:.0f} s CPU, "
                   f"{time.perf_counter() - t0:.0f} s wall", flush=True)
     if "pareto" not in args.skip:
-        front = pareto_front(scn, replace(fixed, starts=1, polish=0, method=args.front_method),
+        front = constraint_front(scn, replace(fixed, starts=1, polish=0, method=args.front_method),
                              args.levels, workers=args.workers)
         out["pareto"] = front.to_dict()
         out["pareto"]["evaluations_per_level"] = args.evaluations

@@ -542,7 +542,7 @@ def test_tune_pareto_writes_a_non_dominated_front_json_and_figure(tmp_path, caps
     chosen = data["points"][data["chosen"]]["status"]
     assert code == {"met": 0, "infeasible": 1, "undecided": 4}[chosen]
     assert (tmp_path / "tiny_pareto.png").stat().st_size > 1000
-    assert "trade-off front: band_peak:e1 against band_peak:u" in capsys.readouterr().out
+    assert "trade-off front: band_peak:e1 (nominal) against band_peak:u (nominal)" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("objs, words", [(["peak", "u"], "names no output"),

@@ -275,17 +275,17 @@ decay_rate = 0.5
 
 def test_pareto_front_tightening_the_disturbance_bound_never_helps(tiny):
     from quietloop._errors import ParameterError
-    from quietloop.tuning import pareto_front
+    from quietloop.tuning import constraint_front
 
     spec = spec_of(tiny, free={"alpha": [0.5, 8], "filter": {"mu": [0.01, 1.0]}}, max_evaluations=25)
-    front = pareto_front(tiny, spec, [0.3, 0.6], certifier=CERT, workers=1, progress=False)
+    front = constraint_front(tiny, spec, [0.3, 0.6], certifier=CERT, workers=1, progress=False)
     assert front.met == (True, True)
     # a looser bound admits every design of the tighter one: the optimum cannot get worse,
     # up to what 25 evaluations of a local search leave on the table (10 %)
     assert front.objectives[1] <= front.objectives[0] * 1.1
     assert front.plot().get_yscale() == "log"
     with pytest.raises(ParameterError, match="levels"):
-        pareto_front(tiny, spec, [], certifier=CERT)
+        constraint_front(tiny, spec, [], certifier=CERT)
 
 
 def test_over_the_box_needs_a_worst_case_gain(tiny):

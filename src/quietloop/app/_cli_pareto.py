@@ -43,7 +43,7 @@ def cmd_pareto(args: argparse.Namespace) -> int:
         The exit status (see the module docstring).
     """
     from ..tuning._file import load_design
-    from ..tuning._front import objective_front, parse_objective
+    from ..tuning._front import pareto_front, parse_objective
 
     if args.levels < 1:
         raise ParameterError(invalid("--levels", args.levels, "must be >= 1", "give e.g. --levels 5"))
@@ -54,7 +54,7 @@ def cmd_pareto(args: argparse.Namespace) -> int:
         raise ParameterError(invalid("--pareto", " ".join(args.pareto), "names one objective twice",
                                      "give two different objectives, e.g. --pareto peak:u settling"))
     start = time.perf_counter()
-    front = objective_front(scenario, spec, targets, args.levels, seed=args.seed,
+    front = pareto_front(scenario, spec, targets, args.levels, seed=args.seed,
                             method=args.method, workers=args.workers, progress=not args.quiet)
     out = Path(args.out)
     if args.json:

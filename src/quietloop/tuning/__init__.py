@@ -4,16 +4,16 @@
 :mod:`quietloop.tuning._spec`); ``tune(scenario, spec)`` searches and certifies.
 """
 
+from ._constraint_front import ConstraintFront, constraint_front
 from ._file import load_design
-from ._front import ObjectiveFront, objective_front
+from ._front import ParetoFront, pareto_front
 from ._objective import Constraint, Evaluation, Evaluator
-from ._pareto import ParetoResult, pareto_front
 from ._result import TuneResult
 from ._space import SearchSpace
 from ._spec import DesignSpec, design_spec_from_dict
 from ._table import design_report
 from ._tune import tune
 
-__all__ = ["Constraint", "DesignSpec", "Evaluation", "Evaluator", "ObjectiveFront", "ParetoResult",
-           "SearchSpace", "TuneResult", "design_report", "design_spec_from_dict", "load_design",
-           "objective_front", "pareto_front", "tune"]
+__all__ = ["Constraint", "ConstraintFront", "DesignSpec", "Evaluation", "Evaluator", "ParetoFront",
+           "SearchSpace", "TuneResult", "constraint_front", "design_report", "design_spec_from_dict",
+           "load_design", "pareto_front", "tune"]

@@ -13,7 +13,9 @@ of that type), else ``"box"``; a ``band_peak`` second objective is a ``band_gain
 constraint, which is nominal, so it is measured nominal.
 
 The first objective is tuned with the second as a limit at a few levels spread between the
-second's value at the design tuned for it alone and at the design tuned for the first alone;
+second's value at the design tuned for it alone and at the design tuned for the first alone
+(in equal ratios where they span more than a decade; a settling time is capped at the
+scenario's ``t_final``, since a longer limit cannot be checked in the run);
 the levels run tightest first, each tune warm-started from the last design that met the spec.
 Every point is a full :func:`~quietloop.tuning._tune.tune`, certified as a tune is (its
 status ``"met"``, ``"infeasible"`` or ``"undecided"``); the front keeps the points not shown
@@ -36,7 +38,7 @@ from . import _tune
 from ._result import TuneResult, law_dict
 from ._spec import DesignSpec
 
-__all__ = ["FrontPoint", "ObjectiveFront", "Target", "objective_front", "parse_objective"]
+__all__ = ["FrontPoint", "ParetoFront", "Target", "pareto_front", "parse_objective"]
 
 _TYPES = ("band_peak", "band_rms", "peak", "settling")
 _SYNTAX = ("write TYPE:OUTPUT, e.g. peak:u, band_peak:e3, settling (or settling:z0:0.05, "
@@ -215,10 +217,20 @@ class FrontPoint:
         """``"met"``, ``"infeasible"`` or ``"undecided"``."""
         return self.result.status
 
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-able form (the caller makes it strict)."""
-        return {"level": self.level, "objectives": list(self.values), "status": self.status,
-                "law": law_dict(self.result.tuned.law), "seconds": self.result.seconds,
+    @property
+    def bases(self) -> str:
+        """What each line of the spec rests on at this point, e.g. ``"margin at beta = 0.05:
+        proved; peak |u| box: search"``."""
+        return "; ".join(f"{c.name}: {c.basis}" for c in self.result.evaluation.constraints)
+
+    def to_dict(self, t_final: float = math.inf, targets: Any = ()) -> dict[str, Any]:
+        """JSON-able form (the caller makes it strict); ``settled`` is, per objective, whether
+        a settling time lies within the run (``t_final``), None for other objectives."""
+        settled = [None if t.type != "settling" else bool(v <= t_final)
+                   for t, v in zip(targets, self.values, strict=False)]
+        return {"level": self.level, "objectives": list(self.values), "settled": settled,
+                "status": self.status, "law": law_dict(self.result.tuned.law),
+                "seconds": self.result.seconds,
                 "checks": [c.to_dict() for c in self.result.evaluation.constraints]}
 
 
@@ -228,7 +240,7 @@ def dominates(a: tuple[float, float], b: tuple[float, float]) -> bool:
 
 
 @dataclass(frozen=True)
-class ObjectiveFront:
+class ParetoFront:
     """The non-dominated designs of two objectives.
 
     Attributes
@@ -245,6 +257,10 @@ class ObjectiveFront:
         Index into ``front`` of the knee (None for an empty front).
     levels : tuple of float
         The levels of the second objective tuned (none when the end points agree on it).
+    t_final : float
+        The scenario's horizon: a settling time past it means "not settled within the run"
+        (the value is then graded by how far the run ends outside the band, an order, not a
+        time), printed as such and drawn at ``t_final``.
     """
 
     targets: tuple[Target, Target]
@@ -253,6 +269,15 @@ class ObjectiveFront:
     dominated: int
     chosen: int | None
     levels: tuple[float, ...] = ()
+    t_final: float = math.inf
+
+    def _unsettled(self, i: int, value: float) -> bool:
+        return self.targets[i].type == "settling" and value > self.t_final
+
+    def _shown(self, i: int, value: float) -> str:
+        if self._unsettled(i, value):
+            return f"> {self.t_final:g} (unsettled)"
+        return f"{value:.5g}"
 
     def to_dict(self) -> dict[str, Any]:
         """Strict JSON-able summary."""
@@ -260,62 +285,102 @@ class ObjectiveFront:
 
         return strict_json({"objectives": [t.label for t in self.targets],
                             "over": [t.over for t in self.targets],
-                            "points": [p.to_dict() for p in self.front],
-                            "infeasible": [p.to_dict() for p in self.infeasible],
+                            "t_final": self.t_final,
+                            "points": [p.to_dict(self.t_final, self.targets) for p in self.front],
+                            "infeasible": [p.to_dict(self.t_final, self.targets)
+                                           for p in self.infeasible],
                             "dominated": self.dominated, "chosen": self.chosen,
                             "chosen_by": "knee",
                             "levels": list(self.levels)})
 
     def format(self) -> str:
-        """The front as a table."""
-        a, b = (t.label for t in self.targets)
+        """The front as a table, then what each point's lines rest on."""
+        a, b = (f"{t.label} ({t.over})" for t in self.targets)
         rows = [f"trade-off front: {a} against {b} ({len(self.front)} non-dominated, "
                 f"{len(self.infeasible)} infeasible, {self.dominated} dominated)",
-                f"  {'':2}{'level':>10}  {a:>22}  {b:>22}  status"]
-        for i, p in enumerate(self.front):
-            mark = "* " if i == self.chosen else "  "
+                f"  {'':2}{'level':>10}  {a:>26}  {b:>26}  status"]
+        listed = [("* " if i == self.chosen else "  ", p) for i, p in enumerate(self.front)]
+        listed += [("x ", p) for p in self.infeasible]
+        for mark, p in listed:
             lev = "-" if p.level is None else f"{p.level:.4g}"
-            rows.append(f"  {mark}{lev:>10}  {p.values[0]:>22.5g}  {p.values[1]:>22.5g}  {p.status}")
-        for p in self.infeasible:
-            lev = "-" if p.level is None else f"{p.level:.4g}"
-            rows.append(f"  x {lev:>10}  {p.values[0]:>22.5g}  {p.values[1]:>22.5g}  {p.status}")
+            rows.append(f"  {mark}{lev:>10}  {self._shown(0, p.values[0]):>26}  "
+                        f"{self._shown(1, p.values[1]):>26}  {p.status}")
         rows.append("  * the chosen design (the knee: nearest the ideal point); x infeasible")
+        if any(self._unsettled(i, p.values[i]) for _, p in listed for i in (0, 1)):
+            rows.append(f"  unsettled: not within the band by t_final = {self.t_final:g} s")
+        rows.append("  the figures above are searches over the box where 'box' (the worst point "
+                    "found, not a bound); each point's lines:")
+        rows += [f"  {mark}{p.bases}" for mark, p in listed]
         return "\n".join(rows)
 
     def plot(self, ax: Any = None) -> Any:
-        """First objective against the second; infeasible points hollow, the knee starred."""
+        """First objective against the second; infeasible points hollow, the knee starred, a
+        settling time past the horizon drawn at ``t_final`` as a right-pointing triangle."""
         if ax is None:
             import matplotlib.pyplot as plt
 
-            _, ax = plt.subplots(figsize=(6, 4))
+            _, ax = plt.subplots(figsize=(6.4, 4.2))
+
+        def xy(points: tuple[FrontPoint, ...]) -> np.ndarray:
+            v = np.array([p.values for p in points], dtype=float).reshape(-1, 2)
+            for i in (0, 1):
+                if self.targets[i].type == "settling":
+                    v[:, i] = np.minimum(v[:, i], self.t_final)
+            return v
+
+        colour = "C0"
         if self.front:
-            xy = np.array([p.values for p in self.front])
-            line = ax.plot(xy[:, 1], xy[:, 0], "o-", label="non-dominated")[0]
-            colour = line.get_color()
-        else:
-            colour = "C0"
+            v = xy(self.front)
+            colour = ax.plot(v[:, 1], v[:, 0], "o-", label="non-dominated")[0].get_color()
         if self.infeasible:
-            xy = np.array([p.values for p in self.infeasible])
-            ax.plot(xy[:, 1], xy[:, 0], "o", mfc="none", color=colour, label="infeasible")
+            v = xy(self.infeasible)
+            ax.plot(v[:, 1], v[:, 0], "o", mfc="none", color=colour, label="infeasible")
+        late = [p for p in (*self.front, *self.infeasible)
+                if self._unsettled(0, p.values[0]) or self._unsettled(1, p.values[1])]
+        if late:
+            v = xy(tuple(late))
+            ax.plot(v[:, 1], v[:, 0], ">", ms=10, color="C1",
+                    label=f"unsettled by t_final = {self.t_final:g} s")
         if self.chosen is not None:
-            v = self.front[self.chosen].values
+            v = xy((self.front[self.chosen],))[0]
             ax.plot([v[1]], [v[0]], "*", ms=16, color="C3", label="chosen (knee)")
-        ax.set_xlabel(f"{self.targets[1].label}, over {self.targets[1].over}")
-        ax.set_ylabel(f"{self.targets[0].label}, over {self.targets[0].over}")
-        ax.grid(True, alpha=0.3)
-        ax.legend()
+        for i, set_label in ((1, ax.set_xlabel), (0, ax.set_ylabel)):
+            t = self.targets[i]
+            unit = " (s)" if t.type == "settling" else ""
+            kind = "search over the box" if t.over == "box" else "nominal"
+            set_label(f"{t.label}{unit}, {kind}")
+        every = xy((*self.front, *self.infeasible))
+        for i, set_scale in ((1, ax.set_xscale), (0, ax.set_yscale)):
+            col = every[:, i][np.isfinite(every[:, i])]
+            if col.size and col.min() > 0 and col.max() > 20 * col.min():
+                set_scale("log")  # a front over decades: equal ratios, equal steps
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
         return ax
 
 
 def _knee(values: list[tuple[float, float]]) -> int:
+    """The point nearest the ideal one, each objective scaled to the front's range (in
+    logarithms where it spans more than a factor 20, as the figure draws it)."""
     v = np.array(values, dtype=float)
+    for i in (0, 1):
+        if v[:, i].min() > 0 and v[:, i].max() > 20 * v[:, i].min():
+            v[:, i] = np.log(v[:, i])
     span = np.ptp(v, axis=0)
     span[~(span > 0)] = 1.0
     return int(np.argmin(np.hypot(*((v - v.min(axis=0)) / span).T)))
 
 
-def objective_front(scenario: Scenario, spec: DesignSpec, objectives: Any, levels: Any = 5,
-                    **tune_kwargs: Any) -> ObjectiveFront:
+def _spread(lo: float, hi: float, n: int) -> np.ndarray:
+    """``n`` levels from ``lo`` to ``hi``: evenly spaced, or in equal ratios where they span
+    more than a decade (a front is steep at its ends, and even steps would miss one end)."""
+    if lo > 0 and hi > 10 * lo:
+        return np.geomspace(lo, hi, n)
+    return np.linspace(lo, hi, n)
+
+
+def pareto_front(scenario: Scenario, spec: DesignSpec, objectives: Any, levels: Any = 5,
+                 **tune_kwargs: Any) -> ParetoFront:
     """Tune the first objective with the second as a limit at several levels.
 
     Parameters
@@ -334,7 +399,7 @@ def objective_front(scenario: Scenario, spec: DesignSpec, objectives: Any, level
 
     Returns
     -------
-    ObjectiveFront
+    ParetoFront
 
     Raises
     ------
@@ -370,15 +435,20 @@ def objective_front(scenario: Scenario, spec: DesignSpec, objectives: Any, level
         lo, hi = best2.values[1], best1.values[1]
         if not (math.isfinite(lo) and math.isfinite(hi)):
             grid: list[float] = []
+        elif t2.type == "settling" and hi > scenario.t_final:
+            # the end point tuned for OBJ1 alone does not settle within the run: a settling
+            # limit past t_final cannot be checked, so the levels span (lo, t_final]
+            grid = list(_spread(lo, scenario.t_final, int(levels) + 1)[1:]) \
+                if scenario.t_final > lo else []
         else:
-            grid = list(np.linspace(lo, hi, int(levels) + 2)[1:-1]) if hi > lo else []
+            grid = list(_spread(lo, hi, int(levels) + 2)[1:-1]) if hi > lo else []
     else:
         grid = [float(v) for v in np.atleast_1d(np.asarray(levels, dtype=float))]
         if not grid or not all(v > 0 and math.isfinite(v) for v in grid):
             raise ParameterError(invalid("levels", levels, "is not a list of numbers > 0",
                                          "give e.g. [1.0, 2.0]"))
     if t2.type == "settling":
-        grid = [v for v in grid if v < scenario.t_final]
+        grid = [v for v in grid if v <= scenario.t_final]
     grid = sorted(float(v) for v in grid)
     start = scenario.with_(law=best2.result.tuned.law) if best2.status == "met" else scenario
     for lev in grid:
@@ -394,5 +464,6 @@ def objective_front(scenario: Scenario, spec: DesignSpec, objectives: Any, level
         if not uniq or uniq[-1].values != p.values:
             uniq.append(p)
     bad = tuple(p for p in points if p not in ok)
-    return ObjectiveFront((t1, t2), tuple(uniq), bad, len(points) - len(uniq) - len(bad),
-                          _knee([p.values for p in uniq]) if uniq else None, tuple(grid))
+    return ParetoFront((t1, t2), tuple(uniq), bad, len(points) - len(uniq) - len(bad),
+                          _knee([p.values for p in uniq]) if uniq else None, tuple(grid),
+                          float(scenario.t_final))

@@ -18,17 +18,16 @@ import numpy as np
 from .._errors import ParameterError, invalid
 from .._scenario import Scenario
 from . import _tune
-from ._front import ObjectiveFront, objective_front
 from ._result import TuneResult
 from ._spec import DesignSpec
 
-__all__ = ["ParetoResult", "pareto_front"]
+__all__ = ["ConstraintFront", "constraint_front"]
 
 _KINDS = ("disturbance", "decay_rate")
 
 
 @dataclass(frozen=True)
-class ParetoResult:
+class ConstraintFront:
     """Objective reached against the level of one constraint.
 
     Attributes
@@ -101,15 +100,11 @@ class ParetoResult:
         return ax
 
 
-def pareto_front(scenario: Scenario, spec: DesignSpec, levels: Any = None,
-                 constraint: str = "disturbance", *, objectives: Any = None,
-                 **tune_kwargs: Any) -> ParetoResult | ObjectiveFront:
-    """Tune at each level of one constraint, or trade two objectives off.
+def constraint_front(scenario: Scenario, spec: DesignSpec, levels: Any,
+                     constraint: str = "disturbance", **tune_kwargs: Any) -> ConstraintFront:
+    """Tune at each level of one constraint (the price of the constraint in the objective).
 
-    With ``objectives=(OBJ1, OBJ2)`` this is
-    :func:`~quietloop.tuning._front.objective_front` (``levels``: a number of levels,
-    default 5, or the levels of OBJ2) and returns its
-    :class:`~quietloop.tuning._front.ObjectiveFront`; ``constraint`` is then unused.
+    The front of two objectives is :func:`~quietloop.tuning._front.pareto_front`.
 
     Parameters
     ----------
@@ -122,14 +117,12 @@ def pareto_front(scenario: Scenario, spec: DesignSpec, levels: Any = None,
         for the decay rate).
     constraint : str, optional
         ``"disturbance"`` (needs a disturbance constraint in ``spec``) or ``"decay_rate"``.
-    objectives : pair of str, optional
-        Two objectives, e.g. ``("peak:u", "settling")``: the front of the two.
     **tune_kwargs
         Passed to :func:`~quietloop.tuning._tune` (``seed``, ``workers``, ``certifier``, ...).
 
     Returns
     -------
-    ParetoResult or ObjectiveFront
+    ConstraintFront
 
     Raises
     ------
@@ -137,11 +130,6 @@ def pareto_front(scenario: Scenario, spec: DesignSpec, levels: Any = None,
         For an unknown constraint, an empty list of levels, or a disturbance sweep on a spec
         without a disturbance constraint.
     """
-    if objectives is not None:
-        return objective_front(scenario, spec, objectives, 5 if levels is None else levels,
-                               **tune_kwargs)
-    if levels is None:
-        raise ParameterError(invalid("levels", levels, "is missing", "give the constraint levels"))
     if constraint not in _KINDS:
         raise ParameterError(invalid("constraint", constraint, "is not known", f"use one of {list(_KINDS)}"))
     levels = [float(v) for v in np.atleast_1d(np.asarray(levels, dtype=float))]
@@ -167,5 +155,5 @@ def pareto_front(scenario: Scenario, spec: DesignSpec, levels: Any = None,
         results[i] = _tune.tune(start, s, **tune_kwargs)
         if results[i].status == "met":
             start = scenario.with_(law=results[i].tuned.law)
-    return ParetoResult(constraint, tuple(levels), tuple(r.evaluation.objective for r in results),
+    return ConstraintFront(constraint, tuple(levels), tuple(r.evaluation.objective for r in results),
                        tuple(r.status == "met" for r in results), tuple(results))
