@@ -17,6 +17,8 @@ second's value at the design tuned for it alone and at the design tuned for the 
 (in equal ratios where they span more than a decade; a settling time is capped at the
 scenario's ``t_final``, since a longer limit cannot be checked in the run);
 the levels run tightest first, each tune warm-started from the last design that met the spec.
+The spec's own limits on the two objectives are left out (the front shows what each costs the
+other); its other lines hold at every point.
 Every point is a full :func:`~quietloop.tuning._tune.tune`, certified as a tune is (its
 status ``"met"``, ``"infeasible"`` or ``"undecided"``); the front keeps the points not shown
 infeasible that no other such point dominates.  The chosen design is the knee: the front point
@@ -416,7 +418,9 @@ def pareto_front(scenario: Scenario, spec: DesignSpec, objectives: Any, levels: 
         raise ParameterError(invalid("objectives", objectives, "names one objective twice",
                                      "give two different objectives"))
     cert = tune_kwargs.get("certifier")
-    base = t2.without_limit(spec)
+    # the spec's own limits on the two objectives are left out (the front is what each costs
+    # the other); every other line holds at every point
+    base = t1.without_limit(t2.without_limit(spec))
     points: list[FrontPoint] = []
 
     def run(s: DesignSpec, start: Scenario, level: float | None) -> FrontPoint:

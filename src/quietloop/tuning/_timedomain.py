@@ -23,6 +23,8 @@ points on two zoo plants.
 from __future__ import annotations
 
 import math
+import threading
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -84,8 +86,19 @@ class TimeDomainValue:
                 "runs": self.runs, "worst_point": self.point}
 
 
+#: the last few runs, shared by the searches of one evaluation (a peak and a settling time over
+#: the same points need the same runs); keyed by the identity of the scenario and the law
+_RUNS: OrderedDict[tuple[int, int, Any], tuple[Scenario, OutputFeedback, SimulationResult]] = \
+    OrderedDict()
+_RUNS_KEPT = 8
+_RUNS_LOCK = threading.Lock()
+
+
 def run_at(scenario: Scenario, law: OutputFeedback, point: Any = None) -> SimulationResult:
     """The scenario's run with ``law``, at the nominal plant or at a box point.
+
+    The last :data:`_RUNS_KEPT` runs are kept, so that the peak and the settling searches of
+    one evaluation simulate each point once (the same objects give the same run).
 
     Parameters
     ----------
@@ -98,11 +111,22 @@ def run_at(scenario: Scenario, law: OutputFeedback, point: Any = None) -> Simula
     -------
     SimulationResult
     """
+    key = (id(scenario), id(law), None if point is None else tuple(float(x) for x in point))
+    with _RUNS_LOCK:
+        kept = _RUNS.get(key)
+        if kept is not None and kept[0] is scenario and kept[1] is law:
+            _RUNS.move_to_end(key)
+            return kept[2]
     plant = scenario.plant if point is None else scenario.box.plant_at(point)
     loop = closed_loop(plant, law)
     x0 = closed_loop_state(loop, plant, list(scenario.z0_values(point)))
-    return simulate(loop, scenario.t_final, inputs={"w": scenario.w, "f": scenario.f}, x0=x0,
-                    dt=scenario.dt)
+    res = simulate(loop, scenario.t_final, inputs={"w": scenario.w, "f": scenario.f}, x0=x0,
+                   dt=scenario.dt)
+    with _RUNS_LOCK:
+        _RUNS[key] = (scenario, law, res)
+        while len(_RUNS) > _RUNS_KEPT:
+            _RUNS.popitem(last=False)
+    return res
 
 
 def _peak(res: SimulationResult, output: str) -> float:
