@@ -4,6 +4,10 @@ Every executor takes chunk tasks ``(chunk, points)`` and yields
 ``(chunk, {"rows": [...], "worker": ...})`` as chunks complete, in any order.
 All run the same pure :func:`~quietloop.campaign._point.run_chunk`, so the
 same campaign gives identical rows on each.
+
+Every executor also maps any picklable module-level function over a list of jobs
+(:meth:`Executor.map`), its results in job order whatever the schedule: the tuner's
+multi-starts go through it (``quietloop tune FILE --scheduler ADDRESS``).
 """
 
 from __future__ import annotations
@@ -14,7 +18,7 @@ import socket
 import threading
 import time
 from collections import deque
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
@@ -37,6 +41,31 @@ def _failed(chunk: Chunk, where: str, exc: BaseException) -> QuietloopError:
     return QuietloopError(f"chunk {chunk.id} (points {chunk.start}..{chunk.stop - 1}) failed "
                           f"{where}: {type(exc).__name__}: {exc}. Fix: correct the cause; the "
                           "chunks already stored are kept, rerun the same command to resume.")
+
+
+def _job_failed(function: Callable[..., Any], i: int, n: int, labels: Sequence[str] | None,
+                where: str, exc: BaseException) -> QuietloopError:
+    """The error of job ``i`` (of ``n``) of a :meth:`Executor.map`, naming the job."""
+    what = f" ({labels[i]})" if labels is not None else ""
+    name = getattr(function, "__qualname__", repr(function))
+    return QuietloopError(f"job {i + 1} of {n}{what} of {name} failed {where}: "
+                          f"{type(exc).__name__}: {exc}. Fix: correct the cause and rerun.")
+
+
+def _succeeded(fut: Future) -> bool:
+    """Whether a future finished with a result (not cancelled, no exception)."""
+    return fut.done() and not fut.cancelled() and fut.exception() is None
+
+
+def _map_order(n: int, order: Sequence[int] | None) -> list[int]:
+    """The submission order of :meth:`Executor.map`: ``order``, checked, or ``0..n-1``."""
+    if order is None:
+        return list(range(n))
+    out = [int(i) for i in order]
+    if sorted(out) != list(range(n)):
+        raise ParameterError(invalid("order", order, f"is not a permutation of 0..{n - 1}",
+                                     "give each job index once, e.g. sorted(range(n), key=cost)"))
+    return out
 
 
 class Executor:
@@ -62,6 +91,42 @@ class Executor:
             The chunks to run.
         options : PointOptions
             Late window, save stride, trajectories.
+        """
+        raise NotImplementedError
+
+    def map(self, function: Callable[..., Any], jobs: Sequence[tuple[Any, ...]],
+            order: Sequence[int] | None = None, labels: Sequence[str] | None = None
+            ) -> Iterator[Any]:  # pragma: no cover - interface
+        """Run ``function(*job)`` for every job; yield the results in job order.
+
+        The results come in the order of ``jobs`` whatever the order the jobs ran or finished
+        in, so a deterministic ``function`` gives the same sequence on every executor.
+
+        Parameters
+        ----------
+        function : callable
+            A module-level function (it travels to the workers by reference), pure: the same
+            job gives the same result wherever it runs.
+        jobs : sequence of tuple
+            The arguments of each call (picklable).
+        order : sequence of int, optional
+            The order to submit the jobs in (a permutation of their indices; e.g. the costliest
+            first, so that no worker is left alone with a long job at the end).  Default: as
+            given.
+        labels : sequence of str, optional
+            A short description of each job, for the error of a job that fails.
+
+        Returns
+        -------
+        iterator
+            ``function(*jobs[0])``, ``function(*jobs[1])``, ... as they come (lazily: a job
+            that fails raises when its result is reached).
+
+        Raises
+        ------
+        QuietloopError
+            When a job fails: a :class:`QuietloopError` it raised as it is, any other exception
+            wrapped in one that names the job (its index and label) and where it ran.
         """
         raise NotImplementedError
 
@@ -104,6 +169,44 @@ class SerialExecutor(Executor):
             except Exception as exc:
                 raise _failed(chunk, "in this process", exc) from exc
             yield chunk, out
+
+    def map(self, function: Callable[..., Any], jobs: Sequence[tuple[Any, ...]],
+            order: Sequence[int] | None = None, labels: Sequence[str] | None = None
+            ) -> Iterator[Any]:
+        """Run ``function(*job)`` for every job, one after the other in this process, in job
+        order (``order`` is checked, then ignored: the results do not depend on it); see
+        :meth:`Executor.map`.
+
+        Parameters
+        ----------
+        function : callable
+            The function.
+        jobs : sequence of tuple
+            The arguments of each call.
+        order : sequence of int, optional
+            Ignored (checked to be a permutation).
+        labels : sequence of str, optional
+            A short description of each job, for the error of a job that fails.
+
+        Returns
+        -------
+        iterator
+            The results, in job order.
+        """
+        _map_order(len(jobs), order)
+        return self._mapped(function, jobs, labels)
+
+    @staticmethod
+    def _mapped(function: Callable[..., Any], jobs: Sequence[tuple[Any, ...]],
+                labels: Sequence[str] | None) -> Iterator[Any]:
+        for i, job in enumerate(jobs):
+            try:
+                out = function(*job)
+            except QuietloopError:
+                raise
+            except Exception as exc:
+                raise _job_failed(function, i, len(jobs), labels, "in this process", exc) from exc
+            yield out
 
 
 def _init_worker(parent: int) -> None:
@@ -227,6 +330,72 @@ class LocalExecutor(Executor):
             for fut in pending:
                 fut.cancel()
 
+    def map(self, function: Callable[..., Any], jobs: Sequence[tuple[Any, ...]],
+            order: Sequence[int] | None = None, labels: Sequence[str] | None = None
+            ) -> Iterator[Any]:
+        """Run ``function(*job)`` for every job on the pool, submitted in ``order``; yield the
+        results in job order (see :meth:`Executor.map`).
+
+        A pool whose process died is restarted (up to ``retries`` times) and the jobs not
+        finished are submitted again.
+
+        Parameters
+        ----------
+        function : callable
+            A module-level function.
+        jobs : sequence of tuple
+            The arguments of each call (picklable).
+        order : sequence of int, optional
+            The order to submit the jobs in (default: as given).
+        labels : sequence of str, optional
+            A short description of each job, for the error of a job that fails.
+
+        Returns
+        -------
+        iterator
+            The results, in job order.
+        """
+        sequence = _map_order(len(jobs), order)
+        self.start()
+        return self._mapped(function, jobs, sequence, labels)
+
+    def _mapped(self, function: Callable[..., Any], jobs: Sequence[tuple[Any, ...]],
+                sequence: list[int], labels: Sequence[str] | None) -> Iterator[Any]:
+        futs: dict[int, Future] = {}
+
+        def submit(indices: Iterable[int]) -> None:
+            for j in indices:
+                futs[j] = self._submit(function, *jobs[j])
+
+        restarts = 0
+        try:
+            submit(sequence)
+            i = 0
+            while i < len(jobs):
+                try:
+                    out = futs[i].result()
+                except BrokenProcessPool as exc:
+                    restarts += 1
+                    if restarts > self.retries:
+                        raise QuietloopError(
+                            f"a local worker process died {restarts} times (last while job "
+                            f"{i + 1} of {len(jobs)} ran). Fix: look for the cause (memory: try "
+                            "fewer workers) and rerun.") from exc
+                    self._shutdown(wait=False)
+                    self.start()
+                    submit([j for j in sequence if j >= i and not _succeeded(futs[j])])
+                    continue
+                except QuietloopError:
+                    raise
+                except Exception as exc:
+                    raise _job_failed(function, i, len(jobs), labels,
+                                      "in a local worker process", exc) from exc
+                yield out
+                i += 1
+        finally:
+            for fut in futs.values():
+                fut.cancel()
+
     def _submit(self, *args: Any) -> Future:
         self.start()
         pool = self._pool
@@ -306,6 +475,13 @@ class DaskExecutor(Executor):
     @property
     def description(self) -> str:  # type: ignore[override]
         return f"dask {self.address}"
+
+    @property
+    def workers(self) -> int | None:
+        """Jobs the cluster runs at once (its workers' threads), None before :meth:`start`."""
+        if self._client is None:
+            return None
+        return max(1, sum(self._client.nthreads().values()))
 
     def start(self) -> None:
         if self._client is not None:
@@ -390,6 +566,59 @@ class DaskExecutor(Executor):
         finally:
             if pending:
                 client.cancel(list(pending))
+
+    def map(self, function: Callable[..., Any], jobs: Sequence[tuple[Any, ...]],
+            order: Sequence[int] | None = None, labels: Sequence[str] | None = None
+            ) -> Iterator[Any]:
+        """Run ``function(*job)`` for every job as a task of the cluster, submitted in
+        ``order``; yield the results in job order (see :meth:`Executor.map`).
+
+        A task that raised is rerun up to ``retries`` times (``Client.submit(retries=...)``);
+        one whose worker died is rescheduled by the scheduler.
+
+        Parameters
+        ----------
+        function : callable
+            A module-level function of a module the workers can import.
+        jobs : sequence of tuple
+            The arguments of each call (picklable).
+        order : sequence of int, optional
+            The order to submit the jobs in (default: as given).
+        labels : sequence of str, optional
+            A short description of each job, for the error of a job that fails.
+
+        Returns
+        -------
+        iterator
+            The results, in job order.
+        """
+        sequence = _map_order(len(jobs), order)
+        self.start()
+        return self._mapped(function, jobs, sequence, labels)
+
+    def _mapped(self, function: Callable[..., Any], jobs: Sequence[tuple[Any, ...]],
+                sequence: list[int], labels: Sequence[str] | None) -> Iterator[Any]:
+        client = self._client
+        tag = f"{os.getpid()}-{time.time_ns()}"
+        name = getattr(function, "__name__", "job").strip("_") or "job"
+        futs: dict[int, Any] = {}
+        try:
+            for i in sequence:
+                futs[i] = client.submit(function, *jobs[i], key=f"quietloop-{name}-{i}-{tag}",
+                                        retries=self.retries, pure=False)
+            for i in range(len(jobs)):
+                try:
+                    out = futs[i].result()
+                except QuietloopError:
+                    raise
+                except Exception as exc:
+                    raise _job_failed(function, i, len(jobs), labels,
+                                      f"on the Dask cluster {self.address}", exc) from exc
+                futs.pop(i).release()
+                yield out
+        finally:
+            if futs:
+                client.cancel(list(futs.values()))
 
     def close(self) -> None:
         if self._client is not None:
