@@ -82,9 +82,11 @@ class TuneResult:
     limits : dict of str to float
         Band-gain limits used (``"start"`` resolved).
     seconds, cpu_seconds : float
-        Wall time and CPU time (this process and its workers).
+        Wall time and CPU time (this process and its worker processes that have ended: not
+        those of an executor, which outlive the tune or run on other machines).
     workers : int
-        Worker processes used.
+        Worker processes used (with an executor: the jobs it ran at once, its ``workers``,
+        where it says; else 1).
     table : dict
         ``{"start": ..., "tuned": ...}`` from :func:`~quietloop.tuning._table.design_report`:
         rigorous margin and decay rate at beta = 0, band-worst gains, disturbance gain.
@@ -96,6 +98,9 @@ class TuneResult:
         (:func:`~quietloop.tuning._global.distinct_optima`).
     global_evaluations : int
         Merit evaluations of the global phase (0 without it).
+    executor : str
+        Where the runs went: ``"this process"``, ``"local (N processes)"``, or the executor's
+        description (e.g. ``"dask tcp://10.0.0.5:8786"``).
     """
 
     status: str
@@ -114,6 +119,7 @@ class TuneResult:
     candidates: tuple[dict[str, Any], ...] = ()
     optima: int = 0
     global_evaluations: int = 0
+    executor: str = "this process"
 
     @property
     def violated(self) -> list[str]:
@@ -175,8 +181,8 @@ class TuneResult:
             "start": {"law": law_dict(self.start.law), **self.start_evaluation.to_dict()},
             "tuned": {"law": law_dict(self.tuned.law), **self.evaluation.to_dict()},
             "limits": self.limits, "seconds": self.seconds, "cpu_seconds": self.cpu_seconds,
-            "workers": self.workers, "evaluations": self.evaluations, "best_run": self.best_run,
-            "optima": self.optima, "global_evaluations": self.global_evaluations,
+            "workers": self.workers, "executor": self.executor, "evaluations": self.evaluations,
+            "best_run": self.best_run, "optima": self.optima, "global_evaluations": self.global_evaluations,
             "table": self.table,
             "runs": [{"r": r.r, "start": r.start, "law": law_dict(r.law), "merit": r.evaluation.merit,
                       "objective": r.evaluation.objective, "feasible_float": r.evaluation.feasible,
@@ -227,7 +233,8 @@ class TuneResult:
         law = self.tuned.law
         lines.append(f"tuned law: {law_dict(law)}")
         lines.append(f"{len(self.runs)} runs, {self.evaluations} evaluations, {self.seconds:.1f} s "
-                     f"wall, {self.cpu_seconds:.1f} s CPU on {self.workers} worker(s)")
+                     f"wall, {self.cpu_seconds:.1f} s CPU on {self.workers} worker(s) "
+                     f"({self.executor})")
         lines.append(f"{len(self.runs)} local runs ended at {self.optima} distinct optima"
                      + (f" ({sum(r.from_global for r in self.runs)} started by the global phase)"
                         if self.spec.global_method is not None else " (no global phase)"))

@@ -12,14 +12,18 @@ design in its first population, no polish), and its ``points`` best distinct mem
 local runs of their own (``start`` numbers ``starts``, ``starts + 1``, ...).  Then the
 ``polish`` runs of lowest merit continue from their best point with twice the budget.  The
 result counts the distinct local optima the runs ended at (``optima``).  The runs go to the
-local cores (``concurrent.futures.ProcessPoolExecutor``) and are collected in a fixed order,
-so the result depends only on the seed.  Inside the runs the robust constraint uses the
-certifier's float sweep; the candidates are then re-checked, best first, with the rigorous
-certificate, and only a design that passes every constraint there is reported as meeting
-the spec.  Otherwise a design with a line proved violated (a witness) is preferred to one
-whose certificate was inconclusive: the status is ``"infeasible"`` with the best such design
-and the constraints it violates, and only when every candidate is undecided is the status
-``"undecided"``, with the best candidate labelled so (:func:`choose_candidate`).
+local cores (``concurrent.futures.ProcessPoolExecutor``), or to an executor of the campaigns
+(``executor=``: :class:`~quietloop.campaign.LocalExecutor`,
+:class:`~quietloop.campaign.DaskExecutor` for a cluster, ``quietloop tune FILE --scheduler
+ADDRESS``), and are collected in a fixed order, so the result depends only on the seed, not
+on where the runs went (``TuneResult.executor`` says where).  Inside the runs the robust
+constraint uses the certifier's float sweep; the candidates are then re-checked, best first,
+with the rigorous certificate, and only a design that passes every constraint there is
+reported as meeting the spec.  Otherwise a design with a line proved violated (a witness)
+is preferred to one whose certificate was inconclusive: the status is ``"infeasible"`` with
+the best such design and the constraints it violates, and only when every candidate is
+undecided is the status ``"undecided"``, with the best candidate labelled so
+(:func:`choose_candidate`).
 
 The warnings of a run (e.g. the simulator's replacement of a ``dt`` that does not divide a
 tuned delay, met at every evaluation) are collected, in the workers too, and each is given
@@ -169,11 +173,29 @@ def _run_global(scenario: Scenario, spec: DesignSpec, r: int | None, certifier: 
     return (pts, count[0]), [(w.category, str(w.message)) for w in caught]
 
 
+def _labels(jobs: list[tuple], what: str) -> list[str]:
+    """A short description of each job of :func:`_run_start` or :func:`_run_global` (for the
+    error of a job that fails on an executor)."""
+    out = []
+    for job in jobs:
+        r = "" if job[2] is None else f"r={job[2]}, "
+        if what == "global":
+            out.append(f"{r}global phase")
+        else:
+            kind = " (polish)" if len(job) > 7 and job[7] is not None else ""
+            out.append(f"{r}start {job[3]}{kind}")
+    return out
+
+
 def _global_all(jobs: list[tuple], workers: int, in_process: bool,
-                caught: list[tuple[type[Warning], str]]) -> list[tuple[list[np.ndarray], int]]:
-    """Run ``_run_global(*job)`` for every job; results (points, merit evaluations made) in job
-    order (deterministic)."""
-    if workers == 1 or in_process or len(jobs) == 1:
+                caught: list[tuple[type[Warning], str]], executor: Any = None
+                ) -> list[tuple[list[np.ndarray], int]]:
+    """Run ``_run_global(*job)`` for every job (on ``executor`` when given); results (points,
+    merit evaluations made) in job order (deterministic)."""
+    if executor is not None:
+        done = list(executor.map(_run_global, jobs, order=_costliest_first(jobs),
+                                 labels=_labels(jobs, "global")))
+    elif workers == 1 or in_process or len(jobs) == 1:
         done = [_run_global(*job) for job in jobs]
     else:
         with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
@@ -184,11 +206,24 @@ def _global_all(jobs: list[tuple], workers: int, in_process: bool,
     return [pts for pts, _ in done]
 
 
+def _costliest_first(jobs: list[tuple]) -> list[int]:
+    """The job indices, the highest filter order first (the largest characteristic function:
+    the longest runs), so that no worker is left alone with a long run at the end."""
+    return sorted(range(len(jobs)), key=lambda i: -(jobs[i][2] or 0))
+
+
 def _run_all(jobs: list[tuple], workers: int, in_process: bool, bar: Any,
-             caught: list[tuple[type[Warning], str]]) -> list[StartRun]:
-    """Run ``_run_start(*job)`` for every job; results in job order (deterministic), their
-    warnings appended to ``caught``."""
+             caught: list[tuple[type[Warning], str]], executor: Any = None) -> list[StartRun]:
+    """Run ``_run_start(*job)`` for every job (on ``executor`` when given); results in job order
+    (deterministic), their warnings appended to ``caught``."""
     out: list[StartRun] = []
+    if executor is not None:
+        for run, _, said in executor.map(_run_start, jobs, order=_costliest_first(jobs),
+                                         labels=_labels(jobs, "start")):
+            out.append(run)
+            caught += said
+            bar.update()
+        return out
     if workers == 1 or in_process:
         for job in jobs:
             run, _, said = _run_start(*job)
@@ -199,7 +234,7 @@ def _run_all(jobs: list[tuple], workers: int, in_process: bool, bar: Any,
     # the costliest first (the highest filter order: the largest characteristic function), so
     # that no worker is left alone with a long run at the end; collected in job order, so the
     # result does not depend on the schedule
-    order = sorted(range(len(jobs)), key=lambda i: -(jobs[i][2] or 0))
+    order = _costliest_first(jobs)
     with ProcessPoolExecutor(max_workers=workers) as pool:
         futs = {i: pool.submit(_run_start, *jobs[i]) for i in order}
         for i in range(len(jobs)):
@@ -254,8 +289,26 @@ def _candidate_record(run: int, ev: Evaluation) -> dict[str, Any]:
 
 
 def tune(scenario: Scenario, spec: DesignSpec, *, seed: int | None = None, method: str | None = None,
-         certifier: Any = None, workers: int | None = None, progress: bool = True) -> TuneResult:
+         certifier: Any = None, workers: int | None = None, progress: bool = True,
+         executor: Any = None) -> TuneResult:
     """Search for a design meeting ``spec``, starting from ``scenario.law``, and certify it.
+
+    The global phase (one job per filter order) and the local runs (one job per start, then
+    the polish runs) go to ``executor`` when one is given, else to ``workers`` local processes
+    (or this process).  Their results are collected in job order, so the result is the same
+    wherever the runs went (for the same seed, on machines of the same kind).
+
+    An executor is any object with a method ``map(function, jobs, order=None, labels=None)``
+    that calls ``function(*job)`` for every tuple of ``jobs`` and returns (or yields) the
+    results in the order of ``jobs``, whatever the order it ran them in; ``order`` is the
+    order to submit them in (a permutation of the job indices, the costliest first) and
+    ``labels`` a description of each job for its errors.  The campaigns' executors have it
+    (:class:`~quietloop.campaign.SerialExecutor`, :class:`~quietloop.campaign.LocalExecutor`,
+    :class:`~quietloop.campaign.DaskExecutor`).  The functions are module-level functions of
+    this module and the jobs plain picklable data, so the workers need the same quietloop.  Its
+    ``description`` attribute, where it has one, is recorded as ``TuneResult.executor``, and
+    its ``workers`` (the jobs it runs at once) as ``TuneResult.workers``.  ``tune`` does not
+    close it: the caller does, and may use it for several tunes (e.g. a front's).
 
     Parameters
     ----------
@@ -269,11 +322,16 @@ def tune(scenario: Scenario, spec: DesignSpec, *, seed: int | None = None, metho
         ``"nelder-mead"`` or ``"bfgs"``; overrides ``spec.method``.
     certifier : module, str or object, optional
         CertificateResult functions (default :mod:`quietloop.analysis._certificate`); a stand-in
-        with the same API may be injected (tests).  A non-module object runs in-process.
+        with the same API may be injected (tests).  A non-module object runs in-process, and
+        cannot be combined with ``executor`` (it would not travel to the workers).
     workers : int, optional
-        Worker processes (default: every core; 1 runs in this process).
+        Worker processes (default: every core; 1 runs in this process).  Not with
+        ``executor`` (it has its own workers).
     progress : bool, optional
         Show a progress bar on stderr.
+    executor : object with a ``map`` method, optional
+        Where the runs go (see above), e.g. ``DaskExecutor("tcp://10.0.0.5:8786")``.
+        Default: ``workers`` local processes.
 
     Returns
     -------
@@ -282,7 +340,8 @@ def tune(scenario: Scenario, spec: DesignSpec, *, seed: int | None = None, metho
     Raises
     ------
     ParameterError
-        For an unknown ``method`` or ``workers < 1``.
+        For an unknown ``method``, ``workers < 1``, an ``executor`` without a ``map`` method,
+        or an ``executor`` with ``workers`` or with a certifier that is not a module.
     """
     from dataclasses import replace
 
@@ -292,6 +351,9 @@ def tune(scenario: Scenario, spec: DesignSpec, *, seed: int | None = None, metho
         if method not in METHODS:
             raise ParameterError(invalid("method", method, "is not known", f"use one of {list(METHODS)}"))
         spec = replace(spec, method=method)
+    if executor is not None:
+        _check_executor(executor, certifier, workers)
+        workers = 1  # replaced by the executor's own count once it has run the jobs
     if workers is None:
         workers = max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else
                       (os.cpu_count() or 1))
@@ -301,13 +363,40 @@ def tune(scenario: Scenario, spec: DesignSpec, *, seed: int | None = None, metho
     try:
         with warnings.catch_warnings(record=True) as here:
             warnings.simplefilter("always")
-            return _tune(scenario, spec, certifier, workers, progress, caught)
+            return _tune(scenario, spec, certifier, workers, progress, caught, executor)
     finally:
         _warn_once([(w.category, str(w.message)) for w in here] + caught)
 
 
+def _check_executor(executor: Any, certifier: Any, workers: int | None) -> None:
+    """Refuse an ``executor`` that cannot run the jobs of :func:`tune` (see its Raises)."""
+    if not callable(getattr(executor, "map", None)):
+        raise ParameterError(invalid(
+            "executor", executor, "has no map(function, jobs, order=None, labels=None) method",
+            "give one of the campaigns' executors, e.g. LocalExecutor(2) or "
+            "DaskExecutor(address), or leave it out to use the local cores"))
+    if not isinstance(certifier_name(certifier), str):
+        raise ParameterError(invalid(
+            "certifier", certifier, "is an object, which runs in this process only (it cannot "
+            "travel to an executor's workers)", "give the certifier as a module (or its name), "
+            "or leave out executor (workers=1 runs in this process)"))
+    if workers is not None:
+        raise ParameterError(invalid(
+            "workers", workers, "applies to the local processes without an executor only",
+            "leave it out with executor (e.g. LocalExecutor(workers) sets its own)"))
+
+
+def _where(executor: Any, workers: int, in_process: bool) -> str:
+    """Where the runs of a tune went, in words (``TuneResult.executor``)."""
+    if executor is not None:
+        return str(getattr(executor, "description", type(executor).__name__))
+    if workers == 1 or in_process:
+        return "this process"
+    return f"local ({workers} processes)"
+
+
 def _tune(scenario: Scenario, spec: DesignSpec, certifier: Any, workers: int, progress: bool,
-          caught: list[tuple[type[Warning], str]]) -> TuneResult:
+          caught: list[tuple[type[Warning], str]], executor: Any = None) -> TuneResult:
     """The body of :func:`tune` (its arguments checked), the runs' warnings kept in ``caught``."""
     from .._progress import progress_bar
 
@@ -330,18 +419,21 @@ def _tune(scenario: Scenario, spec: DesignSpec, certifier: Any, workers: int, pr
     global_evaluations = 0
     if spec.global_method is not None:  # the global phase: its points start more local runs
         found = _global_all([(scenario, spec, r, handle, limits) for r in rs], workers, in_process,
-                            caught)
+                            caught, executor)
         global_evaluations = sum(n for _, n in found)
         jobs += [(scenario, spec, r, spec.starts + j, spec.method, handle, limits, None, None, u)
                  for r, (pts, _) in zip(rs, found, strict=True) for j, u in enumerate(pts)]
     bar = progress_bar(len(jobs) + spec.polish, f"tune {scenario.name} ({spec.method})", progress)
-    runs = _run_all(jobs, workers, in_process, bar, caught)
+    runs = _run_all(jobs, workers, in_process, bar, caught, executor)
     if spec.polish:  # continue the most promising runs with a fresh budget
         top = sorted(range(len(runs)), key=lambda i: runs[i].evaluation.merit)[: spec.polish]
         more = [(scenario, spec, runs[i].r, runs[i].start, spec.method, handle, limits, runs[i].law,
                  2 * spec.max_evaluations) for i in top]
-        runs += _run_all(more, workers, in_process, bar, caught)
+        runs += _run_all(more, workers, in_process, bar, caught, executor)
     bar.close()
+    if executor is not None:
+        count = getattr(executor, "workers", None)
+        workers = count if isinstance(count, int) and count >= 1 else 1
     optima = distinct_optima([(run.r, SearchSpace(scenario.law, spec, run.r).encode(run.law),
                                run.evaluation.merit) for run in runs])
     order = sorted(range(len(runs)), key=lambda i: (not runs[i].evaluation.feasible,
@@ -365,4 +457,5 @@ def _tune(scenario: Scenario, spec: DesignSpec, certifier: Any, workers: int, pr
                       evaluation=best_eval, runs=tuple(runs), best_run=best_i, limits=dict(limits),
                       seconds=time.perf_counter() - t0, cpu_seconds=_cpu() - c0, workers=workers,
                       table=table, candidates=tuple(_candidate_record(i, ev) for i, ev in tried),
-                      optima=optima, global_evaluations=global_evaluations)
+                      optima=optima, global_evaluations=global_evaluations,
+                      executor=_where(executor, workers, in_process))
