@@ -55,7 +55,8 @@ def cmd_pareto(args: argparse.Namespace) -> int:
                                      "give two different objectives, e.g. --pareto peak:u settling"))
     start = time.perf_counter()
     front = objective_front(scenario, spec, targets, args.levels, seed=args.seed,
-                            method=args.method, workers=args.workers, progress=not args.quiet)
+                            method=args.method, workers=args.workers, progress=not args.quiet,
+                            executor=getattr(args, "tune_executor", None))
     out = Path(args.out)
     if args.json:
         data = front.to_dict()

@@ -5,6 +5,10 @@ Wire it into the main parser with :func:`add_tune_parser`::
     from ..tuning.design.cli import add_tune_parser
     add_tune_parser(sub)          # sub = parser.add_subparsers(...)
 
+The runs go to the local cores (``--workers``), or with ``--scheduler ADDRESS`` (``--executor
+dask``) to a Dask distributed cluster, with the same result for the same seed; the printout
+and the JSON's ``executor`` say where they went.
+
 The tuned scenario (TOML, with the ``[design]`` table it was tuned for, so that it tunes
 again as it is) and the JSON are written before the printout and the figure; a
 printout or figure that fails is reported and gives exit status 3
@@ -29,6 +33,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from .._errors import ParameterError, invalid
 from ._cli_export import EXIT_INCONCLUSIVE, EXIT_NEGATIVE, EXIT_OK, OutputSteps
 from ._cli_pareto import PARETO_HELP
 
@@ -62,7 +67,16 @@ def add_tune_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=None, help="override design.seed")
     p.add_argument("--method", choices=["nelder-mead", "bfgs"], default=None,
                    help="override design.method")
-    p.add_argument("--workers", type=int, default=None, help="worker processes (default: every core)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local worker processes (default: every core)")
+    p.add_argument("--executor", choices=["local", "dask"], default=None,
+                   help="where the runs go: local processes (default) or a Dask cluster "
+                   "(needs --scheduler)")
+    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="run on this Dask distributed scheduler (e.g. tcp://10.0.0.5:8786) "
+                   "instead of the local cores (implies --executor dask)")
+    p.add_argument("--timeout", metavar="S", type=float, default=10.0,
+                   help="seconds to wait for the scheduler (default 10)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--pareto", nargs=2, metavar=("OBJ1", "OBJ2"), default=None, help=PARETO_HELP)
     p.add_argument("--levels", type=int, default=5, metavar="N",
@@ -97,6 +111,40 @@ def _limit_line(which: str, parameter: str, m: dict[str, Any]) -> str:
     return f"  {which}: {proved}{where}; {witness}"
 
 
+def _executor(args: argparse.Namespace) -> Any:
+    """The executor of ``--executor`` / ``--scheduler``, started (None: the local processes of
+    ``--workers``, as :func:`~quietloop.tuning._tune.tune` runs them by default).
+
+    Raises
+    ------
+    ParameterError
+        For ``--executor dask`` without ``--scheduler``, ``--scheduler`` with ``--executor
+        local``, ``--workers`` with a scheduler, or a scheduler that does not answer.
+    """
+    kind = getattr(args, "executor", None) or ("dask" if getattr(args, "scheduler", None)
+                                               else "local")
+    scheduler = getattr(args, "scheduler", None)
+    if kind == "local":
+        if scheduler:
+            raise ParameterError(invalid("--scheduler", scheduler, "applies to --executor dask only",
+                                         "leave out --executor local, or leave out --scheduler "
+                                         "to use the local cores"))
+        return None
+    if not scheduler:
+        raise ParameterError(invalid("--executor", kind, "needs --scheduler ADDRESS",
+                                     "give e.g. --scheduler tcp://10.0.0.5:8786, or leave out "
+                                     "--executor dask to use the local cores"))
+    if args.workers is not None:
+        raise ParameterError(invalid("--workers", args.workers, "applies to the local cores only",
+                                     "leave it out with --scheduler (the cluster's workers do "
+                                     "the work)"))
+    from ..campaign._executors import DaskExecutor
+
+    executor = DaskExecutor(scheduler, timeout=args.timeout)
+    executor.start()  # an address with no scheduler fails now, before any run
+    return executor
+
+
 def cmd_tune(args: argparse.Namespace) -> int:
     """Handler of ``quietloop tune``.
 
@@ -122,12 +170,25 @@ def cmd_tune(args: argparse.Namespace) -> int:
     if getattr(args, "pareto", None):
         from ._cli_pareto import cmd_pareto
 
-        return cmd_pareto(args)
+        args.tune_executor = _executor(args)  # every tune of the front goes there
+        try:
+            return cmd_pareto(args)
+        finally:
+            if args.tune_executor is not None:
+                args.tune_executor.close()
+    scenario, spec = load_design(args.file)  # a bad file fails before a cluster is reached
+    executor = _executor(args)
+    try:
+        if executor is not None:
+            print(f"... tune {scenario.name}: the runs go to {executor.description}",
+                  file=sys.stderr, flush=True)
+        start = time.perf_counter()
+        res = tune(scenario, spec, seed=args.seed, method=args.method, workers=args.workers,
+                   progress=not args.quiet, executor=executor)
+    finally:
+        if executor is not None:
+            executor.close()
     steps = OutputSteps("tune")
-    scenario, spec = load_design(args.file)
-    start = time.perf_counter()
-    res = tune(scenario, spec, seed=args.seed, method=args.method, workers=args.workers,
-               progress=not args.quiet)
     limits = {"start": certified_limits(scenario, scenario.law),
               "tuned": certified_limits(scenario, res.tuned.law)}
     out = Path(args.out)
