@@ -317,7 +317,18 @@ class ParetoFront:
 
     def plot(self, ax: Any = None) -> Any:
         """First objective against the second; infeasible points hollow, the knee starred, a
-        settling time past the horizon drawn at ``t_final`` as a right-pointing triangle."""
+        settling time past the horizon drawn at ``t_final`` as a right-pointing triangle.
+
+        Parameters
+        ----------
+        ax : matplotlib Axes, optional
+            Where to draw (default: a new figure).
+
+        Returns
+        -------
+        matplotlib Axes
+            Log scales on an axis whose values span more than a factor 20.
+        """
         if ax is None:
             import matplotlib.pyplot as plt
 
