@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
-import acc_benchmark as acc  # noqa: E402
+import acc_benchmark as acc
 
-from quietloop._scenario_file import packaged_scenario  # noqa: E402
-from quietloop.tuning import load_design  # noqa: E402
+from quietloop._scenario_file import packaged_scenario
+from quietloop.tuning import load_design
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +55,8 @@ def test_the_kink_reference_is_right_on_a_known_case():
     from dataclasses import replace
 
     law = packaged_scenario("acc_benchmark").law
-    law = replace(law, filter=replace(law.filter, mu=1e-6), alpha=1.0, d=(1e-9, 3e-6, 3e-3, 1.0))  # (s + 1e-3)^3
+    # D = (s + 1e-3)^3: the third difference alone, to 0.02 %
+    law = replace(law, filter=replace(law.filter, mu=1e-6), alpha=1.0, d=(1e-9, 3e-6, 3e-3, 1.0))
     h = 0.05
     t = np.linspace(0, 4 * h, 4001)
     u = acc.kink_response(law, h, t)

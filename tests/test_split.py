@@ -153,3 +153,26 @@ def test_inputs_without_tones_and_function_histories_fall_back():
     free = DelaySystem([[-1.0]], [[1.0]], [[1.0]], inputs=["u"], outputs=["x"])
     res = simulate(free, 1.0, inputs={"u": Sinusoids([1.0], [2.0])}, dt=0.01)
     assert res.path == "direct" and "no delays" in res.meta["path_reason"]
+
+
+def test_a_run_that_diverges_in_the_last_coarse_step_ends_at_t_final():
+    """The coarse phase steps M fine steps at a time and its last step may pass t_final (N - K1
+    need not be a multiple of M); a run diverging there used to index past the grid.  Swept
+    over t_final around the divergence: every run returns, ends by t_final, and one that runs
+    past the divergence ends where the long run does."""
+    from dataclasses import replace
+
+    from quietloop._scenario_file import packaged_scenario
+    from quietloop.simulation import Status
+    from quietloop.tuning._timedomain import run_at
+
+    scn = packaged_scenario("acc_benchmark")  # two masses; h = 0.4 makes the loop unstable
+    law = replace(scn.law, alpha=5.0, estimator=replace(scn.law.estimator, h=0.4))
+    long = run_at(scn, law)
+    assert long.status is Status.DIVERGED
+    for t_final in np.arange(long.t_end - 0.1, long.t_end + 0.15, 0.0037):  # 21 of these failed
+        res = run_at(scn.with_(t_final=float(t_final)), law)
+        dt = res.time[1] - res.time[0]  # the grid ends at the first step at or past t_final
+        assert res.time[-1] <= res.t_end + 1e-12 and res.t_end < t_final + dt
+        if res.status is Status.DIVERGED and t_final > long.t_end + 0.01:
+            assert res.t_end == pytest.approx(long.t_end, abs=0.01)

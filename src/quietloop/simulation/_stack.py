@@ -500,7 +500,9 @@ def _outputs(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarray,
         full = gr.status == 0
         for j in np.flatnonzero(~full):  # diverged in the coarse phase
             r1, r2, k2 = gr.rows1[j], gr.rows2[j], int(gr.k2[j])
-            lone.append((int(gr.sel[j]), SplitRun(int(gr.status[j]), gr.K1 + gr.M * k2, gr.K1,
+            # the last coarse step may pass t_final (N - K1 need not be a multiple of M): the
+            # run ends at N at the latest
+            lone.append((int(gr.sel[j]), SplitRun(int(gr.status[j]), min(N, gr.K1 + gr.M * k2), gr.K1,
                                                   gr.M, gr.X1[r1], gr.S1[r1], gr.X2[r2, : k2 + 1],
                                                   gr.S2[r2, : k2 + 1], float(grid.t[gr.K1]))))
         sel = gr.sel[full]
