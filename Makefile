@@ -4,6 +4,9 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 PYTHON ?= python3
+# BROWSER=0: no Chromium install, and the designer's browser test left out (make test BROWSER=0)
+BROWSER ?= 1
+NO_BROWSER_TEST := $(if $(filter 0,$(BROWSER)),--ignore=tests/test_designer_browser.py,)
 
 .PHONY: demo test test-min lock lint bench analyze certify docs tune tune-compare designer browser clean
 
@@ -19,7 +22,7 @@ test-min: browser
 	$(PYTHON) -m venv $(VENV_MIN)
 	$(VENV_MIN)/bin/python -m pip install -q --upgrade pip
 	$(VENV_MIN)/bin/python -m pip install -q -c ci/minimum-versions.txt -e ".[test,designer]"
-	$(VENV_MIN)/bin/python -m pytest -q -n auto --dist loadfile -p no:cacheprovider
+	$(VENV_MIN)/bin/python -m pytest -q -n auto --dist loadfile -p no:cacheprovider $(NO_BROWSER_TEST)
 
 # rewrite the development lock from the present .venv (after a deliberate upgrade)
 lock: $(STAMP)
@@ -32,7 +35,7 @@ demo: $(STAMP)
 test: $(STAMP) browser
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/lint-imports --no-cache
-	$(PY) -m pytest -q -n auto --dist loadfile
+	$(PY) -m pytest -q -n auto --dist loadfile $(NO_BROWSER_TEST)
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_simulate.py
@@ -63,9 +66,13 @@ designer: $(STAMP)
 
 # headless Chromium for the designer's browser test (Debian's package; CI runs as root)
 browser:
+ifeq ($(BROWSER),0)
+	@echo "make: BROWSER=0: no Chromium, the designer's browser test is left out"
+else
 	@command -v chromium >/dev/null 2>&1 || (apt-get update -qq && \
 		DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium) || \
-		(echo "make: could not install chromium (needs root): install Debian's chromium package"; false)
+		(echo "make: could not install chromium (needs root): install Debian's chromium package, or run make test BROWSER=0 to leave the browser test out"; false)
+endif
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
