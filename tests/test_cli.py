@@ -167,7 +167,7 @@ def r2_inconclusive(monkeypatch):
     """certify with the r = 2 certificate's verdict turned into "inconclusive" (the others real)."""
     import dataclasses
 
-    import quietloop.app._reports as reports
+    import quietloop.analysis._certify_report as reports
 
     real = reports.robust_stability_margin
 

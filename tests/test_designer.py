@@ -234,10 +234,10 @@ def test_the_pages_verdict_is_certify_on_the_exported_toml(r5, h, verdict):
 def test_the_proved_band_gains_are_certify_band_and_fill_the_table(r5, monkeypatch):
     import dataclasses
 
-    import quietloop.app
+    import quietloop.designer._compute as compute
     from quietloop.designer._jobs import Job, Message
 
-    real = quietloop.app.certify
+    real = compute.certify_designs
 
     def certify(designs, band=None, **kw):  # the proof of the bounds is slow: its result, stubbed
         rep = real(designs, **kw)
@@ -247,7 +247,7 @@ def test_the_proved_band_gains_are_certify_band_and_fill_the_table(r5, monkeypat
                  for o in ("e0", "e1", "e2", "e3", "u")}
         return dataclasses.replace(rep, gains={k: gains for k in designs}, band=band)
 
-    monkeypatch.setattr(quietloop.app, "certify", certify)
+    monkeypatch.setattr(compute, "certify_designs", certify)
     s = r5.copy()
     s.set("h", 0.0456)
     out = {}

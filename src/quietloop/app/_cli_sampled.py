@@ -70,13 +70,13 @@ def sampled_certify_command(args: argparse.Namespace, designs: dict[str, Any]) -
     -------
     int
     """
+    from ..analysis._certify_report import require_box
     from ..deploy import certify_sampled, sampled_ts_scan
-    from ._reports import _require_box
 
     steps = OutputSteps("certify", verdict_first=True)
     start = time.perf_counter()
     for key, scn in designs.items():
-        _require_box(key, scn)
+        require_box(key, scn)
     kw = {"max_pieces": max(1, args.max_boxes), "time_limit": args.time_limit,
           "progress": not args.quiet}
     if args.ts_scan:

@@ -21,24 +21,21 @@ Figures are returned as matplotlib Figures; the CLI saves them.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
-from pathlib import Path
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
-from .._control import summary_outputs
-from .._errors import DelayStructureError, ParameterError, invalid
+from .._errors import DelayStructureError, ParameterError
 from .._scenario import Scenario
-from .._strict_json import dumps as strict_dumps
 from ..analysis._certificate import CertificateResult, robust_stability_margin
-from ..analysis._certificate_plot import draw_value_set, plot_margin_curve, value_set
 from ..analysis._certified_margins import (
     MarginResult,
     certified_margin,
     margin_sweep,
     tunable_parameters,
 )
+from ..analysis._certify_report import CertifyReport, JsonReport, certify_designs, require_box
 from ..analysis._exclusion import M_SLACK
 from ..analysis._frequency import check_band, frequency_response, worst_case_band
 from ..analysis._polynomial import IdealLoopResult, ideal_loop_robustness
@@ -62,35 +59,6 @@ def paper_designs() -> dict[str, Scenario]:
             ("proposed_r2", "proposed_r5", "hgo", "lphgo", "lphgo_injected")}
 
 
-class _JsonReport:
-    """What both reports share: ``to_dict()`` written as JSON."""
-
-    def to_dict(self) -> dict[str, Any]:  # pragma: no cover - every report defines it
-        raise NotImplementedError
-
-    def write_json(self, path: str | Path) -> Path:
-        """Write :meth:`to_dict` as JSON.
-
-        Parameters
-        ----------
-        path : str or Path
-
-        Returns
-        -------
-        Path
-        """
-        path = Path(path)
-        # strict JSON: a non-finite number (an upper end without a witness) is written null
-        path.write_text(strict_dumps(self.to_dict(), indent=2))
-        return path
-
-
-def _require_box(key: str, scn: Scenario) -> None:
-    if scn.box is None:
-        raise ParameterError(invalid(f"designs[{key!r}].box", None, "is missing",
-                                     "give the scenario a box (the uncertainty set)"))
-
-
 def _certificate(scn: Scenario) -> tuple[CertificateResult | None, str]:
     try:
         # the report shows the witness's rightmost roots too (an independent check of its
@@ -101,125 +69,14 @@ def _certificate(scn: Scenario) -> tuple[CertificateResult | None, str]:
 
 
 # ------------------------------------------------------------------- certify
-@dataclass(frozen=True)
-class CertifyReport(_JsonReport):
-    """Certificates of several designs."""
-
-    certificates: dict[str, CertificateResult]
-    labels: dict[str, str]
-    gains: dict[str, dict[str, Any]] = field(default_factory=dict)
-    band: tuple[float, float] | None = None
-
-    @property
-    def verdict(self) -> str:
-        """The verdict of the whole set, what ``quietloop certify``'s exit status tells.
-
-        ``"unstable"`` when any design is (a witness in its box); else ``"inconclusive"``
-        when any design is neither proved nor refuted; else ``"robustly stable"`` (every
-        design proved).
-        """
-        verdicts = {c.verdict for c in self.certificates.values()}
-        if "unstable" in verdicts:
-            return "unstable"
-        if verdicts - {"robustly stable"}:
-            return "inconclusive"
-        return "robustly stable"
-
-    def to_dict(self) -> dict[str, Any]:
-        """``{"verdict", "designs": {id: {"label", "certificate", "gains"?}}}``.
-
-        ``verdict`` is :attr:`verdict`.  With a band, ``gains`` holds per output
-        ``{lower, upper, omega, params, certified}``: ``upper`` a proved bound of the worst
-        ``|w -> output|`` over the box and the band, ``lower`` attained at ``omega`` and
-        ``params``.
-        """
-        out: dict[str, Any] = {"verdict": self.verdict, "designs": {}}
-        for k, c in self.certificates.items():
-            entry: dict[str, Any] = {"label": self.labels[k], "certificate": c.to_dict()}
-            if k in self.gains:
-                entry["gains"] = self.gains[k]
-                entry["band"] = list(self.band) if self.band else None
-            out["designs"][k] = entry
-        return out
-
-    def format(self) -> str:
-        """Text report, one block per design."""
-        lines = []
-        for k, c in self.certificates.items():
-            lines.append(f"[{k}] {self.labels[k]}")
-            lines.append(f"  {c.message}")
-            lines.append(f"  method: {c.method}; Omega = {c.omega_cutoff:.5g} rad/s, "
-                         f"{c.intervals} intervals, {c.seconds:.2f} s")
-            for o, g in self.gains.get(k, {}).items():
-                if "error" in g:
-                    lines.append(f"  |w -> {o}| over the box and {self.band}: {g['error']}")
-                    continue
-                # a bound on |n/d| on the axis is a noise gain only for a family proved stable
-                if not c.robust:
-                    proved = (f"not a noise gain: the family is {c.verdict}, so |n/d| <= "
-                              f"{g['upper']:.6g} on the axis bounds no steady state")
-                elif g["certified"]:
-                    proved = f"proved <= {g['upper']:.6g}"
-                else:
-                    proved = "upper bound not proved"
-                lines.append(f"  worst |w -> {o}| over the box and {self.band[0]:g}-{self.band[1]:g} "
-                             f"rad/s: {g['lower']:.6g} at {g['omega']:.6g} rad/s ({proved})")
-            if c.witness is not None:
-                where = ", ".join(f"{n} = {v:.6g}" for n, v in c.witness["params"].items())
-                absc, root = c.witness.get("abscissa"), c.witness.get("root")
-                if absc is not None:
-                    why = f" (abscissa {absc:.4g} 1/s)"
-                elif root is not None and c.witness.get("proved"):
-                    why = (f" (a zero proved within {c.witness['root_radius']:.1g} of "
-                           f"{root[0]:.4g} + {root[1]:.5g}j)")
-                elif c.witness.get("proved"):
-                    why = " (zeros right of the line proved by the argument principle)"
-                else:
-                    why = ""
-                lines.append(f"  witness: {where}{why}")
-            lines.append("")
-        return "\n".join(lines)
-
-    def figure(self) -> Any:
-        """``certificate.png``: per design, m*(omega) and the value set at the critical frequency."""
-        import matplotlib.figure
-
-        n = len(self.certificates)
-        fig = matplotlib.figure.Figure(figsize=(12, 3.0 * n), constrained_layout=True)
-        axes = fig.subplots(n, 2, squeeze=False, gridspec_kw={"width_ratios": [2.4, 1]})
-        for row, (k, c) in enumerate(self.certificates.items()):
-            plot_margin_curve(c, ax=axes[row, 0])
-            axes[row, 0].set_title(f"{k}: {c.verdict}, m* in [{c.margin[0]:.4g}, "
-                                   f"{c.margin[1]:.4g}]", fontsize="small")
-            ax = axes[row, 1]
-            fam = c.family
-            if fam is None or not np.isfinite(c.critical_omega) or not len(fam.generators):
-                ax.text(0.5, 0.5, "the nominal member is already unstable:\nno margin to draw",
-                        ha="center", va="center", transform=ax.transAxes, fontsize="small")
-                ax.set_axis_off()
-                continue
-            w = c.critical_omega
-            ref = abs(fam.evaluate(np.array([complex(-c.beta, w)]))["c"][0]) or 1.0
-            for m, colour, label in ((1.0, "C0", "box (m = 1)"),
-                                     (min(c.margin[0], 50.0), "C2", "m = lower bound")):
-                if m <= 0:
-                    continue
-                draw_value_set(ax, value_set(fam, w, m, c.beta) / ref, colour, label)
-            ax.plot([0], [0], "r+", ms=12, mew=2, label="origin")
-            ax.set_title(f"value set at {w:.4g} rad/s (scaled by |chi_nom|)", fontsize="small")
-            ax.set_aspect("equal", adjustable="datalim")
-            ax.grid(True, alpha=0.3)
-            ax.legend(loc="best", fontsize="x-small")
-        fig.suptitle("Certified stability over the box: the design holds while the origin stays "
-                     "outside every value set (m* > 1)", fontsize="medium")
-        return fig
-
-
 def certify(designs: dict[str, Scenario] | None = None, *, beta: float = 0.0,
             scaling: str = "nominal", slack: float = M_SLACK,
             band: tuple[float, float] | None = None, max_boxes: int = MAX_BOXES,
             time_limit: float = TIME_LIMIT, progress: bool = False) -> CertifyReport:
     """Certificates of designs (default: the paper's five).
+
+    The certificates are :func:`~quietloop.analysis._certify_report.certify_designs`'s, the
+    result the design page reads too.
 
     Parameters
     ----------
@@ -253,33 +110,9 @@ def certify(designs: dict[str, Scenario] | None = None, *, beta: float = 0.0,
     DelayStructureError
         For a controller outside the certificate's conditions.
     """
-    designs = designs or paper_designs()
-    band = None if band is None else check_band(band)
-    certs, labels, gains = {}, {}, {}
-    for key, scn in designs.items():
-        _require_box(key, scn)
-        certs[key] = robust_stability_margin(scn.box, scn.law, beta=beta, scaling=scaling,
-                                             slack=slack, max_boxes=max_boxes,
-                                             time_limit=time_limit, progress=progress)
-        labels[key] = scn.description
-        if band is not None:
-            gains[key] = _proved_gains(scn, band)
-    return CertifyReport(certs, labels, gains, band)
-
-
-def _proved_gains(scn: Scenario, band: tuple[float, float]) -> dict[str, Any]:
-    """Per output, the worst ``|w -> output|`` over the box and the band, with a proved upper bound."""
-    g = scn.plant.gamma
-    out: dict[str, Any] = {}
-    for o in summary_outputs(g):
-        try:
-            wc = worst_case_gain(scn.box, scn.law, o, "w", band, rigorous=True)
-        except ParameterError as exc:  # a box the gain is not affine on: no exact worst case
-            out[o] = {"error": str(exc)}
-            continue
-        out[o] = {"lower": wc.gain, "upper": wc.upper, "omega": wc.omega, "params": wc.params,
-                  "certified": wc.certified}
-    return out
+    return certify_designs(designs or paper_designs(), beta=beta, scaling=scaling, slack=slack,
+                           band=band, max_boxes=max_boxes, time_limit=time_limit,
+                           progress=progress)
 
 
 # ------------------------------------------------------------------- analyze
@@ -335,7 +168,7 @@ class DesignAnalysis:
 
 
 @dataclass(frozen=True)
-class AnalysisReport(_JsonReport):
+class AnalysisReport(JsonReport):
     """Analyses of several designs, with their frequency responses for the figure."""
 
     designs: dict[str, DesignAnalysis]
@@ -483,7 +316,7 @@ def analyze(
     out, responses = {}, {}
     omega = np.geomspace(*PLOT_BAND, plot_points)
     for key, scn in designs.items():
-        _require_box(key, scn)
+        require_box(key, scn)
         if progress:
             print(f"... analysing {key}", file=sys.stderr, flush=True)
         loop = scn.loop()

@@ -10,10 +10,11 @@ Nothing here is a computation of its own; each number comes from the library:
   worst over the box (:func:`~quietloop.analysis.worst_case_curve`), and the time response
   of ``z`` and ``u`` (:func:`~quietloop.simulate`) at the nominal plant and at the box corner
   the certificate's witness points to;
-* :func:`proof_job` — the rigorous certificate: :func:`quietloop.app.certify` itself, the
-  function behind ``quietloop certify``, so that its verdict, words, bracket, witness and JSON
-  are the command's; then, when asked and the box is proved stable, ``certify --band``'s
-  proved worst band gain of each output;
+* :func:`proof_job` — the rigorous certificate: the report behind ``quietloop certify``
+  (:func:`~quietloop.analysis._certify_report.certify_designs`, with the command's defaults),
+  read as structured data, so that its verdict, words, bracket, witness and JSON are the
+  command's; then, when asked and the box is proved stable, ``certify --band``'s proved worst
+  band gain of each output;
 * :func:`sampled_job` — the deployed controller's sampled loop at the export card's ``Ts``:
   :func:`~quietloop.deploy.certify_sampled` itself (``margin=False``), in the page's words
   (:func:`sampled_head`);
@@ -46,6 +47,7 @@ from ..analysis import (
     value_set,
     worst_case_curve,
 )
+from ..analysis._certify_report import certify_designs, witness_text
 from ..deploy import SampledCertificate, certify_sampled
 from ..simulation import simulate
 
@@ -69,7 +71,8 @@ def verdict_head(cert: CertificateResult, witness: str = "") -> str:
     ----------
     cert : CertificateResult
     witness : str, optional
-        The witness as ``quietloop certify`` prints it (its ``witness:`` line).
+        The witness in words, as ``quietloop certify`` prints it after ``witness:``
+        (:func:`~quietloop.analysis._certify_report.witness_text`).
 
     Returns
     -------
@@ -319,7 +322,8 @@ def _scenario_with_box(data: Mapping[str, Any], source: str) -> Any:
 def proof_job(data: Mapping[str, Any], source: str, band: tuple[float, float],
               certify: bool = True, gains: bool = False, *,
               emit: Callable[[str, Any], None]) -> None:
-    """``quietloop certify`` on the design (:func:`quietloop.app.certify`), then ``certify --band``.
+    """``quietloop certify`` on the design (:func:`~quietloop.analysis._certify_report.certify_designs`),
+    then ``certify --band``.
 
     Parameters
     ----------
@@ -337,22 +341,18 @@ def proof_job(data: Mapping[str, Any], source: str, band: tuple[float, float],
         members bounds nothing).
     emit : callable
         ``emit(kind, payload)``: ``"proof"`` with ``{"verdict", "head", "message", "report",
-        "margin", "json", "seconds"}`` (``report``: the lines ``quietloop certify`` prints,
-        ``json``: what ``certify --json`` writes), then ``"gains"`` with ``{"gains", "json"}``.
+        "margin", "json", "seconds"}`` (``report``: the design's lines of ``quietloop
+        certify``'s printout, ``CertifyReport.design_lines``; ``json``: what ``certify --json``
+        writes), then ``"gains"`` with ``{"gains", "json"}``.
     """
-    from ..app import certify as certify_designs
-
     scn = _scenario_with_box(data, source)
     robust = not certify
     if certify:
         t0 = time.perf_counter()
         rep = certify_designs({scn.name: scn})  # the defaults of `quietloop certify`
         cert = rep.certificates[scn.name]
-        lines = rep.format().splitlines()[1:]
-        witness = next((ln.strip().removeprefix("witness: ") for ln in lines
-                        if ln.strip().startswith("witness: ")), "")
-        emit("proof", {"verdict": cert.verdict, "head": verdict_head(cert, witness),
-                       "message": cert.message, "report": [ln.strip() for ln in lines if ln.strip()],
+        emit("proof", {"verdict": cert.verdict, "head": verdict_head(cert, witness_text(cert)),
+                       "message": cert.message, "report": rep.design_lines(scn.name),
                        "margin": list(cert.margin), "json": rep.to_dict(),
                        "seconds": time.perf_counter() - t0})
         robust = cert.robust
