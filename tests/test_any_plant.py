@@ -14,7 +14,7 @@ import tomllib
 import pytest
 
 from quietloop._scenario_file import PACKAGED_SCENARIOS, load_scenario
-from quietloop.app._cli import main
+from quietloop.cli import main
 
 PACKAGED = PACKAGED_SCENARIOS["two_mass_spring"]
 

@@ -14,7 +14,6 @@ import pytest
 
 from quietloop._errors import ParameterError, QuietloopError, ScenarioError
 from quietloop._scenario_file import dump_scenario_toml, packaged_scenario, scenario_to_dict
-from quietloop.app._cli import main as quietloop_main
 from quietloop.campaign import (
     PACKAGED_CAMPAIGNS,
     Campaign,
@@ -31,6 +30,7 @@ from quietloop.campaign import (
     run_point,
 )
 from quietloop.campaign._point import run_points
+from quietloop.cli import main as quietloop_main
 from quietloop.simulation._batch import ENVELOPE_GROWTH
 
 TINY = Path(__file__).with_name("campaign_tiny.toml")

@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 from quietloop._errors import ParameterError
-from quietloop.app._cli import main as quietloop_main
 from quietloop.campaign import (
     DaskExecutor,
     LocalExecutor,
@@ -21,6 +20,7 @@ from quietloop.campaign import (
     run_campaign,
     run_point,
 )
+from quietloop.cli import main as quietloop_main
 
 distributed = pytest.importorskip("distributed")
 cloudpickle = pytest.importorskip("cloudpickle")

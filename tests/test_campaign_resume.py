@@ -50,7 +50,7 @@ def test_sigkill_then_rerun_resumes_without_loss_or_duplicates(tmp_path):
     spec.write_text(CAMPAIGN)
     campaign = load_campaign(spec)
     store, out = tmp_path / "store.sqlite", tmp_path / "out"
-    cmd = [sys.executable, "-m", "quietloop.app._cli", "campaign", str(spec), "--store", str(store),
+    cmd = [sys.executable, "-m", "quietloop.cli", "campaign", str(spec), "--store", str(store),
            "--out", str(out), "--workers", "1", "--no-progress", "--no-plot"]
     proc = subprocess.Popen(cmd, cwd=tmp_path, start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)

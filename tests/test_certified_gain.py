@@ -19,7 +19,7 @@ from quietloop._scenario_file import PACKAGED_SCENARIOS, load_scenario
 from quietloop._uncertainty import ParameterBox
 from quietloop.analysis._certified_gain import gain_family, prove_gain_bound
 from quietloop.analysis._worst_gain import worst_case_gain
-from quietloop.app._cli import main
+from quietloop.cli import main
 
 PAIRS = [("z0", "w"), ("e3", "w"), ("u", "w"), ("z1", "f"), ("e0", "f"), ("u", "f")]
 

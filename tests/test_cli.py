@@ -13,7 +13,7 @@ import pytest
 
 from quietloop._scenario_file import PACKAGED_SCENARIOS, load_scenario
 from quietloop.analysis._frequency import frequency_response
-from quietloop.app._cli import main
+from quietloop.cli import main
 from test_design import BASE as TINY
 
 
@@ -119,7 +119,7 @@ def test_bad_file_names_the_key(tmp_path):
     text = PACKAGED_SCENARIOS["fig1"].read_text().replace("mu = 0.01", "mu = -0.01")
     bad = tmp_path / "bad.toml"
     bad.write_text(text)
-    proc = subprocess.run([sys.executable, "-m", "quietloop.app._cli", "simulate", str(bad)],
+    proc = subprocess.run([sys.executable, "-m", "quietloop.cli", "simulate", str(bad)],
                           capture_output=True, text=True)
     assert proc.returncode == 2
     assert "controller.filter.mu" in proc.stderr and "-0.01" in proc.stderr
@@ -200,8 +200,8 @@ def test_certify_inconclusive_exits_4_unless_a_design_is_unstable(tmp_path, caps
 def test_the_report_verdict_is_the_worst_of_the_designs(verdicts, verdict):
     from types import SimpleNamespace
 
-    from quietloop.app._cli import CERTIFY_STATUS
     from quietloop.app._reports import CertifyReport
+    from quietloop.cli._certify import CERTIFY_STATUS
 
     rep = CertifyReport({str(i): SimpleNamespace(verdict=v) for i, v in enumerate(verdicts)}, {})
     assert rep.verdict == verdict
@@ -407,7 +407,7 @@ def test_tune_keeps_toml_and_json_when_the_figure_fails(tmp_path, capsys, monkey
 # -------------------------------------------------------------------------- export-c
 def test_aliased_tones_are_the_ones_the_sampler_folds(tmp_path):
     from quietloop._scenario_file import scenario_from_dict
-    from quietloop.app._cli_export import aliased_tones
+    from quietloop.cli._export import aliased_tones
 
     ts = 0.05
     scn = scenario_from_dict({**TINY, "signals": {  # test_design's tiny scenario, with tones
@@ -440,7 +440,7 @@ def test_export_c_warns_about_aliasing(tmp_path, capsys):
 
 # ---------------------------------------------------------------------------- --help
 def test_help_is_plain_text_and_lists_the_exit_statuses():
-    from quietloop.app._cli import build_parser
+    from quietloop.cli import build_parser
 
     parser = build_parser()
     commands = parser._subparsers._group_actions[0].choices
@@ -493,7 +493,7 @@ def test_version_prints_the_package_version(capsys):
 def test_the_json_goes_into_a_folder_that_does_not_exist_yet(tmp_path, monkeypatch, capsys):
     # `make demo` on a fresh checkout: `--json out/reproduce.json` before out/ exists
     from quietloop._errors import ParameterError
-    from quietloop.app._cli_export import OutputSteps
+    from quietloop.cli._output import OutputSteps
 
     run = OutputSteps("demo")
     target = tmp_path / "new" / "deeper" / "r.json"

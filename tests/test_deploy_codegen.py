@@ -17,8 +17,8 @@ from quietloop import paper
 from quietloop._control import OutputFeedback
 from quietloop._errors import ParameterError
 from quietloop._scenario_file import PACKAGED_SCENARIOS
-from quietloop.app._cli import main
-from quietloop.app._cli_export import add_export_c_parser, export_c_command
+from quietloop.cli import main
+from quietloop.cli._export import add_parser, cmd_export_c
 from quietloop.deploy import (
     DiscreteController,
     NativeController,
@@ -285,7 +285,7 @@ def test_output_directory_rules(tmp_path):
 # ------------------------------------------------------------------------ CLI
 def _args(*argv: str) -> argparse.Namespace:
     parser = argparse.ArgumentParser()
-    add_export_c_parser(parser.add_subparsers(dest="command"))
+    add_parser(parser.add_subparsers(dest="command"))
     return parser.parse_args(["export-c", *argv])
 
 
@@ -296,9 +296,9 @@ def test_cli_writes_the_files(tmp_path, capsys):
     argv = [str(PACKAGED_SCENARIOS["table1_proposed_r5"]), "--ts", "1e-3", "-o", str(out),
             "--float", "--name", "r5", "--y-range", "-10", "10", "--u-range", "-100", "100",
             "--max-bad", "20"]
-    assert export_c_command(_args(*argv)) == 1
+    assert cmd_export_c(_args(*argv)) == 1
     assert "UNSTABLE, proved" in capsys.readouterr().err and not out.exists()
-    assert export_c_command(_args(*argv, "--force")) == 0
+    assert cmd_export_c(_args(*argv, "--force")) == 0
     text = capsys.readouterr().out
     assert "Ts = 0.001 s (float)" in text and "zero-order hold" in text
     header = (out / "r5.h").read_text()
@@ -311,7 +311,7 @@ def test_cli_writes_the_files(tmp_path, capsys):
 def test_cli_errors(tmp_path, capsys):
     src = str(PACKAGED_SCENARIOS["table1_proposed_r2"])
     with pytest.raises(ParameterError, match=r"nearest valid sample time is 0\.000299401"):
-        export_c_command(_args(src, "--ts", "3e-4", "-o", str(tmp_path / "a")))
+        cmd_export_c(_args(src, "--ts", "3e-4", "-o", str(tmp_path / "a")))
     assert main(["export-c", src, "--ts", "0", "-o", str(tmp_path / "b")]) == 2
     assert "ts=0.0: must be a finite sample time > 0 s" in capsys.readouterr().err
     assert main(["export-c", src, "--ts", "1e-3", "-o", str(tmp_path / "c"),

@@ -231,7 +231,7 @@ def test_stand_in_agrees_with_the_certificate_float_margin():
 
 def test_cli_tune_writes_a_loadable_scenario(tmp_path):
     from quietloop._scenario_file import dump_scenario_toml, load_scenario
-    from quietloop.app._cli import main
+    from quietloop.cli import main
 
     scn = scenario_from_dict(BASE)
     text = dump_scenario_toml(scn) + """

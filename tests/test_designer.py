@@ -422,7 +422,7 @@ def test_importing_the_package_does_not_import_panel():
 
 
 def test_the_cli_has_the_designer_command():
-    from quietloop.app import build_parser
+    from quietloop.cli import build_parser
 
     args = build_parser().parse_args(["designer", "fig1", "--port", "0", "--no-browser"])
     assert (args.file, args.port, args.no_browser, args.address) == ("fig1", 0, True, "127.0.0.1")

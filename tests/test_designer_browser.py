@@ -76,7 +76,7 @@ _TEXT = """e => {
 @pytest.fixture(scope="module")
 def server():
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen([sys.executable, "-c", "from quietloop.app import main; raise SystemExit(main())",
+    proc = subprocess.Popen([sys.executable, "-c", "from quietloop.cli import main; raise SystemExit(main())",
                              "designer", "--no-browser", "--port", "0"], cwd=REPO, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     url, seen = None, []

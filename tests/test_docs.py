@@ -24,7 +24,8 @@ pytest.importorskip("numpydoc")
 import quietloop as ql
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
-SUBPACKAGES = ("analysis", "app", "campaign", "deploy", "designer", "estimators", "simulation", "tuning")
+SUBPACKAGES = ("analysis", "app", "campaign", "cli", "deploy", "designer", "estimators", "simulation",
+               "tuning")
 PUBLIC = ("quietloop", *(f"quietloop.{s}" for s in SUBPACKAGES))
 
 

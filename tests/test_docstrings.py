@@ -16,6 +16,7 @@ from numpydoc.docscrape import FunctionDoc
 PUBLIC_MODULES = [
     "quietloop", "quietloop.analysis", "quietloop.simulation", "quietloop.estimators",
     "quietloop.tuning", "quietloop.campaign", "quietloop.deploy", "quietloop.app", "quietloop.designer",
+    "quietloop.cli",
 ]
 
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import jsonschema
 import pytest
 
-from quietloop.app._cli import main
+from quietloop.cli import main
 from test_cli import fast_tune  # noqa: F401 - the tiny design, tuned with test_design's stand-in
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -43,6 +43,9 @@ def test_the_contracts_catch_an_upward_import_and_a_cycle(tmp_path):
     # upward: the simulator imports the scenario-file layer, as the batch once did
     grid = src / "quietloop" / "simulation" / "_grid.py"
     grid.write_text(grid.read_text() + "\n\ndef _f():\n    from .._scenario_file import load_scenario\n")
+    # upward to the top: the designer imports the command line (which serves the page)
+    compute = src / "quietloop" / "designer" / "_compute.py"
+    compute.write_text(compute.read_text() + "\n\ndef _h():\n    from ..cli._output import EXIT_OK\n")
     # a cycle inside one package, as the engine and the stacked engine had
     stack = src / "quietloop" / "simulation" / "_stack.py"
     stack.write_text(stack.read_text() + "\n\ndef _g():\n    from ._engine import simulate\n")
@@ -51,5 +54,6 @@ def test_the_contracts_catch_an_upward_import_and_a_cycle(tmp_path):
     assert "Layers import downward only BROKEN" in proc.stdout
     assert "No import cycles among the modules of any package BROKEN" in proc.stdout
     assert "quietloop.simulation._grid -> quietloop._scenario_file" in proc.stdout
+    assert "quietloop.designer._compute -> quietloop.cli._output" in proc.stdout
     assert "No cycles are allowed in quietloop.simulation." in proc.stdout
     assert "._stack -> ._engine" in proc.stdout

@@ -28,7 +28,7 @@ from quietloop.analysis._decide import consistent_decay
 from quietloop.analysis._family import characteristic_family
 from quietloop.analysis._member_search import search_members
 from quietloop.analysis._subdivision import subdivide
-from quietloop.app import main
+from quietloop.cli import main
 
 DATA = Path(__file__).parent / "data" / "physical"
 ZOO = Path(__file__).parent / "zoo_physical"

@@ -17,8 +17,8 @@ from quietloop._scenario_file import dump_scenario_toml
 from quietloop._uncertainty import ParameterBox
 from quietloop.analysis._certified_margins import certified_margin
 from quietloop.analysis._robust import robust_stability
-from quietloop.app._cli import main
 from quietloop.app._reports import analyze
+from quietloop.cli import main
 
 WITNESS = {"q3": -1.0, "q2": -2.0, "q1": 3.0, "q0": 1.0}
 

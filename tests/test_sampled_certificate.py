@@ -237,7 +237,7 @@ def test_a_proof_at_the_unit_circle_only_claims_no_radius():
     # a decay share of ~1 asks for the searched worst member's own radius, which no proof can
     # reach (that member's eigenvalue lies on it): the verdict then rests on |z| = 1 and says
     # so in every printout, claiming no radius below 1
-    from quietloop.app._cli_export import sampled_statement
+    from quietloop.cli._export import sampled_statement
     from quietloop.designer._compute import sampled_head
 
     scn = _r2()

@@ -16,8 +16,8 @@ import pytest
 
 from quietloop._errors import ParameterError, QuietloopError
 from quietloop._scenario_file import dump_scenario_toml, scenario_from_dict
-from quietloop.app._cli import main
 from quietloop.campaign import DaskExecutor, LocalExecutor, SerialExecutor
+from quietloop.cli import main
 from quietloop.tuning import load_design, tune
 from quietloop.tuning._result import law_dict
 from test_design import BASE, FastStandIn

@@ -190,7 +190,7 @@ def _cli(tmp_path, monkeypatch, certifier: Any) -> tuple[int, dict, str]:
     import importlib
 
     from quietloop._scenario_file import dump_scenario_toml
-    from quietloop.app._cli import main
+    from quietloop.cli import main
 
     module = importlib.import_module("quietloop.tuning._tune")
     real = module.tune

@@ -21,9 +21,10 @@ The subpackages hold the rest, each with its own curated names:
 :mod:`quietloop.analysis` (roots, certificates, margins, noise gains),
 :mod:`quietloop.simulation`, :mod:`quietloop.estimators`, :mod:`quietloop.tuning`,
 :mod:`quietloop.campaign`, :mod:`quietloop.deploy`, :mod:`quietloop.designer` (the interactive
-design page: ``ql.designer(scenario)`` in a notebook) and :mod:`quietloop.app` (the paper's
-example, its reproduction, reports and the command line).  The heavier ones, and the entry
-points listed in ``_LAZY``, are imported on first use (``ql.tune``, ``ql.paper``, ...).
+design page: ``ql.designer(scenario)`` in a notebook), :mod:`quietloop.app` (the paper's
+example, its reproduction and reports) and :mod:`quietloop.cli` (the ``quietloop`` command
+line).  The heavier ones, and the entry points listed in ``_LAZY``, are imported on first use
+(``ql.tune``, ``ql.paper``, ...).
 """
 
 import lazy_loader as _lazy
@@ -100,8 +101,8 @@ _LAZY = {
     "app": ["paper"],
 }
 __getattr__, __dir__, _lazy_names = _lazy.attach(
-    __name__, submodules=["analysis", "app", "campaign", "deploy", "designer", "estimators", "simulation",
-                          "tuning"],
+    __name__, submodules=["analysis", "app", "campaign", "cli", "deploy", "designer", "estimators",
+                          "simulation", "tuning"],
     submod_attrs=_LAZY)
 
 __all__ = [

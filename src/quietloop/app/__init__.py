@@ -1,16 +1,17 @@
-"""The application layer: the paper's example, its reproduction, reports, figures, the CLI.
+"""The application layer: the paper's example, its reproduction, reports and figures.
 
 * :mod:`paper <quietloop.app._paper>` — Section 5's plant, box and designs
   (``ql.paper.table1_scenarios()``, ``ql.paper.fig1_scenario()``);
 * :func:`reproduce` (:class:`Reproduction`) — Table 1 and Fig. 1 recomputed and compared
   with the printed values, :func:`run_table1_row`, :func:`run_fig1`;
 * :func:`analyze` (:class:`AnalysisReport`) and :func:`certify` (:class:`CertifyReport`) —
-  the analyses and the certificate of designs, with their figures;
-* :func:`main` — the ``quietloop`` command line.
+  the analyses and the certificate of designs, with their figures.
+
+The ``quietloop`` command line that prints and saves them is :mod:`quietloop.cli`, the layer
+above this one.
 """
 
 from . import _paper as paper
-from ._cli import build_parser, main
 from ._paper_figures import fig1_figure
 from ._plots import simulation_figure
 from ._reports import AnalysisReport, CertifyReport, DesignAnalysis, analyze, certify, paper_designs
@@ -24,10 +25,8 @@ __all__ = [
     "Reproduction",
     "Table1Row",
     "analyze",
-    "build_parser",
     "certify",
     "fig1_figure",
-    "main",
     "paper",
     "paper_designs",
     "reproduce",

@@ -1,26 +1,24 @@
 """``quietloop designer [FILE]``: serve the interactive design page on this machine.
 
-Register it on the main parser with :func:`add_designer_parser`; the handler
-:func:`cmd_designer` starts :func:`quietloop.designer.serve` (Panel, the optional extra
-``quietloop[designer]``) and returns when the server is stopped (Ctrl-C).  The designer is
-the layer above the application layer (its proof is :func:`quietloop.app.certify`, its
-verdict that report's words), so this module names it only at run time.
+Register it on the main parser with :func:`add_parser`; the handler :func:`cmd_designer`
+starts :func:`quietloop.designer.serve` (Panel, the optional extra ``quietloop[designer]``) and
+returns when the server is stopped (Ctrl-C).  The command line is the layer above the
+designer, so this is a plain import, made when the command runs.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 from typing import Any
 
-from ._cli_export import EXIT_OK
+from ._output import EXIT_OK
 
-__all__ = ["add_designer_parser", "cmd_designer"]
+__all__ = ["add_parser", "cmd_designer"]
 
 _HELP = "serve the interactive design page (Panel) on 127.0.0.1 and print its URL"
 
 
-def add_designer_parser(subparsers: Any) -> argparse.ArgumentParser:
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register the ``designer`` sub-command on an ``argparse`` sub-parsers object.
 
     Parameters
@@ -58,7 +56,7 @@ def cmd_designer(args: argparse.Namespace) -> int:
     Parameters
     ----------
     args : argparse.Namespace
-        Parsed by the parser of :func:`add_designer_parser`.
+        Parsed by the parser of :func:`add_parser`.
 
     Returns
     -------
@@ -70,10 +68,7 @@ def cmd_designer(args: argparse.Namespace) -> int:
     QuietloopError
         For a bad scenario file, or when Panel is not installed.
     """
-    # The page is the layer above this one (it shows `certify`'s own report), so the command
-    # line reaches it at run time only, as an entry point reaches a plug-in: no import of this
-    # layer points up.
-    designer = importlib.import_module("quietloop.designer")
-    designer.serve(args.file, port=args.port, address=args.address,
-                   open_browser=not args.no_browser)
+    from ..designer import serve  # here, so that the other commands never import the page's code
+
+    serve(args.file, port=args.port, address=args.address, open_browser=not args.no_browser)
     return EXIT_OK

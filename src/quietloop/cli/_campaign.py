@@ -1,9 +1,8 @@
 """``quietloop campaign FILE``: the command line of campaigns.
 
-Wire it into the main parser with :func:`add_campaign_parser`::
-
-    from ..campaign.campaign.cli import add_campaign_parser
-    add_campaign_parser(sub)          # sub = parser.add_subparsers(...)
+The store (SQLite) is written chunk by chunk and resumed by the same command; ``summary.json``
+is written before the printout and the figures (:class:`~quietloop.cli._output.OutputSteps`).
+The runs go to the local cores (``--workers``) or to a Dask cluster (``--scheduler``).
 """
 
 from __future__ import annotations
@@ -16,9 +15,9 @@ from typing import Any
 
 from .._errors import ParameterError, invalid
 from .._strict_json import dumps as strict_dumps
-from ._cli_export import OutputSteps
+from ._output import OutputSteps
 
-__all__ = ["add_campaign_parser", "cmd_campaign"]
+__all__ = ["add_parser", "cmd_campaign"]
 
 _HELP = "Monte Carlo / grid sweep of a scenario over the box Xi and design or signal parameters"
 _EPILOG = """\
@@ -29,7 +28,7 @@ Packaged campaigns can be named instead of a FILE (e.g. quietloop campaign fig1)
 """
 
 
-def add_campaign_parser(subparsers: Any) -> argparse.ArgumentParser:
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register the ``campaign`` sub-command on an ``argparse`` sub-parsers object.
 
     Parameters
@@ -70,7 +69,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     Parameters
     ----------
     args : argparse.Namespace
-        Parsed by the parser of :func:`add_campaign_parser`.
+        Parsed by the parser of :func:`add_parser`.
 
     Returns
     -------

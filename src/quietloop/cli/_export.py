@@ -1,202 +1,30 @@
 """``quietloop export-c FILE --ts TS -o DIR``: the sampled controller of a scenario as C99.
 
-Register it on the main parser with :func:`add_export_c_parser`; the handler
-:func:`export_c_command` returns the exit status and raises
-:class:`~quietloop._errors.QuietloopError` on bad input (the main CLI prints
-those and exits with 2).
+Register it on the main parser with :func:`add_parser`; the handler :func:`cmd_export_c`
+returns the exit status and raises :class:`~quietloop._errors.QuietloopError` on bad input
+(the main CLI prints those and exits with 2).
 
-Before writing, the handler checks the scenario's noise ``w`` and disturbance
-``f`` for tones at or above the Nyquist frequency ``pi/Ts`` (:func:`aliased_tones`):
-sampled without an anti-aliasing filter they fold down into the loop's band (at
-``Ts = 0.05`` s, noise at 500 and 2000 rad/s folds to 2.65 and 10.6 rad/s).
-
-This module also holds the rule every ``quietloop`` command follows,
-:class:`OutputSteps`: the numbers are written first, and a printout or a figure
-that fails is reported on stderr and turns the exit status into
-:data:`EXIT_PARTIAL` (3) instead of losing what was computed (for ``certify``, only
-when every verdict is robustly stable: 1 and :data:`EXIT_INCONCLUSIVE` (4) keep their
-status).  It lives here, one
-layer below :mod:`quietloop.app._cli`, so that the sub-commands of the design and
-campaign packages can use it too (imports go one way).
+Before writing, the handler checks the scenario's noise ``w`` and disturbance ``f`` for tones
+at or above the Nyquist frequency ``pi/Ts`` (:func:`aliased_tones`): sampled without an
+anti-aliasing filter they fold down into the loop's band (at ``Ts = 0.05`` s, noise at 500 and
+2000 rad/s folds to 2.65 and 10.6 rad/s).  It certifies the sampled loop over the box and
+refuses, without ``--force``, to write a controller whose sampled loop is proved unstable; the
+proof's sentence (:func:`sampled_statement`) goes into the C header.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
 import warnings
-from collections.abc import Callable, Sequence
-from pathlib import Path
-from typing import Any, NamedTuple, TypeVar
+from collections.abc import Sequence
+from typing import Any, NamedTuple
 
-from .._errors import ParameterError, QuietloopError, invalid
+from .._errors import ParameterError, invalid
+from ._output import EXIT_NEGATIVE, OutputSteps
 
-__all__ = ["EXIT_INCONCLUSIVE", "EXIT_NEGATIVE", "EXIT_OK", "EXIT_PARTIAL", "EXIT_USAGE",
-           "AliasedTone", "OutputSteps", "add_export_c_parser", "aliased_tones", "export_c_command",
-           "sampled_statement"]
-
-#: exit status: done
-EXIT_OK = 0
-#: exit status: ran, and the verdict is negative (simulate: failed or not shown stable; tune: not met)
-EXIT_NEGATIVE = 1
-#: exit status: usage or input error (the message names the option or key, the value and the fix)
-EXIT_USAGE = 2
-#: exit status: the numbers are written, but a printout or a figure failed (stderr says which)
-EXIT_PARTIAL = 3
-#: exit status of ``certify``: no design is unstable, but at least one is neither proved nor refuted
-EXIT_INCONCLUSIVE = 4
-
-T = TypeVar("T")
-
-
-#: the options whose values are files a command writes, and those that are folders
-OUTPUT_FILES = ("json", "png", "csv")
-OUTPUT_FOLDERS = ("out", "output")
-
-
-def check_output_paths(args: argparse.Namespace) -> None:
-    """Refuse, before any work, an output path that cannot be written.
-
-    A path under an existing *file* (``--json out/file.txt/x.json``), a file option naming an
-    existing folder, or a folder that cannot be created or written is an input error naming
-    the option, so that a long run never ends by losing its numbers.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed command line; the options of :data:`OUTPUT_FILES` and :data:`OUTPUT_FOLDERS`
-        it has are checked.
-
-    Raises
-    ------
-    QuietloopError
-        For the first path that cannot be written.
-    """
-    for name in (*OUTPUT_FILES, *OUTPUT_FOLDERS):
-        value = getattr(args, name, None)
-        if not isinstance(value, str | Path) or not str(value):
-            continue
-        option = "--" + name
-        path = Path(value)
-        if name in OUTPUT_FILES and path.is_dir():
-            raise QuietloopError(invalid(option, str(value), "is a folder, not a file",
-                                         "give a file name, e.g. out/result.json"))
-        folder = path if name in OUTPUT_FOLDERS else path.parent
-        probe = folder
-        while not probe.exists() and probe != probe.parent:
-            probe = probe.parent
-        if probe.exists() and not probe.is_dir():
-            raise QuietloopError(invalid(option, str(value), f"lies under {probe}, which is a file",
-                                         "choose a path in a folder"))
-        if probe.exists() and not os.access(probe, os.W_OK | os.X_OK):
-            raise QuietloopError(invalid(option, str(value), f"cannot be written ({probe} is not "
-                                         "writable)", "choose a folder you can write to"))
-
-
-class OutputSteps:
-    """The rule of every command: numbers first; a failed printout or figure loses nothing.
-
-    Write the numbers (JSON, TOML, CSV) with :meth:`write`: an unwritable path is an
-    input error naming the option.  Then run each printout and figure through
-    :meth:`attempt`: if it raises, the failure is reported on stderr with the exception's
-    message, the command goes on with its next step, and :meth:`status` returns
-    :data:`EXIT_PARTIAL` in place of the command's own status.
-
-    Parameters
-    ----------
-    command : str
-        Sub-command name, for the messages (``"certify"``).
-    verdict_first : bool, optional
-        False (default): :data:`EXIT_PARTIAL` replaces both :data:`EXIT_OK` and
-        :data:`EXIT_NEGATIVE`.  True (``certify``): it replaces :data:`EXIT_OK` only, so a
-        negative or inconclusive verdict keeps its own status even when a figure failed.
-    """
-
-    def __init__(self, command: str, *, verdict_first: bool = False) -> None:
-        self.command = command
-        self.verdict_first = verdict_first
-        self.failed: list[str] = []
-
-    def write(self, option: str, path: str | Path, writer: Callable[[Path], Any]) -> Path:
-        """Write numbers to ``path`` with ``writer(path)``, creating its folder; an OSError is the
-        user's input error.
-
-        Parameters
-        ----------
-        option : str
-            The option that gave the path (``"--json"``), named in the error.
-        path : str or Path
-            Where to write.
-        writer : callable
-            ``writer(Path)`` writes the file (its return value is ignored).
-
-        Returns
-        -------
-        Path
-            ``path``.
-
-        Raises
-        ------
-        ParameterError
-            When the file or its folder cannot be written (e.g. no permission, or a file
-            where a folder should be).
-        """
-        path = Path(path)
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)  # e.g. out/ on a fresh checkout
-            writer(path)
-        except OSError as exc:
-            raise ParameterError(invalid(option, str(path), f"cannot be written ({exc})",
-                                         "give a path in a writable folder")) from exc
-        return path
-
-    def attempt(self, what: str, step: Callable[..., T], *args: Any, **kwargs: Any) -> T | None:
-        """Run a printout or a figure; if it fails, say so on stderr and go on.
-
-        Parameters
-        ----------
-        what : str
-            What the step makes, for the message (``"figure out/certificate.png"``).
-        step : callable
-            The step.
-        *args, **kwargs
-            Passed to ``step``.
-
-        Returns
-        -------
-        object or None
-            What ``step`` returned; None when it failed.
-        """
-        try:
-            return step(*args, **kwargs)
-        except Exception as exc:  # the rule: a printout or a figure never loses the numbers
-            self.failed.append(what)
-            status = (f"exit status {EXIT_PARTIAL} unless the verdict's is {EXIT_NEGATIVE} or "
-                      f"{EXIT_INCONCLUSIVE}" if self.verdict_first else f"exit status {EXIT_PARTIAL}")
-            print(f"quietloop {self.command}: error: the {what} failed "
-                  f"({type(exc).__name__}: {exc}); the numbers already written are kept, going on "
-                  f"({status})", file=sys.stderr, flush=True)
-            return None
-
-    def status(self, code: int = EXIT_OK) -> int:
-        """The exit status: ``code``, or :data:`EXIT_PARTIAL` once a step has failed.
-
-        Parameters
-        ----------
-        code : int, optional
-            The command's own status (0; 1 for a negative verdict; 4 for ``certify``'s
-            inconclusive one).
-
-        Returns
-        -------
-        int
-            :data:`EXIT_PARTIAL` when a step failed and ``code`` is 0 (or 1, unless
-            ``verdict_first``); otherwise ``code``.
-        """
-        replaced = (EXIT_OK,) if self.verdict_first else (EXIT_OK, EXIT_NEGATIVE)
-        return EXIT_PARTIAL if self.failed and code in replaced else code
+__all__ = ["AliasedTone", "add_parser", "aliased_tones", "cmd_export_c", "sampled_statement"]
 
 
 class AliasedTone(NamedTuple):
@@ -322,7 +150,7 @@ def sampled_statement(cert: Any, over_box: bool) -> str:
     return f"{head} not decided ({cert.reason}); not proved stable."
 
 
-def add_export_c_parser(subparsers: Any) -> argparse.ArgumentParser:
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Add the ``export-c`` sub-command to an ``add_subparsers()`` object.
 
     Parameters
@@ -333,7 +161,7 @@ def add_export_c_parser(subparsers: Any) -> argparse.ArgumentParser:
     Returns
     -------
     argparse.ArgumentParser
-        The sub-parser (its ``func`` default is :func:`export_c_command`).
+        The sub-parser (its handler is :func:`cmd_export_c`, set as ``func``).
     """
     p = subparsers.add_parser(
         "export-c", help="write the sampled controller of a TOML scenario as C99 code",
@@ -367,17 +195,17 @@ def add_export_c_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--no-loop-check", action="store_true",
                    help="skip the float eigenvalue check of the sampled loop at the nominal plant "
                         "(the certificate over the box is always made)")
-    p.set_defaults(func=export_c_command)
+    p.set_defaults(func=cmd_export_c)
     return p
 
 
-def export_c_command(args: argparse.Namespace) -> int:
+def cmd_export_c(args: argparse.Namespace) -> int:
     """Run ``export-c``; returns 0 (files written; stability and aliasing warnings go to stderr).
 
     Parameters
     ----------
     args : argparse.Namespace
-        Parsed by the parser of :func:`add_export_c_parser`.
+        Parsed by the parser of :func:`add_parser`.
 
     Returns
     -------

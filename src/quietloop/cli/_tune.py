@@ -1,9 +1,4 @@
-"""``quietloop tune FILE``: the command line of the tuner.
-
-Wire it into the main parser with :func:`add_tune_parser`::
-
-    from ..tuning.design.cli import add_tune_parser
-    add_tune_parser(sub)          # sub = parser.add_subparsers(...)
+"""``quietloop tune FILE``: the command line of the tuner, and ``tune FILE --pareto OBJ1 OBJ2``.
 
 The runs go to the local cores (``--workers``), or with ``--scheduler ADDRESS`` (``--executor
 dask``) to a Dask distributed cluster, with the same result for the same seed; the printout
@@ -12,15 +7,21 @@ and the JSON's ``executor`` say where they went.
 The tuned scenario (TOML, with the ``[design]`` table it was tuned for, so that it tunes
 again as it is) and the JSON are written before the printout and the figure; a
 printout or figure that fails is reported and gives exit status 3
-(:class:`~quietloop.app._cli_export.OutputSteps`).
+(:class:`~quietloop.cli._output.OutputSteps`).
 
 Exit status: 0 when the spec is met (every provable line proved), 1 when it is not (a line is
 shown violated: a certificate line by its witness), 4 when it is undecided (no line shown
 violated, but the certificate was inconclusive on one: ``certify``'s
-:data:`~quietloop.app._cli_export.EXIT_INCONCLUSIVE`), 2 for a usage or input error, 3 in
+:data:`~quietloop.cli._output.EXIT_INCONCLUSIVE`), 2 for a usage or input error, 3 in
 place of 0 or 1 when a printout or the figure failed (an undecided result keeps its 4: it
 must not read as a verdict).  The JSON is strict (no NaN or Infinity: ``null``, with each
 line's ``reason``).
+
+``--pareto OBJ1 OBJ2``: the trade-off front of two objectives.  Prints the front as a table,
+writes it as strict JSON with ``--json`` (schema ``docs/schema/pareto.schema.json``) and its
+figure ``NAME_pareto.png`` to ``--out``.  Exit status: that of the chosen design (the knee) as
+for a tune, 1 when no point was left on the front, 2 for a bad ``--pareto`` or ``--levels``, 3
+in place of 0 or 1 when a printout or the figure failed.
 """
 
 from __future__ import annotations
@@ -34,18 +35,23 @@ from pathlib import Path
 from typing import Any
 
 from .._errors import ParameterError, invalid
-from ._cli_export import EXIT_INCONCLUSIVE, EXIT_NEGATIVE, EXIT_OK, OutputSteps
-from ._cli_pareto import PARETO_HELP
+from ._output import EXIT_INCONCLUSIVE, EXIT_NEGATIVE, EXIT_OK, OutputSteps
 
-__all__ = ["add_tune_parser", "cmd_tune"]
+__all__ = ["PARETO_HELP", "add_parser", "cmd_pareto", "cmd_tune"]
 
 #: exit status of each status of :class:`~quietloop.tuning._result.TuneResult`
 _EXIT = {"met": EXIT_OK, "infeasible": EXIT_NEGATIVE, "undecided": EXIT_INCONCLUSIVE}
 
 _HELP = "tune a design for the box Xi and a noise band ([design] table), then certify it"
 
+PARETO_HELP = ("trade two objectives off instead of one tune: tune OBJ1 with OBJ2 as a limit at "
+               "--levels levels, keep the non-dominated designs. OBJ is TYPE:OUTPUT, e.g. peak:u, "
+               "band_peak:e3, band_rms:e3 (OBJ1 only), settling (output z0, the spec's band) or "
+               "settling:z0:0.05 (band 0.05); over is the spec's own for that type, else box")
 
-def add_tune_parser(subparsers: Any) -> argparse.ArgumentParser:
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register the ``tune`` sub-command on an ``argparse`` sub-parsers object.
 
     Parameters
@@ -149,12 +155,12 @@ def cmd_tune(args: argparse.Namespace) -> int:
     """Handler of ``quietloop tune``.
 
     Writes the tuned scenario (TOML) and, with ``--json``, the result first, then the
-    printout and the convergence figure (:class:`~quietloop.app._cli_export.OutputSteps`).
+    printout and the convergence figure (:class:`~quietloop.cli._output.OutputSteps`).
 
     Parameters
     ----------
     args : argparse.Namespace
-        Parsed by the parser of :func:`add_tune_parser`.
+        Parsed by the parser of :func:`add_parser`.
 
     Returns
     -------
@@ -168,8 +174,6 @@ def cmd_tune(args: argparse.Namespace) -> int:
     from ..tuning._tune import tune
 
     if getattr(args, "pareto", None):
-        from ._cli_pareto import cmd_pareto
-
         args.tune_executor = _executor(args)  # every tune of the front goes there
         try:
             return cmd_pareto(args)
@@ -223,6 +227,63 @@ def _convergence_figure(res: Any, png: Path) -> Path:
     import matplotlib.pyplot as plt
 
     ax = res.plot()
+    try:
+        ax.figure.savefig(png, dpi=120, bbox_inches="tight")
+    finally:
+        plt.close(ax.figure)
+    return png
+
+
+def cmd_pareto(args: argparse.Namespace) -> int:
+    """Handler of ``quietloop tune FILE --pareto OBJ1 OBJ2``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed by :func:`add_parser`.
+
+    Returns
+    -------
+    int
+        The exit status (see the module docstring: ``--pareto``).
+    """
+    from ..tuning._file import load_design
+    from ..tuning._front import pareto_front, parse_objective
+
+    if args.levels < 1:
+        raise ParameterError(invalid("--levels", args.levels, "must be >= 1", "give e.g. --levels 5"))
+    steps = OutputSteps("tune --pareto")
+    scenario, spec = load_design(args.file)
+    targets = [parse_objective(o, spec, scenario, second=i == 1) for i, o in enumerate(args.pareto)]
+    if (targets[0].type, targets[0].output) == (targets[1].type, targets[1].output):
+        raise ParameterError(invalid("--pareto", " ".join(args.pareto), "names one objective twice",
+                                     "give two different objectives, e.g. --pareto peak:u settling"))
+    start = time.perf_counter()
+    front = pareto_front(scenario, spec, targets, args.levels, seed=args.seed,
+                         method=args.method, workers=args.workers, progress=not args.quiet,
+                         executor=getattr(args, "tune_executor", None))
+    out = Path(args.out)
+    if args.json:
+        data = front.to_dict()
+        steps.write("--json", args.json,
+                    lambda path: path.write_text(json.dumps(data, indent=2, allow_nan=False)))
+    steps.attempt("front printout", lambda: print(front.format()))
+    png = out / f"{scenario.name}_pareto.png"
+    if steps.attempt(f"figure {png}", _front_figure, front, png):
+        print(f"figure: {png}")
+    if args.json:
+        print(f"numbers written to {args.json}")
+    print(f"done in {time.perf_counter() - start:.1f} s", file=sys.stderr)
+    code = EXIT_NEGATIVE if front.chosen is None else _EXIT[front.front[front.chosen].status]
+    return steps.status(code)
+
+
+def _front_figure(front: Any, png: Path) -> Path:
+    """Save the front's plot."""
+    import matplotlib.pyplot as plt
+
+    png.parent.mkdir(parents=True, exist_ok=True)
+    ax = front.plot()
     try:
         ax.figure.savefig(png, dpi=120, bbox_inches="tight")
     finally:

@@ -1,0 +1,5 @@
+"""``python -m quietloop.cli``: the ``quietloop`` command line."""
+
+from ._main import main
+
+raise SystemExit(main())
