@@ -156,6 +156,31 @@ def test_same_seed_same_design(tiny):
     assert a.runs[2].evaluation.merit <= src.evaluation.merit + 1e-12
 
 
+def test_a_certifier_is_passed_as_itself_and_only_the_default_travels(tiny):
+    """The jobs carry None for the default certifier (each worker process uses the module it
+    imports itself); a stand-in, a module or any object, keeps them in this process; a
+    module's name is refused (nothing is imported by name)."""
+    import types
+
+    import quietloop.analysis._certificate as default
+    from quietloop._errors import ParameterError
+    from quietloop.campaign import SerialExecutor
+    from quietloop.tuning._objective import certifier_handle, resolve_certifier
+    from quietloop.tuning._tune import _check_executor
+
+    assert resolve_certifier(None) is default
+    assert certifier_handle(None) is None and certifier_handle(default) is None
+    _check_executor(SerialExecutor(), default, None)  # the default, given as the module, travels
+    module = types.ModuleType("fast_standin")
+    module.robust_stability_margin = FastStandIn.robust_stability_margin
+    assert certifier_handle(module) is module and certifier_handle(CERT) is CERT
+    res = tune(tiny, spec_of(tiny, max_evaluations=10), certifier=module, workers=2, progress=False)
+    assert res.executor == "this process" and res.status in ("met", "infeasible")
+    for name in ("quietloop.analysis._certificate", "standin_certificate"):
+        with pytest.raises(ParameterError, match=r"certifier='.*': is a name.*pass it"):
+            tune(tiny, spec_of(tiny), certifier=name, workers=1, progress=False)
+
+
 def test_bfgs_runs_and_is_deterministic(tiny):
     spec = spec_of(tiny, method="bfgs", max_evaluations=25)
     a = tune(tiny, spec, certifier=CERT, workers=1, progress=False)

@@ -20,10 +20,8 @@ witness, ``"undecided"`` (with the certificate's reason) otherwise.
 
 from __future__ import annotations
 
-import importlib
 import math
 from dataclasses import dataclass, field
-from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -32,36 +30,77 @@ from .._control import OutputFeedback, closed_loop
 from .._errors import ParameterError, QuietloopError, invalid
 from .._scenario import Scenario
 from .._uncertainty import ParameterBox
+from ..analysis import _certificate as default_certifier
 from ..analysis._frequency import worst_case_band
 from ._spec import DesignSpec
 from ._verdict import MET, UNDECIDED, VIOLATED, decay_verdict, gain_verdict
 
-__all__ = ["Constraint", "Evaluation", "Evaluator", "resolve_certifier"]
+__all__ = ["Constraint", "Evaluation", "Evaluator", "certifier_handle", "resolve_certifier"]
 
 #: weight of a unit violation against one e-fold of the objective
 RHO = 30.0
 #: the float sweep must show m* >= this inside the optimizer, so that the rigorous check
 #: (whose lower bound sits a little below the float value) still passes at the end
 MARGIN_SAFETY = 1.01
-_DEFAULT_CERTIFIER = "quietloop.analysis._certificate"
 
 
 def resolve_certifier(certifier: Any) -> Any:
-    """The certifier object: a module name (imported), a module or any object with the API."""
+    """The certifier to call: the default module for None, else ``certifier`` as it is.
+
+    A certifier provides ``robust_stability_margin``, ``robust_decay_rate`` and (for the
+    objectives and proofs over the box) ``worst_case_gain`` with the API of
+    :mod:`quietloop.analysis._certificate`, the default, imported here as any module is.  A
+    stand-in is given as the object itself (a module or any object with that API), never by
+    name: nothing is imported from a name at run time.
+
+    Parameters
+    ----------
+    certifier : module, object or None
+        None for the default.
+
+    Returns
+    -------
+    module or object
+
+    Raises
+    ------
+    ParameterError
+        For a string (a module's name).
+    """
     if certifier is None:
-        certifier = _DEFAULT_CERTIFIER
+        return default_certifier
     if isinstance(certifier, str):
-        return importlib.import_module(certifier)
+        raise ParameterError(invalid(
+            "certifier", certifier, "is a name; a certifier is the module itself or an object "
+            "with its API", "import the module and pass it (certifier=module), or leave "
+            "certifier out for the default (quietloop.analysis._certificate)"))
     return certifier
 
 
-def certifier_name(certifier: Any) -> Any:
-    """A picklable handle: the module's name for a module, else the object itself."""
-    if certifier is None:
-        return _DEFAULT_CERTIFIER
-    if isinstance(certifier, ModuleType):
-        return certifier.__name__
-    return certifier
+def certifier_handle(certifier: Any) -> Any:
+    """What the jobs of a tune carry: None for the default certifier, else the certifier itself.
+
+    None travels to any worker process (each resolves it to the default module, which it
+    imports as this process does); any other certifier (a stand-in module or object) keeps the
+    jobs in this process, since a module does not travel by value and none is imported by name.
+
+    Parameters
+    ----------
+    certifier : module, object or None
+        As given to :func:`~quietloop.tuning._tune.tune` (the default module itself counts as
+        the default).
+
+    Returns
+    -------
+    module, object or None
+
+    Raises
+    ------
+    ParameterError
+        For a string (see :func:`resolve_certifier`).
+    """
+    resolved = resolve_certifier(certifier)
+    return None if resolved is default_certifier else resolved
 
 
 @dataclass(frozen=True)
@@ -238,9 +277,9 @@ class Evaluator:
     scenario : Scenario
         Plant (nominal), box and start design.
     spec : DesignSpec
-    certifier : module, str or object, optional
+    certifier : module or object, optional
         Provides ``robust_stability_margin``, ``robust_decay_rate`` and ``worst_case_gain``
-        with the API of :mod:`quietloop.analysis._certificate` (the default).
+        with the API of :mod:`quietloop.analysis._certificate` (the default, for None).
     limits : dict, optional
         Resolved band-gain limits (``"start"`` replaced by the start design's value);
         computed on first use when omitted.

@@ -27,8 +27,8 @@ def design_report(scenario: Scenario, law: OutputFeedback, spec: DesignSpec,
         The design.
     spec : DesignSpec
         Supplies the band and the disturbance frequencies.
-    certifier : module, str or object, optional
-        As for :func:`~quietloop.tuning._tune`.
+    certifier : module or object, optional
+        As for :func:`~quietloop.tuning._tune.tune` (None: the default).
 
     Returns
     -------

@@ -47,7 +47,7 @@ from .._control import OutputFeedback
 from .._errors import ParameterError, invalid
 from .._scenario import Scenario
 from ._global import distinct_optima, global_points
-from ._objective import Evaluation, Evaluator, certifier_name
+from ._objective import Evaluation, Evaluator, certifier_handle
 from ._optimize import OptimizeResult, bfgs, nelder_mead
 from ._result import StartRun, TuneResult
 from ._space import SearchSpace
@@ -320,10 +320,13 @@ def tune(scenario: Scenario, spec: DesignSpec, *, seed: int | None = None, metho
         Overrides ``spec.seed``.
     method : str, optional
         ``"nelder-mead"`` or ``"bfgs"``; overrides ``spec.method``.
-    certifier : module, str or object, optional
+    certifier : module or object, optional
         CertificateResult functions (default :mod:`quietloop.analysis._certificate`); a stand-in
-        with the same API may be injected (tests).  A non-module object runs in-process, and
-        cannot be combined with ``executor`` (it would not travel to the workers).
+        with the same API, a module or any object, may be injected (tests).  Only the default
+        travels to worker processes (the jobs carry None, and each worker uses the module it
+        imports itself); a stand-in runs every job in this process, and cannot be combined with
+        ``executor`` (it would not travel to the workers).  A module's name is refused: nothing
+        is imported by name (:func:`~quietloop.tuning._objective.resolve_certifier`).
     workers : int, optional
         Worker processes (default: every core; 1 runs in this process).  Not with
         ``executor`` (it has its own workers).
@@ -341,7 +344,8 @@ def tune(scenario: Scenario, spec: DesignSpec, *, seed: int | None = None, metho
     ------
     ParameterError
         For an unknown ``method``, ``workers < 1``, an ``executor`` without a ``map`` method,
-        or an ``executor`` with ``workers`` or with a certifier that is not a module.
+        an ``executor`` with ``workers`` or with a certifier other than the default, or a
+        certifier given by name.
     """
     from dataclasses import replace
 
@@ -375,11 +379,11 @@ def _check_executor(executor: Any, certifier: Any, workers: int | None) -> None:
             "executor", executor, "has no map(function, jobs, order=None, labels=None) method",
             "give one of the campaigns' executors, e.g. LocalExecutor(2) or "
             "DaskExecutor(address), or leave it out to use the local cores"))
-    if not isinstance(certifier_name(certifier), str):
+    if certifier_handle(certifier) is not None:
         raise ParameterError(invalid(
-            "certifier", certifier, "is an object, which runs in this process only (it cannot "
-            "travel to an executor's workers)", "give the certifier as a module (or its name), "
-            "or leave out executor (workers=1 runs in this process)"))
+            "certifier", certifier, "is not the default certifier, and a stand-in runs in this "
+            "process only (it cannot travel to an executor's workers)", "leave certifier out "
+            "(the default travels), or leave out executor (workers=1 runs in this process)"))
     if workers is not None:
         raise ParameterError(invalid(
             "workers", workers, "applies to the local processes without an executor only",
@@ -401,7 +405,7 @@ def _tune(scenario: Scenario, spec: DesignSpec, certifier: Any, workers: int, pr
     from .._progress import progress_bar
 
     t0, c0 = time.perf_counter(), _cpu()
-    handle = certifier_name(certifier)
+    handle = certifier_handle(certifier)  # None (the default) travels to the workers
     base = Evaluator(scenario, spec, handle)
     limits = base.limits
     # the whole spec is evaluated once on the start design before any run, so that a part that
@@ -414,7 +418,7 @@ def _tune(scenario: Scenario, spec: DesignSpec, certifier: Any, workers: int, pr
             "change the [design] table (or the scenario) so that every objective and constraint "
             "can be computed for the start design"))
     rs: tuple[int | None, ...] = spec.r_range or (None,)
-    in_process = not isinstance(handle, str)
+    in_process = handle is not None
     jobs = [(scenario, spec, r, k, spec.method, handle, limits) for r in rs for k in range(spec.starts)]
     global_evaluations = 0
     if spec.global_method is not None:  # the global phase: its points start more local runs
