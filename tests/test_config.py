@@ -53,9 +53,11 @@ def bad(data: dict[str, Any], *needles: str) -> str:
 # ------------------------------------------------------------------ shipped files
 def test_packaged_list_is_the_section5_set():
     # plus the design problems of `quietloop tune` (tested in test_design.py) and the non-paper
-    # plant of the README (tested in test_any_plant.py)
-    assert list(PACKAGED_SCENARIOS) == sorted([*EXPECTED, "tune_hgo", "tune_lphgo", "tune_paper",
-                                                    "tune_paper_tuned", "two_mass_spring"])
+    # plant of the README (tested in test_any_plant.py) and the ACC benchmark's time-domain
+    # problem (tested in test_acc_benchmark.py)
+    assert list(PACKAGED_SCENARIOS) == sorted([*EXPECTED, "acc_benchmark", "tune_hgo", "tune_lphgo",
+                                                    "tune_paper", "tune_paper_tuned",
+                                                    "two_mass_spring"])
     for path in PACKAGED_SCENARIOS.values():
         assert path.is_file() and path.suffix == ".toml"
 
