@@ -179,3 +179,16 @@ def test_an_unproved_decay_rate_is_flagged_wherever_it_goes(monkeypatch):
     assert "not proved" in dec.message and "not proved" in cert.message
     assert cert.to_dict()["decay_rate"]["certified"] is False
     assert cert.margin[0] > 1.0  # the margin's own proof (m = 1.3539 > 1) is untouched
+
+
+def test_the_verdict_is_a_string_enum_written_as_its_string():
+    import json
+
+    from quietloop.analysis import CertificateResult, Verdict
+
+    res = CertificateResult("unstable", (0.5, 0.9), 1.0, None, None, 10.0, 3, 0.1, "m")
+    assert res.verdict is Verdict.UNSTABLE and res.verdict == "unstable"
+    assert json.loads(json.dumps(res.to_dict()))["verdict"] == "unstable"
+    assert f"{res.verdict}" == "unstable" and not res.robust
+    with pytest.raises(ValueError, match="not a valid Verdict"):
+        CertificateResult("stable-ish", (0.5, 0.9), 1.0, None, None, 10.0, 3, 0.1, "m")

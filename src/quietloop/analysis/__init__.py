@@ -30,6 +30,7 @@ Figures
 from ._certificate import (
     CertificateResult,
     DecayRateResult,
+    Verdict,
     point_stability,
     robust_decay_rate,
     robust_stability_margin,
@@ -66,6 +67,7 @@ __all__ = [
     "RootsResult",
     "StabilityResult",
     "SteadyStateResult",
+    "Verdict",
     "WorstCaseGainResult",
     "certified_margin",
     "condition4_lhs",

@@ -55,6 +55,7 @@ import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
+from enum import StrEnum
 from typing import Any
 
 import numpy as np
@@ -74,6 +75,7 @@ from ._worst_gain import worst_case_gain  # part of the certifier API the tuner 
 __all__ = [
     "CertificateResult",
     "DecayRateResult",
+    "Verdict",
     "certify_family",
     "point_stability",
     "robust_decay_rate",
@@ -190,13 +192,25 @@ class DecayRateResult:
         return f"beta* in [{self.lower:.5g}, {self.upper:.5g}] 1/s{mark}"
 
 
+class Verdict(StrEnum):
+    """What a certificate says of a family: a proof, a proved witness, or neither.
+
+    A string enum: it compares equal to its value (``Verdict.UNSTABLE == "unstable"``) and is
+    written as that string in JSON and printouts.
+    """
+
+    ROBUSTLY_STABLE = "robustly stable"
+    UNSTABLE = "unstable"
+    INCONCLUSIVE = "inconclusive"
+
+
 @dataclass(frozen=True)
 class CertificateResult:
     """Result of :func:`robust_stability_margin`.
 
     Attributes
     ----------
-    verdict : str
+    verdict : Verdict
         ``"robustly stable"`` (proved: ``margin[0] >= 1``, every member of the closed box
         stable), ``"unstable"``
         (a witness in the box: ``margin[1] < 1`` with its roots confirming), or
@@ -238,7 +252,7 @@ class CertificateResult:
         ``seconds``, ``reason``; :mod:`~quietloop.analysis._subdivision`).
     """
 
-    verdict: str
+    verdict: Verdict
     margin: tuple[float, float]
     critical_omega: float
     witness: dict | None
@@ -256,10 +270,13 @@ class CertificateResult:
     notes: tuple[str, ...] = ()
     subdivision: dict | None = None
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "verdict", Verdict(self.verdict))
+
     @property
     def robust(self) -> bool:
         """True only for a proved ``"robustly stable"`` verdict."""
-        return self.verdict == "robustly stable"
+        return self.verdict is Verdict.ROBUSTLY_STABLE
 
     @property
     def message(self) -> str:
@@ -281,7 +298,7 @@ class CertificateResult:
     def to_dict(self) -> dict[str, Any]:
         """The JSON schema of ``quietloop certify``."""
         return {
-            "verdict": self.verdict, "margin": list(self.margin),
+            "verdict": self.verdict.value, "margin": list(self.margin),
             "critical_omega": self.critical_omega, "witness": self.witness,
             "decay_rate": None if self.decay_rate is None else self.decay_rate.to_dict(),
             "omega_cutoff": self.omega_cutoff, "intervals": self.intervals,
@@ -401,14 +418,14 @@ def certify_family(fam: CharacteristicFamily, beta: float = 0.0, *, rigorous: bo
                  and (bool(wit.get("proved")) or absc is not None))
     if not rigorous:  # floats throughout: a witness that the roots do not refute will do
         found = wit is not None and not (absc is not None and absc < -beta - 1e-9)
-        verdict = "unstable" if hi < 1.0 and found else "inconclusive"
+        verdict = Verdict.UNSTABLE if hi < 1.0 and found else Verdict.INCONCLUSIVE
         reason = reason or "float estimate only (rigorous=False)"
     elif lo >= 1.0:
-        verdict = "robustly stable"
+        verdict = Verdict.ROBUSTLY_STABLE
     elif hi < 1.0 and confirmed:
-        verdict = "unstable"
+        verdict = Verdict.UNSTABLE
     else:
-        verdict = "inconclusive"
+        verdict = Verdict.INCONCLUSIVE
         if not reason:
             reason = ("the margin's bounds straddle 1" if hi >= 1.0 > lo else
                       "the witness's roots did not confirm an unstable member")

@@ -40,6 +40,7 @@ import numpy as np
 from .._control import OutputFeedback
 from .._errors import ParameterError, invalid
 from .._uncertainty import ParameterBox
+from ..analysis import Verdict
 from ..analysis._member_gain import member_cloud
 from ._law import ControllerCoefficients, discretize_law
 from ._sampled_loop import sampled_loop
@@ -61,7 +62,7 @@ class SampledCertificate:
 
     Attributes
     ----------
-    verdict : str
+    verdict : Verdict
         ``"robustly stable"`` (proved: every eigenvalue of every member's sampled loop inside
         ``|z| <= rho_bound < 1``), ``"unstable"`` (a witness member with a proved count of
         eigenvalues outside the unit disk) or ``"inconclusive"`` (the budget ran out).
@@ -95,7 +96,7 @@ class SampledCertificate:
         ``n`` (plant), ``n_c`` (controller states), ``buffer`` (ring buffer length).
     """
 
-    verdict: str
+    verdict: Verdict
     ts: float
     precision: str
     rho_bound: float | None
@@ -111,6 +112,9 @@ class SampledCertificate:
     seconds: float
     sizes: dict = field(default_factory=dict)
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "verdict", Verdict(self.verdict))
+
     @property
     def proved(self) -> bool:
         """True for a proof ("robustly stable") or a proved witness ("unstable")."""
@@ -118,7 +122,7 @@ class SampledCertificate:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form (strict: no NaN or infinity)."""
-        return {"verdict": self.verdict, "ts": self.ts, "precision": self.precision,
+        return {"verdict": self.verdict.value, "ts": self.ts, "precision": self.precision,
                 "rho_bound": self.rho_bound, "decay_rate": self.decay_rate,
                 "rho_search": self.rho_search, "worst": self.worst, "witness": self.witness,
                 "margin": list(self.margin), "pieces": self.pieces, "tests": self.tests,
@@ -292,7 +296,7 @@ def certify_sampled(box: ParameterBox, law: OutputFeedback, ts: float, precision
         if wit is not None:
             mrg = _margin(box, law, coeffs, terms, cloud, need, deadline, None,
                           witness_at) if margin else (None, None)
-            return result("unstable", None, wit, mrg, 0.0, "")
+            return result(Verdict.UNSTABLE, None, wit, mrg, 0.0, "")
     # the radii tried: a share of the searched worst decay rate, then plain stability
     levels = [] if rho_s >= 1.0 else [rho_s ** float(decay_share), 1.0]
     share, reason, proved_rho = 0.0, "", None
@@ -305,7 +309,7 @@ def certify_sampled(box: ParameterBox, law: OutputFeedback, ts: float, precision
             if rho >= 1.0:
                 wit = witness_at(box.nominal_point)
                 if wit is not None:
-                    return result("unstable", None, wit, (None, None), 0.0, "")
+                    return result(Verdict.UNSTABLE, None, wit, (None, None), 0.0, "")
             continue
         res = exclude(box, terms, box.lower, box.upper, rho, arcs,
                       max_pieces=max_pieces, deadline=deadline, tick=bar.update)
@@ -320,10 +324,10 @@ def certify_sampled(box: ParameterBox, law: OutputFeedback, ts: float, precision
         if res.budget == "time":
             break
     if proved_rho is None:
-        return result("inconclusive", None, None, (None, None), share, reason)
+        return result(Verdict.INCONCLUSIVE, None, None, (None, None), share, reason)
     mrg = _margin(box, law, coeffs, terms, cloud, need, deadline, 1.0,
                   witness_at) if margin else (1.0, None)
-    return result("robustly stable", proved_rho, None, mrg, 1.0, "")
+    return result(Verdict.ROBUSTLY_STABLE, proved_rho, None, mrg, 1.0, "")
 
 
 def _crossing(box: ParameterBox, law: OutputFeedback, coeffs: ControllerCoefficients,
