@@ -17,6 +17,7 @@ __all__ = [
     "QuietloopError",
     "ScenarioError",
     "ShapeError",
+    "bad_value",
     "invalid",
 ]
 
@@ -75,3 +76,28 @@ def invalid(name: str, value: Any, problem: str, fix: str) -> str:
     """
     return f"{name}={value!r}: {problem}. Fix: {fix}."
 
+
+
+def bad_value(name: str, value: Any, problem: str, fix: str,
+              kind: type[ParameterError] = ParameterError) -> ParameterError:
+    """The exception ``kind`` with the uniform message of :func:`invalid`, to be raised.
+
+    Parameters
+    ----------
+    name : str
+        Name of the offending parameter, as the user spells it.
+    value : Any
+        The value that was given.
+    problem : str
+        What is wrong with it.
+    fix : str
+        What to do instead.
+    kind : type, optional
+        The exception class (:class:`ParameterError` or a subclass, e.g. :class:`ShapeError`).
+
+    Returns
+    -------
+    ParameterError
+        ``kind(invalid(name, value, problem, fix))``, e.g. ``raise bad_value("h", -1, ...)``.
+    """
+    return kind(invalid(name, value, problem, fix))

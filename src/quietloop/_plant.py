@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from ._errors import ParameterError, ShapeError, invalid
+from ._errors import ShapeError, bad_value
 from ._systems import DelaySystem
 from ._validation import real_number, reject_bool
 
@@ -34,41 +34,35 @@ __all__ = ["Plant"]
 _MONIC_TOL = 1e-12
 
 
-def _bad(label: str, value: Any, problem: str, fix: str,
-         kind: type[ParameterError] = ParameterError) -> ParameterError:
-    """The exception ``kind`` with the uniform message of :func:`errors.invalid`."""
-    return kind(invalid(label, value, problem, fix))
-
-
 def _coefficients(value: Any, label: str) -> tuple[float, ...]:
     """Return ``value`` as a non-empty tuple of finite floats."""
     reject_bool(label, value, "give the coefficients as floats, highest power first")
     if value is None or isinstance(value, str | bytes):
-        raise _bad(label, value, "is not a sequence of real numbers",
-                   "give the coefficients as floats, highest power first")
+        raise bad_value(label, value, "is not a sequence of real numbers",
+                        "give the coefficients as floats, highest power first")
     try:
         arr = np.atleast_1d(np.asarray(value, dtype=float))
     except (TypeError, ValueError) as exc:
-        raise _bad(label, value, "is not a sequence of real numbers",
-                   "give the coefficients as floats, highest power first") from exc
+        raise bad_value(label, value, "is not a sequence of real numbers",
+                        "give the coefficients as floats, highest power first") from exc
     if arr.ndim != 1:
-        raise _bad(label, value, f"has shape {arr.shape}, not a flat sequence",
-                   "give a 1-D list of coefficients, highest power first", ShapeError)
+        raise bad_value(label, value, f"has shape {arr.shape}, not a flat sequence",
+                        "give a 1-D list of coefficients, highest power first", ShapeError)
     if arr.size == 0:
-        raise _bad(label, value, "is empty", "give at least the leading coefficient 1.0")
+        raise bad_value(label, value, "is empty", "give at least the leading coefficient 1.0")
     if not np.all(np.isfinite(arr)):
-        raise _bad(label, value, "contains NaN or infinity", "use finite coefficients")
+        raise bad_value(label, value, "contains NaN or infinity", "use finite coefficients")
     if arr[0] == 0:
-        raise _bad(label, arr.tolist(), "has a leading zero (coefficients are written highest "
-                   "power first, so the first one must be the nonzero leading coefficient)",
-                   "remove the leading zeros")
+        raise bad_value(label, arr.tolist(), "has a leading zero (coefficients are written highest "
+                        "power first, so the first one must be the nonzero leading coefficient)",
+                        "remove the leading zeros")
     if abs(arr[0] - 1.0) > _MONIC_TOL:
         scaled = (arr / arr[0]).tolist()
-        raise _bad(label, arr.tolist(), f"is not monic (leading coefficient {arr[0]:g}; "
-                   "coefficients are written highest power first)",
-                   f"divide every coefficient by {arr[0]:g}, {label} = {scaled}, and divide the "
-                   f"gain k by the same {arr[0]:g} for Q (multiply it for R); "
-                   "Plant.from_transfer_function does this for a transfer function")
+        raise bad_value(label, arr.tolist(), f"is not monic (leading coefficient {arr[0]:g}; "
+                        "coefficients are written highest power first)",
+                        f"divide every coefficient by {arr[0]:g}, {label} = {scaled}, and divide the "
+                        f"gain k by the same {arr[0]:g} for Q (multiply it for R); "
+                        "Plant.from_transfer_function does this for a transfer function")
     return (1.0, *(float(x) for x in arr[1:]))
 
 
@@ -127,25 +121,25 @@ class Plant:
     def __post_init__(self) -> None:
         Q, R = _coefficients(self.Q, "Q"), _coefficients(self.R, "R")
         if len(Q) < 2:
-            raise _bad("Q", list(Q), "has degree 0 (n = 0): there is no dynamics",
-                       "give n + 1 >= 2 coefficients, e.g. Q=(1, q0) for a first-order plant")
+            raise bad_value("Q", list(Q), "has degree 0 (n = 0): there is no dynamics",
+                            "give n + 1 >= 2 coefficients, e.g. Q=(1, q0) for a first-order plant")
         k = real_number("k", self.k, "give a positive float", allow_inf=True)
         if not math.isfinite(k) or k <= 0:
-            raise _bad("k", self.k, "must be finite and > 0 (the paper assumes k > 0)",
-                       "give a positive gain; for a negative gain, control -u instead")
+            raise bad_value("k", self.k, "must be finite and > 0 (the paper assumes k > 0)",
+                            "give a positive gain; for a negative gain, control -u instead")
         n, m = len(Q) - 1, len(R) - 1
         if m >= n:
-            raise _bad("R", list(R), f"has degree m = {m} >= n = {n} (degree of Q), so the "
-                       f"relative degree n - m = {n - m} is < 1",
-                       "give R of degree at most n - 1 (a strictly proper plant)")
+            raise bad_value("R", list(R), f"has degree m = {m} >= n = {n} (degree of Q), so the "
+                            f"relative degree n - m = {n - m} is < 1",
+                            "give R of degree at most n - 1 (a strictly proper plant)")
         if m:
             roots = np.roots(R)
             rightmost = float(np.max(roots.real))
             if not rightmost < 0:
-                raise _bad("R", list(R), f"is not Hurwitz: its roots are {np.round(roots, 6)} "
-                           f"with rightmost real part {rightmost:.6g} >= 0",
-                           "give R with every root in the open left half-plane (the method "
-                           "needs a minimum-phase plant)")
+                raise bad_value("R", list(R), f"is not Hurwitz: its roots are {np.round(roots, 6)} "
+                                f"with rightmost real part {rightmost:.6g} >= 0",
+                                "give R with every root in the open left half-plane (the method "
+                                "needs a minimum-phase plant)")
         object.__setattr__(self, "Q", Q)
         object.__setattr__(self, "R", R)
         object.__setattr__(self, "k", k)
@@ -223,8 +217,8 @@ class Plant:
         current = self.coefficients
         unknown = [name for name in values if name not in current]
         if unknown:
-            raise _bad("coefficient names", unknown, "are not coefficients of this plant "
-                       f"(n = {self.n}, m = {self.m})", f"use names among {list(current)}")
+            raise bad_value("coefficient names", unknown, "are not coefficients of this plant "
+                            f"(n = {self.n}, m = {self.m})", f"use names among {list(current)}")
         current.update({name: float(v) for name, v in values.items()})
         return Plant.from_coefficients([current[f"q{i}"] for i in range(self.n)],
                                        [current[f"r{i}"] for i in range(self.m)], current["k"])
@@ -254,22 +248,22 @@ class Plant:
         import control
 
         if not isinstance(tf, control.TransferFunction):
-            raise _bad("tf", type(tf).__name__, "is not a python-control TransferFunction",
-                       "pass control.tf(num, den)")
+            raise bad_value("tf", type(tf).__name__, "is not a python-control TransferFunction",
+                            "pass control.tf(num, den)")
         if tf.ninputs != 1 or tf.noutputs != 1:
-            raise _bad("tf", f"{tf.noutputs}x{tf.ninputs} system", "is not SISO",
-                       "pass the single transfer function u -> z")
+            raise bad_value("tf", f"{tf.noutputs}x{tf.ninputs} system", "is not SISO",
+                            "pass the single transfer function u -> z")
         if tf.dt not in (0, None):
-            raise _bad("tf.dt", tf.dt, "is a discrete-time system", "pass a continuous one")
+            raise bad_value("tf.dt", tf.dt, "is a discrete-time system", "pass a continuous one")
         num = np.trim_zeros(np.asarray(tf.num[0][0], dtype=float), "f")
         den = np.trim_zeros(np.asarray(tf.den[0][0], dtype=float), "f")
         if num.size == 0:
-            raise _bad("tf.num", tf.num[0][0].tolist(), "is zero", "give a nonzero k R(s)")
+            raise bad_value("tf.num", tf.num[0][0].tolist(), "is zero", "give a nonzero k R(s)")
         k = num[0] / den[0]
         if not k > 0:
-            raise _bad("k", float(k), "= num_lead / den_lead is not > 0 (num = "
-                       f"{num.tolist()}, den = {den.tolist()})", "flip the sign of the "
-                       "numerator (and control -u): the method assumes k > 0")
+            raise bad_value("k", float(k), "= num_lead / den_lead is not > 0 (num = "
+                            f"{num.tolist()}, den = {den.tolist()})", "flip the sign of the "
+                            "numerator (and control -u): the method assumes k > 0")
         return cls(Q=tuple(den / den[0]), R=tuple(num / num[0]), k=float(k))
 
     # ---------------------------------------------------------- conversions
@@ -364,12 +358,12 @@ class Plant:
         zd = np.atleast_1d(np.asarray(z_derivatives, dtype=float)).ravel()
         ud = np.atleast_1d(np.asarray(u_derivatives, dtype=float)).ravel()
         if zd.size > self.n:
-            raise _bad("z_derivatives", zd.tolist(), f"has {zd.size} values but the plant has "
-                       f"order n = {self.n}", f"give at most {self.n} values z(0), …, "
-                       f"z^({self.n - 1})(0)", ShapeError)
+            raise bad_value("z_derivatives", zd.tolist(), f"has {zd.size} values but the plant has "
+                            f"order n = {self.n}", f"give at most {self.n} values z(0), …, "
+                            f"z^({self.n - 1})(0)", ShapeError)
         for label, arr in (("z_derivatives", zd), ("u_derivatives", ud)):
             if not np.all(np.isfinite(arr)):
-                raise _bad(label, arr.tolist(), "contains NaN or infinity", "use finite values")
+                raise bad_value(label, arr.tolist(), "contains NaN or infinity", "use finite values")
         x, u, h = np.zeros(self.n), np.zeros(self.n), self.markov_parameters()
         x[: zd.size] = zd
         u[: min(ud.size, self.n)] = ud[: self.n]

@@ -15,19 +15,13 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from ._errors import ParameterError, invalid
+from ._errors import ParameterError, bad_value
 from ._expressions import Expression, Polynomial
 from ._plant import Plant
 
-__all__ = ["PlantModel", "bad_value"]
+__all__ = ["PlantModel"]
 
 _ONE = Expression.parse(1.0)
-
-
-def bad_value(label: str, value: Any, problem: str, fix: str,
-              kind: type[ParameterError] = ParameterError) -> ParameterError:
-    """The exception ``kind`` with the uniform message of :func:`~quietloop._errors.invalid`."""
-    return kind(invalid(label, value, problem, fix))
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,7 @@ from typing import Any, ClassVar
 import numpy as np
 from scipy.linalg import block_diag
 
-from ._errors import ParameterError, ScenarioError, ShapeError, invalid
+from ._errors import ParameterError, ScenarioError, ShapeError, bad_value, invalid
 from ._validation import reject_bool
 
 __all__ = ["BandLimitedNoise", "Constant", "Exosystem", "FunctionSignal", "Impulse", "SampledSignal",
@@ -43,46 +43,40 @@ __all__ = ["BandLimitedNoise", "Constant", "Exosystem", "FunctionSignal", "Impul
 _SIGNAL_TYPES: dict[str, type[Signal]] = {}
 
 
-def _bad(label: str, value: Any, problem: str, fix: str,
-         kind: type[ParameterError] = ParameterError) -> ParameterError:
-    """The exception ``kind`` with the uniform message of :func:`errors.invalid`."""
-    return kind(invalid(label, value, problem, fix))
-
-
 def _times(t: Any, label: str = "t") -> np.ndarray:
     reject_bool(label, t, "give times in seconds")
     if t is None or isinstance(t, str | bytes):
-        raise _bad(label, t, "is not an array of real times", "give times in s")
+        raise bad_value(label, t, "is not an array of real times", "give times in s")
     try:
         arr = np.asarray(t, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise _bad(label, t, "is not an array of real times", "give times in s") from exc
+        raise bad_value(label, t, "is not an array of real times", "give times in s") from exc
     if not np.all(np.isfinite(arr)):
-        raise _bad(label, t, "contains NaN or infinity", "give finite times in seconds")
+        raise bad_value(label, t, "contains NaN or infinity", "give finite times in seconds")
     return arr
 
 
 def _floats(value: Any, label: str) -> tuple[float, ...]:
     reject_bool(label, value, "give floats")
     if value is None or isinstance(value, str | bytes):
-        raise _bad(label, value, "is not a sequence of real numbers", "give floats")
+        raise bad_value(label, value, "is not a sequence of real numbers", "give floats")
     try:
         arr = np.atleast_1d(np.asarray(value, dtype=float))
     except (TypeError, ValueError) as exc:
-        raise _bad(label, value, "is not a sequence of real numbers", "give floats") from exc
+        raise bad_value(label, value, "is not a sequence of real numbers", "give floats") from exc
     if arr.ndim != 1:
-        raise _bad(label, value, f"has shape {arr.shape}, not a flat sequence",
-                   "give a 1-D list", ShapeError)
+        raise bad_value(label, value, f"has shape {arr.shape}, not a flat sequence",
+                        "give a 1-D list", ShapeError)
     if not np.all(np.isfinite(arr)):
-        raise _bad(label, value, "contains NaN or infinity", "use finite values")
+        raise bad_value(label, value, "contains NaN or infinity", "use finite values")
     return tuple(float(x) for x in arr)
 
 
 def _real(value: Any, label: str) -> float:
     if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
-        raise _bad(label, value, "is not a real number", "give a float")
+        raise bad_value(label, value, "is not a real number", "give a float")
     if not math.isfinite(float(value)):
-        raise _bad(label, value, "is not finite", "give a finite float")
+        raise bad_value(label, value, "is not finite", "give a finite float")
     return float(value)
 
 
@@ -123,17 +117,17 @@ class Exosystem:
         if A.size == 0:
             A = A.reshape(0, 0)
         if A.ndim != 2 or A.shape[0] != A.shape[1]:
-            raise _bad("A", A.tolist(), f"has shape {A.shape}, not square",
-                       "give an (ne, ne) matrix", ShapeError)
+            raise bad_value("A", A.tolist(), f"has shape {A.shape}, not square",
+                            "give an (ne, ne) matrix", ShapeError)
         if C.shape != (A.shape[0],):
-            raise _bad("C", C.tolist(), f"has length {C.size}, but A is {A.shape[0]}x"
-                       f"{A.shape[0]}", f"give {A.shape[0]} output weights", ShapeError)
+            raise bad_value("C", C.tolist(), f"has length {C.size}, but A is {A.shape[0]}x"
+                            f"{A.shape[0]}", f"give {A.shape[0]} output weights", ShapeError)
         if not (np.all(np.isfinite(A)) and np.all(np.isfinite(C))):
-            raise _bad("A, C", (A.tolist(), C.tolist()), "contain NaN or infinity",
-                       "use finite matrices")
+            raise bad_value("A, C", (A.tolist(), C.tolist()), "contain NaN or infinity",
+                            "use finite matrices")
         if not callable(self.state_function):
-            raise _bad("state_function", self.state_function, "is not callable",
-                       "pass a function of a time array")
+            raise bad_value("state_function", self.state_function, "is not callable",
+                            "pass a function of a time array")
         object.__setattr__(self, "A", _readonly(A))
         object.__setattr__(self, "C", _readonly(C))
 
@@ -153,8 +147,8 @@ class Exosystem:
         tt = _times(t).reshape(-1)
         out = np.asarray(self.state_function(tt), dtype=float)
         if out.shape != (tt.size, self.dimension):
-            raise _bad("state_function(t)", f"shape {out.shape}", "should have shape "
-                       f"({tt.size}, {self.dimension})", "return one row per time", ShapeError)
+            raise bad_value("state_function(t)", f"shape {out.shape}", "should have shape "
+                            f"({tt.size}, {self.dimension})", "return one row per time", ShapeError)
         return out
 
     def initial_state(self, t0: float = 0.0) -> np.ndarray:
@@ -285,7 +279,7 @@ class SumSignal(Signal):
         flat: list[Signal] = []
         for p in self.parts:
             if not isinstance(p, Signal):
-                raise _bad("parts", p, "is not a Signal", "convert it with as_signal first")
+                raise bad_value("parts", p, "is not a Signal", "convert it with as_signal first")
             flat.extend(p.parts if isinstance(p, SumSignal) else (p,))
         object.__setattr__(self, "parts", tuple(flat))
 
@@ -345,14 +339,14 @@ class Sinusoids(Signal):
         freq = _floats(self.frequencies, "frequencies")
         ph = (0.0,) * len(freq) if self.phases is None else _floats(self.phases, "phases")
         if not (len(amp) == len(freq) == len(ph)):
-            raise _bad("amplitudes, frequencies, phases", (len(amp), len(freq), len(ph)),
-                       "have different lengths", "give one of each per term", ShapeError)
+            raise bad_value("amplitudes, frequencies, phases", (len(amp), len(freq), len(ph)),
+                            "have different lengths", "give one of each per term", ShapeError)
         if not freq:
-            raise _bad("frequencies", [], "is empty", "give at least one term, or use Zero()")
+            raise bad_value("frequencies", [], "is empty", "give at least one term, or use Zero()")
         if min(freq) < 0:
-            raise _bad("frequencies", list(freq), f"contains the negative frequency "
-                       f"{min(freq):g} rad/s", "use ω >= 0 (A sin(-ω t + φ) = "
-                       "A sin(ω t + π - φ): flip the phase)")
+            raise bad_value("frequencies", list(freq), f"contains the negative frequency "
+                            f"{min(freq):g} rad/s", "use ω >= 0 (A sin(-ω t + φ) = "
+                            "A sin(ω t + π - φ): flip the phase)")
         object.__setattr__(self, "amplitudes", amp)
         object.__setattr__(self, "frequencies", freq)
         object.__setattr__(self, "phases", ph)
@@ -465,8 +459,8 @@ class Zero(Signal):
 def _event_time(value: Any) -> float:
     time = _real(value, "time")
     if time < 0:
-        raise _bad("time", time, "is before t = 0, where the run starts",
-                   "give a time >= 0 s (the history describes t < 0)")
+        raise bad_value("time", time, "is before t = 0, where the run starts",
+                        "give a time >= 0 s (the history describes t < 0)")
     return time
 
 
@@ -509,10 +503,10 @@ class Impulse(Signal):
         object.__setattr__(self, "time", _event_time(self.time))
 
     def _evaluate(self, t: np.ndarray) -> np.ndarray:
-        raise _bad("signal", self.describe(), "is a Dirac impulse, which has no values at times",
-                   "pass it to quietloop.simulation.simulate, which applies it as a jump of the "
-                   "state, or use a Step or a narrow pulse (FunctionSignal) where samples are "
-                   "needed")
+        raise bad_value("signal", self.describe(), "is a Dirac impulse, which has no values at times",
+                        "pass it to quietloop.simulation.simulate, which applies it as a jump of the "
+                        "state, or use a Step or a narrow pulse (FunctionSignal) where samples are "
+                        "needed")
 
     def to_dict(self) -> dict[str, Any]:
         """``{"type": "impulse", "amplitude": area[, "time": s]}`` (time left out when 0)."""
@@ -606,15 +600,15 @@ class BandLimitedNoise(Signal):
     def __post_init__(self) -> None:
         low, high = _real(self.low, "low"), _real(self.high, "high")
         if not 0 < low < high:
-            raise _bad("low, high", (low, high), "must satisfy 0 < low < high (rad/s)",
-                       "give a positive band with low below high")
+            raise bad_value("low, high", (low, high), "must satisfy 0 < low < high (rad/s)",
+                            "give a positive band with low below high")
         rms = _real(self.rms, "rms")
         if rms < 0:
-            raise _bad("rms", rms, "is negative", "give rms >= 0")
+            raise bad_value("rms", rms, "is negative", "give rms >= 0")
         for label, val, least in (("seed", self.seed, 0), ("components", self.components, 1)):
             if isinstance(val, bool) or not isinstance(val, int | np.integer) or val < least:
-                raise _bad(label, val, f"must be an integer >= {least}",
-                           f"give an integer >= {least}")
+                raise bad_value(label, val, f"must be an integer >= {least}",
+                                f"give an integer >= {least}")
         object.__setattr__(self, "low", low)
         object.__setattr__(self, "high", high)
         object.__setattr__(self, "rms", rms)
@@ -668,7 +662,7 @@ class FunctionSignal(Signal):
 
     def __post_init__(self) -> None:
         if not callable(self.fn):
-            raise _bad("fn", self.fn, "is not callable", "pass a function of a time array")
+            raise bad_value("fn", self.fn, "is not callable", "pass a function of a time array")
         self._checked(np.linspace(0.0, 1.0, 5))
 
     def _checked(self, t: np.ndarray) -> np.ndarray:
@@ -676,20 +670,20 @@ class FunctionSignal(Signal):
         try:
             raw = self.fn(t)
         except Exception as exc:
-            raise _bad("fn", name, f"raised {type(exc).__name__}: {exc} when called on a time "
-                       f"array of shape {t.shape}", "make it accept numpy arrays (use numpy "
-                       "functions, or wrap it with numpy.vectorize)") from exc
+            raise bad_value("fn", name, f"raised {type(exc).__name__}: {exc} when called on a time "
+                            f"array of shape {t.shape}", "make it accept numpy arrays (use numpy "
+                            "functions, or wrap it with numpy.vectorize)") from exc
         out = np.asarray(raw)
         if np.iscomplexobj(out) or not np.issubdtype(out.dtype, np.number):
-            raise _bad("fn", name, f"returned {out.dtype} values, not real numbers",
-                       "return a real float array")
+            raise bad_value("fn", name, f"returned {out.dtype} values, not real numbers",
+                            "return a real float array")
         out = np.full(t.shape, float(out)) if out.ndim == 0 else out.astype(float)
         if out.shape != t.shape:
-            raise _bad("fn", name, f"returned shape {out.shape} for times of shape {t.shape}",
-                       "return one value per time", ShapeError)
+            raise bad_value("fn", name, f"returned shape {out.shape} for times of shape {t.shape}",
+                            "return one value per time", ShapeError)
         if not np.all(np.isfinite(out)):
-            raise _bad("fn", name, f"returned NaN or infinity at t = "
-                       f"{t[~np.isfinite(out)][:3].tolist()}", "return finite values")
+            raise bad_value("fn", name, f"returned NaN or infinity at t = "
+                            f"{t[~np.isfinite(out)][:3].tolist()}", "return finite values")
         return out
 
     def _name(self) -> str:
@@ -737,21 +731,21 @@ class SampledSignal(Signal):
 
     def __post_init__(self) -> None:
         if self.kind not in ("cubic", "linear"):
-            raise _bad("kind", self.kind, "is not a known interpolation",
-                       "use 'cubic' or 'linear'")
+            raise bad_value("kind", self.kind, "is not a known interpolation",
+                            "use 'cubic' or 'linear'")
         t, v = np.array(_floats(self.t, "t")), np.array(_floats(self.values, "values"))
         if t.size != v.size:
-            raise _bad("values", f"{v.size} samples", f"but t has {t.size}",
-                       "give one value per sample time", ShapeError)
+            raise bad_value("values", f"{v.size} samples", f"but t has {t.size}",
+                            "give one value per sample time", ShapeError)
         least = 4 if self.kind == "cubic" else 2
         if t.size < least:
-            raise _bad("t", t.tolist(), f"has {t.size} sample(s), {self.kind} interpolation "
-                       f"needs >= {least}", "give more samples or use kind='linear'")
+            raise bad_value("t", t.tolist(), f"has {t.size} sample(s), {self.kind} interpolation "
+                            f"needs >= {least}", "give more samples or use kind='linear'")
         if np.any(np.diff(t) <= 0):
             i = int(np.argmax(np.diff(t) <= 0))
-            raise _bad("t", t.tolist() if t.size <= 10 else f"array of {t.size}",
-                       f"is not strictly increasing (t[{i}] = {t[i]:g}, t[{i + 1}] = "
-                       f"{t[i + 1]:g})", "sort the samples and remove duplicate times")
+            raise bad_value("t", t.tolist() if t.size <= 10 else f"array of {t.size}",
+                            f"is not strictly increasing (t[{i}] = {t[i]:g}, t[{i + 1}] = "
+                            f"{t[i + 1]:g})", "sort the samples and remove duplicate times")
         object.__setattr__(self, "t", _readonly(t))
         object.__setattr__(self, "values", _readonly(v))
 
@@ -777,9 +771,9 @@ class SampledSignal(Signal):
         margin = 8 * np.finfo(float).eps * max(abs(t0), abs(t1), t1 - t0)
         if t.size and (t.min() < t0 - margin or t.max() > t1 + margin):
             outside = t[(t < t0 - margin) | (t > t1 + margin)]
-            raise _bad("t", outside[:3].tolist(), f"lies outside the sampled range [{t0:g}, "
-                       f"{t1:g}] s (the signal is not extrapolated)",
-                       "evaluate within the sampled range, or give samples covering it")
+            raise bad_value("t", outside[:3].tolist(), f"lies outside the sampled range [{t0:g}, "
+                            f"{t1:g}] s (the signal is not extrapolated)",
+                            "evaluate within the sampled range, or give samples covering it")
         tc = np.clip(t, t0, t1)
         if self.kind == "linear":
             return np.interp(tc, self.t, self.values)
@@ -873,5 +867,5 @@ def as_signal(x: Any) -> Signal:
         return Constant(float(x))
     if callable(x):
         return FunctionSignal(x)
-    raise _bad("signal", x, f"of type {type(x).__name__} is not a signal",
-               "pass a Signal, a real number, a callable of a time array, or None")
+    raise bad_value("signal", x, f"of type {type(x).__name__} is not a signal",
+                    "pass a Signal, a real number, a callable of a time array, or None")
