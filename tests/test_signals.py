@@ -395,7 +395,7 @@ def test_a_new_signal_type_registers_itself_and_a_taken_name_is_refused():
             type("Other", (mod.Signal,), {"type_name": "ramp_for_test",
                                           "_evaluate": lambda self, t: t})
     finally:
-        mod._SIGNAL_TYPES.pop("ramp_for_test", None)
+        mod.SIGNAL_TYPES.remove("ramp_for_test")
 
 
 # ---------------------------------------------------------------- Exosystem

@@ -33,14 +33,15 @@ import numpy as np
 from scipy.linalg import block_diag
 
 from ._errors import ParameterError, ScenarioError, ShapeError, bad_value, invalid
+from ._registry import TypeRegistry
 from ._validation import reject_bool
 
 __all__ = ["BandLimitedNoise", "Constant", "Exosystem", "FunctionSignal", "Impulse", "SampledSignal",
            "Signal", "Sinusoids", "Step", "SumSignal", "Zero", "as_signal", "signal_from_dict",
            "signal_types"]
 
-#: type_name -> class, filled by Signal.__init_subclass__
-_SIGNAL_TYPES: dict[str, type[Signal]] = {}
+#: the signal types of the scenario files, filled by Signal.__init_subclass__
+SIGNAL_TYPES: TypeRegistry[Signal] = TypeRegistry("signal")
 
 
 def _times(t: Any, label: str = "t") -> np.ndarray:
@@ -192,13 +193,7 @@ class Signal(ABC):
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
-        name = cls.__dict__.get("type_name")
-        if name is not None:
-            if name in _SIGNAL_TYPES and _SIGNAL_TYPES[name].__qualname__ != cls.__qualname__:
-                raise ParameterError(invalid("type_name", name, f"is already taken by "
-                                             f"{_SIGNAL_TYPES[name].__name__}",
-                                             "give the new signal type its own name"))
-            _SIGNAL_TYPES[name] = cls
+        SIGNAL_TYPES.add(cls)
 
     @abstractmethod
     def _evaluate(self, t: np.ndarray) -> np.ndarray:
@@ -217,7 +212,7 @@ class Signal(ABC):
             For a signal type without a file form (a function, a sum).
         """
         raise ScenarioError(invalid("signal", type(self).__name__, "cannot be written to a "
-                                    "scenario file", f"use one of the types {sorted(_SIGNAL_TYPES)}"))
+                                    "scenario file", f"use one of the types {sorted(SIGNAL_TYPES)}"))
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Signal:
@@ -814,7 +809,7 @@ def signal_types() -> dict[str, type[Signal]]:
     dict
         A copy of the registry.
     """
-    return dict(_SIGNAL_TYPES)
+    return SIGNAL_TYPES.as_dict()
 
 
 def signal_from_dict(data: dict[str, Any]) -> Signal:
@@ -834,11 +829,7 @@ def signal_from_dict(data: dict[str, Any]) -> Signal:
     ScenarioError
         For an unknown ``type``.
     """
-    kind = data.get("type")
-    if kind not in _SIGNAL_TYPES:
-        raise ScenarioError(invalid("type", kind, "is not a known signal type",
-                                    f"use one of {list(_SIGNAL_TYPES)}"))
-    return _SIGNAL_TYPES[kind].from_dict(data)
+    return SIGNAL_TYPES.get(data.get("type")).from_dict(data)
 
 
 def as_signal(x: Any) -> Signal:

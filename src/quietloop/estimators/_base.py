@@ -5,13 +5,14 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from typing import Any, ClassVar
 
-from .._errors import ParameterError, ScenarioError, invalid
+from .._errors import ScenarioError, invalid
+from .._registry import TypeRegistry
 from .._systems import DelaySystem
 
 __all__ = ["Estimator", "estimate_names", "estimator_from_dict", "estimator_types"]
 
-#: type_name -> class, filled by Estimator.__init_subclass__
-_ESTIMATOR_TYPES: dict[str, type[Estimator]] = {}
+#: the estimator types of the scenario files, filled by Estimator.__init_subclass__
+ESTIMATOR_TYPES: TypeRegistry[Estimator] = TypeRegistry("estimator")
 
 
 def estimate_names(order: int) -> list[str]:
@@ -49,13 +50,7 @@ class Estimator(ABC):
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
-        name = cls.__dict__.get("type_name")
-        if name is not None:
-            if name in _ESTIMATOR_TYPES and _ESTIMATOR_TYPES[name].__qualname__ != cls.__qualname__:
-                raise ParameterError(invalid("type_name", name, "is already taken by "
-                                             f"{_ESTIMATOR_TYPES[name].__name__}",
-                                             "give the new estimator its own name"))
-            _ESTIMATOR_TYPES[name] = cls
+        ESTIMATOR_TYPES.add(cls)
 
     def to_dict(self, plant_k: float | None = None) -> dict[str, Any]:
         """The ``[controller.estimator]`` table of this estimator.
@@ -77,7 +72,7 @@ class Estimator(ABC):
         """
         raise ScenarioError(invalid("controller.estimator", type(self).__name__, "cannot be "
                                     "written to a scenario file",
-                                    f"use one of the types {sorted(_ESTIMATOR_TYPES)}"))
+                                    f"use one of the types {sorted(ESTIMATOR_TYPES)}"))
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], *, order: int, k: float = 1.0) -> Estimator:
@@ -126,7 +121,7 @@ def estimator_types() -> dict[str, type[Estimator]]:
     dict
         A copy of the registry.
     """
-    return dict(_ESTIMATOR_TYPES)
+    return ESTIMATOR_TYPES.as_dict()
 
 
 def estimator_from_dict(data: dict[str, Any], *, order: int, k: float = 1.0) -> Estimator:
@@ -150,8 +145,4 @@ def estimator_from_dict(data: dict[str, Any], *, order: int, k: float = 1.0) -> 
     ScenarioError
         For an unknown ``type``.
     """
-    kind = data.get("type")
-    if kind not in _ESTIMATOR_TYPES:
-        raise ScenarioError(invalid("type", kind, "is not a known estimator type",
-                                    f"use one of {list(_ESTIMATOR_TYPES)}"))
-    return _ESTIMATOR_TYPES[kind].from_dict(data, order=order, k=k)
+    return ESTIMATOR_TYPES.get(data.get("type")).from_dict(data, order=order, k=k)
