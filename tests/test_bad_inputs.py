@@ -26,7 +26,9 @@ from quietloop import DelaySystem, ParameterError, QuietloopError
 from quietloop._control import OutputFeedback, closed_loop
 from quietloop._filters import LowPassCascade
 from quietloop._plant import Plant
-from quietloop._signals import BandLimitedNoise, Constant, SampledSignal, Sinusoids
+from quietloop._signal_base import Constant
+from quietloop._signal_sampled import SampledSignal
+from quietloop._signal_tones import BandLimitedNoise, Sinusoids
 from quietloop._uncertainty import ParameterBox
 from quietloop.analysis._frequency import frequency_response
 from quietloop.deploy import DiscreteController, SamplePolicy

@@ -18,7 +18,9 @@ from quietloop._scenario_file import (
     scenario_from_dict,
     scenario_to_dict,
 )
-from quietloop._signals import BandLimitedNoise, FunctionSignal, SampledSignal, Sinusoids, Zero
+from quietloop._signal_base import Zero
+from quietloop._signal_sampled import FunctionSignal, SampledSignal
+from quietloop._signal_tones import BandLimitedNoise, Sinusoids
 from quietloop.estimators import DelayedDifferences, HighGainObserver, LowPowerHighGainObserver
 
 PAPER_BOX = {"q3": (-1.0, 0.1), "q2": (-2.0, 2.0), "q1": (-3.0, 3.0), "q0": (-1.0, 1.0)}

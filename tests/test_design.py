@@ -337,7 +337,8 @@ def test_shipped_tuned_design_meets_the_paper_spec_with_the_rigorous_certificate
 @pytest.mark.slow
 def test_shipped_tuned_design_simulates_to_its_band_worst_gain():
     from quietloop._scenario_file import packaged_scenario
-    from quietloop._signals import Sinusoids, Zero
+    from quietloop._signal_base import Zero
+    from quietloop._signal_tones import Sinusoids
     from quietloop.analysis._frequency import worst_case_band
 
     tuned = packaged_scenario("tune_paper_tuned")

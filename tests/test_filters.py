@@ -15,7 +15,9 @@ import pytest
 
 from quietloop import ParameterError, ShapeError
 from quietloop._filters import LowPassCascade
-from quietloop._signals import Constant, FunctionSignal, Sinusoids
+from quietloop._signal_base import Constant
+from quietloop._signal_sampled import FunctionSignal
+from quietloop._signal_tones import Sinusoids
 from quietloop.analysis._noise import condition4_lhs
 from quietloop.simulation import simulate
 

@@ -9,7 +9,8 @@ import pytest
 
 from quietloop import paper
 from quietloop._errors import ParameterError
-from quietloop._signals import Constant, Sinusoids, Zero
+from quietloop._signal_base import Constant, Zero
+from quietloop._signal_tones import Sinusoids
 from quietloop._systems import DelaySystem
 from quietloop.analysis._frequency import (
     FrequencyResult,

@@ -508,7 +508,8 @@ def test_the_tuned_table_certified_h_and_mu(tuned, margins):
 def test_the_tuned_design_simulates_to_its_band_worst_gain(tuned):
     """"a 60 s simulation at the worst frequency gives sup |e3| over [50, 60] s of 0.0128670,
     equal to the exact gain to 3e-8"."""
-    from quietloop._signals import Sinusoids, Zero
+    from quietloop._signal_base import Zero
+    from quietloop._signal_tones import Sinusoids
 
     sup_text, gap_text = sentence(r"A 60 s simulation at the worst frequency gives sup \|e3\| over "
                                   r"\[50, 60\] s of ([\d.]+), equal to the exact gain to ([\d.e-]+) ")

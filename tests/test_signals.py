@@ -1,4 +1,5 @@
-"""Tests of quietloop._signals.
+"""Tests of the signals (quietloop._signal_base, _signal_tones, _signal_events, _signal_sampled,
+_signal_types).
 
 References: explicit formulas written out in the tests, the matrix exponential
 (``scipy.linalg.expm``) for the exosystems — closed form vs. propagation, which
@@ -17,22 +18,11 @@ import pytest
 from scipy.linalg import expm
 
 from quietloop._errors import ParameterError, ScenarioError, ShapeError
-from quietloop._signals import (
-    BandLimitedNoise,
-    Constant,
-    Exosystem,
-    FunctionSignal,
-    Impulse,
-    SampledSignal,
-    Signal,
-    Sinusoids,
-    Step,
-    SumSignal,
-    Zero,
-    as_signal,
-    signal_from_dict,
-    signal_types,
-)
+from quietloop._signal_base import Constant, Exosystem, Signal, SumSignal, Zero
+from quietloop._signal_events import Impulse, Step
+from quietloop._signal_sampled import FunctionSignal, SampledSignal
+from quietloop._signal_tones import BandLimitedNoise, Sinusoids
+from quietloop._signal_types import as_signal, signal_from_dict, signal_types
 
 T = np.linspace(0.0, 2.0, 41)
 
@@ -375,7 +365,7 @@ def test_signals_without_a_file_form_and_unknown_types_say_so():
 def test_a_new_signal_type_registers_itself_and_a_taken_name_is_refused():
     from dataclasses import dataclass
 
-    from quietloop import _signals as mod
+    from quietloop import _signal_base as mod
 
     @dataclass(frozen=True)
     class Ramp(mod.Signal):

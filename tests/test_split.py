@@ -9,7 +9,8 @@ from scipy.integrate import quad_vec
 from scipy.linalg import expm
 
 from quietloop import DelaySystem, ParameterError, paper
-from quietloop._signals import BandLimitedNoise, FunctionSignal, Sinusoids
+from quietloop._signal_sampled import FunctionSignal
+from quietloop._signal_tones import BandLimitedNoise, Sinusoids
 from quietloop.simulation import simulate
 from quietloop.simulation._reference import simulate_reference
 from quietloop.simulation._split import plan_split

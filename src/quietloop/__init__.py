@@ -51,18 +51,10 @@ from ._scenario_file import (
     scenario_from_dict,
     scenario_to_dict,
 )
-from ._signals import (
-    BandLimitedNoise,
-    Constant,
-    FunctionSignal,
-    Impulse,
-    SampledSignal,
-    Signal,
-    Sinusoids,
-    Step,
-    SumSignal,
-    Zero,
-)
+from ._signal_base import Constant, Signal, SumSignal, Zero
+from ._signal_events import Impulse, Step
+from ._signal_sampled import FunctionSignal, SampledSignal
+from ._signal_tones import BandLimitedNoise, Sinusoids
 from ._systems import DelaySystem, feedback, interconnect, series
 from ._uncertainty import ParameterBox
 from ._version import __version__

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._errors import ParameterError, invalid
-from ._signals import Sinusoids
+from ._signal_tones import Sinusoids
 from ._systems import DelaySystem
 from ._validation import MAX_ORDER, positive, positive_int, real_vector
 

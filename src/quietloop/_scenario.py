@@ -17,7 +17,8 @@ from ._control import OutputFeedback, check_start, closed_loop, closed_loop_hold
 from ._errors import ParameterError, ScenarioError, invalid
 from ._expressions import Expression
 from ._plant import Plant
-from ._signals import Signal, Zero, as_signal
+from ._signal_base import Signal, Zero
+from ._signal_types import as_signal
 from ._systems import DelaySystem
 from ._uncertainty import ParameterBox
 from ._validation import reject_bool

@@ -86,7 +86,8 @@ from ._plant import Plant
 from ._plant_model import PlantModel
 from ._scenario import Scenario
 from ._schema import Table, is_name, is_number, packaged_files, read_toml, type_name
-from ._signals import Signal, Zero, signal_types
+from ._signal_base import Signal, Zero
+from ._signal_types import signal_types
 from ._uncertainty import ParameterBox
 from .estimators import Estimator, estimator_types
 from .simulation._accuracy import check_rtol

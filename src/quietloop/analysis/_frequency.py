@@ -27,7 +27,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from .._errors import ParameterError, ShapeError, invalid
-from .._signals import BandLimitedNoise, Sinusoids
+from .._signal_tones import BandLimitedNoise, Sinusoids
 from .._systems import DelaySystem
 from .._validation import reject_bool
 
@@ -399,7 +399,7 @@ def steady_state_amplitude(
         signal = signal.as_sinusoids()
     if not isinstance(signal, Sinusoids):
         raise ParameterError(invalid("signal", type(signal).__name__, "is not a sum of sinusoids",
-                                     "pass quietloop._signals.Sinusoids(amplitudes, frequencies, phases)"))
+                                     "pass quietloop.Sinusoids(amplitudes, frequencies, phases)"))
     input = _names("input", input, system.inputs, single=True)[0]
     outs = _names("outputs", outputs, system.outputs)
     for label, value in (("period_max", period_max), ("window", window)):

@@ -11,7 +11,8 @@ import numpy as np
 
 from .._errors import ParameterError, invalid
 from .._filters import LowPassCascade
-from .._signals import Signal, Sinusoids
+from .._signal_base import Signal
+from .._signal_tones import Sinusoids
 from .._systems import DelaySystem
 from ..simulation import simulate
 

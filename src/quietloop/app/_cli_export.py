@@ -212,7 +212,8 @@ class AliasedTone(NamedTuple):
 
 def _tones(signal: Any) -> list[float]:
     """Frequencies (rad/s) of the nonzero sinusoids of a signal; [] for signals without tones."""
-    from .._signals import BandLimitedNoise, Sinusoids, SumSignal
+    from .._signal_base import SumSignal
+    from .._signal_tones import BandLimitedNoise, Sinusoids
 
     if isinstance(signal, SumSignal):
         return [w for part in signal.parts for w in _tones(part)]

@@ -12,7 +12,8 @@ from .._control import OutputFeedback
 from .._filters import LowPassCascade
 from .._plant import Plant
 from .._scenario import Scenario
-from .._signals import Sinusoids, Zero
+from .._signal_base import Zero
+from .._signal_tones import Sinusoids
 from .._uncertainty import ParameterBox
 from ..estimators import (
     PAPER_HGO_COEFFICIENTS,

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from .._scenario import Scenario
-from .._signals import Sinusoids
+from .._signal_tones import Sinusoids
 from .._strict_json import dumps as strict_dumps
 from ..analysis._stability import loop_stability
 from ..simulation import SimulationResult

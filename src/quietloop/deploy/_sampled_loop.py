@@ -6,7 +6,7 @@ Two views of the same loop:
   :class:`~quietloop.deploy.DiscreteController` or the compiled C one) against
   the plant **exactly**: between samples the plant with ``u_k`` held is LTI and
   advances by ``expm``; a disturbance ``f`` with a generator (sinusoid sums,
-  constants: :meth:`~quietloop._signals.Signal.exosystem`) enters exactly
+  constants: :meth:`~quietloop._signal_base.Signal.exosystem`) enters exactly
   through the generator state, as :mod:`quietloop.simulation._engine` does; other
   ``f`` by cubic interpolation of its samples (O(Ts^4), far below the O(Ts)
   effect of the holds; ``f`` is evaluated from ``t = -Ts``).  ``y_k = z(t_k) + w(t_k)``.
@@ -28,7 +28,7 @@ from .._errors import ParameterError, invalid
 from .._exponentials import polynomial_input_integrals
 from .._plant import Plant
 from .._scenario import Scenario
-from .._signals import as_signal
+from .._signal_types import as_signal
 from ..simulation._engine import input_forcing, plan_inputs
 from ._controller import DiscreteController, SamplePolicy
 from ._law import (

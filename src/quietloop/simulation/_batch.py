@@ -32,7 +32,7 @@ import numpy as np
 
 from .._control import closed_loop, summary_outputs
 from .._errors import ParameterError, invalid
-from .._signals import Impulse, Step
+from .._signal_events import Impulse, Step
 from .._uncertainty import ParameterBox
 from ._engine import input_signals, integrate, plan_inputs, prepare_grid
 from ._kernel import STATUS_DIVERGED, STATUS_NONFINITE

@@ -489,7 +489,7 @@ class SimulationResult:
         window : (float, float or None), optional
             ``(t_start, t_stop)`` in seconds (default the whole run); ``t_start`` is the time
             of the step, and the times reported are measured from it (for a
-            :class:`~quietloop._signals.Step` at ``t0``, pass ``window=(t0, None)``).
+            :class:`~quietloop._signal_events.Step` at ``t0``, pass ``window=(t0, None)``).
 
         Returns
         -------

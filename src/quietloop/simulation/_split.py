@@ -61,7 +61,8 @@ from typing import Any
 
 import numpy as np
 
-from .._signals import BandLimitedNoise, Constant, Signal, Sinusoids, SumSignal, Zero
+from .._signal_base import Constant, Signal, SumSignal, Zero
+from .._signal_tones import BandLimitedNoise, Sinusoids
 from .._systems import DelaySystem
 from ._lru import KeptLRU
 
