@@ -21,7 +21,7 @@ import numpy as np
 from .._errors import ParameterError, invalid
 from .._systems import DelaySystem
 from .._validation import MAX_ORDER, positive, positive_int
-from ._base import Estimator, estimate_names
+from ._base import Estimator, Tunable, estimate_names
 
 __all__ = ["DelayedDifferences", "largest_step", "smallest_step"]
 
@@ -94,6 +94,8 @@ class DelayedDifferences(Estimator):
 
     type_name = "delayed_differences"
     schema = (("h", "number", True),)
+    #: h: a step of the delays, kept a multiple of the sample time when tuned
+    tunables = (Tunable("h", "step", proposed=(0.25, 2)),)
 
     h: float
     order: int

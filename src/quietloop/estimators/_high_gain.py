@@ -17,7 +17,7 @@ import numpy as np
 from .._errors import ParameterError, ShapeError, invalid
 from .._systems import DelaySystem
 from .._validation import MAX_ORDER, gain_powers_fit, positive, positive_int, real_vector, require_hurwitz
-from ._base import Estimator, estimate_names
+from ._base import Estimator, Tunable, estimate_names
 
 __all__ = ["PAPER_HGO_COEFFICIENTS", "PAPER_HGO_ELL", "HighGainObserver"]
 
@@ -55,6 +55,7 @@ class HighGainObserver(Estimator):
     type_name = "high_gain"
     schema = (("ell", "number", False), ("coefficients", "numbers", False))
     order_key = "coefficients"
+    tunables = (Tunable("ell", label="ℓ", proposed=(0.25, 4)), Tunable("coefficients", "hurwitz"))
 
     ell: float = PAPER_HGO_ELL
     coefficients: tuple[float, ...] | None = None

@@ -28,7 +28,7 @@ import numpy as np
 from .._errors import ParameterError, ShapeError, invalid
 from .._systems import DelaySystem
 from .._validation import MAX_ORDER, gain_powers_fit, positive, positive_int, real_vector
-from ._base import Estimator, estimate_names
+from ._base import Estimator, Tunable, estimate_names
 
 __all__ = ["PAPER_LPHGO_ELL", "PAPER_LPHGO_GAINS", "LowPowerHighGainObserver"]
 
@@ -67,6 +67,7 @@ class LowPowerHighGainObserver(Estimator):
     schema = (("ell", "number", False), ("gains", "pairs", False), ("inject_input", "boolean", False),
               ("k", "number", False))
     order_key = "gains"
+    tunables = (Tunable("ell", label="ℓ", proposed=(0.25, 4)), Tunable("gains", "factors"))
 
     ell: float = PAPER_LPHGO_ELL
     gains: tuple[tuple[float, float], ...] | None = None
