@@ -35,10 +35,9 @@ import numpy as np
 from .._control import OutputFeedback
 from .._errors import ParameterError, invalid
 from .._uncertainty import ParameterBox
-from ..estimators import DelayedDifferences, HighGainObserver, LowPowerHighGainObserver
 from ._exclusion import decay_bounds, margin_bounds, prove
 from ._family import CharacteristicFamily, characteristic_family
-from ._interval_parameter import INTERVAL_PARAMETERS, prove_parameter_interval
+from ._interval_parameter import interval_proof_covers, prove_parameter_interval
 
 __all__ = ["MarginResult", "certified_margin", "largest_certified", "law_with",
            "margin_sweep", "tunable_parameters"]
@@ -54,14 +53,12 @@ def tunable_parameters(law: OutputFeedback) -> list[str]:
     Returns
     -------
     list of str
-        ``"alpha"``, then ``"h"`` or ``"ell"`` by estimator, then ``"mu"`` and ``"sigma1"..``
-        with a filter.
+        ``"alpha"``, then the estimator's
+        :meth:`~quietloop.estimators.Estimator.margin_parameters` (its scalar tunables: ``"h"``
+        of the delayed differences, ``"ell"`` of the observers), then ``"mu"`` and
+        ``"sigma1"..`` with a filter.
     """
-    names = ["alpha"]
-    if isinstance(law.estimator, DelayedDifferences):
-        names.append("h")
-    if isinstance(law.estimator, HighGainObserver | LowPowerHighGainObserver):
-        names.append("ell")
+    names = ["alpha", *law.estimator.margin_parameters()]
     if law.filter is not None:
         names += ["mu"] + [f"sigma{j + 1}" for j in range(law.filter.r)]
     return names
@@ -97,8 +94,8 @@ def law_with(law: OutputFeedback, parameter: str, value: float) -> OutputFeedbac
     v = float(value)
     if parameter == "alpha":
         return replace(law, alpha=v)
-    if parameter in ("h", "ell"):
-        return replace(law, estimator=replace(law.estimator, **{parameter: v}))
+    if parameter in law.estimator.margin_parameters():
+        return replace(law, estimator=law.estimator.with_parameters(**{parameter: v}))
     if parameter == "mu":
         return replace(law, filter=replace(law.filter, mu=v))
     j = int(parameter[5:]) - 1
@@ -419,8 +416,8 @@ def certified_margin(box: ParameterBox, law: OutputFeedback, parameter: str, *,
                                                             scaling),
                             design, parameter=parameter, limit=limit, rtol=rtol, slack=slack,
                             rigorous=rigorous, abscissa=abscissa)
-    if not (interval and out.interval_requested is not None and parameter in INTERVAL_PARAMETERS
-            and isinstance(law.estimator, DelayedDifferences)):
+    if not (interval and out.interval_requested is not None
+            and interval_proof_covers(law, parameter)):
         return replace(out, interval_requested=None)
     try:
         proof = prove_parameter_interval(box, law, parameter, *out.interval_requested,
@@ -436,7 +433,7 @@ def certified_margin(box: ParameterBox, law: OutputFeedback, parameter: str, *,
 def _current(law: OutputFeedback, parameter: str) -> float:
     if parameter == "alpha":
         return law.alpha
-    if parameter in ("h", "ell"):
+    if parameter in law.estimator.margin_parameters():
         return float(getattr(law.estimator, parameter))
     if parameter == "mu":
         return law.filter.mu

@@ -79,12 +79,31 @@ from ._family import _family, characteristic_family, interval_ball, offset_ball
 from ._quasipoly import QuasiPolynomial
 from ._valueset import LineCertificate, best_direction
 
-__all__ = ["INTERVAL_PARAMETERS", "IntervalProof", "prove_parameter_interval"]
+__all__ = ["INTERVAL_PARAMETERS", "IntervalProof", "interval_proof_covers", "prove_parameter_interval"]
 
 #: the design parameters an interval proof is written for
 INTERVAL_PARAMETERS = ("h", "mu")
 #: relative width below which a piece is not cut further (the proof is stuck there)
 MIN_RELATIVE_WIDTH = 1e-9
+
+
+def interval_proof_covers(law: OutputFeedback, parameter: str) -> bool:
+    """True when :func:`prove_parameter_interval` is written for this law and parameter.
+
+    The proof is the characteristic function of the delayed differences (22) with ``h`` or
+    ``mu`` an interval variable (see the module's description); any other estimator gets the
+    point certificate only.
+
+    Parameters
+    ----------
+    law : OutputFeedback
+    parameter : str
+
+    Returns
+    -------
+    bool
+    """
+    return parameter in INTERVAL_PARAMETERS and isinstance(law.estimator, DelayedDifferences)
 
 
 @dataclass(frozen=True)

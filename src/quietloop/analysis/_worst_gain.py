@@ -444,9 +444,9 @@ class WorstCaseGainResult:
 
 def _band_grid(law: OutputFeedback, lo: float, hi: float, points: int) -> np.ndarray:
     w = np.geomspace(lo, hi, points)
-    taus = [float(law.estimator.h) * (law.order - 1)] if hasattr(law.estimator, "h") else []
-    if taus and taus[0] > 0:
-        step = 2 * math.pi / (40 * taus[0])
+    tau = law.estimator.largest_delay
+    if tau > 0:
+        step = 2 * math.pi / (40 * tau)
         w = np.union1d(w, np.arange(lo, hi, step)) if (hi - lo) / step < 2e5 else w
     return np.union1d(w, [hi])
 

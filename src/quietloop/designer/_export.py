@@ -9,7 +9,7 @@ offers a controller of other inputs than the page shows).
 from __future__ import annotations
 
 import io
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from typing import Any
 
 import panel as pn
@@ -17,6 +17,7 @@ import panel as pn
 from .._errors import QuietloopError
 from .._strict_json import dumps as strict_dumps
 from ._compute import c_export_zip
+from ._params import estimator_step
 from ._state import DesignState
 from ._views import Text, esc
 
@@ -79,10 +80,11 @@ class ExportCard:
                        css_classes=["ql-card-export"])
 
     def default_ts(self, state: DesignState) -> None:
-        """Give the Ts field ``h / 10`` of the design's delayed differences, if it is empty."""
-        est = state.data.get("controller", {}).get("estimator", {})
-        if isinstance(est, Mapping) and isinstance(est.get("h"), int | float) and self.ts.value is None:
-            self.ts.value = float(est["h"]) / 10
+        """Give the Ts field a tenth of the estimator's step (the delayed differences' ``h``),
+        if it is empty and the estimator has one."""
+        step = estimator_step(state.data.get("controller", {}).get("estimator"))
+        if step is not None and self.ts.value is None:
+            self.ts.value = step / 10
 
     def toml_file(self) -> io.BytesIO:
         """The design as a scenario TOML (what ``quietloop designer`` and ``certify`` read)."""

@@ -5,10 +5,16 @@ scenario-file schema, :mod:`quietloop._scenario_file`) and its kind; :func:`form
 writes a value as the query and the page's fields show it (floats in shortest exact form)
 and :func:`parse_value` reads it back, with an error that names the parameter, the text and
 the fix.  :func:`default_design` proposes a ``[design]`` table for a scenario without one.
+
+The estimator's entries are whatever its table holds; their labels, the ones the proposed
+table frees and the step that the export's sample time divides come from the estimator's
+declarations (:attr:`~quietloop.estimators.Estimator.tunables`), looked up by the table's
+``type`` (:func:`estimator_parameters`, :func:`estimator_step`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from collections.abc import Mapping
@@ -16,12 +22,14 @@ from dataclasses import dataclass
 from typing import Any
 
 from .._errors import ScenarioError, invalid
+from ..estimators import Estimator, estimator_types
 
 __all__ = [
     "DEFAULT_BAND",
-    "LABELS",
     "Parameter",
     "default_design",
+    "estimator_parameters",
+    "estimator_step",
     "format_short",
     "format_value",
     "is_number",
@@ -31,8 +39,6 @@ __all__ = [
 
 #: the noise band of a scenario without a [design] table (rad/s), as in ``quietloop analyze``
 DEFAULT_BAND = (400.0, 600.0)
-#: labels of the parameters on the page (plain names elsewhere)
-LABELS = {"alpha": "α", "mu": "μ", "sigma": "σ", "ell": "ℓ", "t_final": "t_final"}
 
 
 @dataclass(frozen=True)
@@ -78,6 +84,69 @@ def kind_of(value: Any) -> str:
     if isinstance(value, list) and all(is_number(v) for v in value):
         return "floats"
     return "json"
+
+
+def _estimator_class(table: Any) -> type[Estimator] | None:
+    """The estimator type of a ``[controller.estimator]`` table (None: not a table, unknown type)."""
+    if not isinstance(table, Mapping):
+        return None
+    return estimator_types().get(table.get("type")) if isinstance(table.get("type"), str) else None
+
+
+def estimator_parameters(table: Any) -> list[Parameter]:
+    """The design parameters of a ``[controller.estimator]`` table: every key but ``type``.
+
+    Parameters
+    ----------
+    table : object
+        The table of the scenario dictionary (anything else has no parameters).
+
+    Returns
+    -------
+    list of Parameter
+        In the table's order, each of the kind of its value (:func:`kind_of`) and labelled as
+        the estimator's :class:`~quietloop.estimators.Tunable` says (else by its key).
+    """
+    if not isinstance(table, Mapping):
+        return []
+    cls = _estimator_class(table)
+    out = []
+    for key, value in table.items():
+        if key == "type":
+            continue
+        t = None if cls is None else cls.tunable(key)
+        label = t.label if t is not None and t.label else key
+        out.append(Parameter(key, ("controller", "estimator", key), kind_of(value), label))
+    return out
+
+
+def estimator_step(table: Any) -> float | None:
+    """The value of the estimator's step (a tunable of kind ``"step"``, e.g. ``h``), if any.
+
+    Parameters
+    ----------
+    table : object
+        The ``[controller.estimator]`` table.
+
+    Returns
+    -------
+    float or None
+        None when the estimator has no step or the table no number for it.
+    """
+    cls = _estimator_class(table)
+    for t in () if cls is None else cls.tunables:
+        if t.kind == "step" and is_number(table.get(t.name)):
+            return float(table[t.name])
+    return None
+
+
+def _default(cls: type[Estimator], name: str) -> Any:
+    """The default of the estimator's field ``name`` (None without one)."""
+    if dataclasses.is_dataclass(cls):
+        for f in dataclasses.fields(cls):
+            if f.name == name and f.default is not dataclasses.MISSING:
+                return f.default
+    return None
 
 
 def format_value(value: Any) -> str:
@@ -209,8 +278,10 @@ def parse_value(p: Parameter, text: Any) -> Any:
 def default_design(data: Mapping[str, Any]) -> dict[str, Any]:
     """A ``[design]`` table for a scenario that has none: its own values as the centre.
 
-    Free are ``alpha`` and ``D`` and the estimator's step ``h`` or gain ``ell`` and the
-    filter's ``mu``, each from a quarter to four times (``h``: twice) its value; the objective
+    Free are ``alpha`` and ``D``, the estimator's parameters that it proposes
+    (:attr:`~quietloop.estimators.Tunable.proposed`: the step ``h`` from a quarter to twice
+    its value, the observers' gain ``ell`` from a quarter to four times) and the filter's
+    ``mu``, ``alpha`` and ``mu`` each from a quarter to four times its value; the objective
     is the band peak of the highest estimate's error at the nominal plant over
     :data:`DEFAULT_BAND`, and the tuned design must be robustly stable over the box.
 
@@ -230,13 +301,12 @@ def default_design(data: Mapping[str, Any]) -> dict[str, Any]:
     if is_number(alpha) and alpha > 0:
         free["alpha"] = [alpha / 4, alpha * 4]
     free["D"] = [0.25, 4.0]
-    est = ctrl.get("estimator", {}) if isinstance(ctrl.get("estimator"), Mapping) else {}
-    if is_number(est.get("h")) and est["h"] > 0:
-        free["estimator.h"] = [est["h"] / 4, est["h"] * 2]
-    elif est.get("type") in ("high_gain", "low_power_high_gain"):
-        ell = est.get("ell", 110.0)
-        if is_number(ell) and ell > 0:
-            free["estimator.ell"] = [ell / 4, ell * 4]
+    est = ctrl.get("estimator")
+    cls = _estimator_class(est)
+    for t in () if cls is None else cls.tunables:
+        value = est.get(t.name, _default(cls, t.name))
+        if t.proposed is not None and is_number(value) and value > 0:
+            free[t.key] = [value * t.proposed[0], value * t.proposed[1]]
     filt = ctrl.get("filter", {}) if isinstance(ctrl.get("filter"), Mapping) else {}
     if is_number(filt.get("mu")) and filt["mu"] > 0:
         free["filter.mu"] = [filt["mu"] / 4, filt["mu"] * 4]

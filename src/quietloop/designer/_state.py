@@ -11,8 +11,10 @@ with the same key paths.  Nothing here computes a number about the loop.
 The design parameters, in the order the page shows them, by the name the URL query uses:
 
 * ``alpha``, ``D`` (the law; ``D`` highest power first, as in the file);
-* the estimator's own entries: ``h`` (delayed differences), ``ell`` and ``coefficients``
-  (high-gain observer), ``ell``, ``gains``, ``inject_input`` and ``k`` (low-power observer);
+* the estimator's own entries, whatever its table holds, labelled as the estimator declares
+  (:func:`~quietloop.designer._params.estimator_parameters`): ``h`` (delayed differences),
+  ``ell`` and ``coefficients`` (high-gain observer), ``ell``, ``gains``, ``inject_input`` and
+  ``k`` (low-power observer);
 * ``r``, ``mu``, ``sigma`` (the filter, when the scenario has one);
 * ``band`` (the noise band, rad/s: the ``band`` of the ``[design]`` table) and ``t_final``
   (the horizon of the page's simulations, the scenario's own).
@@ -36,13 +38,12 @@ from .._errors import ScenarioError, invalid
 from .._scenario import Scenario
 from .._scenario_file import dump_scenario_toml, scenario_from_dict, scenario_to_dict
 from ._params import (
-    LABELS,
     Parameter,
     default_design,
+    estimator_parameters,
     format_short,
     format_value,
     is_number,
-    kind_of,
     parse_value,
 )
 
@@ -176,12 +177,7 @@ class DesignState:
         ctrl = ctrl if isinstance(ctrl, Mapping) else {}
         out = [Parameter("alpha", ("controller", "alpha"), "float", "α"),
                Parameter("D", ("controller", "D"), "floats", "D")]
-        est = ctrl.get("estimator")
-        if isinstance(est, Mapping):
-            for key, value in est.items():
-                if key != "type":
-                    out.append(Parameter(key, ("controller", "estimator", key), kind_of(value),
-                                         LABELS.get(key, key)))
+        out += estimator_parameters(ctrl.get("estimator"))
         if isinstance(ctrl.get("filter"), Mapping):
             out += [Parameter("r", ("controller", "filter", "r"), "int", "r"),
                     Parameter("mu", ("controller", "filter", "mu"), "float", "μ"),

@@ -7,18 +7,26 @@ are parametrised by their real factors: ``lambda^2 + a lambda + b`` per pair of 
 ``lambda + c`` for a last real root, with ``a, b, c > 0``.  Any such product is Hurwitz and
 every Hurwitz polynomial is one, so no point of the cube gives an unstable ``D``.  The
 leading coefficient of ``D`` stays as in the start design (``alpha`` carries the scale).
-The step ``h`` is a multiple of ``Ts`` when the spec gives one, else of :data:`H_QUANTUM`.
+
+The estimator's coordinates are those its :attr:`~quietloop.estimators.Estimator.tunables`
+declare, by their kind: a scalar (log-uniform between its bounds), a step (the same, rounded to
+a multiple of ``Ts`` when the spec gives one, else of :data:`H_QUANTUM`: the delayed
+differences' ``h``), factors on each entry of an array (the low-power observer's gains) or
+factors on the root parameters of a Hurwitz polynomial (the high-gain observer's
+coefficients).  The coordinates are ordered ``alpha``, ``D``, the estimator's arrays, its
+scalars, ``filter.mu``, ``filter.sigma``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
 from .._control import OutputFeedback
 from .._filters import LowPassCascade
-from ..estimators import DelayedDifferences, HighGainObserver, LowPowerHighGainObserver
+from ..estimators import Estimator, Tunable
 from ._spec import DesignSpec
 
 __all__ = ["H_QUANTUM", "SearchSpace", "factor_parameters", "from_factor_parameters"]
@@ -56,6 +64,40 @@ def from_factor_parameters(params: np.ndarray) -> np.ndarray:
     return poly
 
 
+def _array_values(est: Estimator, t: Tunable) -> np.ndarray:
+    """The coordinates' start values of an array parameter (flat)."""
+    value = getattr(est, t.name)
+    if t.kind == "hurwitz":
+        return factor_parameters(np.r_[1.0, value])
+    return np.asarray(value, dtype=float).reshape(-1)
+
+
+def _array_from(est: Estimator, t: Tunable, params: np.ndarray) -> Any:
+    """The value of an array parameter of ``est`` from its coordinates (the inverse)."""
+    if t.kind == "hurwitz":
+        return tuple(from_factor_parameters(params)[1:])
+    return _tuples(params.reshape(np.shape(getattr(est, t.name))).tolist())
+
+
+def _tuples(value: Any) -> Any:
+    """Nested lists as nested tuples (the estimators' immutable arrays)."""
+    return tuple(_tuples(v) for v in value) if isinstance(value, list) else value
+
+
+def _tuned_estimator(est: Estimator, vals: dict[str, float], sizes: dict[str, int],
+                     quantum: float) -> Estimator:
+    """``est`` with the tunables that have coordinates in ``vals`` set from them."""
+    changes: dict[str, Any] = {}
+    for t in est.tunables:
+        if t.scalar and t.key in vals:
+            v = vals[t.key]
+            changes[t.name] = round(quantum * max(1, round(v / quantum)), 12) if t.kind == "step" else v
+        elif not t.scalar and f"{t.key}[0]" in vals:
+            p = np.array([vals[f"{t.key}[{i}]"] for i in range(sizes[t.key])])
+            changes[t.name] = _array_from(est, t, p)
+    return est.with_parameters(**changes) if changes else est
+
+
 @dataclass(frozen=True)
 class _Coord:
     name: str  # display name, e.g. "alpha", "D[0]", "filter.sigma[2]"
@@ -88,20 +130,19 @@ class SearchSpace:
         self._d_lead = d[-1]
         self._d_params = factor_parameters(d[::-1] / d[-1]) if d.size > 1 else np.zeros(0)
         est = self.start.estimator
-        self._a_params = (factor_parameters(np.r_[1.0, est.coefficients])
-                          if isinstance(est, HighGainObserver) else np.zeros(0))
-        self._gains = (np.asarray(est.gains, dtype=float).reshape(-1)
-                       if isinstance(est, LowPowerHighGainObserver) else np.zeros(0))
+        arrays = [("D", self._d_params)] + [(t.key, _array_values(est, t))
+                                            for t in est.tunables if not t.scalar]
+        #: number of coordinates of each array parameter
+        self._sizes = {name: base.size for name, base in arrays}
         coords: list[_Coord] = []
         free = spec.free
         if "alpha" in free:
             coords.append(_Coord("alpha", *free["alpha"]))
-        for name, base in (("D", self._d_params), ("estimator.coefficients", self._a_params),
-                           ("estimator.gains", self._gains)):
+        for name, base in arrays:
             if name in free:
                 f_lo, f_hi = free[name]
                 coords += [_Coord(f"{name}[{i}]", v * f_lo, v * f_hi) for i, v in enumerate(base)]
-        for name in ("estimator.h", "estimator.ell", "filter.mu"):
+        for name in [t.key for t in est.tunables if t.scalar] + ["filter.mu"]:
             if name in free:
                 coords.append(_Coord(name, *free[name]))
         if "filter.sigma" in free and self.r is not None:
@@ -167,12 +208,9 @@ class SearchSpace:
         if base == "D":
             d = np.asarray(law.d)
             return float(factor_parameters(d[::-1] / d[-1])[i])
-        if base == "estimator.coefficients":
-            return float(factor_parameters(np.r_[1.0, est.coefficients])[i])
-        if base == "estimator.gains":
-            return float(np.asarray(est.gains).reshape(-1)[i])
-        if base in ("estimator.h", "estimator.ell"):
-            return float(getattr(est, base.split(".")[1]))
+        if base.startswith("estimator."):
+            t = est.tunable(base[len("estimator."):])
+            return float(getattr(est, t.name)) if t.scalar else float(_array_values(est, t)[i])
         if base == "filter.mu":
             return flt.mu
         return float(flt.sigma[i])
@@ -199,28 +237,10 @@ class SearchSpace:
         alpha = vals.get("alpha", law.alpha)
         d = np.asarray(law.d)
         if "D[0]" in vals:
-            params = np.array([vals[f"D[{i}]"] for i in range(self._d_params.size)])
+            params = np.array([vals[f"D[{i}]"] for i in range(self._sizes["D"])])
             d = (self._d_lead * from_factor_parameters(params))[::-1]
-        est = law.estimator
-        if isinstance(est, DelayedDifferences) and "estimator.h" in vals:
-            h = vals["estimator.h"]
-            quantum = H_QUANTUM if self.spec.Ts is None else self.spec.Ts
-            h = round(quantum * max(1, round(h / quantum)), 12)
-            est = DelayedDifferences(h=h, order=est.order)
-        elif isinstance(est, HighGainObserver):
-            ell = vals.get("estimator.ell", est.ell)
-            coeffs = est.coefficients
-            if "estimator.coefficients[0]" in vals:
-                p = np.array([vals[f"estimator.coefficients[{i}]"] for i in range(self._a_params.size)])
-                coeffs = tuple(from_factor_parameters(p)[1:])
-            est = HighGainObserver(ell=ell, coefficients=coeffs)
-        elif isinstance(est, LowPowerHighGainObserver):
-            ell = vals.get("estimator.ell", est.ell)
-            gains = np.asarray(est.gains, dtype=float).reshape(-1)
-            if "estimator.gains[0]" in vals:
-                gains = np.array([vals[f"estimator.gains[{i}]"] for i in range(gains.size)])
-            est = LowPowerHighGainObserver(ell=ell, gains=tuple(map(tuple, gains.reshape(-1, 2))),
-                                           inject_input=est.inject_input, k=est.k)
+        quantum = H_QUANTUM if self.spec.Ts is None else self.spec.Ts
+        est = _tuned_estimator(law.estimator, vals, self._sizes, quantum)
         flt = law.filter
         if flt is not None:
             mu = vals.get("filter.mu", flt.mu)

@@ -25,6 +25,8 @@ Schema (every key listed is the complete set of allowed keys of its table)::
     "filter.mu" = [0.001, 0.05]
     "filter.sigma" = [0.2, 5.0]    # each sigma_j
     "filter.r" = [1, 8]            # integers >= 1, searched as an outer loop
+    # the "estimator.<name>" entries are those the estimator declares (Estimator.tunables):
+    # factors for its arrays ("factors", "hurwitz"), absolute bounds for its scalars
 
     [design.objective]
     type = "band_peak"             # or "band_rms" (RMS gain over the band, white noise),
@@ -81,23 +83,39 @@ from typing import Any
 
 from .._scenario import Scenario
 from .._schema import Table, flatten, is_integer, is_number
-from ..estimators import DelayedDifferences, HighGainObserver, LowPowerHighGainObserver
+from ..estimators import Estimator, estimator_types
 from ._timedomain import SEARCH_SAMPLES
 
-__all__ = ["FREE_PARAMETERS", "DesignSpec", "design_spec_from_dict"]
+__all__ = ["FILTER_PARAMETERS", "LAW_PARAMETERS", "DesignSpec", "design_spec_from_dict",
+           "free_parameters"]
 
-#: every tunable name, with the estimator type that has it (None: any law)
-FREE_PARAMETERS: dict[str, type | None] = {
-    "alpha": None,
-    "D": None,
-    "estimator.h": DelayedDifferences,
-    "estimator.ell": (HighGainObserver, LowPowerHighGainObserver),  # type: ignore[dict-item]
-    "estimator.coefficients": HighGainObserver,
-    "estimator.gains": LowPowerHighGainObserver,
-    "filter.mu": None,
-    "filter.sigma": None,
-    "filter.r": None,
-}
+#: the tunable names of the law itself, and of its filter; the estimator's come from its type
+LAW_PARAMETERS = ("alpha", "D")
+FILTER_PARAMETERS = ("filter.mu", "filter.sigma", "filter.r")
+
+
+def free_parameters() -> list[str]:
+    """Every name ``[design.free]`` may hold: the law's, every estimator type's, the filter's.
+
+    Returns
+    -------
+    list of str
+        ``alpha``, ``D``, the ``estimator.<name>`` of every registered estimator type (its
+        :attr:`~quietloop.estimators.Estimator.tunables`, in the order of the types), then
+        ``filter.mu``, ``filter.sigma``, ``filter.r``.
+    """
+    names = [t.key for cls in estimator_types().values() for t in cls.tunables]
+    return [*LAW_PARAMETERS, *dict.fromkeys(names), *FILTER_PARAMETERS]
+
+
+def _is_factor(name: str, est: Estimator) -> bool:
+    """True for a parameter whose bounds are factors on the start design's values."""
+    if name == "D":
+        return True
+    t = est.tunable(name[len("estimator."):]) if name.startswith("estimator.") else None
+    return t is not None and not t.scalar
+
+
 _TOP = ("band", "seed", "starts", "screen", "polish", "method", "max_evaluations", "free",
         "objective", "constraints", "global")
 _GLOBAL = ("method", "evaluations", "points")
@@ -231,16 +249,17 @@ def _free(t: Table, scenario: Scenario) -> dict[str, tuple[float, float]]:
     if not flat:
         raise t.invalid(None, {}, "is empty", "name at least one parameter, e.g. alpha = [1, 50]")
     law = scenario.law
+    known = free_parameters()
+    own = {f.key for f in law.estimator.tunables}
     out: dict[str, tuple[float, float]] = {}
     for name, v in flat.items():
-        if name not in FREE_PARAMETERS:
+        if name not in known and name not in own:
             raise t.invalid(name, v, "is not a tunable parameter",
-                            f"use names among {list(FREE_PARAMETERS)}")
-        owner = FREE_PARAMETERS[name]
+                            f"use names among {known}")
         if name.startswith("filter.") and law.filter is None:
             raise t.invalid(name, v, "names a filter parameter, but the controller has no filter",
                             "add a [controller.filter] table or remove the entry")
-        if owner is not None and not isinstance(law.estimator, owner):
+        if name.startswith("estimator.") and name not in own:
             raise t.invalid(name, v, f"is not a parameter of the estimator "
                             f"{type(law.estimator).__name__}",
                             "remove it, or use the parameters of the estimator in [controller.estimator]")
@@ -248,7 +267,7 @@ def _free(t: Table, scenario: Scenario) -> dict[str, tuple[float, float]]:
         if name == "filter.r":
             if not all(is_integer(x) for x in v) or lo < 1:
                 raise t.invalid(name, v, "must be integer bounds >= 1", "write e.g. [1, 8]")
-        elif name in ("D", "estimator.coefficients", "estimator.gains") and not (0 < lo <= 1 <= hi):
+        elif _is_factor(name, law.estimator) and not (0 < lo <= 1 <= hi):
             raise t.invalid(name, v, "are factors on the start design's parameters and must satisfy "
                             "0 < lower <= 1 <= upper", "write e.g. [0.25, 4.0]")
         elif lo <= 0:
@@ -265,9 +284,8 @@ def _check_start_inside(t: Table, free: dict[str, tuple[float, float]], scenario
     if law.filter is not None:
         current.update({"filter.mu": law.filter.mu, "filter.r": law.filter.r,
                         "filter.sigma": law.filter.sigma})
-    for attr in ("h", "ell"):
-        if hasattr(law.estimator, attr):
-            current[f"estimator.{attr}"] = getattr(law.estimator, attr)
+    current.update({t.key: getattr(law.estimator, t.name) for t in law.estimator.tunables
+                    if t.scalar})
     for name, (lo, hi) in free.items():
         if name not in current:
             continue
@@ -289,6 +307,27 @@ def _over(t: Table, scenario: Scenario) -> tuple[str, int]:
     samples = t.integer("samples", t.get("samples", default=SEARCH_SAMPLES), 0,
                         "write e.g. samples = 16")
     return over, samples
+
+
+def _disturbance(cons: Table) -> dict[str, Any] | None:
+    """``[design.constraints.disturbance]``: ``{"max", "band", "over"}``, or None without one."""
+    if "disturbance" not in cons.data:
+        return None
+    dt = cons.sub("disturbance")
+    dt.only(_DISTURBANCE)
+    gmax = dt.positive("max", dt.get("max"), "write e.g. max = 0.086")
+    if ("omega" in dt.data) == ("band" in dt.data):
+        raise dt.invalid(None, dict(dt.data), "needs exactly one of omega or band",
+                         "write omega = 1.0 or band = [0.1, 1.0]")
+    if "omega" in dt.data:
+        om = dt.positive("omega", dt.data["omega"], "write e.g. omega = 1.0")
+        dband = (om, om)
+    else:
+        dband = _band(dt, "band", dt.data["band"], allow_point=True)
+    dover = dt.get("over", default="nominal")
+    if dover not in ("nominal", "box"):
+        raise dt.invalid("over", dover, "is not known", 'use "nominal" or "box"')
+    return {"max": gmax, "band": dband, "over": dover}
 
 
 def _peak(cons: Table, outputs: list[str], scenario: Scenario) -> dict[str, Any] | None:
@@ -445,27 +484,10 @@ def design_spec_from_dict(data: Any, scenario: Scenario, source: str = "<dict>")
                            "write e.g. decay_rate = 0.05 (1/s)")
     ts = None if "Ts" not in cons.data else cons.positive("Ts", cons.data["Ts"],
                                                           "write e.g. Ts = 0.001 (s)")
-    if ts is not None and "estimator.h" not in free and not isinstance(scenario.law.estimator,
-                                                                       DelayedDifferences):
+    if ts is not None and not any(t.kind == "step" for t in scenario.law.estimator.tunables):
         raise cons.invalid("Ts", ts, "applies to the step h of the delayed differences, which "
                            "this estimator does not have", "remove it")
-    dist = None
-    if "disturbance" in cons.data:
-        dt = cons.sub("disturbance")
-        dt.only(_DISTURBANCE)
-        gmax = dt.positive("max", dt.get("max"), "write e.g. max = 0.086")
-        if ("omega" in dt.data) == ("band" in dt.data):
-            raise dt.invalid(None, dict(dt.data), "needs exactly one of omega or band",
-                             "write omega = 1.0 or band = [0.1, 1.0]")
-        if "omega" in dt.data:
-            om = dt.positive("omega", dt.data["omega"], "write e.g. omega = 1.0")
-            dband = (om, om)
-        else:
-            dband = _band(dt, "band", dt.data["band"], allow_point=True)
-        dover = dt.get("over", default="nominal")
-        if dover not in ("nominal", "box"):
-            raise dt.invalid("over", dover, "is not known", 'use "nominal" or "box"')
-        dist = {"max": gmax, "band": dband, "over": dover}
+    dist = _disturbance(cons)
     bg: dict[str, Any] = {}
     bgt = cons.sub("band_gain")
     for o, lim in bgt.data.items():
