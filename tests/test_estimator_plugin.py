@@ -183,3 +183,29 @@ def test_the_designer_lists_labels_and_proposes_its_parameter(toy):
     state.set("tau", "0.07")
     assert state.scenario().law.estimator.tau == 0.07
     assert "estimator.tau" in state.design_spec().free  # the proposed table validates
+
+
+def test_one_registry_serves_signals_and_estimators(toy):
+    from quietloop._errors import ScenarioError
+    from quietloop._registry import TypeRegistry
+    from quietloop._signal_base import SIGNAL_TYPES
+
+    assert isinstance(SIGNAL_TYPES, TypeRegistry) and isinstance(ESTIMATOR_TYPES, TypeRegistry)
+    assert TYPE in ESTIMATOR_TYPES and ESTIMATOR_TYPES.get(TYPE) is toy
+    with pytest.raises(ScenarioError, match=r"is not a known estimator type.*'delayed_differences'"):
+        ESTIMATOR_TYPES.get("kalman")
+    with pytest.raises(ScenarioError, match="is not a known signal type"):
+        SIGNAL_TYPES.get(["not", "a", "name"])
+    with pytest.raises(ParameterError, match="already taken by DirtyDerivatives"):
+        type("Other", (toy,), {"type_name": TYPE})
+
+
+def test_declarations_that_would_be_misread_are_refused():
+    with pytest.raises(ParameterError, match="is not a kind of tunable parameter"):
+        Tunable("h", "log")
+    with pytest.raises(ParameterError, match="0 < lower <= 1 <= upper"):
+        Tunable("h", proposed=(2.0, 4.0))
+    with pytest.raises(ParameterError, match="the law or the filter"):
+        type("Clash", (Estimator,), {"tunables": (Tunable("mu"),)})
+    with pytest.raises(ParameterError, match="distinct Tunable entries"):
+        type("Twice", (Estimator,), {"tunables": (Tunable("a"), Tunable("a"))})
