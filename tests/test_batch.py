@@ -220,3 +220,12 @@ def test_the_batch_says_what_decided_each_plant():
     assert res.to_dict()["decided_by"] == {str(k): int(v) for k, v in
                                            zip(*np.unique(res.decided_by, return_counts=True),
                                                strict=True)}
+
+
+def test_points_given_as_the_box_get_a_clear_error():
+    from quietloop import packaged_scenario
+    from quietloop.campaign import simulate_batch
+
+    s = packaged_scenario("table1_proposed_r2")
+    with pytest.raises(ParameterError, match=r"box='ndarray': is not a ParameterBox.*points="):
+        simulate_batch(s, s.box.lower[None, :])

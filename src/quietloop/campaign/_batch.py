@@ -370,7 +370,11 @@ def simulate_batch(
     -------
     BatchResult
     """
-    box = box or scenario.box
+    if box is not None and not isinstance(box, ParameterBox):
+        raise ParameterError(invalid("box", type(box).__name__, "is not a ParameterBox",
+                                     "pass the plants' parameter points as points=..., or a "
+                                     "ParameterBox as box"))
+    box = box if box is not None else scenario.box
     if box is None:
         raise ParameterError(invalid("box", None, "is missing", "give a ParameterBox or a scenario with one"))
     if points is None:
