@@ -37,7 +37,7 @@ from goals import record
 
 import quietloop as ql
 from quietloop import paper
-from quietloop.analysis import _quasipoly
+from quietloop.analysis._characteristic import _quasipoly
 
 HERE = Path(__file__).resolve().parent
 REPEATS = 7

@@ -29,7 +29,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 import quietloop
-from quietloop._scenario_file import packaged_scenario
+from quietloop._scenario._scenario_file import packaged_scenario
 from quietloop.analysis import robust_stability_margin
 from quietloop.deploy import certify_sampled, sampled_loop
 

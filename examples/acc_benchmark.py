@@ -31,8 +31,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from quietloop._control import closed_loop, closed_loop_state
-from quietloop._scenario_file import packaged_scenario
+from quietloop._model._control import closed_loop, closed_loop_state
+from quietloop._scenario._scenario_file import packaged_scenario
 from quietloop.simulation import simulate
 
 #: the points a user found by hand, tuning one limit at a time (peak |u|, settling s)

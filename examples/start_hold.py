@@ -22,7 +22,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from quietloop._scenario_file import packaged_scenario, scenario_from_dict
+from quietloop._scenario._scenario_file import packaged_scenario, scenario_from_dict
 from quietloop.deploy import simulate_sampled
 
 MAGLEV = {"name": "maglev", "t_final": 1.0,

@@ -30,7 +30,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 from quietloop import paper  # noqa: E402
-from quietloop._signal_tones import Sinusoids  # noqa: E402
+from quietloop._model._signal_tones import Sinusoids  # noqa: E402
 from reference import jitcdde_solve  # noqa: E402
 
 OUT = HERE / "data" / "jitcdde_refs.npz"

@@ -21,7 +21,7 @@ principal term is at most 1/2.  The count of zeros in ``Re s > 0`` is then
 with the phase change along ``[0, Omega]`` followed on a grid refined until no step turns the
 phase by more than 0.5 rad.
 
-**B. the rightmost roots of the library's own closed loop.**  ``quietloop._control.closed_loop``
+**B. the rightmost roots of the library's own closed loop.**  ``quietloop._model._control.closed_loop``
 gives ``x' = A x + B2 v``, ``v_i(t) = C2_i x(t - tau_i)`` (``D22 = 0``), i.e.
 ``x' = A0 x + sum_k A_k x(t - tau_k)``.  Its infinitesimal generator is discretised on Chebyshev
 nodes of ``[-tau_max, 0]`` (Breda, Maset and Vermiglio); the rightmost eigenvalues are refined
@@ -42,9 +42,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quietloop._control import OutputFeedback, closed_loop
-from quietloop._plant import Plant
-from quietloop._systems import DelaySystem
+from quietloop._model._control import OutputFeedback, closed_loop
+from quietloop._model._plant import Plant
+from quietloop._systems._systems import DelaySystem
 
 __all__ = [
     "DelayEquation",

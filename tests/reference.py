@@ -1,4 +1,4 @@
-"""Independent high-accuracy reference solver for :class:`~quietloop._systems.DelaySystem`.
+"""Independent high-accuracy reference solver for :class:`~quietloop._systems._systems.DelaySystem`.
 
 Used only by the tests, to check the fast matrix-exponential simulator with a
 completely different method: JiTCDDE's adaptive Bogacki–Shampine (3rd order)
@@ -46,7 +46,7 @@ from collections.abc import Callable, Mapping
 import numpy as np
 import symengine
 
-from quietloop._systems import DelaySystem
+from quietloop._systems._systems import DelaySystem
 
 __all__ = ["jitcdde_solve", "last_solve_info"]
 

@@ -1,4 +1,4 @@
-"""A float value-set sweep with the interface of ``quietloop.analysis._certificate``, for tests.
+"""A float value-set sweep with the interface of ``quietloop.analysis._certificate._certificate``, for tests.
 
 It is a second, independent and deliberately simple implementation (dense float grid, no
 rounding control, no adaptive bisection): the tuner's tests inject it as ``certifier`` so
@@ -23,9 +23,9 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from quietloop._control import OutputFeedback
-from quietloop._systems import DelaySystem, interconnect
-from quietloop._uncertainty import ParameterBox
+from quietloop._model._control import OutputFeedback
+from quietloop._model._uncertainty import ParameterBox
+from quietloop._systems._systems import DelaySystem, interconnect
 
 
 @lru_cache(maxsize=256)

@@ -17,7 +17,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
 import acc_benchmark as acc
 
-from quietloop._scenario_file import packaged_scenario
+from quietloop._scenario._scenario_file import packaged_scenario
 from quietloop.tuning import load_design
 
 

@@ -13,7 +13,7 @@ import tomllib
 
 import pytest
 
-from quietloop._scenario_file import PACKAGED_SCENARIOS, load_scenario
+from quietloop._scenario._scenario_file import PACKAGED_SCENARIOS, load_scenario
 from quietloop.cli import main
 
 PACKAGED = PACKAGED_SCENARIOS["two_mass_spring"]

@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 from quietloop import paper
-from quietloop._control import OutputFeedback, closed_loop
-from quietloop._filters import LowPassCascade
-from quietloop._plant import Plant
-from quietloop._uncertainty import ParameterBox
-from quietloop.analysis._argument import certified_points
-from quietloop.analysis._certificate import point_stability
-from quietloop.analysis._roots import spectral_abscissa
+from quietloop._model._control import OutputFeedback, closed_loop
+from quietloop._model._filters import LowPassCascade
+from quietloop._model._plant import Plant
+from quietloop._model._uncertainty import ParameterBox
+from quietloop.analysis._certificate._argument import certified_points
+from quietloop.analysis._certificate._certificate import point_stability
+from quietloop.analysis._characteristic._roots import spectral_abscissa
 from quietloop.estimators import DelayedDifferences, HighGainObserver
 
 
@@ -59,7 +59,7 @@ def test_observer_loop_and_the_boolean_contract():
 
 def test_a_root_on_the_axis_is_not_called_stable():
     # the r = 5 witness of the certificate has its root pushed just past the axis
-    from quietloop.analysis._certificate import robust_stability_margin
+    from quietloop.analysis._certificate._certificate import robust_stability_margin
 
     scn = paper.table1_scenario("proposed_r5")
     cert = robust_stability_margin(scn.box, scn.law, decay_rate=False, witness_roots=False)
@@ -82,9 +82,9 @@ def test_compiled_scan_equals_the_array_formulas():
     """The per-point compiled pass (used by certified_points) against _combine/_passes, the
     same bounds written as whole-array operations: every interval's state is alike and the
     windings agree to rounding (a few 1e-14 rad summed over ~3000 intervals)."""
-    from quietloop.analysis import _argument as A
-    from quietloop.analysis._exclusion import family_cutoff
-    from quietloop.analysis._family import characteristic_family
+    from quietloop.analysis._certificate import _argument as A
+    from quietloop.analysis._characteristic._exclusion import family_cutoff
+    from quietloop.analysis._characteristic._family import characteristic_family
 
     scn = paper.table1_scenario("proposed_r5")
     box = scn.box

@@ -23,14 +23,14 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from quietloop import DelaySystem, ParameterError, QuietloopError
-from quietloop._control import OutputFeedback, closed_loop
-from quietloop._filters import LowPassCascade
-from quietloop._plant import Plant
-from quietloop._signal_base import Constant
-from quietloop._signal_sampled import SampledSignal
-from quietloop._signal_tones import BandLimitedNoise, Sinusoids
-from quietloop._uncertainty import ParameterBox
-from quietloop.analysis._frequency import frequency_response
+from quietloop._model._control import OutputFeedback, closed_loop
+from quietloop._model._filters import LowPassCascade
+from quietloop._model._plant import Plant
+from quietloop._model._signal_base import Constant
+from quietloop._model._signal_sampled import SampledSignal
+from quietloop._model._signal_tones import BandLimitedNoise, Sinusoids
+from quietloop._model._uncertainty import ParameterBox
+from quietloop.analysis._frequency._frequency import frequency_response
 from quietloop.deploy import DiscreteController, SamplePolicy
 from quietloop.estimators import DelayedDifferences, HighGainObserver, LowPowerHighGainObserver
 from quietloop.simulation import simulate

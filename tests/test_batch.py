@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from quietloop import ParameterError, paper
-from quietloop._uncertainty import ParameterBox
+from quietloop._model._uncertainty import ParameterBox
 from quietloop.campaign import _batch as batch_module
 from quietloop.campaign import simulate_batch
 
@@ -184,7 +184,7 @@ def test_campaign_points_run_on_the_batch_path(fig1):
 
 
 def test_loop_family_equals_closed_loop_at_every_point(fig1):
-    from quietloop._control import closed_loop
+    from quietloop._model._control import closed_loop
 
     pts = fig1.box.sample(5, seed=8)
     from quietloop.simulation import _batch as stacked

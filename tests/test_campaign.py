@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from quietloop._errors import ParameterError, QuietloopError, ScenarioError
-from quietloop._scenario_file import dump_scenario_toml, packaged_scenario, scenario_to_dict
+from quietloop._scenario._scenario_file import dump_scenario_toml, packaged_scenario, scenario_to_dict
 from quietloop.campaign import (
     PACKAGED_CAMPAIGNS,
     Campaign,

@@ -15,21 +15,21 @@ import pytest
 from scipy.special import lambertw
 
 from quietloop import paper
-from quietloop._control import OutputFeedback, closed_loop
 from quietloop._errors import ParameterError
-from quietloop._filters import LowPassCascade
-from quietloop._plant import Plant
-from quietloop._uncertainty import ParameterBox
-from quietloop.analysis._certificate import (
+from quietloop._model._control import OutputFeedback, closed_loop
+from quietloop._model._filters import LowPassCascade
+from quietloop._model._plant import Plant
+from quietloop._model._uncertainty import ParameterBox
+from quietloop.analysis._certificate._certificate import (
     certify_family,
     robust_decay_rate,
     robust_stability_margin,
 )
-from quietloop.analysis._certified_margins import certified_margin, largest_certified
-from quietloop.analysis._exclusion import prove
-from quietloop.analysis._family import characteristic_family, quasi_polynomial_family
-from quietloop.analysis._polynomial import kharitonov_polynomials, routh_hurwitz
-from quietloop.analysis._roots import spectral_abscissa
+from quietloop.analysis._certificate._certified_margins import certified_margin, largest_certified
+from quietloop.analysis._certificate._polynomial import kharitonov_polynomials, routh_hurwitz
+from quietloop.analysis._characteristic._exclusion import prove
+from quietloop.analysis._characteristic._family import characteristic_family, quasi_polynomial_family
+from quietloop.analysis._characteristic._roots import spectral_abscissa
 from quietloop.estimators import DelayedDifferences
 
 # the bounds are certified to a relative gap `slack`; 1e-8 leaves room for the 1e-6 the closed
@@ -145,7 +145,7 @@ def test_paper_r5_is_unstable_with_a_witness_whose_roots_and_growth_agree(r5_cer
     # an independent check of the decay witness: simulate it and fit the envelope's growth
     dw = d.witness
     loop = closed_loop(scn.box.plant_at(dw["params"]), scn.law)
-    from quietloop._control import closed_loop_state
+    from quietloop._model._control import closed_loop_state
     from quietloop.simulation import simulate
 
     x0 = closed_loop_state(loop, scn.box.plant_at(dw["params"]), [1.0, 0.0, 0.0, -1.0])
@@ -171,7 +171,7 @@ def test_certified_h_margin_brackets_the_crossing():
     scn = paper.table1_scenario("proposed_r5")
     m = certified_margin(scn.box, scn.law, "h")
     assert m.certified and 0.0454 < m.lower < m.upper < 0.0458
-    from quietloop.analysis._certified_margins import law_with
+    from quietloop.analysis._certificate._certified_margins import law_with
 
     at_lo = robust_stability_margin(scn.box, law_with(scn.law, "h", m.lower), decay_rate=False)
     assert at_lo.verdict == "robustly stable"
@@ -179,7 +179,7 @@ def test_certified_h_margin_brackets_the_crossing():
     # certified rightmost root is right of the axis at h = upper
     assert m.upper_confirmed and m.witness["scale"] <= 1.0 and m.witness["abscissa"] > 0
     assert scn.box.contains(m.witness["params"], tol=1e-12)
-    from quietloop.analysis._stability import loop_stability
+    from quietloop.analysis._certificate._stability import loop_stability
 
     member = closed_loop(scn.box.plant_at(m.witness["params"]), law_with(scn.law, "h", m.upper))
     verdict = loop_stability(member)

@@ -1,7 +1,7 @@
 """How the certificate's verdict follows from what it proved, on plants other than the paper's.
 
 References independent of the value-set code: the loop's rightmost roots along a one-parameter
-sweep (spectral discretization, :mod:`quietloop.analysis._stability`), and Lambert-free closed
+sweep (spectral discretization, :mod:`quietloop.analysis._certificate._stability`), and Lambert-free closed
 forms where the geometry alone decides.
 """
 
@@ -14,15 +14,15 @@ import numpy as np
 import pytest
 
 from quietloop import paper
-from quietloop._control import OutputFeedback, closed_loop
-from quietloop._filters import LowPassCascade
-from quietloop._plant import Plant
-from quietloop._plant_model import PlantModel
-from quietloop._uncertainty import ParameterBox
-from quietloop.analysis import _certificate as certificate
-from quietloop.analysis._certificate import robust_stability_margin
-from quietloop.analysis._roots import rightmost_roots
-from quietloop.analysis._stability import loop_stability
+from quietloop._model._control import OutputFeedback, closed_loop
+from quietloop._model._filters import LowPassCascade
+from quietloop._model._plant import Plant
+from quietloop._model._plant_model import PlantModel
+from quietloop._model._uncertainty import ParameterBox
+from quietloop.analysis._certificate import _certificate as certificate
+from quietloop.analysis._certificate._certificate import robust_stability_margin
+from quietloop.analysis._certificate._stability import loop_stability
+from quietloop.analysis._characteristic._roots import rightmost_roots
 from quietloop.estimators import DelayedDifferences
 
 LAW = OutputFeedback(alpha=7, d=(0.9, 1.5, 2, 0.5), estimator=DelayedDifferences(h=0.05, order=4),
@@ -162,7 +162,7 @@ def test_polynomial_dependence_is_a_sufficient_test_that_tightens_with_splits():
 def test_an_unproved_decay_rate_is_flagged_wherever_it_goes(monkeypatch):
     # make every proof at scale 1 fail: the decay rate's lower end is then the float estimate,
     # and the result, its message, its dict and the tuner's table all say so
-    from quietloop.analysis import _exclusion as exclusion
+    from quietloop.analysis._characteristic import _exclusion as exclusion
 
     real = exclusion.prove
 

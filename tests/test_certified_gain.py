@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 
 from quietloop import paper
-from quietloop._control import closed_loop
 from quietloop._errors import ParameterError
-from quietloop._scenario_file import PACKAGED_SCENARIOS, load_scenario
-from quietloop._uncertainty import ParameterBox
-from quietloop.analysis._certified_gain import gain_family, prove_gain_bound
-from quietloop.analysis._worst_gain import worst_case_gain
+from quietloop._model._control import closed_loop
+from quietloop._model._uncertainty import ParameterBox
+from quietloop._scenario._scenario_file import PACKAGED_SCENARIOS, load_scenario
+from quietloop.analysis._gains._certified_gain import gain_family, prove_gain_bound
+from quietloop.analysis._gains._worst_gain import worst_case_gain
 from quietloop.cli import main
 
 PAIRS = [("z0", "w"), ("e3", "w"), ("u", "w"), ("z1", "f"), ("e0", "f"), ("u", "f")]
@@ -105,7 +105,7 @@ def test_the_nominal_plant_alone_and_a_single_frequency():
 
 
 def test_refuses_a_box_the_gain_is_not_affine_on():
-    from quietloop._plant import Plant
+    from quietloop._model._plant import Plant
 
     scn = paper.table1_scenario("proposed_r2")
     box = ParameterBox(Plant(Q=scn.plant.Q, R=(1.0, 2.0)), {"k": (0.8, 1.2), "r0": (1.5, 2.5)})

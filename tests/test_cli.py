@@ -11,8 +11,8 @@ import sys
 import numpy as np
 import pytest
 
-from quietloop._scenario_file import PACKAGED_SCENARIOS, load_scenario
-from quietloop.analysis._frequency import frequency_response
+from quietloop._scenario._scenario_file import PACKAGED_SCENARIOS, load_scenario
+from quietloop.analysis._frequency._frequency import frequency_response
 from quietloop.cli import main
 from test_design import BASE as TINY
 
@@ -106,7 +106,7 @@ def test_simulate_at_bad_points_are_input_errors(capsys, at, words):
 
 
 def test_simulate_at_needs_a_box(tmp_path, capsys):
-    from quietloop._scenario_file import dump_scenario_toml, packaged_scenario
+    from quietloop._scenario._scenario_file import dump_scenario_toml, packaged_scenario
 
     f = tmp_path / "nominal_only.toml"
     f.write_text(dump_scenario_toml(packaged_scenario("fig1").with_(box=None)))
@@ -167,7 +167,7 @@ def r2_inconclusive(monkeypatch):
     """certify with the r = 2 certificate's verdict turned into "inconclusive" (the others real)."""
     import dataclasses
 
-    import quietloop.analysis._certify_report as reports
+    import quietloop.analysis._certificate._certify_report as reports
 
     real = reports.robust_stability_margin
 
@@ -238,7 +238,7 @@ def two_mass(tmp_path, box=ONLY_K):
     """Two unit masses and a spring, x2/u = k/(s^4 + 2 k s^2), under the paper's proposed r = 5
     controller (alpha = 7, d = 0.9, 1.5, 2, 0.5, delayed differences h = 0.05, mu = 0.01), noise
     at 500 and 2000 rad/s; written as a scenario file."""
-    from quietloop._scenario_file import dump_scenario_toml, packaged_scenario, scenario_from_dict
+    from quietloop._scenario._scenario_file import dump_scenario_toml, packaged_scenario, scenario_from_dict
 
     data = packaged_scenario("table1_proposed_r5").to_dict()
     data.update(name="two_mass", description="two unit masses and a spring", t_final=10.0,
@@ -252,7 +252,7 @@ def two_mass(tmp_path, box=ONLY_K):
 
 @pytest.mark.parametrize("box", [ONLY_K, Q0_AND_Q2], ids=["only-k", "q0-and-q2"])
 def test_certify_a_degenerate_value_set_writes_json_and_figure(tmp_path, capsys, box):
-    from quietloop.analysis._certificate import robust_stability_margin
+    from quietloop.analysis._certificate._certificate import robust_stability_margin
 
     f = two_mass(tmp_path, box)
     out = tmp_path / "out"
@@ -291,7 +291,7 @@ def test_a_failing_printout_keeps_the_json_and_the_figure(tmp_path, capsys, monk
 
 
 def test_certify_passes_beta_scaling_and_slack(tmp_path):
-    from quietloop.analysis._certificate import robust_stability_margin
+    from quietloop.analysis._certificate._certificate import robust_stability_margin
 
     f = two_mass(tmp_path)
     js = tmp_path / "c.json"
@@ -333,7 +333,7 @@ def fast_tune(tmp_path, monkeypatch):
     """A tiny [design] file; tune runs with the float stand-in certifier of test_design."""
     import importlib
 
-    from quietloop._scenario_file import dump_scenario_toml, scenario_from_dict
+    from quietloop._scenario._scenario_file import dump_scenario_toml, scenario_from_dict
     from standin_certificate import robust_stability_margin as standin
 
     class StandIn:
@@ -343,8 +343,9 @@ def fast_tune(tmp_path, monkeypatch):
 
     module = importlib.import_module("quietloop.tuning._tune")
     real = module.tune
-    monkeypatch.setattr(module, "tune", lambda *a, **k: real(*a, **{**k, "certifier": StandIn(),
-                                                                    "workers": 1}))
+    rigged = lambda *a, **k: real(*a, **{**k, "certifier": StandIn(), "workers": 1})  # noqa: E731
+    monkeypatch.setattr(module, "tune", rigged)  # what the front calls
+    monkeypatch.setattr(importlib.import_module("quietloop.tuning"), "tune", rigged)  # the CLI's
     f = tmp_path / "tiny.toml"
     f.write_text(dump_scenario_toml(scenario_from_dict(TINY)) + TINY_DESIGN)  # test_design's tiny
     return f
@@ -354,7 +355,7 @@ def test_tune_prints_limits_that_were_not_certified_and_writes_everything(
         tmp_path, capsys, monkeypatch, fast_tune):
     import importlib
 
-    report = importlib.import_module("quietloop.tuning._table")
+    report = importlib.import_module("quietloop.tuning")  # the face the command line reads
     calls = []
 
     def limits(scenario, law):  # what certified_limits returns when nothing is proved
@@ -395,7 +396,7 @@ def test_tune_keeps_toml_and_json_when_the_figure_fails(tmp_path, capsys, monkey
         raise RuntimeError("matplotlib is out of ink")
 
     monkeypatch.setattr(TuneResult, "plot", broken)
-    report = importlib.import_module("quietloop.tuning._table")
+    report = importlib.import_module("quietloop.tuning")  # the face the command line reads
     monkeypatch.setattr(report, "certified_limits", lambda scenario, law: {})
     js = tmp_path / "t.json"
     assert main(["tune", str(fast_tune), "--out", str(tmp_path), "--json", str(js), "--quiet"]) == 3
@@ -406,7 +407,7 @@ def test_tune_keeps_toml_and_json_when_the_figure_fails(tmp_path, capsys, monkey
 
 # -------------------------------------------------------------------------- export-c
 def test_aliased_tones_are_the_ones_the_sampler_folds(tmp_path):
-    from quietloop._scenario_file import scenario_from_dict
+    from quietloop._scenario._scenario_file import scenario_from_dict
     from quietloop.cli._export import aliased_tones
 
     ts = 0.05
@@ -460,12 +461,12 @@ def test_help_is_plain_text_and_lists_the_exit_statuses():
 
 
 def test_simulate_keeps_json_and_csv_when_the_figure_fails(tmp_path, capsys, monkeypatch):
-    import quietloop.app._plots
+    import quietloop.app
 
     def broken(*args, **kwargs):
         raise MemoryError("figure too large")
 
-    monkeypatch.setattr(quietloop.app._plots, "simulation_figure", broken)
+    monkeypatch.setattr(quietloop.app, "simulation_figure", broken)  # the face the CLI reads
     js, png, csv = tmp_path / "s.json", tmp_path / "s.png", tmp_path / "s.csv"
     code = main(["simulate", str(PACKAGED_SCENARIOS["table1_lphgo"]), "--t-final", "2",
                  "--json", str(js), "--png", str(png), "--csv", str(csv)])

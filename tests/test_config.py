@@ -9,8 +9,11 @@ import numpy as np
 import pytest
 
 from quietloop._errors import ParameterError, ScenarioError
-from quietloop._scenario import Scenario
-from quietloop._scenario_file import (
+from quietloop._model._signal_base import Zero
+from quietloop._model._signal_sampled import FunctionSignal, SampledSignal
+from quietloop._model._signal_tones import BandLimitedNoise, Sinusoids
+from quietloop._scenario._scenario import Scenario
+from quietloop._scenario._scenario_file import (
     PACKAGED_SCENARIOS,
     dump_scenario_toml,
     load_scenario,
@@ -18,9 +21,6 @@ from quietloop._scenario_file import (
     scenario_from_dict,
     scenario_to_dict,
 )
-from quietloop._signal_base import Zero
-from quietloop._signal_sampled import FunctionSignal, SampledSignal
-from quietloop._signal_tones import BandLimitedNoise, Sinusoids
 from quietloop.estimators import DelayedDifferences, HighGainObserver, LowPowerHighGainObserver
 
 PAPER_BOX = {"q3": (-1.0, 0.1), "q2": (-2.0, 2.0), "q1": (-3.0, 3.0), "q0": (-1.0, 1.0)}
@@ -395,7 +395,7 @@ def test_parameters_table_and_expressions():
 
 
 def test_a_packaged_name_given_as_a_path_points_to_packaged_scenario(tmp_path, monkeypatch):
-    from quietloop._scenario_file import load_scenario
+    from quietloop._scenario._scenario_file import load_scenario
 
     monkeypatch.chdir(tmp_path)  # no file called fig1 here
     with pytest.raises(ScenarioError, match=r"packaged_scenario\('fig1'\)"):

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from quietloop import ParameterError
-from quietloop._control import OutputFeedback, closed_loop, closed_loop_state, ideal_polynomial
-from quietloop._filters import LowPassCascade
-from quietloop._plant import Plant
+from quietloop._model._control import OutputFeedback, closed_loop, closed_loop_state, ideal_polynomial
+from quietloop._model._filters import LowPassCascade
+from quietloop._model._plant import Plant
 from quietloop.estimators import DelayedDifferences, HighGainObserver
 
 D = (0.9, 1.5, 2.0, 0.5)

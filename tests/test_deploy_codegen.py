@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from quietloop import paper
-from quietloop._control import OutputFeedback
 from quietloop._errors import ParameterError
-from quietloop._scenario_file import PACKAGED_SCENARIOS
+from quietloop._model._control import OutputFeedback
+from quietloop._scenario._scenario_file import PACKAGED_SCENARIOS
 from quietloop.cli import main
 from quietloop.cli._export import add_parser, cmd_export_c
 from quietloop.deploy import (

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from quietloop import paper
-from quietloop._control import OutputFeedback
 from quietloop._errors import ParameterError, ShapeError
+from quietloop._model._control import OutputFeedback
 from quietloop.deploy import (
     FLAG_CLAMPED,
     FLAG_NONFINITE,

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from quietloop import paper
-from quietloop._signal_base import Zero
-from quietloop._signal_sampled import FunctionSignal
+from quietloop._model._signal_base import Zero
+from quietloop._model._signal_sampled import FunctionSignal
 from quietloop.deploy import (
     DiscreteController,
     DiscretizationWarning,

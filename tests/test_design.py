@@ -14,8 +14,8 @@ import pytest
 
 import standin_certificate as sc
 from quietloop._errors import ScenarioError
-from quietloop._filters import LowPassCascade
-from quietloop._scenario_file import scenario_from_dict
+from quietloop._model._filters import LowPassCascade
+from quietloop._scenario._scenario_file import scenario_from_dict
 from quietloop.tuning import SearchSpace, design_spec_from_dict, tune
 from quietloop.tuning._objective import MARGIN_SAFETY, Evaluator
 from quietloop.tuning._space import factor_parameters, from_factor_parameters
@@ -162,7 +162,7 @@ def test_a_certifier_is_passed_as_itself_and_only_the_default_travels(tiny):
     module's name is refused (nothing is imported by name)."""
     import types
 
-    import quietloop.analysis._certificate as default
+    import quietloop.analysis._certificate._certificate as default
     from quietloop._errors import ParameterError
     from quietloop.campaign import SerialExecutor
     from quietloop.tuning._objective import certifier_handle, resolve_certifier
@@ -176,7 +176,7 @@ def test_a_certifier_is_passed_as_itself_and_only_the_default_travels(tiny):
     assert certifier_handle(module) is module and certifier_handle(CERT) is CERT
     res = tune(tiny, spec_of(tiny, max_evaluations=10), certifier=module, workers=2, progress=False)
     assert res.executor == "this process" and res.status in ("met", "infeasible")
-    for name in ("quietloop.analysis._certificate", "standin_certificate"):
+    for name in ("quietloop.analysis._certificate._certificate", "standin_certificate"):
         with pytest.raises(ParameterError, match=r"certifier='.*': is a name.*pass it"):
             tune(tiny, spec_of(tiny), certifier=name, workers=1, progress=False)
 
@@ -234,8 +234,8 @@ def test_a_spec_without_a_box_is_refused():
 
 # ------------------------------------------------------------ the real certificate
 def test_stand_in_agrees_with_the_certificate_float_margin():
-    from quietloop._scenario_file import packaged_scenario
-    from quietloop.analysis._certificate import robust_stability_margin
+    from quietloop._scenario._scenario_file import packaged_scenario
+    from quietloop.analysis._certificate._certificate import robust_stability_margin
 
     for name in ("table1_proposed_r2", "table1_proposed_r5"):
         scn = packaged_scenario(name)
@@ -255,7 +255,7 @@ def test_stand_in_agrees_with_the_certificate_float_margin():
 
 
 def test_cli_tune_writes_a_loadable_scenario(tmp_path):
-    from quietloop._scenario_file import dump_scenario_toml, load_scenario
+    from quietloop._scenario._scenario_file import dump_scenario_toml, load_scenario
     from quietloop.cli import main
 
     scn = scenario_from_dict(BASE)
@@ -340,9 +340,9 @@ def test_packaged_design_problems_load_with_the_issue_spec(name):
 
 # ------------------------------------------------------------ the shipped tuned design
 def test_shipped_tuned_design_meets_the_paper_spec_with_the_rigorous_certificate():
-    from quietloop._scenario_file import packaged_scenario
-    from quietloop.analysis._certificate import robust_stability_margin
-    from quietloop.analysis._frequency import worst_case_band
+    from quietloop._scenario._scenario_file import packaged_scenario
+    from quietloop.analysis._certificate._certificate import robust_stability_margin
+    from quietloop.analysis._frequency._frequency import worst_case_band
     from quietloop.tuning import load_design
 
     start, spec = load_design("tune_paper")
@@ -361,10 +361,10 @@ def test_shipped_tuned_design_meets_the_paper_spec_with_the_rigorous_certificate
 
 @pytest.mark.slow
 def test_shipped_tuned_design_simulates_to_its_band_worst_gain():
-    from quietloop._scenario_file import packaged_scenario
-    from quietloop._signal_base import Zero
-    from quietloop._signal_tones import Sinusoids
-    from quietloop.analysis._frequency import worst_case_band
+    from quietloop._model._signal_base import Zero
+    from quietloop._model._signal_tones import Sinusoids
+    from quietloop._scenario._scenario_file import packaged_scenario
+    from quietloop.analysis._frequency._frequency import worst_case_band
 
     tuned = packaged_scenario("tune_paper_tuned")
     wc = worst_case_band(tuned.loop(), (400.0, 600.0), "w", ["e3"])
@@ -377,7 +377,7 @@ def test_shipped_tuned_design_simulates_to_its_band_worst_gain():
 
 
 def test_over_the_box_uses_the_exact_worst_case_gain(tiny):
-    import quietloop.analysis._certificate as certificate
+    import quietloop.analysis._certificate._certificate as certificate
 
     spec = spec_of(tiny, objective={"outputs": {"e1": 1.0}, "over": "box"})
     e = Evaluator(tiny, spec, certificate).evaluate(tiny.law)

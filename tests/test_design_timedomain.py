@@ -9,9 +9,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quietloop._control import closed_loop, closed_loop_state
 from quietloop._errors import ParameterError, ScenarioError
-from quietloop._scenario_file import scenario_from_dict
+from quietloop._model._control import closed_loop, closed_loop_state
+from quietloop._scenario._scenario_file import scenario_from_dict
 from quietloop.simulation import simulate
 from quietloop.tuning import design_spec_from_dict, tune
 from quietloop.tuning._timedomain import peak_search, run_at, settling_search
@@ -123,7 +123,7 @@ def test_a_spec_that_cannot_be_evaluated_fails_before_the_first_run():
             calls.append(1)
             return CERT.robust_stability_margin(box, law, **kwargs)
 
-        from quietloop.analysis._worst_gain import worst_case_gain
+        from quietloop.analysis._gains._worst_gain import worst_case_gain
 
     with pytest.raises(ParameterError, match="cannot be evaluated on the start design"):
         tune(scn, spec, certifier=Counting(), workers=1, progress=False)

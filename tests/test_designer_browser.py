@@ -33,7 +33,7 @@ from pathlib import Path
 import pytest
 
 import quietloop as ql
-from quietloop._strict_json import dumps as strict_dumps
+from quietloop._lib._strict_json import dumps as strict_dumps
 from quietloop.app import certify
 from quietloop.deploy import certify_sampled
 from quietloop.designer._compute import sampled_head

@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.signal import cont2discrete
 
-from quietloop._exponentials import lagrange_step_weights, polynomial_input_integrals
+from quietloop._systems._exponentials import lagrange_step_weights, polynomial_input_integrals
 
 A = np.array([[0.0, 1.0], [-4.0, -0.7]])
 B = np.array([[0.0], [1.0]])
@@ -66,7 +66,7 @@ def test_multiple_step_equals_the_exponential_of_the_longer_step(k):
     stack: to a few units of rounding of the entries' size (k products of unit-size matrices)."""
     from scipy.linalg import expm
 
-    from quietloop._exponentials import augmented_exponential, multiple_step
+    from quietloop._systems._exponentials import augmented_exponential, multiple_step
 
     rng = np.random.default_rng(k)
     A = np.stack([rng.normal(size=(5, 5)) * 40 - 60 * np.eye(5), rng.normal(size=(5, 5)) + np.eye(5)])
@@ -96,7 +96,7 @@ def test_tone_integrals_equal_the_exponential_also_at_a_resonance():
     exponential, the others the resolvent, and all agree with Van Loan's exponential."""
     from scipy.linalg import expm
 
-    from quietloop._exponentials import tone_integrals
+    from quietloop._systems._exponentials import tone_integrals
 
     rng = np.random.default_rng(11)
     n, m, P = 5, 2, 12

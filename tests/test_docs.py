@@ -93,6 +93,8 @@ def test_the_public_packages_are_the_only_public_modules():
     for path in root.rglob("*.py"):
         parts = path.relative_to(root).with_suffix("").parts
         if parts[-1] == "__init__":
+            if any(part.startswith("_") for part in parts[:-1]):
+                continue  # a private package (the core's, analysis's groups): its face is internal
             assert ".".join(("quietloop", *parts[:-1])).rstrip(".") in PUBLIC, path
         elif not parts[-1].startswith("_"):
             public.append(str(path.relative_to(root)))
@@ -121,4 +123,4 @@ def test_the_documentation_check_can_fail(built):
     # a name that is public nowhere is not in the inventory, and a private module is not either
     documented = _inventory(built)
     assert "quietloop.simulation.run_task" not in documented
-    assert "quietloop.analysis._argument" not in documented
+    assert "quietloop.analysis._certificate._argument" not in documented

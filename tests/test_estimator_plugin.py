@@ -22,8 +22,8 @@ import pytest
 from scipy.linalg import expm
 
 from quietloop._errors import ParameterError, invalid
-from quietloop._scenario_file import scenario_from_dict
-from quietloop._systems import DelaySystem
+from quietloop._scenario._scenario_file import scenario_from_dict
+from quietloop._systems._systems import DelaySystem
 from quietloop.analysis import certified_margin, robust_stability_margin, tunable_parameters
 from quietloop.designer import DesignState
 from quietloop.designer._params import default_design
@@ -187,8 +187,8 @@ def test_the_designer_lists_labels_and_proposes_its_parameter(toy):
 
 def test_one_registry_serves_signals_and_estimators(toy):
     from quietloop._errors import ScenarioError
-    from quietloop._registry import TypeRegistry
-    from quietloop._signal_base import SIGNAL_TYPES
+    from quietloop._lib._registry import TypeRegistry
+    from quietloop._model._signal_base import SIGNAL_TYPES
 
     assert isinstance(SIGNAL_TYPES, TypeRegistry) and isinstance(ESTIMATOR_TYPES, TypeRegistry)
     assert TYPE in ESTIMATOR_TYPES and ESTIMATOR_TYPES.get(TYPE) is toy

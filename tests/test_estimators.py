@@ -20,8 +20,8 @@ from numpy.polynomial import Polynomial
 from scipy.linalg import expm
 
 from quietloop import ParameterError, ShapeError
-from quietloop._signal_sampled import FunctionSignal
-from quietloop._signal_tones import Sinusoids
+from quietloop._model._signal_sampled import FunctionSignal
+from quietloop._model._signal_tones import Sinusoids
 from quietloop.estimators import (
     PAPER_HGO_COEFFICIENTS,
     PAPER_HGO_ELL,

@@ -8,9 +8,9 @@ import pytest
 from scipy.linalg import expm
 
 from quietloop import DelaySystem, ParameterError, paper
-from quietloop._signal_base import Constant
-from quietloop._signal_events import Impulse, Step
-from quietloop._signal_tones import Sinusoids
+from quietloop._model._signal_base import Constant
+from quietloop._model._signal_events import Impulse, Step
+from quietloop._model._signal_tones import Sinusoids
 from quietloop.simulation import simulate
 from quietloop.simulation._reference import simulate_reference
 

@@ -1,6 +1,6 @@
 """Tests of the low-pass cascade (3) and the bounds of Theorems 1 and 2, eqs. (4), (14)-(15).
 
-Every reference is computed here independently of ``quietloop._filters``: the
+Every reference is computed here independently of ``quietloop._model._filters``: the
 closed-form gain of a chain of first-order lags, a linear solve of
 ``(j omega I - A) x = B``, the exact steady state of an LTI system driven by a
 sinusoid, and the paper's matrices typed in by hand.
@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 
 from quietloop import ParameterError, ShapeError
-from quietloop._filters import LowPassCascade
-from quietloop._signal_base import Constant
-from quietloop._signal_sampled import FunctionSignal
-from quietloop._signal_tones import Sinusoids
-from quietloop.analysis._noise import condition4_lhs
+from quietloop._model._filters import LowPassCascade
+from quietloop._model._signal_base import Constant
+from quietloop._model._signal_sampled import FunctionSignal
+from quietloop._model._signal_tones import Sinusoids
+from quietloop.analysis._frequency._noise import condition4_lhs
 from quietloop.simulation import simulate
 
 EPS = np.finfo(float).eps

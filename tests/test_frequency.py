@@ -1,4 +1,4 @@
-"""Tests of quietloop.analysis._frequency against independent references."""
+"""Tests of quietloop.analysis._frequency._frequency against independent references."""
 
 from __future__ import annotations
 
@@ -9,10 +9,10 @@ import pytest
 
 from quietloop import paper
 from quietloop._errors import ParameterError
-from quietloop._signal_base import Constant, Zero
-from quietloop._signal_tones import Sinusoids
-from quietloop._systems import DelaySystem
-from quietloop.analysis._frequency import (
+from quietloop._model._signal_base import Constant, Zero
+from quietloop._model._signal_tones import Sinusoids
+from quietloop._systems._systems import DelaySystem
+from quietloop.analysis._frequency._frequency import (
     FrequencyResult,
     frequency_response,
     steady_state_amplitude,

@@ -13,8 +13,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from quietloop._scenario_file import load_scenario
-from quietloop._strict_json import strict_json
+from quietloop._lib._strict_json import strict_json
+from quietloop._scenario._scenario_file import load_scenario
 from quietloop.analysis import robust_stability_margin
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -23,8 +23,8 @@ FILES = ["table1_proposed_r2.toml", "table1_proposed_r5.toml", "tune_paper_tuned
 SCRIPT = """
 import json, sys
 from pathlib import Path
-from quietloop._scenario_file import load_scenario
-from quietloop._strict_json import strict_json
+from quietloop._scenario._scenario_file import load_scenario
+from quietloop._lib._strict_json import strict_json
 from quietloop.analysis import robust_stability_margin
 out = {}
 for name in sys.argv[1:]:

@@ -24,11 +24,11 @@ from flint import acb, arb
 from oracle import loop_quasipolynomial, rhp_zero_count
 from quietloop import paper
 from quietloop._errors import ParameterError
-from quietloop._strict_json import strict_json
-from quietloop.analysis._certified_margins import certified_margin, law_with
-from quietloop.analysis._exclusion import margin_bounds
-from quietloop.analysis._family import characteristic_family
-from quietloop.analysis._interval_parameter import _Loop, prove_parameter_interval
+from quietloop._lib._strict_json import strict_json
+from quietloop.analysis._certificate._certified_margins import certified_margin, law_with
+from quietloop.analysis._certificate._interval_parameter import _Loop, prove_parameter_interval
+from quietloop.analysis._characteristic._exclusion import margin_bounds
+from quietloop.analysis._characteristic._family import characteristic_family
 
 
 @pytest.fixture(scope="module")
@@ -186,10 +186,10 @@ def test_bad_requests_are_refused_with_the_fix(r2):
 
 
 def test_a_box_entering_non_affinely_is_refused_and_the_margin_says_so():
-    from quietloop._control import OutputFeedback
-    from quietloop._filters import LowPassCascade
-    from quietloop._plant import Plant
-    from quietloop._uncertainty import ParameterBox
+    from quietloop._model._control import OutputFeedback
+    from quietloop._model._filters import LowPassCascade
+    from quietloop._model._plant import Plant
+    from quietloop._model._uncertainty import ParameterBox
     from quietloop.estimators import DelayedDifferences
 
     plant = Plant(Q=(1.0, 2.0, 1.0, 0.5), R=(1.0, 2.0), k=1.0)
@@ -206,9 +206,9 @@ def test_a_box_entering_non_affinely_is_refused_and_the_margin_says_so():
 
 def test_a_law_without_filter(r2):
     """Without the filter (a = 1) the proof still holds h as an interval; checked on a grid."""
-    from quietloop._control import OutputFeedback
-    from quietloop._plant import Plant
-    from quietloop._uncertainty import ParameterBox
+    from quietloop._model._control import OutputFeedback
+    from quietloop._model._plant import Plant
+    from quietloop._model._uncertainty import ParameterBox
     from quietloop.estimators import DelayedDifferences
 
     plant = Plant(Q=(1.0, 2.0, 1.0))

@@ -44,7 +44,7 @@ def test_certify_json_validates(tmp_path):
 def test_tune_json_validates(tmp_path, fast_tune, monkeypatch):  # noqa: F811
     import importlib
 
-    report = importlib.import_module("quietloop.tuning._table")
+    report = importlib.import_module("quietloop.tuning")  # the face the command line reads
     monkeypatch.setattr(report, "certified_limits", lambda scenario, law: {})
     out = tmp_path / "t.json"
     main(["tune", str(fast_tune), "--json", str(out), "--out", str(tmp_path), "--quiet"])

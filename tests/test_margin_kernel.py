@@ -12,11 +12,17 @@ import pytest
 from scipy.special import lambertw
 
 from quietloop import paper
-from quietloop.analysis._exclusion import proved_root, witness_offsets
-from quietloop.analysis._family import characteristic_family, quasi_polynomial_family
-from quietloop.analysis._float_margin import float_margin
-from quietloop.analysis._margin_kernel import best_direction_at, margins_at, rows_at, sweep, sweep_candidates
-from quietloop.analysis._valueset import _affine_margin, support_candidates
+from quietloop.analysis._characteristic._exclusion import proved_root, witness_offsets
+from quietloop.analysis._characteristic._family import characteristic_family, quasi_polynomial_family
+from quietloop.analysis._characteristic._float_margin import float_margin
+from quietloop.analysis._characteristic._margin_kernel import (
+    best_direction_at,
+    margins_at,
+    rows_at,
+    sweep,
+    sweep_candidates,
+)
+from quietloop.analysis._characteristic._valueset import _affine_margin, support_candidates
 from quietloop.tuning._file import load_design
 
 ZOO = sorted((Path(__file__).parent / "zoo").glob("*.toml"))
@@ -195,8 +201,8 @@ def test_rows_are_exact_on_lambda_plus_a_exp():
 def test_the_reference_abscissa_equals_the_rightmost_root(name):
     # the zoo and the paper's designs: the characteristic function's rightmost zero against
     # the loop's certified rightmost root (eigenvalues of the discretised generator)
-    from quietloop.analysis._exclusion import reference_abscissa
-    from quietloop.analysis._robust import loop_abscissa
+    from quietloop.analysis._certificate._robust import loop_abscissa
+    from quietloop.analysis._characteristic._exclusion import reference_abscissa
 
     if name in ("proposed_r2", "proposed_r5", "hgo", "lphgo_injected"):
         scn = paper.table1_scenario(name)

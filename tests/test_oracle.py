@@ -25,10 +25,10 @@ from oracle import (
     rightmost_roots,
     verdict_at,
 )
-from quietloop._control import OutputFeedback, closed_loop
-from quietloop._filters import LowPassCascade
-from quietloop._plant import Plant
-from quietloop._scenario_file import packaged_scenario
+from quietloop._model._control import OutputFeedback, closed_loop
+from quietloop._model._filters import LowPassCascade
+from quietloop._model._plant import Plant
+from quietloop._scenario._scenario_file import packaged_scenario
 from quietloop.estimators import DelayedDifferences
 
 # relative degree 1: no delay channel at all, the loop is the polynomial Q Phi + alpha k R d0

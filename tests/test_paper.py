@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from quietloop import paper
-from quietloop._scenario_file import packaged_scenario, scenario_to_dict
+from quietloop._scenario._scenario_file import packaged_scenario, scenario_to_dict
 
 
 def data(scenario):
@@ -43,7 +43,7 @@ def test_fig1_ideal_loop_by_hand():
     + 1 and alpha D = 7 (0.5 l^3 + 2 l^2 + 1.5 l + 0.9) give l^4 + 3.6 l^3 + 16 l^2 + 13.5 l + 7.3.
     Hurwitz by the quartic's Routh conditions (a3 a2 > a1 and a3 a2 a1 > a1^2 + a3^2 a0), and
     docs/guide/reproduction.md's |1/F(j)| = 0.0797: F(j) = 1 - 16 + 7.3 + j (13.5 - 3.6) = -7.7 + 9.9j."""
-    from quietloop._control import ideal_polynomial
+    from quietloop._model._control import ideal_polynomial
 
     fig1 = paper.fig1_scenario()
     F = ideal_polynomial(fig1.plant, fig1.law)

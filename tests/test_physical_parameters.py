@@ -18,16 +18,16 @@ import pytest
 
 from oracle import verdict_at
 from quietloop._errors import ParameterError
-from quietloop._expressions import Expression
-from quietloop._plant_model import PlantModel
-from quietloop._scenario_file import load_scenario
-from quietloop._uncertainty import ParameterBox
+from quietloop._expressions._expressions import Expression
+from quietloop._model._plant_model import PlantModel
+from quietloop._model._uncertainty import ParameterBox
+from quietloop._scenario._scenario_file import load_scenario
 from quietloop.analysis import robust_stability_margin
-from quietloop.analysis._certificate import DecayRateResult
-from quietloop.analysis._decide import consistent_decay
-from quietloop.analysis._family import characteristic_family
-from quietloop.analysis._member_search import search_members
-from quietloop.analysis._subdivision import subdivide
+from quietloop.analysis._certificate._certificate import DecayRateResult
+from quietloop.analysis._certificate._decide import consistent_decay
+from quietloop.analysis._certificate._member_search import search_members
+from quietloop.analysis._certificate._subdivision import subdivide
+from quietloop.analysis._characteristic._family import characteristic_family
 from quietloop.cli import main
 
 DATA = Path(__file__).parent / "data" / "physical"
@@ -182,13 +182,13 @@ def test_subdivision_decides_and_reports_its_budget(quotients):
 
 def test_an_exhausted_budget_is_inconclusive_with_the_share(quotients, monkeypatch):
     """'inconclusive' only when the budget runs out, saying how much of the box was proved."""
-    import quietloop.analysis._decide as decide_mod
-    from quietloop.analysis._member_search import MemberSearch
+    import quietloop.analysis._certificate._decide as decide_mod
+    from quietloop.analysis._certificate._member_search import MemberSearch
 
     def blind(box, law, fam, **kw):  # a search that finds nothing: the subdivision must decide
         return MemberSearch(dict(box.point_dict(box.nominal_point)), -1.0, None, None, 0.0, 1)
 
-    import quietloop.analysis._certificate as cert_mod
+    import quietloop.analysis._certificate._certificate as cert_mod
 
     monkeypatch.setattr(decide_mod, "search_members", blind)
     monkeypatch.setattr(cert_mod, "search_members", blind)
@@ -241,7 +241,7 @@ def test_noise_gains_over_a_nonlinear_box_are_a_labelled_search():
     points), each member's gain the one frequency_response computes from its closed loop (a
     second algorithm: the DelaySystem, exact delays); the result says it is a search, and a
     proved bound is refused with a clear message."""
-    from quietloop._control import closed_loop
+    from quietloop._model._control import closed_loop
     from quietloop.analysis import frequency_response, worst_case_gain
 
     scn = load_scenario(DATA / "two_mass_spring_3p_h003.toml")

@@ -1,4 +1,4 @@
-"""Tests of quietloop._plant: Plant (Q, R, k), its realisation, and ParameterBox Ξ.
+"""Tests of quietloop._model._plant: Plant (Q, R, k), its realisation, and ParameterBox Ξ.
 
 References are independent of the code under test: polynomial evaluation with
 ``numpy.polyval``, python-control transfer functions, the modal solution of
@@ -16,8 +16,8 @@ import pytest
 from scipy.linalg import expm
 
 from quietloop._errors import ParameterError, ShapeError
-from quietloop._plant import Plant
-from quietloop._uncertainty import ParameterBox
+from quietloop._model._plant import Plant
+from quietloop._model._uncertainty import ParameterBox
 
 OMEGA = np.array([0.05, 0.7, 1.3, 4.0, 25.0])
 

@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 
 from quietloop import ParameterError, paper
-from quietloop._control import OutputFeedback
-from quietloop._plant import Plant
-from quietloop._uncertainty import ParameterBox
-from quietloop.analysis._polynomial import (
+from quietloop._model._control import OutputFeedback
+from quietloop._model._plant import Plant
+from quietloop._model._uncertainty import ParameterBox
+from quietloop.analysis._certificate._polynomial import (
     IdealLoopResult,
     ideal_loop_robustness,
     kharitonov_polynomials,
@@ -311,7 +311,7 @@ def test_bad_arguments_are_rejected():
 def test_physical_parameters_ideal_loop_by_zero_exclusion():
     # F = s^4 + 2 ks s^2 + 7 ks (0.5 s^3 + 2 s^2 + 1.5 s + 0.9): affine in ks (exact test); its
     # Hurwitz range, by the Routh array on a sweep (an independent test), starts near ks = 0.216
-    from quietloop._plant_model import PlantModel
+    from quietloop._model._plant_model import PlantModel
 
     model = PlantModel(Q=[1, 0, "2*ks", 0, 0], k="ks", parameters=["ks"])
     law = OutputFeedback(paper.ALPHA, paper.D, DelayedDifferences(0.05, 4))

@@ -30,12 +30,12 @@ import numpy as np
 import pytest
 
 from quietloop import paper
-from quietloop._control import closed_loop
-from quietloop._scenario_file import packaged_scenario
-from quietloop.analysis._certificate import point_stability, robust_stability_margin
-from quietloop.analysis._certified_margins import certified_margin
-from quietloop.analysis._frequency import worst_case_band
-from quietloop.analysis._roots import spectral_abscissa
+from quietloop._model._control import closed_loop
+from quietloop._scenario._scenario_file import packaged_scenario
+from quietloop.analysis._certificate._certificate import point_stability, robust_stability_margin
+from quietloop.analysis._certificate._certified_margins import certified_margin
+from quietloop.analysis._characteristic._roots import spectral_abscissa
+from quietloop.analysis._frequency._frequency import worst_case_band
 from quietloop.app._reproduce import STEADY, STEADY_STOP, WINDOW
 from quietloop.tuning import load_design
 
@@ -508,8 +508,8 @@ def test_the_tuned_table_certified_h_and_mu(tuned, margins):
 def test_the_tuned_design_simulates_to_its_band_worst_gain(tuned):
     """"a 60 s simulation at the worst frequency gives sup |e3| over [50, 60] s of 0.0128670,
     equal to the exact gain to 3e-8"."""
-    from quietloop._signal_base import Zero
-    from quietloop._signal_tones import Sinusoids
+    from quietloop._model._signal_base import Zero
+    from quietloop._model._signal_tones import Sinusoids
 
     sup_text, gap_text = sentence(r"A 60 s simulation at the worst frequency gives sup \|e3\| over "
                                   r"\[50, 60\] s of ([\d.]+), equal to the exact gain to ([\d.e-]+) ")

@@ -21,7 +21,7 @@ from scipy.linalg import expm
 pytest.importorskip("jitcdde")
 symengine = pytest.importorskip("symengine")
 
-from quietloop._systems import DelaySystem  # noqa: E402
+from quietloop._systems._systems import DelaySystem  # noqa: E402
 from reference import jitcdde_solve, last_solve_info  # noqa: E402
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
-from quietloop.analysis._certificate_plot import draw_value_set, plot_certificate, value_set
+from quietloop.analysis._certificate._certificate_plot import draw_value_set, plot_certificate, value_set
 
 
 class Family:
@@ -75,8 +75,8 @@ def test_degenerate_value_sets_are_drawn():
 
 
 def test_plot_certificate_of_a_family_whose_value_set_is_a_segment(tmp_path):
-    from quietloop._scenario_file import packaged_scenario, scenario_from_dict
-    from quietloop.analysis._certificate import robust_stability_margin
+    from quietloop._scenario._scenario_file import packaged_scenario, scenario_from_dict
+    from quietloop.analysis._certificate._certificate import robust_stability_margin
 
     # x2/u = k/(s^4 + 2 k s^2) with q0 and q2 uncertain: on the imaginary axis both generators
     # are real multiples of one complex number (the hull of the corners raised QH6154 here)

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 from quietloop import ParameterError, paper
-from quietloop._scenario_file import dump_scenario_toml
-from quietloop._uncertainty import ParameterBox
-from quietloop.analysis._certified_margins import certified_margin
-from quietloop.analysis._robust import robust_stability
+from quietloop._model._uncertainty import ParameterBox
+from quietloop._scenario._scenario_file import dump_scenario_toml
+from quietloop.analysis._certificate._certified_margins import certified_margin
+from quietloop.analysis._certificate._robust import robust_stability
 from quietloop.app._reports import analyze
 from quietloop.cli import main
 

@@ -17,7 +17,7 @@ from scipy.special import lambertw
 
 from quietloop import DelayStructureError, DelaySystem, ParameterError, QuietloopError, paper
 from quietloop.analysis import RootSearchError, RootsResult, rightmost_roots, spectral_abscissa
-from quietloop.analysis._roots import _refine_all, delay_matrices, generator_matrix
+from quietloop.analysis._characteristic._roots import _refine_all, delay_matrices, generator_matrix
 from quietloop.simulation import simulate
 
 

@@ -22,8 +22,8 @@ import scipy.linalg as sla
 from flint import acb, acb_mat, arb, ctx
 
 from quietloop._errors import ParameterError
-from quietloop._scenario_file import packaged_scenario
-from quietloop._uncertainty import ParameterBox
+from quietloop._model._uncertainty import ParameterBox
+from quietloop._scenario._scenario_file import packaged_scenario
 from quietloop.deploy import certify_sampled, sampled_loop, sampled_ts_scan, simulate_sampled
 from quietloop.deploy._law import discretize_law
 from quietloop.deploy._sampled_plant import plant_enclosure

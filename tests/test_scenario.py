@@ -8,7 +8,7 @@ import dataclasses
 import pytest
 
 from quietloop._errors import ParameterError
-from quietloop._scenario_file import packaged_scenario
+from quietloop._scenario._scenario_file import packaged_scenario
 
 
 @pytest.fixture(scope="module")
@@ -40,8 +40,8 @@ def test_at_keeps_the_other_coordinates_nominal_and_allows_points_outside():
 
 
 def test_at_the_witness_simulates_its_growth():
-    from quietloop.analysis._certificate import robust_stability_margin
-    from quietloop.analysis._stability import loop_stability
+    from quietloop.analysis._certificate._certificate import robust_stability_margin
+    from quietloop.analysis._certificate._stability import loop_stability
 
     r5 = packaged_scenario("table1_proposed_r5")
     cert = robust_stability_margin(r5.box, r5.law)
@@ -66,7 +66,7 @@ def test_at_bad_points_name_the_parameter_the_value_and_the_fix(two_mass, values
 
 
 def test_a_fixed_parameter_is_not_a_coordinate_of_the_box():
-    from quietloop._scenario_file import scenario_from_dict
+    from quietloop._scenario._scenario_file import scenario_from_dict
 
     data = packaged_scenario("two_mass_spring").to_dict()
     data["parameters"]["m2"] = {"nominal": 1.0}  # fixed: no range, so not part of the box

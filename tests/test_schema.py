@@ -1,4 +1,4 @@
-"""The one table reader of quietloop._schema, and the three file readers that share it."""
+"""The one table reader of quietloop._scenario._schema, and the three file readers that share it."""
 
 from __future__ import annotations
 
@@ -12,10 +12,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from quietloop import _schema
 from quietloop._errors import ParameterError, ScenarioError
-from quietloop._scenario_file import PACKAGED_SCENARIOS, scenario_from_dict
-from quietloop._schema import (
+from quietloop._scenario import _schema
+from quietloop._scenario._scenario_file import PACKAGED_SCENARIOS, scenario_from_dict
+from quietloop._scenario._schema import (
     NAME_RE,
     Table,
     flatten,

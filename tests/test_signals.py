@@ -1,4 +1,4 @@
-"""Tests of the signals (quietloop._signal_base, _signal_tones, _signal_events, _signal_sampled,
+"""Tests of the signals (quietloop._model._signal_base, _signal_tones, _signal_events, _signal_sampled,
 _signal_types).
 
 References: explicit formulas written out in the tests, the matrix exponential
@@ -18,11 +18,11 @@ import pytest
 from scipy.linalg import expm
 
 from quietloop._errors import ParameterError, ScenarioError, ShapeError
-from quietloop._signal_base import Constant, Exosystem, Signal, SumSignal, Zero
-from quietloop._signal_events import Impulse, Step
-from quietloop._signal_sampled import FunctionSignal, SampledSignal
-from quietloop._signal_tones import BandLimitedNoise, Sinusoids
-from quietloop._signal_types import as_signal, signal_from_dict, signal_types
+from quietloop._model._signal_base import Constant, Exosystem, Signal, SumSignal, Zero
+from quietloop._model._signal_events import Impulse, Step
+from quietloop._model._signal_sampled import FunctionSignal, SampledSignal
+from quietloop._model._signal_tones import BandLimitedNoise, Sinusoids
+from quietloop._model._signal_types import as_signal, signal_from_dict, signal_types
 
 T = np.linspace(0.0, 2.0, 41)
 
@@ -365,7 +365,7 @@ def test_signals_without_a_file_form_and_unknown_types_say_so():
 def test_a_new_signal_type_registers_itself_and_a_taken_name_is_refused():
     from dataclasses import dataclass
 
-    from quietloop import _signal_base as mod
+    from quietloop._model import _signal_base as mod
 
     @dataclass(frozen=True)
     class Ramp(mod.Signal):

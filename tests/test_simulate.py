@@ -9,8 +9,8 @@ import pytest
 
 import make_jitcdde_refs as REFS
 from quietloop import DelayStructureError, DelaySystem, ParameterError
-from quietloop._signal_sampled import FunctionSignal
-from quietloop._signal_tones import Sinusoids
+from quietloop._model._signal_sampled import FunctionSignal
+from quietloop._model._signal_tones import Sinusoids
 from quietloop.simulation import default_step, simulate
 
 
@@ -188,7 +188,7 @@ def test_fast_kernel_matches_the_slow_reference_on_random_systems(seed):
     precision of the default step before the accuracy target, which this bound was set for;
     the default rtol = 1e-6 is checked in test_default_rtol_is_met).
     """
-    from quietloop._signal_base import Constant
+    from quietloop._model._signal_base import Constant
     from quietloop.simulation._reference import simulate_reference
 
     rng = np.random.default_rng(seed)

@@ -9,8 +9,8 @@ from scipy.integrate import quad_vec
 from scipy.linalg import expm
 
 from quietloop import DelaySystem, ParameterError, paper
-from quietloop._signal_sampled import FunctionSignal
-from quietloop._signal_tones import BandLimitedNoise, Sinusoids
+from quietloop._model._signal_sampled import FunctionSignal
+from quietloop._model._signal_tones import BandLimitedNoise, Sinusoids
 from quietloop.simulation import simulate
 from quietloop.simulation._reference import simulate_reference
 from quietloop.simulation._split import plan_split
@@ -163,7 +163,7 @@ def test_a_run_that_diverges_in_the_last_coarse_step_ends_at_t_final():
     past the divergence ends where the long run does."""
     from dataclasses import replace
 
-    from quietloop._scenario_file import packaged_scenario
+    from quietloop._scenario._scenario_file import packaged_scenario
     from quietloop.simulation import Status
     from quietloop.tuning._timedomain import run_at
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from quietloop import DelaySystem, paper
-from quietloop._control import closed_loop
+from quietloop._model._control import closed_loop
 from quietloop.simulation._engine import STENCIL_NODES, input_signals, prepare_grid, run_split
 from quietloop.simulation._split import input_tones, plan_split
 from quietloop.simulation._stack import LoopStack, forced_stack, split_stack
@@ -66,7 +66,7 @@ def _random_loop(seed: int, shift: float) -> DelaySystem:
 
 def test_diverging_and_rough_members_are_finished_like_single_runs():
     """Stable, unstable (diverging past the threshold) and a history constant, side by side."""
-    from quietloop._signal_tones import Sinusoids
+    from quietloop._model._signal_tones import Sinusoids
 
     loops = [_random_loop(s, shift) for s, shift in ((1, 0.0), (2, 6.0), (3, 0.0), (4, 4.0))]
     sig = [Sinusoids((1.0, 0.3), (40.0, 3.0), (0.2, 0.0))]

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quietloop._control import closed_loop, closed_loop_state
+from quietloop._model._control import closed_loop, closed_loop_state
 from quietloop.campaign import simulate_batch
 from quietloop.simulation import simulate
 from quietloop.simulation._engine import STENCIL_NODES, input_signals, prepare_grid

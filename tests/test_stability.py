@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from quietloop import DelaySystem, ParameterError, paper
-from quietloop.analysis._stability import STABILITY_TOL, loop_stability, points_stability
+from quietloop.analysis._certificate._stability import STABILITY_TOL, loop_stability, points_stability
 
 
 def _scalar_dde(a: float, b: float, tau: float) -> DelaySystem:

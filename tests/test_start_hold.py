@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from quietloop import paper
-from quietloop._control import controller_hold_state
 from quietloop._errors import ParameterError, ScenarioError
-from quietloop._scenario_file import packaged_scenario, scenario_from_dict
+from quietloop._model._control import controller_hold_state
+from quietloop._scenario._scenario_file import packaged_scenario, scenario_from_dict
 from quietloop.deploy import DiscreteController, simulate_sampled
 
 #: a maglev-type plant z'' = z + u (one unstable pole at 1/s) started from z(0) = 0.1

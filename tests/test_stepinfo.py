@@ -9,8 +9,8 @@ import pytest
 from scipy.optimize import brentq
 
 from quietloop import DelaySystem, ParameterError
-from quietloop._signal_events import Impulse, Step
-from quietloop._signal_tones import Sinusoids
+from quietloop._model._signal_events import Impulse, Step
+from quietloop._model._signal_tones import Sinusoids
 from quietloop.simulation import simulate
 from quietloop.simulation._result import StepInfo, step_info
 

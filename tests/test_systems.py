@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from quietloop import DelayStructureError, DelaySystem, ParameterError, ShapeError
-from quietloop._systems import feedback, interconnect, series
+from quietloop._systems._systems import feedback, interconnect, series
 
 OMEGA = np.array([0.1, 1.0, 3.0, 20.0])
 
@@ -158,9 +158,9 @@ def test_singular_algebraic_loop_refused():
 
 def test_large_feedthrough_gains_are_not_mistaken_for_a_singular_loop():
     # h = 0.01 puts 1/h^3 = 1e6 into D11; the loop is triangular and perfectly solvable
-    from quietloop._control import OutputFeedback, closed_loop
-    from quietloop._filters import LowPassCascade
-    from quietloop._plant import Plant
+    from quietloop._model._control import OutputFeedback, closed_loop
+    from quietloop._model._filters import LowPassCascade
+    from quietloop._model._plant import Plant
     from quietloop.estimators import DelayedDifferences
 
     alpha, d, h, mu = 7.0, (0.9, 1.5, 2.0, 0.5), 0.001, 0.01

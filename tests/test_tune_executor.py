@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from quietloop._errors import ParameterError, QuietloopError
-from quietloop._scenario_file import dump_scenario_toml, scenario_from_dict
+from quietloop._scenario._scenario_file import dump_scenario_toml, scenario_from_dict
 from quietloop.campaign import DaskExecutor, LocalExecutor, SerialExecutor
 from quietloop.cli import main
 from quietloop.tuning import load_design, tune
@@ -122,7 +122,7 @@ def test_cli_on_the_cluster_writes_where_the_runs_went(problem, reference, clust
                                                         capsys, monkeypatch):
     import importlib
 
-    report = importlib.import_module("quietloop.tuning._table")
+    report = importlib.import_module("quietloop.tuning")  # the face the command line reads
     monkeypatch.setattr(report, "certified_limits", lambda scenario, law: {})  # not under test
     path = problem[0]
     js = tmp_path / "t.json"

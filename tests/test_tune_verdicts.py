@@ -18,8 +18,8 @@ from typing import Any
 
 import pytest
 
-from quietloop._scenario_file import scenario_from_dict
-from quietloop.analysis._certificate import CertificateResult, DecayRateResult
+from quietloop._scenario._scenario_file import scenario_from_dict
+from quietloop.analysis._certificate._certificate import CertificateResult, DecayRateResult
 from quietloop.tuning import Evaluation, Evaluator, tune
 from quietloop.tuning._objective import Constraint
 from test_design import BASE, CERT, spec_of
@@ -189,15 +189,16 @@ def test_choose_candidate_ranks_met_then_proved_violated_then_undecided():
 def _cli(tmp_path, monkeypatch, certifier: Any) -> tuple[int, dict, str]:
     import importlib
 
-    from quietloop._scenario_file import dump_scenario_toml
+    from quietloop._scenario._scenario_file import dump_scenario_toml
     from quietloop.cli import main
 
     module = importlib.import_module("quietloop.tuning._tune")
     real = module.tune
-    monkeypatch.setattr(module, "tune", lambda *a, **k: real(*a, **{**k, "certifier": certifier,
-                                                                    "workers": 1}))
-    report = importlib.import_module("quietloop.tuning._table")
-    monkeypatch.setattr(report, "certified_limits", lambda scenario, law: {})
+    rigged = lambda *a, **k: real(*a, **{**k, "certifier": certifier, "workers": 1})  # noqa: E731
+    monkeypatch.setattr(module, "tune", rigged)  # what the front calls
+    face = importlib.import_module("quietloop.tuning")  # what the command line calls
+    monkeypatch.setattr(face, "tune", rigged)
+    monkeypatch.setattr(face, "certified_limits", lambda scenario, law: {})
     f = tmp_path / "tiny.toml"
     f.write_text(dump_scenario_toml(scenario_from_dict(BASE)) + """
 [design]
@@ -275,7 +276,7 @@ def test_the_tune_printout_never_shows_a_crossed_bracket(tiny):
 def test_strict_json_replaces_every_non_finite_number():
     import numpy as np
 
-    from quietloop._strict_json import strict_json
+    from quietloop._lib._strict_json import strict_json
 
     data = {"a": math.inf, "b": [math.nan, 1.5, np.float64(-math.inf)],
             "c": (np.int64(3), np.bool_(True)), "d": np.array([1.0, np.inf])}

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quietloop._control import closed_loop, closed_loop_state
+from quietloop._model._control import closed_loop, closed_loop_state
 from quietloop.analysis import robust_stability_margin
 from quietloop.simulation import simulate
 from quietloop.tuning import load_design, pareto_front

@@ -15,7 +15,7 @@ NOTEBOOK = Path(__file__).resolve().parents[1] / "examples" / "tutorial.ipynb"
 
 #: cells that need entry points landing from other work: tag -> (module, name)
 NEEDS = {
-    "needs-certificate": ("quietloop.analysis._certificate", "robust_stability_margin"),
+    "needs-certificate": ("quietloop.analysis._certificate._certificate", "robust_stability_margin"),
     "needs-tuner": ("quietloop.tuning", "tune"),
 }
 

@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 
 from quietloop import paper
-from quietloop._uncertainty import ParameterBox
-from quietloop.analysis import _argument as argument
-from quietloop.analysis import _certificate as certificate
-from quietloop.analysis import _robust as robust
-from quietloop.analysis import _stability as stability
-from quietloop.analysis._roots import STABILITY_TOL, RootSearchError, RootsResult
+from quietloop._model._uncertainty import ParameterBox
+from quietloop.analysis._certificate import _argument as argument
+from quietloop.analysis._certificate import _certificate as certificate
+from quietloop.analysis._certificate import _robust as robust
+from quietloop.analysis._certificate import _stability as stability
+from quietloop.analysis._characteristic._roots import STABILITY_TOL, RootSearchError, RootsResult
 from quietloop.campaign import _batch as batch_module
 from quietloop.campaign._batch import BatchResult, stability_verdict
 
@@ -75,7 +75,10 @@ def test_roots_verdict_of_the_batch_needs_a_certified_abscissa_beyond_the_tolera
     pts = np.array([[-1.0, 2.9], [-1.0, 3.0], [-0.95, 2.9], [-0.95, 3.0]])
     # certified but within the tolerance of the axis, unknown, certified unstable, stable
     values = dict(zip(map(tuple, pts), [-0.1 * STABILITY_TOL, np.nan, 0.3, -0.3], strict=True))
-    monkeypatch.setattr(robust, "loop_abscissa", lambda box, law, p: values[tuple(p)])
+    import quietloop.analysis
+
+    # the batch reads it from the analysis package's face
+    monkeypatch.setattr(quietloop.analysis, "loop_abscissa", lambda box, law, p: values[tuple(p)])
     finished = np.ones(4, bool)
     stable, absc, decided = stability_verdict(thin, r5.law, pts, finished, finished, "roots")
     assert decided == "roots" and stable.tolist() == [False, False, False, True]

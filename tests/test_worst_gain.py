@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 from quietloop import paper
-from quietloop._control import OutputFeedback, closed_loop
 from quietloop._errors import ParameterError
-from quietloop._filters import LowPassCascade
-from quietloop._plant import Plant
-from quietloop._plant_model import PlantModel
-from quietloop._uncertainty import ParameterBox
-from quietloop.analysis._worst_gain import worst_case_curve, worst_case_gain
+from quietloop._model._control import OutputFeedback, closed_loop
+from quietloop._model._filters import LowPassCascade
+from quietloop._model._plant import Plant
+from quietloop._model._plant_model import PlantModel
+from quietloop._model._uncertainty import ParameterBox
+from quietloop.analysis._gains._worst_gain import worst_case_curve, worst_case_gain
 from quietloop.estimators import DelayedDifferences
 
 PAIRS = [("z0", "f"), ("e3", "w"), ("u", "w"), ("z1", "w"), ("e0", "f"), ("u", "f")]
@@ -139,7 +139,7 @@ def test_the_compiled_rectangle_worst_case_equals_the_numpy_edges(row):
     # the same closed form per edge, compiled (one pass) and in numpy: the maxima agree to
     # rounding of the quadratic's root (measured <= 6e-9 relative where an edge's maximum is
     # flat, 1e-15 elsewhere)
-    from quietloop.analysis import _worst_gain as wg
+    from quietloop.analysis._gains import _worst_gain as wg
 
     scn = paper.table1_scenario(row)
     for output, inp in (("e3", "w"), ("u", "w"), ("z0", "f")):

@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quietloop._control import closed_loop, closed_loop_state
-from quietloop._scenario_file import dump_scenario_toml, scenario_from_dict
-from quietloop._uncertainty import ParameterBox
-from quietloop.analysis._certificate import robust_stability_margin
+from quietloop._model._control import closed_loop, closed_loop_state
+from quietloop._model._uncertainty import ParameterBox
+from quietloop._scenario._scenario_file import dump_scenario_toml, scenario_from_dict
+from quietloop.analysis._certificate._certificate import robust_stability_margin
 from quietloop.deploy import (
     DiscreteController,
     SamplePolicy,

@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 from oracle import dense_verdict, verdict_at
-from quietloop._plant import Plant
-from quietloop._scenario_file import dump_scenario_toml, scenario_from_dict
+from quietloop._model._plant import Plant
+from quietloop._scenario._scenario_file import dump_scenario_toml, scenario_from_dict
 from quietloop.tuning._file import load_design
 
 PHYSICAL = sorted((Path(__file__).parent / "zoo_physical").glob("*.toml"))

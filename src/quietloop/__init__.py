@@ -29,7 +29,6 @@ line).  The heavier ones, and the entry points listed in ``_LAZY``, are imported
 
 import lazy_loader as _lazy
 
-from ._control import OutputFeedback, closed_loop, closed_loop_state, summary_outputs
 from ._errors import (
     DelayStructureError,
     GridAlignmentError,
@@ -40,24 +39,36 @@ from ._errors import (
     ShapeError,
 )
 from ._expressions import Expression
-from ._filters import LowPassCascade
-from ._plant import Plant
-from ._plant_model import PlantModel
-from ._scenario import Scenario
-from ._scenario_file import (
+from ._model import (
+    BandLimitedNoise,
+    Constant,
+    FunctionSignal,
+    Impulse,
+    LowPassCascade,
+    OutputFeedback,
+    ParameterBox,
+    Plant,
+    PlantModel,
+    SampledSignal,
+    Signal,
+    Sinusoids,
+    Step,
+    SumSignal,
+    Zero,
+    closed_loop,
+    closed_loop_state,
+    summary_outputs,
+)
+from ._scenario import (
     PACKAGED_SCENARIOS,
+    Scenario,
     dump_scenario_toml,
     load_scenario,
     packaged_scenario,
     scenario_from_dict,
     scenario_to_dict,
 )
-from ._signal_base import Constant, Signal, SumSignal, Zero
-from ._signal_events import Impulse, Step
-from ._signal_sampled import FunctionSignal, SampledSignal
-from ._signal_tones import BandLimitedNoise, Sinusoids
 from ._systems import DelaySystem, feedback, interconnect, series
-from ._uncertainty import ParameterBox
 from ._version import __version__
 from .analysis import (
     CertificateResult,

@@ -27,7 +27,7 @@ Figures
     :func:`draw_value_set`.
 """
 
-from ._certificate import (
+from ._certificate._certificate import (
     CertificateResult,
     DecayRateResult,
     Verdict,
@@ -35,9 +35,19 @@ from ._certificate import (
     robust_decay_rate,
     robust_stability_margin,
 )
-from ._certificate_plot import draw_value_set, plot_certificate, plot_margin_curve, value_set
-from ._certified_margins import MarginResult, certified_margin, margin_sweep, tunable_parameters
-from ._frequency import (
+from ._certificate._certificate_plot import draw_value_set, plot_certificate, plot_margin_curve, value_set
+from ._certificate._certified_margins import MarginResult, certified_margin, margin_sweep, tunable_parameters
+from ._certificate._interval_parameter import IntervalProof, prove_parameter_interval
+from ._certificate._polynomial import (
+    IdealLoopResult,
+    ideal_loop_robustness,
+    kharitonov_polynomials,
+    routh_hurwitz,
+)
+from ._certificate._robust import RobustSearchResult, loop_abscissa, robust_stability
+from ._certificate._stability import STABILITY_TOL, StabilityResult, loop_stability, points_stability
+from ._characteristic._roots import RootSearchError, RootsResult, rightmost_roots, spectral_abscissa
+from ._frequency._frequency import (
     BandWorstCaseResult,
     FrequencyResult,
     SteadyStateResult,
@@ -45,13 +55,8 @@ from ._frequency import (
     steady_state_amplitude,
     worst_case_band,
 )
-from ._interval_parameter import IntervalProof, prove_parameter_interval
-from ._noise import condition4_lhs
-from ._polynomial import IdealLoopResult, ideal_loop_robustness, kharitonov_polynomials, routh_hurwitz
-from ._robust import RobustSearchResult, loop_abscissa, robust_stability
-from ._roots import RootSearchError, RootsResult, rightmost_roots, spectral_abscissa
-from ._stability import STABILITY_TOL, StabilityResult, loop_stability, points_stability
-from ._worst_gain import WorstCaseGainResult, worst_case_curve, worst_case_gain
+from ._frequency._noise import condition4_lhs
+from ._gains._worst_gain import WorstCaseGainResult, worst_case_curve, worst_case_gain
 
 __all__ = [
     "STABILITY_TOL",
@@ -96,3 +101,21 @@ __all__ = [
     "worst_case_curve",
     "worst_case_gain",
 ]
+
+# the default certifier of the tuner and of the campaigns' verdicts: the certificate module,
+# whose functions (robust_stability_margin, robust_decay_rate, point_stability, ...) they call
+from ._certificate import _certificate as certifier  # noqa: F401
+
+# names the other packages use (their face of this package)
+from ._certificate._certify_report import (  # noqa: F401
+    CertifyReport,
+    JsonReport,
+    certify_designs,
+    require_box,
+    witness_text,
+)
+from ._certificate._subdivision import MAX_BOXES, TIME_LIMIT  # noqa: F401
+from ._characteristic._exclusion import M_SLACK, reference_abscissa  # noqa: F401
+from ._characteristic._family import characteristic_family  # noqa: F401
+from ._frequency._frequency import check_band  # noqa: F401
+from ._gains._member_gain import member_cloud  # noqa: F401

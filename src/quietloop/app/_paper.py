@@ -8,13 +8,8 @@ beside these.
 
 from __future__ import annotations
 
-from .._control import OutputFeedback
-from .._filters import LowPassCascade
-from .._plant import Plant
+from .._model import LowPassCascade, OutputFeedback, ParameterBox, Plant, Sinusoids, Zero
 from .._scenario import Scenario
-from .._signal_base import Zero
-from .._signal_tones import Sinusoids
-from .._uncertainty import ParameterBox
 from ..estimators import (
     PAPER_HGO_COEFFICIENTS,
     PAPER_HGO_ELL,

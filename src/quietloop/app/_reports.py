@@ -3,7 +3,8 @@
 For each design (by default the paper's Table 1 rows: the proposed loop with
 r = 2 and r = 5, observer (43), (44) as printed and with input injection):
 
-* **the certificate** over the box (:func:`~quietloop.analysis._certificate.robust_stability_margin`):
+* **the certificate** over the box
+  (:func:`~quietloop.analysis._certificate._certificate.robust_stability_margin`):
   certified bounds on the stability margin m* and the robust decay rate beta*,
   a witness when unstable; a proof or a witness, never a sampled guess;
 * the exact verdict for the ideal loop F = Q + alpha k R D (Kharitonov);
@@ -14,7 +15,7 @@ r = 2 and r = 5, observer (43), (44) as printed and with input injection):
 
 Only where the certificate cannot be formed (a controller outside its
 conditions) or stays inconclusive does ``analyze`` fall back to the sampled
-search of :func:`~quietloop.analysis._robust.robust_stability`, and it says so.
+search of :func:`~quietloop.analysis._certificate._robust.robust_stability`, and it says so.
 Figures are returned as matplotlib Figures; the CLI saves them.
 """
 
@@ -28,21 +29,30 @@ import numpy as np
 
 from .._errors import DelayStructureError, ParameterError
 from .._scenario import Scenario
-from ..analysis._certificate import CertificateResult, robust_stability_margin
-from ..analysis._certified_margins import (
+from ..analysis import (
+    M_SLACK,
+    MAX_BOXES,
+    TIME_LIMIT,
+    CertificateResult,
+    CertifyReport,
+    IdealLoopResult,
+    JsonReport,
     MarginResult,
+    RobustSearchResult,
     certified_margin,
+    certify_designs,
+    check_band,
+    frequency_response,
+    ideal_loop_robustness,
     margin_sweep,
+    require_box,
+    rightmost_roots,
+    robust_stability,
+    robust_stability_margin,
     tunable_parameters,
+    worst_case_band,
+    worst_case_gain,
 )
-from ..analysis._certify_report import CertifyReport, JsonReport, certify_designs, require_box
-from ..analysis._exclusion import M_SLACK
-from ..analysis._frequency import check_band, frequency_response, worst_case_band
-from ..analysis._polynomial import IdealLoopResult, ideal_loop_robustness
-from ..analysis._robust import RobustSearchResult, robust_stability
-from ..analysis._roots import rightmost_roots
-from ..analysis._subdivision import MAX_BOXES, TIME_LIMIT
-from ..analysis._worst_gain import worst_case_gain
 
 __all__ = ["AnalysisReport", "CertifyReport", "DesignAnalysis", "analyze", "certify",
            "paper_designs"]
@@ -75,7 +85,7 @@ def certify(designs: dict[str, Scenario] | None = None, *, beta: float = 0.0,
             time_limit: float = TIME_LIMIT, progress: bool = False) -> CertifyReport:
     """Certificates of designs (default: the paper's five).
 
-    The certificates are :func:`~quietloop.analysis._certify_report.certify_designs`'s, the
+    The certificates are :func:`~quietloop.analysis._certificate._certify_report.certify_designs`'s, the
     result the design page reads too.
 
     Parameters
@@ -84,7 +94,7 @@ def certify(designs: dict[str, Scenario] | None = None, *, beta: float = 0.0,
         Each needs a box.
     beta : float, optional
         Certify ``Re lambda < -beta`` (1/s) instead of plain stability, as in
-        :func:`~quietloop.analysis._certificate.robust_stability_margin`.
+        :func:`~quietloop.analysis._certificate._certificate.robust_stability_margin`.
     scaling : {"nominal", "center"}, optional
         Scale each box about its nominal point or about its centre.
     slack : float, optional
@@ -92,10 +102,10 @@ def certify(designs: dict[str, Scenario] | None = None, *, beta: float = 0.0,
     band : (float, float), optional
         A noise band (rad/s): each design also gets, per output ``z_i``, ``e_i``, ``u``, the
         worst ``|w -> output|`` over the box and the band with a proved upper bound
-        (:func:`~quietloop.analysis._worst_gain.worst_case_gain` with ``rigorous=True``).
+        (:func:`~quietloop.analysis._gains._worst_gain.worst_case_gain` with ``rigorous=True``).
     max_boxes, time_limit : int, float, optional
         The subdivision's budget for a family whose parameters enter nonlinearly (pieces,
-        seconds), as in :func:`~quietloop.analysis._certificate.robust_stability_margin`.
+        seconds), as in :func:`~quietloop.analysis._certificate._certificate.robust_stability_margin`.
     progress : bool, optional
         A progress bar of the subdivision on stderr.
 

@@ -19,10 +19,10 @@ from typing import Any
 
 import numpy as np
 
+from .._lib import dumps as strict_dumps
+from .._model import Sinusoids
 from .._scenario import Scenario
-from .._signal_tones import Sinusoids
-from .._strict_json import dumps as strict_dumps
-from ..analysis._stability import loop_stability
+from ..analysis import loop_stability
 from ..simulation import SimulationResult
 from . import _paper as paper
 
@@ -64,7 +64,7 @@ class Table1Row:
     predicted_steady : list of float or None
         Steady-state amplitudes from the frequency response at the noise frequency.
     stable : bool
-        The spectral verdict (:func:`quietloop.analysis._stability.loop_stability`).
+        The spectral verdict (:func:`quietloop.analysis._certificate._stability.loop_stability`).
     growth_rate : float or None
         Growth rate of ``max |x|`` (1/s) measured from the run, when unstable.
     abscissa : float or None
@@ -171,7 +171,7 @@ class Fig1Result:
 
 def run_fig1() -> tuple[Fig1Result, SimulationResult]:
     """Simulate Fig. 1 (20 s) and compare with the paper's claimed bounds."""
-    from .._control import ideal_polynomial
+    from .._model import ideal_polynomial
 
     scn = paper.fig1_scenario()
     res = scn.simulate()

@@ -16,7 +16,7 @@ points chunk by chunk on an executor (:class:`LocalExecutor`,
 Example
 -------
 >>> from quietloop.campaign import Campaign, SerialExecutor, run_campaign
->>> from quietloop._scenario_file import packaged_scenario
+>>> from quietloop._scenario._scenario_file import packaged_scenario
 >>> c = Campaign.build(packaged_scenario("fig1"), samples=4, seed=1, chunk_size=2,
 ...                    t_final=2.0, dt=1e-3)                       # doctest: +SKIP
 >>> run_campaign(c, "out/c.sqlite", SerialExecutor()).fraction_unstable  # doctest: +SKIP

@@ -6,7 +6,7 @@ and adds, in the same worker, what the summaries cannot say alone: whether each 
 stable.
 
 The stability verdict per plant comes from one function, :func:`stability_verdict`: the
-certified argument-principle test ``quietloop.analysis._certificate.point_stability``
+certified argument-principle test ``quietloop.analysis._certificate._certificate.point_stability``
 (the certified roots where it cannot decide), or with ``verdict="envelope"`` the simulated
 envelope, which is a search result and misses slowly growing modes.
 ``BatchResult.verdict`` names the test asked for and ``BatchResult.decided_by`` what
@@ -22,20 +22,21 @@ from typing import Any
 
 import numpy as np
 
-from .._control import closed_loop
 from .._errors import ParameterError, invalid
-from .._uncertainty import ParameterBox
-from .._validation import positive_int
-from ..simulation._batch import (
+from .._lib import positive_int
+from .._model import ParameterBox, closed_loop
+from ..simulation import (
     ENVELOPE_GROWTH,
+    STENCIL_NODES,
     StackTask,
+    aligned_step,
+    default_step,
     refuse_events,
     run_task,
     share_tasks,
     shutdown_workers,
+    single_threaded_blas,
 )
-from ..simulation._engine import STENCIL_NODES, default_step, single_threaded_blas
-from ..simulation._grid import aligned_step
 
 __all__ = ["BatchResult", "judged_task", "shutdown_workers", "simulate_batch", "stability_verdict"]
 
@@ -165,7 +166,7 @@ class BatchResult:
 def _certified_test() -> Any:
     """``point_stability`` of the certificate module, or None where it is not installed."""
     try:
-        from ..analysis._certificate import point_stability
+        from ..analysis import point_stability
     except ImportError:
         return None
     return point_stability
@@ -186,7 +187,7 @@ def stability_verdict(box: ParameterBox, law: Any, points: np.ndarray, finished:
         The envelope test: no growth over the late window.
     verdict : {"auto", "certificate", "roots", "envelope"}
         ``"certificate"``: certified argument-principle test
-        (``quietloop.analysis._certificate.point_stability``: the certified roots where the
+        (``quietloop.analysis._certificate._certificate.point_stability``: the certified roots where the
         argument principle cannot decide); ``"roots"``: the certified rightmost characteristic
         root of each loop (about 0.1 s a plant): stable only below ``-STABILITY_TOL``, unstable
         only above ``+STABILITY_TOL``, otherwise (or where the search failed) undecided;
@@ -231,10 +232,10 @@ def stability_verdict(box: ParameterBox, law: Any, points: np.ndarray, finished:
     if verdict in ("auto", "certificate"):
         test = _certified_test()
         if test is not None:
-            from ..analysis import _certificate as certificate
+            from ..analysis import certifier as certificate
 
             if test is getattr(certificate, "point_stability", None):
-                from ..analysis._stability import points_stability
+                from ..analysis import points_stability
 
                 # the installed test's own per-plant results, to say which part decided
                 results = points_stability(box, law, points)
@@ -244,12 +245,11 @@ def stability_verdict(box: ParameterBox, law: Any, points: np.ndarray, finished:
             ok = np.asarray(test(box, law, points), dtype=bool)  # booleans only
             return done(ok, ~ok, ["certificate"] * P, "certificate")
         if verdict == "certificate":
-            raise ParameterError(invalid("verdict", verdict, "needs quietloop.analysis._certificate."
+            raise ParameterError(invalid("verdict", verdict, "needs the certificate's "
                                          "point_stability, which is not installed",
                                          'use verdict="roots" or "envelope"'))
     if verdict == "roots":
-        from ..analysis._robust import loop_abscissa
-        from ..analysis._stability import STABILITY_TOL
+        from ..analysis import STABILITY_TOL, loop_abscissa
 
         abscissa = np.array([loop_abscissa(box, law, p) for p in points], dtype=float)
         ok = abscissa < -STABILITY_TOL  # NaN (unknown) is neither
@@ -276,7 +276,7 @@ def judged_task(task: StackTask, verdict: str) -> dict[str, Any]:
         the test asked for) and ``decided_by`` added.
     """
     if isinstance(task.scenario, dict):  # sent to a worker process as plain data
-        from .._scenario_file import scenario_from_dict
+        from .._scenario import scenario_from_dict
 
         task = replace(task, scenario=scenario_from_dict(task.scenario))
     with single_threaded_blas():
@@ -353,7 +353,7 @@ def simulate_batch(
     certify : bool
         Same as ``verdict="roots"``: decide stability by the rightmost
         characteristic root of each loop
-        (:func:`quietloop.analysis._robust.loop_abscissa`, about 0.1 s a plant).
+        (:func:`quietloop.analysis._certificate._robust.loop_abscissa`, about 0.1 s a plant).
     verdict : {"auto", "certificate", "roots", "envelope"}
         What decides ``stable`` (:func:`stability_verdict`).  A slowly growing
         mode (abscissa ~1e-3 1/s) is invisible to the envelope of a 20 s run
@@ -416,7 +416,7 @@ def simulate_batch(
     if workers <= 1 or len(tasks) == 1:
         parts = [judged_task(t, verdict) for t in tasks]
     else:
-        from .._scenario_file import scenario_to_dict
+        from .._scenario import scenario_to_dict
 
         data = scenario_to_dict(scenario)
         parts = share_tasks(partial(judged_task, verdict=verdict),

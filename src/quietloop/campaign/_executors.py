@@ -25,9 +25,9 @@ from typing import Any
 from urllib.parse import urlsplit
 
 from .._errors import ParameterError, QuietloopError, invalid
-from .._validation import positive_int
+from .._lib import positive_int
 from .._version import __version__
-from ..simulation._batch import start_method
+from ..simulation import start_method
 from ._point import PointFunction, run_chunk
 from ._spec import Chunk, Point, PointOptions
 
@@ -413,7 +413,7 @@ class LocalExecutor(Executor):
 
 
 def _worker_version() -> str:
-    from quietloop._version import __version__ as version
+    from .._version import __version__ as version
 
     return version
 

@@ -43,8 +43,7 @@ from os import PathLike
 from pathlib import Path
 from typing import Any
 
-from .._scenario_file import PACKAGED_SCENARIOS, load_scenario
-from .._schema import Table, packaged_files, read_toml
+from .._scenario import PACKAGED_SCENARIOS, Table, load_scenario, packaged_files, read_toml
 from ._spec import Campaign
 
 __all__ = ["PACKAGED_CAMPAIGNS", "campaign_from_dict", "load_campaign"]

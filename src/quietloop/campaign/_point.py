@@ -15,10 +15,10 @@ from typing import Any
 
 import numpy as np
 
-from .._control import summary_outputs
 from .._errors import ParameterError
-from .._scenario_file import scenario_from_dict
-from ..analysis._stability import loop_stability
+from .._model import summary_outputs
+from .._scenario import scenario_from_dict
+from ..analysis import loop_stability
 from ._spec import Point, PointOptions, apply_overrides
 
 __all__ = ["PointFunction", "result_fields", "run_chunk", "run_point", "run_points"]
@@ -76,9 +76,7 @@ def run_points(scenario: Mapping[str, Any], points: Sequence[Point],
     list of dict
         One row per point, in order, with the fields of :func:`run_point`.
     """
-    from ..simulation._batch import StackTask, refuse_events
-    from ..simulation._engine import STENCIL_NODES, default_step
-    from ..simulation._grid import aligned_step
+    from ..simulation import STENCIL_NODES, StackTask, aligned_step, default_step, refuse_events
     from ._batch import judged_task
 
     options = PointOptions() if options is None else options
@@ -140,14 +138,14 @@ def run_points(scenario: Mapping[str, Any], points: Sequence[Point],
 
 def _point_box(scn: Any) -> Any:
     """A one-point box at the scenario's own plant, for points without box coordinates."""
-    from .._uncertainty import ParameterBox
+    from .._model import ParameterBox
 
     return ParameterBox(scn.plant, {"k": (scn.plant.k, scn.plant.k)})
 
 
 def closed_loop_of(scn: Any, box: Any, point: np.ndarray) -> Any:
     """The closed loop at a box point."""
-    from .._control import closed_loop
+    from .._model import closed_loop
 
     return closed_loop(box.plant_at(point), scn.law)
 
@@ -181,7 +179,7 @@ def run_point(scenario: Mapping[str, Any], point: Point,
     Notes
     -----
     ``stable`` is the spectral verdict of the point's loop
-    (:func:`quietloop.analysis._stability.loop_stability`), not a property of
+    (:func:`quietloop.analysis._certificate._stability.loop_stability`), not a property of
     the run: a slowly growing mode can hide under the forced response.  The
     run's ``growth_rate`` is reported beside it as a measurement.
     """

@@ -22,9 +22,16 @@ from typing import Any
 import numpy as np
 
 from .._errors import ParameterError, ScenarioError, invalid
-from .._scenario import Scenario
-from .._scenario_file import scenario_from_dict, scenario_to_dict
-from .._schema import Table, flatten, is_integer, is_name, is_number
+from .._scenario import (
+    Scenario,
+    Table,
+    flatten,
+    is_integer,
+    is_name,
+    is_number,
+    scenario_from_dict,
+    scenario_to_dict,
+)
 
 __all__ = ["Campaign", "Chunk", "Point", "PointOptions", "apply_overrides"]
 
@@ -51,7 +58,7 @@ def _thaw(v: Any) -> Any:
 
 @dataclass(frozen=True)
 class _FrozenTable:
-    """A frozen TOML table inside a grid value (hashable; not a reader, see quietloop._schema)."""
+    """A frozen TOML table inside a grid value (hashable; not a reader, see quietloop._scenario._schema)."""
 
     items: tuple[tuple[str, Any], ...]
 

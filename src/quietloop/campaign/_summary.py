@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from .._schema import is_number
+from .._scenario import is_number
 from ._store import StoreContents, read_store
 
 __all__ = ["QUANTILES", "CampaignSummary"]

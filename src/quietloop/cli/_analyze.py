@@ -60,7 +60,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     int
         0, or 3 when the numbers are written but the printout or a figure failed.
     """
-    from ..app._reports import analyze
+    from ..app import analyze
 
     steps = OutputSteps("analyze")
     lo, hi = args.band

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from .._errors import ParameterError, invalid
-from .._strict_json import dumps as strict_dumps
+from .._lib import dumps as strict_dumps
 from ._output import OutputSteps
 
 __all__ = ["add_parser", "cmd_campaign"]
@@ -76,9 +76,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     int
         0, or 3 when the numbers are written but the printout or a figure failed.
     """
-    from ..campaign._executors import DaskExecutor, Executor, LocalExecutor
-    from ..campaign._file import load_campaign
-    from ..campaign._runner import run_campaign
+    from ..campaign import DaskExecutor, Executor, LocalExecutor, load_campaign, run_campaign
 
     steps = OutputSteps("campaign")
     campaign = load_campaign(args.file)

@@ -22,8 +22,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ..analysis._exclusion import M_SLACK
-from ..analysis._subdivision import MAX_BOXES, TIME_LIMIT
+from ..analysis import M_SLACK, MAX_BOXES, TIME_LIMIT
 from ._designs import load_designs
 from ._output import (
     EXIT_INCONCLUSIVE,
@@ -128,7 +127,7 @@ def cmd_certify(args: argparse.Namespace) -> int:
         The verdict's status (:data:`CERTIFY_STATUS`), 3 in place of 0 when a printout or
         the figure failed.
     """
-    from ..app._reports import certify
+    from ..app import certify
 
     steps = OutputSteps("certify", verdict_first=True)
     designs = load_designs(args.files)
@@ -162,7 +161,7 @@ def _verdict(verdicts: list[str]) -> str:
 
 def _cmd_sampled(args: argparse.Namespace, designs: dict[str, Any]) -> int:
     """``certify --ts`` or ``certify --ts-scan`` on the designs; returns the exit status."""
-    from ..analysis._certify_report import require_box
+    from ..analysis import require_box
     from ..deploy import certify_sampled, sampled_ts_scan
 
     steps = OutputSteps("certify", verdict_first=True)

@@ -21,11 +21,11 @@ def load_designs(files: Sequence[str]) -> dict[str, Any]:
     dict of str to Scenario
         Keyed by scenario name (the paper's: by their reproduce row ids).
     """
-    from ..app._reports import paper_designs
+    from ..app import paper_designs
 
     if not files:
         return paper_designs()
-    from .._scenario_file import load_scenario
+    from .._scenario import load_scenario
 
     out = {}
     for f in files:

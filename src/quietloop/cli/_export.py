@@ -40,8 +40,7 @@ class AliasedTone(NamedTuple):
 
 def _tones(signal: Any) -> list[float]:
     """Frequencies (rad/s) of the nonzero sinusoids of a signal; [] for signals without tones."""
-    from .._signal_base import SumSignal
-    from .._signal_tones import BandLimitedNoise, Sinusoids
+    from .._model import BandLimitedNoise, Sinusoids, SumSignal
 
     if isinstance(signal, SumSignal):
         return [w for part in signal.parts for w in _tones(part)]
@@ -116,7 +115,7 @@ def _aliasing_warnings(tones: Sequence[AliasedTone], ts: float) -> list[str]:
 
 def _sampled_certificate(scn: Any, ts: float, precision: str) -> Any:
     """The sampled loop's certificate over the scenario's box (or at its plant, without one)."""
-    from .._uncertainty import ParameterBox
+    from .._model import ParameterBox
     from ..deploy import certify_sampled
 
     box = scn.box if scn.box is not None else ParameterBox(scn.plant, {})
@@ -220,11 +219,14 @@ def cmd_export_c(args: argparse.Namespace) -> int:
     QuietloopError
         For a bad scenario, sample time, name, policy or output folder.
     """
-    from .._scenario_file import load_scenario
-    from ..deploy._codegen import export_c
-    from ..deploy._controller import SamplePolicy
-    from ..deploy._law import HOLD_CONVENTION, DiscretizationWarning
-    from ..deploy._sampled_loop import controller_from_scenario
+    from .._scenario import load_scenario
+    from ..deploy import (
+        HOLD_CONVENTION,
+        DiscretizationWarning,
+        SamplePolicy,
+        controller_from_scenario,
+        export_c,
+    )
 
     steps = OutputSteps("export-c")
     scn = load_scenario(args.file)

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from .._errors import ParameterError, QuietloopError, invalid
-from .._strict_json import dumps as strict_dumps
+from .._lib import dumps as strict_dumps
 
 __all__ = ["EXIT_INCONCLUSIVE", "EXIT_NEGATIVE", "EXIT_OK", "EXIT_PARTIAL", "EXIT_USAGE",
            "OUTPUT_FILES", "OUTPUT_FOLDERS", "OutputSteps", "check_output_paths", "progress",

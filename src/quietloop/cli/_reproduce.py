@@ -50,7 +50,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     int
         0, or 3 when the numbers are written but the printout or the figure failed.
     """
-    from ..app._reproduce import reproduce
+    from ..app import reproduce
 
     steps = OutputSteps("reproduce")
     start = time.perf_counter()

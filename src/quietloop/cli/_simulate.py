@@ -13,8 +13,8 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
-from .._control import summary_outputs
 from .._errors import ParameterError, invalid
+from .._model import summary_outputs
 from ._output import EXIT_NEGATIVE, EXIT_OK, OutputSteps, progress, save_figure, write_json
 
 __all__ = ["add_parser", "cmd_simulate"]
@@ -144,9 +144,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         0 when the run succeeded and the loop is shown stable, 1 otherwise, 3 in place of
         either when a printout or the figure failed.
     """
-    from .._scenario_file import load_scenario
-    from ..analysis._stability import loop_stability
-    from ..app._plots import simulation_figure
+    from .._scenario import load_scenario
+    from ..analysis import loop_stability
+    from ..app import simulation_figure
 
     steps = OutputSteps("simulate")
     base = load_scenario(args.file)

@@ -144,7 +144,7 @@ def _executor(args: argparse.Namespace) -> Any:
         raise ParameterError(invalid("--workers", args.workers, "applies to the local cores only",
                                      "leave it out with --scheduler (the cluster's workers do "
                                      "the work)"))
-    from ..campaign._executors import DaskExecutor
+    from ..campaign import DaskExecutor
 
     executor = DaskExecutor(scheduler, timeout=args.timeout)
     executor.start()  # an address with no scheduler fails now, before any run
@@ -169,9 +169,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         undecided (an inconclusive certificate, nothing shown violated), 3 in place of 0 or 1
         when the results are written but a printout or the figure failed.
     """
-    from ..tuning._file import design_table, load_design, tuned_toml
-    from ..tuning._table import certified_limits
-    from ..tuning._tune import tune
+    from ..tuning import certified_limits, design_table, load_design, tune, tuned_toml
 
     if getattr(args, "pareto", None):
         args.tune_executor = _executor(args)  # every tune of the front goes there
@@ -203,7 +201,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
     toml = steps.write("--out", out / f"{res.tuned.name}.toml", write_toml)
     if args.json:
-        from .._strict_json import strict_json
+        from .._lib import strict_json
 
         data = {**res.to_dict(), "certified_limits": strict_json(limits)}
         steps.write("--json", args.json,
@@ -247,8 +245,7 @@ def cmd_pareto(args: argparse.Namespace) -> int:
     int
         The exit status (see the module docstring: ``--pareto``).
     """
-    from ..tuning._file import load_design
-    from ..tuning._front import pareto_front, parse_objective
+    from ..tuning import load_design, pareto_front, parse_objective
 
     if args.levels < 1:
         raise ParameterError(invalid("--levels", args.levels, "must be >= 1", "give e.g. --levels 5"))

@@ -35,7 +35,7 @@ the first sample.  ``start="hold"``: the first :meth:`DiscreteController.step`
 first sets every state to its rest value for a constant input equal to that
 sample's filter input ``v`` (the sanitised sample) and every ring-buffer entry
 to the buffered signal's value there
-(:func:`quietloop._control.controller_hold_state`: the filter at ``xi = v``,
+(:func:`quietloop._model._control.controller_hold_state`: the filter at ``xi = v``,
 every delayed difference 0; an observer's estimate of ``y`` at ``v`` with its
 derivatives 0), then computes ``u`` as usual.  A bad first sample starts from
 its substitute, 0 (the zero start).  :meth:`~DiscreteController.reset` returns
@@ -56,9 +56,9 @@ from typing import Any
 
 import numpy as np
 
-from .._control import OutputFeedback, check_start, controller_hold_state
 from .._errors import ParameterError, ShapeError, invalid
-from .._validation import positive_int, real_number, reject_bool
+from .._lib import positive_int, real_number, reject_bool
+from .._model import OutputFeedback, check_start, controller_hold_state
 from ._law import HOLD_CONVENTION, ControllerCoefficients, discretize_law
 
 __all__ = [

@@ -1,7 +1,7 @@
 """Exact discretization of a control law for a sample time ``Ts``.
 
 The controller part of a design (filter (3) -> estimator -> law (20)) is one
-:class:`~quietloop._systems.DelaySystem` from ``y`` (and, for the injected
+:class:`~quietloop._systems._systems.DelaySystem` from ``y`` (and, for the injected
 observer (44), from the applied input ``u``) to ``u``.  Its delay channels only
 feed the output (``B2 = 0``, ``D22 = 0``), so with ``Ts`` dividing every delay
 the sampled controller is
@@ -13,7 +13,7 @@ the sampled controller is
     x_{k+1} &= \\Phi x_k + \\Gamma_y y_k + \\Gamma_u u_k,
 
 with ``Phi = expm(A Ts)`` and ``Gamma = int_0^Ts expm(A s) B ds`` from
-:func:`quietloop._exponentials.polynomial_input_integrals` (degree 0).
+:func:`quietloop._systems._exponentials.polynomial_input_integrals` (degree 0).
 
 Hold and timing conventions
 ---------------------------
@@ -39,11 +39,10 @@ from typing import Any
 
 import numpy as np
 
-from .._control import OutputFeedback
 from .._errors import ParameterError, invalid
-from .._exponentials import polynomial_input_integrals
-from .._systems import DelaySystem, interconnect
-from .._validation import real_number
+from .._lib import real_number
+from .._model import OutputFeedback
+from .._systems import DelaySystem, interconnect, polynomial_input_integrals
 from ..estimators import estimate_names
 
 __all__ = [
@@ -92,7 +91,7 @@ def controller_with_estimate(law: OutputFeedback) -> DelaySystem:
     """
     if not isinstance(law, OutputFeedback):
         raise ParameterError(invalid("law", type(law).__name__, "is not an OutputFeedback",
-                                     "pass scenario.law or quietloop._control.OutputFeedback(...)"))
+                                     "pass scenario.law or quietloop._model._control.OutputFeedback(...)"))
     est = law.estimator.system("estimator")
     if law.estimator.uses_input:
         est = est.with_names(inputs={"u": "u_applied"})

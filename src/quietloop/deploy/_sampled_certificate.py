@@ -37,11 +37,9 @@ from typing import Any
 
 import numpy as np
 
-from .._control import OutputFeedback
 from .._errors import ParameterError, invalid
-from .._uncertainty import ParameterBox
-from ..analysis import Verdict
-from ..analysis._member_gain import member_cloud
+from .._model import OutputFeedback, ParameterBox
+from ..analysis import Verdict, member_cloud
 from ._law import ControllerCoefficients, discretize_law
 from ._sampled_loop import sampled_loop
 from ._sampled_proof import exclude, winding_count
@@ -244,7 +242,7 @@ def certify_sampled(box: ParameterBox, law: OutputFeedback, ts: float, precision
         coefficients are not rational in the parameters, or a ``ts`` long against the plant's
         fastest mode.
     """
-    from .._progress import progress_bar
+    from .._lib import progress_bar
 
     if precision not in ("double", "float"):
         raise ParameterError(invalid("precision", precision, "is not a C floating type",

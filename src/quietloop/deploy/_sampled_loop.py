@@ -6,7 +6,7 @@ Two views of the same loop:
   :class:`~quietloop.deploy.DiscreteController` or the compiled C one) against
   the plant **exactly**: between samples the plant with ``u_k`` held is LTI and
   advances by ``expm``; a disturbance ``f`` with a generator (sinusoid sums,
-  constants: :meth:`~quietloop._signal_base.Signal.exosystem`) enters exactly
+  constants: :meth:`~quietloop._model._signal_base.Signal.exosystem`) enters exactly
   through the generator state, as :mod:`quietloop.simulation._engine` does; other
   ``f`` by cubic interpolation of its samples (O(Ts^4), far below the O(Ts)
   effect of the holds; ``f`` is evaluated from ``t = -Ts``).  ``y_k = z(t_k) + w(t_k)``.
@@ -23,13 +23,11 @@ from typing import Any
 
 import numpy as np
 
-from .._control import OutputFeedback
 from .._errors import ParameterError, invalid
-from .._exponentials import polynomial_input_integrals
-from .._plant import Plant
+from .._model import OutputFeedback, Plant, as_signal
 from .._scenario import Scenario
-from .._signal_types import as_signal
-from ..simulation._engine import input_forcing, plan_inputs
+from .._systems import polynomial_input_integrals
+from ..simulation import input_forcing, plan_inputs
 from ._controller import DiscreteController, SamplePolicy
 from ._law import (
     ControllerCoefficients,

@@ -46,7 +46,7 @@ from functools import lru_cache
 from flint import arb, fmpq, fmpq_mpoly_ctx
 
 from .._errors import ParameterError, invalid
-from .._uncertainty import ParameterBox
+from .._model import ParameterBox
 
 __all__ = ["MAX_TA", "Dual", "PieceTooWide", "PlantEnclosure", "delta_polynomials",
            "plant_enclosure"]

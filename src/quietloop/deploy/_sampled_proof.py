@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from flint import acb, acb_mat, arb, ctx
 
-from .._uncertainty import ParameterBox
+from .._model import ParameterBox
 from ._sampled_plant import PieceTooWide, PlantEnclosure, plant_enclosure
 from ._sampled_terms import ControllerTerms
 

@@ -6,9 +6,8 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
-from .._control import OutputFeedback
 from .._errors import ParameterError, invalid
-from .._uncertainty import ParameterBox
+from .._model import OutputFeedback, ParameterBox
 from ._law import controller_with_estimate
 from ._sampled_certificate import MAX_PIECES, SampledCertificate, certify_sampled
 

@@ -11,7 +11,7 @@ Nothing here is a computation of its own; each number comes from the library:
   of ``z`` and ``u`` (:func:`~quietloop.simulate`) at the nominal plant and at the box corner
   the certificate's witness points to;
 * :func:`proof_job` — the rigorous certificate: the report behind ``quietloop certify``
-  (:func:`~quietloop.analysis._certify_report.certify_designs`, with the command's defaults),
+  (:func:`~quietloop.analysis._certificate._certify_report.certify_designs`, with the command's defaults),
   read as structured data, so that its verdict, words, bracket, witness and JSON are the
   command's; then, when asked and the box is proved stable, ``certify --band``'s proved worst
   band gain of each output;
@@ -36,18 +36,18 @@ from typing import Any
 
 import numpy as np
 
-from .._control import closed_loop, closed_loop_state
 from .._errors import QuietloopError
-from .._scenario import Scenario
-from .._scenario_file import scenario_from_dict, scenario_to_dict
+from .._model import closed_loop, closed_loop_state
+from .._scenario import Scenario, scenario_from_dict, scenario_to_dict
 from ..analysis import (
     CertificateResult,
+    certify_designs,
     frequency_response,
     robust_stability_margin,
     value_set,
+    witness_text,
     worst_case_curve,
 )
-from ..analysis._certify_report import certify_designs, witness_text
 from ..deploy import SampledCertificate, certify_sampled
 from ..simulation import simulate
 
@@ -72,7 +72,7 @@ def verdict_head(cert: CertificateResult, witness: str = "") -> str:
     cert : CertificateResult
     witness : str, optional
         The witness in words, as ``quietloop certify`` prints it after ``witness:``
-        (:func:`~quietloop.analysis._certify_report.witness_text`).
+        (:func:`~quietloop.analysis._certificate._certify_report.witness_text`).
 
     Returns
     -------
@@ -322,7 +322,8 @@ def _scenario_with_box(data: Mapping[str, Any], source: str) -> Any:
 def proof_job(data: Mapping[str, Any], source: str, band: tuple[float, float],
               certify: bool = True, gains: bool = False, *,
               emit: Callable[[str, Any], None]) -> None:
-    """``quietloop certify`` on the design (:func:`~quietloop.analysis._certify_report.certify_designs`),
+    """``quietloop certify`` on the design
+    (:func:`~quietloop.analysis._certificate._certify_report.certify_designs`),
     then ``certify --band``.
 
     Parameters

@@ -15,7 +15,7 @@ from typing import Any
 import panel as pn
 
 from .._errors import QuietloopError
-from .._strict_json import dumps as strict_dumps
+from .._lib import dumps as strict_dumps
 from ._compute import c_export_zip
 from ._params import estimator_step
 from ._state import DesignState

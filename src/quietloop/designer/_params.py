@@ -1,7 +1,7 @@
 """The design parameters of the page: what each is, how the URL query and the text fields write it.
 
 A :class:`Parameter` names one entry of the scenario dictionary (its key path in the
-scenario-file schema, :mod:`quietloop._scenario_file`) and its kind; :func:`format_value`
+scenario-file schema, :mod:`quietloop._scenario._scenario_file`) and its kind; :func:`format_value`
 writes a value as the query and the page's fields show it (floats in shortest exact form)
 and :func:`parse_value` reads it back, with an error that names the parameter, the text and
 the fix.  :func:`default_design` proposes a ``[design]`` table for a scenario without one.

@@ -46,7 +46,7 @@ def load_state(source: str | PathLike | Scenario | DesignState | None = None) ->
     ScenarioError
         For a file that cannot be read or is not a valid scenario (the loader's message).
     """
-    from .._scenario_file import PACKAGED_SCENARIOS, load_scenario
+    from .._scenario import PACKAGED_SCENARIOS, load_scenario
 
     if isinstance(source, DesignState):
         return source.copy()

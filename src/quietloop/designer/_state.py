@@ -1,10 +1,10 @@
 """The designer's state: one scenario dictionary, its design parameters, the URL query and the TOML.
 
 A :class:`DesignState` holds the scenario as the dictionary of the scenario-file schema
-(:mod:`quietloop._scenario_file`) plus its ``[design]`` table (:mod:`quietloop.tuning._spec`).
+(:mod:`quietloop._scenario._scenario_file`) plus its ``[design]`` table (:mod:`quietloop.tuning._spec`).
 The page's sliders and fields read and write the design parameters of that dictionary by name
 (:attr:`DesignState.parameters`); everything is validated where the files are validated, by
-:func:`~quietloop._scenario_file.scenario_from_dict` and
+:func:`~quietloop._scenario._scenario_file.scenario_from_dict` and
 :func:`~quietloop.tuning._spec.design_spec_from_dict`, so the page's errors are the loader's,
 with the same key paths.  Nothing here computes a number about the loop.
 
@@ -35,8 +35,7 @@ from typing import Any
 from urllib.parse import urlencode
 
 from .._errors import ScenarioError, invalid
-from .._scenario import Scenario
-from .._scenario_file import dump_scenario_toml, scenario_from_dict, scenario_to_dict
+from .._scenario import Scenario, dump_scenario_toml, scenario_from_dict, scenario_to_dict
 from ._params import (
     Parameter,
     default_design,
@@ -119,7 +118,7 @@ class DesignState:
         Parameters
         ----------
         scenario : Scenario
-            The scenario; written with :func:`~quietloop._scenario_file.scenario_to_dict`.
+            The scenario; written with :func:`~quietloop._scenario._scenario_file.scenario_to_dict`.
         design : mapping, optional
             The ``[design]`` table (default :func:`default_design`).
         source : str, optional

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from .._errors import ParameterError, ScenarioError, bad_value, invalid
-from .._registry import TypeRegistry
+from .._lib import TypeRegistry
 from .._systems import DelaySystem
 
 __all__ = ["TUNABLE_KINDS", "Estimator", "Tunable", "estimate_names", "estimator_from_dict",
@@ -126,7 +126,7 @@ class Estimator(ABC):
     """A linear estimator of ``yhat, yhat', ..., yhat^(order-1)``.
 
     Subclasses are immutable and return their dynamics as a
-    :class:`~quietloop._systems.DelaySystem` with input ``"yhat"`` (plus
+    :class:`~quietloop._systems._systems.DelaySystem` with input ``"yhat"`` (plus
     ``"u"`` when :attr:`uses_input`) and outputs :func:`estimate_names`.
     """
 

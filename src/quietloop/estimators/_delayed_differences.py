@@ -19,8 +19,8 @@ from math import comb
 import numpy as np
 
 from .._errors import ParameterError, invalid
+from .._lib import MAX_ORDER, positive, positive_int
 from .._systems import DelaySystem
-from .._validation import MAX_ORDER, positive, positive_int
 from ._base import Estimator, Tunable, estimate_names
 
 __all__ = ["DelayedDifferences", "largest_step", "smallest_step"]

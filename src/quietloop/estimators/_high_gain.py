@@ -15,8 +15,8 @@ from math import comb
 import numpy as np
 
 from .._errors import ParameterError, ShapeError, invalid
+from .._lib import MAX_ORDER, gain_powers_fit, positive, positive_int, real_vector, require_hurwitz
 from .._systems import DelaySystem
-from .._validation import MAX_ORDER, gain_powers_fit, positive, positive_int, real_vector, require_hurwitz
 from ._base import Estimator, Tunable, estimate_names
 
 __all__ = ["PAPER_HGO_COEFFICIENTS", "PAPER_HGO_ELL", "HighGainObserver"]

@@ -26,8 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._errors import ParameterError, ShapeError, invalid
+from .._lib import MAX_ORDER, gain_powers_fit, positive, positive_int, real_vector
 from .._systems import DelaySystem
-from .._validation import MAX_ORDER, gain_powers_fit, positive, positive_int, real_vector
 from ._base import Estimator, Tunable, estimate_names
 
 __all__ = ["PAPER_LPHGO_ELL", "PAPER_LPHGO_GAINS", "LowPowerHighGainObserver"]

@@ -19,3 +19,17 @@ from ._result import RunSummary, SimulationResult, Status, StepInfo
 
 __all__ = ["DEFAULT_RTOL", "STENCIL_NODES", "RunSummary", "SimulationResult", "Status", "StepInfo",
            "clear_caches", "default_step", "kept", "simulate", "simulate_reference"]
+
+# names the other packages use (their face of this package)
+from ._accuracy import check_rtol  # noqa: F401
+from ._batch import (  # noqa: F401
+           ENVELOPE_GROWTH,
+           StackTask,
+           refuse_events,
+           run_task,
+           share_tasks,
+           shutdown_workers,
+           start_method,
+)
+from ._engine import input_forcing, plan_inputs, single_threaded_blas  # noqa: F401
+from ._grid import aligned_step  # noqa: F401

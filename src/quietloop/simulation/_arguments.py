@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from .._errors import ParameterError, invalid
-from .._validation import positive_int, real_number, reject_bool
+from .._lib import positive_int, real_number, reject_bool
 
 __all__ = ["check_run_arguments"]
 

@@ -30,10 +30,8 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from .._control import closed_loop, summary_outputs
 from .._errors import ParameterError, invalid
-from .._signal_events import Impulse, Step
-from .._uncertainty import ParameterBox
+from .._model import Impulse, ParameterBox, Step, closed_loop, summary_outputs
 from ._engine import input_signals, integrate, plan_inputs, prepare_grid
 from ._kernel import STATUS_DIVERGED, STATUS_NONFINITE
 from ._output_sums import output_sups, output_values

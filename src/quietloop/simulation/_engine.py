@@ -8,7 +8,7 @@ exponential; what is approximated is only how the signals entering the step
 are represented between grid points:
 
 * inputs with an exact linear generator (sinusoid sums, constants: see
-  :meth:`quietloop._signal_base.Signal.exosystem`) are integrated *exactly* by
+  :meth:`quietloop._model._signal_base.Signal.exosystem`) are integrated *exactly* by
   augmenting the state with the generator;
 * other inputs are interpolated by cubic Lagrange polynomials through their
   grid samples;
@@ -36,10 +36,8 @@ from typing import Any
 import numpy as np
 
 from .._errors import GridAlignmentError, ParameterError, ShapeError, invalid
-from .._exponentials import polynomial_input_integrals, stencil_weights
-from .._signal_base import Constant, Signal, Zero
-from .._signal_types import as_signal
-from .._systems import DelaySystem
+from .._model import Constant, Signal, Zero, as_signal
+from .._systems import DelaySystem, polynomial_input_integrals, stencil_weights
 from ._accuracy import check_rtol, step_target, tone_weights
 from ._arguments import check_run_arguments
 from ._events import Event, split_events
@@ -411,9 +409,10 @@ def simulate(
     t_final : float
         Horizon in seconds (> 0); the grid ends at the first point >= t_final.
     inputs : mapping, optional
-        ``{input name: signal}``; a signal is a :class:`~quietloop._signal_base.Signal`,
+        ``{input name: signal}``; a signal is a :class:`~quietloop._model._signal_base.Signal`,
         a number (constant) or a callable of a time array.  Missing inputs are 0.
-        :class:`~quietloop._signal_events.Impulse` and :class:`~quietloop._signal_events.Step` (alone or
+        :class:`~quietloop._model._signal_events.Impulse` and
+        :class:`~quietloop._model._signal_events.Step` (alone or
         in sums) are applied exactly, as jumps of the state and by superposition
         (:mod:`quietloop.simulation._events`); an impulse needs an input without feedthrough
         (zero columns of ``D11`` and ``D21``).

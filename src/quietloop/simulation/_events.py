@@ -1,8 +1,8 @@
 """Impulses and steps in the inputs: exact, by jumps of the state and by superposition.
 
-An :class:`~quietloop._signal_events.Impulse` of area ``a`` on input ``i`` at ``t0`` makes the state
+An :class:`~quietloop._model._signal_events.Impulse` of area ``a`` on input ``i`` at ``t0`` makes the state
 jump by ``a B1[:, i]`` at ``t0`` (``x' = A x + B1 u + B2 v``); a
-:class:`~quietloop._signal_events.Step` of height ``a`` at ``t0`` switches a constant on.  Neither is
+:class:`~quietloop._model._signal_events.Step` of height ``a`` at ``t0`` switches a constant on.  Neither is
 sampled.  With the run split into parts (the system is linear and time-invariant):
 
 * the **base** run holds the regular inputs, the initial state plus the jumps of the impulses
@@ -26,8 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._errors import ParameterError, invalid
-from .._signal_base import Constant, Signal, SumSignal, Zero
-from .._signal_events import Impulse, Step
+from .._model import Constant, Impulse, Signal, Step, SumSignal, Zero
 from .._systems import DelaySystem
 
 __all__ = ["Event", "split_events"]
@@ -104,7 +103,7 @@ def split_events(system: DelaySystem, signals: list[Signal]) -> tuple[list[Signa
     -------
     regular : list of Signal
         The inputs with every impulse and every step after t = 0 taken out (a step at
-        t = 0 stays, as the constant it is over the run); :class:`~quietloop._signal_base.Zero`
+        t = 0 stays, as the constant it is over the run); :class:`~quietloop._model._signal_base.Zero`
         where nothing is left.
     events : list of Event
         The impulses (any time) and the steps after t = 0, in input order.

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from .._exponentials import vandermonde_inverse
+from .._systems import vandermonde_inverse
 from . import _grid, _split, _stack, _weights
 
 __all__ = ["clear_caches", "kept"]

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from .._signal_types import as_signal
+from .._model import as_signal
 from .._systems import DelaySystem
 
 __all__ = ["simulate_reference"]

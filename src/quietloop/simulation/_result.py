@@ -74,7 +74,7 @@ def late_growth(time: np.ndarray, states: np.ndarray) -> float:
 
     A bounded (stable, noise-driven) response gives about 0; a growing one the
     rate of growth.  This is a measurement of the run, not a stability verdict
-    (that is :func:`quietloop.analysis._stability.loop_stability`).
+    (that is :func:`quietloop.analysis._certificate._stability.loop_stability`).
 
     Parameters
     ----------
@@ -489,7 +489,7 @@ class SimulationResult:
         window : (float, float or None), optional
             ``(t_start, t_stop)`` in seconds (default the whole run); ``t_start`` is the time
             of the step, and the times reported are measured from it (for a
-            :class:`~quietloop._signal_events.Step` at ``t0``, pass ``window=(t0, None)``).
+            :class:`~quietloop._model._signal_events.Step` at ``t0``, pass ``window=(t0, None)``).
 
         Returns
         -------

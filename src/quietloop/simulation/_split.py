@@ -61,8 +61,7 @@ from typing import Any
 
 import numpy as np
 
-from .._signal_base import Constant, Signal, SumSignal, Zero
-from .._signal_tones import BandLimitedNoise, Sinusoids
+from .._model import BandLimitedNoise, Constant, Signal, Sinusoids, SumSignal, Zero
 from .._systems import DelaySystem
 from ._lru import KeptLRU
 

@@ -7,8 +7,8 @@ does per loop is done here for the whole stack in a few array operations:
 * the forced response ``M_p(j w) X_p = rhs_p`` for every plant and tone in one
   batched solve (with the same resonance test, per plant);
 * the step's propagator and stencil weights from one stacked matrix exponential
-  (:func:`~quietloop._exponentials.augmented_exponential` takes stacks), the coarse
-  steps' from its powers (:func:`~quietloop._exponentials.multiple_step`), and the exact
+  (:func:`~quietloop._systems._exponentials.augmented_exponential` takes stacks), the coarse
+  steps' from its powers (:func:`~quietloop._systems._exponentials.multiple_step`), and the exact
   contribution of the remainder's initial function over the first steps from one
   more;
 * the fine phase and the coarse phase of the remainder in one compiled loop
@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from .._exponentials import polynomial_input_integrals, tone_integrals
+from .._systems import polynomial_input_integrals, tone_integrals
 from ._grid import stencil_limits
 from ._kernel import last_rough, on_coarse_points, run_kernel_stack, saved_remainder, tone_sum
 from ._split import (
@@ -64,12 +64,12 @@ class LoopStack:
 
     :meth:`member` gives one of them as the same kind of object with the stack axis
     dropped: a light holder of what the simulator's inner steps read, without building a
-    :class:`~quietloop._systems.DelaySystem`.
+    :class:`~quietloop._systems._systems.DelaySystem`.
 
     Attributes
     ----------
     A, B1, B2, C1, C2, D11, D12, D21 : ndarray, shape (P, ., .)
-        The loops' matrices (see :class:`~quietloop._systems.DelaySystem`); (., .) for a member.
+        The loops' matrices (see :class:`~quietloop._systems._systems.DelaySystem`); (., .) for a member.
     tau : ndarray, shape (q,)
         The delays, shared.
     inputs, outputs : tuple of str
@@ -189,7 +189,7 @@ def history_forcing_stack(stack: LoopStack, forced: ForcedStack, hist: np.ndarra
     Row ``[p, k]`` is ``int_0^dt e^{A (dt - s)} sum_c B2[:, c] phi_h,c(t_k + s - tau_c) ds`` for
     the channels with ``k < m_c`` (their delayed argument is still negative), zero after: the
     constant part of ``phi_h`` by the step integral ``Psi_0``, its tones by
-    :func:`~quietloop._exponentials.tone_integrals` (a resolvent, or where that would lose
+    :func:`~quietloop._systems._exponentials.tone_integrals` (a resolvent, or where that would lose
     accuracy one complex exponential of ``[[A dt, B2 dt, ...], [0, j w_1 dt I, ...], ...]``).
     Shape (P, N, n).
     """

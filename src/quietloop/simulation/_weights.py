@@ -3,7 +3,7 @@
 Over one step the loop ``x' = A x + B2 v`` with the delayed signals ``v`` interpolated
 through ``nodes`` grid points integrates exactly: the propagator ``Phi = exp(A dt)`` and,
 per stencil variant, the weights of each node.  Both come from one augmented matrix
-exponential (:func:`~quietloop._exponentials.augmented_exponential`); the single-run engine
+exponential (:func:`~quietloop._systems._exponentials.augmented_exponential`); the single-run engine
 and the stacked engine read them from here.
 """
 
@@ -15,7 +15,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .._exponentials import augmented_exponential, multiple_step, step_integrals, vandermonde_inverse
+from .._systems import augmented_exponential, multiple_step, step_integrals, vandermonde_inverse
 from ._kernel import stencil_offsets, stencil_widths
 from ._lru import KeptLRU
 
@@ -42,7 +42,7 @@ def delay_weights(
 def weights_from(E: np.ndarray, n: int, q: int, nodes: int
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`delay_weights` from the augmented exponential ``E`` of the step
-    (:func:`~quietloop._exponentials.augmented_exponential`, degree ``nodes - 1``)."""
+    (:func:`~quietloop._systems._exponentials.augmented_exponential`, degree ``nodes - 1``)."""
     widths, bases, V = _stencil_inverses(nodes)
     Phi, Psi = step_integrals(E, n, q, nodes - 1)
     # every stencil's Lagrange weights in one product: Gam[., var, c, j, :] =
@@ -54,7 +54,8 @@ def weights_from(E: np.ndarray, n: int, q: int, nodes: int
 @lru_cache(maxsize=8)
 def _stencil_inverses(nodes: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Widths, first variant of each width, and the zero-padded inverse Vandermonde matrices
-    ``V[var, p, j]`` of every stencil variant (:func:`~quietloop._exponentials.vandermonde_inverse`)."""
+    ``V[var, p, j]`` of every stencil variant
+    (:func:`~quietloop._systems._exponentials.vandermonde_inverse`)."""
     widths = stencil_widths(nodes)
     sets, bases = [], []
     for w in widths:
@@ -87,7 +88,7 @@ class LoopSteps:
     _forcing: KeptLRU = field(default_factory=lambda: KeptLRU(_KEEP), repr=False, compare=False)
 
     def coarse(self, M: int, n: int, q: int, nodes: int) -> tuple:
-        """Weights of the step ``M dt`` (:func:`~quietloop._exponentials.multiple_step`)."""
+        """Weights of the step ``M dt`` (:func:`~quietloop._systems._exponentials.multiple_step`)."""
         return self._coarse.get(M, lambda: _frozen(weights_from(
             multiple_step(self.E, n, q, nodes - 1, M), n, q, nodes)))
 

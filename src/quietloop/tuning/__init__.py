@@ -17,3 +17,8 @@ from ._tune import tune
 __all__ = ["Constraint", "ConstraintFront", "DesignSpec", "Evaluation", "Evaluator", "ParetoFront",
            "SearchSpace", "TuneResult", "constraint_front", "design_report", "design_spec_from_dict",
            "load_design", "pareto_front", "tune"]
+
+# names the other packages use (their face of this package)
+from ._file import design_table, tuned_toml  # noqa: F401
+from ._front import parse_objective  # noqa: F401
+from ._table import certified_limits  # noqa: F401

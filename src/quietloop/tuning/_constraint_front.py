@@ -58,7 +58,7 @@ class ConstraintFront:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able summary (levels, objectives, status, tuned laws), strict JSON (no inf: null)."""
-        from .._strict_json import strict_json
+        from .._lib import strict_json
         from ._result import law_dict
 
         return strict_json({"constraint": self.constraint, "levels": list(self.levels),

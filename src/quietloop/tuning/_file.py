@@ -7,9 +7,7 @@ from os import PathLike
 from pathlib import Path
 from typing import Any
 
-from .._scenario import Scenario
-from .._scenario_file import PACKAGED_SCENARIOS, dump_scenario_toml, scenario_from_dict
-from .._schema import Table, read_toml
+from .._scenario import PACKAGED_SCENARIOS, Scenario, Table, dump_scenario_toml, read_toml, scenario_from_dict
 from ._spec import DesignSpec, design_spec_from_dict
 
 __all__ = ["design_table", "load_design", "tuned_toml"]

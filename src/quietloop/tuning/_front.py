@@ -198,7 +198,7 @@ def parse_objective(text: str, spec: DesignSpec, scenario: Scenario, second: boo
 def measure(scenario: Scenario, spec: DesignSpec, target: Target, law: Any, certifier: Any = None
             ) -> float:
     """The value of ``target`` at ``law`` (the tuner's own figure: a search over a box)."""
-    from .._control import closed_loop
+    from .._model import closed_loop
     from ._objective import Evaluator
 
     ev = Evaluator(scenario, target.as_objective(replace(spec, band_gain={})), certifier)
@@ -283,7 +283,7 @@ class ParetoFront:
 
     def to_dict(self) -> dict[str, Any]:
         """Strict JSON-able summary."""
-        from .._strict_json import strict_json
+        from .._lib import strict_json
 
         return strict_json({"objectives": [t.label for t in self.targets],
                             "over": [t.over for t in self.targets],

@@ -2,9 +2,9 @@
 
 Gains come from the exact frequency response of the closed loop (delays as
 ``e^{-j omega tau}``): the band peak from
-:func:`quietloop.analysis._frequency.worst_case_band`, the RMS gain from the trapezoidal
+:func:`quietloop.analysis._frequency._frequency.worst_case_band`, the RMS gain from the trapezoidal
 rule on a grid fine enough for the delay phase.  The robust constraints come from the
-injected certifier (by default :mod:`quietloop.analysis._certificate`): a float sweep
+injected certifier (by default :mod:`quietloop.analysis._certificate._certificate`): a float sweep
 (``rigorous=False``) inside the optimizer, the rigorous one for a design that is reported.
 
 The merit is ``log(objective) + RHO * sum(violations)``, each violation a log ratio
@@ -26,12 +26,11 @@ from typing import Any
 
 import numpy as np
 
-from .._control import OutputFeedback, closed_loop
 from .._errors import ParameterError, QuietloopError, invalid
+from .._model import OutputFeedback, ParameterBox, closed_loop
 from .._scenario import Scenario
-from .._uncertainty import ParameterBox
-from ..analysis import _certificate as default_certifier
-from ..analysis._frequency import worst_case_band
+from ..analysis import certifier as default_certifier
+from ..analysis import worst_case_band
 from ._spec import DesignSpec
 from ._verdict import MET, UNDECIDED, VIOLATED, decay_verdict, gain_verdict
 
@@ -49,7 +48,7 @@ def resolve_certifier(certifier: Any) -> Any:
 
     A certifier provides ``robust_stability_margin``, ``robust_decay_rate`` and (for the
     objectives and proofs over the box) ``worst_case_gain`` with the API of
-    :mod:`quietloop.analysis._certificate`, the default, imported here as any module is.  A
+    :mod:`quietloop.analysis._certificate._certificate`, the default, imported here as any module is.  A
     stand-in is given as the object itself (a module or any object with that API), never by
     name: nothing is imported from a name at run time.
 
@@ -73,7 +72,7 @@ def resolve_certifier(certifier: Any) -> Any:
         raise ParameterError(invalid(
             "certifier", certifier, "is a name; a certifier is the module itself or an object "
             "with its API", "import the module and pass it (certifier=module), or leave "
-            "certifier out for the default (quietloop.analysis._certificate)"))
+            "certifier out for the default (quietloop.analysis._certificate._certificate)"))
     return certifier
 
 
@@ -175,7 +174,7 @@ class Constraint:
         return self.outcome == UNDECIDED
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-able form (non-finite values kept: :func:`~quietloop._strict_json.strict_json`)."""
+        """JSON-able form (non-finite values kept: :func:`~quietloop._lib._strict_json.strict_json`)."""
         return {"name": self.name, "value": self.value, "limit": self.limit, "sense": self.sense,
                 "met": self.met, "outcome": self.outcome, "reason": self.reason,
                 "certified": self.certified, "basis": self.basis, "where": self.where,
@@ -279,7 +278,7 @@ class Evaluator:
     spec : DesignSpec
     certifier : module or object, optional
         Provides ``robust_stability_margin``, ``robust_decay_rate`` and ``worst_case_gain``
-        with the API of :mod:`quietloop.analysis._certificate` (the default, for None).
+        with the API of :mod:`quietloop.analysis._certificate._certificate` (the default, for None).
     limits : dict, optional
         Resolved band-gain limits (``"start"`` replaced by the start design's value);
         computed on first use when omitted.
@@ -463,11 +462,10 @@ class Evaluator:
     def _nominal_excess(self, law: OutputFeedback, beta: float) -> float:
         """How far right of ``-beta`` the nominal loop's rightmost zero lies (0 when left).
 
-        From the characteristic function alone (:func:`~quietloop.analysis._exclusion.
+        From the characteristic function alone (:func:`~quietloop.analysis._characteristic._exclusion.
         reference_abscissa`, a few ms; the loop's rightmost roots take 0.1-1 s at r = 8).
         """
-        from ..analysis._exclusion import reference_abscissa
-        from ..analysis._family import characteristic_family
+        from ..analysis import characteristic_family, reference_abscissa
 
         fam = characteristic_family(self.scenario.box, law, "nominal")
         a = reference_abscissa(fam, -beta) if fam.affine else math.nan

@@ -6,9 +6,9 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from .._control import OutputFeedback
+from .._lib import strict_json
+from .._model import OutputFeedback
 from .._scenario import Scenario
-from .._strict_json import strict_json
 from ._objective import Evaluation
 from ._spec import DesignSpec
 from ._verdict import UNDECIDED, VIOLATED, bracket_text, decay_bracket_text

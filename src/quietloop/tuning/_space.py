@@ -24,8 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from .._control import OutputFeedback
-from .._filters import LowPassCascade
+from .._model import LowPassCascade, OutputFeedback
 from ..estimators import Estimator, Tunable
 from ._spec import DesignSpec
 

@@ -81,8 +81,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from .._scenario import Scenario
-from .._schema import Table, flatten, is_integer, is_number
+from .._scenario import Scenario, Table, flatten, is_integer, is_number
 from ..estimators import Estimator, estimator_types
 from ._timedomain import SEARCH_SAMPLES
 

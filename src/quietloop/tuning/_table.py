@@ -5,10 +5,10 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from .._control import OutputFeedback, closed_loop
 from .._errors import QuietloopError
+from .._model import OutputFeedback, closed_loop
 from .._scenario import Scenario
-from ..analysis._frequency import worst_case_band
+from ..analysis import worst_case_band
 from ._objective import resolve_certifier
 from ._spec import DesignSpec
 
@@ -88,10 +88,10 @@ def certified_limits(scenario: Scenario, law: OutputFeedback) -> dict[str, Any]:
         ``inf`` when none was found up to the scan's limit), ``certified``,
         ``interval_proved`` (every value of it proved robustly stable; None when none was
         proved) and ``interval_complete`` (the whole interval asked for was proved), from
-        :func:`quietloop.analysis._certified_margins.certified_margin`; or ``{"error": message}``
+        :func:`quietloop.analysis._certificate._certified_margins.certified_margin`; or ``{"error": message}``
         when the margin cannot be formed (a controller outside the certificate's conditions).
     """
-    from ..analysis._certified_margins import certified_margin, tunable_parameters
+    from ..analysis import certified_margin, tunable_parameters
 
     out: dict[str, Any] = {}
     for p in ("h", "mu"):

@@ -33,8 +33,8 @@ import numpy as np
 from scipy.optimize import minimize
 from scipy.stats import qmc
 
-from .._control import OutputFeedback, closed_loop, closed_loop_state
 from .._errors import ParameterError, QuietloopError
+from .._model import OutputFeedback, closed_loop, closed_loop_state
 from .._scenario import Scenario
 from ..simulation import SimulationResult, simulate
 

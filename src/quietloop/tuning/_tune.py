@@ -43,8 +43,8 @@ from typing import Any
 
 import numpy as np
 
-from .._control import OutputFeedback
 from .._errors import ParameterError, invalid
+from .._model import OutputFeedback
 from .._scenario import Scenario
 from ._global import distinct_optima, global_points
 from ._objective import Evaluation, Evaluator, certifier_handle
@@ -321,7 +321,7 @@ def tune(scenario: Scenario, spec: DesignSpec, *, seed: int | None = None, metho
     method : str, optional
         ``"nelder-mead"`` or ``"bfgs"``; overrides ``spec.method``.
     certifier : module or object, optional
-        CertificateResult functions (default :mod:`quietloop.analysis._certificate`); a stand-in
+        CertificateResult functions (default :mod:`quietloop.analysis._certificate._certificate`); a stand-in
         with the same API, a module or any object, may be injected (tests).  Only the default
         travels to worker processes (the jobs carry None, and each worker uses the module it
         imports itself); a stand-in runs every job in this process, and cannot be combined with
@@ -402,7 +402,7 @@ def _where(executor: Any, workers: int, in_process: bool) -> str:
 def _tune(scenario: Scenario, spec: DesignSpec, certifier: Any, workers: int, progress: bool,
           caught: list[tuple[type[Warning], str]], executor: Any = None) -> TuneResult:
     """The body of :func:`tune` (its arguments checked), the runs' warnings kept in ``caught``."""
-    from .._progress import progress_bar
+    from .._lib import progress_bar
 
     t0, c0 = time.perf_counter(), _cpu()
     handle = certifier_handle(certifier)  # None (the default) travels to the workers

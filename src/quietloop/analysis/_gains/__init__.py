@@ -1,0 +1,1 @@
+"""Worst-case and certified gains over the box."""
