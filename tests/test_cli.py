@@ -555,3 +555,19 @@ def test_tune_pareto_refuses_a_bad_objective(tmp_path, capsys, fast_tune, objs, 
     code = main(["tune", str(fast_tune), "--pareto", *objs, "--out", str(tmp_path), "--quiet"])
     err = capsys.readouterr().err
     assert code == 2 and "--pareto" in err and words in err
+
+
+@pytest.mark.parametrize("levels, words", [("0", "must be >= 1"), ("a,b", "neither a count"),
+                                           ("1,-2", "numbers > 0"), ("x", "neither a count")])
+def test_tune_pareto_refuses_bad_levels(tmp_path, capsys, fast_tune, levels, words):
+    code = main(["tune", str(fast_tune), "--pareto", "band_peak:e1", "band_peak:u", "--levels",
+                 levels, "--out", str(tmp_path), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--levels" in err and words in err
+
+
+def test_tune_pareto_takes_the_levels_themselves(tmp_path, fast_tune):
+    js = tmp_path / "p.json"
+    main(["tune", str(fast_tune), "--pareto", "band_peak:e1", "band_peak:u", "--levels", "0.5,2",
+          "--json", str(js), "--out", str(tmp_path), "--quiet"])
+    assert json.loads(js.read_text())["levels"] == [0.5, 2.0]

@@ -181,3 +181,15 @@ def test_bad_objectives_are_refused_by_name(problem):
         pareto_front(scenario, spec, objectives=("peak:u", "peak:u"))
     with pytest.raises(ParameterError, match="not an objective"):
         pareto_front(scenario, spec, objectives=("peak:u", "overshoot"))
+
+
+def test_the_knee_counts_an_unsettled_time_at_t_final():
+    """A graded 'unsettled' value is an order, not a time: taken as is it squeezes every
+    settled point to one end of the scale and the knee lands at the slow end."""
+    from quietloop.tuning._front import _knee
+
+    # the ACC benchmark's front (peak |u|, settling s; the first unsettled in a 60 s run)
+    values = [(1.0774, 900.0), (3.44, 58.755), (6.7856, 44.356), (9.3513, 32.3), (16.853, 22.775),
+              (40.558, 12.0), (57404.0, 0.0)]
+    assert _knee(values) == 1  # the old choice: next to the unsettled point
+    assert _knee(values, (math.inf, 60.0)) == 5  # 40.6 at 12 s: where the front bends

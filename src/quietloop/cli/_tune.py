@@ -85,8 +85,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="seconds to wait for the scheduler (default 10)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--pareto", nargs=2, metavar=("OBJ1", "OBJ2"), default=None, help=PARETO_HELP)
-    p.add_argument("--levels", type=int, default=5, metavar="N",
-                   help="levels of OBJ2 between its end points for --pareto (default 5)")
+    p.add_argument("--levels", default="5", metavar="N|L1,L2,...",
+                   help="levels of OBJ2 for --pareto: a number spread between its end points "
+                   "(default 5), or the levels themselves, comma-separated (e.g. 12,19,24)")
     p.set_defaults(func=cmd_tune)
     return p
 
@@ -247,8 +248,7 @@ def cmd_pareto(args: argparse.Namespace) -> int:
     """
     from ..tuning import load_design, pareto_front, parse_objective
 
-    if args.levels < 1:
-        raise ParameterError(invalid("--levels", args.levels, "must be >= 1", "give e.g. --levels 5"))
+    levels = _levels(args.levels)
     steps = OutputSteps("tune --pareto")
     scenario, spec = load_design(args.file)
     targets = [parse_objective(o, spec, scenario, second=i == 1) for i, o in enumerate(args.pareto)]
@@ -256,7 +256,7 @@ def cmd_pareto(args: argparse.Namespace) -> int:
         raise ParameterError(invalid("--pareto", " ".join(args.pareto), "names one objective twice",
                                      "give two different objectives, e.g. --pareto peak:u settling"))
     start = time.perf_counter()
-    front = pareto_front(scenario, spec, targets, args.levels, seed=args.seed,
+    front = pareto_front(scenario, spec, targets, levels, seed=args.seed,
                          method=args.method, workers=args.workers, progress=not args.quiet,
                          executor=getattr(args, "tune_executor", None))
     out = Path(args.out)
@@ -286,3 +286,21 @@ def _front_figure(front: Any, png: Path) -> Path:
     finally:
         plt.close(ax.figure)
     return png
+
+
+def _levels(text: str) -> int | list[float]:
+    """``--levels``: a count >= 1, or comma-separated levels > 0."""
+    fix = "give a count, e.g. --levels 5, or the levels, e.g. --levels 12,19,24"
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()] if "," in text else [int(text)]
+    except ValueError:
+        values = []
+    if not values:
+        raise ParameterError(invalid("--levels", text, "is neither a count nor numbers", fix))
+    if "," not in text:
+        if values[0] < 1:
+            raise ParameterError(invalid("--levels", text, "must be >= 1", fix))
+        return int(values[0])
+    if not all(0 < v < float("inf") for v in values):
+        raise ParameterError(invalid("--levels", text, "must be numbers > 0", fix))
+    return values

@@ -372,10 +372,13 @@ class ParetoFront:
         return ax
 
 
-def _knee(values: list[tuple[float, float]]) -> int:
+def _knee(values: list[tuple[float, float]], caps: tuple[float, float] = (math.inf, math.inf)
+          ) -> int:
     """The point nearest the ideal one, each objective scaled to the front's range (in
-    logarithms where it spans more than a factor 20, as the figure draws it)."""
-    v = np.array(values, dtype=float)
+    logarithms where it spans more than a factor 20, as the figure draws it).  ``caps``: a
+    settling time past the run is drawn at ``t_final``, and counts so here (its graded value
+    is an order, not a time, and would squeeze every settled point to one end)."""
+    v = np.minimum(np.array(values, dtype=float), np.asarray(caps, dtype=float))
     for i in (0, 1):
         if v[:, i].min() > 0 and v[:, i].max() > 20 * v[:, i].min():
             v[:, i] = np.log(v[:, i])
@@ -479,6 +482,7 @@ def pareto_front(scenario: Scenario, spec: DesignSpec, objectives: Any, levels: 
         if not uniq or uniq[-1].values != p.values:
             uniq.append(p)
     bad = tuple(p for p in points if p not in ok)
+    caps = tuple(float(scenario.t_final) if t.type == "settling" else math.inf for t in (t1, t2))
     return ParetoFront((t1, t2), tuple(uniq), bad, len(points) - len(uniq) - len(bad),
-                          _knee([p.values for p in uniq]) if uniq else None, tuple(grid),
+                          _knee([p.values for p in uniq], caps) if uniq else None, tuple(grid),
                           float(scenario.t_final))
