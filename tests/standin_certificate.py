@@ -25,7 +25,8 @@ from scipy.optimize import minimize_scalar
 
 from quietloop._model._control import OutputFeedback
 from quietloop._model._uncertainty import ParameterBox
-from quietloop._systems._systems import DelaySystem, interconnect
+from quietloop._systems._interconnect import interconnect
+from quietloop._systems._systems import DelaySystem
 
 
 @lru_cache(maxsize=256)

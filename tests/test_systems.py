@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from quietloop import DelayStructureError, DelaySystem, ParameterError, ShapeError
-from quietloop._systems._systems import feedback, interconnect, series
+from quietloop._systems._interconnect import feedback, interconnect, series
 
 OMEGA = np.array([0.1, 1.0, 3.0, 20.0])
 

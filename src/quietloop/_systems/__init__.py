@@ -12,4 +12,5 @@ from ._exponentials import (  # noqa: F401
     tone_integrals,
     vandermonde_inverse,
 )
-from ._systems import DelaySystem, feedback, interconnect, series  # noqa: F401
+from ._interconnect import feedback, interconnect, series  # noqa: F401
+from ._systems import DelaySystem  # noqa: F401

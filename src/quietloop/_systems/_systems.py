@@ -15,94 +15,28 @@ interconnection: joining two such systems gives another one, with the delay
 channels of both.  An ordinary LTI system is the case with no delay channel.
 
 Objects are immutable: every operation returns a new system.  Inputs, outputs
-and states carry names, and :func:`interconnect` joins systems by matching an
-input name with an output name, as python-control's ``interconnect`` does.
+and states carry names, and :func:`~quietloop._systems._interconnect.interconnect` joins
+systems by matching an input name with an output name, as python-control's
+``interconnect`` does (:mod:`quietloop._systems._interconnect`, with ``series`` and
+``feedback``).  The checks of the matrices and names are in
+:mod:`quietloop._systems._matrices`, the conversions to and from python-control in
+:mod:`quietloop._systems._control_bridge`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
-from .._errors import DelayStructureError, ParameterError, ShapeError, invalid
-from .._lib import reject_bool
+from .._errors import DelayStructureError, ParameterError, invalid
+from ._control_bridge import control_statespace, control_transfer_function, lti_arguments
+from ._matrices import checked_matrix, first_size, name_indices, raw_matrix, signal_names
 
-__all__ = ["DelaySystem", "feedback", "interconnect", "series"]
+__all__ = ["DelaySystem"]
 
 _FREQ_CHUNK = 4096
-
-
-def _matrix(value: Any, rows: int, cols: int, label: str) -> np.ndarray:
-    """Return ``value`` as a read-only float (rows, cols) array, or zeros if None."""
-    if value is None:
-        out = np.zeros((rows, cols))
-    else:
-        out = _raw(value, label)
-        if out.size == 0 and rows * cols == 0:
-            out = out.reshape(rows, cols)
-        if out.ndim == 1 and (rows == 1 or cols == 1) and out.size == rows * cols:
-            out = out.reshape(rows, cols)
-        if out.ndim == 0 and rows == 1 and cols == 1:
-            out = out.reshape(1, 1)
-        if out.shape != (rows, cols):
-            raise ShapeError(
-                f"{label} has shape {out.shape}, expected ({rows}, {cols}) from the other "
-                f"matrices. Fix: give {label} {rows} row(s) and {cols} column(s)."
-            )
-        if not np.all(np.isfinite(out)):
-            raise ParameterError(
-                invalid(label, out, "contains NaN or infinity", "use finite coefficients")
-            )
-    out.setflags(write=False)
-    return out
-
-
-def _raw(value: Any, label: str) -> np.ndarray | None:
-    if value is None:
-        return None
-    reject_bool(label, value, "pass real numbers")
-    if isinstance(value, str | bytes):
-        raise ShapeError(invalid(label, value, "is not a real numeric matrix", "pass numbers only"))
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ShapeError(
-            invalid(label, value, "is not a real numeric matrix", "pass numbers only")
-        ) from exc
-    return arr.reshape(1, 1) if arr.ndim == 0 else arr
-
-
-def _first_size(
-    candidates: Sequence[tuple[np.ndarray | None, int]], names: Sequence[str] | None
-) -> int:
-    """Size of a dimension from the first matrix that defines it, else from the names."""
-    for arr, axis in candidates:
-        if arr is not None and arr.ndim == 2:
-            return arr.shape[axis]
-    if names is None:
-        return 0
-    return 1 if isinstance(names, str) else len(names)
-
-
-def _names(names: Sequence[str] | None, count: int, default: str, label: str) -> tuple[str, ...]:
-    if names is None:
-        return tuple(f"{default}{i}" for i in range(count))
-    if isinstance(names, str):
-        names = [names]
-    names = tuple(str(n) for n in names)
-    if len(names) != count:
-        raise ShapeError(
-            f"{label} has {len(names)} name(s) {names!r}, but the matrices define {count}. "
-            f"Fix: give exactly {count} name(s)."
-        )
-    if len(set(names)) != len(names):
-        dup = sorted({n for n in names if names.count(n) > 1})
-        raise ParameterError(
-            invalid(label, names, f"repeats the name(s) {dup}", "give each signal a unique name")
-        )
-    return names
 
 
 class DelaySystem:
@@ -164,21 +98,22 @@ class DelaySystem:
         states: Sequence[str] | None = None,
         name: str = "sys",
     ) -> None:
-        A_arr = _raw(A, "A")
+        A_arr = raw_matrix(A, "A")
         n = 0 if A_arr is None or A_arr.size == 0 else A_arr.shape[0]
-        B1_arr, C1_arr, D11_arr = _raw(B1, "B1"), _raw(C1, "C1"), _raw(D11, "D11")
+        B1_arr, C1_arr, D11_arr = (raw_matrix(B1, "B1"), raw_matrix(C1, "C1"),
+                                   raw_matrix(D11, "D11"))
         if B1_arr is not None and B1_arr.ndim == 1 and n:
             B1_arr = B1_arr.reshape(n, -1)
         if C1_arr is not None and C1_arr.ndim == 1 and n:
             C1_arr = C1_arr.reshape(-1, n)
-        D21_arr = _raw(D21, "D21")
-        m = _first_size(
+        D21_arr = raw_matrix(D21, "D21")
+        m = first_size(
             [(B1_arr, 1) if n else (None, 1), (D11_arr, 1), (D21_arr, 1)], inputs
         )
-        p = _first_size([(C1_arr, 0) if n else (None, 0), (D11_arr, 0)], outputs)
+        p = first_size([(C1_arr, 0) if n else (None, 0), (D11_arr, 0)], outputs)
         if n == 0:
             B1_arr = C1_arr = None
-        tau_arr = _raw(() if tau is None else tau, "tau").reshape(-1)
+        tau_arr = raw_matrix(() if tau is None else tau, "tau").reshape(-1)
         q = tau_arr.size
         if q and (not np.all(np.isfinite(tau_arr)) or np.any(tau_arr <= 0)):
             raise ParameterError(
@@ -187,19 +122,19 @@ class DelaySystem:
             )
         tau_arr.setflags(write=False)
         set_ = object.__setattr__
-        set_(self, "A", _matrix(A_arr if n else None, n, n, "A"))
-        set_(self, "B1", _matrix(B1_arr if n * m else None, n, m, "B1"))
-        set_(self, "C1", _matrix(C1_arr if n * p else None, p, n, "C1"))
-        set_(self, "D11", _matrix(D11_arr, p, m, "D11"))
-        set_(self, "B2", _matrix(B2, n, q, "B2"))
-        set_(self, "C2", _matrix(C2, q, n, "C2"))
-        set_(self, "D12", _matrix(D12, p, q, "D12"))
-        set_(self, "D21", _matrix(D21, q, m, "D21"))
-        set_(self, "D22", _matrix(D22, q, q, "D22"))
+        set_(self, "A", checked_matrix(A_arr if n else None, n, n, "A"))
+        set_(self, "B1", checked_matrix(B1_arr if n * m else None, n, m, "B1"))
+        set_(self, "C1", checked_matrix(C1_arr if n * p else None, p, n, "C1"))
+        set_(self, "D11", checked_matrix(D11_arr, p, m, "D11"))
+        set_(self, "B2", checked_matrix(B2, n, q, "B2"))
+        set_(self, "C2", checked_matrix(C2, q, n, "C2"))
+        set_(self, "D12", checked_matrix(D12, p, q, "D12"))
+        set_(self, "D21", checked_matrix(D21, q, m, "D21"))
+        set_(self, "D22", checked_matrix(D22, q, q, "D22"))
         set_(self, "tau", tau_arr)
-        set_(self, "inputs", _names(inputs, m, "u", "inputs"))
-        set_(self, "outputs", _names(outputs, p, "y", "outputs"))
-        set_(self, "states", _names(states, n, "x", "states"))
+        set_(self, "inputs", signal_names(inputs, m, "u", "inputs"))
+        set_(self, "outputs", signal_names(outputs, p, "y", "outputs"))
+        set_(self, "states", signal_names(states, n, "x", "states"))
         set_(self, "name", str(name))
 
     def __setattr__(self, key: str, value: Any) -> None:
@@ -365,8 +300,8 @@ class DelaySystem:
         -------
         DelaySystem
         """
-        ii = _indices(self.inputs, inputs, "inputs")
-        oo = _indices(self.outputs, outputs, "outputs")
+        ii = name_indices(self.inputs, inputs, "inputs")
+        oo = name_indices(self.outputs, outputs, "outputs")
         return self._replace(
             B1=self.B1[:, ii], C1=self.C1[oo, :], D11=self.D11[np.ix_(oo, ii)],
             D12=self.D12[oo, :], D21=self.D21[:, ii],
@@ -491,19 +426,9 @@ class DelaySystem:
         DelayStructureError
             If the system has delay channels (they would be dropped).
         """
-        import control
-
-        if not self.is_delay_free:
-            raise DelayStructureError(
-                f"system {self.name!r} has {self.n_delays} delay channel(s) {self.tau.tolist()} "
-                "s; converting it to a StateSpace would drop them. Fix: keep it as a "
-                "DelaySystem, or approximate the delays explicitly (e.g. control.pade) first."
-            )
-        return control.ss(
-            np.array(self.A), np.array(self.B1), np.array(self.C1), np.array(self.D11),
-            inputs=list(self.inputs), outputs=list(self.outputs), states=list(self.states),
-            name=self.name,
-        )
+        return control_statespace(self.A, self.B1, self.C1, self.D11, tau=self.tau,
+                                  inputs=self.inputs, outputs=self.outputs, states=self.states,
+                                  name=self.name)
 
     def to_transfer_function(self) -> Any:
         """Convert a delay-free system to a python-control ``TransferFunction``.
@@ -517,9 +442,7 @@ class DelaySystem:
         DelayStructureError
             If the system has delay channels.
         """
-        import control
-
-        return control.ss2tf(self.to_statespace())
+        return control_transfer_function(self.to_statespace())
 
     @classmethod
     def from_control(cls, sys: Any, name: str | None = None) -> DelaySystem:
@@ -541,292 +464,14 @@ class DelaySystem:
         ParameterError
             If ``sys`` is discrete-time or not a python-control LTI system.
         """
-        import control
-
-        if isinstance(sys, control.TransferFunction):
-            ss = control.tf2ss(sys)
-            ss_names = dict(inputs=list(sys.input_labels), outputs=list(sys.output_labels))
-        elif isinstance(sys, control.StateSpace):
-            ss = sys
-            ss_names = dict(inputs=list(sys.input_labels), outputs=list(sys.output_labels),
-                            states=list(sys.state_labels))
-        else:
-            raise ParameterError(
-                invalid("sys", type(sys).__name__, "is not a python-control StateSpace or "
-                        "TransferFunction", "pass control.ss(...) or control.tf(...)")
-            )
-        if ss.dt not in (0, None):
-            raise ParameterError(
-                invalid("sys.dt", ss.dt, "is a discrete-time system", "pass a continuous one")
-            )
-        return cls(
-            ss.A, ss.B, ss.C, ss.D, name=name or sys.name,
-            states=ss_names.get("states", [f"x{i}" for i in range(ss.nstates)]),
-            inputs=ss_names["inputs"], outputs=ss_names["outputs"],
-        )
+        return cls(**lti_arguments(sys, name))
 
 
 def _restore(values: tuple) -> DelaySystem:
+    """A pickled system from its slot values (:meth:`DelaySystem.__reduce__`)."""
     obj = object.__new__(DelaySystem)
     for key, val in zip(DelaySystem.__slots__, values, strict=True):
         if isinstance(val, np.ndarray):
             val.setflags(write=False)
         object.__setattr__(obj, key, val)
     return obj
-
-
-def _indices(names: tuple[str, ...], wanted: Sequence[str] | None, label: str) -> list[int]:
-    if wanted is None:
-        return list(range(len(names)))
-    if isinstance(wanted, str):
-        wanted = [wanted]
-    missing = [w for w in wanted if w not in names]
-    if missing:
-        raise ParameterError(
-            invalid(label, missing, f"not among the available names {list(names)}",
-                    "use one of the available names")
-        )
-    return [names.index(w) for w in wanted]
-
-
-def _block_diag(mats: Iterable[np.ndarray]) -> np.ndarray:
-    mats = list(mats)
-    rows = sum(m.shape[0] for m in mats)
-    cols = sum(m.shape[1] for m in mats)
-    out = np.zeros((rows, cols))
-    r = c = 0
-    for m in mats:
-        out[r: r + m.shape[0], c: c + m.shape[1]] = m
-        r += m.shape[0]
-        c += m.shape[1]
-    return out
-
-
-def _loop_solve(N: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """``(I - N)^{-1} rhs``.
-
-    Without an algebraic loop ``N`` is nilpotent and the Neumann series
-    ``I + N + N^2 + ...`` ends after at most ``len(N)`` terms: computed with
-    products only, structural zeros stay exactly zero (an LU solve would leave
-    round-off there, and a ~1e-16 in ``D22`` would make a retarded loop look
-    neutral).  A genuine algebraic loop falls back to a linear solve.
-    """
-    if not N.size:
-        return np.zeros((0, rhs.shape[1]))
-    total = rhs.copy()
-    term = rhs
-    for _ in range(N.shape[0]):
-        term = N @ term
-        if not np.any(term):
-            return total
-        total = total + term
-    return np.linalg.solve(np.eye(N.shape[0]) - N, rhs)
-
-
-def _chop(value: np.ndarray, scale: np.ndarray) -> np.ndarray:
-    """Zero the entries that are round-off of their own computation (|v| <= 1e-12 scale).
-
-    Solving the algebraic loop leaves ~1e-16 residues where a product is
-    structurally zero; for ``D22`` that would turn a retarded loop into a
-    neutral one.
-    """
-    out = np.array(value, dtype=float)
-    out[np.abs(out) <= 1e-12 * scale] = 0.0
-    return out
-
-
-def _equilibrated_condition(M: np.ndarray) -> float:
-    """Condition number after scaling rows and columns to unit max-norm.
-
-    Large feedthrough gains (e.g. h^-3 of a delayed difference) make a
-    perfectly solvable, triangular loop look ill-conditioned; scaling first
-    leaves only genuine near-singularity.
-    """
-    if not M.size:
-        return 1.0
-    r = np.max(np.abs(M), axis=1)
-    if np.any(r == 0):
-        return np.inf
-    Ms = M / r[:, None]
-    c = np.max(np.abs(Ms), axis=0)
-    if np.any(c == 0):
-        return np.inf
-    return float(np.linalg.cond(Ms / c[None, :]))
-
-
-def interconnect(
-    systems: Sequence[DelaySystem],
-    inputs: Sequence[str] | None = None,
-    outputs: Sequence[str] | None = None,
-    name: str = "sys",
-) -> DelaySystem:
-    """Join systems by signal name.
-
-    Every input of a system whose name equals an output name of some system
-    (itself included) is driven by that output.  Inputs with no matching
-    output are external inputs of the result; inputs of several systems that
-    share a name are driven by the same external signal.
-
-    Parameters
-    ----------
-    systems : sequence of DelaySystem
-        The blocks.  Output names must be unique across the blocks.
-    inputs : sequence of str, optional
-        External inputs of the result, in this order.  Default: every
-        unconnected input, in order of appearance.  Each must be unconnected.
-    outputs : sequence of str, optional
-        Outputs of the result, chosen among the blocks' outputs (default: all).
-    name : str, optional
-        Name of the result.  State names are prefixed ``"<block name>."``.
-
-    Returns
-    -------
-    DelaySystem
-
-    Raises
-    ------
-    ParameterError
-        If output names collide, a requested name does not exist, an unconnected
-        input is missing from ``inputs``, or the algebraic loop is singular.
-    """
-    systems = list(systems)
-    if not systems:
-        raise ParameterError(invalid("systems", systems, "is empty", "pass at least one system"))
-    all_out = [o for s in systems for o in s.outputs]
-    if len(set(all_out)) != len(all_out):
-        dup = sorted({o for o in all_out if all_out.count(o) > 1})
-        raise ParameterError(
-            invalid("outputs", dup, "are produced by more than one block",
-                    "rename outputs with DelaySystem.with_names so each name is produced once")
-        )
-    all_in = [i for s in systems for i in s.inputs]
-    unconnected = list(dict.fromkeys(i for i in all_in if i not in all_out))
-    if inputs is None:
-        ext = unconnected
-    else:
-        ext = [inputs] if isinstance(inputs, str) else list(inputs)
-        bad = [e for e in ext if e not in unconnected]
-        if bad:
-            raise ParameterError(
-                invalid("inputs", bad, f"are not unconnected inputs (those are {unconnected})",
-                        "list only inputs that no block output drives")
-            )
-        missing = [u for u in unconnected if u not in ext]
-        if missing:
-            raise ParameterError(
-                invalid("inputs", ext, f"leaves the unconnected input(s) {missing} undriven",
-                        "add them to inputs, or add a block whose output has that name")
-            )
-    A = _block_diag(s.A for s in systems)
-    B1 = _block_diag(s.B1 for s in systems)
-    B2 = _block_diag(s.B2 for s in systems)
-    C1 = _block_diag(s.C1 for s in systems)
-    C2 = _block_diag(s.C2 for s in systems)
-    D11 = _block_diag(s.D11 for s in systems)
-    D12 = _block_diag(s.D12 for s in systems)
-    D21 = _block_diag(s.D21 for s in systems)
-    D22 = _block_diag(s.D22 for s in systems)
-    tau = np.concatenate([s.tau for s in systems]) if systems else np.zeros(0)
-    # u_stack = E y_stack + P r
-    E = np.zeros((len(all_in), len(all_out)))
-    P = np.zeros((len(all_in), len(ext)))
-    for row, nm in enumerate(all_in):
-        if nm in all_out:
-            E[row, all_out.index(nm)] = 1.0
-        else:
-            P[row, ext.index(nm)] = 1.0
-    loop = np.eye(len(all_out)) - D11 @ E
-    cond = _equilibrated_condition(loop)
-    if not np.isfinite(cond) or cond > 1e12:
-        raise ParameterError(
-            f"interconnection {name!r} has a singular algebraic loop (I - D11 E, condition "
-            f"{cond:.3g}) through direct feedthroughs. Fix: break the loop with a state or a delay."
-        )
-    rhs = np.hstack([C1, D11 @ P, D12])
-    M = _loop_solve(D11 @ E, rhs)
-    n, r = A.shape[0], P.shape[1]
-    My_x, My_r, My_v = M[:, :n], M[:, n: n + r], M[:, n + r:]
-    Mu_x, Mu_r, Mu_v = E @ My_x, E @ My_r + P, E @ My_v
-    out_idx = _indices(tuple(all_out), outputs, "outputs")
-    states = [f"{s.name}.{st}" for s in systems for st in s.states]
-    return DelaySystem(
-        A + B1 @ Mu_x, B1 @ Mu_r, My_x[out_idx], My_r[out_idx],
-        B2=B2 + B1 @ Mu_v, C2=C2 + D21 @ Mu_x, D12=My_v[out_idx], D21=D21 @ Mu_r,
-        D22=_chop(D22 + D21 @ Mu_v, np.abs(D22) + np.abs(D21) @ np.abs(Mu_v)),
-        tau=tau, inputs=ext, outputs=[all_out[i] for i in out_idx],
-        states=states, name=name,
-    )
-
-
-def series(first: DelaySystem, second: DelaySystem, name: str | None = None) -> DelaySystem:
-    """Cascade: every output of ``first`` drives the input of ``second`` at the same position.
-
-    Parameters
-    ----------
-    first, second : DelaySystem
-        ``first.n_outputs`` must equal ``second.n_inputs``.
-    name : str, optional
-        Name of the result.
-
-    Returns
-    -------
-    DelaySystem
-        Inputs of ``first``, outputs of ``second``.
-    """
-    if first.n_outputs != second.n_inputs:
-        raise ShapeError(
-            f"series: {first.name!r} has {first.n_outputs} output(s) but {second.name!r} has "
-            f"{second.n_inputs} input(s). Fix: select matching signals first."
-        )
-    links = [f"_series_{i}" for i in range(first.n_outputs)]
-    a = first.with_names(outputs=dict(zip(first.outputs, links, strict=True)))
-    b = second.with_names(inputs=dict(zip(second.inputs, links, strict=True)))
-    if b.name == a.name:
-        b = b.with_names(name=b.name + "_2")
-    return interconnect([a, b], inputs=list(first.inputs), outputs=list(second.outputs),
-                        name=name or f"{first.name}*{second.name}")
-
-
-def feedback(
-    plant: DelaySystem, controller: DelaySystem, sign: float = -1.0, name: str | None = None
-) -> DelaySystem:
-    """Feedback loop ``u = r + sign * controller(y)``, ``y = plant(u)``.
-
-    Parameters
-    ----------
-    plant : DelaySystem
-        Forward path; its outputs feed ``controller``.
-    controller : DelaySystem
-        Feedback path; ``controller.n_inputs == plant.n_outputs`` and
-        ``controller.n_outputs == plant.n_inputs``.
-    sign : float, optional
-        -1 (default) for negative feedback, +1 for positive.
-    name : str, optional
-        Name of the result.
-
-    Returns
-    -------
-    DelaySystem
-        Inputs ``r`` named as the plant's inputs, outputs the plant's outputs.
-    """
-    if controller.n_inputs != plant.n_outputs or controller.n_outputs != plant.n_inputs:
-        raise ShapeError(
-            f"feedback: plant {plant.name!r} is {plant.n_outputs}x{plant.n_inputs} but controller "
-            f"{controller.name!r} is {controller.n_outputs}x{controller.n_inputs}. Fix: the "
-            "controller must map the plant outputs to the plant inputs."
-        )
-    m = plant.n_inputs
-    u_int = [f"_fb_u{i}" for i in range(m)]
-    c_out = [f"_fb_c{i}" for i in range(m)]
-    y_int = [f"_fb_y{i}" for i in range(plant.n_outputs)]
-    p = plant.with_names(inputs=dict(zip(plant.inputs, u_int, strict=True)),
-                         outputs=dict(zip(plant.outputs, y_int, strict=True)))
-    c = controller.with_names(inputs=dict(zip(controller.inputs, y_int, strict=True)),
-                              outputs=dict(zip(controller.outputs, c_out, strict=True)))
-    if c.name == p.name:
-        c = c.with_names(name=c.name + "_2")
-    summer = DelaySystem.gain(np.hstack([np.eye(m), sign * np.eye(m)]),
-                              inputs=list(plant.inputs) + c_out, outputs=u_int, name="_sum")
-    loop = interconnect([p, c, summer], inputs=list(plant.inputs), outputs=y_int,
-                        name=name or f"feedback({plant.name},{controller.name})")
-    return loop.with_names(outputs=dict(zip(y_int, plant.outputs, strict=True)))
