@@ -1,4 +1,5 @@
-"""The one table reader of quietloop._scenario._schema, and the three file readers that share it."""
+"""The one table reader of quietloop._scenario (_table, _values, _toml_files), and the three file readers
+that share it."""
 
 from __future__ import annotations
 
@@ -13,20 +14,11 @@ import numpy as np
 import pytest
 
 from quietloop._errors import ParameterError, ScenarioError
-from quietloop._scenario import _schema
+from quietloop._scenario import _table, _toml_files, _values
 from quietloop._scenario._scenario_file import PACKAGED_SCENARIOS, scenario_from_dict
-from quietloop._scenario._schema import (
-    NAME_RE,
-    Table,
-    flatten,
-    is_integer,
-    is_name,
-    is_number,
-    is_numbers,
-    packaged_files,
-    read_toml,
-    type_name,
-)
+from quietloop._scenario._table import Table
+from quietloop._scenario._toml_files import flatten, packaged_files, read_toml
+from quietloop._scenario._values import NAME_RE, is_integer, is_name, is_number, is_numbers, type_name
 from quietloop.campaign._file import PACKAGED_CAMPAIGNS, campaign_from_dict
 from quietloop.tuning._spec import design_spec_from_dict
 
@@ -201,10 +193,11 @@ def test_read_toml_names_the_file_and_the_fix(tmp_path):
         "path='missing': cannot be read (")
 
 
-def test_every_function_and_method_of_the_module_documents_its_parameters():
+def test_every_function_and_method_of_the_modules_documents_its_parameters():
     numpydoc = pytest.importorskip("numpydoc.docscrape")
-    functions = [obj for name, obj in vars(_schema).items()
-                 if inspect.isfunction(obj) and obj.__module__ == _schema.__name__
+    functions = [obj for module in (_table, _toml_files, _values)
+                 for name, obj in vars(module).items()
+                 if inspect.isfunction(obj) and obj.__module__ == module.__name__
                  and not name.startswith("_")]
     functions += [m for name, m in vars(Table).items() if inspect.isfunction(m)
                   and not name.startswith("_")]

@@ -12,4 +12,6 @@ from ._scenario_file import (  # noqa: F401
     scenario_from_dict,
     scenario_to_dict,
 )
-from ._schema import Table, flatten, is_integer, is_name, is_number, packaged_files, read_toml  # noqa: F401
+from ._table import Table  # noqa: F401
+from ._toml_files import flatten, packaged_files, read_toml  # noqa: F401
+from ._values import is_integer, is_name, is_number  # noqa: F401

@@ -94,7 +94,9 @@ from .._model import (
 from ..estimators import Estimator, estimator_types
 from ..simulation import check_rtol
 from ._scenario import Scenario
-from ._schema import Table, is_name, is_number, packaged_files, read_toml, type_name
+from ._table import Table
+from ._toml_files import packaged_files, read_toml
+from ._values import is_name, is_number, type_name
 
 __all__ = [
     "PACKAGED_SCENARIOS",

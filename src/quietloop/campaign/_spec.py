@@ -58,7 +58,7 @@ def _thaw(v: Any) -> Any:
 
 @dataclass(frozen=True)
 class _FrozenTable:
-    """A frozen TOML table inside a grid value (hashable; not a reader, see quietloop._scenario._schema)."""
+    """A frozen TOML table inside a grid value (hashable; not a reader, see quietloop._scenario._table)."""
 
     items: tuple[tuple[str, Any], ...]
 
