@@ -19,7 +19,9 @@ import pytest
 from quietloop._model._control import closed_loop, closed_loop_state
 from quietloop.campaign import simulate_batch
 from quietloop.simulation import simulate
-from quietloop.simulation._engine import STENCIL_NODES, input_signals, prepare_grid
+from quietloop.simulation._engine import STENCIL_NODES
+from quietloop.simulation._inputs import input_signals
+from quietloop.simulation._run_grid import prepare_grid
 from quietloop.simulation._split import input_tones, plan_split
 from quietloop.simulation._stack import LoopStack, forced_stack, split_stack
 from quietloop.tuning._file import load_design

@@ -31,5 +31,6 @@ from ._batch import (  # noqa: F401
            shutdown_workers,
            start_method,
 )
-from ._engine import input_forcing, plan_inputs, single_threaded_blas  # noqa: F401
+from ._engine import single_threaded_blas  # noqa: F401
 from ._grid import aligned_step  # noqa: F401
+from ._inputs import input_forcing, plan_inputs  # noqa: F401

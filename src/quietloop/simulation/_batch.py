@@ -32,10 +32,11 @@ import numpy as np
 
 from .._errors import ParameterError, invalid
 from .._model import Impulse, ParameterBox, Step, closed_loop, summary_outputs
-from ._engine import input_signals, integrate, plan_inputs, prepare_grid
+from ._inputs import input_signals, plan_inputs
 from ._kernel import STATUS_DIVERGED, STATUS_NONFINITE
 from ._output_sums import output_sups, output_values
 from ._result import envelope_growth, late_growth, late_growth_many
+from ._run_grid import integrate, prepare_grid
 from ._split import input_tones
 from ._stack import LoopStack, forced_stack, split_stack, take_rows
 
