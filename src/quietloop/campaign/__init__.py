@@ -23,8 +23,10 @@ Example
 """
 
 from ._batch import BatchResult, shutdown_workers, simulate_batch, stability_verdict
-from ._executors import DaskExecutor, Executor, LocalExecutor, SerialExecutor
+from ._dask import DaskExecutor
+from ._executors import Executor, SerialExecutor
 from ._file import PACKAGED_CAMPAIGNS, campaign_from_dict, load_campaign
+from ._local import LocalExecutor
 from ._point import result_fields, run_chunk, run_point
 from ._runner import run_campaign
 from ._spec import Campaign, Chunk, Point, PointOptions, apply_overrides

@@ -10,8 +10,9 @@ from pathlib import Path
 from typing import Any
 
 from .._errors import ParameterError, invalid
-from ._executors import Executor, LocalExecutor
+from ._executors import Executor
 from ._file import load_campaign
+from ._local import LocalExecutor
 from ._point import PointFunction, run_point
 from ._spec import Campaign, Chunk, Point
 from ._store import CampaignStore, check_store
