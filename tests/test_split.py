@@ -12,9 +12,9 @@ from quietloop import DelaySystem, ParameterError, paper
 from quietloop._model._signal_sampled import FunctionSignal
 from quietloop._model._signal_tones import BandLimitedNoise, Sinusoids
 from quietloop.simulation import simulate
+from quietloop.simulation._loop_stack import ForcedStack, LoopStack, history_forcing_stack
 from quietloop.simulation._reference import simulate_reference
 from quietloop.simulation._split import plan_split
-from quietloop.simulation._stack import ForcedStack, LoopStack, history_forcing_stack
 from quietloop.simulation._weights import loop_steps
 from reference import jitcdde_solve
 

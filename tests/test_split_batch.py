@@ -9,10 +9,11 @@ from quietloop import DelaySystem, paper
 from quietloop._model._control import closed_loop
 from quietloop.simulation._engine import STENCIL_NODES
 from quietloop.simulation._inputs import input_signals
+from quietloop.simulation._loop_stack import LoopStack, forced_stack
 from quietloop.simulation._run_grid import prepare_grid
 from quietloop.simulation._runs import run_split
 from quietloop.simulation._split import input_tones, plan_split
-from quietloop.simulation._stack import LoopStack, forced_stack, split_stack
+from quietloop.simulation._stack import split_stack
 
 
 def _per_loop(loops, grid, signals, x0s, save_every, threshold=1e8):

@@ -21,9 +21,10 @@ from quietloop.campaign import simulate_batch
 from quietloop.simulation import simulate
 from quietloop.simulation._engine import STENCIL_NODES
 from quietloop.simulation._inputs import input_signals
+from quietloop.simulation._loop_stack import LoopStack, forced_stack
 from quietloop.simulation._run_grid import prepare_grid
 from quietloop.simulation._split import input_tones, plan_split
-from quietloop.simulation._stack import LoopStack, forced_stack, split_stack
+from quietloop.simulation._stack import split_stack
 from quietloop.tuning._file import load_design
 
 ZOO = Path(__file__).parent / "zoo"

@@ -2,7 +2,7 @@
 
 A task (:class:`StackTask`) is a set of box points simulated together: their closed
 loops, affine in the box coefficients where they are (:class:`LoopFamily`), are built as
-one :class:`~quietloop.simulation._stack.LoopStack`; the grid and the inputs' samples are
+one :class:`~quietloop.simulation._loop_stack.LoopStack`; the grid and the inputs' samples are
 shared.  Each plant runs on the split path where it applies (the forced response of the
 tone inputs taken out exactly, the remainder on a coarse step after the first delay
 intervals; see :mod:`quietloop.simulation._split`), else on the direct path.  Only
@@ -34,11 +34,12 @@ from .._errors import ParameterError, invalid
 from .._model import Impulse, ParameterBox, Step, closed_loop, summary_outputs
 from ._inputs import input_signals, plan_inputs
 from ._kernel import STATUS_DIVERGED, STATUS_NONFINITE
+from ._loop_stack import LoopStack, forced_stack, take_rows
 from ._output_sums import output_sups, output_values
 from ._result import envelope_growth, late_growth, late_growth_many
 from ._run_grid import integrate, prepare_grid
 from ._split import input_tones
-from ._stack import LoopStack, forced_stack, split_stack, take_rows
+from ._stack import split_stack
 
 __all__ = ["ENVELOPE_GROWTH", "LoopFamily", "StackTask", "refuse_events", "run_task", "share_tasks",
            "shutdown_workers"]

@@ -21,11 +21,12 @@ from .._model import Signal
 from .._systems import DelaySystem
 from ._inputs import plan_inputs
 from ._kernel import STATUS_OK
+from ._loop_stack import ForcedStack, LoopStack
 from ._output_sums import output_values
 from ._result import SimulationResult, Status
 from ._run_grid import Grid, integrate, prepare_grid
 from ._split import ForcedResponse, plan_split
-from ._stack import ForcedStack, LoopStack, split_stack
+from ._stack import split_stack
 
 __all__ = ["RunPart", "combined_result", "run_part", "run_split", "split_plan"]
 

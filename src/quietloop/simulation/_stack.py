@@ -25,252 +25,35 @@ mixes plants or changes its rounding with the stack's size), which
 ``tests/test_split_batch.py`` checks.  Plants whose run stops early (diverged)
 or that need the fine step throughout are finished one by one
 (:func:`~quietloop.simulation._split.split_outputs`).
+
+The stacks themselves (:class:`~quietloop.simulation._loop_stack.LoopStack`, the forced
+responses, the history's forcing, the saved samples) are in
+:mod:`quietloop.simulation._loop_stack`; this module holds :func:`split_stack` and its phases.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache, reduce
 from math import gcd
 from typing import Any
 
 import numpy as np
 
-from .._systems import polynomial_input_integrals, tone_integrals
 from ._grid import stencil_limits
-from ._kernel import last_rough, on_coarse_points, run_kernel_stack, saved_remainder, tone_sum
-from ._split import (
-    _DT_REF,
-    _MIN_STEPS,
-    _OUT_NODES,
-    _RESONANCE,
-    _SMOOTH,
-    ForcedResponse,
-    SplitRun,
-    forced_phasors,
-    remainder_at,
-    split_outputs,
+from ._kernel import last_rough, on_coarse_points, run_kernel_stack, saved_remainder
+from ._loop_stack import (
+    ForcedStack,
+    LoopStack,
+    StackOutputs,
+    history_forcing_stack,
+    real_product,
+    take_rows,
 )
+from ._split import _DT_REF, _MIN_STEPS, _OUT_NODES, _SMOOTH, SplitRun, remainder_at, split_outputs
 from ._weights import LoopSteps, loop_steps
 
-__all__ = ["ForcedStack", "LoopStack", "StackOutputs", "forced_stack", "split_stack", "take_rows"]
-
-_MATRICES = ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21")
-
-
-@dataclass(frozen=True)
-class LoopStack:
-    """Closed loops of one shape, their matrices stacked along a first axis of length P.
-
-    :meth:`member` gives one of them as the same kind of object with the stack axis
-    dropped: a light holder of what the simulator's inner steps read, without building a
-    :class:`~quietloop._systems._systems.DelaySystem`.
-
-    Attributes
-    ----------
-    A, B1, B2, C1, C2, D11, D12, D21 : ndarray, shape (P, ., .)
-        The loops' matrices (see :class:`~quietloop._systems._systems.DelaySystem`); (., .) for a member.
-    tau : ndarray, shape (q,)
-        The delays, shared.
-    inputs, outputs : tuple of str
-        Names of the inputs and outputs (for the direct path's input plan), shared.
-    """
-
-    A: np.ndarray
-    B1: np.ndarray
-    B2: np.ndarray
-    C1: np.ndarray
-    C2: np.ndarray
-    D11: np.ndarray
-    D12: np.ndarray
-    D21: np.ndarray
-    tau: np.ndarray
-    inputs: tuple[str, ...] = ()
-    outputs: tuple[str, ...] = ()
-
-    @classmethod
-    def of(cls, systems: list[Any]) -> LoopStack:
-        """Stack loops given one by one (objects with the matrices and ``tau``)."""
-        if len(systems) == 1:  # a single run: views with a stack axis, no copies
-            mats = {k: np.asarray(getattr(systems[0], k), dtype=float)[None] for k in _MATRICES}
-        else:
-            mats = {k: np.stack([np.asarray(getattr(s, k), dtype=float) for s in systems])
-                    for k in _MATRICES}
-        first = systems[0]
-        return cls(**mats, tau=np.asarray(first.tau, dtype=float),
-                   inputs=tuple(getattr(first, "inputs", ())),
-                   outputs=tuple(getattr(first, "outputs", ())))
-
-    def __len__(self) -> int:
-        return self.A.shape[0]
-
-    @property
-    def n_states(self) -> int:
-        """States per loop."""
-        return self.A.shape[-1]
-
-    @property
-    def n_inputs(self) -> int:
-        """Inputs per loop."""
-        return self.B1.shape[-1]
-
-    @property
-    def n_delays(self) -> int:
-        """Delay channels."""
-        return self.tau.size
-
-    def take(self, sel: np.ndarray) -> LoopStack:
-        """The loops at indices ``sel``."""
-        return LoopStack(**{k: getattr(self, k)[sel] for k in _MATRICES}, tau=self.tau,
-                         inputs=self.inputs, outputs=self.outputs)
-
-    def member(self, p: int) -> LoopStack:
-        """Loop ``p`` alone: its matrices without the stack axis."""
-        return LoopStack(**{k: getattr(self, k)[p] for k in _MATRICES}, tau=self.tau,
-                         inputs=self.inputs, outputs=self.outputs)
-
-
-@dataclass(frozen=True)
-class ForcedStack:
-    """Forced responses of a stack, ``x_p = Re sum_k X[p, k] e^{j w_k t}``.
-
-    Attributes
-    ----------
-    omegas : ndarray, shape (k,)
-    X : ndarray, shape (P, k, n), complex
-    S : ndarray, shape (P, k, q), complex
-        Phasors of ``s_p = C2 x_p + D21 u``.
-    U : ndarray, shape (k, m), complex
-        Input phasors (shared).
-    ratio : ndarray, shape (P,)
-        Each plant's smallest amplification ratio (the resonance test's figure; 0 where
-        ``M(j w)`` is singular).
-    """
-
-    omegas: np.ndarray
-    X: np.ndarray
-    S: np.ndarray
-    U: np.ndarray
-    ratio: np.ndarray
-
-    @property
-    def split_ok(self) -> np.ndarray:
-        """Plants on which the split path applies (no input frequency near a root)."""
-        return self.ratio >= _RESONANCE
-
-    def member(self, p: int) -> ForcedResponse:
-        """Plant ``p``'s forced response."""
-        return ForcedResponse(self.omegas, self.X[p], self.S[p], self.U, float(self.ratio[p]))
-
-    def take(self, sel: np.ndarray) -> ForcedStack:
-        """The plants at indices ``sel``."""
-        return ForcedStack(self.omegas, self.X[sel], self.S[sel], self.U, self.ratio[sel])
-
-    @classmethod
-    def of(cls, forced: ForcedResponse) -> ForcedStack:
-        """A stack of one forced response."""
-        return cls(forced.omegas, forced.X[None], forced.S[None], forced.U,
-                   np.array([forced.conditioning]))
-
-
-def forced_stack(stack: LoopStack, omegas: np.ndarray, U: np.ndarray) -> ForcedStack:
-    """Forced responses of every loop of ``stack`` to the tones ``(omegas, U)``
-    (:func:`~quietloop.simulation._split.forced_phasors`; ``ratio`` is each plant's worst tone)."""
-    X, S, ratio = forced_phasors(stack.A, stack.B1, stack.B2, stack.C2, stack.D21, stack.tau,
-                                 omegas, U)
-    return ForcedStack(np.asarray(omegas, dtype=float), X, S, U,
-                       np.min(ratio, axis=1, initial=np.inf))
-
-
-def history_forcing_stack(stack: LoopStack, forced: ForcedStack, hist: np.ndarray, dt: float,
-                          m: np.ndarray, N: int, steps: LoopSteps) -> np.ndarray:
-    """Exact contribution of the remainder's initial function over each of the first steps.
-
-    Row ``[p, k]`` is ``int_0^dt e^{A (dt - s)} sum_c B2[:, c] phi_h,c(t_k + s - tau_c) ds`` for
-    the channels with ``k < m_c`` (their delayed argument is still negative), zero after: the
-    constant part of ``phi_h`` by the step integral ``Psi_0``, its tones by
-    :func:`~quietloop._systems._exponentials.tone_integrals` (a resolvent, or where that would lose
-    accuracy one complex exponential of ``[[A dt, B2 dt, ...], [0, j w_1 dt I, ...], ...]``).
-    Shape (P, N, n).
-    """
-    P, n, q = len(stack), stack.n_states, stack.n_delays
-    F = np.zeros((P, N, n))
-    kmax = min(int(m.max()), N)
-    ks = np.arange(kmax) * dt
-    if np.any(hist):
-        _, Psi = polynomial_input_integrals(stack.A, stack.B2, dt, 0)
-        for c in range(q):
-            F[:, : min(m[c], N)] += (Psi[0][:, :, c] * hist[c])[:, None, :]
-    k = forced.omegas.size
-    if k == 0:
-        return F
-
-    def build() -> np.ndarray:
-        W = tone_integrals(stack.A, stack.B2, steps.E[:, :n, :n], dt, forced.omegas)  # (P, k, n, q)
-        return np.ascontiguousarray(np.moveaxis(W, 3, 0))  # (q, P, k, n)
-
-    W = steps.forcing(forced.omegas.tobytes(), build)
-    phase = np.exp(1j * np.outer(ks, forced.omegas))  # (kmax, k)
-    shift = -forced.S * np.exp(-1j * np.outer(forced.omegas, stack.tau))[None]  # (P, k, q)
-    for c in range(q):
-        kc = min(int(m[c]), N)
-        _real_product(phase[:kc], W[c] * shift[:, :, c, None], F[:, :kc])
-    return F
-
-
-@dataclass(frozen=True)
-class StackOutputs:
-    """Saved samples of a stack of split runs.
-
-    Attributes
-    ----------
-    idx : ndarray, shape (T,)
-        Fine grid indices of the saved points (every ``save_every``-th, from ``t_from``).
-    X : ndarray, shape (P, T, n)
-        States; rows past a plant's ``n_saved`` are NaN.
-    V : ndarray, shape (P, T, q)
-        Delayed signals, likewise.
-    U : ndarray, shape (T, m)
-        Inputs (shared).
-    status, k_end, n_saved, M : ndarray of int, shape (P,)
-        Kernel status, last fine index reached, saved rows and the coarse factor
-        (1: the fine step throughout).
-    t_switch : ndarray, shape (P,)
-        Start of each plant's coarse phase (its horizon when there is none).
-    """
-
-    idx: np.ndarray
-    X: np.ndarray
-    V: np.ndarray
-    U: np.ndarray
-    status: np.ndarray
-    k_end: np.ndarray
-    n_saved: np.ndarray
-    M: np.ndarray
-    t_switch: np.ndarray
-
-
-def _real_product(E: np.ndarray, Z: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """``out + Re(E @ Z[p])`` for every p: E (T, k) complex, Z (P, k, c) complex -> (P, T, c).
-
-    Summed tone by tone in a fixed order (:func:`~quietloop.simulation._kernel.tone_sum`),
-    not by a matrix product whose blocking (and so its rounding) would depend on how
-    many plants share the stack: a plant's numbers are the same in any task.
-    """
-    P, _, c = Z.shape
-    if out is None:
-        out = np.zeros((P, E.shape[0], c))
-    tone_sum(np.ascontiguousarray(E.real), np.ascontiguousarray(E.imag),
-             np.ascontiguousarray(Z.real), np.ascontiguousarray(Z.imag), out)
-    return out
-
-
-def take_rows(a: np.ndarray, rows: np.ndarray, axis: int = 0) -> np.ndarray:
-    """``a`` at the sorted, distinct indices ``rows`` along ``axis``, without a copy when they
-    are all of them (in order)."""
-    if rows.size == a.shape[axis] and (rows.size == 0 or (rows[0] == 0 and rows[-1] == rows.size - 1)):
-        return a
-    return np.take(a, rows, axis=axis)
+__all__ = ["split_stack"]
 
 
 def _coarse_candidates(m: np.ndarray) -> tuple[int, ...]:
@@ -352,6 +135,50 @@ def _coarse_phase(stack, grid, sel, K1, M, X1, S1, threshold, weights, x_rows=(0
     return X2, S2, st2, k2
 
 
+@dataclass
+class _SplitRuns:
+    """What one :func:`split_stack` call shares between its attempts, and the runs they leave.
+
+    Attributes
+    ----------
+    stack, grid, forced, threshold
+        As :func:`split_stack` takes them.
+    idx : ndarray
+        The saved fine indices.
+    xh0 : ndarray, shape (P, n)
+        The remainder's initial states.
+    F1 : ndarray
+        The exact contribution of the remainder's initial function over the first steps.
+    steps : LoopSteps
+        The fine step's weights, and the coarse steps' on demand.
+    cands : list of int
+        The coarse factors to try, largest first.
+    groups : list of _Group
+        The plants finished on a coarse step, group by group.
+    lone : list of (int, SplitRun)
+        The plants finished one by one.
+    """
+
+    stack: LoopStack
+    grid: Any
+    forced: ForcedStack
+    threshold: float
+    idx: np.ndarray
+    xh0: np.ndarray
+    F1: np.ndarray
+    steps: LoopSteps
+    cands: list[int]
+    groups: list[_Group] = field(default_factory=list)
+    lone: list[tuple[int, SplitRun]] = field(default_factory=list)
+
+    def weights(self, M: int, sel: np.ndarray) -> tuple:
+        """Every plant's weights on the coarse step ``M dt``, built once, from E by powers;
+        the rows of plants ``sel``."""
+        Phi2, Gam2, w2, b2 = self.steps.coarse(M, self.stack.n_states, self.stack.n_delays,
+                                               self.grid.nodes)
+        return take_rows(Phi2, sel), np.ascontiguousarray(take_rows(Gam2, sel)), w2, b2
+
+
 def split_stack(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarray,
                 x0: np.ndarray, threshold: float, save_every: int,
                 t_from: float = 0.0) -> StackOutputs:
@@ -367,6 +194,29 @@ def split_stack(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarr
     coarse step gets one more try: the fine phase runs on past the last rough
     coarse sample (a transient of the high-frequency roots), and the coarse steps
     are tried again from there; failing that, the fine step runs throughout.
+
+    Parameters
+    ----------
+    stack : LoopStack
+        The loops.
+    grid : Grid
+        Their grid (:func:`~quietloop.simulation._run_grid.prepare_grid`).
+    forced : ForcedStack
+        The forced response of the tone inputs, per plant.
+    hist : numpy.ndarray
+        The constant history of each delay channel.
+    x0 : numpy.ndarray, shape (P, n)
+        The initial states.
+    threshold : float
+        A run stops when ``max |x_i|`` exceeds it.
+    save_every : int
+        Keep every ``save_every``-th fine point.
+    t_from : float, optional
+        Keep the points from this time on.
+
+    Returns
+    -------
+    StackOutputs
     """
     P = len(stack)
     N, dt, nodes, m = grid.N, grid.step, grid.nodes, grid.m
@@ -375,80 +225,88 @@ def split_stack(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarr
     cands = [M for M in _coarse_candidates(m) if M > 1]
     g = int(np.gcd.reduce(m))
     K1 = min(int(np.ceil((nodes - 1) * m.max() / g)) * g, N)
-    n, q = stack.n_states, stack.n_delays
     # a single loop's step data is kept between calls (a pure function of A, B2, dt, nodes)
     steps = loop_steps(stack.A, stack.B2, dt, nodes, keep=P == 1)
-    Phi, Gam, widths, bases = steps.weights
     F1 = history_forcing_stack(stack, forced, hist, dt, m, K1, steps)
+    runs = _SplitRuns(stack, grid, forced, threshold, idx, xh0, F1, steps, cands)
+    rough, until = _attempt(runs, np.arange(P), K1)
+    _retry_rough(runs, rough, until, K1, g)
+    return _outputs(stack, grid, forced, hist, save_every, first, idx, runs.groups, runs.lone)
 
-    def weights(M: int, sel: np.ndarray) -> tuple:
-        # every plant's weights on this step, built once, from E by powers
-        Phi2, Gam2, w2, b2 = steps.coarse(M, n, q, nodes)
-        return take_rows(Phi2, sel), np.ascontiguousarray(take_rows(Gam2, sel)), w2, b2
 
-    groups: list[_Group] = []
-    lone: list[tuple[int, SplitRun]] = []  # finished one by one
+def _attempt(runs: _SplitRuns, todo: np.ndarray, K1: int) -> tuple[np.ndarray, np.ndarray]:
+    """Fine phase to K1 and the coarse steps from there for plants ``todo``; the plants
+    no coarse step suits, and the fine index of each one's last rough sample."""
+    grid, N = runs.grid, runs.grid.N
+    Phi, Gam, widths, bases = runs.steps.weights
+    X1, S1, st1, ke1 = _fine_phase(runs.stack, grid, todo, K1, runs.xh0, runs.F1, Phi, Gam, widths,
+                                   bases, runs.threshold)
+    for j in np.flatnonzero((st1 != 0) | (K1 == N)):  # no coarse phase: the fine samples
+        runs.lone.append((int(todo[j]), SplitRun(int(st1[j]), int(ke1[j]), K1, 1,
+                                                 X1[j, : ke1[j] + 1], S1[j, : ke1[j] + 1], None,
+                                                 None, float(grid.t[K1]))))
+    live = np.flatnonzero((st1 == 0) & (K1 < N))
+    return _coarse_steps(runs, todo[live], K1, take_rows(X1, live), take_rows(S1, live))
 
-    def attempt(todo: np.ndarray, K1: int) -> tuple[np.ndarray, np.ndarray]:
-        """Fine phase to K1 and the coarse steps from there for plants ``todo``; the plants
-        no coarse step suits, and the fine index of each one's last rough sample."""
-        X1, S1, st1, ke1 = _fine_phase(stack, grid, todo, K1, xh0, F1, Phi, Gam, widths, bases,
-                                       threshold)
-        for j in np.flatnonzero((st1 != 0) | (K1 == N)):  # no coarse phase: the fine samples
-            lone.append((int(todo[j]), SplitRun(int(st1[j]), int(ke1[j]), K1, 1,
-                                                X1[j, : ke1[j] + 1], S1[j, : ke1[j] + 1], None,
-                                                None, float(grid.t[K1]))))
-        live = np.flatnonzero((st1 == 0) & (K1 < N))
-        sel, X1, S1 = todo[live], take_rows(X1, live), take_rows(S1, live)
-        scale = np.maximum(np.max(np.abs(S1), axis=(1, 2), initial=0.0),
-                           np.max(np.abs(forced.S[sel]), axis=(1, 2), initial=0.0))
-        # finer steps than _DT_REF tighten the test as dt^r (the fine stencils' own order)
-        tol = _SMOOTH * np.maximum(scale, 1e-300) * min(1.0, dt / _DT_REF) ** nodes
-        rough_until = np.zeros(sel.size, np.int64)  # fine index of the last rough sample
-        left = np.arange(sel.size)
-        for M in cands:
-            if left.size == 0 or -(-(N - K1) // M) < _OUT_NODES:
-                continue
-            x_rows = _coarse_rows(idx, m, K1, M, -(-(N - K1) // M))
-            X2, S2, st2, k2 = _coarse_phase(stack, grid, sel[left], K1, M, take_rows(X1, left),
-                                            take_rows(S1, left), threshold, weights, x_rows)
-            last = np.empty(left.size, np.int64)  # last coarse index of a rough r-th difference
-            last_rough(S2, nodes, np.ascontiguousarray(tol[left]), last)
-            accept = (st2 != 0) | (last < 0)
-            rough_until[left] = np.maximum(rough_until[left],
-                                           np.where(accept, 0, K1 + M * (last + nodes)))
-            # the group keeps the arrays whole and which of their rows are its plants
-            done = accept & (st2 == 0)
-            a = left[done]
-            groups.append(_Group(K1, M, sel[a], X1, S1, a, X2, S2, np.flatnonzero(done),
-                                 st2[done], k2[done], *x_rows))
-            stopped = np.flatnonzero(accept & (st2 != 0))
-            if stopped.size:  # diverged: finished one by one, from every coarse sample (rare)
-                b = left[stopped]
-                if x_rows != (0, 1):  # run again keeping them all (the same numbers)
-                    X2, S2, st2, k2 = _coarse_phase(stack, grid, sel[b], K1, M, take_rows(X1, b),
-                                                    take_rows(S1, b), threshold, weights)
-                    stopped = np.arange(b.size)
-                groups.append(_Group(K1, M, sel[b], X1, S1, b, X2, S2, stopped, st2[stopped],
-                                     k2[stopped]))
-            left = left[~accept]
-        return sel[left], rough_until[left]
 
-    def throughout(plants: np.ndarray) -> None:
-        attempt(plants, N)  # the fine phase to the end: no coarse phase, the fine samples
+def _coarse_steps(runs: _SplitRuns, sel: np.ndarray, K1: int, X1: np.ndarray, S1: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """The coarse steps from fine index ``K1`` for plants ``sel`` (their fine samples ``X1``,
+    ``S1``), largest first, each plant grouped with the first that suits it; the plants none
+    suits, and the fine index of each one's last rough sample."""
+    stack, grid, idx, threshold = runs.stack, runs.grid, runs.idx, runs.threshold
+    N, dt, nodes, m = grid.N, grid.step, grid.nodes, grid.m
+    scale = np.maximum(np.max(np.abs(S1), axis=(1, 2), initial=0.0),
+                       np.max(np.abs(runs.forced.S[sel]), axis=(1, 2), initial=0.0))
+    # finer steps than _DT_REF tighten the test as dt^r (the fine stencils' own order)
+    tol = _SMOOTH * np.maximum(scale, 1e-300) * min(1.0, dt / _DT_REF) ** nodes
+    rough_until = np.zeros(sel.size, np.int64)  # fine index of the last rough sample
+    left = np.arange(sel.size)
+    for M in runs.cands:
+        if left.size == 0 or -(-(N - K1) // M) < _OUT_NODES:
+            continue
+        x_rows = _coarse_rows(idx, m, K1, M, -(-(N - K1) // M))
+        X2, S2, st2, k2 = _coarse_phase(stack, grid, sel[left], K1, M, take_rows(X1, left),
+                                        take_rows(S1, left), threshold, runs.weights, x_rows)
+        last = np.empty(left.size, np.int64)  # last coarse index of a rough r-th difference
+        last_rough(S2, nodes, np.ascontiguousarray(tol[left]), last)
+        accept = (st2 != 0) | (last < 0)
+        rough_until[left] = np.maximum(rough_until[left],
+                                       np.where(accept, 0, K1 + M * (last + nodes)))
+        # the group keeps the arrays whole and which of their rows are its plants
+        done = accept & (st2 == 0)
+        a = left[done]
+        runs.groups.append(_Group(K1, M, sel[a], X1, S1, a, X2, S2, np.flatnonzero(done),
+                                  st2[done], k2[done], *x_rows))
+        stopped = np.flatnonzero(accept & (st2 != 0))
+        if stopped.size:  # diverged: finished one by one, from every coarse sample (rare)
+            b = left[stopped]
+            if x_rows != (0, 1):  # run again keeping them all (the same numbers)
+                X2, S2, st2, k2 = _coarse_phase(stack, grid, sel[b], K1, M, take_rows(X1, b),
+                                                take_rows(S1, b), threshold, runs.weights)
+                stopped = np.arange(b.size)
+            runs.groups.append(_Group(K1, M, sel[b], X1, S1, b, X2, S2, stopped, st2[stopped],
+                                      k2[stopped]))
+        left = left[~accept]
+    return sel[left], rough_until[left]
 
-    rough, until = attempt(np.arange(P), K1)
-    # each rough plant's own next switch: past its last rough sample by half again, on a coarse
-    # point of every candidate (so a plant's run does not depend on the others of its stack);
-    # beyond half the run, and after a second failure, the fine step runs throughout
+
+def _retry_rough(runs: _SplitRuns, rough: np.ndarray, until: np.ndarray, K1: int, g: int) -> None:
+    """One more try for the plants no coarse step suited (``rough``, their last rough samples
+    at ``until``), else the fine step throughout.
+
+    Each rough plant's own next switch is past its last rough sample by half again, on a coarse
+    point of every candidate (so a plant's run does not depend on the others of its stack);
+    beyond half the run, and after a second failure, the fine step runs throughout.
+    """
+    N = runs.grid.N
     nxt = np.maximum(np.ceil(1.5 * until / g).astype(np.int64) * g, K1 + g)
     for K2 in np.unique(nxt):
         plants = rough[nxt == K2]
-        if not cands or K2 > N // 2:
-            throughout(plants)
+        if not runs.cands or K2 > N // 2:
+            _attempt(runs, plants, N)  # the fine phase to the end: no coarse phase, the fine samples
         else:
-            throughout(attempt(plants, int(K2))[0])
-    return _outputs(stack, grid, forced, hist, save_every, first, idx, groups, lone)
+            _attempt(runs, _attempt(runs, plants, int(K2))[0], N)
 
 
 def _saved_indices(grid: Any, save_every: int, t_from: float) -> tuple[int, np.ndarray]:
@@ -527,11 +385,11 @@ def _outputs(stack: LoopStack, grid: Any, forced: ForcedStack, hist: np.ndarray,
                 Vg[:, ~past, c] = hist[c]
                 Vg[:, past, c] = remainder_at(j[past], gr.K1, gr.M, gr.S1, gr.S2, r1,
                                               slice(c, c + 1), r2)[:, :, 0]
-        Xg = _real_product(E, take_rows(forced.X, sel), Xr)
+        Xg = real_product(E, take_rows(forced.X, sel), Xr)
         if idx.size and idx[0] >= m.max():  # every saved point past every delay (the window)
-            _real_product(E, take_rows(forced.S, sel) * delay_phase, Vg)
+            real_product(E, take_rows(forced.S, sel) * delay_phase, Vg)
         else:
-            Vp = _real_product(E, take_rows(forced.S, sel) * delay_phase)
+            Vp = real_product(E, take_rows(forced.S, sel) * delay_phase)
             Vg += np.where((idx[:, None] >= m[None, :])[None], Vp, 0.0)
         if every:
             X = Xg
