@@ -34,7 +34,7 @@ from .._errors import ParameterError, invalid
 from .._model import Impulse, ParameterBox, Step, closed_loop, summary_outputs
 from ._inputs import input_signals, plan_inputs
 from ._kernel import STATUS_DIVERGED, STATUS_NONFINITE
-from ._loop_stack import LoopStack, forced_stack, take_rows
+from ._loop_stack import ForcedStack, LoopStack, forced_stack, take_rows
 from ._output_sums import output_sups, output_values
 from ._result import envelope_growth, late_growth, late_growth_many
 from ._run_grid import integrate, prepare_grid
@@ -221,6 +221,142 @@ def _late_sups(X: np.ndarray, U: np.ndarray, V: np.ndarray, C1: np.ndarray, D11:
     return sup
 
 
+@dataclass
+class _PlantRuns:
+    """What the runs of a task's plants leave, per plant, as the split and direct runs fill it.
+
+    Attributes
+    ----------
+    runs : list
+        Per plant the saved ``(idx, X, V, U)`` up to where its run stopped; None for a split
+        plant summarised in the stacked operations whose run is not kept.
+    status, k_end : ndarray of int, shape (P,)
+        The kernel's status and last grid index of each run.
+    sup : ndarray, shape (P, outputs)
+        The late sups formed in the stacked operations (NaN elsewhere).
+    growth : ndarray, shape (P,)
+        The late growth formed there (NaN elsewhere).
+    summarised : ndarray of bool, shape (P,)
+        Whether the sups and growth were formed there.
+    """
+
+    runs: list[Any]
+    status: np.ndarray
+    k_end: np.ndarray
+    sup: np.ndarray
+    growth: np.ndarray
+    summarised: np.ndarray
+
+    @classmethod
+    def empty(cls, P: int, n_outputs: int) -> _PlantRuns:
+        """Nothing run yet for ``P`` plants with ``n_outputs`` summary outputs."""
+        return cls([None] * P, np.zeros(P, np.int64), np.zeros(P, np.int64),
+                   np.full((P, n_outputs), np.nan), np.full(P, np.nan), np.zeros(P, bool))
+
+
+def _initial_states(scenario: Any, box: ParameterBox, pts: np.ndarray, first: Any) -> np.ndarray:
+    """Every plant's initial loop state (P, n): ``closed_loop_state``, the plant at ``z0`` and
+    the rest at zero.
+
+    With u and its derivatives zero at t = 0 the plant's state is z0 padded, whatever its
+    coefficients: one for every plant, unless z0 is written in the box's parameters (e.g.
+    ``"-ks"`` after an impulse on a mass).
+    """
+    plant_idx = [first.states.index(f"plant.{st}") for st in box.plant.realization("plant").states]
+    x0s = np.zeros((len(pts), first.n_states))
+    if all(isinstance(v, float) for v in scenario.z0):
+        x0s[:, plant_idx] = box.plant_at(pts[0]).initial_state(list(scenario.z0))
+    else:
+        for j, p in enumerate(pts):
+            x0s[j, plant_idx] = box.plant_at(p).initial_state(list(scenario.z0_values(p)))
+    return x0s
+
+
+def _split_plants(stack: LoopStack, first: Any, signals: list[Any], path: str
+                  ) -> tuple[ForcedStack | None, np.ndarray]:
+    """The forced response of the tone inputs over the stack (None when there is none) and
+    which plants run on the split path (those that pass its resonance test)."""
+    on_split = np.zeros(len(stack), bool)
+    forced = None
+    if path != "direct" and first.n_delays:
+        omegas, U, _ = input_tones(first, signals)
+        if omegas is not None:
+            forced = forced_stack(stack, omegas, U)
+            on_split = forced.split_ok
+    return forced, on_split
+
+
+def _run_on_split(task: StackTask, out: _PlantRuns, stack: LoopStack, grid: Any,
+                  forced: ForcedStack, sel: np.ndarray, x0s: np.ndarray,
+                  outputs: tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
+    """The plants ``sel`` as one stack on the split path; the finished runs' sups and growth
+    in a few compiled passes, a run kept only when the task keeps it or it is not summarised."""
+    keep_any = task.keep_states or task.keep_outputs
+    C1, D11, D12 = outputs
+    # without kept states or outputs only the late window is formed
+    t_from = 0.0 if keep_any else task.window[0]
+    so = split_stack(stack.take(sel), grid, forced.take(sel), np.zeros(stack.n_delays), x0s[sel],
+                     task.threshold, task.save_every, t_from=t_from)
+    t_saved = grid.t[so.idx]
+    late = np.flatnonzero(_in_window(t_saved, task.window))
+    done = np.flatnonzero(so.status == 0)
+    if done.size:  # the finished runs' sups and growth in a few compiled passes
+        d = sel[done]
+        out.sup[d] = _late_sups(so.X, so.U[None], so.V, C1, D11, D12, done, d, late)
+        out.growth[d] = late_growth_many(t_saved[late], take_rows(take_rows(so.X, done), late, axis=1))
+        out.summarised[d] = True
+    out.status[sel], out.k_end[sel] = so.status, so.k_end
+    for j, p in enumerate(sel):
+        if keep_any or not out.summarised[p]:
+            k = so.n_saved[j]
+            out.runs[p] = (so.idx[:k], so.X[j, :k], so.V[j, :k], so.U[:k])
+
+
+def _run_direct(task: StackTask, out: _PlantRuns, stack: LoopStack, grid: Any,
+                signals: list[Any], plants: np.ndarray, x0s: np.ndarray) -> None:
+    """The plants ``plants`` one by one on the direct path, sharing the inputs' samples."""
+    plan = None
+    for p in plants:
+        loop = stack.member(p)  # built with the stack already
+        if plan is None:  # the inputs' samples, shared by the plants on the direct path
+            plan = plan_inputs(loop, signals, grid.t, None, cache=True)
+        run = integrate(loop, grid, plan, x0s[p], task.threshold, task.save_every)
+        out.runs[p] = (run.idx, run.X, run.V, plan.U[run.idx])
+        out.status[p], out.k_end[p] = run.status, run.k_end
+
+
+def _plant_summaries(task: StackTask, out: _PlantRuns, grid: Any,
+                     outputs: tuple[np.ndarray, np.ndarray, np.ndarray]
+                     ) -> tuple[np.ndarray, np.ndarray, list[Any], list[Any]]:
+    """``(growth, sup, states, outputs)`` of every plant: the stacked summaries completed from
+    the runs kept (NaN sups where a run failed), and the states and outputs the task keeps."""
+    keep, keep_outputs = task.keep_states, task.keep_outputs
+    C1, D11, D12 = outputs
+    P = len(out.runs)
+    ok = out.status == 0
+    growth, sup = out.growth.copy(), out.sup.copy()  # NaN where a run failed
+    states: list[Any] = [None] * P
+    kept_outputs: list[Any] = [None] * P
+    for p in range(P) if keep or keep_outputs else np.flatnonzero(~out.summarised):
+        idx, X, V, U = out.runs[p]
+        t = grid.t[idx]
+        late = _in_window(t, task.window)
+        if not ok[p]:
+            growth[p] = envelope_growth(t, X, t[-1] / 2)
+        elif not out.summarised[p]:
+            growth[p] = late_growth(t[late], X[late])
+        if ok[p] and not out.summarised[p]:
+            sup[p] = _late_sups(X[None], U[None], V[None], C1, D11, D12, np.zeros(1, np.int64),
+                                np.array([p]), np.flatnonzero(late))[0]
+        if keep_outputs:  # the numbers the sups are the maxima of (output_values)
+            Y = np.empty((X.shape[0], C1.shape[1]))
+            output_values(*(np.ascontiguousarray(a, dtype=float) for a in (
+                X[None], U[None], V[None], C1[p: p + 1], D11[p: p + 1], D12[p: p + 1])), Y[None])
+        states[p] = X if keep else None
+        kept_outputs[p] = (t, Y) if keep_outputs else None
+    return growth, sup, states, kept_outputs
+
+
 def run_task(task: StackTask) -> dict[str, Any]:
     """Simulate one task's plants on one stack: per-plant summaries, lists in point order.
 
@@ -236,100 +372,31 @@ def run_task(task: StackTask) -> dict[str, Any]:
         ``sup_u``, ``growth``, ``t_end``, ``states``, ``path`` and ``outputs``, one entry
         per plant.
     """
-    scenario, box, dt, nodes, window, t_final = (task.scenario, task.box, task.dt, task.nodes,
-                                                 task.window, task.t_final)
-    threshold, save_every, keep, keep_outputs, path = (task.threshold, task.save_every,
-                                                       task.keep_states, task.keep_outputs,
-                                                       task.path)
-    growth_tol = task.growth_tol
+    scenario, box = task.scenario, task.box
     g = scenario.plant.gamma
     names = summary_outputs(g)
     pts = np.atleast_2d(np.asarray(task.points, dtype=float))
-    P = len(pts)
     family = LoopFamily(box, scenario.law, pts)
     first = family.base
-    grid = prepare_grid(first, t_final, dt, nodes, None)
+    grid = prepare_grid(first, task.t_final, task.dt, task.nodes, None)
     rows = [first.outputs.index(n) for n in names]
-    plant_idx = [first.states.index(f"plant.{st}") for st in box.plant.realization("plant").states]
     signals = input_signals(first, {"w": scenario.w, "f": scenario.f})
-    # closed_loop_state: the plant at z0, the rest at zero.  With u and its derivatives zero at
-    # t = 0 the plant's state is z0 padded, whatever its coefficients: one for every plant,
-    # unless z0 is written in the box's parameters (e.g. "-ks" after an impulse on a mass)
-    x0s = np.zeros((P, first.n_states))
-    if all(isinstance(v, float) for v in scenario.z0):
-        x0s[:, plant_idx] = box.plant_at(pts[0]).initial_state(list(scenario.z0))
-    else:
-        for j, p in enumerate(pts):
-            x0s[j, plant_idx] = box.plant_at(p).initial_state(list(scenario.z0_values(p)))
+    x0s = _initial_states(scenario, box, pts, first)
     stack = family.stack(pts)
-    on_split = np.zeros(P, bool)
-    if path != "direct" and first.n_delays:
-        omegas, U, _ = input_tones(first, signals)
-        if omegas is not None:
-            forced = forced_stack(stack, omegas, U)
-            on_split = forced.split_ok
-    # per plant: the saved (idx, X, V, U) up to where the run stopped, and the kernel status and
-    # last index; a split plant summarised in the stacked operations needs its run only if kept
-    runs: list[Any] = [None] * P
-    status_all, k_end_all = np.zeros(P, np.int64), np.zeros(P, np.int64)
+    forced, on_split = _split_plants(stack, first, signals, task.path)
+    out = _PlantRuns.empty(len(pts), len(rows))
     C1, D11, D12 = (np.ascontiguousarray(a[:, rows]) for a in (stack.C1, stack.D11, stack.D12))
-    sup_all = np.full((P, len(rows)), np.nan)
-    growth_all = np.full(P, np.nan)
-    summarised = np.zeros(P, bool)  # sups and growth already formed in the stacked operations
     if on_split.any():
-        sel = np.flatnonzero(on_split)
-        # without kept states or outputs only the late window is formed
-        t_from = 0.0 if keep or keep_outputs else window[0]
-        so = split_stack(stack.take(sel), grid, forced.take(sel), np.zeros(first.n_delays), x0s[sel],
-                         threshold, save_every, t_from=t_from)
-        t_saved = grid.t[so.idx]
-        late = np.flatnonzero(_in_window(t_saved, window))
-        done = np.flatnonzero(so.status == 0)
-        if done.size:  # the finished runs' sups and growth in a few compiled passes
-            d = sel[done]
-            sup_all[d] = _late_sups(so.X, so.U[None], so.V, C1, D11, D12, done, d, late)
-            growth_all[d] = late_growth_many(t_saved[late],
-                                             take_rows(take_rows(so.X, done), late, axis=1))
-            summarised[d] = True
-        status_all[sel], k_end_all[sel] = so.status, so.k_end
-        for j, p in enumerate(sel):
-            if keep or keep_outputs or not summarised[p]:
-                k = so.n_saved[j]
-                runs[p] = (so.idx[:k], so.X[j, :k], so.V[j, :k], so.U[:k])
-    plan = None
-    for p in np.flatnonzero(~on_split):
-        loop = stack.member(p)  # built with the stack already
-        if plan is None:  # the inputs' samples, shared by the plants on the direct path
-            plan = plan_inputs(loop, signals, grid.t, None, cache=True)
-        run = integrate(loop, grid, plan, x0s[p], threshold, save_every)
-        runs[p] = (run.idx, run.X, run.V, plan.U[run.idx])
-        status_all[p], k_end_all[p] = run.status, run.k_end
-    ok = status_all == 0
-    growth, sup = growth_all.copy(), sup_all.copy()  # NaN where a run failed
-    states: list[Any] = [None] * P
-    outputs: list[Any] = [None] * P
-    for p in range(P) if keep or keep_outputs else np.flatnonzero(~summarised):
-        idx, X, V, U = runs[p]
-        t = grid.t[idx]
-        late = _in_window(t, window)
-        if not ok[p]:
-            growth[p] = envelope_growth(t, X, t[-1] / 2)
-        elif not summarised[p]:
-            growth[p] = late_growth(t[late], X[late])
-        if ok[p] and not summarised[p]:
-            sup[p] = _late_sups(X[None], U[None], V[None], C1, D11, D12, np.zeros(1, np.int64),
-                                np.array([p]), np.flatnonzero(late))[0]
-        if keep_outputs:  # the numbers the sups are the maxima of (output_values)
-            Y = np.empty((X.shape[0], len(rows)))
-            output_values(*(np.ascontiguousarray(a, dtype=float) for a in (
-                X[None], U[None], V[None], C1[p: p + 1], D11[p: p + 1], D12[p: p + 1])), Y[None])
-        states[p] = X if keep else None
-        outputs[p] = (t, Y) if keep_outputs else None
-    return {"status": [_STATUS.get(s, "ok") for s in status_all.tolist()],
-            "envelope": (ok & (growth <= growth_tol)).tolist(), "finished": ok.tolist(),
+        _run_on_split(task, out, stack, grid, forced, np.flatnonzero(on_split), x0s,
+                      (C1, D11, D12))
+    _run_direct(task, out, stack, grid, signals, np.flatnonzero(~on_split), x0s)
+    growth, sup, states, outputs = _plant_summaries(task, out, grid, (C1, D11, D12))
+    ok = out.status == 0
+    return {"status": [_STATUS.get(s, "ok") for s in out.status.tolist()],
+            "envelope": (ok & (growth <= task.growth_tol)).tolist(), "finished": ok.tolist(),
             "sup_z": list(sup[:, :g]), "sup_e": list(sup[:, g: 2 * g]),
             "sup_u": sup[:, 2 * g].tolist(), "growth": growth.tolist(),
-            "t_end": grid.t[k_end_all].tolist(), "states": states,
+            "t_end": grid.t[out.k_end].tolist(), "states": states,
             "path": ["split" if s else "direct" for s in on_split.tolist()], "outputs": outputs}
 
 
