@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -229,3 +231,16 @@ def test_points_given_as_the_box_get_a_clear_error():
     s = packaged_scenario("table1_proposed_r2")
     with pytest.raises(ParameterError, match=r"box='ndarray': is not a ParameterBox.*points="):
         simulate_batch(s, s.box.lower[None, :])
+
+
+def test_a_plant_that_diverges_before_the_late_window_is_reported_diverged():
+    """Without kept states a run saves the late window only; one that diverged before it has
+    no samples, and its summary used to read the last time of an empty array."""
+    from quietloop import load_scenario
+    from quietloop.campaign import simulate_batch
+
+    scn = load_scenario(Path(__file__).with_name("zoo") / "two_mass_spring.toml").with_(t_final=20.0)
+    res = simulate_batch(scn, points=np.array([[6.0], [1.0]]), workers=1)  # ks = 6: unstable
+    assert list(res.status) == ["diverged", "ok"]
+    assert res.t_end[0] < scn.t_final / 2 and np.isnan(res.growth_rate[0])
+    assert not res.stable[0] and res.stable[1]

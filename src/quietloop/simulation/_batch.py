@@ -341,8 +341,8 @@ def _plant_summaries(task: StackTask, out: _PlantRuns, grid: Any,
         idx, X, V, U = out.runs[p]
         t = grid.t[idx]
         late = _in_window(t, task.window)
-        if not ok[p]:
-            growth[p] = envelope_growth(t, X, t[-1] / 2)
+        if not ok[p]:  # no samples when it failed before the saved window began
+            growth[p] = envelope_growth(t, X, t[-1] / 2) if t.size else np.nan
         elif not out.summarised[p]:
             growth[p] = late_growth(t[late], X[late])
         if ok[p] and not out.summarised[p]:
