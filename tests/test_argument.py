@@ -83,8 +83,8 @@ def test_compiled_scan_equals_the_array_formulas():
     same bounds written as whole-array operations: every interval's state is alike and the
     windings agree to rounding (a few 1e-14 rad summed over ~3000 intervals)."""
     from quietloop.analysis._certificate import _argument as A
-    from quietloop.analysis._characteristic._exclusion import family_cutoff
     from quietloop.analysis._characteristic._family import characteristic_family
+    from quietloop.analysis._characteristic._zero_count import family_cutoff
 
     scn = paper.table1_scenario("proposed_r5")
     box = scn.box

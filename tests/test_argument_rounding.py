@@ -16,8 +16,8 @@ import pytest
 from flint import acb, arb
 
 from quietloop.analysis._certificate import _argument as A
-from quietloop.analysis._characteristic._exclusion import family_cutoff
 from quietloop.analysis._characteristic._family import quasi_polynomial_family
+from quietloop.analysis._characteristic._zero_count import family_cutoff
 
 TAU = 5.0
 #: certified_points reads only the parameter names from the box when it is given the family

@@ -13,9 +13,9 @@ import math
 from flint import arb
 
 from quietloop._scenario._scenario_file import load_scenario
-from quietloop.analysis._characteristic._exclusion import family_cutoff, winding_count, winding_count_ball
 from quietloop.analysis._characteristic._family import characteristic_family, interval_ball, offset_ball
 from quietloop.analysis._characteristic._valueset import certify_line
+from quietloop.analysis._characteristic._zero_count import family_cutoff, winding_count, winding_count_ball
 
 ULP = 2.0**-52
 

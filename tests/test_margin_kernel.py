@@ -12,7 +12,7 @@ import pytest
 from scipy.special import lambertw
 
 from quietloop import paper
-from quietloop.analysis._characteristic._exclusion import proved_root, witness_offsets
+from quietloop.analysis._characteristic._exclusion import proved_root
 from quietloop.analysis._characteristic._family import characteristic_family, quasi_polynomial_family
 from quietloop.analysis._characteristic._float_margin import float_margin
 from quietloop.analysis._characteristic._margin_kernel import (
@@ -22,7 +22,7 @@ from quietloop.analysis._characteristic._margin_kernel import (
     sweep,
     sweep_candidates,
 )
-from quietloop.analysis._characteristic._valueset import _affine_margin, support_candidates
+from quietloop.analysis._characteristic._valueset import _affine_margin, support_candidates, witness_offsets
 from quietloop.tuning._file import load_design
 
 ZOO = sorted((Path(__file__).parent / "zoo").glob("*.toml"))
@@ -202,7 +202,7 @@ def test_the_reference_abscissa_equals_the_rightmost_root(name):
     # the zoo and the paper's designs: the characteristic function's rightmost zero against
     # the loop's certified rightmost root (eigenvalues of the discretised generator)
     from quietloop.analysis._certificate._robust import loop_abscissa
-    from quietloop.analysis._characteristic._exclusion import reference_abscissa
+    from quietloop.analysis._characteristic._zero_count import reference_abscissa
 
     if name in ("proposed_r2", "proposed_r5", "hgo", "lphgo_injected"):
         scn = paper.table1_scenario(name)

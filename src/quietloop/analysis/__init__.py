@@ -115,7 +115,8 @@ from ._certificate._certify_report import (  # noqa: F401
     witness_text,
 )
 from ._certificate._subdivision import MAX_BOXES, TIME_LIMIT  # noqa: F401
-from ._characteristic._exclusion import M_SLACK, reference_abscissa  # noqa: F401
+from ._characteristic._exclusion import M_SLACK  # noqa: F401
 from ._characteristic._family import characteristic_family  # noqa: F401
+from ._characteristic._zero_count import reference_abscissa  # noqa: F401
 from ._frequency._frequency import check_band  # noqa: F401
 from ._gains._member_gain import member_cloud  # noqa: F401

@@ -462,7 +462,7 @@ class Evaluator:
     def _nominal_excess(self, law: OutputFeedback, beta: float) -> float:
         """How far right of ``-beta`` the nominal loop's rightmost zero lies (0 when left).
 
-        From the characteristic function alone (:func:`~quietloop.analysis._characteristic._exclusion.
+        From the characteristic function alone (:func:`~quietloop.analysis._characteristic._zero_count.
         reference_abscissa`, a few ms; the loop's rightmost roots take 0.1-1 s at r = 8).
         """
         from ..analysis import characteristic_family, reference_abscissa

@@ -64,7 +64,7 @@ that difference: two ``atan2`` of values, each within the per-step allowance, so
 bound holds.)  The zero count is accepted only
 when that bound stays below ``pi/4`` (and the float count within 0.25 of an integer),
 so its rounding is the integer.  The cutoff ``Omega`` is ball-checked
-(:func:`~quietloop.analysis._characteristic._exclusion.family_cutoff`) for the points' scale, raised by
+(:func:`~quietloop.analysis._characteristic._zero_count.family_cutoff`) for the points' scale, raised by
 1e-12 against the rounding of the scale.
 
 The values, bounds and cutoff of all points come from the family's rows,
@@ -85,8 +85,8 @@ from flint import acb, acb_poly, arb, arb_poly
 from numba import njit
 
 from ..._model import OutputFeedback, ParameterBox
-from .._characteristic._exclusion import family_cutoff
 from .._characteristic._family import CharacteristicFamily, characteristic_family
+from .._characteristic._zero_count import family_cutoff
 
 __all__ = ["RECHECK", "TRIG_ULPS", "PointStabilityResult", "certified_points"]
 

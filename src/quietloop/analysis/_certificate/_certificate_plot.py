@@ -10,8 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from .._characteristic._exclusion import family_cutoff
 from .._characteristic._valueset import margin_curve
+from .._characteristic._zero_count import family_cutoff
 
 __all__ = ["draw_value_set", "plot_certificate", "plot_margin_curve", "value_set"]
 

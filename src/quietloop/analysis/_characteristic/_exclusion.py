@@ -1,15 +1,15 @@
 """The zero-exclusion engine behind the certificate, independent of plants and laws.
 
 Works on a :class:`~quietloop.analysis._characteristic._family.CharacteristicFamily` only; the
-proof it implements is described in :mod:`quietloop.analysis._certificate._certificate`.
+proof it implements is described in :mod:`quietloop.analysis._certificate._certificate`.  The
+cutoff ``Omega`` and the zero counts it rests on are in
+:mod:`~quietloop.analysis._characteristic._zero_count`, the float estimate of ``m*`` in
+:mod:`~quietloop.analysis._characteristic._float_margin`, the witness's offsets in
+:mod:`~quietloop.analysis._characteristic._valueset`.
 
-* :func:`family_cutoff` -- ``Omega`` beyond which no member has a root (ball-checked);
-* :func:`float_margin` -- the float estimate of ``m*`` and its critical frequency;
-* :func:`winding_count` -- the reference member's zeros right of ``-beta`` (argument principle,
-  from the phase change the float sweep records);
-* :func:`search_cutoff` -- the float counterpart of ``Omega`` for the float searches;
-* :func:`proved_root` -- a witness's zero right of the line, proved (Krawczyk, ball arithmetic);
+* :func:`newton_root` -- a root of an affine member near a point (Newton, floats);
 * :func:`prove` -- the rigorous check at one scale and shift;
+* :func:`proved_root` -- a witness's zero right of the line, proved (Krawczyk, ball arithmetic);
 * :func:`margin_bounds` -- estimate, certified lower bound and witness together;
 * :func:`decay_bounds` -- the same for the decay rate ``beta*``.
 """
@@ -22,16 +22,16 @@ from typing import Any
 
 import numpy as np
 from flint import acb, arb
-from scipy.optimize import linprog
 
-from ..._errors import QuietloopError
+from ._decay_bracket import DecayExcess, decay_bracket, narrow_bracket
 from ._family import CharacteristicFamily
 from ._float_margin import float_margin, search_cutoff
-from ._margin_kernel import member_newton, rows_at
-from ._valueset import _affine_margin, certify_line
+from ._margin_kernel import member_newton
+from ._valueset import certify_line, witness_offsets
+from ._zero_count import family_cutoff, winding_count, winding_count_ball
 
-__all__ = ["decay_bounds", "family_cutoff", "float_margin", "margin_bounds", "prove",
-           "proved_root", "search_cutoff", "winding_count"]
+__all__ = ["FIRST_TRY_INTERVALS", "M_SLACK", "decay_bounds", "margin_bounds", "newton_root",
+           "prove", "proved_root"]
 
 #: largest scale searched; a family whose value sets never reach 0 reports this as a lower bound
 M_CAP = 100.0
@@ -39,205 +39,6 @@ M_CAP = 100.0
 M_SLACK = 1e-3
 
 AbscissaFn = Callable[[dict[str, float]], float] | None
-
-def family_cutoff(fam: CharacteristicFamily, m: float, beta: float) -> float:
-    """``Omega``: no member at scale <= ``m`` has a root with ``Re >= -beta``, ``|lambda| >= Omega``.
-
-    The inequality ``L Omega^N > sum_i C_i Omega^i`` is checked in ball arithmetic, ``L`` the
-    lower bound of the principal coefficient (:meth:`~._family.CharacteristicFamily.lead_lower`);
-    ``inf`` when ``L`` is not positive (no cutoff holds at that scale).
-    """
-    lead = fam.lead_lower(m)
-    if not lead.lower() > 0:  # some member's principal term may vanish: no cutoff exists
-        return math.inf
-    C = [c / lead for c in fam.coefficient_bounds(m, beta)]
-    N = fam.order
-    Cf = [float(c.upper()) for c in C]
-    # R^N - sum C_i R^i has one positive root (one sign change); bracket it on a log scale
-    def excess(logR: float) -> float:
-        R = math.exp(logR)
-        return 1.0 - math.fsum(c * R ** (i - N) for i, c in enumerate(Cf))
-
-    lo, hi = -50.0, 1.0
-    while excess(hi) <= 0:
-        hi += 2.0
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if mid in (lo, hi):  # adjacent floats: later steps change nothing
-            break
-        lo, hi = (lo, mid) if excess(mid) > 0 else (mid, hi)
-    omega = math.exp(hi) * 1.001 + 1e-9
-    R = arb(omega)
-    rest = sum((C[i] * R**i for i in range(N)), arb(0))
-    if not (R**N - rest).lower() > 0:  # pragma: no cover - the bracket above guarantees it
-        raise QuietloopError(f"cutoff check failed at Omega={omega:g}")
-    return omega
-
-
-def winding_count(fam: CharacteristicFamily, beta: float, omega_cut: float,
-                   winding: float, top_value: complex) -> float:
-    """Zeros of the reference member in ``Re > -beta`` (argument principle, see module doc)."""
-    N = fam.order
-    top = math.sqrt(max(omega_cut**2 - beta**2, 0.0))
-    theta = math.asin(max(-1.0, min(1.0, beta / omega_cut)))
-    s_top = complex(-beta, top)
-    phi = float(np.angle(top_value / s_top**N))
-    return N * (math.pi + 2 * theta) / (2 * math.pi) + (phi - winding) / math.pi
-
-
-def winding_count_ball(fam: CharacteristicFamily, beta: float, line: Any) -> arb:
-    """:func:`winding_count` in ball arithmetic from a :class:`~._valueset.LineCertificate`.
-
-    The phase change up the line is the certificate's ball sum; the arc's share and the phase
-    left at the top are taken at the top point itself (``-beta + j top``, its modulus the
-    arc's radius), so no float rounding enters the count: 0 is proved when the ball lies in
-    ``(-1/4, 1/4)``.
-    """
-    N = fam.order
-    s_top = acb(arb(-beta), arb(line.top_point))
-    radius = abs(s_top)
-    theta = (arb(beta) / radius).asin()
-    phi = (line.top_ball / s_top**N).arg()
-    pi = arb.pi()
-    return N * (pi + 2 * theta) / (2 * pi) + (phi - line.winding_ball) / pi
-
-
-def reference_abscissa(fam: CharacteristicFamily, floor: float, *, tol: float = 1e-2) -> float:
-    """The rightmost zero's real part of the reference member, known to be at least ``floor``.
-
-    A float search on the characteristic function alone: bisection on the line ``Re = x``
-    with the zero count right of it (the argument principle on the sweep's grid) to ``tol``,
-    then Newton from the deepest dip of ``|chi|`` on the line just left of the zero.  A few
-    milliseconds where the loop's rightmost roots (eigenvalues of a discretised generator)
-    take 0.1-1 s; used to grade designs whose reference member is unstable (not a proof).
-
-    Parameters
-    ----------
-    fam : CharacteristicFamily
-    floor : float
-        A value the abscissa is known to reach (e.g. ``-beta`` where zeros lie right of
-        ``-beta``), 1/s.
-    tol : float, optional
-        Bisection width before Newton, 1/s (relative above 1).
-
-    Returns
-    -------
-    float
-        The abscissa, 1/s; NaN when no zero lies right of ``floor``.
-    """
-    tau, P = fam.coefficients()
-    p = len(fam.generators)
-
-    def right_of(x: float) -> tuple[float, np.ndarray, np.ndarray]:
-        cut = search_cutoff(fam, 0.0, -x)
-        top = math.sqrt(max(cut**2 - x**2, 1.0))
-        w = fam.frequency_grid(top)
-        c = rows_at(P[:1], tau, -x, w)[:, 0]
-        if np.any(c == 0):
-            return math.nan, w, c
-        turn = float(np.sum(np.angle(c[1:] / c[:-1])))
-        return winding_count(fam, -x, math.hypot(top, x), turn, complex(c[-1])), w, c
-
-    lo = float(floor)
-    count, w, c = right_of(lo)
-    if not count >= 0.5:
-        return math.nan
-    hi = max(search_cutoff(fam, 0.0, 0.0), lo + 1.0)
-    best = (w, c)
-    while hi - lo > tol * max(1.0, abs(lo)):
-        mid = 0.5 * (lo + hi)
-        count, w, c = right_of(mid)
-        if count >= 0.5 or not math.isfinite(count):
-            lo, best = mid, (w, c)
-        else:
-            hi = mid
-    w, c = best
-    mag = np.abs(c)
-    dips = np.flatnonzero((mag[1:-1] <= mag[:-2]) & (mag[1:-1] <= mag[2:])) + 1
-    dips = np.union1d(dips, [0, int(np.argmin(mag))])
-    slack = tol * max(1.0, abs(lo), abs(hi))
-    found = []
-    # rank the dips by the distance to a zero that the local slope predicts, |c| / |dc/domega|
-    slope = np.abs(np.gradient(c, w))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        reach = np.where(slope > 0, mag / slope, np.inf)
-    for j in dips[np.argsort(reach[dips], kind="stable")[:6]]:  # Newton from the nearest ones
-        s, ok = member_newton(P[: 1 + p], tau, np.zeros(p), complex(lo, float(w[j])))
-        # a zero counted just right of the line may lie just left of it (the grid resolves
-        # the phase of a zero that close only roughly): any zero of the member from floor
-        # to hi qualifies, and the rightmost one found is the answer
-        if ok and float(floor) - slack <= s.real <= hi + slack:
-            found.append(float(s.real))
-    return max(found) if found else 0.5 * (lo + hi)
-
-
-def witness_offsets(fam: CharacteristicFamily, beta: float, omega: float) -> dict | None:
-    """The parameter offsets at the smallest scale where 0 enters the value set at one point.
-
-    A linear programme: minimize m subject to ``c + sum delta_i g_i = 0``,
-    ``-m w_i^- <= delta_i <= m w_i^+`` (affine part; the bilinear part is held
-    at the nominal).  Returns ``{"scale": m, "offsets": {name: delta}}``.
-    """
-    vals = fam.evaluate(np.array([complex(-beta, omega)]))
-    c, g = vals["c"][0], vals["g"][0]
-    p = g.size
-    if p == 0:
-        return None
-    closed = _edge_offsets(vals, fam)
-    if closed is not None:
-        return closed
-    # variables: delta (p), m; minimize m
-    A_eq = np.vstack([np.concatenate([g.real, [0.0]]), np.concatenate([g.imag, [0.0]])])
-    b_eq = -np.array([c.real, c.imag])
-    scale = np.max(np.abs(A_eq)) or 1.0
-    A_ub = np.zeros((2 * p, p + 1))
-    A_ub[:p, :p] = np.eye(p)
-    A_ub[:p, p] = -fam.w_plus
-    A_ub[p:, :p] = -np.eye(p)
-    A_ub[p:, p] = -fam.w_minus
-    res = linprog(np.concatenate([np.zeros(p), [1.0]]), A_ub=A_ub, b_ub=np.zeros(2 * p),
-                  A_eq=A_eq / scale, b_eq=b_eq / scale, bounds=[(None, None)] * p + [(0, None)],
-                  method="highs")
-    if not res.success:
-        return None
-    return {"scale": float(res.x[p]), "offsets": dict(zip(fam.names, res.x[:p].tolist(),
-                                                          strict=True))}
-
-
-def _edge_offsets(vals: dict, fam: CharacteristicFamily) -> dict | None:
-    """The LP of :func:`witness_offsets` in closed form, when the optimum is on an edge.
-
-    With ``n`` the separating direction of the closed-form margin ``m`` (an edge normal,
-    perpendicular to one generator ``g_k``), every other offset sits at the end of its
-    interval that ``n`` picks, and ``delta_k`` closes the remaining (tangential) gap.  None
-    when ``n`` is not an edge normal, ``delta_k`` falls outside its interval, or the residual
-    is not at rounding level (the LP decides then).
-    """
-    m_arr, n_arr = _affine_margin(vals, fam)
-    m, n = float(m_arr[0]), complex(n_arr[0])
-    c, g = complex(vals["c"][0]), vals["g"][0]
-    if not (0 < m < math.inf):
-        return None
-    pr = (np.conj(n) * g).real
-    size = abs(c) + float(np.abs(g) @ np.maximum(fam.w_plus, fam.w_minus))
-    k = int(np.argmin(np.abs(pr) / np.maximum(np.abs(g), 1e-300)))
-    if abs(pr[k]) > 1e-9 * abs(g[k]):
-        return None
-    delta = np.where(pr > 0, m * fam.w_plus, -m * fam.w_minus)
-    t = 1j * n
-    tk = (np.conj(t) * g[k]).real
-    if tk == 0:
-        return None
-    rest = np.delete(np.arange(g.size), k)
-    need = -(np.conj(t) * c).real - float((np.conj(t) * g[rest]).real @ delta[rest])
-    delta[k] = need / tk
-    slack = 1e-9 * m * max(fam.w_plus[k], fam.w_minus[k], 1e-300)
-    if not (-m * fam.w_minus[k] - slack <= delta[k] <= m * fam.w_plus[k] + slack):
-        return None
-    delta[k] = min(max(delta[k], -m * fam.w_minus[k]), m * fam.w_plus[k])
-    if abs(c + complex(delta @ g)) > 1e-9 * size:
-        return None
-    return {"scale": m, "offsets": dict(zip(fam.names, delta.tolist(), strict=True))}
 
 
 def newton_root(fam: CharacteristicFamily, offsets: np.ndarray, s0: complex) -> complex | None:
@@ -420,13 +221,7 @@ def margin_bounds(fam: CharacteristicFamily, beta: float, *, rigorous: bool = Tr
     out: dict[str, Any] = {"method": fam.method, "intervals": 0, "reason": "", "capped": False,
                            "note": ""}
     cap = min(M_CAP, scale_limit)
-    omega_top = search_cutoff(fam, M_CAP, beta)
-    m_scan = cap
-    while not math.isfinite(omega_top) and m_scan > 1e-6:
-        # a rational model's principal coefficient d(p) may vanish at large scales: scan the
-        # frequencies up to the cutoff of the largest scale at which it keeps its sign
-        omega_top, m_scan = search_cutoff(fam, m_scan, beta), 0.5 * m_scan
-    top_cap = math.sqrt(max(omega_top**2 - beta**2, 1.0))
+    top_cap = _scan_top(fam, beta, cap)
     # the sweep also counts the reference member's zeros right of the line (the cutoff of the
     # scaled family bounds the reference member's too)
     turn: list = []
@@ -446,42 +241,79 @@ def margin_bounds(fam: CharacteristicFamily, beta: float, *, rigorous: bool = Tr
                omega_cut=(family_cutoff if rigorous else search_cutoff)(fam, m_lo, beta),
                lower=est if not rigorous else 0.0, upper=math.inf, witness=None)
     if rigorous:
-        total, proved, reason = 0, None, ""
-        # the estimate less the slack, backing off twice (10 and 100 times the slack); then, if
-        # that leaves the bounds straddling 1, the box itself (or just above it): a verdict
-        # needs m* >= 1 proved, and a margin a little above 1 needs a proof at 1, not below it
-        rounds = [[m_lo, est * (1 - slack * 10), est * (1 - slack * 100)],
-                  [1.0 + 0.5 * (est - 1.0), 1.0] if est > 1.0 else []]
-        for tries in rounds:
-            if proved is not None and (proved >= 1.0 or not tries):
-                break
-            for m_try in tries:
-                if m_try <= 0 or (proved is not None and m_try <= proved):
-                    continue
-                last = m_try == [x for r in rounds for x in r][-1]  # the last resort gets more
-                proof = prove(fam, m_try, beta, 20000 if last else FIRST_TRY_INTERVALS)
-                total += proof["intervals"]
-                if proof["ok"]:
-                    proved = m_try
-                    out["omega_cut"] = proof["omega_cut"]
-                    break
-                reason = reason or proof["reason"]
-        out["intervals"] = total
-        if proved is not None:
-            out["lower"] = proved
-        else:
-            out["reason"] = reason
+        _prove_margin(fam, beta, est, m_lo, slack, out)
     if est < cap:
-        pushes = [1 + slack * 1e-3, 1 + slack * 1e-1, 1 + slack * 10]
-        if est < 1.0:  # a witness inside the box (scale < 1) decides "unstable": push short of 1
-            pushes = sorted({min(p, 1 + 0.5 * (1 / est - 1)) for p in pushes} | {1 + 0.5 * (1 / est - 1)})
-        wit = _witness(fam, beta, w_c, tuple(pushes))
-        if wit is not None and wit["scale"] < scale_limit:
-            wit["abscissa"] = abscissa(wit["params"]) if abscissa else None
-            out.update(upper=wit["scale"], witness=wit)
+        _margin_witness(fam, beta, est, w_c, slack, abscissa, scale_limit, out)
     if out["capped"] and out["upper"] == math.inf:
         out["upper"] = scale_limit
     return out
+
+
+def _scan_top(fam: CharacteristicFamily, beta: float, cap: float) -> float:
+    """The top of the frequency range :func:`margin_bounds` sweeps, on the line ``-beta``.
+
+    The float cutoff at the largest scale searched; where the principal coefficient may
+    vanish there, that of the largest scale (halving from ``cap``) at which it keeps its sign.
+    """
+    omega_top = search_cutoff(fam, M_CAP, beta)
+    m_scan = cap
+    while not math.isfinite(omega_top) and m_scan > 1e-6:
+        # a rational model's principal coefficient d(p) may vanish at large scales: scan the
+        # frequencies up to the cutoff of the largest scale at which it keeps its sign
+        omega_top, m_scan = search_cutoff(fam, m_scan, beta), 0.5 * m_scan
+    return math.sqrt(max(omega_top**2 - beta**2, 1.0))
+
+
+def _prove_margin(fam: CharacteristicFamily, beta: float, est: float, m_lo: float,
+                  slack: float, out: dict[str, Any]) -> None:
+    """The proved lower bound of :func:`margin_bounds`, into ``out``.
+
+    Proofs at ``m_lo`` (the estimate less the slack), backing off twice, and then at the box
+    itself where the bounds would straddle 1.  Sets ``intervals``, and ``lower`` (and
+    ``omega_cut``) when a proof succeeds, else ``reason``.
+    """
+    total, proved, reason = 0, None, ""
+    # the estimate less the slack, backing off twice (10 and 100 times the slack); then, if
+    # that leaves the bounds straddling 1, the box itself (or just above it): a verdict
+    # needs m* >= 1 proved, and a margin a little above 1 needs a proof at 1, not below it
+    rounds = [[m_lo, est * (1 - slack * 10), est * (1 - slack * 100)],
+              [1.0 + 0.5 * (est - 1.0), 1.0] if est > 1.0 else []]
+    for tries in rounds:
+        if proved is not None and (proved >= 1.0 or not tries):
+            break
+        for m_try in tries:
+            if m_try <= 0 or (proved is not None and m_try <= proved):
+                continue
+            last = m_try == [x for r in rounds for x in r][-1]  # the last resort gets more
+            proof = prove(fam, m_try, beta, 20000 if last else FIRST_TRY_INTERVALS)
+            total += proof["intervals"]
+            if proof["ok"]:
+                proved = m_try
+                out["omega_cut"] = proof["omega_cut"]
+                break
+            reason = reason or proof["reason"]
+    out["intervals"] = total
+    if proved is not None:
+        out["lower"] = proved
+    else:
+        out["reason"] = reason
+
+
+def _margin_witness(fam: CharacteristicFamily, beta: float, est: float, w_c: float,
+                    slack: float, abscissa: AbscissaFn, scale_limit: float,
+                    out: dict[str, Any]) -> None:
+    """The witness of :func:`margin_bounds` (the upper bound), into ``out`` when one is found.
+
+    The witness offsets at the critical frequency ``w_c``, pushed a little past the estimate
+    (and, for an estimate below 1, just short of scale 1, so that it lies inside the box).
+    """
+    pushes = [1 + slack * 1e-3, 1 + slack * 1e-1, 1 + slack * 10]
+    if est < 1.0:  # a witness inside the box (scale < 1) decides "unstable": push short of 1
+        pushes = sorted({min(p, 1 + 0.5 * (1 / est - 1)) for p in pushes} | {1 + 0.5 * (1 / est - 1)})
+    wit = _witness(fam, beta, w_c, tuple(pushes))
+    if wit is not None and wit["scale"] < scale_limit:
+        wit["abscissa"] = abscissa(wit["params"]) if abscissa else None
+        out.update(upper=wit["scale"], witness=wit)
 
 
 def decay_bounds(fam: CharacteristicFamily, *, limit: float = math.inf, rigorous: bool = True,
@@ -489,6 +321,11 @@ def decay_bounds(fam: CharacteristicFamily, *, limit: float = math.inf, rigorous
                  known: dict[float, tuple[float, float]] | None = None,
                  upper_hint: float | None = None) -> dict[str, Any]:
     """Bounds on ``beta*``: all roots of all members (scale 1) lie left of ``-beta*``.
+
+    In steps: a bracket of the sign change of ``m*(beta) - 1``
+    (:func:`~._decay_bracket.decay_bracket`), narrowed to ``tol``
+    (:func:`~._decay_bracket.narrow_bracket`), its lower end proved
+    (:func:`_prove_decay`) and a witness at its upper end (:func:`_decay_witness`).
 
     Parameters
     ----------
@@ -516,99 +353,52 @@ def decay_bounds(fam: CharacteristicFamily, *, limit: float = math.inf, rigorous
     dict
         ``lower, upper, certified, witness, reason``.
     """
-    cache: dict[float, float] = {}
-    critical: dict[float, tuple[float, float]] = dict(known or {})
-
-    def excess(beta: float) -> float:
-        """m*(beta) - 1 (float), -1 when the reference member has a root right of -beta."""
-        if beta not in cache:
-            if beta in critical:
-                cache[beta] = min(critical[beta][0], 2.0) - 1.0
-                return cache[beta]
-            # one sweep gives both m*(beta) and the reference member's zero count right of
-            # the line (the cutoff of the scale-1 family bounds the reference member's too)
-            omega_cut = search_cutoff(fam, 1.0, beta)
-            top = math.sqrt(max(omega_cut**2 - beta**2, 1.0))
-            turn: list = []
-            found = float_margin(fam, beta, top, 2.0, winding=turn)
-            count = winding_count(fam, beta, math.hypot(top, beta), turn[0], turn[1])
-            if not abs(count) < 0.5:  # nan too: a zero of the reference member on the grid
-                cache[beta], critical[beta] = -1.0, (0.0, math.nan)
-            else:
-                cache[beta], critical[beta] = found[0] - 1.0, found
-        return cache[beta]
-
-    limit = limit * (1 - 1e-9)
-    lo, step = 0.0, 0.25
-    if upper_hint is not None and math.isfinite(upper_hint) and upper_hint < limit:
-        # a member has a zero right of -upper_hint: m*(upper_hint) < 1 without a sweep
-        hi = float(upper_hint)
-        if excess(hi) > 0:  # the sweep missed a narrow dip: the proved member says otherwise
-            cache[hi], critical[hi] = -1.0, (0.0, math.nan)
-        gap = 0.02 * max(1.0, abs(hi))
-        lo = hi - gap
-        while excess(lo) <= 0:
-            hi, lo, gap = lo, lo - 2 * gap, 2 * gap
-    elif excess(lo) > 0:
-        hi = min(step, limit)
-        while excess(hi) > 0:
-            if hi >= limit:
-                return {"lower": hi, "upper": math.inf, "certified": False, "witness": None,
-                        "reason": "stable up to the controller's slowest pole"}
-            lo, hi = hi, min(2 * hi + step, limit)
-    else:
-        hi, lo = lo, -step
-        while excess(lo) <= 0:
-            hi, lo = lo, 2 * lo - step
-    # m*(beta) is continuous (a minimum over omega of continuous functions): bracket its sign.
-    # Secant steps (kept inside the bracket); when a step lands within a quarter of the
-    # tolerance of where the secant puts the root, a probe half the tolerance across it
-    # closes the bracket at once (m*(beta) is nearly linear there)
-    f_lo, f_hi, kept = excess(lo), excess(hi), 0
-    while hi - lo > tol:
-        slope = (excess(lo) - excess(hi)) / (hi - lo)
-        frac = 0.5 if hi - lo < 4 * tol else min(0.9, max(0.1, f_lo / (f_lo - f_hi)))
-        mid = lo + (hi - lo) * frac
-        f_mid = excess(mid)
-        # Illinois: an end kept twice in a row has its value halved for the next secant, so
-        # that a convex or concave m*(beta) does not pin the steps to one side
-        if f_mid > 0:
-            lo, f_lo = mid, f_mid
-            f_hi, kept = (0.5 * f_hi if kept == 1 else f_hi), 1
-        else:
-            hi, f_hi = mid, f_mid
-            f_lo, kept = (0.5 * f_lo if kept == -1 else f_lo), -1
-        if hi - lo > tol and slope > 0 and abs(f_mid) / slope < 0.8 * tol:
-            # the secant puts the root f_mid / slope from mid: probe a fifth of the tolerance
-            # past it, which closes the bracket when the prediction holds
-            probe = mid + math.copysign(abs(f_mid) / slope + 0.2 * tol, f_mid)
-            if lo < probe < hi:
-                f_probe = excess(probe)
-                if f_probe > 0:
-                    lo, f_lo = probe, f_probe
-                else:
-                    hi, f_hi = probe, f_probe
+    excess = DecayExcess(fam, known)
+    lo, hi, open_ended = decay_bracket(excess, limit * (1 - 1e-9), upper_hint)
+    if open_ended:
+        return {"lower": hi, "upper": math.inf, "certified": False, "witness": None,
+                "reason": "stable up to the controller's slowest pole"}
+    lo, hi = narrow_bracket(excess, lo, hi, tol)
     out: dict[str, Any] = {"lower": lo, "upper": hi, "certified": False, "witness": None,
                            "reason": ""}
     if rigorous:
-        # prove at a shift whose float margin has a little slack, so that few intervals suffice;
-        # when that proof fails, back off twice before giving up.  Without a proof ``lower`` is
-        # the float estimate, and ``certified`` (False) says so wherever the number goes
-        target = lo
-        for _ in range(30):
-            if excess(target) >= slack:
-                break
-            target -= max(tol, 0.5 * (hi - target))
-        for back in (0.0, 2.0, 10.0):
-            shift = target - back * max(tol, hi - lo)
-            proof = prove(fam, 1.0, shift)
-            if proof["ok"]:
-                out.update(lower=shift, certified=True, reason="")
-                break
-            out.update(reason=f"the lower bound is a float estimate: {proof['reason']}")
+        _prove_decay(fam, excess, lo, hi, tol, slack, out)
+    _decay_witness(fam, excess, hi, upper_hint, abscissa, rigorous, out)
+    return out
+
+
+def _prove_decay(fam: CharacteristicFamily, excess: DecayExcess, lo: float, hi: float,
+                 tol: float, slack: float, out: dict[str, Any]) -> None:
+    """The proved lower bound of :func:`decay_bounds`, into ``out`` (``lower``, ``certified``,
+    ``reason``)."""
+    # prove at a shift whose float margin has a little slack, so that few intervals suffice;
+    # when that proof fails, back off twice before giving up.  Without a proof ``lower`` is
+    # the float estimate, and ``certified`` (False) says so wherever the number goes
+    target = lo
+    for _ in range(30):
+        if excess(target) >= slack:
+            break
+        target -= max(tol, 0.5 * (hi - target))
+    for back in (0.0, 2.0, 10.0):
+        shift = target - back * max(tol, hi - lo)
+        proof = prove(fam, 1.0, shift)
+        if proof["ok"]:
+            out.update(lower=shift, certified=True, reason="")
+            break
+        out.update(reason=f"the lower bound is a float estimate: {proof['reason']}")
+
+
+def _decay_witness(fam: CharacteristicFamily, excess: DecayExcess, hi: float,
+                   upper_hint: float | None, abscissa: AbscissaFn, rigorous: bool,
+                   out: dict[str, Any]) -> None:
+    """The witness of :func:`decay_bounds` (the upper bound), into ``out``.
+
+    A member at scale <= 1 with a root on the line ``-hi``; none when ``hi`` is the caller's
+    hint (the caller holds that member).
+    """
     # the witness: a member at scale <= 1 with a root on the line -hi (m*(hi) < 1)
     excess(hi)
-    m_hi, w_hi = critical[hi]
+    m_hi, w_hi = excess.critical[hi]
     if upper_hint is not None and hi == upper_hint:
         pass  # the hint's member is the witness (the caller holds it)
     elif m_hi <= 0.0:
@@ -625,4 +415,3 @@ def decay_bounds(fam: CharacteristicFamily, *, limit: float = math.inf, rigorous
             wit["abscissa"] = abscissa(wit["params"]) if abscissa else None
             # a member has a zero at Re >= root - r: beta* <= r - root (proved when ``proved``)
             out.update(witness=wit, upper=-wit["root"][0] + (wit["root_radius"] or 0.0))
-    return out

@@ -1,7 +1,7 @@
 """The float estimate of the stability margin ``m*`` of a family, and the cutoff it scans to.
 
 * :func:`search_cutoff` -- the frequency range of the float searches (``Omega`` of
-  :func:`~quietloop.analysis._characteristic._exclusion.family_cutoff`, in floats);
+  :func:`~quietloop.analysis._characteristic._zero_count.family_cutoff`, in floats);
 * :func:`float_margin` -- ``min m*(omega)`` and its critical frequency: a grid, the frequencies
   where a segment-like value set passes through 0, and Brent at the lowest minima.
 

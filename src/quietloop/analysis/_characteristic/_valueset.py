@@ -15,6 +15,8 @@ excludes 0 iff some unit direction ``n`` gives
   winding of the reference member's ``chi`` (the separating direction keeps
   it in an open half-plane, so each interval's phase change is the principal
   difference of its end values).
+* :func:`witness_offsets` gives the parameter offsets at the smallest scale where 0 enters
+  the value set at one point (a linear programme, or its closed form on an edge).
 """
 
 from __future__ import annotations
@@ -25,11 +27,13 @@ from dataclasses import dataclass
 
 import numpy as np
 from flint import acb, arb
+from scipy.optimize import linprog
 
 from ._family import CharacteristicFamily, interval_ball, offset_ball
 from ._margin_kernel import best_direction_at
 
-__all__ = ["LineCertificate", "certify_line", "margin_curve", "support_candidates"]
+__all__ = ["LineCertificate", "certify_line", "margin_curve", "support_candidates",
+           "witness_offsets"]
 
 
 def support_candidates(c: np.ndarray, g: np.ndarray, extra: np.ndarray | None = None) -> np.ndarray:
@@ -300,3 +304,72 @@ def certify_line(fam: CharacteristicFamily, m: float, beta: float, omega_top: fl
         turn += (b / a).arg()
     return LineCertificate(True, len(accepted), float(np.sum(dphi)), None, complex(c[-1]),
                            turn, ends[-1], float(pts[-1]))
+
+
+def witness_offsets(fam: CharacteristicFamily, beta: float, omega: float) -> dict | None:
+    """The parameter offsets at the smallest scale where 0 enters the value set at one point.
+
+    A linear programme: minimize m subject to ``c + sum delta_i g_i = 0``,
+    ``-m w_i^- <= delta_i <= m w_i^+`` (affine part; the bilinear part is held
+    at the nominal).  Returns ``{"scale": m, "offsets": {name: delta}}``.
+    """
+    vals = fam.evaluate(np.array([complex(-beta, omega)]))
+    c, g = vals["c"][0], vals["g"][0]
+    p = g.size
+    if p == 0:
+        return None
+    closed = _edge_offsets(vals, fam)
+    if closed is not None:
+        return closed
+    # variables: delta (p), m; minimize m
+    A_eq = np.vstack([np.concatenate([g.real, [0.0]]), np.concatenate([g.imag, [0.0]])])
+    b_eq = -np.array([c.real, c.imag])
+    scale = np.max(np.abs(A_eq)) or 1.0
+    A_ub = np.zeros((2 * p, p + 1))
+    A_ub[:p, :p] = np.eye(p)
+    A_ub[:p, p] = -fam.w_plus
+    A_ub[p:, :p] = -np.eye(p)
+    A_ub[p:, p] = -fam.w_minus
+    res = linprog(np.concatenate([np.zeros(p), [1.0]]), A_ub=A_ub, b_ub=np.zeros(2 * p),
+                  A_eq=A_eq / scale, b_eq=b_eq / scale, bounds=[(None, None)] * p + [(0, None)],
+                  method="highs")
+    if not res.success:
+        return None
+    return {"scale": float(res.x[p]), "offsets": dict(zip(fam.names, res.x[:p].tolist(),
+                                                          strict=True))}
+
+
+def _edge_offsets(vals: dict, fam: CharacteristicFamily) -> dict | None:
+    """The LP of :func:`witness_offsets` in closed form, when the optimum is on an edge.
+
+    With ``n`` the separating direction of the closed-form margin ``m`` (an edge normal,
+    perpendicular to one generator ``g_k``), every other offset sits at the end of its
+    interval that ``n`` picks, and ``delta_k`` closes the remaining (tangential) gap.  None
+    when ``n`` is not an edge normal, ``delta_k`` falls outside its interval, or the residual
+    is not at rounding level (the LP decides then).
+    """
+    m_arr, n_arr = _affine_margin(vals, fam)
+    m, n = float(m_arr[0]), complex(n_arr[0])
+    c, g = complex(vals["c"][0]), vals["g"][0]
+    if not (0 < m < math.inf):
+        return None
+    pr = (np.conj(n) * g).real
+    size = abs(c) + float(np.abs(g) @ np.maximum(fam.w_plus, fam.w_minus))
+    k = int(np.argmin(np.abs(pr) / np.maximum(np.abs(g), 1e-300)))
+    if abs(pr[k]) > 1e-9 * abs(g[k]):
+        return None
+    delta = np.where(pr > 0, m * fam.w_plus, -m * fam.w_minus)
+    t = 1j * n
+    tk = (np.conj(t) * g[k]).real
+    if tk == 0:
+        return None
+    rest = np.delete(np.arange(g.size), k)
+    need = -(np.conj(t) * c).real - float((np.conj(t) * g[rest]).real @ delta[rest])
+    delta[k] = need / tk
+    slack = 1e-9 * m * max(fam.w_plus[k], fam.w_minus[k], 1e-300)
+    if not (-m * fam.w_minus[k] - slack <= delta[k] <= m * fam.w_plus[k] + slack):
+        return None
+    delta[k] = min(max(delta[k], -m * fam.w_minus[k]), m * fam.w_plus[k])
+    if abs(c + complex(delta @ g)) > 1e-9 * size:
+        return None
+    return {"scale": m, "offsets": dict(zip(fam.names, delta.tolist(), strict=True))}
