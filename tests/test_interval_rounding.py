@@ -13,7 +13,8 @@ import math
 from flint import arb
 
 from quietloop._scenario._scenario_file import load_scenario
-from quietloop.analysis._characteristic._family import characteristic_family, interval_ball, offset_ball
+from quietloop.analysis._characteristic._balls import interval_ball, offset_ball
+from quietloop.analysis._characteristic._family import characteristic_family
 from quietloop.analysis._characteristic._valueset import certify_line
 from quietloop.analysis._characteristic._zero_count import family_cutoff, winding_count, winding_count_ball
 
@@ -50,7 +51,7 @@ def test_box_widths_are_never_rounded_down():
     rounded up instead, so a proof over them covers the whole box."""
     from fractions import Fraction
 
-    from quietloop.analysis._characteristic._family import _width_up
+    from quietloop.analysis._characteristic._family_terms import _width_up
 
     rng = __import__("numpy").random.default_rng(0)
     down = 0

@@ -73,7 +73,8 @@ from flint import acb, acb_poly, arb, arb_poly, fmpq_poly
 from ..._errors import ParameterError, invalid
 from ..._model import OutputFeedback, ParameterBox
 from ...estimators import DelayedDifferences
-from .._characteristic._family import _family, characteristic_family, interval_ball, offset_ball
+from .._characteristic._balls import interval_ball, offset_ball
+from .._characteristic._family import _family, characteristic_family
 from .._characteristic._quasipoly import QuasiPolynomial
 from .._characteristic._valueset import LineCertificate, best_direction
 from .._characteristic._zero_count import winding_count_ball

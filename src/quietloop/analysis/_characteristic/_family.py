@@ -21,6 +21,9 @@ set lies in their convex hull (for a multilinear ``v`` the control points are
 the images of the vertices: the mapping theorem).  The box of ``s`` may be split
 into pieces, each with its own control points, which tightens the hull; the
 test is then sufficient only, which :attr:`CharacteristicFamily.method` says.
+How the parts are built from a box is in
+:mod:`~quietloop.analysis._characteristic._family_terms`; ball evaluation in
+:mod:`~quietloop.analysis._characteristic._balls`.
 
 At a point ``lambda`` and scale ``m`` the value set is a zonotope (plus a hull
 per piece), and 0 lies outside it iff, for every piece, some direction ``n``
@@ -33,26 +36,20 @@ For the affine part the largest excluded scale has the closed form
 
 from __future__ import annotations
 
-import functools
-import itertools
 from dataclasses import dataclass
-from fractions import Fraction
 from functools import cached_property
 
 import numpy as np
-from flint import acb, acb_poly, arb, fmpq, fmpq_poly
+from flint import arb, fmpq_poly
 
 from ..._errors import ParameterError, invalid
-from ..._expressions import bernstein_monomial, polynomial_degrees, polynomial_shift
-from ..._model import OutputFeedback, ParameterBox, coefficient_labels
+from ..._model import OutputFeedback, ParameterBox
+from ._balls import BallRows
+from ._family_terms import family_fields
 from ._quasipoly import QuasiPolynomial, check_law, controller_polynomials, exact
 
-__all__ = ["BallRows", "CharacteristicFamily", "characteristic_family", "ideal_family",
-           "interval_ball", "offset_ball"]
-
-SCALINGS = ("nominal", "center")
-#: largest number of pieces the nonlinear part's box is split into
-MAX_PIECES = 256
+__all__ = ["CharacteristicFamily", "characteristic_family", "ideal_family",
+           "quasi_polynomial_family"]
 
 
 @dataclass(frozen=True)
@@ -315,80 +312,12 @@ def _min_lower(a: arb, b: arb) -> arb:
     return a if a.lower() <= b.lower() else b
 
 
-def interval_ball(lo: float, hi: float) -> arb:
-    """A ball holding every real of ``[lo, hi]``, built from the exact endpoints (no float
-    midpoint or width enters: their rounding would be uncovered)."""
-    return arb(lo).union(arb(hi))
-
-
-def offset_ball(lo: float, hi: float, mid: float) -> arb:
-    """A ball holding ``omega - mid`` for every ``omega`` in ``[lo, hi]``, for the mean-value form
-    ``f(mid) + f'([lo, hi]) (omega - mid)``; ``mid`` is any float (its rounding is covered)."""
-    return (arb(lo) - arb(mid)).union(arb(hi) - arb(mid))
-
-
 def _coef(row: list[arb], i: int) -> arb:
     return row[i] if i < len(row) else arb(0)
 
 
 def _max_upper(a: arb, b: arb) -> arb:
     return a if a.upper() >= b.upper() else b
-
-
-def _check_scaling(scaling: str) -> str:
-    if scaling not in SCALINGS:
-        raise ParameterError(invalid("scaling", scaling, "is not a known scaling",
-                                     "use 'nominal' (about the nominal plant) or 'center'"))
-    return scaling
-
-
-def _fmpq(x: Fraction) -> fmpq:
-    return fmpq(x.numerator, x.denominator)
-
-
-def _width_up(a: float, b: float) -> float:
-    """``a - b`` rounded up: a float width never smaller than the exact one, so a proof over
-    the widths covers the whole box."""
-    w = a - b
-    if Fraction(w) < Fraction(a) - Fraction(b):
-        w = float(np.nextafter(w, np.inf))
-    return w
-
-
-def _lam(i: int, c: Fraction) -> fmpq_poly:
-    """``c lambda^i`` as an exact polynomial."""
-    return fmpq_poly([0] * i + [_fmpq(c)])
-
-
-def _control_points(terms: dict[tuple[int, ...], QuasiPolynomial], lower: list[Fraction],
-                    upper: list[Fraction], splits: int
-                    ) -> tuple[tuple[tuple[QuasiPolynomial, ...], ...], ...]:
-    """Bernstein control points of ``sum_a s^a G_a`` (``|a| >= 1``) per piece of the s-box.
-
-    Each point is ``(V_1, ..., V_D)``: its value at scale ``m`` is ``sum_k m^k V_k``
-    (the term ``s^a`` of total degree ``|a|`` scales as ``m^|a|``).
-    """
-    q = len(lower)
-    deg = polynomial_degrees(dict.fromkeys(terms, Fraction(1)), q)
-    D = max(sum(a) for a in terms)
-    pieces = []
-    cuts = [[lower[i] + (upper[i] - lower[i]) * Fraction(j, splits) for j in range(splits + 1)]
-            for i in range(q)]
-    for cell in itertools.product(range(splits), repeat=q):
-        lo = [cuts[i][cell[i]] for i in range(q)]
-        hi = [cuts[i][cell[i] + 1] for i in range(q)]
-        points = []
-        for index in itertools.product(*(range(d + 1) for d in deg)):
-            by_power: list[QuasiPolynomial] = [QuasiPolynomial.from_terms({}) for _ in range(D)]
-            for a, G in terms.items():
-                beta = Fraction(1)
-                for i in range(q):
-                    beta *= bernstein_monomial(a[i], index[i], deg[i], lo[i], hi[i])
-                if beta:
-                    by_power[sum(a) - 1] = by_power[sum(a) - 1] + G.scaled(_fmpq(beta))
-            points.append(tuple(by_power))
-        pieces.append(tuple(points))
-    return tuple(pieces)
 
 
 def characteristic_family(box: ParameterBox, law: OutputFeedback, scaling: str = "nominal",
@@ -452,193 +381,13 @@ def ideal_family(box: ParameterBox, law: OutputFeedback, scaling: str = "nominal
     return _family(box, fmpq_poly([1]), QuasiPolynomial.from_terms({0.0: D}), scaling, splits)
 
 
-@functools.lru_cache(maxsize=16)
-def _shifted_plant(box: ParameterBox, scaling: str) -> tuple[np.ndarray, tuple[dict, ...],
-                                                              tuple[dict, ...], tuple]:
-    """``(reference, Q's coefficients, k R's coefficients, monomials)``: the plant's coefficient
-    polynomials shifted to the reference point, and the monomials that occur.
-
-    They depend on the box alone (immutable and hashable), so they are kept for the next family
-    of the same box: a design page that moves the controller's sliders asks for them on every
-    move.  The polynomials are shared: read them, never change them.
-    """
-    nominal = box.nominal_point
-    if not box.contains(nominal, tol=1e-12 * (1 + float(np.max(np.abs(nominal))))):
-        outside = {nm: float(v) for nm, v, lo, hi in zip(box.names, nominal, box.lower, box.upper,
-                                                           strict=True) if not lo <= v <= hi}
-        raise ParameterError(invalid("box", dict(box.intervals), f"does not contain the nominal "
-                                     f"point (outside: {outside})", "widen the box or move the "
-                                     "nominal point inside it"))
-    # d Q and d k R with d > 0 on the box the common denominator (d = 1 for a polynomial model):
-    # the same zeros in lambda for every member, polynomial in the parameters
-    cleared = box.cleared_coefficients()
-    if cleared is None:
-        polys = box.coefficient_polynomials()
-        model = box.plant_model
-        n, m = box.plant.n, box.plant.m
-        labels = coefficient_labels(n, m)
-        bad = [nm for nm, v in polys.items() if v is None]
-        raise ParameterError(invalid(
-            labels[bad[0]], model.coefficients()[bad[0]].text, "is not a ratio of polynomials in "
-            "the parameters (a non-integer or too large power), which the certificate cannot "
-            "enclose", "write it with sums, products, quotients and integer powers of the "
-            "parameters"))
-    ref = box.reference(scaling)
-    origin = [Fraction(float(x)) for x in ref]
-    # Q(lambda; delta) and k R(lambda; delta), coefficient by coefficient, shifted to the reference
-    q_polys = [polynomial_shift(p, origin) for p in cleared.Q]
-    kr_polys = [polynomial_shift(p, origin) for p in cleared.kR]
-    monomials = sorted({mono for p in (*q_polys, *kr_polys) for mono in p})
-    ref = np.array(ref, dtype=float)
-    ref.setflags(write=False)
-    return ref, tuple(q_polys), tuple(kr_polys), tuple(monomials)
-
-
 def _family(box: ParameterBox, a: fmpq_poly, B: QuasiPolynomial, scaling: str,
             splits: int) -> CharacteristicFamily:
-    """``chi = Q a + k R B`` over the box (see :func:`characteristic_family`)."""
-    if not isinstance(box, ParameterBox):
-        raise ParameterError(invalid("box", type(box).__name__, "is not a ParameterBox",
-                                     "pass ParameterBox(plant, {name: (lo, hi)})"))
-    scaling = _check_scaling(scaling)
-    if box.dimension == 0:
-        raise ParameterError(invalid("box", dict(box.intervals), "is empty: no parameter is "
-                                     "uncertain", "give at least one interval, e.g. {'q0': (-1, 1)}"))
-    ref, q_polys, kr_polys, monomials = _shifted_plant(box, scaling)
-    names = list(box.names)
-    dim = len(names)
-    n = box.plant.n
-    terms: dict[tuple[int, ...], QuasiPolynomial] = {}
-    for mono in monomials:
-        qa = fmpq_poly([])
-        for i, p in enumerate(q_polys):
-            if mono in p:
-                qa += _lam(i, p[mono])
-        rb = fmpq_poly([])
-        for i, p in enumerate(kr_polys):
-            if mono in p:
-                rb += _lam(i, p[mono])
-        terms[mono] = QuasiPolynomial.from_terms({0.0: qa * a}) + B.times(rb)
-    zero = (0,) * dim
-    nominal_qp = terms.pop(zero, QuasiPolynomial.from_terms({}))
-    nonlinear_idx = sorted({i for mono in terms if sum(mono) >= 2 for i in range(dim) if mono[i]})
-    order = n + a.degree()
-    gens, gnames, wm, wp = [], [], [], []
-    for i, (nm, lo, hi, r0) in enumerate(zip(names, box.lower, box.upper, ref, strict=True)):
-        if i in nonlinear_idx:
-            continue
-        unit = tuple(int(j == i) for j in range(dim))
-        gens.append(terms.get(unit, QuasiPolynomial.from_terms({})))
-        gnames.append(nm)
-        wm.append(_width_up(r0, lo))
-        wp.append(_width_up(hi, r0))
-    pieces: tuple = ()
-    multilinear = True
-    if nonlinear_idx:
-        if not isinstance(splits, int) or splits < 1 or splits ** len(nonlinear_idx) > MAX_PIECES:
-            raise ParameterError(invalid("splits", splits, f"must be an integer >= 1 with at most "
-                                         f"{MAX_PIECES} pieces for {len(nonlinear_idx)} nonlinear "
-                                         "parameter(s)", "use a smaller number of splits"))
-        sub = {tuple(mono[i] for i in nonlinear_idx): G for mono, G in terms.items()
-               if any(mono[i] for i in nonlinear_idx)}
-        # exact offsets of the box's ends from the reference (a float difference would round)
-        lower = [Fraction(float(box.lower[i])) - Fraction(float(ref[i])) for i in nonlinear_idx]
-        upper = [Fraction(float(box.upper[i])) - Fraction(float(ref[i])) for i in nonlinear_idx]
-        pieces = _control_points(sub, lower, upper, splits)
-        multilinear = all(d <= 1 for d in polynomial_degrees(dict.fromkeys(sub, Fraction(1)),
-                                                             len(nonlinear_idx)))
-    ref_point = dict(zip(names, ref.tolist(), strict=True))
-    return CharacteristicFamily(
-        nominal=nominal_qp, generators=tuple(gens), names=tuple(gnames),
-        w_minus=np.array(wm, dtype=float), w_plus=np.array(wp, dtype=float),
-        nonlinear=pieces, nonlinear_names=tuple(names[i] for i in nonlinear_idx),
-        reference=ref_point, order=order, multilinear=multilinear,
-    )
+    """``chi = Q a + k R B`` over the box (see :func:`characteristic_family`).
 
-
-class BallRows:
-    """The rows of a family as ball polynomials per delay, for repeated ball evaluation.
-
-    Row ``r`` is ``sum_k p_rk(lambda) e^{-lambda tau_k}``; its derivative is
-    ``sum_k (p_rk' - tau_k p_rk)(lambda) e^{-lambda tau_k}``.  Both polynomials are built once
-    (``acb_poly``, evaluated by Horner's rule in C), so that an evaluation costs a few
-    microseconds per row instead of a Python loop over the coefficients.  The values
-    enclose the same functions as :func:`ball_values` (the same coefficient balls); the
-    radii differ by rounding only.
-
-    Parameters
-    ----------
-    rows : list
-        ``[row][delay][power]`` arb coefficients (:meth:`CharacteristicFamily.arb_coefficients`).
-    tau : list of float
-        The delays.
+    Built by :func:`~quietloop.analysis._characteristic._family_terms.family_fields`.
     """
-
-    def __init__(self, rows: list[list[list[arb]]], tau: list[float]) -> None:
-        self.tau = list(tau)
-        self.count = len(rows)
-        self.value: list[list[tuple[int, acb_poly]]] = []
-        self.slope: list[list[tuple[int, acb_poly]]] = []
-        for row in rows:
-            vals, slopes = [], []
-            for k, coeffs in enumerate(row):
-                if not coeffs:
-                    continue
-                poly = acb_poly(list(coeffs))
-                vals.append((k, poly))
-                d = poly.derivative()
-                slopes.append((k, d - poly * acb(arb(self.tau[k])) if self.tau[k] else d))
-            self.value.append(vals)
-            self.slope.append(slopes)
-
-    def __call__(self, s: acb, derivative: bool = False, count: int | None = None) -> list[acb]:
-        """Enclosures of the first ``count`` rows (all by default), or of their d/dlambda.
-
-        Parameters
-        ----------
-        s : acb
-            The point (a ball: the enclosure holds over all of it).
-        derivative : bool, optional
-            d/dlambda instead of the values.
-        count : int, optional
-            Only the first rows.
-
-        Returns
-        -------
-        list of acb
-        """
-        exps = [(-s * arb(t)).exp() if t else acb(1) for t in self.tau]
-        table = self.slope if derivative else self.value
-        out = []
-        for terms in table[: self.count if count is None else count]:
-            total = acb(0)
-            for k, poly in terms:
-                total += poly(s) * exps[k]
-            out.append(total)
-        return out
-
-
-def ball_values(rows: list[list[list[arb]]], tau: list[float], s: acb,
-                derivative: bool = False) -> list[acb]:
-    """Enclosures of every row (or its d/dlambda) at the complex ball ``s``."""
-    deg = max((len(c) for row in rows for c in row), default=1)
-    powers = [acb(1)]
-    for _ in range(deg):
-        powers.append(powers[-1] * s)
-    exps = [(-s * arb(t)).exp() if t else acb(1) for t in tau]
-    out = []
-    for row in rows:
-        total = acb(0)
-        for k, coeffs in enumerate(row):
-            if not coeffs:
-                continue
-            val = sum((c * powers[i] for i, c in enumerate(coeffs)), acb(0))
-            if derivative:
-                dval = sum((c * i * powers[i - 1] for i, c in enumerate(coeffs) if i), acb(0))
-                val = dval - arb(tau[k]) * val if tau[k] else dval
-            total += val * exps[k]
-        out.append(total)
-    return out
+    return CharacteristicFamily(**family_fields(box, a, B, scaling, splits))
 
 
 def _qp(terms: object, label: str) -> QuasiPolynomial:

@@ -21,7 +21,7 @@ delayed differences (22) behind the filter (3) and for any observer),
 The adjugate comes from the Faddeev-LeVerrier recursion in exact rational
 arithmetic (``fmpq``) on the float matrices, so the coefficients carry no
 rounding at all: they are the exact coefficients of the family the floats
-define.  Ball evaluation (:func:`quietloop.analysis._characteristic._family.ball_values`) then
+define.  Ball evaluation (:func:`quietloop.analysis._characteristic._balls.ball_values`) then
 accounts for every later rounding.
 """
 

@@ -29,7 +29,8 @@ import numpy as np
 from flint import acb, arb
 from scipy.optimize import linprog
 
-from ._family import CharacteristicFamily, interval_ball, offset_ball
+from ._balls import interval_ball, offset_ball
+from ._family import CharacteristicFamily
 from ._margin_kernel import best_direction_at
 
 __all__ = ["LineCertificate", "certify_line", "margin_curve", "support_candidates",

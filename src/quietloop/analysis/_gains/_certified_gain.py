@@ -47,7 +47,7 @@ from ..._errors import ParameterError, invalid
 from ..._expressions import polynomial_shift
 from ..._model import OutputFeedback, ParameterBox
 from ...estimators import estimate_names
-from .._characteristic._family import ball_values, interval_ball, offset_ball
+from .._characteristic._balls import ball_values, interval_ball, offset_ball
 from .._characteristic._quasipoly import QuasiPolynomial, check_law, controller_numerators
 
 __all__ = ["GainFamily", "GainProof", "gain_family", "prove_gain_bound"]

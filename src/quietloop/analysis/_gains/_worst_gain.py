@@ -47,7 +47,7 @@ from ..._errors import ParameterError, invalid
 from ..._expressions import polynomial_shift
 from ..._model import OutputFeedback, ParameterBox
 from ...estimators import estimate_names
-from .._characteristic._family import ball_values
+from .._characteristic._balls import ball_values
 from .._characteristic._quasipoly import check_law, controller_numerators, controller_polynomials
 from .._frequency._frequency import check_band
 from ._gain_kernel import rectangle_worst
