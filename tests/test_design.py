@@ -342,7 +342,7 @@ def test_packaged_design_problems_load_with_the_issue_spec(name):
 def test_shipped_tuned_design_meets_the_paper_spec_with_the_rigorous_certificate():
     from quietloop._scenario._scenario_file import packaged_scenario
     from quietloop.analysis._certificate._certificate import robust_stability_margin
-    from quietloop.analysis._frequency._frequency import worst_case_band
+    from quietloop.analysis._frequency._band import worst_case_band
     from quietloop.tuning import load_design
 
     start, spec = load_design("tune_paper")
@@ -364,7 +364,7 @@ def test_shipped_tuned_design_simulates_to_its_band_worst_gain():
     from quietloop._model._signal_base import Zero
     from quietloop._model._signal_tones import Sinusoids
     from quietloop._scenario._scenario_file import packaged_scenario
-    from quietloop.analysis._frequency._frequency import worst_case_band
+    from quietloop.analysis._frequency._band import worst_case_band
 
     tuned = packaged_scenario("tune_paper_tuned")
     wc = worst_case_band(tuned.loop(), (400.0, 600.0), "w", ["e3"])

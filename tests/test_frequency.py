@@ -1,4 +1,5 @@
-"""Tests of quietloop.analysis._frequency._frequency against independent references."""
+"""Tests of quietloop.analysis._frequency (responses, steady states, worst cases in a band)
+against independent references."""
 
 from __future__ import annotations
 
@@ -12,12 +13,9 @@ from quietloop._errors import ParameterError
 from quietloop._model._signal_base import Constant, Zero
 from quietloop._model._signal_tones import Sinusoids
 from quietloop._systems._systems import DelaySystem
-from quietloop.analysis._frequency._frequency import (
-    FrequencyResult,
-    frequency_response,
-    steady_state_amplitude,
-    worst_case_band,
-)
+from quietloop.analysis._frequency._band import worst_case_band
+from quietloop.analysis._frequency._frequency import FrequencyResult, frequency_response
+from quietloop.analysis._frequency._steady_state import steady_state_amplitude
 from quietloop.estimators import DelayedDifferences
 
 ERRORS = [f"e{i}" for i in range(4)]

@@ -35,7 +35,7 @@ from quietloop._scenario._scenario_file import packaged_scenario
 from quietloop.analysis._certificate._certificate import point_stability, robust_stability_margin
 from quietloop.analysis._certificate._certified_margins import certified_margin
 from quietloop.analysis._characteristic._roots import spectral_abscissa
-from quietloop.analysis._frequency._frequency import worst_case_band
+from quietloop.analysis._frequency._band import worst_case_band
 from quietloop.app._reproduce import STEADY, STEADY_STOP, WINDOW
 from quietloop.tuning import load_design
 

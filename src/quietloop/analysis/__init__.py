@@ -47,15 +47,10 @@ from ._certificate._polynomial import (
 from ._certificate._robust import RobustSearchResult, loop_abscissa, robust_stability
 from ._certificate._stability import STABILITY_TOL, StabilityResult, loop_stability, points_stability
 from ._characteristic._roots import RootSearchError, RootsResult, rightmost_roots, spectral_abscissa
-from ._frequency._frequency import (
-    BandWorstCaseResult,
-    FrequencyResult,
-    SteadyStateResult,
-    frequency_response,
-    steady_state_amplitude,
-    worst_case_band,
-)
+from ._frequency._band import BandWorstCaseResult, worst_case_band
+from ._frequency._frequency import FrequencyResult, frequency_response
 from ._frequency._noise import condition4_lhs
+from ._frequency._steady_state import SteadyStateResult, steady_state_amplitude
 from ._gains._worst_gain import WorstCaseGainResult, worst_case_curve, worst_case_gain
 
 __all__ = [
@@ -118,5 +113,5 @@ from ._certificate._subdivision import MAX_BOXES, TIME_LIMIT  # noqa: F401
 from ._characteristic._exclusion import M_SLACK  # noqa: F401
 from ._characteristic._family import characteristic_family  # noqa: F401
 from ._characteristic._zero_count import reference_abscissa  # noqa: F401
-from ._frequency._frequency import check_band  # noqa: F401
+from ._frequency._band import check_band  # noqa: F401
 from ._gains._member_gain import member_cloud  # noqa: F401

@@ -2,7 +2,7 @@
 
 Gains come from the exact frequency response of the closed loop (delays as
 ``e^{-j omega tau}``): the band peak from
-:func:`quietloop.analysis._frequency._frequency.worst_case_band`, the RMS gain from the trapezoidal
+:func:`quietloop.analysis._frequency._band.worst_case_band`, the RMS gain from the trapezoidal
 rule on a grid fine enough for the delay phase.  The robust constraints come from the
 injected certifier (by default :mod:`quietloop.analysis._certificate._certificate`): a float sweep
 (``rigorous=False``) inside the optimizer, the rigorous one for a design that is reported.

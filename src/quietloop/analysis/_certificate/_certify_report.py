@@ -27,7 +27,7 @@ from ..._lib import dumps as strict_dumps
 from ..._model import summary_outputs
 from ..._scenario import Scenario
 from .._characteristic._exclusion import M_SLACK
-from .._frequency._frequency import check_band
+from .._frequency._band import check_band
 from .._gains._worst_gain import worst_case_gain
 from ._certificate import CertificateResult, robust_stability_margin
 from ._certificate_plot import draw_value_set, plot_margin_curve, value_set

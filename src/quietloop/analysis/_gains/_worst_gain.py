@@ -49,7 +49,7 @@ from ..._model import OutputFeedback, ParameterBox
 from ...estimators import estimate_names
 from .._characteristic._balls import ball_values
 from .._characteristic._quasipoly import check_law, controller_numerators, controller_polynomials
-from .._frequency._frequency import check_band
+from .._frequency._band import check_band
 from ._gain_kernel import rectangle_worst
 from ._member_gain import member_cloud, member_gains, transfer_terms
 
