@@ -82,7 +82,7 @@ def test_compiled_scan_equals_the_array_formulas():
     """The per-point compiled pass (used by certified_points) against _combine/_passes, the
     same bounds written as whole-array operations: every interval's state is alike and the
     windings agree to rounding (a few 1e-14 rad summed over ~3000 intervals)."""
-    from quietloop.analysis._certificate import _argument as A
+    from quietloop.analysis._certificate import _argument_taylor as T
     from quietloop.analysis._characteristic._family import characteristic_family
     from quietloop.analysis._characteristic._zero_count import family_cutoff
 
@@ -95,12 +95,12 @@ def test_compiled_scan_equals_the_array_formulas():
     ref = np.array([fam.reference[n] for n in fam.names])
     delta = pts[:, [list(box.names).index(n) for n in fam.names]] - ref
     grid = fam.frequency_grid(family_cutoff(fam, 2.0, 0.0), 1500)
-    val, dval, b2, err, derr = A._combine(fam, delta, np.abs(delta), grid)
-    state = A._passes(val, dval, b2, err, derr, np.diff(grid))
-    steps, _ = A._steps(val, err)
+    val, dval, b2, err, derr = T._combine(fam, delta, np.abs(delta), grid)
+    state = T._passes(val, dval, b2, err, derr, np.diff(grid))
+    steps, _ = T._steps(val, err)
     winding = np.sum(np.where(state == 1, steps, 0.0), axis=1)
-    state_c, winding_c, _, count = A._scan_points(fam, delta, np.abs(delta), grid,
-                                                  A._row_tables(fam, grid))
+    state_c, winding_c, _, count = T._scan_points(fam, delta, np.abs(delta), grid,
+                                                  T._row_tables(fam, grid))
     assert np.array_equal(state, state_c)
     assert np.array_equal(count, np.sum(state == 1, axis=1))
     np.testing.assert_allclose(winding_c, winding, rtol=0, atol=1e-11)

@@ -16,6 +16,8 @@ import pytest
 from flint import acb, arb
 
 from quietloop.analysis._certificate import _argument as A
+from quietloop.analysis._certificate import _argument_intervals as I
+from quietloop.analysis._certificate import _argument_taylor as T
 from quietloop.analysis._characteristic._family import quasi_polynomial_family
 from quietloop.analysis._characteristic._zero_count import family_cutoff
 
@@ -49,7 +51,7 @@ def test_the_rounding_bound_covers_the_float_error_at_large_omega_tau(fam):
     assert w[-1] * TAU > 3000
     a, b = 540.3, 497.1
     delta = np.array([[a - 400.0, b - 400.0]])
-    val, dval, _, err, derr = A._combine(fam, delta, np.abs(delta), w)
+    val, dval, _, err, derr = T._combine(fam, delta, np.abs(delta), w)
     got_v, got_d = [], []
     with flint.ctx.workprec(128):
         for om, v, d in zip(w, val[0], dval[0], strict=True):
@@ -82,7 +84,7 @@ def test_close_intervals_are_decided_in_ball_arithmetic(fam, monkeypatch):
     pts = np.array([[450.0, 400.0], [410.0, 400.0]])
     plain = A.certified_points(BOX, None, pts, family=fam)
     assert plain.rechecked.tolist() == [0, 0]
-    monkeypatch.setattr(A, "RECHECK", 1e11)
+    monkeypatch.setattr(T, "RECHECK", 1e11)
     strict = A.certified_points(BOX, None, pts, family=fam)
     assert strict.rechecked.min() > 0 and strict.certified.all()
     assert np.array_equal(strict.stable, plain.stable)
@@ -93,7 +95,7 @@ def test_the_ball_check_refuses_a_root_and_its_refusal_is_honoured(fam, monkeypa
     the rounding of b): the ball check refuses the interval about it, and passes one clear of
     it with the float phase.  In the scan, a refusal sends the interval to be split."""
     b = math.pi / 10
-    ball = A._Ball(fam, np.array([0.0, b]), np.array([400.0, 400.0]))
+    ball = I._Ball(fam, np.array([0.0, b]), np.array([400.0, 400.0]))
     assert ball.interval(0.31, 0.32) is None
     phase, bound = ball.interval(0.5, 0.51)
     w = np.array([0.5, 0.51])
@@ -101,18 +103,18 @@ def test_the_ball_check_refuses_a_root_and_its_refusal_is_honoured(fam, monkeypa
     # the bound: the ball radius (~1e-38) and rounding the phase to a float (half an ulp)
     assert abs(phase - np.angle(chi[1] / chi[0])) < 1e-12 and bound < 1e-15
     pts = np.array([[450.0, 400.0], [410.0, 400.0]])
-    monkeypatch.setattr(A, "RECHECK", 1e11)
+    monkeypatch.setattr(T, "RECHECK", 1e11)
     splits = []
-    real_split = A._split
+    real_split = I._split
 
     def counting(*args):
         splits.append(args[1:3])
         return real_split(*args)
 
-    monkeypatch.setattr(A, "_split", counting)
+    monkeypatch.setattr(I, "_split", counting)
     with_ball = A.certified_points(BOX, None, pts, family=fam)
     n_with = len(splits)
-    monkeypatch.setattr(A._Ball, "interval", lambda self, a, b: None)
+    monkeypatch.setattr(I._Ball, "interval", lambda self, a, b: None)
     refused = A.certified_points(BOX, None, pts, family=fam)
     assert refused.rechecked.sum() == 0
     # every interval the ball passed before is now split instead (the splits recurse too)
