@@ -26,6 +26,7 @@ from scipy.optimize import minimize_scalar
 from quietloop._model._control import OutputFeedback
 from quietloop._model._uncertainty import ParameterBox
 from quietloop._systems._systems import DelaySystem, interconnect
+from quietloop.analysis import Witness
 
 
 @lru_cache(maxsize=256)
@@ -154,12 +155,12 @@ def robust_stability_margin(box, law, beta=0.0, scaling="nominal", rigorous=Fals
     return StandInCertificate("unstable", (best_m, best_m), best_w, witness=_witness(box, best_m))
 
 
-def _witness(box: ParameterBox, scale: float) -> dict:
-    """The certificate's witness record: the point is named only at the nominal one (scale 0);
-    elsewhere the sweep knows the scale at which the value set reaches 0, not the point."""
-    params = {n: float(box.plant.coefficients[n]) for n in box.names} if scale == 0.0 else None
-    return {"params": params, "root": None, "scale": float(scale), "proved": False,
-            "abscissa": None}
+def _witness(box: ParameterBox, scale: float) -> Witness:
+    """The certificate's witness: the point is named only at the nominal one (scale 0);
+    elsewhere the sweep knows the scale at which the value set reaches 0, not the point (no
+    params)."""
+    params = {n: float(box.plant.coefficients[n]) for n in box.names} if scale == 0.0 else {}
+    return Witness(params=params, scale=scale, proved=False)
 
 
 @dataclass

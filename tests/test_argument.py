@@ -63,7 +63,7 @@ def test_a_root_on_the_axis_is_not_called_stable():
 
     scn = paper.table1_scenario("proposed_r5")
     cert = robust_stability_margin(scn.box, scn.law, decay_rate=False, witness_roots=False)
-    w = cert.witness["params"]
+    w = cert.witness.params
     v = certified_points(scn.box, scn.law, np.array([[w[n] for n in scn.box.names]]))
     assert not v.stable[0]
 

@@ -128,15 +128,15 @@ def test_paper_r5_is_unstable_with_a_witness_whose_roots_and_growth_agree(r5_cer
     lo, hi = cert.margin
     assert 0.92 < lo <= hi < 0.93 and hi - lo < 2e-3 * hi
     w = cert.witness
-    assert scn.box.contains(w["params"])
-    root = complex(*w["root"])
+    assert scn.box.contains(w.params)
+    root = w.root
     assert root.real >= 0 and root.imag == pytest.approx(cert.critical_omega, rel=1e-6)
     # the witness is pushed just past the axis: its zero there is proved in ball arithmetic
     # (a square of half-side root_radius, right of the axis), and the rightmost root of the
     # loop's own state-space model (witness_roots=True, an independent check) agrees
-    assert w["proved"] and 0 < w["root_radius"] < root.real
-    assert 0 <= w["abscissa"] < 1e-4
-    assert w["abscissa"] == pytest.approx(root.real, rel=1e-6, abs=1e-12)
+    assert w.proved and 0 < w.root_radius < root.real
+    assert 0 <= w.abscissa < 1e-4
+    assert w.abscissa == pytest.approx(root.real, rel=1e-6, abs=1e-12)
     # the decay rate: the worst member has abscissa +0.0677 (the corner (-1, -2, 3, 1))
     d = cert.decay_rate
     corner = closed_loop(scn.box.plant_at({"q3": -1, "q2": -2, "q1": 3, "q0": 1}), scn.law)
@@ -144,11 +144,11 @@ def test_paper_r5_is_unstable_with_a_witness_whose_roots_and_growth_agree(r5_cer
     assert d.upper - d.lower < 2e-3
     # an independent check of the decay witness: simulate it and fit the envelope's growth
     dw = d.witness
-    loop = closed_loop(scn.box.plant_at(dw["params"]), scn.law)
+    loop = closed_loop(scn.box.plant_at(dw.params), scn.law)
     from quietloop._model._control import closed_loop_state
     from quietloop.simulation import simulate
 
-    x0 = closed_loop_state(loop, scn.box.plant_at(dw["params"]), [1.0, 0.0, 0.0, -1.0])
+    x0 = closed_loop_state(loop, scn.box.plant_at(dw.params), [1.0, 0.0, 0.0, -1.0])
     res = simulate(loop, 60.0, x0=x0)
     growth = res.growth_rate(20.0)
     assert growth == pytest.approx(-d.upper, abs=3e-3)
@@ -177,11 +177,11 @@ def test_certified_h_margin_brackets_the_crossing():
     assert at_lo.verdict == "robustly stable"
     # the upper end itself, not 1.01 times it: the witness is a member of the box whose
     # certified rightmost root is right of the axis at h = upper
-    assert m.upper_confirmed and m.witness["scale"] <= 1.0 and m.witness["abscissa"] > 0
-    assert scn.box.contains(m.witness["params"], tol=1e-12)
+    assert m.upper_confirmed and m.witness.scale <= 1.0 and m.witness.abscissa > 0
+    assert scn.box.contains(m.witness.params, tol=1e-12)
     from quietloop.analysis._certificate._stability import loop_stability
 
-    member = closed_loop(scn.box.plant_at(m.witness["params"]), law_with(scn.law, "h", m.upper))
+    member = closed_loop(scn.box.plant_at(m.witness.params), law_with(scn.law, "h", m.upper))
     verdict = loop_stability(member)
     assert verdict.certified and verdict.abscissa > 0
     assert "its roots confirm it" in m.upper_text
@@ -212,8 +212,8 @@ def test_property_no_sample_beats_the_certified_decay_rate_and_witnesses_are_uns
         absc = spectral_abscissa(closed_loop(box.plant_at(x), law))
         assert absc < -d.lower + 1e-9
     if cert.margin[1] < 1:
-        assert cert.verdict == "unstable" and cert.witness["abscissa"] >= -1e-9
-        assert cert.witness["proved"]  # its zero right of the axis, proved in balls
+        assert cert.verdict == "unstable" and cert.witness.abscissa >= -1e-9
+        assert cert.witness.proved  # its zero right of the axis, proved in balls
     else:
         assert cert.verdict == "robustly stable"
 
@@ -309,7 +309,7 @@ def test_uncertain_gain_k_alone_is_exact_and_agrees_with_roots():
 
     # the witness's k is where a root crosses: stable just before, unstable just after, and no
     # earlier crossing on the way from the nominal k = 1 (coarse scan of both sides)
-    k_c = cert.witness["params"]["k"]
+    k_c = cert.witness.params["k"]
     m = cert.margin[0]
     assert k_c == pytest.approx(1.0 + 0.5 * m, rel=1e-5)
     assert absc(k_c * (1 - 1e-4)) < 0 < absc(k_c * (1 + 1e-4))

@@ -53,7 +53,7 @@ def test_two_mass_spring_certificate_agrees_with_a_root_sweep():
     # the witness (ks = 1 - hi (1 - 0.5)), with its rightmost pair at the critical frequency
     assert max(abscissa(box, LAW, k) for k in (0.5, 1.25, 2.0)) < 0
     assert abscissa(box, LAW, 1.0 - lo * 0.5) < 0
-    ks_w = cert.witness["params"]["ks"]
+    ks_w = cert.witness.params["ks"]
     assert ks_w == pytest.approx(1.0 - hi * 0.5, rel=1e-12)
     roots = rightmost_roots(closed_loop(box.plant_at([ks_w - 1e-4]), LAW), k=2).roots
     top = roots[np.argmax(roots.real)]

@@ -96,13 +96,13 @@ def test_division_is_certified_and_the_unstable_corner_is_the_witness(quotients,
     cert = quotients_cert
     assert cert.verdict == "unstable"
     wit = cert.witness
-    assert wit["proved"] and wit["root"][0] - wit["root_radius"] > 0
-    oracle = verdict_at(quotients, wit["params"])
-    assert not oracle.stable and oracle.abscissa == pytest.approx(wit["root"][0], abs=1e-6)
+    assert wit.proved and wit.root.real - wit.root_radius > 0
+    oracle = verdict_at(quotients, wit.params)
+    assert not oracle.stable and oracle.abscissa == pytest.approx(wit.root.real, abs=1e-6)
     assert cert.margin[0] <= cert.margin[1] <= 1.0
     # the oracle along the ray to that corner: m* lies where it crosses, inside the bracket
     ref = np.array([quotients.box.nominal[n] for n in quotients.box.names])
-    corner = np.array([wit["params"][n] for n in quotients.box.names])
+    corner = np.array([wit.params[n] for n in quotients.box.names])
     stable_at = [verdict_at(quotients, ref + s * (corner - ref)).stable for s in (0.70, 0.77)]
     assert stable_at == [True, False] and cert.margin[0] <= 0.77
 
@@ -112,7 +112,7 @@ def test_reciprocal_masses_give_the_same_verdict():
     'inconclusive' with a positive beta*: unstable, and beta* below the witness's -1.044."""
     scn = load_scenario(DATA / "two_mass_spring_3p_reciprocals.toml")
     cert = robust_stability_margin(scn.box, scn.law, max_boxes=0)
-    assert cert.verdict == "unstable" and cert.witness["proved"]
+    assert cert.verdict == "unstable" and cert.witness.proved
     dec = cert.decay_rate
     assert dec.lower <= dec.upper <= -1.04
 
@@ -172,8 +172,8 @@ def test_subdivision_decides_and_reports_its_budget(quotients):
     """The branch and bound alone: a proved unstable piece centre on the unstable box, a proved
     stable box, and a budget that runs out with the share proved."""
     res = subdivide(quotients.box, quotients.law, max_boxes=400, time_limit=60)
-    assert res.outcome == "witness" and res.witness["proved"]
-    assert not verdict_at(quotients, res.witness["params"]).stable
+    assert res.outcome == "witness" and res.witness.proved
+    assert not verdict_at(quotients, res.witness.params).stable
     short = subdivide(quotients.box, quotients.law, max_boxes=3, time_limit=60)
     assert short.outcome == "budget" and 0 <= short.proved_fraction < 1 and "3 pieces" in short.reason
     stable = load_scenario(DATA / "two_mass_spring_3p_h003.toml")
@@ -230,8 +230,8 @@ def test_the_certificate_agrees_with_the_dense_oracle(path):
     if claim == "stable":
         assert cert.verdict == "robustly stable", cert.message
     else:
-        assert cert.verdict == "unstable" and cert.witness["proved"], cert.message
-        assert not verdict_at(scn, cert.witness["params"]).stable
+        assert cert.verdict == "unstable" and cert.witness.proved, cert.message
+        assert not verdict_at(scn, cert.witness.params).stable
     assert cert.margin[0] <= cert.margin[1]
 
 

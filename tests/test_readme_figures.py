@@ -199,7 +199,7 @@ def test_certificates_of_the_paper_designs(label, certificates):
         assert cert.margin == (0.0, 0.0) and "already at nominal" in cell(rows, label, 0)
         # the nominal member's zeros right of the axis, counted on certified intervals (the
         # argument principle in ball arithmetic), and its rightmost root right of the axis
-        assert cert.witness["scale"] == 0.0 and cert.witness["proved"]
+        assert cert.witness.scale == 0.0 and cert.witness.proved
         assert spectral_abscissa(closed_loop(paper.table1_scenario("lphgo").plant,
                                              paper.table1_scenario("lphgo").law)) > 0
     else:
@@ -231,7 +231,7 @@ def test_certified_h_and_mu_margins(label, column, parameter, margins, scenarios
     check(f"{what}, from", m.interval_proved[0], start, second=expected, rel=1e-12)
     check(f"{what}, to", m.interval_proved[1], lower, second=m.lower, rel=0)
     check(f"{what}, unstable at", m.upper, upper)
-    assert m.witness is not None and scenarios[row].box.contains(m.witness["params"], tol=1e-9)
+    assert m.witness is not None and scenarios[row].box.contains(m.witness.params, tol=1e-9)
     # the header's design values
     header = next(line for line in TEXT.splitlines() if line.startswith(ANALYSIS))
     design = re.search(rf"{'h' if parameter == 'h' else 'μ'} proved, every value \(design ([\d.]+)\)",
@@ -260,7 +260,7 @@ def test_the_analysis_sentences(certificates, margins, scenarios):
     # the decay-rate witness (the certificate's worst member) lies on the ray from the nominal
     # point to that corner, just inside it (the decay search stops at 1e-4 in beta)
     nominal = scn.box.nominal_point
-    ray = (np.array([r5.decay_rate.witness["params"][n] for n in scn.box.names]) - nominal) / (
+    ray = (np.array([r5.decay_rate.witness.params[n] for n in scn.box.names]) - nominal) / (
         np.array([corner[n] for n in scn.box.names]) - nominal)
     assert np.ptp(ray) < 1e-6 and 0.999 < ray[0] <= 1.0, ray
     check("r = 5 worst corner's abscissa", spectral_abscissa(closed_loop(scn.box.plant_at(corner),
@@ -439,7 +439,7 @@ def test_the_tuned_table_certificates(tuned, certificates):
     dec = cert.decay_rate
     lo_printed, hi_printed = figures(tuned_text)[:2]
     check("tuned table, tuned beta*, lower", dec.lower, lo_printed)
-    assert dec.witness is not None and dec.witness.get("proved"), dec.witness
+    assert dec.witness is not None and dec.witness.proved, dec.witness
     assert dec.lower <= dec.upper == pytest.approx(float(hi_printed), rel=1e-2)
     assert float(figures(required)[0]) == spec.decay_rate <= cert.decay_rate.lower
 

@@ -46,7 +46,7 @@ def test_at_the_witness_simulates_its_growth():
     r5 = packaged_scenario("table1_proposed_r5")
     cert = robust_stability_margin(r5.box, r5.law)
     assert cert.verdict == "unstable"
-    assert loop_stability(r5.at(cert.witness["params"]).loop()).unstable
+    assert loop_stability(r5.at(cert.witness.params).loop()).unstable
 
 
 @pytest.mark.parametrize("values, words", [

@@ -19,18 +19,19 @@ from typing import Any
 import pytest
 
 from quietloop._scenario._scenario_file import scenario_from_dict
+from quietloop.analysis import Witness
 from quietloop.analysis._certificate._certificate import CertificateResult, DecayRateResult
 from quietloop.tuning import Evaluation, Evaluator, tune
 from quietloop.tuning._objective import Constraint
 from test_design import BASE, CERT, spec_of
 
-WITNESS = {"params": {"q1": 1.4, "q0": 0.6}, "root": [0.01, 1.2], "scale": 0.9, "proved": True,
-           "abscissa": 0.01}
+WITNESS = Witness(params={"q1": 1.4, "q0": 0.6}, root=0.01 + 1.2j, scale=0.9, proved=True,
+                  abscissa=0.01)
 STRADDLE = "the margin's bounds straddle 1"
 
 
 def certificate(verdict: str, margin: tuple[float, float], *, reason: str = "",
-                witness: dict | None = None, decay: DecayRateResult | None = None,
+                witness: Witness | None = None, decay: DecayRateResult | None = None,
                 beta: float = 0.0) -> CertificateResult:
     """A certificate result as :func:`~quietloop.analysis.robust_stability_margin` returns it."""
     return CertificateResult(verdict=verdict, margin=margin, critical_omega=1.0, witness=witness,

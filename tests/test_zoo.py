@@ -78,7 +78,7 @@ def test_certify_and_cross_check_by_simulation(zoo):
     assert dec.certified and dec.lower > 0
     # the slowest member the certificate found (its decay-rate witness) simulated without noise:
     # it must decay, and no faster than the rate the certificate puts on it
-    point = dec.witness["params"]
+    point = dec.witness.params
     plant = scn.box.plant_at(point)
     loop = closed_loop(plant, scn.law)
     x0 = closed_loop_state(loop, plant, list(scn.z0_values(point)) or [1.0])
@@ -100,8 +100,8 @@ def test_certify_and_cross_check_by_simulation(zoo):
     assert bad.verdict == "unstable", bad.message
     # its zero right of the axis is proved (ball arithmetic), and the loop's own rightmost
     # roots at the witness (an independent check, witness_roots=True) put it there too
-    assert bad.witness["proved"]
-    assert bad.witness["abscissa"] >= -1e-9 and wide.contains(bad.witness["params"], tol=1e-9)
+    assert bad.witness.proved
+    assert bad.witness.abscissa >= -1e-9 and wide.contains(bad.witness.params, tol=1e-9)
 
 
 def _scaled(box, factor):

@@ -174,7 +174,7 @@ class Scenario:
 
         The plant is ``box.plant_at(point)``, and ``z0`` entries written in the parameters
         (e.g. ``"-ks"``) are evaluated there; signals, controller and horizon stay.  Use it to
-        look at a certificate's witness: ``scn.at(cert.witness["params"]).simulate()``.
+        look at a certificate's witness: ``scn.at(cert.witness.params).simulate()``.
 
         Parameters
         ----------

@@ -9,7 +9,8 @@ Stability of one loop or of given plants
     rightmost characteristic roots of retarded delay loops.
 Stability over the whole box Xi
     :func:`robust_stability_margin` (:class:`CertificateResult`, the value-set
-    certificate), :func:`robust_decay_rate` (:class:`DecayRateResult`),
+    certificate, its :class:`Verdict` and :class:`Witness`), :func:`robust_decay_rate`
+    (:class:`DecayRateResult`),
     :func:`point_stability`, :func:`robust_stability` (a search over the box,
     :class:`RobustSearchResult`), :func:`ideal_loop_robustness` (the delay-free ideal
     loop, Kharitonov / Routh-Hurwitz).
@@ -46,6 +47,7 @@ from ._certificate._polynomial import (
 )
 from ._certificate._robust import RobustSearchResult, loop_abscissa, robust_stability
 from ._certificate._stability import STABILITY_TOL, StabilityResult, loop_stability, points_stability
+from ._certificate._witness import Witness
 from ._characteristic._roots import RootSearchError, RootsResult, rightmost_roots, spectral_abscissa
 from ._frequency._frequency import (
     BandWorstCaseResult,
@@ -73,6 +75,7 @@ __all__ = [
     "StabilityResult",
     "SteadyStateResult",
     "Verdict",
+    "Witness",
     "WorstCaseGainResult",
     "certified_margin",
     "condition4_lhs",

@@ -199,7 +199,7 @@ def _margin_panels(out: FloatPanels, scn: Scenario) -> None:
         out.chi_nominal = complex(fam.evaluate(np.array([complex(-cert.beta, wc)]))["c"][0]) / ref
     if cert.witness is not None:
         box = scn.box
-        out.vertex = {name: float(hi if cert.witness["params"][name] > ref else lo)
+        out.vertex = {name: float(hi if cert.witness.params[name] > ref else lo)
                       for name, lo, hi, ref in zip(box.names, box.lower, box.upper,
                                                    box.reference(cert.scaling), strict=True)}
 

@@ -21,6 +21,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from ..analysis import Witness
+
 __all__ = ["MET", "OUTCOMES", "UNDECIDED", "VIOLATED", "bracket_text", "decay_bracket_text",
            "decay_verdict", "gain_verdict", "witness_text"]
 
@@ -29,31 +31,29 @@ MET, VIOLATED, UNDECIDED = "met", "violated", "undecided"
 OUTCOMES = (MET, VIOLATED, UNDECIDED)
 
 
-def witness_text(witness: Any) -> str:
+def witness_text(witness: Witness | None) -> str:
     """A witness of the certificate in words: its box point and its root (or abscissa).
 
     Parameters
     ----------
-    witness : dict or None
-        ``{"params": {name: value} or None, "root": [re, im] or None, "abscissa": float or
-        None, "scale": float, ...}`` as in :class:`~quietloop.analysis.CertificateResult`.
+    witness : Witness or None
+        As in :class:`~quietloop.analysis.CertificateResult`; one whose ``params`` are empty
+        (a float stand-in that knows the scale, not the point) is named by its scale.
 
     Returns
     -------
     str
         E.g. ``"witness q3 = -1, q1 = 3 (root at -0.01 + 1.2j)"``; ``"no witness"`` for None.
     """
-    if not isinstance(witness, dict):
+    if witness is None:
         return "no witness"
-    params = witness.get("params")
-    where = (", ".join(f"{k} = {float(v):.6g}" for k, v in params.items())
-             if isinstance(params, dict) and params else f"scale {witness.get('scale', math.nan):.6g}")
-    root, absc = witness.get("root"), witness.get("abscissa")
-    if root is not None:
-        re, im = (float(x) for x in root)
+    where = (", ".join(f"{k} = {v:.6g}" for k, v in witness.params.items())
+             if witness.params else f"scale {witness.scale:.6g}")
+    if witness.root is not None:
+        re, im = witness.root.real, witness.root.imag
         return f"witness {where} (root at {re:.6g} {'+' if im >= 0 else '-'} {abs(im):.6g}j)"
-    if absc is not None and math.isfinite(float(absc)):
-        return f"witness {where} (spectral abscissa {float(absc):.6g} 1/s)"
+    if witness.finite_abscissa:
+        return f"witness {where} (spectral abscissa {witness.abscissa:.6g} 1/s)"
     return f"witness {where}"
 
 

@@ -70,6 +70,7 @@ from .._gains._worst_gain import worst_case_gain  # part of the certifier API th
 from ._decide import consistent_decay, decide
 from ._member_search import search_members
 from ._subdivision import MAX_BOXES, TIME_LIMIT, check_budget
+from ._witness import Witness, witness_or_none
 
 __all__ = [
     "CertificateResult",
@@ -156,8 +157,8 @@ class DecayRateResult:
         Otherwise the float estimate (not a bound), and every printout says so.
     upper : float
         From the witness: a member has a root with ``Re lambda >= -upper``.
-    witness : dict or None
-        ``{"params": {...}, "abscissa": float}`` at the upper bound.
+    witness : Witness or None
+        The member at the upper bound (its zero at ``Re lambda >= -upper``).
     certified : bool
         False when the lower bound could not be proved (it is then the float estimate).
     reason : str
@@ -166,18 +167,19 @@ class DecayRateResult:
 
     lower: float
     upper: float
-    witness: dict | None = None
+    witness: Witness | None = None
     certified: bool = True
     reason: str = ""
 
     @property
     def upper_proved(self) -> bool:
         """True when the upper end rests on a witness whose zero is proved (ball arithmetic)."""
-        return bool(self.witness is not None and self.witness.get("proved"))
+        return self.witness is not None and self.witness.proved
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form."""
-        return {"lower": self.lower, "upper": self.upper, "witness": self.witness,
+        return {"lower": self.lower, "upper": self.upper,
+                "witness": None if self.witness is None else self.witness.to_dict(),
                 "certified": self.certified, "upper_proved": self.upper_proved,
                 "reason": self.reason}
 
@@ -218,8 +220,8 @@ class CertificateResult:
         Certified ``lower <= m* <= upper`` (``upper`` is ``inf`` without a witness).
     critical_omega : float
         Frequency (rad/s) where the value set first reaches 0.
-    witness : dict or None
-        ``{"params": {name: value}, "abscissa": float}`` at the upper bound.
+    witness : Witness or None
+        The member of the box (scaled) at the upper bound of ``m*``.
     decay_rate : DecayRateResult or None
         Certified bounds on ``beta*`` (when requested).
     omega_cutoff : float
@@ -254,7 +256,7 @@ class CertificateResult:
     verdict: Verdict
     margin: tuple[float, float]
     critical_omega: float
-    witness: dict | None
+    witness: Witness | None
     decay_rate: DecayRateResult | None
     omega_cutoff: float
     intervals: int
@@ -298,7 +300,8 @@ class CertificateResult:
         """The JSON schema of ``quietloop certify``."""
         return {
             "verdict": self.verdict.value, "margin": list(self.margin),
-            "critical_omega": self.critical_omega, "witness": self.witness,
+            "critical_omega": self.critical_omega,
+            "witness": None if self.witness is None else self.witness.to_dict(),
             "decay_rate": None if self.decay_rate is None else self.decay_rate.to_dict(),
             "omega_cutoff": self.omega_cutoff, "intervals": self.intervals,
             "seconds": self.seconds, "method": self.method, "beta": self.beta,
@@ -399,9 +402,10 @@ def certify_family(fam: CharacteristicFamily, beta: float = 0.0, *, rigorous: bo
         known = {beta: (core["estimate"], core["omega_c"])} if core["estimate"] > 0 else None
         d = decay_bounds(fam, limit=beta_limit, rigorous=rigorous, tol=max(1e-10, 0.1 * slack),
                          slack=slack, abscissa=abscissa, known=known, upper_hint=decay_hint)
-        dec = consistent_decay(DecayRateResult(d["lower"], d["upper"], d["witness"],
+        dec = consistent_decay(DecayRateResult(d["lower"], d["upper"], witness_or_none(d["witness"]),
                                                d["certified"], d["reason"]))
-    lo, hi, reason, wit = core["lower"], core["upper"], core["reason"], core["witness"]
+    lo, hi, reason = core["lower"], core["upper"], core["reason"]
+    wit = witness_or_none(core["witness"])
     notes = [core["note"]] if core["note"] else []
     if rigorous and dec is not None and dec.certified and dec.lower > beta and lo < 1.0:
         # every member of the box (scale 1) has its roots left of -beta*, -beta* < -beta: that
@@ -412,9 +416,9 @@ def certify_family(fam: CharacteristicFamily, beta: float = 0.0, *, rigorous: bo
     # a witness confirms when its unstable zero is proved (ball arithmetic), or when its
     # rightmost roots (witness_roots=True) put it right of the line; roots that put it left
     # of the line refute it
-    absc = None if wit is None else wit.get("abscissa")
+    absc = None if wit is None else wit.abscissa
     confirmed = (wit is not None and not (absc is not None and absc < -beta - 1e-9)
-                 and (bool(wit.get("proved")) or absc is not None))
+                 and (wit.proved or absc is not None))
     if not rigorous:  # floats throughout: a witness that the roots do not refute will do
         found = wit is not None and not (absc is not None and absc < -beta - 1e-9)
         verdict = Verdict.UNSTABLE if hi < 1.0 and found else Verdict.INCONCLUSIVE
@@ -467,8 +471,8 @@ def robust_stability_margin(box: ParameterBox, law: OutputFeedback, beta: float 
         Also confirm the witness with its rightmost characteristic roots (eigenvalues of the
         loop at the witness, :func:`~quietloop.analysis.loop_stability`; ~0.1 s each): an
         independent check beside the proof that always runs, the unstable zero of the
-        witness's characteristic function proved in ball arithmetic (``witness["proved"]``,
-        ``witness["root_radius"]``).
+        witness's characteristic function proved in ball arithmetic (``witness.proved``,
+        ``witness.root_radius``).
     slack : float, optional
         Relative gap between the certified lower bound and the float estimate.
     splits : int, optional
@@ -551,7 +555,8 @@ def robust_decay_rate(box: ParameterBox, law: OutputFeedback, *, scaling: str = 
     tol = _finite("tol", tol, "use e.g. 1e-4")
     d = decay_bounds(fam, limit=slowest_controller_pole(law), rigorous=rigorous, tol=tol,
                      abscissa=loop_abscissa_at(box, law) if witness_roots else None)
-    return DecayRateResult(d["lower"], d["upper"], d["witness"], d["certified"], d["reason"])
+    return DecayRateResult(d["lower"], d["upper"], witness_or_none(d["witness"]), d["certified"],
+                           d["reason"])
 
 
 def point_stability(box: ParameterBox, law: OutputFeedback, points: Any) -> np.ndarray:

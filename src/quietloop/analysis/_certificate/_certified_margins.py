@@ -37,6 +37,7 @@ from ..._model import OutputFeedback, ParameterBox
 from .._characteristic._exclusion import decay_bounds, margin_bounds, prove
 from .._characteristic._family import CharacteristicFamily, characteristic_family
 from ._interval_parameter import interval_proof_covers, prove_parameter_interval
+from ._witness import Witness, witness_or_none
 
 __all__ = ["MarginResult", "certified_margin", "largest_certified", "law_with",
            "margin_sweep", "tunable_parameters"]
@@ -126,8 +127,9 @@ class MarginResult:
         Largest value tried.
     curve : list of (float, float)
         (value, float estimate of m*) for every value evaluated.
-    witness : dict or None
-        The witness at ``upper``.
+    witness : Witness or None
+        The witness at ``upper`` (its :attr:`~Witness.abscissa` the confirming roots' where
+        they were computed).
     seconds : float
     sweep : list of dict
         Optional :func:`margin_sweep` rows (m* and beta* over a range), for the figure.
@@ -152,7 +154,7 @@ class MarginResult:
     certified: bool
     limit: float
     curve: list[tuple[float, float]] = field(default_factory=list)
-    witness: dict | None = None
+    witness: Witness | None = None
     seconds: float = 0.0
     sweep: list[dict[str, float]] = field(default_factory=list)
     upper_confirmed: bool = False
@@ -186,7 +188,7 @@ class MarginResult:
         """``upper`` in words: a confirmed witness, or an estimate."""
         if not math.isfinite(self.upper):
             return "no unstable witness found"
-        if self.upper_confirmed and self.witness is not None and self.witness.get("proved"):
+        if self.upper_confirmed and self.witness is not None and self.witness.proved:
             return (f"a witness is unstable at {self.upper:.4g} (its zero proved in ball "
                     "arithmetic; its roots confirm it)")
         if self.upper_confirmed:
@@ -205,7 +207,8 @@ class MarginResult:
                 "lower": self.lower, "upper": self.upper, "certified": self.certified,
                 "upper_confirmed": self.upper_confirmed,
                 "limit": self.limit, "curve": [list(c) for c in sorted(self.curve)],
-                "witness": self.witness, "seconds": self.seconds, "sweep": self.sweep,
+                "witness": None if self.witness is None else self.witness.to_dict(),
+                "seconds": self.seconds, "sweep": self.sweep,
                 "interval_requested": (list(self.interval_requested)
                                        if self.interval_requested else None),
                 "interval_proved": list(self.interval_proved) if self.interval_proved else None,
@@ -351,12 +354,12 @@ def largest_certified(build: Callable[[float], CharacteristicFamily], design: fl
     witness, confirmed = None, False
     if math.isfinite(upper):
         core = margin_bounds(build(upper), 0.0, rigorous=False, slack=slack)
-        witness = core["witness"]
+        witness = witness_or_none(core["witness"])
         # a witness confirms "unstable at upper" only inside the box (scale <= 1) and with a
         # certified root right of the axis
-        if witness is not None and abscissa is not None and witness["scale"] <= 1.0:
-            a = abscissa(upper, witness["params"])
-            witness = {**witness, "abscissa": a}
+        if witness is not None and abscissa is not None and witness.scale <= 1.0:
+            a = abscissa(upper, witness.params)
+            witness = replace(witness, abscissa=a)
             confirmed = bool(a > 0)
     requested = None
     if lower is not None and certified:

@@ -96,14 +96,14 @@ def witness_text(cert: CertificateResult) -> str:
     """
     if cert.witness is None:
         return ""
-    where = ", ".join(f"{n} = {v:.6g}" for n, v in cert.witness["params"].items())
-    absc, root = cert.witness.get("abscissa"), cert.witness.get("root")
-    if absc is not None:
-        why = f" (abscissa {absc:.4g} 1/s)"
-    elif root is not None and cert.witness.get("proved"):
-        why = (f" (a zero proved within {cert.witness['root_radius']:.1g} of "
-               f"{root[0]:.4g} + {root[1]:.5g}j)")
-    elif cert.witness.get("proved"):
+    wit = cert.witness
+    where = ", ".join(f"{n} = {v:.6g}" for n, v in wit.params.items())
+    if wit.abscissa is not None:
+        why = f" (abscissa {wit.abscissa:.4g} 1/s)"
+    elif wit.root is not None and wit.proved:
+        why = (f" (a zero proved within {wit.root_radius:.1g} of "
+               f"{wit.root.real:.4g} + {wit.root.imag:.5g}j)")
+    elif wit.proved:
         why = " (zeros right of the line proved by the argument principle)"
     else:
         why = ""

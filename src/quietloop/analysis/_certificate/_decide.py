@@ -108,11 +108,12 @@ def decide(cert: Any, box: ParameterBox, law: OutputFeedback, *,
             notes.append(f"decided by subdividing the box into {res.proved_boxes} pieces, each "
                          "proved (m* >= 1; the upper end is not searched)")
         elif res.outcome == "witness":
-            verdict, reason, witness = "unstable", "", dict(res.witness)
             ref = np.array([fam.reference[nm] for nm in box.names], dtype=float)
-            point = np.array([witness["params"][nm] for nm in box.names], dtype=float)
-            witness["scale"] = scale_of(box, ref, point)
-            hi = min(hi, witness["scale"])
+            point = np.array([res.witness.params[nm] for nm in box.names], dtype=float)
+            # the piece's search gave its scale about the piece: take it about the box's reference
+            witness = dataclasses.replace(res.witness, scale=scale_of(box, ref, point))
+            verdict, reason = "unstable", ""
+            hi = min(hi, witness.scale)
             lo = min(lo, hi)
             notes.append(f"witness found by subdividing the box ({res.boxes} pieces)")
         else:
@@ -120,7 +121,7 @@ def decide(cert: Any, box: ParameterBox, law: OutputFeedback, *,
     elif verdict == "inconclusive":
         reason = f"{reason}; no subdivision (max_boxes = 0)" if reason else "no subdivision"
     if witness is not None and not math.isfinite(hi):
-        hi = witness.get("scale", hi)
+        hi = witness.scale
     return dataclasses.replace(cert, verdict=verdict, margin=(float(lo), float(hi)),
                                witness=witness, decay_rate=dec, reason=reason,
                                notes=tuple(notes), subdivision=sub,

@@ -27,7 +27,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Any
 
 import numpy as np
 from flint import fmpq, fmpq_poly
@@ -39,6 +38,7 @@ from .._characteristic._family import CharacteristicFamily
 from .._characteristic._float_margin import search_cutoff
 from .._characteristic._quasipoly import QuasiPolynomial, controller_polynomials
 from .._gains._member_gain import member_cloud
+from ._witness import Witness
 
 __all__ = ["MemberSearch", "member_values", "prove_member_root", "scale_of", "search_members"]
 
@@ -85,11 +85,23 @@ class MemberSearch:
         """True when a zero of the member is proved right of ``-beta`` (a witness there)."""
         return self.proved and self.root[0] - self.root_radius > -beta
 
-    def witness(self) -> dict[str, Any]:
-        """The witness record of a certificate (``params``, ``root``, ``scale``, ``proved``...)."""
-        return {"params": dict(self.params), "root": None if self.root is None else list(self.root),
-                "scale": self.scale, "root_radius": self.root_radius, "proved": self.proved,
-                "abscissa": None, "found_by": f"search over {self.points} members"}
+    def witness(self, found_by: str | None = None) -> Witness:
+        """This member as the witness of a certificate (meant for a :attr:`proved` zero).
+
+        Parameters
+        ----------
+        found_by : str, optional
+            How it was found (default ``"search over N members"``).
+
+        Returns
+        -------
+        Witness
+        """
+        return Witness(params=dict(self.params),
+                       root=None if self.root is None else complex(*self.root),
+                       scale=self.scale, root_radius=self.root_radius,
+                       proved=self.proved, abscissa=None,
+                       found_by=found_by or f"search over {self.points} members")
 
 
 class _Members:

@@ -490,7 +490,7 @@ def _physical(box: ParameterBox, law: OutputFeedback) -> IdealLoopResult:
                "reason": cert.reason, "notes": list(cert.notes)}
     witness = None
     if cert.verdict == "unstable" and cert.witness is not None:
-        witness = {nm: float(v) for nm, v in cert.witness["params"].items()}
+        witness = dict(cert.witness.params)
     return IdealLoopResult(cert.verdict == "robustly stable", "zero-exclusion", details, witness)
 
 

@@ -38,6 +38,7 @@ from ..._model import OutputFeedback, ParameterBox
 from .._characteristic._exclusion import FIRST_TRY_INTERVALS, prove
 from .._characteristic._family import characteristic_family
 from ._member_search import member_values, search_members
+from ._witness import Witness
 
 __all__ = ["SubdivisionResult", "check_budget", "sub_box", "subdivide"]
 
@@ -66,8 +67,8 @@ class SubdivisionResult:
         Frequency intervals of every test together.
     seconds : float
         Wall time.
-    witness : dict or None
-        The unstable member (``params``, ``root``, ``root_radius``, ``proved``) when found.
+    witness : Witness or None
+        The unstable member (its zero proved) when found; its scale is the piece's.
     reason : str
         Why it stopped short (empty when proved).
     """
@@ -78,7 +79,7 @@ class SubdivisionResult:
     proved_fraction: float
     intervals: int
     seconds: float
-    witness: dict | None = None
+    witness: Witness | None = None
     reason: str = ""
 
     def to_dict(self) -> dict[str, Any]:
@@ -194,9 +195,8 @@ def subdivide(box: ParameterBox, law: OutputFeedback, beta: float = 0.0, *,
             if res.get("reference_unstable"):
                 found = search_members(piece, law, fam, beta=beta, samples=0, starts=1,
                                        evaluations=30)
-                wit = found.witness()
-                wit["found_by"] = "subdivision: the centre of a piece"
                 if found.right_of(beta):
+                    wit = found.witness(found_by="subdivision: the centre of a piece")
                     return SubdivisionResult("witness", tested, proved, share, intervals,
                                              time.perf_counter() - start, wit,
                                              "a piece holds a member with a proved zero right of "
