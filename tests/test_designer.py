@@ -364,11 +364,11 @@ def test_the_sampled_verdict_says_what_certify_sampled_proved(r2_sampled):
                                 f"(decay >= {ok.decay_rate:.3g} 1/s)")
     assert 0.999 < ok.rho_bound < 1 and f"{ok.rho_bound:.5g}" == "0.99945"
     w = bad.witness
-    assert w["outside"] >= 1
+    assert w.outside >= 1
     assert sampled_head(bad) == ("sampled at Ts = 0.025 s (double): unstable — witness "
-                                 + ", ".join(f"{k} = {v:.6g}" for k, v in w["params"].items())
-                                 + f": {w['outside']} eigenvalue(s) outside the unit disk (proved), "
-                                 f"spectral radius {w['spectral_radius']:.6g}")
+                                 + ", ".join(f"{k} = {v:.6g}" for k, v in w.params.items())
+                                 + f": {w.outside} eigenvalue(s) outside the unit disk (proved), "
+                                 f"spectral radius {w.spectral_radius:.6g}")
     lost = dataclasses.replace(ok, verdict="inconclusive", rho_bound=None, decay_rate=None,
                                reason="the proof on |z| = 1 ran out of pieces")
     assert sampled_head(lost) == ("sampled at Ts = 0.005 s (double): inconclusive — the proof on "

@@ -135,15 +135,15 @@ def test_r2_breaks_when_sampled_at_h_over_2_and_the_witness_grows_at_its_rate():
     assert scan.largest_proved == pytest.approx(H / 3) == scan.all_smaller_proved
     for N, cert in scan.certificates[:2]:
         w = cert.witness
-        assert w["outside"] >= 1 and w["spectral_radius"] > 1
-        member = scn.box.plant_at(scn.box.point_dict(w["params"]))
+        assert w.outside >= 1 and w.spectral_radius > 1
+        member = scn.box.plant_at(scn.box.point_dict(w.params))
         radius = sampled_loop(member, scn.law, H / N).spectral_radius
-        assert radius == pytest.approx(w["spectral_radius"], rel=1e-12)
+        assert radius == pytest.approx(w.spectral_radius, rel=1e-12)
     # the h/1 witness, simulated exactly (plant by expm between samples), without noise or
     # disturbance: its envelope grows at ln(rho)/Ts
     cert = scan.certificates[0][1]
-    rate = math.log(cert.witness["spectral_radius"]) / H
-    member = scn.at(cert.witness["params"]).with_(w=0.0, f=0.0)
+    rate = math.log(cert.witness.spectral_radius) / H
+    member = scn.at(cert.witness.params).with_(w=0.0, f=0.0)
     res = simulate_sampled(member, H, t_final=40.0)
     z, t = np.abs(res["z0"]), res.time
     # the envelope's growth between two late windows, 15 s apart (the slow mode dominates there;

@@ -14,6 +14,7 @@ from quietloop._errors import ParameterError
 from quietloop._lib import dumps
 from quietloop.analysis import Witness, robust_stability_margin
 from quietloop.analysis._certificate._member_search import MemberSearch
+from quietloop.deploy import SampledWitness
 
 #: the records' keys, in order: the value sets' witness, the reference member's (no root is
 #: located, so no radius), and a nonlinear family's (how it was found)
@@ -76,3 +77,11 @@ def test_the_certificates_json_keeps_its_witness_records():
     assert list(member.witness().to_dict()) == SEARCH
     assert member.witness().found_by == "search over 80 members"
 
+
+def test_a_sampled_witness_writes_the_same_record():
+    w = SampledWitness(params={"q3": -1.0, "q1": 3.0}, outside=2, spectral_radius=1.02,
+                       eigenvalue=1.01 + 0.14j)
+    d = w.to_dict()
+    assert list(d) == ["params", "outside", "spectral_radius", "eigenvalue"]
+    assert d == {"params": {"q3": -1.0, "q1": 3.0}, "outside": 2, "spectral_radius": 1.02,
+                 "eigenvalue": [1.01, 0.14]}

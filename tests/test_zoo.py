@@ -172,4 +172,4 @@ def test_sampled_certificate_at_the_export_ts(zoo):
     if cert.verdict == "robustly stable":
         assert max(radii) < cert.rho_bound < 1
     else:
-        assert cert.witness["spectral_radius"] > 1 and cert.witness["outside"] >= 1
+        assert cert.witness.spectral_radius > 1 and cert.witness.outside >= 1

@@ -145,8 +145,8 @@ def sampled_statement(cert: Any, over_box: bool) -> str:
         return f"{head} robustly stable, proved: every eigenvalue strictly inside |z| < 1."
     if cert.verdict == "unstable":
         w = cert.witness
-        return (f"{head} UNSTABLE, proved: at {w['params']} {w['outside']} eigenvalue(s) lie "
-                f"outside the unit disk (spectral radius {w['spectral_radius']:.6g}).")
+        return (f"{head} UNSTABLE, proved: at {w.params} {w.outside} eigenvalue(s) lie "
+                f"outside the unit disk (spectral radius {w.spectral_radius:.6g}).")
     return f"{head} not decided ({cert.reason}); not proved stable."
 
 

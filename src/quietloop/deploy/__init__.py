@@ -7,7 +7,8 @@
   the continuous plant in closed loop with it (exactly), and its stability;
 * :func:`certify_sampled`, :func:`sampled_ts_scan` — the sampled loop, with the
   controller exactly as exported, proved robustly stable over the whole box (or a
-  witness member proved unstable), at one sample time or at each ``h / N``;
+  witness member proved unstable, :class:`SampledWitness`), at one sample time or at each
+  ``h / N``;
 * :func:`export_c` — C99 header and source with the same coefficients and
   policy; :class:`NativeController` runs the compiled code from Python.
 """
@@ -24,7 +25,7 @@ from ._controller import (
 )
 from ._law import HOLD_CONVENTION, ControllerCoefficients, DiscretizationWarning, discretize_law
 from ._native import CompileError, NativeController, compile_c, compile_driver, run_driver
-from ._sampled_certificate import SampledCertificate, certify_sampled
+from ._sampled_certificate import SampledCertificate, SampledWitness, certify_sampled
 from ._sampled_loop import (
     SampledLoop,
     SampledResult,
@@ -54,6 +55,7 @@ __all__ = [
     "SampledLoop",
     "SampledResult",
     "SampledScan",
+    "SampledWitness",
     "StableTs",
     "certify_sampled",
     "compile_c",

@@ -45,13 +45,48 @@ from ._sampled_loop import sampled_loop
 from ._sampled_proof import exclude, winding_count
 from ._sampled_terms import controller_terms, rounded
 
-__all__ = ["SampledCertificate", "certify_sampled"]
+__all__ = ["SampledCertificate", "SampledWitness", "certify_sampled"]
 
 #: the share of the searched worst decay rate proved first
 DECAY_SHARE = 0.5
 #: pieces of the box each proof may use, and its seconds (as the continuous certificate's)
 MAX_PIECES = 400
 TIME_LIMIT = 120.0
+
+
+@dataclass(frozen=True)
+class SampledWitness:
+    """A member of the box whose sampled loop is proved unstable.
+
+    Attributes
+    ----------
+    params : dict of str to float
+        The member's parameter values, in the box's name order.
+    outside : int
+        The number of eigenvalues of its sampled loop outside the unit disk, proved (the winding
+        count of its characteristic function on ``|z| = 1``).
+    spectral_radius : float
+        The spectral radius of its loop matrix (float eigenvalues).
+    eigenvalue : complex
+        Its eigenvalue of largest modulus (float).
+    """
+
+    params: dict[str, float]
+    outside: int
+    spectral_radius: float
+    eigenvalue: complex
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON record (``docs/schema/certify_sampled.schema.json``'s ``witness``).
+
+        Returns
+        -------
+        dict
+            ``params``, ``outside``, ``spectral_radius`` and ``eigenvalue`` (``[re, im]``).
+        """
+        return {"params": dict(self.params), "outside": self.outside,
+                "spectral_radius": self.spectral_radius,
+                "eigenvalue": [self.eigenvalue.real, self.eigenvalue.imag]}
 
 
 @dataclass(frozen=True)
@@ -77,9 +112,9 @@ class SampledCertificate:
         The largest float spectral radius among the members searched (a search, not a proof).
     worst : dict
         That member (parameter values).
-    witness : dict or None
-        For "unstable": ``params``, ``outside`` (the proved number of eigenvalues outside the
-        unit disk), ``spectral_radius`` and ``eigenvalue`` (float).
+    witness : SampledWitness or None
+        For "unstable": the member, with the proved number of its eigenvalues outside the unit
+        disk.
     margin : tuple of (float or None, float or None)
         ``(lower, upper)`` of m*: the box scaled by ``lower`` about the nominal is proved stable,
         the member at ``upper`` is proved unstable (None where not found).
@@ -101,7 +136,7 @@ class SampledCertificate:
     decay_rate: float | None
     rho_search: float
     worst: dict
-    witness: dict | None
+    witness: SampledWitness | None
     margin: tuple
     pieces: int
     tests: int
@@ -122,7 +157,8 @@ class SampledCertificate:
         """JSON-able form (strict: no NaN or infinity)."""
         return {"verdict": self.verdict.value, "ts": self.ts, "precision": self.precision,
                 "rho_bound": self.rho_bound, "decay_rate": self.decay_rate,
-                "rho_search": self.rho_search, "worst": self.worst, "witness": self.witness,
+                "rho_search": self.rho_search, "worst": self.worst,
+                "witness": None if self.witness is None else self.witness.to_dict(),
                 "margin": list(self.margin), "pieces": self.pieces, "tests": self.tests,
                 "share_proved": self.share_proved, "reason": self.reason,
                 "seconds": self.seconds, "sizes": self.sizes,
@@ -142,8 +178,8 @@ class SampledCertificate:
                          "radius below 1 proved: try a smaller --decay-share)")
         if self.witness is not None:
             w = self.witness
-            lines.append(f"  witness {w['params']}: {w['outside']} eigenvalue(s) outside the unit "
-                         f"disk (proved), spectral radius {w['spectral_radius']:.6g}")
+            lines.append(f"  witness {w.params}: {w.outside} eigenvalue(s) outside the unit "
+                         f"disk (proved), spectral radius {w.spectral_radius:.6g}")
         if self.reason:
             lines.append(f"  {self.reason}")
         lo, hi = self.margin
@@ -273,7 +309,7 @@ def certify_sampled(box: ParameterBox, law: OutputFeedback, ts: float, precision
     bar = progress_bar(max_pieces, f"sampled loop, Ts = {ts:g} s", progress)
     pieces = tests = 0
 
-    def result(verdict: str, rho: float | None, witness: dict | None, mrg: tuple, share: float,
+    def result(verdict: str, rho: float | None, witness: SampledWitness | None, mrg: tuple, share: float,
                reason: str) -> SampledCertificate:
         bar.close()
         decay = None if rho is None else (-math.log(rho) / coeffs.ts if rho > 0 else None)
@@ -281,13 +317,13 @@ def certify_sampled(box: ParameterBox, law: OutputFeedback, ts: float, precision
                                   worst, witness, mrg, pieces, tests, share, reason,
                                   time.perf_counter() - start, sizes)
 
-    def witness_at(point: np.ndarray) -> dict | None:
+    def witness_at(point: np.ndarray) -> SampledWitness | None:
         k, _ = winding_count(box, terms, point, 1.0, deadline=deadline)
         if k is None or k >= need:
             return None
         r, e, _ = _radius(box, law, coeffs, point)
-        return {"params": box.point_dict(point), "outside": need - k, "spectral_radius": r,
-                "eigenvalue": [e.real, e.imag]}
+        return SampledWitness(params=box.point_dict(point), outside=need - k, spectral_radius=r,
+                              eigenvalue=e)
 
     if rho_s >= 1.0:
         wit = witness_at(cloud[iw])

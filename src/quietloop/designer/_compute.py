@@ -113,9 +113,9 @@ def sampled_head(cert: SampledCertificate) -> str:
         return f"{head} — every eigenvalue strictly inside |z| < 1"
     if cert.witness is not None:
         w = cert.witness
-        at = ", ".join(f"{k} = {v:.6g}" for k, v in w["params"].items())
-        return (f"{head} — witness {at}: {w['outside']} eigenvalue(s) outside the unit disk "
-                f"(proved), spectral radius {w['spectral_radius']:.6g}")
+        at = ", ".join(f"{k} = {v:.6g}" for k, v in w.params.items())
+        return (f"{head} — witness {at}: {w.outside} eigenvalue(s) outside the unit disk "
+                f"(proved), spectral radius {w.spectral_radius:.6g}")
     return f"{head} — {cert.reason}" if cert.reason else head
 
 
