@@ -280,6 +280,29 @@ def certify_sampled(box: ParameterBox, law: OutputFeedback, ts: float, precision
     """
     from .._lib import progress_bar
 
+    _check_budget(precision, max_pieces, decay_share, time_limit)
+    start = time.perf_counter()
+    loop = _SampledLoop.build(box, law, ts, precision, start + float(time_limit))
+    margin = margin and box.dimension > 0
+    search = _search(loop)
+    bar = progress_bar(max_pieces, f"sampled loop, Ts = {ts:g} s", progress)
+    done = _Outcome(loop, search, bar, start)
+    if search.rho >= 1.0:  # step 2: the worst member searched, proved unstable
+        wit = loop.witness_at(search.cloud[search.worst_index])
+        if wit is not None:
+            mrg = _margin(loop, search.cloud, None) if margin else (None, None)
+            return done(Verdict.UNSTABLE, witness=wit, margin=mrg)
+    proofs = _prove_radius(loop, search, decay_share, max_pieces, bar)  # step 3
+    if proofs.witness is not None:
+        return done(Verdict.UNSTABLE, witness=proofs.witness, proofs=proofs)
+    if proofs.rho is None:
+        return done(Verdict.INCONCLUSIVE, proofs=proofs, share=proofs.share, reason=proofs.reason)
+    mrg = _margin(loop, search.cloud, 1.0) if margin else (1.0, None)  # step 4
+    return done(Verdict.ROBUSTLY_STABLE, rho=proofs.rho, margin=mrg, proofs=proofs, share=1.0)
+
+
+def _check_budget(precision: str, max_pieces: Any, decay_share: Any, time_limit: Any) -> None:
+    """Refuse a precision that is no C floating type and a budget that is no budget."""
     if precision not in ("double", "float"):
         raise ParameterError(invalid("precision", precision, "is not a C floating type",
                                      'use "double" or "float"'))
@@ -292,86 +315,148 @@ def certify_sampled(box: ParameterBox, law: OutputFeedback, ts: float, precision
     if not (isinstance(time_limit, int | float) and time_limit > 0 and math.isfinite(time_limit)):
         raise ParameterError(invalid("time_limit", time_limit, "must be a finite number of "
                                      "seconds > 0", f"give e.g. {TIME_LIMIT:g}"))
-    start = time.perf_counter()
-    deadline = start + float(time_limit)
-    coeffs = rounded(discretize_law(law, ts, warn=False), precision)
-    terms = controller_terms(coeffs)
-    n = box.plant.n
-    need = n + terms.n_states
-    sizes: dict[str, Any] = {"n": n, "n_c": terms.n_states, "buffer": terms.buffer_len}
+
+
+@dataclass(frozen=True)
+class _SampledLoop:
+    """The loop being certified: the box, the controller as the C file rounds it, the deadline.
+
+    ``need`` is the number of eigenvalues of a member's sampled loop (plant and controller
+    states): all of them inside the circle is what a winding count must find.
+    """
+
+    box: ParameterBox
+    law: OutputFeedback
+    coeffs: ControllerCoefficients
+    precision: str
+    terms: Any
+    need: int
+    deadline: float
+    sizes: dict[str, int]
+
+    @classmethod
+    def build(cls, box: ParameterBox, law: OutputFeedback, ts: float, precision: str,
+              deadline: float) -> _SampledLoop:
+        """The law sampled at ``ts`` as ``export-c`` samples it, in ``precision``."""
+        coeffs = rounded(discretize_law(law, ts, warn=False), precision)
+        terms = controller_terms(coeffs)
+        n = box.plant.n
+        sizes = {"n": n, "n_c": terms.n_states, "buffer": terms.buffer_len}
+        return cls(box, law, coeffs, precision, terms, n + terms.n_states, deadline, sizes)
+
+    def radius(self, point: np.ndarray) -> tuple[float, complex, np.ndarray]:
+        """Spectral radius, the eigenvalue of largest modulus and all eigenvalues at ``point``."""
+        return _radius(self.box, self.law, self.coeffs, point)
+
+    def witness_at(self, point: np.ndarray) -> SampledWitness | None:
+        """The member at ``point`` as a witness, when its winding count proves it unstable."""
+        k, _ = winding_count(self.box, self.terms, point, 1.0, deadline=self.deadline)
+        if k is None or k >= self.need:
+            return None
+        r, e, _ = self.radius(point)
+        return SampledWitness(params=self.box.point_dict(point), outside=self.need - k,
+                              spectral_radius=r, eigenvalue=e)
+
+
+@dataclass(frozen=True)
+class _Search:
+    """Step 1: the float spectral radii of the member cloud, and its worst member."""
+
+    cloud: np.ndarray
+    worst_index: int
+    rho: float
+    worst: dict[str, float]
+    worst_eigenvalues: list[list[float]]
+
+
+def _search(loop: _SampledLoop) -> _Search:
+    """The float spectral radii of the member cloud (nominal, vertices, Sobol points)."""
+    box = loop.box
     cloud = member_cloud(box) if box.dimension else box.nominal_point[None]
-    margin = margin and box.dimension > 0
-    radii = [_radius(box, law, coeffs, p) for p in cloud]
+    radii = [loop.radius(p) for p in cloud]
     iw = int(np.argmax([r[0] for r in radii]))
     rho_s, _, eig_w = radii[iw]
-    worst = box.point_dict(cloud[iw])
-    sizes["worst_eigenvalues"] = [[float(e.real), float(e.imag)] for e in eig_w]
-    bar = progress_bar(max_pieces, f"sampled loop, Ts = {ts:g} s", progress)
-    pieces = tests = 0
+    return _Search(cloud, iw, rho_s, box.point_dict(cloud[iw]),
+                   [[float(e.real), float(e.imag)] for e in eig_w])
 
-    def result(verdict: str, rho: float | None, witness: SampledWitness | None, mrg: tuple, share: float,
-               reason: str) -> SampledCertificate:
-        bar.close()
-        decay = None if rho is None else (-math.log(rho) / coeffs.ts if rho > 0 else None)
-        return SampledCertificate(verdict, float(coeffs.ts), precision, rho, decay, float(rho_s),
-                                  worst, witness, mrg, pieces, tests, share, reason,
-                                  time.perf_counter() - start, sizes)
 
-    def witness_at(point: np.ndarray) -> SampledWitness | None:
-        k, _ = winding_count(box, terms, point, 1.0, deadline=deadline)
-        if k is None or k >= need:
-            return None
-        r, e, _ = _radius(box, law, coeffs, point)
-        return SampledWitness(params=box.point_dict(point), outside=need - k, spectral_radius=r,
-                              eigenvalue=e)
+@dataclass(frozen=True)
+class _Proofs:
+    """Step 3: the radius proved (None: none), or the nominal member as a witness, and the
+    work and the share of the box proved at the last radius that failed."""
 
-    if rho_s >= 1.0:
-        wit = witness_at(cloud[iw])
-        if wit is not None:
-            mrg = _margin(box, law, coeffs, terms, cloud, need, deadline, None,
-                          witness_at) if margin else (None, None)
-            return result(Verdict.UNSTABLE, None, wit, mrg, 0.0, "")
-    # the radii tried: a share of the searched worst decay rate, then plain stability
-    levels = [] if rho_s >= 1.0 else [rho_s ** float(decay_share), 1.0]
-    share, reason, proved_rho = 0.0, "", None
+    rho: float | None = None
+    witness: SampledWitness | None = None
+    pieces: int = 0
+    tests: int = 0
+    share: float = 0.0
+    reason: str = ""
+
+
+def _prove_radius(loop: _SampledLoop, search: _Search, decay_share: float, max_pieces: int,
+                  bar: Any) -> _Proofs:
+    """The nominal member's winding count and zero exclusion over the box on ``|z| = rho``:
+    first for a share of the searched worst decay rate, then for plain stability."""
+    box = loop.box
+    levels = [] if search.rho >= 1.0 else [search.rho ** float(decay_share), 1.0]
+    share, reason, pieces, tests = 0.0, "", 0, 0
     for rho in levels or [1.0]:
-        k, arcs = winding_count(box, terms, box.nominal_point, rho, deadline=deadline)
+        k, arcs = winding_count(box, loop.terms, box.nominal_point, rho, deadline=loop.deadline)
         if k is None:
             reason = f"the nominal member has an eigenvalue on or near |z| = {rho:.8g}"
             continue
-        if k != need:
+        if k != loop.need:
             if rho >= 1.0:
-                wit = witness_at(box.nominal_point)
+                wit = loop.witness_at(box.nominal_point)
                 if wit is not None:
-                    return result(Verdict.UNSTABLE, None, wit, (None, None), 0.0, "")
+                    return _Proofs(witness=wit, pieces=pieces, tests=tests)
             continue
-        res = exclude(box, terms, box.lower, box.upper, rho, arcs,
-                      max_pieces=max_pieces, deadline=deadline, tick=bar.update)
+        res = exclude(box, loop.terms, box.lower, box.upper, rho, arcs,
+                      max_pieces=max_pieces, deadline=loop.deadline, tick=bar.update)
         pieces += res.pieces
         tests += res.arcs
         if res.proved:
-            proved_rho = rho
-            break
+            return _Proofs(rho=rho, pieces=pieces, tests=tests, share=share, reason=reason)
         share = res.share_proved
         reason = (f"the proof on |z| = {rho:.8g} ran out of {res.budget} with "
                   f"{100 * res.share_proved:.1f} % of the box proved")
         if res.budget == "time":
             break
-    if proved_rho is None:
-        return result(Verdict.INCONCLUSIVE, None, None, (None, None), share, reason)
-    mrg = _margin(box, law, coeffs, terms, cloud, need, deadline, 1.0,
-                  witness_at) if margin else (1.0, None)
-    return result(Verdict.ROBUSTLY_STABLE, proved_rho, None, mrg, 1.0, "")
+    return _Proofs(pieces=pieces, tests=tests, share=share, reason=reason)
 
 
-def _crossing(box: ParameterBox, law: OutputFeedback, coeffs: ControllerCoefficients,
-              point: np.ndarray, s_max: float) -> float:
+@dataclass(frozen=True)
+class _Outcome:
+    """Writes the certificate once a step has decided, the progress bar closed."""
+
+    loop: _SampledLoop
+    search: _Search
+    bar: Any
+    start: float
+
+    def __call__(self, verdict: Verdict, *, rho: float | None = None,
+                 witness: SampledWitness | None = None, margin: tuple = (None, None),
+                 proofs: _Proofs | None = None, share: float = 0.0,
+                 reason: str = "") -> SampledCertificate:
+        self.bar.close()
+        ts = self.loop.coeffs.ts
+        decay = None if rho is None else (-math.log(rho) / ts if rho > 0 else None)
+        work = proofs or _Proofs()
+        return SampledCertificate(verdict, float(ts), self.loop.precision, rho, decay,
+                                  float(self.search.rho), self.search.worst, witness, margin,
+                                  work.pieces, work.tests, share, reason,
+                                  time.perf_counter() - self.start,
+                                  {**self.loop.sizes,
+                                   "worst_eigenvalues": self.search.worst_eigenvalues})
+
+
+def _crossing(loop: _SampledLoop, point: np.ndarray, s_max: float) -> float:
     """The float scale along the ray from the nominal through ``point`` where the spectral
     radius first reaches 1 (``inf`` when not below ``s_max``)."""
-    q0 = box.nominal_point
+    q0 = loop.box.nominal_point
 
     def rad(s: float) -> float:
-        return _radius(box, law, coeffs, q0 + s * (point - q0))[0]
+        return loop.radius(q0 + s * (point - q0))[0]
 
     if np.allclose(point, q0) or rad(s_max) < 1.0:
         return math.inf
@@ -386,12 +471,12 @@ def _crossing(box: ParameterBox, law: OutputFeedback, coeffs: ControllerCoeffici
     return hi
 
 
-def _margin(box: ParameterBox, law: OutputFeedback, coeffs: ControllerCoefficients, terms: Any,
-            cloud: np.ndarray, need: int, deadline: float, proved: float | None,
-            witness_at: Any) -> tuple[float | None, float | None]:
+def _margin(loop: _SampledLoop, cloud: np.ndarray,
+            proved: float | None) -> tuple[float | None, float | None]:
     """``(lower, upper)`` of m*: a proof just below the searched crossing, a witness above it."""
+    box, terms, need, deadline = loop.box, loop.terms, loop.need, loop.deadline
     s_max = min(8.0, 0.999 * box.scale_limit())
-    cross = [_crossing(box, law, coeffs, p, s_max) for p in cloud]
+    cross = [_crossing(loop, p, s_max) for p in cloud]
     i = int(np.argmin(cross))
     s_f = cross[i]
     upper = None
@@ -399,7 +484,7 @@ def _margin(box: ParameterBox, law: OutputFeedback, coeffs: ControllerCoefficien
         q0 = box.nominal_point
         for bump in (1e-3, 1e-2):
             s = s_f * (1 + bump)
-            if witness_at(q0 + s * (cloud[i] - q0)) is not None:
+            if loop.witness_at(q0 + s * (cloud[i] - q0)) is not None:
                 upper = s
                 break
     lower = proved
