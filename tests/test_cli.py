@@ -343,7 +343,8 @@ def fast_tune(tmp_path, monkeypatch):
 
     module = importlib.import_module("quietloop.tuning._tune")
     real = module.tune
-    rigged = lambda *a, **k: real(*a, **{**k, "certifier": StandIn(), "workers": 1})  # noqa: E731
+    rigged = lambda *a, **k: real(*a, **{**k, "certifier": StandIn(), "workers": 1,  # noqa: E731
+                                         "executor": None})
     monkeypatch.setattr(module, "tune", rigged)  # what the front calls
     monkeypatch.setattr(importlib.import_module("quietloop.tuning"), "tune", rigged)  # the CLI's
     f = tmp_path / "tiny.toml"

@@ -195,7 +195,8 @@ def _cli(tmp_path, monkeypatch, certifier: Any) -> tuple[int, dict, str]:
 
     module = importlib.import_module("quietloop.tuning._tune")
     real = module.tune
-    rigged = lambda *a, **k: real(*a, **{**k, "certifier": certifier, "workers": 1})  # noqa: E731
+    rigged = lambda *a, **k: real(*a, **{**k, "certifier": certifier, "workers": 1,  # noqa: E731
+                                         "executor": None})
     monkeypatch.setattr(module, "tune", rigged)  # what the front calls
     face = importlib.import_module("quietloop.tuning")  # what the command line calls
     monkeypatch.setattr(face, "tune", rigged)

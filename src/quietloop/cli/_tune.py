@@ -152,6 +152,17 @@ def _executor(args: argparse.Namespace) -> Any:
     return executor
 
 
+def _front_pool(args: argparse.Namespace) -> Any:
+    """One pool of local processes for all the tunes of a front (None for ``--workers 1``):
+    its workers start once and keep their compiled kernels, where each tune would start its
+    own; the results are those of the default pool (collected in job order)."""
+    if args.workers == 1:
+        return None
+    from ..campaign import LocalExecutor
+
+    return LocalExecutor(args.workers)
+
+
 def cmd_tune(args: argparse.Namespace) -> int:
     """Handler of ``quietloop tune``.
 
@@ -173,7 +184,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     from ..tuning import certified_limits, design_table, load_design, tune, tuned_toml
 
     if getattr(args, "pareto", None):
-        args.tune_executor = _executor(args)  # every tune of the front goes there
+        args.tune_executor = _executor(args) or _front_pool(args)  # every tune of the front
         try:
             return cmd_pareto(args)
         finally:
@@ -256,9 +267,10 @@ def cmd_pareto(args: argparse.Namespace) -> int:
         raise ParameterError(invalid("--pareto", " ".join(args.pareto), "names one objective twice",
                                      "give two different objectives, e.g. --pareto peak:u settling"))
     start = time.perf_counter()
+    executor = getattr(args, "tune_executor", None)
     front = pareto_front(scenario, spec, targets, levels, seed=args.seed,
-                         method=args.method, workers=args.workers, progress=not args.quiet,
-                         executor=getattr(args, "tune_executor", None))
+                         method=args.method, progress=not args.quiet, executor=executor,
+                         workers=args.workers if executor is None else None)
     out = Path(args.out)
     if args.json:
         data = front.to_dict()
