@@ -193,3 +193,45 @@ def test_the_knee_counts_an_unsettled_time_at_t_final():
               (40.558, 12.0), (57404.0, 0.0)]
     assert _knee(values) == 1  # the old choice: next to the unsettled point
     assert _knee(values, (math.inf, 60.0)) == 5  # 40.6 at 12 s: where the front bends
+
+
+def test_a_small_front_on_a_zoo_plant(tmp_path):
+    """The zoo's lightly damped mass-spring (two uncertain physical parameters), its own [design]
+    table replaced by peak |u| against the settling time: every point met, its decay line
+    proved, no point dominating another."""
+    zoo = (Path(__file__).with_name("zoo") / "lightly_damped.toml").read_text()
+    design = '''
+[design]
+band = [480, 720]
+starts = 1
+screen = 1
+polish = 0
+max_evaluations = 15
+global = false
+
+[design.free]
+alpha = [0.75, 12]
+D = [0.25, 4.0]
+
+[design.objective]
+type = "peak"
+outputs = { u = 1.0 }
+
+[design.constraints]
+decay_rate = 0.01
+
+[design.constraints.settling]
+time = 15.0
+band = 0.05
+'''
+    path = tmp_path / "zoo_front.toml"
+    path.write_text(zoo[: zoo.index("[design]")] + design)
+    scenario, spec = load_design(path)
+    front = pareto_front(scenario, spec, ("peak:u", "settling"), levels=2, seed=0, workers=1,
+                         progress=False)
+    values = [p.values for p in front.front]
+    assert len(values) >= 3 and all(p.status == "met" for p in front.front)
+    assert all(not dominates(a, b) for a in values for b in values)
+    for p in front.front:
+        decay = [c for c in p.result.evaluation.constraints if c.name.startswith("margin")]
+        assert [c.basis for c in decay] == ["proved"]
