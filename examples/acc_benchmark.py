@@ -31,9 +31,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from quietloop._model._control import closed_loop, closed_loop_state
-from quietloop._scenario._scenario_file import packaged_scenario
-from quietloop.simulation import simulate
+from quietloop import packaged_scenario
 
 #: the points a user found by hand, tuning one limit at a time (peak |u|, settling s)
 BY_HAND = ((56.0, 14.7), (23.0, 19.0), (15.0, 45.0))
@@ -43,12 +41,7 @@ TARGET_U, TARGET_T = 1.0, 15.0
 def run(scenario, ks, law=None, t_final=0.6):
     """The run at stiffness ``ks`` (default the scenario's law), to ``t_final``."""
     law = scenario.law if law is None else law
-    point = [ks]  # the box's one parameter
-    plant = scenario.box.plant_at(point)
-    loop = closed_loop(plant, law)
-    x0 = closed_loop_state(loop, plant, list(scenario.z0_values(point)))
-    return simulate(loop, t_final, inputs={"w": scenario.w, "f": scenario.f}, x0=x0,
-                    dt=scenario.dt)
+    return scenario.with_(law=law, t_final=t_final).at({"ks": ks}).simulate()
 
 
 def kink_response(law, h, t):
