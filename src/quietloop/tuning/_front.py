@@ -225,11 +225,11 @@ class FrontPoint:
         proved; peak |u| box: search"``."""
         return "; ".join(f"{c.name}: {c.basis}" for c in self.result.evaluation.constraints)
 
-    def to_dict(self, t_final: float = math.inf, targets: Any = ()) -> dict[str, Any]:
+    def to_dict(self, caps: Any = (math.inf, math.inf)) -> dict[str, Any]:
         """JSON-able form (the caller makes it strict); ``settled`` is, per objective, whether
-        a settling time lies within the run (``t_final``), None for other objectives."""
-        settled = [None if t.type != "settling" else bool(v <= t_final)
-                   for t, v in zip(targets, self.values, strict=False)]
+        a settling time lies within the run (its cap, :func:`_caps`), None for the others."""
+        settled = [None if math.isinf(c) else bool(v <= c) for c, v in zip(caps, self.values,
+                                                                             strict=True)]
         return {"level": self.level, "objectives": list(self.values), "settled": settled,
                 "status": self.status, "law": law_dict(self.result.tuned.law),
                 "seconds": self.result.seconds,
@@ -273,8 +273,13 @@ class ParetoFront:
     levels: tuple[float, ...] = ()
     t_final: float = math.inf
 
+    @property
+    def caps(self) -> tuple[float, float]:
+        """Per objective, the value past which it is "unsettled" (see :func:`_caps`)."""
+        return _caps(self.targets, self.t_final)
+
     def _unsettled(self, i: int, value: float) -> bool:
-        return self.targets[i].type == "settling" and value > self.t_final
+        return value > self.caps[i]
 
     def _shown(self, i: int, value: float) -> str:
         if self._unsettled(i, value):
@@ -288,9 +293,8 @@ class ParetoFront:
         return strict_json({"objectives": [t.label for t in self.targets],
                             "over": [t.over for t in self.targets],
                             "t_final": self.t_final,
-                            "points": [p.to_dict(self.t_final, self.targets) for p in self.front],
-                            "infeasible": [p.to_dict(self.t_final, self.targets)
-                                           for p in self.infeasible],
+                            "points": [p.to_dict(self.caps) for p in self.front],
+                            "infeasible": [p.to_dict(self.caps) for p in self.infeasible],
                             "dominated": self.dominated, "chosen": self.chosen,
                             "chosen_by": "knee",
                             "levels": list(self.levels)})
@@ -335,11 +339,8 @@ class ParetoFront:
             _, ax = plt.subplots(figsize=(6.4, 4.2))
 
         def xy(points: tuple[FrontPoint, ...]) -> np.ndarray:
-            v = np.array([p.values for p in points], dtype=float).reshape(-1, 2)
-            for i in (0, 1):
-                if self.targets[i].type == "settling":
-                    v[:, i] = np.minimum(v[:, i], self.t_final)
-            return v
+            return np.minimum(np.array([p.values for p in points], dtype=float).reshape(-1, 2),
+                              self.caps)
 
         colour = "C0"
         if self.front:
@@ -370,6 +371,13 @@ class ParetoFront:
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
         return ax
+
+
+def _caps(targets: tuple[Target, Target], t_final: float) -> tuple[float, float]:
+    """Per objective, ``t_final`` for a settling time (past it the run ends outside the band:
+    the value is a graded order, drawn and weighed at ``t_final``), else ``inf``."""
+    return tuple(float(t_final) if t.type == "settling" else math.inf  # type: ignore[return-value]
+                 for t in targets)
 
 
 def _knee(values: list[tuple[float, float]], caps: tuple[float, float] = (math.inf, math.inf)
@@ -482,7 +490,7 @@ def pareto_front(scenario: Scenario, spec: DesignSpec, objectives: Any, levels: 
         if not uniq or uniq[-1].values != p.values:
             uniq.append(p)
     bad = tuple(p for p in points if p not in ok)
-    caps = tuple(float(scenario.t_final) if t.type == "settling" else math.inf for t in (t1, t2))
+    caps = _caps((t1, t2), scenario.t_final)
     return ParetoFront((t1, t2), tuple(uniq), bad, len(points) - len(uniq) - len(bad),
                           _knee([p.values for p in uniq], caps) if uniq else None, tuple(grid),
                           float(scenario.t_final))
